@@ -1,0 +1,2 @@
+//! nimbus-runtime: voxel fields and volume files, traversal, lights,
+//! integrators, film and scenes.

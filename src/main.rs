@@ -1,0 +1,4 @@
+//! The `nimbus` command line.
+fn main() {
+    println!("nimbus");
+}

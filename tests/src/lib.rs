@@ -1,0 +1,1 @@
+//! Integration tests of the whole Nimbus system live in `tests/tests/`.
