@@ -8,6 +8,7 @@
 
 pub mod ast;
 pub mod builtins;
+pub mod diagnostics;
 pub mod ir;
 pub mod span;
 pub mod types;
