@@ -2,13 +2,27 @@
 //! meaning) from source text to checked IR, and the reference interpreter
 //! that defines what the IR means.
 //!
-//! Phases, one module each: [`span`] (source positions) -> preprocess ->
-//! lex -> parse ([`ast`]) -> check and lower ([`ir`], [`types`],
-//! [`builtins`]) -> interpret.
+//! Phases, one module each, in order: [`preprocess`] (includes, macros,
+//! conditionals) -> [`lexer`] -> [`parser`] ([`ast`]) -> [`check`]
+//! (names, types, overloads; lowers to [`ir`]) -> [`validate`] -> [`interp`]
+//! (the reference interpreter). [`builtins`] is the one table of builtin
+//! functions; [`library`] holds their numeric implementations (noise,
+//! splines, color), shared by the interpreter and the JIT. [`closure`] is the
+//! closure value both execute to. [`span`] and [`diagnostics`] locate and
+//! report problems; [`dump`] prints IR as text.
 
 pub mod ast;
 pub mod builtins;
+pub mod check;
+pub mod closure;
 pub mod diagnostics;
+pub mod dump;
+pub mod interp;
 pub mod ir;
+pub mod lexer;
+pub mod library;
+pub mod parser;
+pub mod preprocess;
 pub mod span;
 pub mod types;
+pub mod validate;

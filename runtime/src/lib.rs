@@ -1,2 +1,5 @@
 //! nimbus-runtime: voxel fields and volume files, traversal, lights,
 //! integrators, film and scenes.
+
+pub mod field;
+pub mod io;
