@@ -1,4 +1,43 @@
-//! The `nimbus` command line.
-fn main() {
-    println!("nimbus");
+//! The `nimbus` command line: one subcommand per job, each in `cmd/`.
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+mod cmd;
+
+#[derive(Parser)]
+#[command(
+    name = "nimbus",
+    version,
+    about = "Nimbus: volume shading language and path-traced volume renderer"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Check shaders and print diagnostics (exit 1 on any error).
+    Check(cmd::check::Args),
+    /// Evaluate a shader or shader group at points (like OSL's testshade).
+    Shade(cmd::shade::Args),
+    /// Describe the fields in a .f3d / .vdb / .raw volume file.
+    Info(cmd::info::Args),
+    /// Render a scene file.
+    Render(cmd::render::Args),
+    /// Run a benchmark and print its table.
+    Bench(cmd::bench::Args),
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match cli.command {
+        Command::Check(a) => cmd::check::run(a),
+        Command::Shade(a) => cmd::shade::run(a),
+        Command::Info(a) => cmd::info::run(a),
+        Command::Render(a) => cmd::render::run(a),
+        Command::Bench(a) => cmd::bench::run(a),
+    }
 }

@@ -1,0 +1,7 @@
+//! One module per subcommand. Each has `Args` (clap) and `run(Args) -> ExitCode`.
+
+pub mod bench;
+pub mod check;
+pub mod info;
+pub mod render;
+pub mod shade;

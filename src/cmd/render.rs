@@ -1,0 +1,11 @@
+//! `nimbus render` (to be written).
+
+use std::process::ExitCode;
+
+#[derive(clap::Args)]
+pub struct Args {}
+
+pub fn run(_args: Args) -> ExitCode {
+    eprintln!("nimbus render: not available yet");
+    ExitCode::FAILURE
+}
