@@ -128,6 +128,10 @@ pub fn parse_tokens(
     toks: &[PpToken],
     diags: &mut Vec<Diagnostic>,
 ) -> Option<ast::TranslationUnit> {
+    if let Some(d) = check_nesting(toks) {
+        diags.push(d);
+        return None;
+    }
     let triples = toks.iter().enumerate().map(|(i, t)| {
         let site_file = sm.file_of(t.site.lo).map_or(u32::MAX, |f| f.0);
         let l = Pos { idx: i as u32, pos: t.span.lo, site: t.site.lo, site_file };
@@ -146,6 +150,65 @@ pub fn parse_tokens(
             None
         }
     }
+}
+
+/// Deepest nesting of brackets the parser accepts.
+pub const MAX_NESTING: usize = 256;
+/// Most operators on one path of an expression, and most nested
+/// control statements in one block.
+pub const MAX_CHAIN: usize = 4096;
+
+/// Rejects inputs whose syntax tree would be deep enough to overflow the
+/// stack of the recursive passes after the parser (the parser itself uses
+/// an explicit stack). Real shaders are far below these limits.
+fn check_nesting(toks: &[PpToken]) -> Option<Diagnostic> {
+    // Per open bracket: (operator count, control-statement count) at entry.
+    let mut frames: Vec<(usize, usize)> = vec![(0, 0)];
+    let (mut ops, mut ctl) = (0usize, 0usize);
+    for t in toks {
+        match t.tok {
+            Tok::LParen | Tok::LBracket | Tok::LBrace | Tok::MetaOpen => {
+                if frames.len() > MAX_NESTING {
+                    return Some(
+                        Diagnostic::error(
+                            format!("brackets nested too deeply (more than {MAX_NESTING} levels)"),
+                            t.span,
+                        )
+                        .with_label_text("too deep here"),
+                    );
+                }
+                if t.tok != Tok::LBrace {
+                    ops += 1;
+                }
+                frames.push((ops, ctl));
+                if t.tok == Tok::LBrace {
+                    ctl = 0;
+                }
+            }
+            Tok::RParen | Tok::RBracket | Tok::RBrace => {
+                if frames.len() > 1
+                    && let Some((o, c)) = frames.pop()
+                {
+                    ops = o;
+                    ctl = c;
+                }
+            }
+            Tok::Comma | Tok::Semi => ops = frames.last().map_or(0, |f| f.0),
+            Tok::If | Tok::Else | Tok::While | Tok::For | Tok::Do => ctl += 1,
+            Tok::Ident(_) | Tok::IntLit(_) | Tok::FloatLit(_) | Tok::StrLit(_) | Tok::Colon => {}
+            _ => ops += 1,
+        }
+        if ops > MAX_CHAIN || ctl > MAX_CHAIN {
+            return Some(
+                Diagnostic::error(
+                    format!("statement too complex (more than {MAX_CHAIN} nested operators or statements)"),
+                    t.span,
+                )
+                .with_help("split it into several statements"),
+            );
+        }
+    }
+    None
 }
 
 /// Turns a lalrpop error into a readable diagnostic.
