@@ -140,16 +140,25 @@ pub fn parse_tokens(
     });
     let mut recovered: Vec<ErrorRecovery<Pos, Tok, ParseErr>> = Vec::new();
     let result = grammar::TranslationUnitParser::new().parse(&mut recovered, triples);
-    for e in recovered {
-        diags.push(syntax_error(&e.error, toks));
-    }
-    match result {
+    let mut errors: Vec<ParseError<Pos, Tok, ParseErr>> = recovered.into_iter().map(|e| e.error).collect();
+    let tu = match result {
         Ok(tu) => Some(tu),
         Err(e) => {
-            diags.push(syntax_error(&e, toks));
+            errors.push(e);
             None
         }
+    };
+    for (k, e) in errors.iter().enumerate() {
+        // After an earlier error, a stray `}` at the top level is almost
+        // always the end of the body that recovery already left: skip it.
+        let cascade = k > 0
+            && matches!(e, ParseError::UnrecognizedToken { token: (_, Tok::RBrace, _), expected }
+                if expected_contains(expected, "shader"));
+        if !cascade {
+            diags.push(syntax_error(e, toks));
+        }
     }
+    tu
 }
 
 /// Deepest nesting of brackets the parser accepts.

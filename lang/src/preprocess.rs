@@ -270,6 +270,19 @@ impl<'a> Pp<'a> {
                 if active || *e == LexError::UnterminatedComment {
                     self.lex_error(e, t.span);
                 }
+                // A bad literal still stands for a literal, so the parser
+                // does not report a second, confusing error about it.
+                let stand_in = match e {
+                    LexError::BadNumber(s) if s.contains(['.', 'e', 'E']) && !s.starts_with("0x") => {
+                        Some(Tok::FloatLit(0.0))
+                    }
+                    LexError::BadNumber(_) | LexError::IntOutOfRange(_) => Some(Tok::IntLit(0)),
+                    LexError::UnterminatedString | LexError::BadEscape(_) => Some(Tok::StrLit(String::new())),
+                    LexError::UnexpectedChar | LexError::UnterminatedComment => None,
+                };
+                if let (true, Some(tok)) = (active, stand_in) {
+                    pending.push(PpToken { tok, ..PpToken::from_lexed(t) });
+                }
             } else if active {
                 pending.push(PpToken::from_lexed(t));
             }
