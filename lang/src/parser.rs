@@ -154,6 +154,12 @@ pub fn parse_tokens(
         let cascade = k > 0
             && matches!(e, ParseError::UnrecognizedToken { token: (_, Tok::RBrace, _), expected }
                 if expected_contains(expected, "shader"));
+        // A stand-in for a malformed literal was reported by the lexer.
+        let at_stand_in = matches!(e, ParseError::UnrecognizedToken { token: (l, _, _), .. }
+            if toks.get(l.idx as usize).is_some_and(|t| t.stand_in));
+        if at_stand_in {
+            continue;
+        }
         if !cascade {
             diags.push(syntax_error(e, toks));
         }
@@ -242,6 +248,16 @@ fn syntax_error(e: &ParseError<Pos, Tok, ParseErr>, toks: &[PpToken]) -> Diagnos
                     .with_label_text(format!("unexpected {found}")),
                 (None, _) => Diagnostic::error(format!("unexpected {found}"), span),
             };
+            let prev_tok = prev.map(|p| &p.tok);
+            if expected.len() == 1 && expected_contains(expected, "(") {
+                if matches!(prev_tok, Some(Tok::If | Tok::While | Tok::For)) {
+                    d = d.with_help("the condition goes in parentheses, e.g. `if (x > 0)`");
+                } else if *tok == Tok::Assign || *tok == Tok::Semi || *tok == Tok::Comma {
+                    d = d.with_help(
+                        "a file holds only shaders, functions and structs; declare variables inside a body",
+                    );
+                }
+            }
             if let Some(t) = toks.get(idx)
                 && t.site != t.span
             {

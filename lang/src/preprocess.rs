@@ -68,6 +68,9 @@ pub struct PpToken {
     space_before: bool,
     /// Made by `##`: its text is not the text under `span`.
     pasted: bool,
+    /// Stands in for a malformed literal that was already reported; the
+    /// parser reports no second error at it.
+    pub stand_in: bool,
     /// Names of macros that must not expand this token (Prosser's hide set).
     hide: Option<Rc<Vec<String>>>,
 }
@@ -81,6 +84,7 @@ impl PpToken {
             bol: t.bol,
             space_before: t.space_before,
             pasted: false,
+            stand_in: false,
             hide: None,
         }
     }
@@ -281,7 +285,7 @@ impl<'a> Pp<'a> {
                     LexError::UnexpectedChar | LexError::UnterminatedComment => None,
                 };
                 if let (true, Some(tok)) = (active, stand_in) {
-                    pending.push(PpToken { tok, ..PpToken::from_lexed(t) });
+                    pending.push(PpToken { tok, stand_in: true, ..PpToken::from_lexed(t) });
                 }
             } else if active {
                 pending.push(PpToken::from_lexed(t));
@@ -836,6 +840,7 @@ impl<'a> Pp<'a> {
                     bol: false,
                     space_before: t.space_before,
                     pasted: true,
+                    stand_in: false,
                     hide: None,
                 }]
             } else if let Some(p) = param_index(&t.tok) {
