@@ -700,3 +700,44 @@ fn root_volume_has_the_multiple_scattering_controls() {
         ]
     );
 }
+
+#[test]
+fn functions_generated_by_multi_line_macros() {
+    // The pattern of production OSL libraries: one macro body, continued
+    // over lines, instantiated per type (a struct, and a type renamed by a
+    // macro).
+    let src = "struct vector2 { float x; float y; };\n\
+               #define vector3 point\n\
+               #define SCALE_FN(T) \\\n\
+                 T scale_by(T v, float k) \\\n\
+                 { \\\n\
+                   T r = v; /* copy */ \\\n\
+               \\\n\
+                   for (int i = 0; i <= (int)k; i++) { \\\n\
+                     r *= 2.0; \\\n\
+                   } \\\n\
+                   return r; \\\n\
+                 }\n\
+               SCALE_FN(float)\n\
+               SCALE_FN(vector2)\n\
+               SCALE_FN(vector3)\n\
+               #undef vector3\n\
+               shader s(vector3 v = 0) { }\n";
+    let (sm, tu) = parse_ok(src);
+    let rets: Vec<String> = tu
+        .items
+        .iter()
+        .filter_map(|i| {
+            if let Item::Function(f) = i { Some(format!("{} {}", ty(&f.ret), f.name.name)) } else { None }
+        })
+        .collect();
+    assert_eq!(rets, vec!["float scale_by", "struct:vector2 scale_by", "point scale_by"]);
+    // After `#undef`, `vector3` is a plain name again (a struct type name).
+    let Some(Item::Shader(s)) = tu.items.last() else { panic!() };
+    assert_eq!(ty(&s.params[0].ty), "struct:vector3");
+    // Nodes made of expanded tokens span the invocation.
+    let Item::Function(f) = &tu.items[1] else { panic!() };
+    assert_eq!(sm.snippet(f.span), "SCALE_FN(float)");
+    let StmtKind::For { body, .. } = &f.body.stmts[1].kind else { panic!() };
+    assert_eq!(stmt_sexp(body), "{(*= r 2.0)}");
+}
