@@ -117,7 +117,12 @@ fn finish(
     diags: &mut Vec<Diagnostic>,
 ) -> (Option<ast::TranslationUnit>, Vec<Diagnostic>) {
     let Some(toks) = toks else { return (None, std::mem::take(diags)) };
-    let tu = parse_tokens(sm, &toks, diags);
+    let pp_failed = diags.iter().any(|d| d.is_error());
+    let mut syntax = Vec::new();
+    let tu = parse_tokens(sm, &toks, &mut syntax);
+    // After a preprocessing error (an unterminated comment or macro call
+    // swallowed the rest), "found end of file" only repeats it.
+    diags.extend(syntax.into_iter().filter(|d| !(pp_failed && d.message.ends_with("found end of file"))));
     let ok = !diags.iter().any(|d| d.is_error());
     (if ok { tu } else { None }, std::mem::take(diags))
 }

@@ -49,7 +49,7 @@ pub const MAX_INCLUDE_DEPTH: usize = 64;
 /// Deepest allowed nesting of macro invocations inside macro arguments.
 pub const MAX_MACRO_DEPTH: usize = 128;
 /// Bound on the tokens produced by macro expansion in one compilation.
-pub const MAX_EXPANDED_TOKENS: usize = 4_000_000;
+pub const MAX_EXPANDED_TOKENS: usize = 1_000_000;
 /// Largest source file read.
 pub const MAX_FILE_BYTES: u64 = 64 << 20;
 /// Deepest nesting of parentheses in an `#if` expression.
@@ -72,7 +72,7 @@ pub struct PpToken {
     /// parser reports no second error at it.
     pub stand_in: bool,
     /// Names of macros that must not expand this token (Prosser's hide set).
-    hide: Option<Rc<Vec<String>>>,
+    hide: Option<Rc<Vec<Rc<str>>>>,
 }
 
 impl PpToken {
@@ -90,7 +90,7 @@ impl PpToken {
     }
 
     fn hidden(&self, name: &str) -> bool {
-        self.hide.as_ref().is_some_and(|h| h.iter().any(|n| n == name))
+        self.hide.as_ref().is_some_and(|h| h.iter().any(|n| &**n == name))
     }
 }
 
@@ -773,8 +773,8 @@ impl<'a> Pp<'a> {
                 );
                 return out;
             }
-            let mut hide: Vec<String> = t.hide.as_deref().cloned().unwrap_or_default();
-            hide.push(name);
+            let mut hide: Vec<Rc<str>> = t.hide.as_deref().cloned().unwrap_or_default();
+            hide.push(Rc::from(name.as_str()));
             let hide = Rc::new(hide);
             let mut body = self.substitute(&m, args, depth);
             self.expanded_tokens += body.len();
@@ -794,13 +794,20 @@ impl<'a> Pp<'a> {
                 if k == 0 {
                     b.space_before = t.space_before;
                 }
-                let mut h: Vec<String> = b.hide.as_deref().cloned().unwrap_or_default();
-                for n in hide.iter() {
-                    if !h.contains(n) {
-                        h.push(n.clone());
+                // Body tokens (no hide set yet) share the invocation's set;
+                // argument tokens get the union.
+                b.hide = match b.hide.take() {
+                    None => Some(Rc::clone(&hide)),
+                    Some(own) => {
+                        let mut h: Vec<Rc<str>> = (*own).clone();
+                        for n in hide.iter() {
+                            if !h.contains(n) {
+                                h.push(Rc::clone(n));
+                            }
+                        }
+                        Some(Rc::new(h))
                     }
-                }
-                b.hide = Some(Rc::new(h));
+                };
             }
             inp.extend(body.into_iter().rev());
         }
@@ -997,6 +1004,16 @@ impl IfEval<'_> {
     }
 
     fn ternary(&mut self, live: bool) -> EvalResult {
+        self.depth += 1;
+        if self.depth > MAX_IF_DEPTH {
+            return Err(("`#if` expression nested too deeply".into(), self.here()));
+        }
+        let r = self.ternary_inner(live);
+        self.depth -= 1;
+        r
+    }
+
+    fn ternary_inner(&mut self, live: bool) -> EvalResult {
         let c = self.binary(0, live)?;
         if self.peek() == Some(&Tok::Question) {
             self.i += 1;

@@ -741,3 +741,55 @@ fn functions_generated_by_multi_line_macros() {
     let StmtKind::For { body, .. } = &f.body.stmts[1].kind else { panic!() };
     assert_eq!(stmt_sexp(body), "{(*= r 2.0)}");
 }
+
+#[test]
+fn redefinition_warns_but_parses() {
+    let (sm, tu, diags) = parse_with(
+        "#define K 1\n#define K 1\n#define K 2\nshader s() { x = K; }",
+        &FrontEndOptions::default(),
+    );
+    assert!(tu.is_some(), "warnings do not stop parsing");
+    assert_eq!(diags.len(), 1, "an identical redefinition is silent");
+    assert!(!diags[0].is_error());
+    assert_eq!(diags[0].message, "macro `K` redefined");
+    assert_eq!(sm.location(diags[0].primary_span().lo).unwrap().1, 3);
+    let prev = diags[0].labels.iter().find(|l| !l.primary).unwrap();
+    assert_eq!(sm.location(prev.span.lo).unwrap().1, 2);
+}
+
+#[test]
+fn file_and_line_macros_and_warning_directive() {
+    let (sm, tu, diags) = parse_with(
+        "#warning careful\nshader s() {\n  f = __FILE__;\n  l = __LINE__;\n}",
+        &FrontEndOptions::default(),
+    );
+    assert_eq!(diags.len(), 1);
+    assert_eq!(diags[0].message, "#warning careful");
+    assert!(!diags[0].is_error());
+    let tu = tu.unwrap();
+    let got: Vec<String> = shader_body(&tu).iter().map(stmt_sexp).collect();
+    assert_eq!(got, vec!["(= f \"test.osl\")", "(= l 4)"]);
+    drop(sm);
+}
+
+#[test]
+fn deep_if_expressions_are_errors_not_crashes() {
+    let src = format!("#if {}1\n#endif\nshader s() {{}}", "1 ? 1 : ".repeat(2000));
+    let (_, diags) = parse_err(&src);
+    assert!(diags[0].message.contains("nested too deeply"), "{}", diags[0].message);
+    let src = format!("#if {}1{}\n#endif\nshader s() {{}}", "(".repeat(2000), ")".repeat(2000));
+    let (_, diags) = parse_err(&src);
+    assert!(diags[0].message.contains("nested too deeply"), "{}", diags[0].message);
+}
+
+#[test]
+fn self_referential_macro_arguments_terminate() {
+    // Exponential growth is cut off by the expansion budget, not the stack.
+    let mut src = String::from("#define D0 x x\n");
+    for i in 1..40 {
+        src.push_str(&format!("#define D{i} D{} D{}\n", i - 1, i - 1));
+    }
+    src.push_str("shader s() { D39; }");
+    let (_, diags) = parse_err(&src);
+    assert!(diags.iter().any(|d| d.message.contains("too many tokens")), "{diags:#?}");
+}
