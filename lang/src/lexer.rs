@@ -22,6 +22,11 @@
 //!   error), so later phases can report it only where it matters (the
 //!   preprocessor ignores errors inside skipped `#if` groups, as C does).
 //! - A backslash-newline is a line continuation (whitespace, not a newline).
+//! - As in OSL, the shader kinds (`shader volume surface displacement
+//!   light`) are not keywords but identifiers; the grammar recognizes them
+//!   before a shader's name, so `float light = 1;` stays valid.
+//! - As in C, a preprocessing number swallows `e+`/`e-`, so `0xE+1` is one
+//!   (invalid) literal; write `0xE + 1`.
 
 use std::fmt;
 
@@ -121,16 +126,6 @@ pub enum Tok {
     Void,
     #[token("while")]
     While,
-    #[token("shader")]
-    Shader,
-    #[token("surface")]
-    Surface,
-    #[token("volume")]
-    Volume,
-    #[token("displacement")]
-    Displacement,
-    #[token("light")]
-    Light,
 
     // ---- names and literals
     #[regex(r"[A-Za-z_][A-Za-z0-9_]*", |lex| lex.slice().to_string())]
@@ -482,11 +477,6 @@ impl Tok {
             Tok::Vector => "vector",
             Tok::Void => "void",
             Tok::While => "while",
-            Tok::Shader => "shader",
-            Tok::Surface => "surface",
-            Tok::Volume => "volume",
-            Tok::Displacement => "displacement",
-            Tok::Light => "light",
             Tok::LParen => "(",
             Tok::RParen => ")",
             Tok::LBrace => "{",

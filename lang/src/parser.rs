@@ -75,10 +75,79 @@ pub fn mk(l: Pos, r: Pos) -> Span {
     }
 }
 
-/// Errors raised by grammar actions (none at present; kept so the grammar's
-/// error type can grow without touching the driver).
+/// An error found by a grammar action (a message and where).
 #[derive(Clone, Debug, PartialEq)]
-pub struct ParseErr(pub String);
+pub struct ParseErr(pub String, pub Span);
+
+type Recovered = Vec<ErrorRecovery<Pos, Tok, ParseErr>>;
+
+fn action_error(errors: &mut Recovered, msg: String, span: Span) {
+    errors.push(ErrorRecovery {
+        error: ParseError::User { error: ParseErr(msg, span) },
+        dropped_tokens: Vec::new(),
+    });
+}
+
+/// Builds a shader if the leading name is a shader kind, else a function.
+/// Function parameters take no defaults or metadata; function metadata
+/// (`[[ ]]` after the name or the parameter list) is accepted and ignored,
+/// as OSL does for user functions.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn shader_or_function(
+    errors: &mut Recovered,
+    ty: ast::TypeSpec,
+    name: ast::Ident,
+    m1: Option<Vec<ast::Metadata>>,
+    params: Vec<ast::ShaderParam>,
+    m2: Option<Vec<ast::Metadata>>,
+    body: ast::Block,
+    span: Span,
+) -> ast::Item {
+    use ast::ShaderKind as K;
+    let kind = match &ty.name {
+        ast::TypeName::Struct(n) => match n.as_str() {
+            "shader" => Some(K::Shader),
+            "volume" => Some(K::Volume),
+            "surface" => Some(K::Surface),
+            "displacement" => Some(K::Displacement),
+            "light" => Some(K::Light),
+            _ => None,
+        },
+        _ => None,
+    };
+    if let Some(kind) = kind {
+        let mut metadata = m1.unwrap_or_default();
+        metadata.extend(m2.unwrap_or_default());
+        return ast::Item::Shader(ast::ShaderDecl {
+            kind,
+            kind_span: ty.span,
+            name,
+            metadata,
+            params,
+            body,
+            span,
+        });
+    }
+    let mut fparams = Vec::with_capacity(params.len());
+    for p in params {
+        if let Some(d) = &p.default {
+            let msg = format!("function parameter `{}` cannot have a default value", p.name.name);
+            action_error(errors, msg, d.span);
+        }
+        if let Some(m) = p.metadata.first() {
+            let msg = format!("function parameter `{}` cannot have metadata", p.name.name);
+            action_error(errors, msg, m.span);
+        }
+        fparams.push(ast::FunctionParam {
+            is_output: p.is_output,
+            ty: p.ty,
+            name: p.name,
+            array: p.array,
+            span: p.span,
+        });
+    }
+    ast::Item::Function(ast::FunctionDecl { ret: ty, name, params: fparams, body, span })
+}
 
 pub(crate) fn for_stmt(
     head: (Option<Box<ast::Stmt>>, Option<ast::Expr>, Option<ast::Expr>),
@@ -158,7 +227,7 @@ pub fn parse_tokens(
         // always the end of the body that recovery already left: skip it.
         let cascade = k > 0
             && matches!(e, ParseError::UnrecognizedToken { token: (_, Tok::RBrace, _), expected }
-                if expected_contains(expected, "shader"));
+                if is_item_level(expected));
         // A stand-in for a malformed literal was reported by the lexer.
         let at_stand_in = matches!(e, ParseError::UnrecognizedToken { token: (l, _, _), .. }
             if toks.get(l.idx as usize).is_some_and(|t| t.stand_in));
@@ -254,7 +323,9 @@ fn syntax_error(e: &ParseError<Pos, Tok, ParseErr>, toks: &[PpToken]) -> Diagnos
                 (None, _) => Diagnostic::error(format!("unexpected {found}"), span),
             };
             let prev_tok = prev.map(|p| &p.tok);
-            if expected.len() == 1 && expected_contains(expected, "(") {
+            let only_paren = expected_contains(expected, "(")
+                && expected.iter().all(|e| matches!(e.trim_matches('"'), "(" | "[["));
+            if only_paren {
                 if matches!(prev_tok, Some(Tok::If | Tok::While | Tok::For)) {
                     d = d.with_help("the condition goes in parentheses, e.g. `if (x > 0)`");
                 } else if *tok == Tok::Assign || *tok == Tok::Semi || *tok == Tok::Comma {
@@ -283,8 +354,15 @@ fn syntax_error(e: &ParseError<Pos, Tok, ParseErr>, toks: &[PpToken]) -> Diagnos
         ParseError::InvalidToken { location } => {
             Diagnostic::error("invalid token", Span { lo: location.pos, hi: location.pos })
         }
-        ParseError::User { error } => Diagnostic::error(error.0.clone(), Span::DUMMY),
+        ParseError::User { error } => Diagnostic::error(error.0.clone(), error.1),
     }
+}
+
+/// The expected set of the top level (a new item).
+fn is_item_level(expected: &[String]) -> bool {
+    expected_contains(expected, "struct")
+        && expected_contains(expected, "void")
+        && !expected_contains(expected, "IntLit")
 }
 
 fn expected_contains(expected: &[String], tok: &str) -> bool {
@@ -311,7 +389,6 @@ fn describe_expected(expected: &[String]) -> Option<String> {
         "int", "float", "color", "point", "vector", "normal", "matrix", "string", "void", "closure", "struct",
     ];
     const STMT_START: &[&str] = &["if", "for", "while", "do", "return", "break", "continue", "{", ";"];
-    const KINDS: &[&str] = &["shader", "volume", "surface", "displacement", "light"];
     let mut groups: Vec<String> = Vec::new();
     let mut used: Vec<&str> = Vec::new();
     if has("if") && has("Ident") {
@@ -320,9 +397,8 @@ fn describe_expected(expected: &[String]) -> Option<String> {
         used.extend(EXPR_START);
         used.extend(TYPES);
     }
-    if has("shader") && has("volume") {
-        groups.push("a shader or function".into());
-        used.extend(KINDS);
+    if is_item_level(expected) {
+        groups.push("a shader, function or struct".into());
         used.extend(TYPES);
         used.push("Ident");
     }

@@ -793,3 +793,34 @@ fn self_referential_macro_arguments_terminate() {
     let (_, diags) = parse_err(&src);
     assert!(diags.iter().any(|d| d.message.contains("too many tokens")), "{diags:#?}");
 }
+
+#[test]
+fn shader_kinds_are_contextual_names_as_in_osl() {
+    // `light`, `volume`, `surface`, ... are only special before a shader name.
+    assert_eq!(
+        st("float light = 1; volume = light * 2; surface(1);"),
+        "(decl float light=1) (= volume (* light 2)) (call surface 1)"
+    );
+    // Metadata may also follow the parameter list, as OSL's grammar allows.
+    let (_, tu) = parse_ok("surface plain (float k = 1) [[ string help = \"late\" ]] { }");
+    let Item::Shader(s) = &tu.items[0] else { panic!() };
+    assert_eq!(s.kind, ShaderKind::Surface);
+    assert_eq!(s.metadata.len(), 1);
+    assert_eq!(sexp(&s.metadata[0].value), "\"late\"");
+}
+
+#[test]
+fn function_parameters_take_no_defaults_or_metadata() {
+    let (sm, diags) =
+        parse_err("float f(float x = 1, float y [[ string help = \"h\" ]]) { return x; }\nshader s() {}");
+    let msgs: Vec<&str> = diags.iter().map(|d| d.message.as_str()).collect();
+    assert_eq!(
+        msgs,
+        vec![
+            "function parameter `x` cannot have a default value",
+            "function parameter `y` cannot have metadata"
+        ]
+    );
+    assert_eq!(sm.snippet(diags[0].primary_span()), "1");
+    assert_eq!(sm.snippet(diags[1].primary_span()), "string help = \"h\"");
+}
