@@ -362,7 +362,7 @@ fn syntax_error(e: &ParseError<Pos, Tok, ParseErr>, toks: &[PpToken]) -> Diagnos
 fn is_item_level(expected: &[String]) -> bool {
     expected_contains(expected, "struct")
         && expected_contains(expected, "void")
-        && !expected_contains(expected, "IntLit")
+        && !["IntLit", "output", ")", "}"].iter().any(|t| expected_contains(expected, t))
 }
 
 fn expected_contains(expected: &[String], tok: &str) -> bool {
