@@ -15,6 +15,15 @@
 //! several tokens gets the range between its first and last token, taken
 //! from the invocation sites when macro-expanded tokens are involved, so a
 //! node span always lies in one file with `lo <= hi` (see [`mk`]).
+//!
+//! Limits: brackets nest at most [`MAX_NESTING`] deep and one path of an
+//! expression holds at most [`MAX_CHAIN`] operators (likewise nested control
+//! statements), so the recursive passes after the parser (checker, drop of
+//! the tree) cannot overflow the stack; real shaders are far below both.
+//!
+//! The shader kinds (`shader volume surface ...`) are names, not keywords,
+//! as in OSL: a shader and a function share one production and the leading
+//! name decides ([`shader_or_function`]).
 
 use std::path::{Path, PathBuf};
 
@@ -93,7 +102,7 @@ fn action_error(errors: &mut Recovered, msg: String, span: Span) {
 /// (`[[ ]]` after the name or the parameter list) is accepted and ignored,
 /// as OSL does for user functions.
 #[allow(clippy::too_many_arguments)]
-pub(crate) fn shader_or_function(
+pub fn shader_or_function(
     errors: &mut Recovered,
     ty: ast::TypeSpec,
     name: ast::Ident,
@@ -149,7 +158,7 @@ pub(crate) fn shader_or_function(
     ast::Item::Function(ast::FunctionDecl { ret: ty, name, params: fparams, body, span })
 }
 
-pub(crate) fn for_stmt(
+pub fn for_stmt(
     head: (Option<Box<ast::Stmt>>, Option<ast::Expr>, Option<ast::Expr>),
     body: ast::Stmt,
     span: Span,
@@ -245,7 +254,7 @@ pub fn parse_tokens(
 pub const MAX_NESTING: usize = 256;
 /// Most operators on one path of an expression, and most nested
 /// control statements in one block.
-pub const MAX_CHAIN: usize = 4096;
+pub const MAX_CHAIN: usize = 1024;
 
 /// Rejects inputs whose syntax tree would be deep enough to overflow the
 /// stack of the recursive passes after the parser (the parser itself uses

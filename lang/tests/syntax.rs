@@ -824,3 +824,18 @@ fn function_parameters_take_no_defaults_or_metadata() {
     assert_eq!(sm.snippet(diags[0].primary_span()), "1");
     assert_eq!(sm.snippet(diags[1].primary_span()), "string help = \"h\"");
 }
+
+#[test]
+fn long_but_reasonable_expressions_and_tables_parse() {
+    // A 1000-term sum is deep but within the limit, and drops fine.
+    let sum = vec!["a"; 1000].join(" + ");
+    let (_, tu) = parse_ok(&format!("shader s() {{ x = {sum}; }}"));
+    assert_eq!(shader_body(&tu).len(), 1);
+    // A long table of negative numbers is flat, whatever its length.
+    let table: Vec<String> = (0..5000).map(|i| format!("-{i}.5")).collect();
+    let (_, tu) = parse_ok(&format!("shader s(float t[] = {{ {} }}) {{ }}", table.join(", ")));
+    let Item::Shader(s) = &tu.items[0] else { panic!() };
+    let Some(Expr { kind: ExprKind::InitList(items), .. }) = &s.params[0].default else { panic!() };
+    assert_eq!(items.len(), 5000);
+    assert_eq!(sexp(&items[4999]), "(neg 4999.5)");
+}
