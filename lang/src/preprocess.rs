@@ -599,8 +599,9 @@ impl<'a> Pp<'a> {
             if p.is_absolute() {
                 candidates.push(p.to_path_buf());
             } else {
-                if !angled {
-                    candidates.push(dir.map_or_else(|| p.to_path_buf(), |d| d.join(p)));
+                // Virtual and predefined files have no folder of their own.
+                if let (false, Some(d)) = (angled, dir) {
+                    candidates.push(d.join(p));
                 }
                 candidates.extend(self.opts.include_paths.iter().map(|d| d.join(p)));
             }
@@ -632,23 +633,23 @@ impl<'a> Pp<'a> {
                     if self.once.contains(&key) {
                         return;
                     }
-                    (n.clone(), key, text.clone(), Path::new(n).parent().map(Path::to_path_buf))
+                    (n.clone(), key, text.clone(), None)
                 }
                 None => {
                     let mut d = Diagnostic::error(format!("cannot find include file `{name}`"), full)
                         .with_label_text("not found");
                     let mut searched: Vec<String> = Vec::new();
-                    if !angled {
-                        searched.push(dir.map_or_else(
-                            || ".".to_string(),
-                            |d| {
-                                let s = d.to_string_lossy().into_owned();
-                                if s.is_empty() { ".".into() } else { s }
-                            },
-                        ));
+                    if let (false, Some(d)) = (angled, dir) {
+                        let s = d.to_string_lossy().into_owned();
+                        searched.push(if s.is_empty() { ".".into() } else { s });
                     }
+
                     searched.extend(self.opts.include_paths.iter().map(|p| p.to_string_lossy().into_owned()));
-                    d = d.with_note(format!("searched: {}", searched.join(", ")));
+                    d = if searched.is_empty() {
+                        d.with_note("no include folders were searched (the including file is not on disk)")
+                    } else {
+                        d.with_note(format!("searched: {}", searched.join(", ")))
+                    };
                     if searched.len() < 2 {
                         d = d.with_help("add the folder that holds it to the include paths (`-I DIR`)");
                     }

@@ -839,3 +839,18 @@ fn long_but_reasonable_expressions_and_tables_parse() {
     assert_eq!(items.len(), 5000);
     assert_eq!(sexp(&items[4999]), "(neg 4999.5)");
 }
+
+#[test]
+fn virtual_files_include_virtual_files_not_the_working_directory() {
+    let opts =
+        opts_with(&[("outer.h", "#include \"inner.h\"\n"), ("inner.h", "struct Inner { float a; };\n")]);
+    let (_, tu, diags) = parse_with("#include \"outer.h\"\nshader s() {}", &opts);
+    assert!(diags.is_empty());
+    assert_eq!(tu.unwrap().items.len(), 2);
+    // Cargo.toml exists in the working directory of tests, but a virtual
+    // file has no folder, so it is not found from there.
+    let opts = opts_with(&[("outer.h", "#include \"Cargo.toml\"\n")]);
+    let (_, _, diags) = parse_with("#include \"outer.h\"\nshader s() {}", &opts);
+    assert_eq!(diags.len(), 1);
+    assert_eq!(diags[0].message, "cannot find include file `Cargo.toml`");
+}
