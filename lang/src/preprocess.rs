@@ -19,7 +19,8 @@
 //! #elif #else #endif` with `defined X` / `defined(X)` and C integer
 //! constant expressions (64-bit, unknown identifiers are 0), `#pragma once`
 //! (other pragmas are ignored, as C does), `#error`, `#warning`, `#line`
-//! (accepted and ignored: spans already name the real place), and the null
+//! and `# N "file"` line markers (accepted and ignored: spans already name
+//! the real place), and the null
 //! directive `#`. `__FILE__` and `__LINE__` expand to the invocation's file
 //! and line. Predefined: `__OSL__`, `OSL_VERSION_MAJOR` (1),
 //! `OSL_VERSION_MINOR` (13), `OSL_VERSION_PATCH` (0), `OSL_VERSION` (11300)
@@ -441,6 +442,8 @@ impl<'a> Pp<'a> {
                 self.diags.push(d);
             }
             Some("line") => {}
+            // A `# 12 "file"` line marker from another preprocessor's output.
+            None if matches!(first.tok, Tok::IntLit(_)) => {}
             _ => {
                 let shown = self.sm.snippet(first.span).to_string();
                 self.diags.push(

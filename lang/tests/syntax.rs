@@ -854,3 +854,8 @@ fn virtual_files_include_virtual_files_not_the_working_directory() {
     assert_eq!(diags.len(), 1);
     assert_eq!(diags[0].message, "cannot find include file `Cargo.toml`");
 }
+
+#[test]
+fn line_directives_and_markers_are_accepted() {
+    assert_eq!(st("#line 40 \"gen.osl\"\n# 12 \"other.osl\" 2\n#\nx = 1;"), "(= x 1)");
+}
