@@ -2,11 +2,44 @@
 //! and its purity. The checker resolves calls against it, the interpreter
 //! and the JIT dispatch on it, so they cannot drift apart.
 //!
-//! (Skeleton: the checker work fills in the full standard library of
-//! DESIGN.md §2. The contract the other phases rely on is only
-//! [`BuiltinRef`], [`TABLE`], [`Builtin::name`] and
-//! [`Builtin::overloads`]; the concrete argument and result types of a call
-//! are the IR types of its argument and result expressions.)
+//! # Contract for the phases that execute builtins
+//!
+//! - A call is identified by a [`BuiltinRef`]: entry `builtin` of [`TABLE`]
+//!   and overload `overload` of that entry. [`BuiltinRef::name`] is the OSL
+//!   name; dispatch on the name plus the *concrete* types of the call, which
+//!   are the IR types of the argument expressions (for `out` parameters, the
+//!   type of the storage the pointer names) and of the result expression.
+//!   Generic overloads (`T`) are instantiated by the checker, so a `T` in a
+//!   signature is one concrete type per call, the same at every `T`.
+//! - [`Purity::Pure`] builtins without `out` parameters are lowered to
+//!   `ir::Expression::Builtin`; every other call is a
+//!   `ir::Statement::CallBuiltin` with pointers for `out` arguments and a
+//!   `CallResult` expression for the value (`None` for `void`).
+//! - Arguments have already been converted to the parameter types, except
+//!   for `?` and `...` positions, which keep the argument's own type.
+//! - Volume closures (`emission` ...) are not in this table: they lower to
+//!   `ir::Expression::Closure` (see [`CLOSURES`]). Type constructors with a
+//!   space name lower to calls of `transform`, `transformc` and `getmatrix`.
+//!
+//! # Signature mini-language (the strings in [`Overload`])
+//!
+//! - A type name: `int float color point vector normal matrix string void`.
+//! - `T`: a *gentype*, one of `float color point vector normal`; all `T` of
+//!   one overload (and its result) are the same type.
+//! - `X[]`: an array of `X` of any length (e.g. `float[]`, `T[]`).
+//! - `out X`: an output parameter (the argument must be an lvalue of
+//!   exactly that type, up to triple relabelling).
+//! - `?`: any type, taken as is (e.g. `getattribute`'s output value).
+//! - `X...` (last only): zero or more further arguments of type `X`;
+//!   `?...` takes any types (`printf`).
+//!
+//! Overloads that differ only in their result (`noise`, `texture3d`) are
+//! chosen by the type the context expects, as OSL does; without a context
+//! the first one listed (the `float` form) is used.
+//!
+//! Semantics follow OSL's `stdosl.h` and language specification; where
+//! Nimbus pins a choice (division by zero, `texture3d`'s default value,
+//! zero derivatives), it is stated at the entry.
 
 /// A resolved builtin call: entry `builtin` of [`TABLE`], overload
 /// `overload` of that entry.
@@ -23,13 +56,19 @@ impl BuiltinRef {
     pub fn name(self) -> &'static str {
         self.entry().name
     }
+    /// The signature pattern of this overload.
+    pub fn signature(self) -> &'static Overload {
+        &self.entry().overloads[self.overload as usize]
+    }
 }
 
 #[derive(Copy, Clone, Debug, PartialEq, Eq)]
 pub enum Purity {
-    /// No side effects: may be folded, deduplicated, or removed if unused.
+    /// No side effects and a value that depends only on the arguments: may
+    /// be folded, deduplicated, or removed if unused.
     Pure,
-    /// Writes to the log, reads renderer state, or has output arguments.
+    /// Writes to the log, reads renderer state (spaces, attributes, fields),
+    /// or has output arguments.
     Impure,
 }
 
@@ -46,4 +85,395 @@ pub struct Overload {
     pub ret: &'static str,
 }
 
-pub static TABLE: &[Builtin] = &[];
+impl Overload {
+    /// True if any parameter is `out`.
+    pub fn has_output(&self) -> bool {
+        self.params.iter().any(|p| p.starts_with("out "))
+    }
+}
+
+/// Looks up a builtin by name: its index in [`TABLE`].
+pub fn lookup(name: &str) -> Option<u16> {
+    TABLE.iter().position(|b| b.name == name).map(|i| i as u16)
+}
+
+/// The volume (and simple surface) closure primitives, with their OSL
+/// parameter types. They lower to `ir::Expression::Closure`.
+pub static CLOSURES: &[(&str, crate::ir::ClosureKind, &[&str])] = &[
+    ("emission", crate::ir::ClosureKind::Emission, &[]),
+    ("absorption", crate::ir::ClosureKind::Absorption, &[]),
+    ("henyey_greenstein", crate::ir::ClosureKind::HenyeyGreenstein, &["float"]),
+    ("isotropic", crate::ir::ClosureKind::Isotropic, &[]),
+    ("anisotropic_vdf", crate::ir::ClosureKind::AnisotropicVdf, &["color", "color", "float"]),
+    ("diffuse", crate::ir::ClosureKind::Diffuse, &["normal"]),
+];
+
+/// OSL functions and globals Nimbus does not support, with the help line
+/// its error shows. The checker reports "`name` is not supported in Nimbus
+/// volume shaders" for each, instead of "unknown function".
+pub static UNSUPPORTED: &[(&str, &str)] = &[
+    ("trace", "volume shaders cannot trace rays; the renderer's integrator does the light transport"),
+    ("getmessage", "message passing between shaders is not supported; connect layers instead"),
+    ("setmessage", "message passing between shaders is not supported; connect layers instead"),
+    ("raytype", "ray-type dependent shading is not supported; volumes shade every ray type the same"),
+    ("backfacing", "volumes have no facing; remove the test"),
+    ("Dx", "derivatives are not computed in Nimbus volume shaders"),
+    ("Dy", "derivatives are not computed in Nimbus volume shaders"),
+    ("Dz", "derivatives are not computed in Nimbus volume shaders"),
+    ("filterwidth", "derivatives are not computed in Nimbus volume shaders"),
+    ("area", "derivatives are not computed in Nimbus volume shaders"),
+    ("calculatenormal", "derivatives are not computed in Nimbus volume shaders"),
+    ("aastep", "derivatives are not computed in Nimbus volume shaders; use `step`"),
+    ("texture", "2D texture lookups are not supported; use `texture3d(fieldname, P)` for fields"),
+    ("environment", "environment lookups are not supported in volume shaders"),
+    ("gettextureinfo", "texture queries are not supported; use `getattribute`"),
+    ("pointcloud_search", "point clouds are not supported"),
+    ("pointcloud_get", "point clouds are not supported"),
+    ("pointcloud_write", "point clouds are not supported"),
+    ("dict_find", "dictionary lookups are not supported"),
+    ("dict_next", "dictionary lookups are not supported"),
+    ("dict_value", "dictionary lookups are not supported"),
+    ("regex_search", "regular expressions are not supported"),
+    ("regex_match", "regular expressions are not supported"),
+    ("surfacearea", "surface area is not defined for volumes"),
+    ("displace", "displacement is not supported in Nimbus"),
+    ("bump", "displacement is not supported in Nimbus"),
+];
+
+/// The help line for an unsupported OSL feature, if `name` is one.
+pub fn unsupported(name: &str) -> Option<&'static str> {
+    UNSUPPORTED.iter().find(|(n, _)| *n == name).map(|(_, h)| *h)
+}
+
+const fn pure(name: &'static str, overloads: &'static [Overload]) -> Builtin {
+    Builtin { name, purity: Purity::Pure, overloads }
+}
+const fn impure(name: &'static str, overloads: &'static [Overload]) -> Builtin {
+    Builtin { name, purity: Purity::Impure, overloads }
+}
+const fn o(params: &'static [&'static str], ret: &'static str) -> Overload {
+    Overload { params, ret }
+}
+
+/// `T f(T)`
+const T_T: &[Overload] = &[o(&["T"], "T")];
+/// `T f(T, T)`
+const TT_T: &[Overload] = &[o(&["T", "T"], "T")];
+/// `int f(int)`, `T f(T)`
+const I_I_T_T: &[Overload] = &[o(&["int"], "int"), o(&["T"], "T")];
+/// `int f(float)` (classification)
+const F_I: &[Overload] = &[o(&["float"], "int")];
+/// `float f(float)`
+const F_F: &[Overload] = &[o(&["float"], "float")];
+
+/// The result-polymorphic forms of the Perlin-family noises: `noise(p)`,
+/// `noise(p, t)` in 1-4D, float or triple results, plus the string-kind
+/// forms `noise("perlin", ...)`.
+const NOISE: &[Overload] = &[
+    o(&["float"], "float"),
+    o(&["float", "float"], "float"),
+    o(&["point"], "float"),
+    o(&["point", "float"], "float"),
+    o(&["float"], "color"),
+    o(&["float", "float"], "color"),
+    o(&["point"], "color"),
+    o(&["point", "float"], "color"),
+    o(&["float"], "vector"),
+    o(&["float", "float"], "vector"),
+    o(&["point"], "vector"),
+    o(&["point", "float"], "vector"),
+    o(&["float"], "point"),
+    o(&["float", "float"], "point"),
+    o(&["point"], "point"),
+    o(&["point", "float"], "point"),
+];
+
+/// `noise("kind", ...)`: the generic noise with a kind name (`"perlin"`,
+/// `"uperlin"`, `"cell"`, `"hash"`, `"simplex"`, `"usimplex"`, `"gabor"` is
+/// rejected at run time).
+const NOISE_NAMED: &[Overload] = &[
+    o(&["float"], "float"),
+    o(&["float", "float"], "float"),
+    o(&["point"], "float"),
+    o(&["point", "float"], "float"),
+    o(&["float"], "color"),
+    o(&["float", "float"], "color"),
+    o(&["point"], "color"),
+    o(&["point", "float"], "color"),
+    o(&["float"], "vector"),
+    o(&["float", "float"], "vector"),
+    o(&["point"], "vector"),
+    o(&["point", "float"], "vector"),
+    o(&["float"], "point"),
+    o(&["float", "float"], "point"),
+    o(&["point"], "point"),
+    o(&["point", "float"], "point"),
+    o(&["string", "float"], "float"),
+    o(&["string", "float", "float"], "float"),
+    o(&["string", "point"], "float"),
+    o(&["string", "point", "float"], "float"),
+    o(&["string", "float"], "color"),
+    o(&["string", "float", "float"], "color"),
+    o(&["string", "point"], "color"),
+    o(&["string", "point", "float"], "color"),
+    o(&["string", "float"], "vector"),
+    o(&["string", "float", "float"], "vector"),
+    o(&["string", "point"], "vector"),
+    o(&["string", "point", "float"], "vector"),
+    o(&["string", "float"], "point"),
+    o(&["string", "float", "float"], "point"),
+    o(&["string", "point"], "point"),
+    o(&["string", "point", "float"], "point"),
+];
+
+/// Periodic noises: `pnoise(x, px)`, `pnoise(x, y, px, py)`,
+/// `pnoise(p, pp)`, `pnoise(p, t, pp, tp)`, and `pnoise("kind", ...)`.
+const PNOISE: &[Overload] = &[
+    o(&["float", "float"], "float"),
+    o(&["float", "float", "float", "float"], "float"),
+    o(&["point", "point"], "float"),
+    o(&["point", "float", "point", "float"], "float"),
+    o(&["float", "float"], "color"),
+    o(&["float", "float", "float", "float"], "color"),
+    o(&["point", "point"], "color"),
+    o(&["point", "float", "point", "float"], "color"),
+    o(&["float", "float"], "vector"),
+    o(&["float", "float", "float", "float"], "vector"),
+    o(&["point", "point"], "vector"),
+    o(&["point", "float", "point", "float"], "vector"),
+    o(&["float", "float"], "point"),
+    o(&["float", "float", "float", "float"], "point"),
+    o(&["point", "point"], "point"),
+    o(&["point", "float", "point", "float"], "point"),
+    o(&["string", "float", "float"], "float"),
+    o(&["string", "float", "float", "float", "float"], "float"),
+    o(&["string", "point", "point"], "float"),
+    o(&["string", "point", "float", "point", "float"], "float"),
+    o(&["string", "float", "float"], "color"),
+    o(&["string", "float", "float", "float", "float"], "color"),
+    o(&["string", "point", "point"], "color"),
+    o(&["string", "point", "float", "point", "float"], "color"),
+    o(&["string", "float", "float"], "vector"),
+    o(&["string", "float", "float", "float", "float"], "vector"),
+    o(&["string", "point", "point"], "vector"),
+    o(&["string", "point", "float", "point", "float"], "vector"),
+    o(&["string", "float", "float"], "point"),
+    o(&["string", "float", "float", "float", "float"], "point"),
+    o(&["string", "point", "point"], "point"),
+    o(&["string", "point", "float", "point", "float"], "point"),
+];
+
+/// `spline(basis, x, knots...)`, `spline(basis, x, T knots[])`,
+/// `spline(basis, x, int nknots, T knots[])`; bases `"catmull-rom"`,
+/// `"bezier"`, `"bspline"`, `"hermite"`, `"linear"`, `"constant"`.
+const SPLINE: &[Overload] = &[
+    o(&["string", "float", "T[]"], "T"),
+    o(&["string", "float", "int", "T[]"], "T"),
+    o(&["string", "float", "T", "T..."], "T"),
+];
+
+const SPLINEINVERSE: &[Overload] = &[
+    o(&["string", "float", "float[]"], "float"),
+    o(&["string", "float", "int", "float[]"], "float"),
+    o(&["string", "float", "float", "float..."], "float"),
+];
+
+/// `transform` in all of OSL's forms, for points, vectors and normals.
+const TRANSFORM: &[Overload] = &[
+    o(&["string", "point"], "point"),
+    o(&["string", "vector"], "vector"),
+    o(&["string", "normal"], "normal"),
+    o(&["string", "string", "point"], "point"),
+    o(&["string", "string", "vector"], "vector"),
+    o(&["string", "string", "normal"], "normal"),
+    o(&["matrix", "point"], "point"),
+    o(&["matrix", "vector"], "vector"),
+    o(&["matrix", "normal"], "normal"),
+];
+
+/// The standard library (DESIGN.md §2), in OSL's `stdosl.h` order of topics.
+pub static TABLE: &[Builtin] = &[
+    // --- math: trigonometry and exponentials (gentype, component-wise) ---
+    pure("sin", T_T),
+    pure("cos", T_T),
+    pure("tan", T_T),
+    pure("asin", T_T),
+    pure("acos", T_T),
+    pure("atan", T_T),
+    pure("atan2", TT_T),
+    pure("sinh", T_T),
+    pure("cosh", T_T),
+    pure("tanh", T_T),
+    pure("pow", &[o(&["T", "T"], "T"), o(&["T", "float"], "T")]),
+    pure("exp", T_T),
+    pure("exp2", T_T),
+    pure("expm1", T_T),
+    pure("log", &[o(&["T"], "T"), o(&["T", "float"], "T")]),
+    pure("log2", T_T),
+    pure("log10", T_T),
+    pure("logb", T_T),
+    pure("sqrt", T_T),
+    pure("inversesqrt", T_T),
+    pure("cbrt", T_T),
+    pure("radians", T_T),
+    pure("degrees", T_T),
+    pure("hypot", &[o(&["float", "float"], "float"), o(&["float", "float", "float"], "float")]),
+    pure("erf", F_F),
+    pure("erfc", F_F),
+    // `sincos(x, out s, out c)`
+    impure("sincos", &[o(&["T", "out T", "out T"], "void")]),
+    // --- math: rounding, sign, ranges ---
+    pure("abs", I_I_T_T),
+    pure("fabs", I_I_T_T),
+    pure("sign", I_I_T_T),
+    pure("floor", T_T),
+    pure("ceil", T_T),
+    pure("round", T_T),
+    pure("trunc", T_T),
+    // C's fmod (sign of a), 0 when b == 0.
+    pure("fmod", &[o(&["int", "int"], "int"), o(&["T", "T"], "T"), o(&["T", "float"], "T")]),
+    // a - b * floor(a / b), 0 when b == 0.
+    pure("mod", &[o(&["int", "int"], "int"), o(&["T", "T"], "T"), o(&["T", "float"], "T")]),
+    pure("min", &[o(&["int", "int"], "int"), o(&["T", "T"], "T")]),
+    pure("max", &[o(&["int", "int"], "int"), o(&["T", "T"], "T")]),
+    pure("clamp", &[o(&["int", "int", "int"], "int"), o(&["T", "T", "T"], "T")]),
+    pure("mix", &[o(&["T", "T", "T"], "T"), o(&["T", "T", "float"], "T")]),
+    // `select(a, b, cond)`: cond != 0 ? b : a, component-wise for triples.
+    pure("select", &[o(&["int", "int", "int"], "int"), o(&["T", "T", "int"], "T"), o(&["T", "T", "T"], "T")]),
+    pure("step", &[o(&["T", "T"], "T"), o(&["float", "T"], "T")]),
+    pure("smoothstep", &[o(&["T", "T", "T"], "T"), o(&["float", "float", "T"], "T")]),
+    pure("linearstep", &[o(&["T", "T", "T"], "T"), o(&["float", "float", "T"], "T")]),
+    pure("smooth_linearstep", &[o(&["T", "T", "T", "T"], "T"), o(&["float", "float", "T", "float"], "T")]),
+    pure("isnan", F_I),
+    pure("isinf", F_I),
+    pure("isfinite", F_I),
+    // --- geometry ---
+    pure("dot", &[o(&["vector", "vector"], "float")]),
+    pure("cross", &[o(&["vector", "vector"], "vector")]),
+    pure("length", &[o(&["vector"], "float")]),
+    // distance(a, b); distance(a, b, q): from q to the segment a-b.
+    pure("distance", &[o(&["point", "point"], "float"), o(&["point", "point", "point"], "float")]),
+    pure("normalize", &[o(&["vector"], "vector"), o(&["normal"], "normal")]),
+    pure("faceforward", &[o(&["normal", "vector", "normal"], "normal"), o(&["normal", "vector"], "normal")]),
+    pure("reflect", &[o(&["vector", "normal"], "vector")]),
+    pure("refract", &[o(&["vector", "normal", "float"], "vector")]),
+    // rotate(p, angle, a, b): about the axis through a and b;
+    // rotate(p, angle, axis): about an axis through the origin.
+    pure(
+        "rotate",
+        &[o(&["point", "float", "point", "point"], "point"), o(&["point", "float", "vector"], "point")],
+    ),
+    impure("transform", TRANSFORM),
+    // transformu("units", x) / transformu("from", "to", x): length units.
+    impure("transformu", &[o(&["string", "float"], "float"), o(&["string", "string", "float"], "float")]),
+    pure("determinant", &[o(&["matrix"], "float")]),
+    pure("transpose", &[o(&["matrix"], "matrix")]),
+    pure("inverse", &[o(&["matrix"], "matrix")]),
+    // getmatrix(from, to, out M): 1 if both spaces are known, else 0 and M
+    // is the identity. `matrix(from, to)` lowers to it.
+    impure("getmatrix", &[o(&["string", "string", "out matrix"], "int")]),
+    // --- color ---
+    pure("luminance", &[o(&["color"], "float")]),
+    // Planckian radiator at temperature T (Kelvin), OSL's normalization.
+    pure("blackbody", &[o(&["float"], "color")]),
+    // The visible colour of a wavelength in nm.
+    pure("wavelength_color", &[o(&["float"], "color")]),
+    // Color space conversions: "rgb" "RGB" "hsv" "hsl" "YIQ" "XYZ" "xyY"
+    // (pure: the spaces are fixed, not renderer state).
+    pure("transformc", &[o(&["string", "color"], "color"), o(&["string", "string", "color"], "color")]),
+    // --- patterns ---
+    pure("noise", NOISE_NAMED),
+    pure("snoise", NOISE),
+    pure("pnoise", PNOISE),
+    pure("psnoise", PNOISE),
+    pure("cellnoise", NOISE),
+    pure("hashnoise", NOISE),
+    pure("spline", SPLINE),
+    pure("splineinverse", SPLINEINVERSE),
+    // --- strings ---
+    pure("concat", &[o(&["string..."], "string")]),
+    pure("strlen", &[o(&["string"], "int")]),
+    pure("startswith", &[o(&["string", "string"], "int")]),
+    pure("endswith", &[o(&["string", "string"], "int")]),
+    pure("substr", &[o(&["string", "int", "int"], "string"), o(&["string", "int"], "string")]),
+    pure("stoi", &[o(&["string"], "int")]),
+    pure("stof", &[o(&["string"], "float")]),
+    pure("hash", &[o(&["string"], "int"), o(&["int"], "int"), o(&["float"], "int"), o(&["point"], "int")]),
+    pure("format", &[o(&["string", "?..."], "string")]),
+    // --- fields, attributes, messages to the log ---
+    // texture3d(fieldname, p): the field sampled at p (world space), 0 if
+    // there is no such field; texture3d(fieldname, p, default): `default`
+    // if there is no such field.
+    impure(
+        "texture3d",
+        &[
+            o(&["string", "point"], "float"),
+            o(&["string", "point"], "color"),
+            o(&["string", "point"], "vector"),
+            o(&["string", "point", "T"], "T"),
+        ],
+    ),
+    // getattribute(name, out value), getattribute(object, name, out value):
+    // 1 if found (and the type matches), else 0 with the value unchanged.
+    impure("getattribute", &[o(&["string", "out ?"], "int"), o(&["string", "string", "out ?"], "int")]),
+    impure("printf", &[o(&["string", "?..."], "void")]),
+    impure("warning", &[o(&["string", "?..."], "void")]),
+    impure("error", &[o(&["string", "?..."], "void")]),
+    // isconnected(param): 1 if the parameter is connected, 2 if it is an
+    // output connected downstream; folded when the group is linked.
+    impure("isconnected", &[o(&["?"], "int")]),
+    pure("arraylength", &[o(&["?"], "int")]),
+];
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const TYPES: &[&str] =
+        &["int", "float", "color", "point", "vector", "normal", "matrix", "string", "void", "T", "?"];
+
+    fn well_formed(pattern: &str, is_ret: bool) -> bool {
+        let p = pattern.strip_prefix("out ").unwrap_or(pattern);
+        let p = p.strip_suffix("...").unwrap_or(p);
+        let p = p.strip_suffix("[]").unwrap_or(p);
+        TYPES.contains(&p) && (!is_ret || (p == pattern && p != "?"))
+    }
+
+    #[test]
+    fn every_signature_is_well_formed_and_names_are_unique() {
+        let mut names: Vec<&str> = TABLE.iter().map(|b| b.name).collect();
+        names.sort();
+        names.dedup();
+        assert_eq!(names.len(), TABLE.len(), "duplicate builtin names");
+        for b in TABLE {
+            assert!(!b.overloads.is_empty(), "{} has no overloads", b.name);
+            for ov in b.overloads {
+                assert!(well_formed(ov.ret, true), "{}: bad result {}", b.name, ov.ret);
+                for (i, p) in ov.params.iter().enumerate() {
+                    assert!(well_formed(p, false), "{}: bad param {p}", b.name);
+                    if p.ends_with("...") {
+                        assert_eq!(i + 1, ov.params.len(), "{}: variadic must be last", b.name);
+                    }
+                }
+                if ov.has_output() {
+                    assert_eq!(b.purity, Purity::Impure, "{} has outputs but is pure", b.name);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn unsupported_and_closures_do_not_shadow_builtins() {
+        for (n, _) in UNSUPPORTED {
+            assert!(lookup(n).is_none(), "{n} is both supported and unsupported");
+        }
+        for (n, _, _) in CLOSURES {
+            assert!(lookup(n).is_none(), "{n} is both a closure and a builtin");
+        }
+        assert!(unsupported("trace").is_some());
+        assert_eq!(
+            BuiltinRef { builtin: lookup("mix").unwrap(), overload: 1 }.signature().params[2],
+            "float"
+        );
+    }
+}
