@@ -179,19 +179,9 @@ impl<'c, 'a> Lower<'c, 'a> {
     }
 
     /// Declares a name in the innermost scope; a second declaration in the
-    /// same scope is an error (shadowing an outer scope is allowed, as in
-    /// C and OSL).
+    /// same scope is an error (shadowing an outer scope, or a global such
+    /// as `u`, is allowed, as in C and OSL).
     pub fn declare(&mut self, name: &ast::Ident, b: Binding) -> bool {
-        if ir::Global::from_name(&name.name).is_some() {
-            self.error(
-                Diagnostic::error(
-                    format!("`{}` is a shader global and cannot be redeclared", name.name),
-                    name.span,
-                )
-                .with_label_text("global name"),
-            );
-            return false;
-        }
         let n = self.scopes.len() - 1;
         if let Some(prev) = self.scopes[n].get(&name.name) {
             let first = match prev {
@@ -486,7 +476,11 @@ impl Lower<'_, '_> {
             None => false,
         };
         let block = self.end_block();
-        let default_value = consts::eval_typed(default).and_then(|(l, t)| consts::convert(l, t, ty));
+        let default_value = if ty == Type::CLOSURE {
+            matches!(default.kind, ast::ExprKind::IntLit(0)).then_some(ir::Literal::NullClosure)
+        } else {
+            consts::eval_typed(default).and_then(|(l, t)| consts::convert(l, t, ty))
+        };
         self.f.arguments.push(ir::Argument {
             name: p.name.name.clone(),
             ty,
