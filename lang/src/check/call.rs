@@ -357,7 +357,7 @@ impl Lower<'_, '_> {
             for s in sigs {
                 d = d.with_note(format!("candidate: {s}"));
             }
-            self.error(d);
+            self.error(gentype_note(d, sigs));
             return;
         }
         if let Some(i) = vals.iter().position(|v| v.ty.base == BaseType::Closure) {
@@ -376,7 +376,7 @@ impl Lower<'_, '_> {
         for s in sigs {
             d = d.with_note(format!("candidate: {s}"));
         }
-        self.error(d);
+        self.error(gentype_note(d, sigs));
     }
 
     /// Lowers the arguments of a resolved call: values converted to the
@@ -769,6 +769,15 @@ impl Lower<'_, '_> {
             Type::MATRIX,
             span,
         ))
+    }
+}
+
+/// Explains `T` when a listed builtin signature is generic.
+fn gentype_note(d: Diagnostic, sigs: &[String]) -> Diagnostic {
+    if sigs.iter().any(|s| s.split(|c: char| !c.is_alphanumeric()).any(|w| w == "T")) {
+        d.with_note("`T` is any one of float, color, point, vector, normal")
+    } else {
+        d
     }
 }
 

@@ -108,6 +108,8 @@ pub(crate) struct Checker<'a> {
     pub instances: HashMap<(usize, Vec<u32>), Handle<ir::Function>>,
     /// Declarations whose bodies are being lowered (to detect recursion).
     pub in_progress: Vec<usize>,
+    /// Instances whose lowering reported errors (not retried per call).
+    pub failed: std::collections::HashSet<(usize, Vec<u32>)>,
 }
 
 impl<'a> Checker<'a> {
@@ -121,6 +123,7 @@ impl<'a> Checker<'a> {
             fn_decls: Vec::new(),
             instances: HashMap::new(),
             in_progress: Vec::new(),
+            failed: Default::default(),
         }
     }
 
@@ -369,7 +372,7 @@ impl<'a> Checker<'a> {
         if let Some(h) = self.instances.get(&key) {
             return Some(*h);
         }
-        if self.in_progress.contains(&uf.decl) {
+        if self.in_progress.contains(&uf.decl) || self.failed.contains(&key) {
             return None;
         }
         self.in_progress.push(uf.decl);
@@ -378,10 +381,13 @@ impl<'a> Checker<'a> {
         let func = func::lower_user_function(self, decl, uf, lens);
         self.in_progress.pop();
         let errors_after = self.diags.iter().filter(|d| d.is_error()).count();
-        let func = func?;
-        if errors_after > errors_before {
-            return None;
-        }
+        let func = match func {
+            Some(f) if errors_after == errors_before => f,
+            _ => {
+                self.failed.insert(key);
+                return None;
+            }
+        };
         let h = self.module.functions.append(func, decl.span);
         self.instances.insert(key, h);
         Some(h)
