@@ -537,3 +537,133 @@ fn return_and_exit_end_the_shader() {
     let n = stmts(shader(&m)).into_iter().filter(|s| matches!(s, Statement::Return { value: None })).count();
     assert_eq!(n, 2);
 }
+
+/// Random token-level mutations of real shaders and of the error cases:
+/// checking never panics, and every module it accepts satisfies the IR
+/// invariants (emits, operand order, complete types). 4000 cases,
+/// deterministic (fixed seed).
+#[test]
+fn mutated_programs_never_panic_and_accepted_ones_are_well_formed() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let mut corpus = Vec::new();
+    for dir in [root.join("../shaders/lib"), root.join("tests/errors/check")] {
+        for e in std::fs::read_dir(&dir).unwrap() {
+            let p = e.unwrap().path();
+            if p.extension().and_then(|e| e.to_str()) == Some("osl") {
+                corpus.push(std::fs::read_to_string(&p).unwrap());
+            }
+        }
+    }
+    corpus.sort();
+    const VOCAB: &[&str] = &[
+        "float",
+        "int",
+        "color",
+        "point",
+        "vector",
+        "normal",
+        "matrix",
+        "string",
+        "closure color",
+        "output",
+        "if",
+        "else",
+        "for",
+        "while",
+        "do",
+        "break",
+        "continue",
+        "return",
+        "Ci",
+        "P",
+        "u",
+        "emission()",
+        "isotropic()",
+        "0",
+        "1",
+        "2.5",
+        "-",
+        "+",
+        "*",
+        "/",
+        "%",
+        "=",
+        "+=",
+        "==",
+        "&&",
+        "||",
+        "?",
+        ":",
+        "(",
+        ")",
+        "{",
+        "}",
+        "[",
+        "]",
+        ";",
+        ",",
+        ".",
+        "x",
+        "noise",
+        "mix",
+        "\"world\"",
+        "struct",
+        "shader",
+        "volume",
+        "++",
+        "!",
+        "<",
+        ">>",
+    ];
+    let mut state: u64 = 0x9E37_79B9_7F4A_7C15;
+    let mut rnd = move |n: usize| {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        (state % n as u64) as usize
+    };
+    let (mut accepted, mut parsed) = (0, 0);
+    for case in 0..4000 {
+        let src = &corpus[case % corpus.len()];
+        let mut words: Vec<String> =
+            src.split_inclusive(|c: char| !c.is_alphanumeric() && c != '_').map(String::from).collect();
+        for _ in 0..1 + rnd(3) {
+            if words.is_empty() {
+                break;
+            }
+            let i = rnd(words.len());
+            match rnd(4) {
+                0 => {
+                    words.remove(i);
+                }
+                1 => {
+                    let w = words[i].clone();
+                    words.insert(i, w);
+                }
+                2 => {
+                    let j = rnd(words.len());
+                    words.swap(i, j);
+                }
+                _ => words[i] = format!(" {} ", VOCAB[rnd(VOCAB.len())]),
+            }
+        }
+        let text: String = words.concat();
+        let mut sm = SourceMap::new();
+        let dir = root.join("../shaders/lib");
+        let opts = FrontEndOptions { include_paths: vec![dir], ..Default::default() };
+        let (unit, _) = parse_str(&mut sm, "fuzz.osl", &text, &opts);
+        let Some(unit) = unit else { continue };
+        parsed += 1;
+        let (m, diags) = check(&unit);
+        match m {
+            Some(m) => {
+                accepted += 1;
+                assert!(!diags.iter().any(|d| d.is_error()));
+                all_well_formed(&m);
+            }
+            None => assert!(diags.iter().any(|d| d.is_error()), "rejected without an error:\n{text}"),
+        }
+    }
+    // The mutations must exercise both paths, or the test proves nothing.
+    assert!(parsed > 500 && accepted > 100, "parsed {parsed}, accepted {accepted}");
+}

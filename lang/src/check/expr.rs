@@ -456,7 +456,7 @@ impl Lower<'_, '_> {
         } else {
             conv::arith_common(va.ty, vb.ty)
         };
-        let Some(t) = t else {
+        let Some(t) = t.filter(|t| *t != Type::VOID) else {
             let (x, y) = (self.tname(va.ty), self.tname(vb.ty));
             self.error(
                 Diagnostic::error(

@@ -59,9 +59,6 @@ pub struct Lower<'c, 'a> {
     pub loop_depth: u32,
     pub ctx: Ctx,
     pub returns: u32,
-    /// Shader only: the argument whose default is being lowered (params
-    /// at and after it are not yet visible).
-    pub visible_args: Option<u32>,
 }
 
 impl<'c, 'a> Lower<'c, 'a> {
@@ -76,7 +73,6 @@ impl<'c, 'a> Lower<'c, 'a> {
             loop_depth: 0,
             ctx,
             returns: 0,
-            visible_args: None,
         }
     }
 
@@ -359,7 +355,6 @@ pub fn lower_shader(ck: &mut Checker<'_>, s: &ast::ShaderDecl) -> Option<ir::Fun
     for (i, p) in s.params.iter().enumerate() {
         lw.shader_param(i as u32, p);
     }
-    lw.visible_args = None;
     lw.push_scope();
     for st in &s.body.stmts {
         lw.stmt(st);
@@ -437,7 +432,6 @@ impl Lower<'_, '_> {
             let n = match &default.kind {
                 ast::ExprKind::InitList(items) => items.len() as u32,
                 _ => {
-                    self.visible_args = Some(index);
                     let v = self.expr_probe_type(default);
                     match v.and_then(|t| t.array) {
                         Some(n) => n,
@@ -464,8 +458,8 @@ impl Lower<'_, '_> {
             ty = Some(Type::array_of(base, n));
         }
         let Some(ty) = ty else { return };
-        // The default block: may read earlier parameters only.
-        self.visible_args = Some(index);
+        // The default block: may read earlier parameters only (a parameter
+        // enters the scope after its own default).
         self.begin_block();
         let ptr = self.add(Expression::Argument(index), ty, p.name.span, true);
         let ok = match self.coerce_expr(default, ty, "default value") {
@@ -491,7 +485,6 @@ impl Lower<'_, '_> {
             metadata: md,
             span: p.span,
         });
-        self.visible_args = None;
         self.declare(&p.name, Binding::Arg { index, ty, writable: p.is_output, span: p.name.span });
     }
 }
