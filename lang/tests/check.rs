@@ -12,7 +12,9 @@ use nimbus_lang::types::Type;
 /// Parses and checks `src`; panics with the rendered diagnostics on error.
 fn lower(src: &str) -> Module {
     let mut sm = SourceMap::new();
-    let (unit, diags) = parse_str(&mut sm, "test.osl", src, &FrontEndOptions::default());
+    let lib = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../shaders/lib");
+    let opts = FrontEndOptions { include_paths: vec![lib], ..Default::default() };
+    let (unit, diags) = parse_str(&mut sm, "test.osl", src, &opts);
     let unit = unit.unwrap_or_else(|| panic!("parse failed:\n{}", report::render(&diags, &sm, false)));
     let (m, diags) = check(&unit);
     m.unwrap_or_else(|| panic!("check failed:\n{}", report::render(&diags, &sm, false)))
@@ -666,4 +668,65 @@ fn mutated_programs_never_panic_and_accepted_ones_are_well_formed() {
     }
     // The mutations must exercise both paths, or the test proves nothing.
     assert!(parsed > 500 && accepted > 100, "parsed {parsed}, accepted {accepted}");
+}
+
+/// Shaders in the style TDs write (OSL idioms the subset must accept).
+#[test]
+fn realistic_td_shaders_check() {
+    let smoke = r#"
+#include "stdosl.h"
+float fbm(point p, int octaves, float lacunarity, float gain) {
+    float sum = 0, amp = 1;
+    point pp = p;
+    for (int i = 0; i < octaves; i++) {
+        sum += amp * snoise(pp);
+        amp *= gain;
+        pp *= lacunarity;
+    }
+    return sum;
+}
+volume smoke(float density = 1 [[ float min = 0, float max = 10, string help = "scale" ]],
+             color scatter = color(0.8), float anisotropy = 0.0,
+             string field = "density", float knots[] = { 0, 0, 0.5, 1, 1 },
+             output float out_density = 0)
+{
+    point Pobj = transform("object", P);
+    float d = density * max(0, fbm(Pobj, 5, 2.0, 0.5));
+    d *= texture3d(field, P);
+    out_density = d;
+    float k = spline("catmull-rom", clamp(d, 0, 1), knots);
+    color ramp = spline("linear", k, color(0), color(1, 0.5, 0), color(1));
+    color fire = blackbody(1500 + 2000 * k) * 0.001;
+    if (d > 0.001 && !isnan(d)) {
+        Ci = d * scatter * henyey_greenstein(anisotropy) + d * (1 - scatter) * absorption()
+           + (ramp + fire) * emission();
+    } else {
+        Ci = 0;
+    }
+}
+"#;
+    let m = lower(smoke);
+    all_well_formed(&m);
+    assert_eq!(shader(&m).arguments[4].ty.array, Some(5));
+    let surf = r#"
+#include "stdosl.h"
+surface plastic(color Kd = 0.8, float angle = M_PI / 4, output color out_c = 0) {
+    normal n = normalize(N);
+    vector i = -normalize(I);
+    float c = abs(dot(n, i));
+    matrix r = matrix("object", "world");
+    point q = transform(r, P);
+    float s, co;
+    sincos(angle, s, co);
+    int cell = int(floor(cellnoise(q * 4) * 8));
+    string label = format("cell %d", cell);
+    if (label == "cell 3" || startswith(label, "cell 1"))
+        out_c = color(1, 0, 0);
+    else
+        out_c = Kd * c * luminance(Kd) + vector(s, co, 0);
+    Ci = Kd * diffuse(n) + 0.1 * emission();
+}
+"#;
+    let m = lower(surf);
+    all_well_formed(&m);
 }
