@@ -17,6 +17,10 @@
 //!   `CallResult` expression for the value (`None` for `void`).
 //! - Arguments have already been converted to the parameter types, except
 //!   for `?` and `...` positions, which keep the argument's own type.
+//! - `isconnected(param)` is the one call whose argument is a pointer
+//!   although it is not `out`: the `Argument` expression of the shader
+//!   parameter, so the group linker knows which parameter is meant.
+//!   `arraylength(a)` is folded by the checker to an int literal.
 //! - Volume closures (`emission` ...) are not in this table: they lower to
 //!   `ir::Expression::Closure` (see [`CLOSURES`]). Type constructors with a
 //!   space name lower to calls of `transform`, `transformc` and `getmatrix`.

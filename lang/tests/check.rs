@@ -730,3 +730,19 @@ surface plastic(color Kd = 0.8, float angle = M_PI / 4, output color out_c = 0) 
     let m = lower(surf);
     all_well_formed(&m);
 }
+
+#[test]
+fn closures_pass_through_user_functions() {
+    let m = lower(
+        "closure color tint(closure color c, color w) { return c * w; } \
+         void add_glow(output closure color c, float k) { c += k * emission(); } \
+         volume v() { closure color c = tint(isotropic(), color(0.5)); add_glow(c, 2); Ci = c; }",
+    );
+    all_well_formed(&m);
+    let f = shader(&m);
+    let calls = stmts(f).into_iter().filter(|s| matches!(s, Statement::Call { .. })).count();
+    assert_eq!(calls, 2);
+    let tint = m.functions.iter().map(|(_, f)| f).find(|f| f.name == "tint").unwrap();
+    assert_eq!(tint.result, Type::CLOSURE);
+    assert!(find(tint, |e| matches!(e, Expression::ClosureMul { .. })).is_some());
+}

@@ -130,7 +130,7 @@ fn score(c: &Cand, args: &[Val]) -> Option<u32> {
             Some(p) => *p,
             None => (c.variadic?, false),
         };
-        if a.ty.base == BaseType::Closure || a.ty.base == BaseType::Void {
+        if a.ty.base == BaseType::Void || (a.ty.base == BaseType::Closure && slot == Slot::Any) {
             return None;
         }
         let r = slot_rank(slot, a.ty)?;
