@@ -117,7 +117,12 @@ fn finish(
     diags: &mut Vec<Diagnostic>,
 ) -> (Option<ast::TranslationUnit>, Vec<Diagnostic>) {
     let Some(toks) = toks else { return (None, std::mem::take(diags)) };
-    let tu = parse_tokens(sm, &toks, diags);
+    let pp_failed = diags.iter().any(|d| d.is_error());
+    let mut syntax = Vec::new();
+    let tu = parse_tokens(sm, &toks, &mut syntax);
+    // After a preprocessing error (an unterminated comment or macro call
+    // swallowed the rest), "found end of file" only repeats it.
+    diags.extend(syntax.into_iter().filter(|d| !(pp_failed && d.message.ends_with("found end of file"))));
     let ok = !diags.iter().any(|d| d.is_error());
     (if ok { tu } else { None }, std::mem::take(diags))
 }
@@ -128,6 +133,10 @@ pub fn parse_tokens(
     toks: &[PpToken],
     diags: &mut Vec<Diagnostic>,
 ) -> Option<ast::TranslationUnit> {
+    if let Some(d) = check_nesting(toks) {
+        diags.push(d);
+        return None;
+    }
     let triples = toks.iter().enumerate().map(|(i, t)| {
         let site_file = sm.file_of(t.site.lo).map_or(u32::MAX, |f| f.0);
         let l = Pos { idx: i as u32, pos: t.span.lo, site: t.site.lo, site_file };
@@ -136,16 +145,90 @@ pub fn parse_tokens(
     });
     let mut recovered: Vec<ErrorRecovery<Pos, Tok, ParseErr>> = Vec::new();
     let result = grammar::TranslationUnitParser::new().parse(&mut recovered, triples);
-    for e in recovered {
-        diags.push(syntax_error(&e.error, toks));
-    }
-    match result {
+    let mut errors: Vec<ParseError<Pos, Tok, ParseErr>> = recovered.into_iter().map(|e| e.error).collect();
+    let tu = match result {
         Ok(tu) => Some(tu),
         Err(e) => {
-            diags.push(syntax_error(&e, toks));
+            errors.push(e);
             None
         }
+    };
+    for (k, e) in errors.iter().enumerate() {
+        // After an earlier error, a stray `}` at the top level is almost
+        // always the end of the body that recovery already left: skip it.
+        let cascade = k > 0
+            && matches!(e, ParseError::UnrecognizedToken { token: (_, Tok::RBrace, _), expected }
+                if expected_contains(expected, "shader"));
+        // A stand-in for a malformed literal was reported by the lexer.
+        let at_stand_in = matches!(e, ParseError::UnrecognizedToken { token: (l, _, _), .. }
+            if toks.get(l.idx as usize).is_some_and(|t| t.stand_in));
+        if at_stand_in {
+            continue;
+        }
+        if !cascade {
+            diags.push(syntax_error(e, toks));
+        }
     }
+    tu
+}
+
+/// Deepest nesting of brackets the parser accepts.
+pub const MAX_NESTING: usize = 256;
+/// Most operators on one path of an expression, and most nested
+/// control statements in one block.
+pub const MAX_CHAIN: usize = 4096;
+
+/// Rejects inputs whose syntax tree would be deep enough to overflow the
+/// stack of the recursive passes after the parser (the parser itself uses
+/// an explicit stack). Real shaders are far below these limits.
+fn check_nesting(toks: &[PpToken]) -> Option<Diagnostic> {
+    // Per open bracket: (operator count, control-statement count) at entry.
+    let mut frames: Vec<(usize, usize)> = vec![(0, 0)];
+    let (mut ops, mut ctl) = (0usize, 0usize);
+    for t in toks {
+        match t.tok {
+            Tok::LParen | Tok::LBracket | Tok::LBrace | Tok::MetaOpen => {
+                if frames.len() > MAX_NESTING {
+                    return Some(
+                        Diagnostic::error(
+                            format!("brackets nested too deeply (more than {MAX_NESTING} levels)"),
+                            t.span,
+                        )
+                        .with_label_text("too deep here"),
+                    );
+                }
+                if t.tok != Tok::LBrace {
+                    ops += 1;
+                }
+                frames.push((ops, ctl));
+                if t.tok == Tok::LBrace {
+                    ctl = 0;
+                }
+            }
+            Tok::RParen | Tok::RBracket | Tok::RBrace => {
+                if frames.len() > 1
+                    && let Some((o, c)) = frames.pop()
+                {
+                    ops = o;
+                    ctl = c;
+                }
+            }
+            Tok::Comma | Tok::Semi => ops = frames.last().map_or(0, |f| f.0),
+            Tok::If | Tok::Else | Tok::While | Tok::For | Tok::Do => ctl += 1,
+            Tok::Ident(_) | Tok::IntLit(_) | Tok::FloatLit(_) | Tok::StrLit(_) | Tok::Colon => {}
+            _ => ops += 1,
+        }
+        if ops > MAX_CHAIN || ctl > MAX_CHAIN {
+            return Some(
+                Diagnostic::error(
+                    format!("statement too complex (more than {MAX_CHAIN} nested operators or statements)"),
+                    t.span,
+                )
+                .with_help("split it into several statements"),
+            );
+        }
+    }
+    None
 }
 
 /// Turns a lalrpop error into a readable diagnostic.
@@ -170,6 +253,16 @@ fn syntax_error(e: &ParseError<Pos, Tok, ParseErr>, toks: &[PpToken]) -> Diagnos
                     .with_label_text(format!("unexpected {found}")),
                 (None, _) => Diagnostic::error(format!("unexpected {found}"), span),
             };
+            let prev_tok = prev.map(|p| &p.tok);
+            if expected.len() == 1 && expected_contains(expected, "(") {
+                if matches!(prev_tok, Some(Tok::If | Tok::While | Tok::For)) {
+                    d = d.with_help("the condition goes in parentheses, e.g. `if (x > 0)`");
+                } else if *tok == Tok::Assign || *tok == Tok::Semi || *tok == Tok::Comma {
+                    d = d.with_help(
+                        "a file holds only shaders, functions and structs; declare variables inside a body",
+                    );
+                }
+            }
             if let Some(t) = toks.get(idx)
                 && t.site != t.span
             {
