@@ -378,8 +378,15 @@ impl Lower<'_, '_> {
             }
             B::Add | B::Sub | B::Mul | B::Div | B::Mod => {
                 let Some(t) = conv::arith_common(ta, tb) else { return mismatch(self) };
-                if t == Type::MATRIX && op == B::Mod {
-                    return mismatch(self);
+                // OSL: `%` is int only (`fmod`/`mod` are the float forms).
+                if op == B::Mod && t != Type::INT {
+                    let (x, y) = (self.tname(ta), self.tname(tb));
+                    self.error(
+                        Diagnostic::error(format!("cannot apply `%` to `{x}` and `{y}`"), span)
+                            .with_label_text("`%` needs two ints")
+                            .with_help("use `fmod(a, b)` (C's remainder) or `mod(a, b)` (a - b*floor(a/b)) for floats"),
+                    );
+                    return None;
                 }
                 let a = self.convert(a, t, sa);
                 let b = self.convert(b, t, sb);
