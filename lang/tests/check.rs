@@ -469,7 +469,7 @@ fn closures_scale_add_and_default_to_null() {
 fn params_defaults_metadata_and_unsized_params() {
     let m = lower(
         r#"shader s [[ string help = "node" ]] (float a = 2 [[ float min = -1 + 0.5, int slider = 1 ]],
-           float b = a * 3, float k[] = { 0, 0.5, 1 }, string f = "density", output color o = 0) { o = b; }"#,
+           float b = a * 3, float k[] = { 0, 0.5, 1 }, float w[2] = { 1, 2 } [[ float range[] = { 0, 10 } ]], string f = "density", output color o = 0) { o = b; }"#,
     );
     all_well_formed(&m);
     let f = shader(&m);
@@ -495,7 +495,11 @@ fn params_defaults_metadata_and_unsized_params() {
         k.default_value,
         Some(Literal::Aggregate(vec![Literal::Float(0.0), Literal::Float(0.5), Literal::Float(1.0)]))
     );
-    assert!(f.arguments[4].is_output);
+    let w = &f.arguments[3];
+    assert_eq!(w.default_value, Some(Literal::Aggregate(vec![Literal::Float(1.0), Literal::Float(2.0)])));
+    assert_eq!(w.metadata[0].value, Literal::Aggregate(vec![Literal::Float(0.0), Literal::Float(10.0)]));
+    assert_eq!(w.metadata[0].ty, Type::array_of(nimbus_lang::types::BaseType::Float, 2));
+    assert!(f.arguments[5].is_output);
 }
 
 #[test]

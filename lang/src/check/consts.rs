@@ -128,7 +128,12 @@ pub fn convert(v: Literal, from: Type, to: Type) -> Option<Literal> {
     if from == to {
         return Some(v);
     }
-    conv::rank(from, to)?;
+    if from.array.is_some() && from.array == to.array {
+        // Constant lists convert element-wise (`float k[] = { 0, 1 }`).
+        conv::rank(from.element(), to.element())?;
+    } else {
+        conv::rank(from, to)?;
+    }
     if let Literal::Aggregate(items) = v {
         let items: Option<Vec<Literal>> =
             items.into_iter().map(|l| convert(l, from.element(), to.element())).collect();
