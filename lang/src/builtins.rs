@@ -121,6 +121,15 @@ pub static UNSUPPORTED: &[(&str, &str)] = &[
     ("setmessage", "message passing between shaders is not supported; connect layers instead"),
     ("raytype", "ray-type dependent shading is not supported; volumes shade every ray type the same"),
     ("backfacing", "volumes have no facing; remove the test"),
+    ("raylevel", "ray-type dependent shading is not supported; volumes shade every ray type the same"),
+    ("isshadowray", "ray-type dependent shading is not supported; volumes shade every ray type the same"),
+    ("isindirectray", "ray-type dependent shading is not supported; volumes shade every ray type the same"),
+    ("isdiffuseray", "ray-type dependent shading is not supported; volumes shade every ray type the same"),
+    ("isglossyray", "ray-type dependent shading is not supported; volumes shade every ray type the same"),
+    ("iscameraray", "ray-type dependent shading is not supported; volumes shade every ray type the same"),
+    ("fprintf", "shaders cannot write files; use `printf`, which goes to the render log"),
+    ("Du", "derivatives are not computed in Nimbus volume shaders"),
+    ("Dv", "derivatives are not computed in Nimbus volume shaders"),
     ("Dx", "derivatives are not computed in Nimbus volume shaders"),
     ("Dy", "derivatives are not computed in Nimbus volume shaders"),
     ("Dz", "derivatives are not computed in Nimbus volume shaders"),
@@ -361,6 +370,15 @@ pub static TABLE: &[Builtin] = &[
     pure("faceforward", &[o(&["normal", "vector", "normal"], "normal"), o(&["normal", "vector"], "normal")]),
     pure("reflect", &[o(&["vector", "normal"], "vector")]),
     pure("refract", &[o(&["vector", "normal", "float"], "vector")]),
+    // fresnel(I, N, eta, out Kr, out Kt [, out R, out T]): OSL's dielectric
+    // Fresnel terms and the reflected and refracted directions.
+    impure(
+        "fresnel",
+        &[
+            o(&["vector", "normal", "float", "out float", "out float", "out vector", "out vector"], "void"),
+            o(&["vector", "normal", "float", "out float", "out float"], "void"),
+        ],
+    ),
     // rotate(p, angle, a, b): about the axis through a and b;
     // rotate(p, angle, axis): about an axis through the origin.
     pure(
@@ -402,7 +420,17 @@ pub static TABLE: &[Builtin] = &[
     pure("substr", &[o(&["string", "int", "int"], "string"), o(&["string", "int"], "string")]),
     pure("stoi", &[o(&["string"], "int")]),
     pure("stof", &[o(&["string"], "float")]),
-    pure("hash", &[o(&["string"], "int"), o(&["int"], "int"), o(&["float"], "int"), o(&["point"], "int")]),
+    pure(
+        "hash",
+        &[
+            o(&["string"], "int"),
+            o(&["int"], "int"),
+            o(&["float"], "int"),
+            o(&["float", "float"], "int"),
+            o(&["point"], "int"),
+            o(&["point", "float"], "int"),
+        ],
+    ),
     pure("format", &[o(&["string", "?..."], "string")]),
     // --- fields, attributes, messages to the log ---
     // texture3d(fieldname, p): the field sampled at p (world space), 0 if

@@ -750,3 +750,142 @@ fn closures_pass_through_user_functions() {
     assert_eq!(tint.result, Type::CLOSURE);
     assert!(find(tint, |e| matches!(e, Expression::ClosureMul { .. })).is_some());
 }
+
+/// Every entry of the builtin table resolves from OSL-style calls, with
+/// the result type OSL gives.
+#[test]
+fn every_builtin_resolves_with_osl_signatures() {
+    let calls: &[(&str, &str)] = &[
+        ("float", "sin(f)"),
+        ("color", "cos(c)"),
+        ("float", "tan(f)"),
+        ("float", "asin(f)"),
+        ("float", "acos(f)"),
+        ("vector", "atan(v)"),
+        ("float", "atan2(f, 1)"),
+        ("float", "sinh(f)"),
+        ("float", "cosh(f)"),
+        ("float", "tanh(f)"),
+        ("color", "pow(c, 2.2)"),
+        ("float", "exp(f)"),
+        ("float", "exp2(f)"),
+        ("float", "expm1(f)"),
+        ("float", "log(f)"),
+        ("float", "log(f, 10)"),
+        ("float", "log2(f)"),
+        ("float", "log10(f)"),
+        ("float", "logb(f)"),
+        ("float", "sqrt(f)"),
+        ("float", "inversesqrt(f)"),
+        ("float", "cbrt(f)"),
+        ("float", "radians(90)"),
+        ("float", "degrees(f)"),
+        ("float", "hypot(f, f)"),
+        ("float", "hypot(f, f, f)"),
+        ("float", "erf(f)"),
+        ("float", "erfc(f)"),
+        ("int", "abs(i)"),
+        ("float", "fabs(f)"),
+        ("float", "sign(f)"),
+        ("color", "floor(c)"),
+        ("float", "ceil(f)"),
+        ("float", "round(f)"),
+        ("float", "trunc(f)"),
+        ("float", "fmod(f, 2)"),
+        ("int", "mod(i, 3)"),
+        ("float", "min(f, 1)"),
+        ("int", "max(i, 3)"),
+        ("float", "clamp(f, 0, 1)"),
+        ("color", "mix(c, c, f)"),
+        ("color", "select(c, c, i)"),
+        ("float", "step(0.5, f)"),
+        ("float", "smoothstep(0, 1, f)"),
+        ("float", "linearstep(0, 1, f)"),
+        ("float", "smooth_linearstep(0, 1, f, 0.1)"),
+        ("int", "isnan(f)"),
+        ("int", "isinf(f)"),
+        ("int", "isfinite(f)"),
+        ("float", "dot(v, n)"),
+        ("vector", "cross(v, v)"),
+        ("float", "length(v)"),
+        ("float", "distance(p, P)"),
+        ("float", "distance(p, P, p)"),
+        ("vector", "normalize(v)"),
+        ("normal", "faceforward(n, I)"),
+        ("vector", "reflect(I, n)"),
+        ("vector", "refract(I, n, 1.3)"),
+        ("point", "rotate(p, f, v)"),
+        ("point", "transform(\"object\", p)"),
+        ("vector", "transform(\"world\", \"object\", v)"),
+        ("normal", "transform(m, n)"),
+        ("float", "transformu(\"cm\", f)"),
+        ("float", "determinant(m)"),
+        ("matrix", "transpose(m)"),
+        ("matrix", "inverse(m)"),
+        ("int", "getmatrix(\"object\", \"world\", m)"),
+        ("float", "luminance(c)"),
+        ("color", "blackbody(1500)"),
+        ("color", "wavelength_color(550)"),
+        ("color", "transformc(\"hsv\", c)"),
+        ("float", "noise(p)"),
+        ("color", "noise(\"simplex\", p, f)"),
+        ("vector", "snoise(f, f)"),
+        ("float", "pnoise(p, point(4))"),
+        ("float", "psnoise(f, 4)"),
+        ("color", "cellnoise(p)"),
+        ("float", "hashnoise(p, f)"),
+        ("color", "spline(\"bspline\", f, c, c, c, c)"),
+        ("float", "spline(\"linear\", f, k)"),
+        ("float", "spline(\"constant\", f, 3, k)"),
+        ("float", "splineinverse(\"linear\", f, k)"),
+        ("string", "concat(s, \"x\", s)"),
+        ("int", "strlen(s)"),
+        ("int", "startswith(s, \"a\")"),
+        ("int", "endswith(s, \"c\")"),
+        ("string", "substr(s, 1, 1)"),
+        ("int", "stoi(\"12\")"),
+        ("float", "stof(\"1.5\")"),
+        ("int", "hash(s)"),
+        ("int", "hash(p, f)"),
+        ("string", "format(\"%d %g\", i, f)"),
+        ("float", "texture3d(\"density\", P)"),
+        ("color", "texture3d(\"temperature\", P, c)"),
+        ("int", "getattribute(\"time\", f)"),
+        ("int", "getattribute(\"object\", \"name\", s)"),
+        ("int", "isconnected(f)"),
+        ("int", "arraylength(k)"),
+    ];
+    let mut body = String::from(
+        "float f = 0.5; color c = color(0.1, 0.2, 0.3); point p = P; vector v = vector(0, 1, 0); \
+         normal n = normal(0, 0, 1); matrix m = 1; string s = \"abc\"; int i = 2; float k[4] = { 0, 1, 2, 3 };\n",
+    );
+    for (j, (t, e)) in calls.iter().enumerate() {
+        body += &format!("{t} r{j} = {e};\n");
+    }
+    body += "float so, co; sincos(f, so, co); printf(\"%g\", f); warning(\"w\"); error(\"e %d\", i);\n";
+    body += "float kr, kt; vector rr, tt; fresnel(I, n, 1.5, kr, kt, rr, tt);\n";
+    let m =
+        lower(&format!("shader s(float pf = 1) {{\n{}}}", body.replace("isconnected(f)", "isconnected(pf)")));
+    all_well_formed(&m);
+    let f = shader(&m);
+    let mut used = std::collections::BTreeSet::new();
+    for (_, e) in f.expressions.iter() {
+        if let Expression::Builtin { func, .. } = e {
+            used.insert(func.name());
+        }
+    }
+    for s in stmts(f) {
+        if let Statement::CallBuiltin { func, .. } = s {
+            used.insert(func.name());
+        }
+    }
+    used.insert("arraylength"); // folded to a literal by the checker
+    let missing: Vec<&str> =
+        nimbus_lang::builtins::TABLE.iter().map(|b| b.name).filter(|n| !used.contains(n)).collect();
+    assert!(missing.is_empty(), "builtins never resolved: {missing:?}");
+    // Result types are OSL's.
+    for (j, (t, _)) in calls.iter().enumerate() {
+        let (_, l) = f.locals.iter().find(|(_, l)| l.name == format!("r{j}")).unwrap();
+        assert_eq!(l.ty.to_string(), *t);
+    }
+}
