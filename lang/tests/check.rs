@@ -740,12 +740,13 @@ fn closures_pass_through_user_functions() {
     let m = lower(
         "closure color tint(closure color c, color w) { return c * w; } \
          void add_glow(output closure color c, float k) { c += k * emission(); } \
-         volume v() { closure color c = tint(isotropic(), color(0.5)); add_glow(c, 2); Ci = c; }",
+         volume v() { closure color c = tint(isotropic(), color(0.5)); add_glow(c, 2); Ci = c + tint(0, 1); }",
     );
     all_well_formed(&m);
     let f = shader(&m);
     let calls = stmts(f).into_iter().filter(|s| matches!(s, Statement::Call { .. })).count();
-    assert_eq!(calls, 2);
+    assert_eq!(calls, 3);
+    assert!(find(f, |e| *e == Expression::Literal(Literal::NullClosure)).is_some());
     let tint = m.functions.iter().map(|(_, f)| f).find(|f| f.name == "tint").unwrap();
     assert_eq!(tint.result, Type::CLOSURE);
     assert!(find(tint, |e| matches!(e, Expression::ClosureMul { .. })).is_some());

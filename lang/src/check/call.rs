@@ -120,7 +120,9 @@ fn slot_rank(slot: Slot, arg: Type) -> Option<Rank> {
     }
 }
 
-fn score(c: &Cand, args: &[Val]) -> Option<u32> {
+/// `zeros[i]`: argument `i` is the literal `0`, which may stand for the
+/// empty closure.
+fn score(c: &Cand, args: &[Val], zeros: &[bool]) -> Option<u32> {
     if args.len() < c.params.len() || (c.variadic.is_none() && args.len() != c.params.len()) {
         return None;
     }
@@ -132,6 +134,10 @@ fn score(c: &Cand, args: &[Val]) -> Option<u32> {
         };
         if a.ty.base == BaseType::Void || (a.ty.base == BaseType::Closure && slot == Slot::Any) {
             return None;
+        }
+        if zeros[i] && slot == Slot::Exact(Type::CLOSURE) && !is_out {
+            s += Rank::Splat as u32;
+            continue;
         }
         let r = slot_rank(slot, a.ty)?;
         if is_out && r < Rank::Relabel {
@@ -238,10 +244,14 @@ impl Lower<'_, '_> {
         if !ok {
             return None;
         }
+        let zeros: Vec<bool> = args.iter().map(|a| matches!(a.kind, ExprKind::IntLit(0))).collect();
         if !user.is_empty() {
             let cands: Vec<Cand> = user.iter().map(user_cand).collect();
-            let scored: Vec<(usize, u32)> =
-                cands.iter().enumerate().filter_map(|(i, c)| score(c, &vals).map(|s| (i, s))).collect();
+            let scored: Vec<(usize, u32)> = cands
+                .iter()
+                .enumerate()
+                .filter_map(|(i, c)| score(c, &vals, &zeros).map(|s| (i, s)))
+                .collect();
             if !scored.is_empty() || bi.is_none() {
                 let pick = self.pick(&cands, scored, expected, false);
                 return match pick {
@@ -280,7 +290,7 @@ impl Lower<'_, '_> {
             }
         }
         let scored: Vec<(usize, u32)> =
-            cands.iter().enumerate().filter_map(|(i, c)| score(c, &vals).map(|s| (i, s))).collect();
+            cands.iter().enumerate().filter_map(|(i, c)| score(c, &vals, &zeros).map(|s| (i, s))).collect();
         match self.pick(&cands, scored, expected, true) {
             Pick::One(i) => {
                 let r = BuiltinRef { builtin: b, overload: owner[i] as u16 };
@@ -418,6 +428,9 @@ impl Lower<'_, '_> {
             }
             let v = self.load(v, a.span);
             let v = match slot {
+                Slot::Exact(t) if t == Type::CLOSURE && v.ty == Type::INT => {
+                    self.literal(Literal::NullClosure, Type::CLOSURE, a.span)
+                }
                 Slot::Exact(t) => self.convert(v, t, a.span),
                 Slot::AnyArray(b) if v.ty.base != b => {
                     self.convert(v, Type { base: b, array: v.ty.array }, a.span)

@@ -49,16 +49,8 @@ pub fn check(unit: &ast::TranslationUnit) -> (Option<ir::Module>, Vec<Diagnostic
     ck.run();
     let mut diags = std::mem::take(&mut ck.diags);
     // A function lowered for several array lengths reports its errors once.
-    let mut seen = Vec::new();
-    diags.retain(|d| {
-        let key = (d.message.clone(), d.primary_span());
-        if seen.contains(&key) {
-            false
-        } else {
-            seen.push(key);
-            true
-        }
-    });
+    let mut seen = std::collections::HashSet::new();
+    diags.retain(|d| seen.insert((d.message.clone(), d.primary_span())));
     if diags.iter().any(|d| d.is_error()) { (None, diags) } else { (Some(ck.module), diags) }
 }
 
