@@ -109,13 +109,7 @@ fn slot_rank(slot: Slot, arg: Type) -> Option<Rank> {
         Slot::Exact(t) => conv::rank(arg, t),
         Slot::AnyArray(b) => {
             arg.array?;
-            if arg.base == b {
-                Some(Rank::Exact)
-            } else if arg.base.is_triple() && b.is_triple() {
-                Some(Rank::Relabel)
-            } else {
-                None
-            }
+            (arg.base == b).then_some(Rank::Exact)
         }
     }
 }
@@ -432,9 +426,6 @@ impl Lower<'_, '_> {
                     self.literal(Literal::NullClosure, Type::CLOSURE, a.span)
                 }
                 Slot::Exact(t) => self.convert(v, t, a.span),
-                Slot::AnyArray(b) if v.ty.base != b => {
-                    self.convert(v, Type { base: b, array: v.ty.array }, a.span)
-                }
                 _ => v,
             };
             out.push(v.h);

@@ -5,7 +5,7 @@
 //! - `int`/`float` -> any triple (splat) and -> `matrix` (scaled identity);
 //! - any triple -> any other triple (OSL treats `color point vector normal`
 //!   as interchangeable storage; only transforms tell them apart);
-//! - arrays only to arrays of the same element type and length;
+//! - arrays never convert (only the same element type and length fits);
 //! - the literal `0` -> `closure color` (the empty closure) is handled by the
 //!   expression lowering, since it depends on the expression, not its type.
 //!
@@ -33,8 +33,9 @@ pub fn rank(from: Type, to: Type) -> Option<Rank> {
         return None;
     }
     if from.array.is_some() {
-        // Arrays of triples may relabel (same storage); nothing else.
-        return if from.base.is_triple() && to.base.is_triple() { Some(Rank::Relabel) } else { None };
+        // Arrays convert only to themselves (OSL assigns arrays whole, of
+        // one type; there is no element-wise conversion of an array value).
+        return None;
     }
     let (f, t) = (from.base, to.base);
     match (f, t) {

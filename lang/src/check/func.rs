@@ -244,10 +244,6 @@ impl<'c, 'a> Lower<'c, 'a> {
                 return self.literal(l, to, span);
             }
         }
-        if v.ty.is_array() {
-            // Triple arrays relabel element-wise: same storage.
-            return self.value(Expression::Convert { operand: v.h, to }, to, span);
-        }
         self.value(Expression::Convert { operand: v.h, to }, to, span)
     }
 
