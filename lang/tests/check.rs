@@ -552,7 +552,8 @@ fn return_and_exit_end_the_shader() {
 fn mutated_programs_never_panic_and_accepted_ones_are_well_formed() {
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
     let mut corpus = Vec::new();
-    for dir in [root.join("../shaders/lib"), root.join("tests/errors/check")] {
+    for dir in [root.join("../shaders/lib"), root.join("tests/errors/check"), root.join("tests/check_corpus")]
+    {
         for e in std::fs::read_dir(&dir).unwrap() {
             let p = e.unwrap().path();
             if p.extension().and_then(|e| e.to_str()) == Some("osl") {
@@ -889,4 +890,17 @@ fn every_builtin_resolves_with_osl_signatures() {
         let (_, l) = f.locals.iter().find(|(_, l)| l.name == format!("r{j}")).unwrap();
         assert_eq!(l.ty.to_string(), *t);
     }
+}
+
+/// A shader using most constructs at once checks clean and well formed.
+#[test]
+fn kitchen_sink_shader_checks() {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/check_corpus/kitchen_sink.osl");
+    let m = lower(&std::fs::read_to_string(path).unwrap());
+    all_well_formed(&m);
+    let f = shader(&m);
+    assert_eq!(f.arguments.len(), 7);
+    assert_eq!(f.arguments[4].ty.array, Some(5));
+    let names: Vec<&str> = m.functions.iter().map(|(_, f)| f.name.as_str()).collect();
+    assert_eq!(names, vec!["fbm", "tint", "split", "total", "smoke"]);
 }
