@@ -19,7 +19,8 @@
 //! #elif #else #endif` with `defined X` / `defined(X)` and C integer
 //! constant expressions (64-bit, unknown identifiers are 0), `#pragma once`
 //! (other pragmas are ignored, as C does), `#error`, `#warning`, `#line`
-//! (accepted and ignored: spans already name the real place), and the null
+//! and `# N "file"` line markers (accepted and ignored: spans already name
+//! the real place), and the null
 //! directive `#`. `__FILE__` and `__LINE__` expand to the invocation's file
 //! and line. Predefined: `__OSL__`, `OSL_VERSION_MAJOR` (1),
 //! `OSL_VERSION_MINOR` (13), `OSL_VERSION_PATCH` (0), `OSL_VERSION` (11300)
@@ -441,6 +442,8 @@ impl<'a> Pp<'a> {
                 self.diags.push(d);
             }
             Some("line") => {}
+            // A `# 12 "file"` line marker from another preprocessor's output.
+            None if matches!(first.tok, Tok::IntLit(_)) => {}
             _ => {
                 let shown = self.sm.snippet(first.span).to_string();
                 self.diags.push(
@@ -599,8 +602,9 @@ impl<'a> Pp<'a> {
             if p.is_absolute() {
                 candidates.push(p.to_path_buf());
             } else {
-                if !angled {
-                    candidates.push(dir.map_or_else(|| p.to_path_buf(), |d| d.join(p)));
+                // Virtual and predefined files have no folder of their own.
+                if let (false, Some(d)) = (angled, dir) {
+                    candidates.push(d.join(p));
                 }
                 candidates.extend(self.opts.include_paths.iter().map(|d| d.join(p)));
             }
@@ -632,23 +636,23 @@ impl<'a> Pp<'a> {
                     if self.once.contains(&key) {
                         return;
                     }
-                    (n.clone(), key, text.clone(), Path::new(n).parent().map(Path::to_path_buf))
+                    (n.clone(), key, text.clone(), None)
                 }
                 None => {
                     let mut d = Diagnostic::error(format!("cannot find include file `{name}`"), full)
                         .with_label_text("not found");
                     let mut searched: Vec<String> = Vec::new();
-                    if !angled {
-                        searched.push(dir.map_or_else(
-                            || ".".to_string(),
-                            |d| {
-                                let s = d.to_string_lossy().into_owned();
-                                if s.is_empty() { ".".into() } else { s }
-                            },
-                        ));
+                    if let (false, Some(d)) = (angled, dir) {
+                        let s = d.to_string_lossy().into_owned();
+                        searched.push(if s.is_empty() { ".".into() } else { s });
                     }
+
                     searched.extend(self.opts.include_paths.iter().map(|p| p.to_string_lossy().into_owned()));
-                    d = d.with_note(format!("searched: {}", searched.join(", ")));
+                    d = if searched.is_empty() {
+                        d.with_note("no include folders were searched (the including file is not on disk)")
+                    } else {
+                        d.with_note(format!("searched: {}", searched.join(", ")))
+                    };
                     if searched.len() < 2 {
                         d = d.with_help("add the folder that holds it to the include paths (`-I DIR`)");
                     }

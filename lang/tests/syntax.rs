@@ -793,3 +793,69 @@ fn self_referential_macro_arguments_terminate() {
     let (_, diags) = parse_err(&src);
     assert!(diags.iter().any(|d| d.message.contains("too many tokens")), "{diags:#?}");
 }
+
+#[test]
+fn shader_kinds_are_contextual_names_as_in_osl() {
+    // `light`, `volume`, `surface`, ... are only special before a shader name.
+    assert_eq!(
+        st("float light = 1; volume = light * 2; surface(1);"),
+        "(decl float light=1) (= volume (* light 2)) (call surface 1)"
+    );
+    // Metadata may also follow the parameter list, as OSL's grammar allows.
+    let (_, tu) = parse_ok("surface plain (float k = 1) [[ string help = \"late\" ]] { }");
+    let Item::Shader(s) = &tu.items[0] else { panic!() };
+    assert_eq!(s.kind, ShaderKind::Surface);
+    assert_eq!(s.metadata.len(), 1);
+    assert_eq!(sexp(&s.metadata[0].value), "\"late\"");
+}
+
+#[test]
+fn function_parameters_take_no_defaults_or_metadata() {
+    let (sm, diags) =
+        parse_err("float f(float x = 1, float y [[ string help = \"h\" ]]) { return x; }\nshader s() {}");
+    let msgs: Vec<&str> = diags.iter().map(|d| d.message.as_str()).collect();
+    assert_eq!(
+        msgs,
+        vec![
+            "function parameter `x` cannot have a default value",
+            "function parameter `y` cannot have metadata"
+        ]
+    );
+    assert_eq!(sm.snippet(diags[0].primary_span()), "1");
+    assert_eq!(sm.snippet(diags[1].primary_span()), "string help = \"h\"");
+}
+
+#[test]
+fn long_but_reasonable_expressions_and_tables_parse() {
+    // A 1000-term sum is deep but within the limit, and drops fine.
+    let sum = vec!["a"; 1000].join(" + ");
+    let (_, tu) = parse_ok(&format!("shader s() {{ x = {sum}; }}"));
+    assert_eq!(shader_body(&tu).len(), 1);
+    // A long table of negative numbers is flat, whatever its length.
+    let table: Vec<String> = (0..5000).map(|i| format!("-{i}.5")).collect();
+    let (_, tu) = parse_ok(&format!("shader s(float t[] = {{ {} }}) {{ }}", table.join(", ")));
+    let Item::Shader(s) = &tu.items[0] else { panic!() };
+    let Some(Expr { kind: ExprKind::InitList(items), .. }) = &s.params[0].default else { panic!() };
+    assert_eq!(items.len(), 5000);
+    assert_eq!(sexp(&items[4999]), "(neg 4999.5)");
+}
+
+#[test]
+fn virtual_files_include_virtual_files_not_the_working_directory() {
+    let opts =
+        opts_with(&[("outer.h", "#include \"inner.h\"\n"), ("inner.h", "struct Inner { float a; };\n")]);
+    let (_, tu, diags) = parse_with("#include \"outer.h\"\nshader s() {}", &opts);
+    assert!(diags.is_empty());
+    assert_eq!(tu.unwrap().items.len(), 2);
+    // Cargo.toml exists in the working directory of tests, but a virtual
+    // file has no folder, so it is not found from there.
+    let opts = opts_with(&[("outer.h", "#include \"Cargo.toml\"\n")]);
+    let (_, _, diags) = parse_with("#include \"outer.h\"\nshader s() {}", &opts);
+    assert_eq!(diags.len(), 1);
+    assert_eq!(diags[0].message, "cannot find include file `Cargo.toml`");
+}
+
+#[test]
+fn line_directives_and_markers_are_accepted() {
+    assert_eq!(st("#line 40 \"gen.osl\"\n# 12 \"other.osl\" 2\n#\nx = 1;"), "(= x 1)");
+}
