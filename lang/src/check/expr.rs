@@ -187,11 +187,34 @@ impl Lower<'_, '_> {
                     .with_label_text(if is_fn { "a function, not a variable" } else { "not declared" });
                 if is_fn {
                     d = d.with_help(format!("call it: `{n}(...)`"));
+                } else if let Some(close) = self.similar_name(n) {
+                    d = d.with_help(format!("a name that exists: `{close}`"));
                 }
                 self.error(d);
                 None
             }
         }
+    }
+
+    /// The visible variable, parameter or global closest to `n` (edit
+    /// distance at most 2, ties to the innermost and then alphabetical).
+    fn similar_name(&self, n: &str) -> Option<String> {
+        let mut names: Vec<&str> = Vec::new();
+        for s in self.scopes.iter().rev() {
+            let mut k: Vec<&str> = s.keys().map(|k| k.as_str()).collect();
+            k.sort();
+            names.extend(k);
+        }
+        names.extend(ir::Global::ALL.iter().map(|g| g.name()));
+        let limit = if n.chars().count() <= 3 { 1 } else { 2 };
+        let mut best: Option<(usize, &str)> = None;
+        for c in names {
+            let d = edit_distance(n, c);
+            if d <= limit && best.is_none_or(|(bd, _)| d < bd) {
+                best = Some((d, c));
+            }
+        }
+        best.map(|(_, c)| c.to_string())
     }
 
     /// A pointer to writable storage.
@@ -739,4 +762,19 @@ impl Lower<'_, '_> {
         }
         Some(self.value(Expression::Compose { components: parts }, t, span))
     }
+}
+
+/// Levenshtein distance (for "a name that exists" hints).
+fn edit_distance(a: &str, b: &str) -> usize {
+    let b: Vec<char> = b.chars().collect();
+    let mut prev: Vec<usize> = (0..=b.len()).collect();
+    for (i, ca) in a.chars().enumerate() {
+        let mut cur = vec![i + 1];
+        for (j, cb) in b.iter().enumerate() {
+            let sub = prev[j] + usize::from(ca != *cb);
+            cur.push(sub.min(prev[j + 1] + 1).min(cur[j] + 1));
+        }
+        prev = cur;
+    }
+    prev[b.len()]
 }
