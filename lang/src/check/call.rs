@@ -216,8 +216,23 @@ impl Lower<'_, '_> {
         if user.is_empty() && bi.is_none() {
             let d = Diagnostic::error(format!("cannot find function `{name}`"), callee.span)
                 .with_label_text("not a builtin or a function defined before this point");
+            let close = {
+                let mut cands: Vec<&str> = TABLE.iter().map(|b| b.name).collect();
+                cands.extend(builtins::CLOSURES.iter().map(|c| c.0));
+                cands.extend(self.ck.funcs.keys().map(|k| k.as_str()));
+                cands.sort();
+                let limit = if name.chars().count() <= 4 { 1 } else { 2 };
+                cands
+                    .into_iter()
+                    .map(|c| (super::expr::edit_distance(name, c), c))
+                    .filter(|(d, _)| *d <= limit)
+                    .min_by_key(|(d, _)| *d)
+                    .map(|(_, c)| c.to_string())
+            };
             let d = if self.lookup(name).is_some() {
                 d.with_help(format!("`{name}` is a variable, not a function"))
+            } else if let Some(c) = close {
+                d.with_help(format!("a function that exists: `{c}`"))
             } else {
                 d.with_help("functions must be defined before they are called")
             };

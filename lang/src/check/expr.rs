@@ -765,7 +765,7 @@ impl Lower<'_, '_> {
 }
 
 /// Levenshtein distance (for "a name that exists" hints).
-fn edit_distance(a: &str, b: &str) -> usize {
+pub(super) fn edit_distance(a: &str, b: &str) -> usize {
     let b: Vec<char> = b.chars().collect();
     let mut prev: Vec<usize> = (0..=b.len()).collect();
     for (i, ca) in a.chars().enumerate() {
