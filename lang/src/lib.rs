@@ -17,6 +17,7 @@ pub mod check;
 pub mod closure;
 pub mod diagnostics;
 pub mod dump;
+pub mod globals;
 pub mod interp;
 pub mod ir;
 pub mod lexer;
