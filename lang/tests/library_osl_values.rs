@@ -12,6 +12,7 @@
 //! bit-exact matches, and asserts the tolerance stated at each test.
 
 use nimbus_lang::library::noise::{self, NoiseKind};
+use nimbus_lang::library::spline::{self, Basis};
 use serde_json::Value as Json;
 
 const VALUES: &str = "/work/shared/reference/osl/values.json";
@@ -23,7 +24,6 @@ fn values_path() -> String {
 }
 
 #[derive(Clone, Debug)]
-#[allow(dead_code)] // knot arrays are consumed once spline lands
 enum Val {
     F(f32),
     V([f32; 3]),
@@ -283,9 +283,14 @@ fn other_call(name: &str, args: &[Val], _env: &Env) -> Result<Val, String> {
     }
 }
 
-// Families other than noise (filled in as they are implemented).
 fn extra_call(name: &str, args: &[Val]) -> Result<Val, String> {
-    Err(format!("unsupported call {name}({args:?})"))
+    use Val::*;
+    match (name, args) {
+        ("spline", [S(b), F(x), Knots(k)]) => Ok(F(spline::spline(Basis::from_name(b), *x, k))),
+        ("spline", [S(b), F(x), VKnots(k)]) => Ok(V(spline::spline3(Basis::from_name(b), *x, k))),
+        ("splineinverse", [S(b), F(y), Knots(k)]) => Ok(F(spline::splineinverse(Basis::from_name(b), *y, k))),
+        _ => Err(format!("unsupported call {name}({args:?})")),
+    }
 }
 
 /// Parses a `pre` statement `float k[N] = {a, b, ...};` (or `color`).
@@ -433,5 +438,12 @@ fn is_noise(expr: &str) -> bool {
 #[test]
 fn noise_matches_osl_bit_exactly() {
     let (n, exact, _, _) = check_family("noise", is_noise, 0.0, 0.0);
+    assert_eq!(n, exact);
+}
+
+/// Spline: OSL's evaluation order is reproduced, so bit-equality.
+#[test]
+fn spline_matches_osl_bit_exactly() {
+    let (n, exact, _, _) = check_family("spline", |e| e.starts_with("spline"), 0.0, 0.0);
     assert_eq!(n, exact);
 }

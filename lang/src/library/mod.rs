@@ -9,3 +9,4 @@
 //! OSL itself (`/work/shared/reference/osl/values.json`).
 
 pub mod noise;
+pub mod spline;

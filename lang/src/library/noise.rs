@@ -20,8 +20,9 @@
 //!   [0, 1].
 //! - Triple-valued results: Perlin noise takes the three channels from bytes
 //!   0, 1, 2 of one corner hash; simplex noise reruns with seeds 0, 1, 2;
-//!   cell and hash noise hash one extra key 0, 1, 2. Channel 0 of a triple
-//!   result equals the float result (OSL's own property).
+//!   cell and hash noise hash one extra key 0, 1, 2. So channel 0 of a
+//!   triple Perlin or simplex result equals the float result, while cell
+//!   and hash triples are independent of the float value (as in OSL).
 //! - Periods of the periodic variants are `max(floor(period), 1)` per
 //!   dimension, as in OSL.
 
