@@ -57,6 +57,8 @@ impl Basis {
         }
     }
 
+    // The entries are written as OSL writes them (`2.0f/2.0f` etc.).
+    #[allow(clippy::eq_op)]
     fn matrix(self) -> [[f32; 4]; 4] {
         match self {
             Basis::CatmullRom => [
