@@ -69,14 +69,50 @@ fn smoothstep(e0: f32, e1: f32, x: f32) -> f32 {
     }
 }
 
+/// stdosl.h's `linearstep`: clamp, then scale; `step` when the edges meet.
 fn linearstep(e0: f32, e1: f32, x: f32) -> f32 {
-    if x < e0 {
-        0.0
-    } else if x >= e1 {
-        1.0
+    if e0 != e1 {
+        let xc = osl_max(osl_min(x, e1), e0);
+        (xc - e0) / (e1 - e0)
     } else {
-        (x - e0) / (e1 - e0)
+        step(e0, x)
     }
+}
+
+fn step(edge: f32, x: f32) -> f32 {
+    if x < edge { 0.0 } else { 1.0 }
+}
+
+/// stdosl.h's `smooth_linearstep`.
+fn smooth_linearstep(e0: f32, e1: f32, x_: f32, eps_: f32) -> f32 {
+    if e0 == e1 {
+        return step(e0, x_);
+    }
+    let rampup = |x: f32, r: f32| float_div(0.5, r) * x * x;
+    let width_inv = float_div(1.0, e1 - e0);
+    let eps = eps_ * width_inv;
+    let x = (x_ - e0) * width_inv;
+    if x <= -eps {
+        0.0
+    } else if x >= eps && x <= 1.0 - eps {
+        x
+    } else if x >= 1.0 + eps {
+        1.0
+    } else if x < eps {
+        rampup(x + eps, 2.0 * eps)
+    } else {
+        1.0 - rampup(1.0 + eps - x, 2.0 * eps)
+    }
+}
+
+/// C++ `std::min(a, b)`: `b < a ? b : a` (so a NaN `a` is kept).
+pub fn osl_min(a: f32, b: f32) -> f32 {
+    if b < a { b } else { a }
+}
+
+/// C++ `std::max(a, b)`: `a < b ? b : a`.
+pub fn osl_max(a: f32, b: f32) -> f32 {
+    if a < b { b } else { a }
 }
 
 fn sign(x: f32) -> f32 {
@@ -124,16 +160,19 @@ fn scalar_fn(name: &str, n: usize) -> Option<fn(&[f32]) -> f32> {
         // stdosl.h: `a - b*floor(a/b)` with OSL's safe division, so
         // mod(a, 0) == a.
         ("mod", 2) => |a| a[0] - a[1] * float_div(a[0], a[1]).floor(),
-        ("min", 2) => |a| a[0].min(a[1]),
-        ("max", 2) => |a| a[0].max(a[1]),
-        ("clamp", 3) => |a| a[0].max(a[1]).min(a[2]),
+        ("min", 2) => |a| osl_min(a[0], a[1]),
+        ("max", 2) => |a| osl_max(a[0], a[1]),
+        // stdosl.h: max(min(x, hi), lo), so lo wins when lo > hi.
+        ("clamp", 3) => |a| osl_max(osl_min(a[0], a[2]), a[1]),
         ("mix", 3) => |a| a[0] * (1.0 - a[2]) + a[1] * a[2],
-        ("step", 2) => |a| if a[1] < a[0] { 0.0 } else { 1.0 },
+        ("step", 2) => |a| step(a[0], a[1]),
         ("smoothstep", 3) => |a| smoothstep(a[0], a[1], a[2]),
+        ("smooth_linearstep", 4) => |a| smooth_linearstep(a[0], a[1], a[2], a[3]),
         ("linearstep", 3) => |a| linearstep(a[0], a[1], a[2]),
         ("radians", 1) => |a| a[0] * (std::f32::consts::PI / 180.0),
         ("degrees", 1) => |a| a[0] * (180.0 / std::f32::consts::PI),
-        ("hypot", 2) => |a| a[0].hypot(a[1]),
+        // stdosl.h: sqrt(a*a + b*b), not a scaled hypot.
+        ("hypot", 2) => |a| (a[0] * a[0] + a[1] * a[1]).sqrt(),
         ("hypot", 3) => |a| (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt(),
         _ => return None,
     };
@@ -211,7 +250,15 @@ pub fn call_pure_builtin(name: &str, args: &[Value], result: Type) -> Result<Val
             ("sign", [a]) => return Ok(Value::Int(a.signum())),
             ("min", [a, b]) => return Ok(Value::Int(*a.min(b))),
             ("max", [a, b]) => return Ok(Value::Int(*a.max(b))),
-            ("clamp", [x, lo, hi]) => return Ok(Value::Int((*x).max(*lo).min(*hi))),
+            ("fabs", [a]) => return Ok(Value::Int(a.wrapping_abs())),
+            ("clamp", [x, lo, hi]) => return Ok(Value::Int((*x).min(*hi).max(*lo))),
+            ("fmod", [a, b]) => return Ok(Value::Int(super::ops::int_mod(*a, *b))),
+            // stdosl.h: a - b*(int)floor(a/b) with OSL's int division, so
+            // mod(a, 0) == a and the sign follows the dividend.
+            ("mod", [a, b]) => {
+                return Ok(Value::Int(a.wrapping_sub(b.wrapping_mul(super::ops::int_div(*a, *b)))));
+            }
+            ("select", [x, y, c]) => return Ok(Value::Int(if *c != 0 { *y } else { *x })),
             _ => {}
         }
     }
@@ -248,11 +295,60 @@ pub fn call_pure_builtin(name: &str, args: &[Value], result: Type) -> Result<Val
         ("length", 1) => Value::Float(length(t(0)?)),
         ("distance", 2) => Value::Float(length(sub3(t(0)?, t(1)?))),
         ("normalize", 1) => Value::Triple(normalize(t(0)?)),
-        // faceforward(N, I, Nref): N if dot(Nref, I) < 0, else -N.
+        // stdosl.h: dot(I, Nref) > 0 ? -N : N.
         ("faceforward", 3) => {
             let n = t(0)?;
-            Value::Triple(if dot(t(2)?, t(1)?) < 0.0 { n } else { n.map(|x| -x) })
+            Value::Triple(if dot(t(1)?, t(2)?) > 0.0 { n.map(|x| -x) } else { n })
         }
+        // select(x, y, cond): cond != 0 ? y : x, per component for a
+        // triple condition.
+        ("select", 3) => {
+            if result.is_triple() {
+                let (x, y) = (t(0)?, t(1)?);
+                let c = match &args[2] {
+                    Value::Triple(c) => *c,
+                    other => [other.as_float().ok_or_else(bad_args)?; 3],
+                };
+                Value::Triple(std::array::from_fn(|i| if c[i] != 0.0 { y[i] } else { x[i] }))
+            } else {
+                let c = args[2].as_float().ok_or_else(bad_args)?;
+                Value::Float(if c != 0.0 { fl(1)? } else { fl(0)? })
+            }
+        }
+        // stdosl.h: distance from q to the segment a-b.
+        ("distance", 3) => {
+            let (a, b, q) = (t(0)?, t(1)?, t(2)?);
+            let d = sub3(b, a);
+            let dd = dot(d, d);
+            if dd == 0.0 {
+                Value::Float(length(sub3(q, a)))
+            } else {
+                let tt = osl_max(osl_min(float_div(dot(sub3(q, a), d), dd), 1.0), 0.0);
+                let c = [a[0] + tt * d[0], a[1] + tt * d[1], a[2] + tt * d[2]];
+                Value::Float(length(sub3(q, c)))
+            }
+        }
+        ("rotate", 3 | 4) => {
+            let p = t(0)?;
+            let angle = fl(1)?;
+            let (a, axis) = if args.len() == 4 {
+                let (a, b) = (t(2)?, t(3)?);
+                (a, normalize(sub3(b, a)))
+            } else {
+                ([0.0; 3], normalize(t(2)?))
+            };
+            Value::Triple(rotate(p, angle, a, axis))
+        }
+        ("inverse", 1) => Value::Matrix(mat_inverse(&args[0].as_matrix().ok_or_else(bad_args)?)),
+        ("arraylength", 1) => match &args[0] {
+            Value::Aggregate(items) => Value::Int(i32::try_from(items.len()).unwrap_or(i32::MAX)),
+            _ => return Err(bad_args()),
+        },
+        ("noise" | "snoise" | "cellnoise" | "hashnoise" | "pnoise" | "psnoise", _) => {
+            noise(name, args, result)?
+        }
+        ("spline", _) => spline(args, result)?,
+        ("splineinverse", _) => splineinverse(args)?,
         ("reflect", 2) => {
             let (i, n) = (t(0)?, t(1)?);
             Value::Triple(sub3(i, scale3(n, 2.0 * dot(n, i))))
@@ -334,11 +430,9 @@ pub fn call_pure_builtin(name: &str, args: &[Value], result: Type) -> Result<Val
             // replacement character rather than a panic.
             Value::String(String::from_utf8_lossy(&st.as_bytes()[start as usize..end as usize]).into_owned())
         }
-        (
-            "noise" | "snoise" | "pnoise" | "psnoise" | "cellnoise" | "hashnoise" | "spline"
-            | "splineinverse" | "blackbody" | "wavelength_color" | "luminance" | "erf" | "erfc" | "hash",
-            _,
-        ) => return Err(needs_library(name)),
+        ("blackbody" | "wavelength_color" | "luminance" | "erf" | "erfc" | "hash", _) => {
+            return Err(needs_library(name));
+        }
         _ => {
             if scalar_fn(name, 1).is_some() || scalar_fn(name, 2).is_some() || scalar_fn(name, 3).is_some() {
                 return Err(bad_args());
@@ -346,6 +440,188 @@ pub fn call_pure_builtin(name: &str, args: &[Value], result: Type) -> Result<Val
             return Err(format!("builtin `{name}` is not implemented by the interpreter"));
         }
     })
+}
+
+/// stdosl.h's `rotate`: about `axis` (unit) through point `a`.
+fn rotate(p: [f32; 3], angle: f32, a: [f32; 3], axis: [f32; 3]) -> [f32; 3] {
+    let (sinang, cosang) = (angle.sin(), angle.cos());
+    let cosang1 = 1.0 - cosang;
+    let [x, y, z] = axis;
+    let m = [
+        x * x + (1.0 - x * x) * cosang,
+        x * y * cosang1 + z * sinang,
+        x * z * cosang1 - y * sinang,
+        0.0,
+        x * y * cosang1 - z * sinang,
+        y * y + (1.0 - y * y) * cosang,
+        y * z * cosang1 + x * sinang,
+        0.0,
+        x * z * cosang1 + y * sinang,
+        y * z * cosang1 - x * sinang,
+        z * z + (1.0 - z * z) * cosang,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        1.0,
+    ];
+    let r = transform_vector(&m, sub3(p, a));
+    [r[0] + a[0], r[1] + a[1], r[2] + a[2]]
+}
+
+/// The noise family through `crate::library::noise`. The kind comes from
+/// the builtin's name or, for a leading name string, from that name; the
+/// dimension from the argument shapes (float, float+float, point,
+/// point+float), periodic forms followed by as many period arguments.
+fn noise(name: &str, args: &[Value], result: Type) -> Result<Value, String> {
+    use crate::library::noise::{self as n, NoiseKind};
+    let (kind, rest) = match args.first() {
+        Some(Value::String(k)) => {
+            let kind =
+                NoiseKind::from_name(k).ok_or_else(|| format!("{name}: unknown noise type \"{k}\""))?;
+            (kind, &args[1..])
+        }
+        _ => (
+            match name {
+                "snoise" | "psnoise" => NoiseKind::Perlin,
+                "cellnoise" => NoiseKind::Cell,
+                "hashnoise" => NoiseKind::Hash,
+                _ => NoiseKind::UPerlin,
+            },
+            args,
+        ),
+    };
+    let periodic = name.starts_with('p');
+    let bad = || {
+        let kinds: Vec<&str> = args.iter().map(Value::kind_name).collect();
+        format!("builtin `{name}` does not take ({})", kinds.join(", "))
+    };
+    let f = |v: &Value| match v {
+        Value::Float(x) => Some(*x),
+        Value::Int(i) => Some(*i as f32),
+        _ => None,
+    };
+    let tr = |v: &Value| match v {
+        Value::Triple(x) => Some(*x),
+        _ => None,
+    };
+    let triple = result.is_triple();
+    let v = if periodic {
+        match rest {
+            [x, px] if f(x).is_some() => {
+                let (x, px) = (f(x).ok_or_else(bad)?, f(px).ok_or_else(bad)?);
+                if triple {
+                    Value::Triple(n::vpnoise1(kind, x, px))
+                } else {
+                    Value::Float(n::pnoise1(kind, x, px))
+                }
+            }
+            [p, pp] => {
+                let (p, pp) = (tr(p).ok_or_else(bad)?, tr(pp).ok_or_else(bad)?);
+                if triple {
+                    Value::Triple(n::vpnoise3(kind, p, pp))
+                } else {
+                    Value::Float(n::pnoise3(kind, p, pp))
+                }
+            }
+            [x, y, px, py] if f(x).is_some() => {
+                let (x, y) = (f(x).ok_or_else(bad)?, f(y).ok_or_else(bad)?);
+                let (px, py) = (f(px).ok_or_else(bad)?, f(py).ok_or_else(bad)?);
+                if triple {
+                    Value::Triple(n::vpnoise2(kind, x, y, px, py))
+                } else {
+                    Value::Float(n::pnoise2(kind, x, y, px, py))
+                }
+            }
+            [p, t, pp, pt] => {
+                let (p, t) = (tr(p).ok_or_else(bad)?, f(t).ok_or_else(bad)?);
+                let (pp, pt) = (tr(pp).ok_or_else(bad)?, f(pt).ok_or_else(bad)?);
+                if triple {
+                    Value::Triple(n::vpnoise4(kind, p, t, pp, pt))
+                } else {
+                    Value::Float(n::pnoise4(kind, p, t, pp, pt))
+                }
+            }
+            _ => return Err(bad()),
+        }
+    } else {
+        match rest {
+            [x] if f(x).is_some() => {
+                let x = f(x).ok_or_else(bad)?;
+                if triple { Value::Triple(n::vnoise1(kind, x)) } else { Value::Float(n::noise1(kind, x)) }
+            }
+            [p] => {
+                let p = tr(p).ok_or_else(bad)?;
+                if triple { Value::Triple(n::vnoise3(kind, p)) } else { Value::Float(n::noise3(kind, p)) }
+            }
+            [x, y] if f(x).is_some() => {
+                let (x, y) = (f(x).ok_or_else(bad)?, f(y).ok_or_else(bad)?);
+                if triple {
+                    Value::Triple(n::vnoise2(kind, x, y))
+                } else {
+                    Value::Float(n::noise2(kind, x, y))
+                }
+            }
+            [p, t] => {
+                let (p, t) = (tr(p).ok_or_else(bad)?, f(t).ok_or_else(bad)?);
+                if triple {
+                    Value::Triple(n::vnoise4(kind, p, t))
+                } else {
+                    Value::Float(n::noise4(kind, p, t))
+                }
+            }
+            _ => return Err(bad()),
+        }
+    };
+    Ok(v)
+}
+
+/// The knots of `spline(basis, x, ...)`: an array, a count and an array
+/// (the first `count` knots, clamped to the array), or separate values.
+fn spline_knots(rest: &[Value]) -> Vec<Value> {
+    match rest {
+        [Value::Aggregate(items)] => items.clone(),
+        [Value::Int(n), Value::Aggregate(items)] => {
+            let n = (*n).clamp(0, i32::try_from(items.len()).unwrap_or(i32::MAX)) as usize;
+            items[..n].to_vec()
+        }
+        vals => vals.to_vec(),
+    }
+}
+
+fn spline(args: &[Value], result: Type) -> Result<Value, String> {
+    use crate::library::spline::{self as sp, Basis};
+    let (Some(Value::String(basis)), Some(x)) = (args.first(), args.get(1).and_then(Value::as_float)) else {
+        return Err("spline(basis, x, knots...) needs a basis name and a float".into());
+    };
+    let basis = Basis::from_name(basis);
+    let knots = spline_knots(&args[2..]);
+    if result.is_triple() {
+        let k: Vec<[f32; 3]> = knots
+            .iter()
+            .map(Value::as_triple)
+            .collect::<Option<_>>()
+            .ok_or("spline: knots must be triples for a triple result")?;
+        Ok(Value::Triple(sp::spline3(basis, x, &k)))
+    } else {
+        let k: Vec<f32> =
+            knots.iter().map(Value::as_float).collect::<Option<_>>().ok_or("spline: knots must be floats")?;
+        Ok(Value::Float(sp::spline(basis, x, &k)))
+    }
+}
+
+fn splineinverse(args: &[Value]) -> Result<Value, String> {
+    use crate::library::spline::{self as sp, Basis};
+    let (Some(Value::String(basis)), Some(y)) = (args.first(), args.get(1).and_then(Value::as_float)) else {
+        return Err("splineinverse(basis, y, knots...) needs a basis name and a float".into());
+    };
+    let knots = spline_knots(&args[2..]);
+    let k: Vec<f32> = knots
+        .iter()
+        .map(Value::as_float)
+        .collect::<Option<_>>()
+        .ok_or("splineinverse: knots must be floats")?;
+    Ok(Value::Float(sp::splineinverse(Basis::from_name(basis), y, &k)))
 }
 
 fn determinant(m: &[f32; 16]) -> f32 {
@@ -480,7 +756,60 @@ mod tests {
         );
         assert_eq!(call_pure_builtin("abs", &[Value::Int(-3)], Type::INT).unwrap(), Value::Int(3));
         assert!(
-            call_pure_builtin("noise", &[Value::Float(1.0)], Type::FLOAT).unwrap_err().contains("library")
+            call_pure_builtin("luminance", &[Value::Triple([1.0; 3])], Type::FLOAT)
+                .unwrap_err()
+                .contains("library")
         );
+        assert_eq!(
+            call_pure_builtin("mod", &[Value::Int(-7), Value::Int(3)], Type::INT).unwrap(),
+            Value::Int(-1)
+        );
+        assert_eq!(
+            call_pure_builtin("mod", &[Value::Int(7), Value::Int(0)], Type::INT).unwrap(),
+            Value::Int(7)
+        );
+        assert_eq!(
+            call_pure_builtin("clamp", &[Value::Int(5), Value::Int(3), Value::Int(1)], Type::INT).unwrap(),
+            Value::Int(3)
+        );
+    }
+
+    #[test]
+    fn noise_and_spline_dispatch_to_the_library() {
+        use crate::library::noise::{self as n, NoiseKind};
+        use crate::library::spline::{Basis, spline};
+        let p = [0.3, 1.7, -2.2];
+        let v = |name: &str, args: &[Value], ty: Type| call_pure_builtin(name, args, ty).unwrap();
+        assert_eq!(
+            v("noise", &[Value::Triple(p)], Type::FLOAT),
+            Value::Float(n::noise3(NoiseKind::UPerlin, p))
+        );
+        assert_eq!(
+            v("snoise", &[Value::Triple(p), Value::Float(0.5)], Type::COLOR),
+            Value::Triple(n::vnoise4(NoiseKind::Perlin, p, 0.5))
+        );
+        assert_eq!(
+            v("noise", &[Value::String("cell".into()), Value::Float(2.5), Value::Float(1.0)], Type::FLOAT),
+            Value::Float(n::noise2(NoiseKind::Cell, 2.5, 1.0))
+        );
+        assert_eq!(
+            v("pnoise", &[Value::Triple(p), Value::Triple([4.0; 3])], Type::FLOAT),
+            Value::Float(n::pnoise3(NoiseKind::UPerlin, p, [4.0; 3]))
+        );
+        assert!(
+            call_pure_builtin("noise", &[Value::String("gabor".into()), Value::Float(1.0)], Type::FLOAT)
+                .is_err()
+        );
+        let knots = Value::Aggregate(vec![Value::Float(0.0), Value::Float(10.0), Value::Float(20.0)]);
+        let got =
+            v("spline", &[Value::String("linear".into()), Value::Float(0.25), knots.clone()], Type::FLOAT);
+        assert_eq!(got, Value::Float(spline(Basis::Linear, 0.25, &[0.0, 10.0, 20.0])));
+        // A count limits the knots used.
+        let got = v(
+            "spline",
+            &[Value::String("linear".into()), Value::Float(0.5), Value::Int(2), knots],
+            Type::FLOAT,
+        );
+        assert_eq!(got, Value::Float(spline(Basis::Linear, 0.5, &[0.0, 10.0])));
     }
 }

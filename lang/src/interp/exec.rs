@@ -661,18 +661,25 @@ impl<'a> Machine<'a> {
                     .and_then(Value::as_triple)
                     .ok_or_else(|| frame.err(h, "texture3d(name, p)"))?;
                 let channels = if ty.is_triple() { 3 } else { 1 };
-                let r = match self.opts.lookup.texture3d(&fname, p, channels) {
-                    Some(r) => r,
+                match self.opts.lookup.texture3d(&fname, p, channels) {
+                    Some(r) => Ok(if ty.is_triple() { Value::Triple(r) } else { Value::Float(r[0]) }),
+                    // texture3d(name, p, default): the default, silently.
+                    None if args.len() >= 3 => Ok(args[2].clone()),
                     None => {
                         self.message(
                             MessageKind::Error,
                             format!("texture3d: no field named \"{fname}\""),
                             span,
                         );
-                        [0.0; 3]
+                        Ok(Value::zero(self.module, ty))
                     }
-                };
-                Ok(if ty.is_triple() { Value::Triple(r) } else { Value::Float(r[0]) })
+                }
+            }
+            // faceforward(N, I) uses the geometric normal.
+            "faceforward" if args.len() == 2 => {
+                let mut full = args.to_vec();
+                full.push(Value::Triple(self.globals.Ng));
+                call_pure_builtin(name, &full, ty).map_err(|m| frame.err(h, m))
             }
             // Inside one shader nothing is connected; group linking folds
             // `isconnected` before execution.
