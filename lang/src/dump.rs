@@ -138,7 +138,7 @@ impl Dumper<'_> {
     fn function(&mut self, index: usize, func: &Function, is_entry: bool) {
         let module = self.module;
         let kind = match func.kind {
-            FunctionKind::Shader(k) => format!("shader {}", format!("{k:?}").to_lowercase()),
+            FunctionKind::Shader(k) => format!("{k:?}").to_lowercase(),
             FunctionKind::User => "function".to_string(),
         };
         let entry = if is_entry { " (entry)" } else { "" };

@@ -179,13 +179,19 @@ pub(super) fn run(
     for (i, arg) in f.arguments.iter().enumerate() {
         match inputs.params.get(i).and_then(Option::as_ref) {
             Some(v) => {
-                if !v.fits(module, arg.ty, arg.unsized_array) {
+                // Unsized array parameters too must have the length of the
+                // (possibly re-specialized) type: the checked code depends on
+                // it (e.g. `arraylength` folds).
+                if !v.fits(module, arg.ty, false) {
                     return Err(InterpError::new(
                         format!(
-                            "shader `{}`: the value given for parameter `{}` is a {}, not a {}",
+                            "shader `{}`: the value given for parameter `{}` ({}) does not fit its type {}",
                             f.name,
                             arg.name,
-                            v.kind_name(),
+                            match v {
+                                Value::Aggregate(items) => format!("{} elements", items.len()),
+                                other => other.kind_name().to_string(),
+                            },
                             arg.ty
                         ),
                         arg.span,
