@@ -8,5 +8,6 @@
 //! OSL; `lang/tests/library_*.rs` checks them against values computed by
 //! OSL itself (`/work/shared/reference/osl/values.json`).
 
+pub mod color;
 pub mod noise;
 pub mod spline;
