@@ -9,5 +9,6 @@
 //! OSL itself (`/work/shared/reference/osl/values.json`).
 
 pub mod color;
+pub mod math;
 pub mod noise;
 pub mod spline;
