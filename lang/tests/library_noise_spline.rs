@@ -3,7 +3,7 @@
 //! xorshift generator, so every run tests the same points.
 
 use nimbus_lang::library::noise::{self, NoiseKind};
-use nimbus_lang::library::spline::{Basis, spline, spline3, splineinverse};
+use nimbus_lang::library::spline::{Basis, knots_prefix, spline, spline3, splineinverse};
 
 struct Rng(u64);
 impl Rng {
@@ -308,4 +308,31 @@ fn splineinverse_inverts_spline() {
         let x = splineinverse(Basis::Linear, y, &d);
         assert!((spline(Basis::Linear, x, &d) - y).abs() < 1e-4);
     }
+}
+
+/// OSL's `int hash(...)` and `hashnoise(...)` hash the same words: the
+/// noise is the int's bits scaled to [0, 1] (bits_to_01), which ties the
+/// int hashes to the OSL-verified hashnoise values.
+#[test]
+fn int_hash_agrees_with_hashnoise() {
+    let scale = (1.0f64 / u32::MAX as f64) as f32;
+    let mut rng = Rng(2024);
+    for _ in 0..1000 {
+        let p = rng.point(100.0);
+        let t = rng.next_f32(-9.0, 9.0);
+        assert_eq!(noise::hash_int1(p[0]) as u32 as f32 * scale, noise::hash1(p[0]));
+        assert_eq!(noise::hash_int2(p[0], p[1]) as u32 as f32 * scale, noise::hash2(p[0], p[1]));
+        assert_eq!(noise::hash_int3(p) as u32 as f32 * scale, noise::hash3(p));
+        assert_eq!(noise::hash_int4(p, t) as u32 as f32 * scale, noise::hash4(p, t));
+        // hash(int) hashes the int's own bits, like cellnoise of that cell.
+        let i = p[0].floor() as i32;
+        assert_eq!(noise::hash_int(i) as u32 as f32 * scale, noise::cell1(p[0]));
+    }
+}
+
+#[test]
+fn knots_prefix_clamps_the_count() {
+    assert_eq!(knots_prefix(&K7, 4), &K7[..4]);
+    assert_eq!(knots_prefix(&K7, 99), &K7[..]);
+    assert!(knots_prefix(&K7, -3).is_empty());
 }

@@ -283,6 +283,32 @@ pub fn vhash4(p: [f32; 3], t: f32) -> [f32; 3] {
     hashvec4(hash_key(p[0]), hash_key(p[1]), hash_key(p[2]), hash_key(t))
 }
 
+/// OSL `int hash(int)` (oslnoise.h `inthashi`): lookup3 of the int's bits.
+#[inline]
+pub fn hash_int(x: i32) -> i32 {
+    inthash1(x as u32) as i32
+}
+/// OSL `int hash(float)` (`inthashf`): lookup3 of the float's bits.
+#[inline]
+pub fn hash_int1(x: f32) -> i32 {
+    inthash1(hash_key(x)) as i32
+}
+/// OSL `int hash(float, float)`.
+#[inline]
+pub fn hash_int2(x: f32, y: f32) -> i32 {
+    inthash2(hash_key(x), hash_key(y)) as i32
+}
+/// OSL `int hash(point)`.
+#[inline]
+pub fn hash_int3(p: [f32; 3]) -> i32 {
+    inthash3(hash_key(p[0]), hash_key(p[1]), hash_key(p[2])) as i32
+}
+/// OSL `int hash(point, float)`.
+#[inline]
+pub fn hash_int4(p: [f32; 3], t: f32) -> i32 {
+    inthash4(hash_key(p[0]), hash_key(p[1]), hash_key(p[2]), hash_key(t)) as i32
+}
+
 /// oslnoise.h `PeriodicAdaptionOf::wrap`: `s - p*floor(s/p)` with
 /// `p = max(floor(period), 1)`.
 #[inline(always)]

@@ -112,6 +112,14 @@ fn locate(basis: Basis, x: f32, n: usize) -> Option<(usize, f32)> {
     Some((seg, x - seg as f32))
 }
 
+/// The knots OSL's explicit-count form `spline(basis, x, nknots, knots)`
+/// uses: the first `nknots` elements, with `nknots` clamped to
+/// `[0, knots.len()]` so a bad count can never read out of bounds.
+pub fn knots_prefix<T>(knots: &[T], nknots: i32) -> &[T] {
+    let n = usize::try_from(nknots).unwrap_or(0).min(knots.len());
+    &knots[..n]
+}
+
 /// `spline(basis, x, knots)` for float knots.
 pub fn spline(basis: Basis, x: f32, knots: &[f32]) -> f32 {
     let Some((seg, t)) = locate(basis, x, knots.len()) else {
