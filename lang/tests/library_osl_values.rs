@@ -450,11 +450,11 @@ fn spline_matches_osl_bit_exactly() {
     assert_eq!(n, exact);
 }
 
-/// Blackbody: OSL's table method, with exact `expm1`/`cbrt` where OSL uses
-/// OpenImageIO's fast approximations, so a relative tolerance: 1e-4 of each
-/// component (plus 1e-3 absolute for the near-zero blue at low T). Achieved
-/// on the reference set: worst relative error 3.4e-5.
+/// Blackbody: OSL's table method with OIIO's fast_expm1/fast_cbrt,
+/// reproduced exactly; the only operation not under our control is the
+/// platform `powf` used to build the table, so the assertion allows 1e-6
+/// relative (achieved: bit-exact with glibc).
 #[test]
-fn blackbody_matches_osl_within_tolerance() {
-    check_family("blackbody", |e| e.starts_with("blackbody"), 1e-3, 1e-4);
+fn blackbody_matches_osl() {
+    check_family("blackbody", |e| e.starts_with("blackbody"), 0.0, 1e-6);
 }

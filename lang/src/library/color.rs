@@ -14,12 +14,14 @@
 //! 12000 K it interpolates a 317-entry table of `rgb^(1/5)` at temperatures
 //! `800 + 2 i^1.5` and raises the result to the 5th power; above, it
 //! integrates Planck's law against the CIE table (81 samples, 5 nm). The
-//! values are in OSL's absolute units (W/m^2 per sr-ish; 4000 K gives about
-//! 1.6e6), not normalized. Nimbus uses `f32::exp_m1` where OSL uses
-//! OpenImageIO's polynomial `fast_expm1`, and the exact cube root where OSL
-//! uses `fast_cbrt`; against OSL's values over 800-12000 K the worst
-//! relative error per component is 3.4e-5 (asserted: 1e-4, in
-//! `lang/tests/library_osl_values.rs`).
+//! values are in OSL's absolute units (4000 K gives about 1.6e6), not
+//! normalized. Like OSL 1.15 it evaluates Planck's law in f32 with
+//! OpenImageIO's polynomial `fast_expm1` and looks the table up with
+//! `fast_cbrt`, reproduced here operation for operation; the table's
+//! `x^(1/5)` uses the platform's `powf`. Result: all OSL reference values
+//! over 800-12000 K are bit-exact on x86-64 Linux (glibc `powf`); the
+//! test's stated tolerance (1e-6 relative) covers a libm that rounds
+//! `powf` differently.
 //!
 //! Invariants: all functions are pure and never panic; the blackbody table
 //! and matrices are computed once (lazily, thread-safe) and then only read.
@@ -112,7 +114,55 @@ fn planck(t: f32, wavelength_nm: f32) -> f32 {
     const C2: f32 = 1.4388e-2; // h*c/k, m*K
     let wlm2 = wlm * wlm;
     let wlm5 = wlm2 * wlm2 * wlm;
-    (C1 * (1.0 / wlm5)) / (C2 / (wlm * t)).exp_m1()
+    (C1 * (1.0 / wlm5)) / fast_expm1(C2 / (wlm * t))
+}
+
+/// OIIO `madd` as OSL's CPU build compiles it: a separate multiply and add
+/// (no fused multiply-add; with FMA one of the 7 reference values differs
+/// in its last bit).
+#[inline]
+fn madd(a: f32, b: f32, c: f32) -> f32 {
+    a * b + c
+}
+
+/// OpenImageIO `fast_exp2`: range reduction plus a degree-5 polynomial,
+/// the exponent added into the float's bits (max 232 ulp from exp2).
+#[allow(clippy::excessive_precision)] // OIIO's literal coefficients, verbatim
+fn fast_exp2(xval: f32) -> f32 {
+    let mut x = xval.clamp(-126.0, 126.0);
+    let m = x as i32;
+    x -= m as f32;
+    x = 1.0 - (1.0 - x);
+    let mut r = 1.33336498402e-3f32;
+    r = madd(x, r, 9.810352697968e-3);
+    r = madd(x, r, 5.551834031939e-2);
+    r = madd(x, r, 0.2401793301105);
+    r = madd(x, r, 0.693144857883);
+    r = madd(x, r, 1.0);
+    f32::from_bits(r.to_bits().wrapping_add((m as u32) << 23))
+}
+
+/// OpenImageIO `fast_expm1`.
+fn fast_expm1(x: f32) -> f32 {
+    if x.abs() < 0.03 {
+        let y = 1.0 - (1.0 - x);
+        madd(0.5, y * y, y).copysign(x)
+    } else {
+        fast_exp2(x * (1.0 / std::f64::consts::LN_2) as f32) - 1.0
+    }
+}
+
+/// OpenImageIO `fast_cbrt`.
+#[allow(clippy::excessive_precision)] // OIIO's literal constant, verbatim
+fn fast_cbrt(x: f32) -> f32 {
+    let x0 = x.abs();
+    let mut a = f32::from_bits((0x2a5137a0i32.wrapping_add(x0.to_bits() as i32 / 3)) as u32);
+    a = 0.333333333 * (2.0 * a + x0 / (a * a));
+    a = 0.333333333 * (2.0 * a + x0 / (a * a));
+    if x0 == 0.0 {
+        a = 0.0;
+    }
+    a.copysign(x)
 }
 
 fn spectrum_to_xyz(t: f32) -> [f32; 3] {
@@ -139,7 +189,7 @@ fn bb_table_map(i: f32) -> f32 {
 }
 
 fn bb_table_unmap(t: f32) -> f32 {
-    let ic = ((t - BB_DRAPER) / BB_TABLE_SPACING).cbrt();
+    let ic = fast_cbrt((t - BB_DRAPER) / BB_TABLE_SPACING);
     ic * ic
 }
 
@@ -411,4 +461,31 @@ pub fn from_rgb(space: ColorSpace, c: [f32; 3]) -> [f32; 3] {
 /// `transformc(from, to, c)`: through RGB, as OSL does.
 pub fn transformc(from: ColorSpace, to: ColorSpace, c: [f32; 3]) -> [f32; 3] {
     from_rgb(to, to_rgb(from, c))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The OIIO approximations stay close to the exact functions (OIIO
+    /// documents 232 ulp for exp2 and 12 ulp for cbrt; we check a looser
+    /// relative bound that still catches a wrong constant or bit shift).
+    #[test]
+    fn fast_approximations_are_accurate() {
+        let mut x = -60.0f32;
+        while x < 60.0 {
+            let (f, e) = (fast_expm1(x), x.exp_m1());
+            // Below |x| = 0.03 OIIO uses y + y^2/2 with y = 1 - (1 - x):
+            // off by about |x|^3/6 plus the rounding of 1 - x (6e-8).
+            let tol = if x.abs() < 0.03 { x.abs().powi(3) / 6.0 * 1.05 + 6e-8 } else { 3e-5 * e.abs() };
+            assert!((f - e).abs() <= tol, "expm1({x}): {f} vs {e}");
+            x += 0.0137;
+        }
+        for v in [1e-30f32, 1e-5, 0.5, 1.0, 27.0, 5600.0, 1e30] {
+            let (f, e) = (fast_cbrt(v), v.cbrt());
+            assert!((f - e).abs() <= 2e-6 * e, "cbrt({v}): {f} vs {e}");
+            assert_eq!(fast_cbrt(-v), -f);
+        }
+        assert_eq!(fast_cbrt(0.0), 0.0);
+    }
 }
