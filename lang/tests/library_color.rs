@@ -54,6 +54,7 @@ fn hsv_and_hsl_known_values() {
 fn conversions_round_trip() {
     let spaces = [
         ColorSpace::Rgb,
+        ColorSpace::Srgb,
         ColorSpace::Hsv,
         ColorSpace::Hsl,
         ColorSpace::Yiq,
@@ -127,4 +128,19 @@ fn blackbody_properties() {
     let n = c.map(|v| v / c[1]);
     // (5 nm CIE table and Planck vs the D65 spectrum: within 8%.)
     assert!(close(n, [1.0, 1.0, 1.0], 0.08), "{n:?}");
+}
+
+#[test]
+fn srgb_transfer_curve() {
+    // Known points: 0 -> 0, 1 -> 1, 0.5 sRGB -> 0.2140 linear.
+    assert_eq!(color::srgb_to_linear([0.0; 3]), [0.0; 3]);
+    let one = color::srgb_to_linear([1.0; 3]);
+    assert!(close(one, [1.0; 3], 1e-6));
+    let half = color::srgb_to_linear([0.5; 3]);
+    assert!(close(half, [0.21404; 3], 1e-5), "{half:?}");
+    // The linear toe: below 0.04045 it is x / 12.92.
+    assert_eq!(color::srgb_to_linear([0.02; 3])[0], 0.02 / 12.92);
+    assert_eq!(color::linear_to_srgb([0.001; 3])[0], 12.92 * 0.001);
+    // Negative inputs stay finite (no NaN from pow).
+    assert!(color::linear_to_srgb([-1.0; 3])[0].is_finite());
 }

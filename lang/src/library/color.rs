@@ -406,11 +406,27 @@ pub fn xyy_to_xyz(xyy: [f32; 3]) -> [f32; 3] {
     [y_y * xyy[0], y, y_y * (1.0 - xyy[0] - xyy[1])]
 }
 
+/// OSL `sRGB_to_linear` (opcolor_impl.h): the sRGB transfer curve.
+pub fn srgb_to_linear(c: [f32; 3]) -> [f32; 3] {
+    c.map(
+        |x| {
+            if x <= 0.04045 { x * (1.0 / 12.92) } else { super::math::pow((x + 0.055) * (1.0 / 1.055), 2.4) }
+        },
+    )
+}
+
+/// OSL `linear_to_sRGB` (opcolor_impl.h).
+pub fn linear_to_srgb(c: [f32; 3]) -> [f32; 3] {
+    c.map(|x| if x <= 0.0031308 { 12.92 * x } else { 1.055 * super::math::pow(x, 1.0 / 2.4) - 0.055 })
+}
+
 /// The colour spaces `color(space, ...)` and `transformc` accept.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum ColorSpace {
     /// "rgb", "RGB", "linear" and the renderer's own space name.
     Rgb,
+    /// "sRGB": Rec.709 primaries with the sRGB transfer curve (OSL 1.15).
+    Srgb,
     Hsv,
     Hsl,
     Yiq,
@@ -424,6 +440,7 @@ impl ColorSpace {
     pub fn from_name(name: &str) -> Option<ColorSpace> {
         Some(match name {
             "rgb" | "RGB" | "linear" | "Rec709" | "scene_linear" => ColorSpace::Rgb,
+            "sRGB" => ColorSpace::Srgb,
             "hsv" => ColorSpace::Hsv,
             "hsl" => ColorSpace::Hsl,
             "YIQ" => ColorSpace::Yiq,
@@ -438,6 +455,7 @@ impl ColorSpace {
 pub fn to_rgb(space: ColorSpace, c: [f32; 3]) -> [f32; 3] {
     match space {
         ColorSpace::Rgb => c,
+        ColorSpace::Srgb => srgb_to_linear(c),
         ColorSpace::Hsv => hsv_to_rgb(c),
         ColorSpace::Hsl => hsl_to_rgb(c),
         ColorSpace::Yiq => yiq_to_rgb(c),
@@ -450,6 +468,7 @@ pub fn to_rgb(space: ColorSpace, c: [f32; 3]) -> [f32; 3] {
 pub fn from_rgb(space: ColorSpace, c: [f32; 3]) -> [f32; 3] {
     match space {
         ColorSpace::Rgb => c,
+        ColorSpace::Srgb => linear_to_srgb(c),
         ColorSpace::Hsv => rgb_to_hsv(c),
         ColorSpace::Hsl => rgb_to_hsl(c),
         ColorSpace::Yiq => rgb_to_yiq(c),
