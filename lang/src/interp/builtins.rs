@@ -3,21 +3,19 @@
 //! The overload is identified by the result type (and the argument shapes):
 //! float forms act on floats, triple forms act per component, with float
 //! arguments promoted to triples as OSL does (`mix(color, color, float)`).
-//! Int forms exist for `abs min max clamp sign`.
+//! Int forms exist for `abs fabs sign min max clamp fmod mod select`.
 //!
-//! Numerics follow OSL's "safe" definitions (OIIO `fmath.h`):
-//! `sqrt(x<0) = 0`, `inversesqrt(x<=0) = 0`, `log` family clamps its
-//! argument into [FLT_MIN, FLT_MAX], `pow(x, 0) = 1`, `pow(0, y) = 0`,
-//! `pow(x<0, non-integer) = 0`, `asin`/`acos` clamp to [-1, 1],
-//! `fmod(x, 0) = 0`, `normalize(0) = 0`.
+//! Every numeric definition comes from [`crate::library`] (OSL's safe math,
+//! pattern functions, geometry, matrices, noise, splines, colour), the code
+//! the JIT calls too, so the two cannot disagree on a formula. This module
+//! only adds the dispatch, and `min`/`max` (IEEE minNum/maxNum: a NaN
+//! operand loses, consistent with `library::math::clamp`).
 //!
-//! Builtins whose exact values come from OSL's tables and algorithms
-//! (noise family, `spline`, `blackbody`, `luminance` and colour spaces)
-//! belong to [`crate::library`]; until it provides them the interpreter
-//! answers with an error naming the builtin, never a guess.
+//! A builtin the library does not provide yet answers with an error naming
+//! it, never a guess.
 
-use super::ops::{float_div, float_mod};
-use super::value::{IDENTITY, Value, mat_inverse};
+use super::value::{IDENTITY, Value};
+use crate::library::math;
 use crate::types::{BaseType, Type};
 
 /// The matrix from named space `name` to common space, if Nimbus knows the
@@ -32,107 +30,14 @@ pub fn transform_space_matrix(name: &str) -> Option<[f32; 16]> {
     }
 }
 
-fn safe_sqrt(x: f32) -> f32 {
-    if x >= 0.0 { x.sqrt() } else { 0.0 }
-}
-
-fn safe_inversesqrt(x: f32) -> f32 {
-    if x > 0.0 { 1.0 / x.sqrt() } else { 0.0 }
-}
-
-fn log_clamp(x: f32) -> f32 {
-    // NaN stays NaN, as in OIIO.
-    x.clamp(f32::MIN_POSITIVE, f32::MAX)
-}
-
-fn safe_pow(x: f32, y: f32) -> f32 {
-    if y == 0.0 {
-        return 1.0;
-    }
-    if x == 0.0 {
-        return 0.0;
-    }
-    if x < 0.0 && y != y.floor() {
-        return 0.0;
-    }
-    x.powf(y)
-}
-
-fn smoothstep(e0: f32, e1: f32, x: f32) -> f32 {
-    if x < e0 {
-        0.0
-    } else if x >= e1 {
-        1.0
-    } else {
-        let t = (x - e0) / (e1 - e0);
-        (3.0 - 2.0 * t) * (t * t)
-    }
-}
-
-/// stdosl.h's `linearstep`: clamp, then scale; `step` when the edges meet.
-fn linearstep(e0: f32, e1: f32, x: f32) -> f32 {
-    if e0 != e1 {
-        let xc = osl_max(osl_min(x, e1), e0);
-        (xc - e0) / (e1 - e0)
-    } else {
-        step(e0, x)
-    }
-}
-
-fn step(edge: f32, x: f32) -> f32 {
-    if x < edge { 0.0 } else { 1.0 }
-}
-
-/// stdosl.h's `smooth_linearstep`.
-fn smooth_linearstep(e0: f32, e1: f32, x_: f32, eps_: f32) -> f32 {
-    if e0 == e1 {
-        return step(e0, x_);
-    }
-    let rampup = |x: f32, r: f32| float_div(0.5, r) * x * x;
-    let width_inv = float_div(1.0, e1 - e0);
-    let eps = eps_ * width_inv;
-    let x = (x_ - e0) * width_inv;
-    if x <= -eps {
-        0.0
-    } else if x >= eps && x <= 1.0 - eps {
-        x
-    } else if x >= 1.0 + eps {
-        1.0
-    } else if x < eps {
-        rampup(x + eps, 2.0 * eps)
-    } else {
-        1.0 - rampup(1.0 + eps - x, 2.0 * eps)
-    }
-}
-
-/// C++ `std::min(a, b)`: `b < a ? b : a` (so a NaN `a` is kept).
-pub fn osl_min(a: f32, b: f32) -> f32 {
-    if b < a { b } else { a }
-}
-
-/// C++ `std::max(a, b)`: `a < b ? b : a`.
-pub fn osl_max(a: f32, b: f32) -> f32 {
-    if a < b { b } else { a }
-}
-
-fn sign(x: f32) -> f32 {
-    if x < 0.0 {
-        -1.0
-    } else if x > 0.0 {
-        1.0
-    } else {
-        0.0
-    }
-}
-
 /// The float function of a component-wise builtin, or `None`.
 fn scalar_fn(name: &str, n: usize) -> Option<fn(&[f32]) -> f32> {
     let f: fn(&[f32]) -> f32 = match (name, n) {
         ("sin", 1) => |a| a[0].sin(),
         ("cos", 1) => |a| a[0].cos(),
         ("tan", 1) => |a| a[0].tan(),
-        ("asin", 1) => |a| a[0].clamp(-1.0, 1.0).asin(),
-        ("acos", 1) => |a| a[0].clamp(-1.0, 1.0).acos(),
+        ("asin", 1) => |a| math::asin(a[0]),
+        ("acos", 1) => |a| math::acos(a[0]),
         ("atan", 1) => |a| a[0].atan(),
         ("atan2", 2) => |a| a[0].atan2(a[1]),
         ("sinh", 1) => |a| a[0].sinh(),
@@ -141,91 +46,60 @@ fn scalar_fn(name: &str, n: usize) -> Option<fn(&[f32]) -> f32> {
         ("exp", 1) => |a| a[0].exp(),
         ("exp2", 1) => |a| a[0].exp2(),
         ("expm1", 1) => |a| a[0].exp_m1(),
-        ("log", 1) => |a| log_clamp(a[0]).ln(),
-        ("log", 2) => |a| float_div(log_clamp(a[0]).ln(), log_clamp(a[1]).ln()),
-        ("log2", 1) => |a| log_clamp(a[0]).log2(),
-        ("log10", 1) => |a| log_clamp(a[0]).log10(),
-        ("pow", 2) => |a| safe_pow(a[0], a[1]),
-        ("sqrt", 1) => |a| safe_sqrt(a[0]),
-        ("inversesqrt", 1) => |a| safe_inversesqrt(a[0]),
+        ("log", 1) => |a| math::log(a[0]),
+        ("log", 2) => |a| math::log_base(a[0], a[1]),
+        ("log2", 1) => |a| math::log2(a[0]),
+        ("log10", 1) => |a| math::log10(a[0]),
+        ("logb", 1) => |a| math::logb(a[0]),
+        ("pow", 2) => |a| math::pow(a[0], a[1]),
+        ("sqrt", 1) => |a| math::sqrt(a[0]),
+        ("inversesqrt", 1) => |a| math::inversesqrt(a[0]),
         ("cbrt", 1) => |a| a[0].cbrt(),
+        ("erf", 1) => |a| math::erf(a[0]),
+        ("erfc", 1) => |a| math::erfc(a[0]),
         ("abs" | "fabs", 1) => |a| a[0].abs(),
-        ("sign", 1) => |a| sign(a[0]),
+        ("sign", 1) => |a| math::sign(a[0]),
         ("floor", 1) => |a| a[0].floor(),
         ("ceil", 1) => |a| a[0].ceil(),
-        // C `roundf`: halves away from zero.
-        ("round", 1) => |a| a[0].round(),
+        ("round", 1) => |a| math::round(a[0]),
         ("trunc", 1) => |a| a[0].trunc(),
-        ("fmod", 2) => |a| float_mod(a[0], a[1]),
-        // stdosl.h: `a - b*floor(a/b)` with OSL's safe division, so
-        // mod(a, 0) == a.
-        ("mod", 2) => |a| a[0] - a[1] * float_div(a[0], a[1]).floor(),
-        ("min", 2) => |a| osl_min(a[0], a[1]),
-        ("max", 2) => |a| osl_max(a[0], a[1]),
-        // stdosl.h: max(min(x, hi), lo), so lo wins when lo > hi.
-        ("clamp", 3) => |a| osl_max(osl_min(a[0], a[2]), a[1]),
-        ("mix", 3) => |a| a[0] * (1.0 - a[2]) + a[1] * a[2],
-        ("step", 2) => |a| step(a[0], a[1]),
-        ("smoothstep", 3) => |a| smoothstep(a[0], a[1], a[2]),
-        ("smooth_linearstep", 4) => |a| smooth_linearstep(a[0], a[1], a[2], a[3]),
-        ("linearstep", 3) => |a| linearstep(a[0], a[1], a[2]),
+        ("fmod", 2) => |a| math::fmod(a[0], a[1]),
+        ("mod", 2) => |a| math::mod_f(a[0], a[1]),
+        ("min", 2) => |a| a[0].min(a[1]),
+        ("max", 2) => |a| a[0].max(a[1]),
+        ("clamp", 3) => |a| math::clamp(a[0], a[1], a[2]),
+        ("mix", 3) => |a| math::mix(a[0], a[1], a[2]),
+        ("step", 2) => |a| math::step(a[0], a[1]),
+        ("smoothstep", 3) => |a| math::smoothstep(a[0], a[1], a[2]),
+        ("smooth_linearstep", 4) => |a| math::smooth_linearstep(a[0], a[1], a[2], a[3]),
+        ("linearstep", 3) => |a| math::linearstep(a[0], a[1], a[2]),
+        // stdosl.h: x * (M_PI/180) with the constant folded in float.
         ("radians", 1) => |a| a[0] * (std::f32::consts::PI / 180.0),
         ("degrees", 1) => |a| a[0] * (180.0 / std::f32::consts::PI),
-        // stdosl.h: sqrt(a*a + b*b), not a scaled hypot.
-        ("hypot", 2) => |a| (a[0] * a[0] + a[1] * a[1]).sqrt(),
-        ("hypot", 3) => |a| (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt(),
+        ("hypot", 2) => |a| math::hypot(a[0], a[1]),
+        ("hypot", 3) => |a| math::hypot3(a[0], a[1], a[2]),
         _ => return None,
     };
     Some(f)
 }
 
-fn dot(a: [f32; 3], b: [f32; 3]) -> f32 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-}
+use math::{dot, length, normalize};
 
 fn sub3(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
     [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
 }
 
-fn scale3(a: [f32; 3], s: f32) -> [f32; 3] {
-    a.map(|x| x * s)
-}
-
-fn length(a: [f32; 3]) -> f32 {
-    dot(a, a).sqrt()
-}
-
-fn normalize(a: [f32; 3]) -> [f32; 3] {
-    let l = length(a);
-    if l == 0.0 { [0.0; 3] } else { a.map(|x| x / l) }
-}
-
-/// `p * M` for a point (homogeneous, divided by w unless w is 0 or 1).
-pub fn transform_point(m: &[f32; 16], p: [f32; 3]) -> [f32; 3] {
-    let r = |c: usize| p[0] * m[c] + p[1] * m[4 + c] + p[2] * m[8 + c] + m[12 + c];
-    let (x, y, z, w) = (r(0), r(1), r(2), r(3));
-    if w != 0.0 && w != 1.0 { [x / w, y / w, z / w] } else { [x, y, z] }
-}
-
-/// `v * M` for a direction (upper 3x3).
-pub fn transform_vector(m: &[f32; 16], v: [f32; 3]) -> [f32; 3] {
-    let r = |c: usize| v[0] * m[c] + v[1] * m[4 + c] + v[2] * m[8 + c];
-    [r(0), r(1), r(2)]
-}
-
-/// Normals transform by the inverse transpose.
-pub fn transform_normal(m: &[f32; 16], n: [f32; 3]) -> [f32; 3] {
-    let inv = mat_inverse(m);
-    let r = |row: usize| n[0] * inv[row * 4] + n[1] * inv[row * 4 + 1] + n[2] * inv[row * 4 + 2];
-    [r(0), r(1), r(2)]
-}
-
 fn transform_by(result: Type, m: &[f32; 16], p: [f32; 3]) -> Value {
     Value::Triple(match result.base {
-        BaseType::Point => transform_point(m, p),
-        BaseType::Normal => transform_normal(m, p),
-        _ => transform_vector(m, p),
+        BaseType::Point => math::transform_point(m, p),
+        BaseType::Normal => math::transform_normal(m, p),
+        _ => math::transform_vector(m, p),
     })
+}
+
+fn color_space(name: &str) -> Result<crate::library::color::ColorSpace, String> {
+    crate::library::color::ColorSpace::from_name(name)
+        .ok_or_else(|| format!("unknown color space \"{name}\" (Nimbus has no OCIO)"))
 }
 
 fn needs_library(name: &str) -> String {
@@ -295,11 +169,7 @@ pub fn call_pure_builtin(name: &str, args: &[Value], result: Type) -> Result<Val
         ("length", 1) => Value::Float(length(t(0)?)),
         ("distance", 2) => Value::Float(length(sub3(t(0)?, t(1)?))),
         ("normalize", 1) => Value::Triple(normalize(t(0)?)),
-        // stdosl.h: dot(I, Nref) > 0 ? -N : N.
-        ("faceforward", 3) => {
-            let n = t(0)?;
-            Value::Triple(if dot(t(1)?, t(2)?) > 0.0 { n.map(|x| -x) } else { n })
-        }
+        ("faceforward", 3) => Value::Triple(math::faceforward(t(0)?, t(1)?, t(2)?)),
         // select(x, y, cond): cond != 0 ? y : x, per component for a
         // triple condition.
         ("select", 3) => {
@@ -323,23 +193,15 @@ pub fn call_pure_builtin(name: &str, args: &[Value], result: Type) -> Result<Val
             if dd == 0.0 {
                 Value::Float(length(sub3(q, a)))
             } else {
-                let tt = osl_max(osl_min(float_div(dot(sub3(q, a), d), dd), 1.0), 0.0);
+                let tt = math::clamp(math::div(dot(sub3(q, a), d), dd), 0.0, 1.0);
                 let c = [a[0] + tt * d[0], a[1] + tt * d[1], a[2] + tt * d[2]];
                 Value::Float(length(sub3(q, c)))
             }
         }
-        ("rotate", 3 | 4) => {
-            let p = t(0)?;
-            let angle = fl(1)?;
-            let (a, axis) = if args.len() == 4 {
-                let (a, b) = (t(2)?, t(3)?);
-                (a, normalize(sub3(b, a)))
-            } else {
-                ([0.0; 3], normalize(t(2)?))
-            };
-            Value::Triple(rotate(p, angle, a, axis))
-        }
-        ("inverse", 1) => Value::Matrix(mat_inverse(&args[0].as_matrix().ok_or_else(bad_args)?)),
+        // rotate(p, angle, axis): about an axis through the origin.
+        ("rotate", 3) => Value::Triple(math::rotate(t(0)?, fl(1)?, [0.0; 3], t(2)?)),
+        ("rotate", 4) => Value::Triple(math::rotate(t(0)?, fl(1)?, t(2)?, t(3)?)),
+        ("inverse", 1) => Value::Matrix(math::inverse(&args[0].as_matrix().ok_or_else(bad_args)?)),
         ("arraylength", 1) => match &args[0] {
             Value::Aggregate(items) => Value::Int(i32::try_from(items.len()).unwrap_or(i32::MAX)),
             _ => return Err(bad_args()),
@@ -348,24 +210,41 @@ pub fn call_pure_builtin(name: &str, args: &[Value], result: Type) -> Result<Val
             noise(name, args, result)?
         }
         ("spline", _) => spline(args, result)?,
-        ("splineinverse", _) => splineinverse(args)?,
-        ("reflect", 2) => {
-            let (i, n) = (t(0)?, t(1)?);
-            Value::Triple(sub3(i, scale3(n, 2.0 * dot(n, i))))
+        ("luminance", 1) => Value::Float(crate::library::color::luminance(t(0)?)),
+        ("blackbody", 1) => Value::Triple(crate::library::color::blackbody(fl(0)?)),
+        ("wavelength_color", 1) => Value::Triple(crate::library::color::wavelength_color(fl(0)?)),
+        // transformc(to, c) converts from rgb; transformc(from, to, c).
+        ("transformc", 2) => {
+            let to = color_space(s(0)?)?;
+            Value::Triple(crate::library::color::transformc(
+                crate::library::color::ColorSpace::Rgb,
+                to,
+                t(1)?,
+            ))
         }
-        ("refract", 3) => {
-            let (i, n, eta) = (t(0)?, t(1)?, fl(2)?);
-            let idn = dot(i, n);
-            let k = 1.0 - eta * eta * (1.0 - idn * idn);
-            Value::Triple(if k < 0.0 {
-                [0.0; 3]
-            } else {
-                sub3(scale3(i, eta), scale3(n, eta * idn + k.sqrt()))
+        ("transformc", 3) => {
+            let (from, to) = (color_space(s(0)?)?, color_space(s(1)?)?);
+            Value::Triple(crate::library::color::transformc(from, to, t(2)?))
+        }
+        // OSL's int hash() family.
+        ("hash", 1 | 2) => {
+            use crate::library::noise as n;
+            Value::Int(match args {
+                [Value::Int(i)] => n::hash_int(*i),
+                [Value::Float(x)] => n::hash_int1(*x),
+                [Value::Triple(p)] => n::hash_int3(*p),
+                [Value::Float(x), Value::Float(y)] => n::hash_int2(*x, *y),
+                [Value::Triple(p), Value::Float(t)] => n::hash_int4(*p, *t),
+                [Value::String(_)] => return Err(needs_library("hash(string)")),
+                _ => return Err(bad_args()),
             })
         }
+        ("splineinverse", _) => splineinverse(args)?,
+        ("reflect", 2) => Value::Triple(math::reflect(t(0)?, t(1)?)),
+        ("refract", 3) => Value::Triple(math::refract(t(0)?, t(1)?, fl(2)?)),
         ("determinant", 1) => {
             let m = args[0].as_matrix().ok_or_else(bad_args)?;
-            Value::Float(determinant(&m))
+            Value::Float(math::determinant(&m))
         }
         ("transpose", 1) => {
             let m = args[0].as_matrix().ok_or_else(bad_args)?;
@@ -377,7 +256,7 @@ pub fn call_pure_builtin(name: &str, args: &[Value], result: Type) -> Result<Val
                 let m =
                     transform_space_matrix(to).ok_or_else(|| format!("transform: unknown space \"{to}\""))?;
                 // common -> `to` is the inverse of `to` -> common.
-                transform_by(result, &mat_inverse(&m), t(1)?)
+                transform_by(result, &math::inverse(&m), t(1)?)
             }
             _ => return Err(bad_args()),
         },
@@ -386,7 +265,7 @@ pub fn call_pure_builtin(name: &str, args: &[Value], result: Type) -> Result<Val
             let a =
                 transform_space_matrix(from).ok_or_else(|| format!("transform: unknown space \"{from}\""))?;
             let b = transform_space_matrix(to).ok_or_else(|| format!("transform: unknown space \"{to}\""))?;
-            transform_by(result, &super::value::mat_mul(&a, &mat_inverse(&b)), t(2)?)
+            transform_by(result, &math::mat_mul(&a, &math::inverse(&b)), t(2)?)
         }
         ("matrix", 1) if result == Type::MATRIX => {
             let sp = s(0)?;
@@ -399,7 +278,7 @@ pub fn call_pure_builtin(name: &str, args: &[Value], result: Type) -> Result<Val
             let a =
                 transform_space_matrix(from).ok_or_else(|| format!("matrix: unknown space \"{from}\""))?;
             let b = transform_space_matrix(to).ok_or_else(|| format!("matrix: unknown space \"{to}\""))?;
-            Value::Matrix(super::value::mat_mul(&a, &mat_inverse(&b)))
+            Value::Matrix(math::mat_mul(&a, &math::inverse(&b)))
         }
         ("strlen", 1) => Value::Int(i32::try_from(s(0)?.len()).unwrap_or(i32::MAX)),
         ("concat", _) => {
@@ -430,9 +309,7 @@ pub fn call_pure_builtin(name: &str, args: &[Value], result: Type) -> Result<Val
             // replacement character rather than a panic.
             Value::String(String::from_utf8_lossy(&st.as_bytes()[start as usize..end as usize]).into_owned())
         }
-        ("blackbody" | "wavelength_color" | "luminance" | "erf" | "erfc" | "hash", _) => {
-            return Err(needs_library(name));
-        }
+        ("transformu", _) => return Err(needs_library(name)),
         _ => {
             if scalar_fn(name, 1).is_some() || scalar_fn(name, 2).is_some() || scalar_fn(name, 3).is_some() {
                 return Err(bad_args());
@@ -440,33 +317,6 @@ pub fn call_pure_builtin(name: &str, args: &[Value], result: Type) -> Result<Val
             return Err(format!("builtin `{name}` is not implemented by the interpreter"));
         }
     })
-}
-
-/// stdosl.h's `rotate`: about `axis` (unit) through point `a`.
-fn rotate(p: [f32; 3], angle: f32, a: [f32; 3], axis: [f32; 3]) -> [f32; 3] {
-    let (sinang, cosang) = (angle.sin(), angle.cos());
-    let cosang1 = 1.0 - cosang;
-    let [x, y, z] = axis;
-    let m = [
-        x * x + (1.0 - x * x) * cosang,
-        x * y * cosang1 + z * sinang,
-        x * z * cosang1 - y * sinang,
-        0.0,
-        x * y * cosang1 - z * sinang,
-        y * y + (1.0 - y * y) * cosang,
-        y * z * cosang1 + x * sinang,
-        0.0,
-        x * z * cosang1 + y * sinang,
-        y * z * cosang1 - x * sinang,
-        z * z + (1.0 - z * z) * cosang,
-        0.0,
-        0.0,
-        0.0,
-        0.0,
-        1.0,
-    ];
-    let r = transform_vector(&m, sub3(p, a));
-    [r[0] + a[0], r[1] + a[1], r[2] + a[2]]
 }
 
 /// The noise family through `crate::library::noise`. The kind comes from
@@ -624,20 +474,6 @@ fn splineinverse(args: &[Value]) -> Result<Value, String> {
     Ok(Value::Float(sp::splineinverse(Basis::from_name(basis), y, &k)))
 }
 
-fn determinant(m: &[f32; 16]) -> f32 {
-    // Laplace expansion along the first row, in f64 for stability.
-    let a = |r: usize, c: usize| f64::from(m[r * 4 + c]);
-    let minor = |skip: usize| {
-        let cols: Vec<usize> = (0..4).filter(|&c| c != skip).collect();
-        let (c0, c1, c2) = (cols[0], cols[1], cols[2]);
-        a(1, c0) * (a(2, c1) * a(3, c2) - a(2, c2) * a(3, c1))
-            - a(1, c1) * (a(2, c0) * a(3, c2) - a(2, c2) * a(3, c0))
-            + a(1, c2) * (a(2, c0) * a(3, c1) - a(2, c1) * a(3, c0))
-    };
-    let d = a(0, 0) * minor(0) - a(0, 1) * minor(1) + a(0, 2) * minor(2) - a(0, 3) * minor(3);
-    d as f32
-}
-
 /// C `atoi`: optional whitespace and sign, then digits; 0 if none.
 fn parse_leading_int(s: &str) -> i32 {
     let t = s.trim_start();
@@ -756,7 +592,7 @@ mod tests {
         );
         assert_eq!(call_pure_builtin("abs", &[Value::Int(-3)], Type::INT).unwrap(), Value::Int(3));
         assert!(
-            call_pure_builtin("luminance", &[Value::Triple([1.0; 3])], Type::FLOAT)
+            call_pure_builtin("transformu", &[Value::String("mm".into()), Value::Float(1.0)], Type::FLOAT)
                 .unwrap_err()
                 .contains("library")
         );

@@ -22,22 +22,22 @@ use crate::types::{BaseType, Type};
 
 /// Integer division with OSL's rules (see the module docs).
 pub fn int_div(a: i32, b: i32) -> i32 {
-    if b == 0 { 0 } else { a.wrapping_div(b) }
+    crate::library::math::div_i(a, b)
 }
 
 /// Integer remainder with OSL's rules (see the module docs).
 pub fn int_mod(a: i32, b: i32) -> i32 {
-    if b == 0 { 0 } else { a.wrapping_rem(b) }
+    crate::library::math::rem_i(a, b)
 }
 
 /// Float division with OSL's rule `x / 0 == 0`.
 pub fn float_div(a: f32, b: f32) -> f32 {
-    if b == 0.0 { 0.0 } else { a / b }
+    crate::library::math::div(a, b)
 }
 
 /// Float remainder (`fmod`) with OSL's rule `x % 0 == 0`.
 pub fn float_mod(a: f32, b: f32) -> f32 {
-    if b == 0.0 { 0.0 } else { a % b }
+    crate::library::math::fmod(a, b)
 }
 
 /// Float to int: truncate toward zero, saturating, NaN -> 0.

@@ -205,84 +205,15 @@ pub fn scaled_identity(s: f32) -> [f32; 16] {
     m
 }
 
-/// Row-major product `a * b`.
+/// Row-major product `a * b` (`library::math::mat_mul`).
 pub fn mat_mul(a: &[f32; 16], b: &[f32; 16]) -> [f32; 16] {
-    let mut r = [0.0f32; 16];
-    for i in 0..4 {
-        for j in 0..4 {
-            let mut s = 0.0f32;
-            for k in 0..4 {
-                s += a[i * 4 + k] * b[k * 4 + j];
-            }
-            r[i * 4 + j] = s;
-        }
-    }
-    r
+    crate::library::math::mat_mul(a, b)
 }
 
-/// Inverse of a 4x4 matrix by Gauss-Jordan elimination with partial
-/// pivoting, as Imath's `gjInverse` (which OSL's matrix division uses).
-/// Like Imath without exceptions, a singular matrix yields the identity.
+/// Inverse as OSL's matrix division uses it: Imath's Gauss-Jordan
+/// inverse, the identity for a singular matrix (`library::math::inverse`).
 pub fn mat_inverse(m: &[f32; 16]) -> [f32; 16] {
-    let mut s = [[0.0f32; 4]; 4];
-    let mut t = [[0.0f32; 4]; 4];
-    for i in 0..4 {
-        for j in 0..4 {
-            t[i][j] = m[i * 4 + j];
-            s[i][j] = if i == j { 1.0 } else { 0.0 };
-        }
-    }
-    // Forward elimination.
-    for i in 0..3 {
-        let mut pivot = i;
-        let mut pivot_size = t[i][i].abs();
-        for (j, row) in t.iter().enumerate().skip(i + 1) {
-            let tmp = row[i].abs();
-            if tmp > pivot_size {
-                pivot = j;
-                pivot_size = tmp;
-            }
-        }
-        if pivot_size == 0.0 {
-            return IDENTITY;
-        }
-        if pivot != i {
-            t.swap(i, pivot);
-            s.swap(i, pivot);
-        }
-        for j in i + 1..4 {
-            let f = t[j][i] / t[i][i];
-            for k in 0..4 {
-                t[j][k] -= f * t[i][k];
-                s[j][k] -= f * s[i][k];
-            }
-        }
-    }
-    // Backward substitution.
-    for i in (0..4).rev() {
-        let f = t[i][i];
-        if f == 0.0 {
-            return IDENTITY;
-        }
-        for j in 0..4 {
-            t[i][j] /= f;
-            s[i][j] /= f;
-        }
-        for j in 0..i {
-            let f = t[j][i];
-            for k in 0..4 {
-                t[j][k] -= f * t[i][k];
-                s[j][k] -= f * s[i][k];
-            }
-        }
-    }
-    let mut r = [0.0; 16];
-    for i in 0..4 {
-        for j in 0..4 {
-            r[i * 4 + j] = s[i][j];
-        }
-    }
-    r
+    crate::library::math::inverse(m)
 }
 
 #[cfg(test)]
