@@ -1,0 +1,82 @@
+//! Every shader of the shipped library (`shaders/lib`) runs in the
+//! reference interpreter: validated IR, no interpreter error, no NaN, the
+//! same result twice, at a grid of sample points. The root volume shader is
+//! also checked against its analytic coefficients.
+
+use nimbus_lang::globals::ShaderGlobals;
+use nimbus_lang::interp::{self, InterpOptions, ShaderInputs, Value};
+use nimbus_lang::ir::Module;
+use nimbus_lang::parser::{FrontEndOptions, parse_str};
+use nimbus_lang::span::SourceMap;
+use std::path::PathBuf;
+
+fn lib_dir() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shaders/lib")
+}
+
+fn compile_file(path: &std::path::Path) -> Module {
+    let text = std::fs::read_to_string(path).unwrap();
+    let opts = FrontEndOptions { include_paths: vec![lib_dir()], ..FrontEndOptions::default() };
+    let mut sm = SourceMap::new();
+    let name = path.display().to_string();
+    let (unit, diags) = parse_str(&mut sm, &name, &text, &opts);
+    let unit = unit.unwrap_or_else(|| panic!("{name}: parse failed: {diags:#?}"));
+    let (module, diags) = nimbus_lang::check::check(&unit);
+    assert!(diags.iter().all(|d| !d.is_error()), "{name}: {diags:#?}");
+    let module = module.unwrap_or_else(|| panic!("{name}: no module"));
+    nimbus_lang::validate::validate(&module).unwrap_or_else(|e| panic!("{name}: invalid IR {e:#?}"));
+    module
+}
+
+#[test]
+fn every_library_shader_runs_cleanly_and_deterministically() {
+    let mut paths: Vec<PathBuf> = std::fs::read_dir(lib_dir())
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "osl"))
+        .collect();
+    paths.sort();
+    assert!(paths.len() >= 10, "expected the shipped library, found {paths:?}");
+    for path in &paths {
+        let module = compile_file(path);
+        for i in 0..27 {
+            let p = [(i % 3) as f32 * 1.37 - 1.1, ((i / 3) % 3) as f32 * 0.91 - 0.4, (i / 9) as f32 * 2.3 - 2.0];
+            let globals = ShaderGlobals { P: p, time: 0.25 * (i % 4) as f32, ..Default::default() };
+            let run = || {
+                interp::run_shader(&module, &ShaderInputs::defaults(), &globals, &InterpOptions::default())
+                    .unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+            };
+            let a = run();
+            assert_eq!(a, run(), "{}: not deterministic", path.display());
+            assert_eq!(a.stats.nan_results, 0, "{} at {p:?}: {:?}", path.display(), a);
+            assert!(!a.stats.budget_stopped, "{}", path.display());
+            let errors: Vec<_> =
+                a.stats.messages.iter().filter(|m| m.kind == interp::MessageKind::Error).collect();
+            assert!(errors.is_empty(), "{}: {errors:?}", path.display());
+        }
+    }
+}
+
+#[test]
+fn root_volume_gives_the_documented_coefficients() {
+    let module = compile_file(&lib_dir().join("root_volume.osl"));
+    let inputs = ShaderInputs::defaults()
+        .with(&module, "density", Value::Float(2.0))
+        .unwrap()
+        .with(&module, "emission", Value::Triple([0.5, 1.0, 0.0]))
+        .unwrap()
+        .with(&module, "emission_scale", Value::Float(4.0))
+        .unwrap()
+        .with(&module, "anisotropy", Value::Float(1.5))
+        .unwrap();
+    let r = interp::run_shader(&module, &inputs, &ShaderGlobals::default(), &InterpOptions::default()).unwrap();
+    // sigma_s = 0.8 * 2, sigma_a = 0.1 * 2, Le = emission * 4, g clamped to 0.99.
+    let close = |a: [f32; 3], b: [f32; 3]| a.iter().zip(b).all(|(x, y)| (x - y).abs() < 1e-6);
+    assert!(close(r.ci.sigma_s(), [1.6; 3]), "{:?}", r.ci);
+    assert!(close(r.ci.sigma_a, [0.2; 3]), "{:?}", r.ci);
+    assert_eq!(r.ci.emission, [2.0, 4.0, 0.0]);
+    assert_eq!(r.ci.lobe_count, 1);
+    assert!((r.ci.lobes[0].g - 0.99).abs() < 1e-6);
+    let Some(Value::Triple(st)) = r.output("sigma_t_out") else { panic!("{r:?}") };
+    assert!(close(*st, [1.8; 3]));
+}
