@@ -40,7 +40,8 @@ fn every_library_shader_runs_cleanly_and_deterministically() {
     for path in &paths {
         let module = compile_file(path);
         for i in 0..27 {
-            let p = [(i % 3) as f32 * 1.37 - 1.1, ((i / 3) % 3) as f32 * 0.91 - 0.4, (i / 9) as f32 * 2.3 - 2.0];
+            let p =
+                [(i % 3) as f32 * 1.37 - 1.1, ((i / 3) % 3) as f32 * 0.91 - 0.4, (i / 9) as f32 * 2.3 - 2.0];
             let globals = ShaderGlobals { P: p, time: 0.25 * (i % 4) as f32, ..Default::default() };
             let run = || {
                 interp::run_shader(&module, &ShaderInputs::defaults(), &globals, &InterpOptions::default())
@@ -69,7 +70,8 @@ fn root_volume_gives_the_documented_coefficients() {
         .unwrap()
         .with(&module, "anisotropy", Value::Float(1.5))
         .unwrap();
-    let r = interp::run_shader(&module, &inputs, &ShaderGlobals::default(), &InterpOptions::default()).unwrap();
+    let r =
+        interp::run_shader(&module, &inputs, &ShaderGlobals::default(), &InterpOptions::default()).unwrap();
     // sigma_s = 0.8 * 2, sigma_a = 0.1 * 2, Le = emission * 4, g clamped to 0.99.
     let close = |a: [f32; 3], b: [f32; 3]| a.iter().zip(b).all(|(x, y)| (x - y).abs() < 1e-6);
     assert!(close(r.ci.sigma_s(), [1.6; 3]), "{:?}", r.ci);
