@@ -594,3 +594,35 @@ fn malformed_ir_is_an_error_not_a_panic() {
         .is_err()
     );
 }
+
+#[test]
+fn huge_storage_and_runaway_recursion_are_errors() {
+    // A local of 2^31 floats is refused before anything is allocated.
+    let mut b = FnBuilder::shader("huge");
+    b.local("big", Type::array_of(BaseType::Float, 1 << 31));
+    let m = module_of(vec![b.finish()]);
+    let err = interp::run_shader(
+        &m,
+        &ShaderInputs::defaults(),
+        &ShaderGlobals::default(),
+        &InterpOptions::default(),
+    )
+    .unwrap_err();
+    assert!(err.message.contains("scalars of storage"), "{err}");
+
+    // A function calling itself (OSL forbids recursion; malformed IR must
+    // still not overflow the stack).
+    let mut f = FnBuilder::user("self_call", Type::VOID);
+    f.call(nimbus_lang::ir::Handle::from_index(0), &[], None);
+    let mut b = FnBuilder::shader("recurse");
+    b.call(nimbus_lang::ir::Handle::from_index(0), &[], None);
+    let m = module_of(vec![f.finish(), b.finish()]);
+    let err = interp::run_shader(
+        &m,
+        &ShaderInputs::defaults(),
+        &ShaderGlobals::default(),
+        &InterpOptions::default(),
+    )
+    .unwrap_err();
+    assert!(err.message.contains("call depth"), "{err}");
+}

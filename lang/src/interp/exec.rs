@@ -6,8 +6,8 @@ use super::format::format_osl;
 use super::ops;
 use super::value::Value;
 use super::{
-    ExecStats, InterpError, InterpOptions, MAX_CALL_DEPTH, MAX_MESSAGES, Message, MessageKind, ShaderInputs,
-    ShaderResult,
+    ExecStats, InterpError, InterpOptions, MAX_CALL_DEPTH, MAX_FRAME_SCALARS, MAX_MESSAGES, Message,
+    MessageKind, ShaderInputs, ShaderResult,
 };
 use crate::builtins::{BuiltinRef, TABLE};
 use crate::closure::ClosureValue;
@@ -60,6 +60,7 @@ impl<'m> Frame<'m> {
                 func.span,
             ));
         }
+        check_frame_size(module, func)?;
         let locals = func.locals.iter().map(|(_, l)| Value::zero(module, l.ty)).collect();
         let cache = func
             .expressions
@@ -70,6 +71,12 @@ impl<'m> Frame<'m> {
             })
             .collect();
         Ok(Frame { func, args, locals, cache })
+    }
+
+    /// The IR type of `h` (VOID for a handle out of range; lengths were
+    /// checked when the frame was made).
+    fn ty(&self, h: Handle<Expression>) -> Type {
+        self.func.expr_types.get(h.index()).copied().unwrap_or(Type::VOID)
     }
 
     fn span(&self, h: Handle<Expression>) -> Span {
@@ -126,6 +133,27 @@ impl<'m> Frame<'m> {
     }
 }
 
+/// Sizes come from the IR: bound a frame's storage before allocating it.
+fn check_frame_size(module: &Module, func: &Function) -> Result<(), InterpError> {
+    let mut total: u64 = 0;
+    for (_, l) in func.locals.iter() {
+        total = total.saturating_add(Value::storage_size(module, l.ty));
+    }
+    for a in &func.arguments {
+        total = total.saturating_add(Value::storage_size(module, a.ty));
+    }
+    if total > MAX_FRAME_SCALARS {
+        return Err(InterpError::new(
+            format!(
+                "function `{}` needs {total} scalars of storage, more than the interpreter's limit of {MAX_FRAME_SCALARS}",
+                func.name
+            ),
+            func.span,
+        ));
+    }
+    Ok(())
+}
+
 /// Element `idx` of a value (array element, field, component).
 fn element(v: &Value, idx: usize) -> Option<Value> {
     match v {
@@ -173,6 +201,7 @@ pub(super) fn run(
         budget_left: opts.loop_budget,
         depth: 0,
     };
+    check_frame_size(module, f)?;
     let args = f.arguments.iter().map(|a| Value::zero(module, a.ty)).collect();
     let mut frame = Frame::new(module, f, args)?;
     let mut stopped = false;
@@ -797,7 +826,7 @@ impl<'a> Machine<'a> {
                 inputs.push(Some(frame.get(a)?.clone()));
             }
         }
-        let result_ty = result.map(|r| frame.func.expr_type(r));
+        let result_ty = result.map(|r| frame.ty(r));
         let value = match name {
             "printf" | "warning" | "error" | "fprintf" => {
                 let kind = match name {
@@ -856,7 +885,7 @@ impl<'a> Machine<'a> {
                 let (Some(place), Some(&ptr)) = (outputs.first(), arguments.last()) else {
                     return Err(InterpError::new("getattribute needs an output argument", span));
                 };
-                let ty = frame.func.expr_type(ptr);
+                let ty = frame.ty(ptr);
                 let found = match self.opts.lookup.getattribute(&attr, ty) {
                     Some(v) if v.fits(self.module, ty, false) => {
                         let place = place.clone();
@@ -904,7 +933,7 @@ impl<'a> Machine<'a> {
         if let Some(r) = result {
             let v = match value {
                 Some(v) => v,
-                None => Value::zero(self.module, frame.func.expr_type(r)),
+                None => Value::zero(self.module, frame.ty(r)),
             };
             set_result(frame, r, v, span)?;
         }

@@ -53,7 +53,11 @@ pub const MAX_MESSAGES: usize = 100;
 
 /// Maximum depth of user-function calls (OSL has no recursion; this only
 /// bounds malformed IR).
-pub const MAX_CALL_DEPTH: usize = 256;
+pub const MAX_CALL_DEPTH: usize = 64;
+
+/// Maximum storage of one call frame (arguments and locals), in scalars.
+/// IR sizes are checked against it before anything is allocated.
+pub const MAX_FRAME_SCALARS: u64 = 1 << 22;
 
 /// Values for the shader's parameters, by argument index. A missing entry
 /// or `None` means "run the parameter's default".

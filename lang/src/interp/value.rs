@@ -69,6 +69,25 @@ impl Value {
         }
     }
 
+    /// Number of scalars (ints, floats, string and closure slots) storage
+    /// of type `ty` holds, saturating; for bounding allocations.
+    pub fn storage_size(module: &Module, ty: Type) -> u64 {
+        Self::storage_size_depth(module, ty, 0)
+    }
+
+    fn storage_size_depth(module: &Module, ty: Type, depth: u32) -> u64 {
+        let elem = match ty.base {
+            BaseType::Struct(id) => match module.structs.get(id.0 as usize) {
+                Some(def) if depth < 64 => def.fields.iter().fold(0u64, |acc, f| {
+                    acc.saturating_add(Self::storage_size_depth(module, f.ty, depth + 1))
+                }),
+                _ => 1,
+            },
+            b => u64::from(b.scalar_count().unwrap_or(1)),
+        };
+        elem.saturating_mul(u64::from(ty.array.unwrap_or(1)))
+    }
+
     /// The value of a literal.
     pub fn from_literal(lit: &Literal) -> Value {
         match lit {
