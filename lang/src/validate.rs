@@ -21,6 +21,11 @@
 //!   see its body); `Emit` never covers literals, pointers or call results;
 //!   a `CallResult` belongs to exactly one call, which must run before its
 //!   use;
+//! - builtin calls match their overload in [`crate::builtins::TABLE`]:
+//!   argument count (with `...`), concrete types up to triple relabelling,
+//!   one gentype `T` per call, arrays for `X[]`, pointers exactly for `out`
+//!   parameters (and no `out` parameters in a pure `Builtin` expression),
+//!   and the result type;
 //! - `Break`/`Continue` only inside a loop body, `Return` values of the
 //!   function's result type.
 
@@ -190,6 +195,108 @@ fn same_kind(a: Type, b: Type) -> bool {
     a == b || (a.is_triple() && b.is_triple())
 }
 
+/// The type a signature word names (`T`, `?` and arrays handled by the
+/// caller).
+fn sig_base(word: &str) -> Option<Type> {
+    Some(match word {
+        "int" => Type::INT,
+        "float" => Type::FLOAT,
+        "color" => Type::COLOR,
+        "point" => Type::POINT,
+        "vector" => Type::VECTOR,
+        "normal" => Type::NORMAL,
+        "matrix" => Type::MATRIX,
+        "string" => Type::STRING,
+        "void" => Type::VOID,
+        _ => return None,
+    })
+}
+
+/// Checks a builtin call's argument types (and, for `out` parameters,
+/// pointer-ness) against its overload in [`TABLE`]. Returns a message for
+/// the first mismatch.
+fn check_signature(
+    b: crate::builtins::BuiltinRef,
+    args: &[(Type, bool)],
+    result: Option<Type>,
+    allow_out: bool,
+) -> Result<(), String> {
+    let entry =
+        TABLE.get(b.builtin as usize).ok_or_else(|| format!("builtin index {} out of range", b.builtin))?;
+    let ov = entry
+        .overloads
+        .get(b.overload as usize)
+        .ok_or_else(|| format!("builtin `{}` has no overload {}", entry.name, b.overload))?;
+    let variadic = ov.params.last().is_some_and(|p| p.ends_with("..."));
+    let fixed = if variadic { ov.params.len() - 1 } else { ov.params.len() };
+    if args.len() < fixed || (!variadic && args.len() != fixed) {
+        return Err(format!(
+            "`{}` overload {} takes {} arguments, given {}",
+            entry.name,
+            b.overload,
+            fixed,
+            args.len()
+        ));
+    }
+    let mut gentype: Option<Type> = None;
+    let mut check = |word: &str, ty: Type, what: &str| -> Result<(), String> {
+        let (word, array) = match word.strip_suffix("[]") {
+            Some(w) => (w, true),
+            None => (word, false),
+        };
+        if word == "?" {
+            return Ok(());
+        }
+        if array != ty.is_array() {
+            return Err(format!(
+                "`{}`: {what} is a {ty}, the signature says `{word}{}`",
+                entry.name,
+                if array { "[]" } else { "" }
+            ));
+        }
+        let elem = ty.element();
+        let ok = if word == "T" {
+            let is_gen = elem == Type::FLOAT || elem.is_triple();
+            match gentype {
+                Some(g) => is_gen && same_kind(g, elem),
+                None => {
+                    gentype = Some(elem);
+                    is_gen
+                }
+            }
+        } else {
+            sig_base(word).is_some_and(|t| same_kind(t, elem))
+        };
+        if ok {
+            Ok(())
+        } else {
+            Err(format!("`{}`: {what} is a {ty}, the signature says `{word}`", entry.name))
+        }
+    };
+    for (i, (ty, is_ptr)) in args.iter().enumerate() {
+        let word = ov.params.get(i.min(ov.params.len().saturating_sub(1))).copied().unwrap_or("?");
+        let word = word.strip_suffix("...").unwrap_or(word);
+        let (word, is_out) = match word.strip_prefix("out ") {
+            Some(w) => (w, true),
+            None => (word, false),
+        };
+        if is_out && !allow_out {
+            return Err(format!("`{}` has an output parameter and cannot be a pure expression", entry.name));
+        }
+        if is_out != *is_ptr {
+            let want = if is_out { "a pointer (output)" } else { "a value" };
+            return Err(format!("`{}`: argument {i} must be {want}", entry.name));
+        }
+        check(word, *ty, &format!("argument {i}"))?;
+    }
+    match (ov.ret, result) {
+        ("void", None) => Ok(()),
+        ("void", Some(_)) => Err(format!("`{}` returns void but the call has a result", entry.name)),
+        (_, None) => Ok(()),
+        (r, Some(t)) => check(r, t, "the result"),
+    }
+}
+
 impl<'a> FnValidator<'a> {
     fn error(&mut self, span: Span, msg: impl Into<String>) {
         self.errors.push(ValidationError { function: self.func.name.clone(), message: msg.into(), span });
@@ -217,10 +324,11 @@ impl<'a> FnValidator<'a> {
             );
             return;
         }
+        let before = self.errors.len();
         for (h, e) in func.expressions.iter() {
             self.check_expression(h, e);
         }
-        if !self.errors.is_empty() && self.errors.iter().any(|e| e.function == func.name) {
+        if self.errors.len() > before {
             // Statement checks assume well-formed expressions.
             return;
         }
@@ -410,11 +518,11 @@ impl<'a> FnValidator<'a> {
                 }
             }
             Expression::Builtin { func, args } => {
-                if TABLE.get(func.builtin as usize).is_none() {
-                    self.expr_err(h, format!("builtin index {} out of range", func.builtin));
-                }
-                for a in args {
-                    self.operand(h, *a, false);
+                if args.iter().all(|a| self.operand(h, *a, false)) {
+                    let types: Vec<(Type, bool)> = args.iter().map(|a| (self.ty(*a), false)).collect();
+                    if let Err(msg) = check_signature(*func, &types, Some(ty), false) {
+                        self.expr_err(h, msg);
+                    }
                 }
             }
             Expression::CallResult => {}
@@ -727,9 +835,6 @@ impl<'a> FnValidator<'a> {
                 }
             }
             Statement::CallBuiltin { func: b, arguments, result } => {
-                if TABLE.get(b.builtin as usize).is_none() {
-                    self.error(span, format!("builtin index {} out of range", b.builtin));
-                }
                 for a in arguments {
                     if a.index() >= func.expressions.len() {
                         self.error(span, "builtin argument out of range");
@@ -737,6 +842,17 @@ impl<'a> FnValidator<'a> {
                     }
                     let p = is_pointer_expr(func, *a);
                     self.use_expr(span, *a, p);
+                }
+                let types: Vec<(Type, bool)> = arguments
+                    .iter()
+                    .filter(|a| a.index() < func.expressions.len())
+                    .map(|a| (self.ty(*a), is_pointer_expr(func, *a)))
+                    .collect();
+                let result_ty = result.filter(|r| r.index() < func.expressions.len()).map(|r| self.ty(r));
+                if types.len() == arguments.len()
+                    && let Err(msg) = check_signature(*b, &types, result_ty, true)
+                {
+                    self.error(span, msg);
                 }
                 if let Some(r) = result {
                     let t = self.ty(*r);

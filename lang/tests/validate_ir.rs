@@ -199,3 +199,37 @@ fn calls_check_arity_outputs_results_and_returns() {
     assert!(errs.iter().any(|e| e.contains("returns a string")), "{errs:#?}");
     assert!(errs.iter().any(|e| e.contains("return without a value")), "{errs:#?}");
 }
+
+#[test]
+fn builtin_calls_match_their_table_signature() {
+    use nimbus_lang::builtins::{BuiltinRef, lookup};
+    let sqrt = BuiltinRef { builtin: lookup("sqrt").unwrap(), overload: 0 };
+    // sqrt(T) -> T with T = float: fine.
+    let mut b = FnBuilder::shader("ok");
+    let x = b.float(4.0);
+    b.emit(Expression::Builtin { func: sqrt, args: vec![x] }, Type::FLOAT);
+    assert_eq!(validate(&module_of(vec![b.finish()])), Ok(()));
+    // A string is no gentype.
+    let mut b = FnBuilder::shader("bad_arg");
+    let s = b.string("x");
+    b.emit(Expression::Builtin { func: sqrt, args: vec![s] }, Type::FLOAT);
+    assert_error(&module_of(vec![b.finish()]), "the signature says `T`");
+    // The result must be the same T.
+    let mut b = FnBuilder::shader("bad_result");
+    let x = b.float(4.0);
+    b.emit(Expression::Builtin { func: sqrt, args: vec![x] }, Type::COLOR);
+    assert_error(&module_of(vec![b.finish()]), "the result is a color");
+    // Wrong count, and an overload index out of range.
+    let mut b = FnBuilder::shader("bad_count");
+    b.emit(Expression::Builtin { func: sqrt, args: vec![] }, Type::FLOAT);
+    b.emit(Expression::Builtin { func: BuiltinRef { overload: 99, ..sqrt }, args: vec![] }, Type::FLOAT);
+    let errs = errors(&module_of(vec![b.finish()]));
+    assert!(errs.iter().any(|e| e.contains("takes 1 arguments, given 0")), "{errs:#?}");
+    assert!(errs.iter().any(|e| e.contains("has no overload 99")), "{errs:#?}");
+    // sincos has outputs: it must be a CallBuiltin with pointers.
+    let sincos = BuiltinRef { builtin: lookup("sincos").unwrap(), overload: 0 };
+    let mut b = FnBuilder::shader("sincos_values");
+    let x = b.float(1.0);
+    b.push(Statement::CallBuiltin { func: sincos, arguments: vec![x, x, x], result: None });
+    assert_error(&module_of(vec![b.finish()]), "must be a pointer (output)");
+}
