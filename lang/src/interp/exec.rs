@@ -250,7 +250,6 @@ pub(super) fn run(
         }
     }
     let mut stats = m.stats;
-    stats.budget_stopped = m.budget_left == 0 && stats.budget_stopped;
     stats.nan_results = outputs.iter().map(|(_, v)| v.non_finite_count()).sum::<u64>()
         + Value::Closure(m.ci).non_finite_count();
     Ok(ShaderResult { outputs, ci: m.ci, stats })
