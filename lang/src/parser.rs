@@ -15,6 +15,15 @@
 //! several tokens gets the range between its first and last token, taken
 //! from the invocation sites when macro-expanded tokens are involved, so a
 //! node span always lies in one file with `lo <= hi` (see [`mk`]).
+//!
+//! Limits: brackets nest at most [`MAX_NESTING`] deep and one path of an
+//! expression holds at most [`MAX_CHAIN`] operators (likewise nested control
+//! statements), so the recursive passes after the parser (checker, drop of
+//! the tree) cannot overflow the stack; real shaders are far below both.
+//!
+//! The shader kinds (`shader volume surface ...`) are names, not keywords,
+//! as in OSL: a shader and a function share one production and the leading
+//! name decides ([`shader_or_function`]).
 
 use std::path::{Path, PathBuf};
 
@@ -75,12 +84,81 @@ pub fn mk(l: Pos, r: Pos) -> Span {
     }
 }
 
-/// Errors raised by grammar actions (none at present; kept so the grammar's
-/// error type can grow without touching the driver).
+/// An error found by a grammar action (a message and where).
 #[derive(Clone, Debug, PartialEq)]
-pub struct ParseErr(pub String);
+pub struct ParseErr(pub String, pub Span);
 
-pub(crate) fn for_stmt(
+type Recovered = Vec<ErrorRecovery<Pos, Tok, ParseErr>>;
+
+fn action_error(errors: &mut Recovered, msg: String, span: Span) {
+    errors.push(ErrorRecovery {
+        error: ParseError::User { error: ParseErr(msg, span) },
+        dropped_tokens: Vec::new(),
+    });
+}
+
+/// Builds a shader if the leading name is a shader kind, else a function.
+/// Function parameters take no defaults or metadata; function metadata
+/// (`[[ ]]` after the name or the parameter list) is accepted and ignored,
+/// as OSL does for user functions.
+#[allow(clippy::too_many_arguments)]
+pub fn shader_or_function(
+    errors: &mut Recovered,
+    ty: ast::TypeSpec,
+    name: ast::Ident,
+    m1: Option<Vec<ast::Metadata>>,
+    params: Vec<ast::ShaderParam>,
+    m2: Option<Vec<ast::Metadata>>,
+    body: ast::Block,
+    span: Span,
+) -> ast::Item {
+    use ast::ShaderKind as K;
+    let kind = match &ty.name {
+        ast::TypeName::Struct(n) => match n.as_str() {
+            "shader" => Some(K::Shader),
+            "volume" => Some(K::Volume),
+            "surface" => Some(K::Surface),
+            "displacement" => Some(K::Displacement),
+            "light" => Some(K::Light),
+            _ => None,
+        },
+        _ => None,
+    };
+    if let Some(kind) = kind {
+        let mut metadata = m1.unwrap_or_default();
+        metadata.extend(m2.unwrap_or_default());
+        return ast::Item::Shader(ast::ShaderDecl {
+            kind,
+            kind_span: ty.span,
+            name,
+            metadata,
+            params,
+            body,
+            span,
+        });
+    }
+    let mut fparams = Vec::with_capacity(params.len());
+    for p in params {
+        if let Some(d) = &p.default {
+            let msg = format!("function parameter `{}` cannot have a default value", p.name.name);
+            action_error(errors, msg, d.span);
+        }
+        if let Some(m) = p.metadata.first() {
+            let msg = format!("function parameter `{}` cannot have metadata", p.name.name);
+            action_error(errors, msg, m.span);
+        }
+        fparams.push(ast::FunctionParam {
+            is_output: p.is_output,
+            ty: p.ty,
+            name: p.name,
+            array: p.array,
+            span: p.span,
+        });
+    }
+    ast::Item::Function(ast::FunctionDecl { ret: ty, name, params: fparams, body, span })
+}
+
+pub fn for_stmt(
     head: (Option<Box<ast::Stmt>>, Option<ast::Expr>, Option<ast::Expr>),
     body: ast::Stmt,
     span: Span,
@@ -117,7 +195,12 @@ fn finish(
     diags: &mut Vec<Diagnostic>,
 ) -> (Option<ast::TranslationUnit>, Vec<Diagnostic>) {
     let Some(toks) = toks else { return (None, std::mem::take(diags)) };
-    let tu = parse_tokens(sm, &toks, diags);
+    let pp_failed = diags.iter().any(|d| d.is_error());
+    let mut syntax = Vec::new();
+    let tu = parse_tokens(sm, &toks, &mut syntax);
+    // After a preprocessing error (an unterminated comment or macro call
+    // swallowed the rest), "found end of file" only repeats it.
+    diags.extend(syntax.into_iter().filter(|d| !(pp_failed && d.message.ends_with("found end of file"))));
     let ok = !diags.iter().any(|d| d.is_error());
     (if ok { tu } else { None }, std::mem::take(diags))
 }
@@ -128,6 +211,10 @@ pub fn parse_tokens(
     toks: &[PpToken],
     diags: &mut Vec<Diagnostic>,
 ) -> Option<ast::TranslationUnit> {
+    if let Some(d) = check_nesting(toks) {
+        diags.push(d);
+        return None;
+    }
     let triples = toks.iter().enumerate().map(|(i, t)| {
         let site_file = sm.file_of(t.site.lo).map_or(u32::MAX, |f| f.0);
         let l = Pos { idx: i as u32, pos: t.span.lo, site: t.site.lo, site_file };
@@ -136,16 +223,90 @@ pub fn parse_tokens(
     });
     let mut recovered: Vec<ErrorRecovery<Pos, Tok, ParseErr>> = Vec::new();
     let result = grammar::TranslationUnitParser::new().parse(&mut recovered, triples);
-    for e in recovered {
-        diags.push(syntax_error(&e.error, toks));
-    }
-    match result {
+    let mut errors: Vec<ParseError<Pos, Tok, ParseErr>> = recovered.into_iter().map(|e| e.error).collect();
+    let tu = match result {
         Ok(tu) => Some(tu),
         Err(e) => {
-            diags.push(syntax_error(&e, toks));
+            errors.push(e);
             None
         }
+    };
+    for (k, e) in errors.iter().enumerate() {
+        // After an earlier error, a stray `}` at the top level is almost
+        // always the end of the body that recovery already left: skip it.
+        let cascade = k > 0
+            && matches!(e, ParseError::UnrecognizedToken { token: (_, Tok::RBrace, _), expected }
+                if is_item_level(expected));
+        // A stand-in for a malformed literal was reported by the lexer.
+        let at_stand_in = matches!(e, ParseError::UnrecognizedToken { token: (l, _, _), .. }
+            if toks.get(l.idx as usize).is_some_and(|t| t.stand_in));
+        if at_stand_in {
+            continue;
+        }
+        if !cascade {
+            diags.push(syntax_error(e, toks));
+        }
     }
+    tu
+}
+
+/// Deepest nesting of brackets the parser accepts.
+pub const MAX_NESTING: usize = 256;
+/// Most operators on one path of an expression, and most nested
+/// control statements in one block.
+pub const MAX_CHAIN: usize = 1024;
+
+/// Rejects inputs whose syntax tree would be deep enough to overflow the
+/// stack of the recursive passes after the parser (the parser itself uses
+/// an explicit stack). Real shaders are far below these limits.
+fn check_nesting(toks: &[PpToken]) -> Option<Diagnostic> {
+    // Per open bracket: (operator count, control-statement count) at entry.
+    let mut frames: Vec<(usize, usize)> = vec![(0, 0)];
+    let (mut ops, mut ctl) = (0usize, 0usize);
+    for t in toks {
+        match t.tok {
+            Tok::LParen | Tok::LBracket | Tok::LBrace | Tok::MetaOpen => {
+                if frames.len() > MAX_NESTING {
+                    return Some(
+                        Diagnostic::error(
+                            format!("brackets nested too deeply (more than {MAX_NESTING} levels)"),
+                            t.span,
+                        )
+                        .with_label_text("too deep here"),
+                    );
+                }
+                if t.tok != Tok::LBrace {
+                    ops += 1;
+                }
+                frames.push((ops, ctl));
+                if t.tok == Tok::LBrace {
+                    ctl = 0;
+                }
+            }
+            Tok::RParen | Tok::RBracket | Tok::RBrace => {
+                if frames.len() > 1
+                    && let Some((o, c)) = frames.pop()
+                {
+                    ops = o;
+                    ctl = c;
+                }
+            }
+            Tok::Comma | Tok::Semi => ops = frames.last().map_or(0, |f| f.0),
+            Tok::If | Tok::Else | Tok::While | Tok::For | Tok::Do => ctl += 1,
+            Tok::Ident(_) | Tok::IntLit(_) | Tok::FloatLit(_) | Tok::StrLit(_) | Tok::Colon => {}
+            _ => ops += 1,
+        }
+        if ops > MAX_CHAIN || ctl > MAX_CHAIN {
+            return Some(
+                Diagnostic::error(
+                    format!("statement too complex (more than {MAX_CHAIN} nested operators or statements)"),
+                    t.span,
+                )
+                .with_help("split it into several statements"),
+            );
+        }
+    }
+    None
 }
 
 /// Turns a lalrpop error into a readable diagnostic.
@@ -170,6 +331,18 @@ fn syntax_error(e: &ParseError<Pos, Tok, ParseErr>, toks: &[PpToken]) -> Diagnos
                     .with_label_text(format!("unexpected {found}")),
                 (None, _) => Diagnostic::error(format!("unexpected {found}"), span),
             };
+            let prev_tok = prev.map(|p| &p.tok);
+            let only_paren = expected_contains(expected, "(")
+                && expected.iter().all(|e| matches!(e.trim_matches('"'), "(" | "[["));
+            if only_paren {
+                if matches!(prev_tok, Some(Tok::If | Tok::While | Tok::For)) {
+                    d = d.with_help("the condition goes in parentheses, e.g. `if (x > 0)`");
+                } else if *tok == Tok::Assign || *tok == Tok::Semi || *tok == Tok::Comma {
+                    d = d.with_help(
+                        "a file holds only shaders, functions and structs; declare variables inside a body",
+                    );
+                }
+            }
             if let Some(t) = toks.get(idx)
                 && t.site != t.span
             {
@@ -190,8 +363,15 @@ fn syntax_error(e: &ParseError<Pos, Tok, ParseErr>, toks: &[PpToken]) -> Diagnos
         ParseError::InvalidToken { location } => {
             Diagnostic::error("invalid token", Span { lo: location.pos, hi: location.pos })
         }
-        ParseError::User { error } => Diagnostic::error(error.0.clone(), Span::DUMMY),
+        ParseError::User { error } => Diagnostic::error(error.0.clone(), error.1),
     }
+}
+
+/// The expected set of the top level (a new item).
+fn is_item_level(expected: &[String]) -> bool {
+    expected_contains(expected, "struct")
+        && expected_contains(expected, "void")
+        && !["IntLit", "output", ")", "}"].iter().any(|t| expected_contains(expected, t))
 }
 
 fn expected_contains(expected: &[String], tok: &str) -> bool {
@@ -218,7 +398,6 @@ fn describe_expected(expected: &[String]) -> Option<String> {
         "int", "float", "color", "point", "vector", "normal", "matrix", "string", "void", "closure", "struct",
     ];
     const STMT_START: &[&str] = &["if", "for", "while", "do", "return", "break", "continue", "{", ";"];
-    const KINDS: &[&str] = &["shader", "volume", "surface", "displacement", "light"];
     let mut groups: Vec<String> = Vec::new();
     let mut used: Vec<&str> = Vec::new();
     if has("if") && has("Ident") {
@@ -227,9 +406,8 @@ fn describe_expected(expected: &[String]) -> Option<String> {
         used.extend(EXPR_START);
         used.extend(TYPES);
     }
-    if has("shader") && has("volume") {
-        groups.push("a shader or function".into());
-        used.extend(KINDS);
+    if is_item_level(expected) {
+        groups.push("a shader, function or struct".into());
         used.extend(TYPES);
         used.push("Ident");
     }

@@ -19,7 +19,8 @@
 //! #elif #else #endif` with `defined X` / `defined(X)` and C integer
 //! constant expressions (64-bit, unknown identifiers are 0), `#pragma once`
 //! (other pragmas are ignored, as C does), `#error`, `#warning`, `#line`
-//! (accepted and ignored: spans already name the real place), and the null
+//! and `# N "file"` line markers (accepted and ignored: spans already name
+//! the real place), and the null
 //! directive `#`. `__FILE__` and `__LINE__` expand to the invocation's file
 //! and line. Predefined: `__OSL__`, `OSL_VERSION_MAJOR` (1),
 //! `OSL_VERSION_MINOR` (13), `OSL_VERSION_PATCH` (0), `OSL_VERSION` (11300)
@@ -49,7 +50,7 @@ pub const MAX_INCLUDE_DEPTH: usize = 64;
 /// Deepest allowed nesting of macro invocations inside macro arguments.
 pub const MAX_MACRO_DEPTH: usize = 128;
 /// Bound on the tokens produced by macro expansion in one compilation.
-pub const MAX_EXPANDED_TOKENS: usize = 4_000_000;
+pub const MAX_EXPANDED_TOKENS: usize = 1_000_000;
 /// Largest source file read.
 pub const MAX_FILE_BYTES: u64 = 64 << 20;
 /// Deepest nesting of parentheses in an `#if` expression.
@@ -68,8 +69,11 @@ pub struct PpToken {
     space_before: bool,
     /// Made by `##`: its text is not the text under `span`.
     pasted: bool,
+    /// Stands in for a malformed literal that was already reported; the
+    /// parser reports no second error at it.
+    pub stand_in: bool,
     /// Names of macros that must not expand this token (Prosser's hide set).
-    hide: Option<Rc<Vec<String>>>,
+    hide: Option<Rc<Vec<Rc<str>>>>,
 }
 
 impl PpToken {
@@ -81,12 +85,13 @@ impl PpToken {
             bol: t.bol,
             space_before: t.space_before,
             pasted: false,
+            stand_in: false,
             hide: None,
         }
     }
 
     fn hidden(&self, name: &str) -> bool {
-        self.hide.as_ref().is_some_and(|h| h.iter().any(|n| n == name))
+        self.hide.as_ref().is_some_and(|h| h.iter().any(|n| &**n == name))
     }
 }
 
@@ -270,6 +275,19 @@ impl<'a> Pp<'a> {
                 if active || *e == LexError::UnterminatedComment {
                     self.lex_error(e, t.span);
                 }
+                // A bad literal still stands for a literal, so the parser
+                // does not report a second, confusing error about it.
+                let stand_in = match e {
+                    LexError::BadNumber(s) if s.contains(['.', 'e', 'E']) && !s.starts_with("0x") => {
+                        Some(Tok::FloatLit(0.0))
+                    }
+                    LexError::BadNumber(_) | LexError::IntOutOfRange(_) => Some(Tok::IntLit(0)),
+                    LexError::UnterminatedString | LexError::BadEscape(_) => Some(Tok::StrLit(String::new())),
+                    LexError::UnexpectedChar | LexError::UnterminatedComment => None,
+                };
+                if let (true, Some(tok)) = (active, stand_in) {
+                    pending.push(PpToken { tok, stand_in: true, ..PpToken::from_lexed(t) });
+                }
             } else if active {
                 pending.push(PpToken::from_lexed(t));
             }
@@ -424,6 +442,8 @@ impl<'a> Pp<'a> {
                 self.diags.push(d);
             }
             Some("line") => {}
+            // A `# 12 "file"` line marker from another preprocessor's output.
+            None if matches!(first.tok, Tok::IntLit(_)) => {}
             _ => {
                 let shown = self.sm.snippet(first.span).to_string();
                 self.diags.push(
@@ -582,8 +602,9 @@ impl<'a> Pp<'a> {
             if p.is_absolute() {
                 candidates.push(p.to_path_buf());
             } else {
-                if !angled {
-                    candidates.push(dir.map_or_else(|| p.to_path_buf(), |d| d.join(p)));
+                // Virtual and predefined files have no folder of their own.
+                if let (false, Some(d)) = (angled, dir) {
+                    candidates.push(d.join(p));
                 }
                 candidates.extend(self.opts.include_paths.iter().map(|d| d.join(p)));
             }
@@ -615,23 +636,23 @@ impl<'a> Pp<'a> {
                     if self.once.contains(&key) {
                         return;
                     }
-                    (n.clone(), key, text.clone(), Path::new(n).parent().map(Path::to_path_buf))
+                    (n.clone(), key, text.clone(), None)
                 }
                 None => {
                     let mut d = Diagnostic::error(format!("cannot find include file `{name}`"), full)
                         .with_label_text("not found");
                     let mut searched: Vec<String> = Vec::new();
-                    if !angled {
-                        searched.push(dir.map_or_else(
-                            || ".".to_string(),
-                            |d| {
-                                let s = d.to_string_lossy().into_owned();
-                                if s.is_empty() { ".".into() } else { s }
-                            },
-                        ));
+                    if let (false, Some(d)) = (angled, dir) {
+                        let s = d.to_string_lossy().into_owned();
+                        searched.push(if s.is_empty() { ".".into() } else { s });
                     }
+
                     searched.extend(self.opts.include_paths.iter().map(|p| p.to_string_lossy().into_owned()));
-                    d = d.with_note(format!("searched: {}", searched.join(", ")));
+                    d = if searched.is_empty() {
+                        d.with_note("no include folders were searched (the including file is not on disk)")
+                    } else {
+                        d.with_note(format!("searched: {}", searched.join(", ")))
+                    };
                     if searched.len() < 2 {
                         d = d.with_help("add the folder that holds it to the include paths (`-I DIR`)");
                     }
@@ -756,8 +777,8 @@ impl<'a> Pp<'a> {
                 );
                 return out;
             }
-            let mut hide: Vec<String> = t.hide.as_deref().cloned().unwrap_or_default();
-            hide.push(name);
+            let mut hide: Vec<Rc<str>> = t.hide.as_deref().cloned().unwrap_or_default();
+            hide.push(Rc::from(name.as_str()));
             let hide = Rc::new(hide);
             let mut body = self.substitute(&m, args, depth);
             self.expanded_tokens += body.len();
@@ -777,13 +798,20 @@ impl<'a> Pp<'a> {
                 if k == 0 {
                     b.space_before = t.space_before;
                 }
-                let mut h: Vec<String> = b.hide.as_deref().cloned().unwrap_or_default();
-                for n in hide.iter() {
-                    if !h.contains(n) {
-                        h.push(n.clone());
+                // Body tokens (no hide set yet) share the invocation's set;
+                // argument tokens get the union.
+                b.hide = match b.hide.take() {
+                    None => Some(Rc::clone(&hide)),
+                    Some(own) => {
+                        let mut h: Vec<Rc<str>> = (*own).clone();
+                        for n in hide.iter() {
+                            if !h.contains(n) {
+                                h.push(Rc::clone(n));
+                            }
+                        }
+                        Some(Rc::new(h))
                     }
-                }
-                b.hide = Some(Rc::new(h));
+                };
             }
             inp.extend(body.into_iter().rev());
         }
@@ -823,6 +851,7 @@ impl<'a> Pp<'a> {
                     bol: false,
                     space_before: t.space_before,
                     pasted: true,
+                    stand_in: false,
                     hide: None,
                 }]
             } else if let Some(p) = param_index(&t.tok) {
@@ -979,6 +1008,16 @@ impl IfEval<'_> {
     }
 
     fn ternary(&mut self, live: bool) -> EvalResult {
+        self.depth += 1;
+        if self.depth > MAX_IF_DEPTH {
+            return Err(("`#if` expression nested too deeply".into(), self.here()));
+        }
+        let r = self.ternary_inner(live);
+        self.depth -= 1;
+        r
+    }
+
+    fn ternary_inner(&mut self, live: bool) -> EvalResult {
         let c = self.binary(0, live)?;
         if self.peek() == Some(&Tok::Question) {
             self.i += 1;

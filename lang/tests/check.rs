@@ -469,7 +469,7 @@ fn closures_scale_add_and_default_to_null() {
 fn params_defaults_metadata_and_unsized_params() {
     let m = lower(
         r#"shader s [[ string help = "node" ]] (float a = 2 [[ float min = -1 + 0.5, int slider = 1 ]],
-           float b = a * 3, float k[] = { 0, 0.5, 1 }, string f = "density", output color o = 0) { o = b; }"#,
+           float b = a * 3, float k[] = { 0, 0.5, 1 }, float w[2] = { 1, 2 } [[ float range[] = { 0, 10 } ]], string f = "density", output color o = 0) { o = b; }"#,
     );
     all_well_formed(&m);
     let f = shader(&m);
@@ -495,7 +495,11 @@ fn params_defaults_metadata_and_unsized_params() {
         k.default_value,
         Some(Literal::Aggregate(vec![Literal::Float(0.0), Literal::Float(0.5), Literal::Float(1.0)]))
     );
-    assert!(f.arguments[4].is_output);
+    let w = &f.arguments[3];
+    assert_eq!(w.default_value, Some(Literal::Aggregate(vec![Literal::Float(1.0), Literal::Float(2.0)])));
+    assert_eq!(w.metadata[0].value, Literal::Aggregate(vec![Literal::Float(0.0), Literal::Float(10.0)]));
+    assert_eq!(w.metadata[0].ty, Type::array_of(nimbus_lang::types::BaseType::Float, 2));
+    assert!(f.arguments[5].is_output);
 }
 
 #[test]
@@ -548,7 +552,8 @@ fn return_and_exit_end_the_shader() {
 fn mutated_programs_never_panic_and_accepted_ones_are_well_formed() {
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
     let mut corpus = Vec::new();
-    for dir in [root.join("../shaders/lib"), root.join("tests/errors/check")] {
+    for dir in [root.join("../shaders/lib"), root.join("tests/errors/check"), root.join("tests/check_corpus")]
+    {
         for e in std::fs::read_dir(&dir).unwrap() {
             let p = e.unwrap().path();
             if p.extension().and_then(|e| e.to_str()) == Some("osl") {
@@ -729,4 +734,173 @@ surface plastic(color Kd = 0.8, float angle = M_PI / 4, output color out_c = 0) 
 "#;
     let m = lower(surf);
     all_well_formed(&m);
+}
+
+#[test]
+fn closures_pass_through_user_functions() {
+    let m = lower(
+        "closure color tint(closure color c, color w) { return c * w; } \
+         void add_glow(output closure color c, float k) { c += k * emission(); } \
+         volume v() { closure color c = tint(isotropic(), color(0.5)); add_glow(c, 2); Ci = c + tint(0, 1); }",
+    );
+    all_well_formed(&m);
+    let f = shader(&m);
+    let calls = stmts(f).into_iter().filter(|s| matches!(s, Statement::Call { .. })).count();
+    assert_eq!(calls, 3);
+    assert!(find(f, |e| *e == Expression::Literal(Literal::NullClosure)).is_some());
+    let tint = m.functions.iter().map(|(_, f)| f).find(|f| f.name == "tint").unwrap();
+    assert_eq!(tint.result, Type::CLOSURE);
+    assert!(find(tint, |e| matches!(e, Expression::ClosureMul { .. })).is_some());
+}
+
+/// Every entry of the builtin table resolves from OSL-style calls, with
+/// the result type OSL gives.
+#[test]
+fn every_builtin_resolves_with_osl_signatures() {
+    let calls: &[(&str, &str)] = &[
+        ("float", "sin(f)"),
+        ("color", "cos(c)"),
+        ("float", "tan(f)"),
+        ("float", "asin(f)"),
+        ("float", "acos(f)"),
+        ("vector", "atan(v)"),
+        ("float", "atan2(f, 1)"),
+        ("float", "sinh(f)"),
+        ("float", "cosh(f)"),
+        ("float", "tanh(f)"),
+        ("color", "pow(c, 2.2)"),
+        ("float", "exp(f)"),
+        ("float", "exp2(f)"),
+        ("float", "expm1(f)"),
+        ("float", "log(f)"),
+        ("float", "log(f, 10)"),
+        ("float", "log2(f)"),
+        ("float", "log10(f)"),
+        ("float", "logb(f)"),
+        ("float", "sqrt(f)"),
+        ("float", "inversesqrt(f)"),
+        ("float", "cbrt(f)"),
+        ("float", "radians(90)"),
+        ("float", "degrees(f)"),
+        ("float", "hypot(f, f)"),
+        ("float", "hypot(f, f, f)"),
+        ("float", "erf(f)"),
+        ("float", "erfc(f)"),
+        ("int", "abs(i)"),
+        ("float", "fabs(f)"),
+        ("float", "sign(f)"),
+        ("color", "floor(c)"),
+        ("float", "ceil(f)"),
+        ("float", "round(f)"),
+        ("float", "trunc(f)"),
+        ("float", "fmod(f, 2)"),
+        ("int", "mod(i, 3)"),
+        ("float", "min(f, 1)"),
+        ("int", "max(i, 3)"),
+        ("float", "clamp(f, 0, 1)"),
+        ("color", "mix(c, c, f)"),
+        ("color", "select(c, c, i)"),
+        ("float", "step(0.5, f)"),
+        ("float", "smoothstep(0, 1, f)"),
+        ("float", "linearstep(0, 1, f)"),
+        ("float", "smooth_linearstep(0, 1, f, 0.1)"),
+        ("int", "isnan(f)"),
+        ("int", "isinf(f)"),
+        ("int", "isfinite(f)"),
+        ("float", "dot(v, n)"),
+        ("vector", "cross(v, v)"),
+        ("float", "length(v)"),
+        ("float", "distance(p, P)"),
+        ("float", "distance(p, P, p)"),
+        ("vector", "normalize(v)"),
+        ("normal", "faceforward(n, I)"),
+        ("vector", "reflect(I, n)"),
+        ("vector", "refract(I, n, 1.3)"),
+        ("point", "rotate(p, f, v)"),
+        ("point", "transform(\"object\", p)"),
+        ("vector", "transform(\"world\", \"object\", v)"),
+        ("normal", "transform(m, n)"),
+        ("float", "transformu(\"cm\", f)"),
+        ("float", "determinant(m)"),
+        ("matrix", "transpose(m)"),
+        ("matrix", "inverse(m)"),
+        ("int", "getmatrix(\"object\", \"world\", m)"),
+        ("float", "luminance(c)"),
+        ("color", "blackbody(1500)"),
+        ("color", "wavelength_color(550)"),
+        ("color", "transformc(\"hsv\", c)"),
+        ("float", "noise(p)"),
+        ("color", "noise(\"simplex\", p, f)"),
+        ("vector", "snoise(f, f)"),
+        ("float", "pnoise(p, point(4))"),
+        ("float", "psnoise(f, 4)"),
+        ("color", "cellnoise(p)"),
+        ("float", "hashnoise(p, f)"),
+        ("color", "spline(\"bspline\", f, c, c, c, c)"),
+        ("float", "spline(\"linear\", f, k)"),
+        ("float", "spline(\"constant\", f, 3, k)"),
+        ("float", "splineinverse(\"linear\", f, k)"),
+        ("string", "concat(s, \"x\", s)"),
+        ("int", "strlen(s)"),
+        ("int", "startswith(s, \"a\")"),
+        ("int", "endswith(s, \"c\")"),
+        ("string", "substr(s, 1, 1)"),
+        ("int", "stoi(\"12\")"),
+        ("float", "stof(\"1.5\")"),
+        ("int", "hash(s)"),
+        ("int", "hash(p, f)"),
+        ("string", "format(\"%d %g\", i, f)"),
+        ("float", "texture3d(\"density\", P)"),
+        ("color", "texture3d(\"temperature\", P, c)"),
+        ("int", "getattribute(\"time\", f)"),
+        ("int", "getattribute(\"object\", \"name\", s)"),
+        ("int", "isconnected(f)"),
+        ("int", "arraylength(k)"),
+    ];
+    let mut body = String::from(
+        "float f = 0.5; color c = color(0.1, 0.2, 0.3); point p = P; vector v = vector(0, 1, 0); \
+         normal n = normal(0, 0, 1); matrix m = 1; string s = \"abc\"; int i = 2; float k[4] = { 0, 1, 2, 3 };\n",
+    );
+    for (j, (t, e)) in calls.iter().enumerate() {
+        body += &format!("{t} r{j} = {e};\n");
+    }
+    body += "float so, co; sincos(f, so, co); printf(\"%g\", f); warning(\"w\"); error(\"e %d\", i);\n";
+    body += "float kr, kt; vector rr, tt; fresnel(I, n, 1.5, kr, kt, rr, tt);\n";
+    let m =
+        lower(&format!("shader s(float pf = 1) {{\n{}}}", body.replace("isconnected(f)", "isconnected(pf)")));
+    all_well_formed(&m);
+    let f = shader(&m);
+    let mut used = std::collections::BTreeSet::new();
+    for (_, e) in f.expressions.iter() {
+        if let Expression::Builtin { func, .. } = e {
+            used.insert(func.name());
+        }
+    }
+    for s in stmts(f) {
+        if let Statement::CallBuiltin { func, .. } = s {
+            used.insert(func.name());
+        }
+    }
+    used.insert("arraylength"); // folded to a literal by the checker
+    let missing: Vec<&str> =
+        nimbus_lang::builtins::TABLE.iter().map(|b| b.name).filter(|n| !used.contains(n)).collect();
+    assert!(missing.is_empty(), "builtins never resolved: {missing:?}");
+    // Result types are OSL's.
+    for (j, (t, _)) in calls.iter().enumerate() {
+        let (_, l) = f.locals.iter().find(|(_, l)| l.name == format!("r{j}")).unwrap();
+        assert_eq!(l.ty.to_string(), *t);
+    }
+}
+
+/// A shader using most constructs at once checks clean and well formed.
+#[test]
+fn kitchen_sink_shader_checks() {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/check_corpus/kitchen_sink.osl");
+    let m = lower(&std::fs::read_to_string(path).unwrap());
+    all_well_formed(&m);
+    let f = shader(&m);
+    assert_eq!(f.arguments.len(), 7);
+    assert_eq!(f.arguments[4].ty.array, Some(5));
+    let names: Vec<&str> = m.functions.iter().map(|(_, f)| f.name.as_str()).collect();
+    assert_eq!(names, vec!["fbm", "tint", "split", "total", "smoke"]);
 }
