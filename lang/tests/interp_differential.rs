@@ -1,7 +1,7 @@
 //! Differential property test: random integer and float expressions,
 //! written as OSL source, go through parse + check + interpret and must
 //! equal a direct evaluation with OSL's rules (wrapping int arithmetic,
-//! truncating division, C remainder, x/0 = x%0 = 0, float fmod). This pins
+//! truncating division, C remainder, x/0 = x%0 = 0, `fmod` for floats). This pins
 //! the checker's constant folding and the interpreter to the same meaning.
 
 use nimbus_lang::globals::ShaderGlobals;
@@ -45,6 +45,8 @@ fn text(e: &E, float: bool) -> String {
         E::B => "b".into(),
         E::Lit(i) if float => format!("({:?})", *i as f32 + 0.5),
         E::Lit(i) => format!("({i})"),
+        // `%` is int-only in OSL; floats use `fmod`, which has the same rule.
+        E::Bin(4, l, r) if float => format!("fmod({}, {})", text(l, float), text(r, float)),
         E::Bin(o, l, r) => format!("({} {} {})", text(l, float), OPS[*o as usize], text(r, float)),
         E::Neg(x) => format!("(-{})", text(x, float)),
         E::Sel(x, y, p, q) => {

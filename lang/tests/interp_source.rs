@@ -97,7 +97,7 @@ fn float_arithmetic_and_safe_division() {
         "shader t(output float d = 1, output float m = 1, output float fm = 1, output float neg = 0) {
             float zero = 0;
             d = 3.0 / zero;
-            m = -7.5 % 2.0;
+            m = fmod(-7.5, 2.0);
             fm = fmod(7.5, -2.0);
             neg = -(1.5 + 2 * 3);
         }",
