@@ -108,6 +108,7 @@ pub trait FieldLookup {
 
     /// The value of attribute `name`, if the renderer knows it and can give
     /// it as type `ty`; a value of another shape counts as not found.
+    /// `getattribute(object, name, v)` asks for `"object:name"`.
     fn getattribute(&self, name: &str, ty: Type) -> Option<Value>;
 }
 
