@@ -1,0 +1,418 @@
+//! Field mappings: where a field's voxels sit in the world, following
+//! Field3D's `NullFieldMapping`, `MatrixFieldMapping` and
+//! `FrustumFieldMapping`.
+//!
+//! # Spaces
+//!
+//! * **Voxel space**: continuous voxel coordinates; voxel `i`'s centre is at
+//!   `i + 0.5`.
+//! * **Local space**: `[0, 1]^3` over the field's *extents* (not the data
+//!   window): `voxel = local * res + extents.min`, `res = extents.max -
+//!   extents.min + 1` per axis.
+//! * **World space**: given by the mapping.
+//!
+//! # Mappings
+//!
+//! * **Null**: world space *is* voxel space (Field3D's null mapping).
+//! * **Matrix**: a local-to-world 4x4 matrix per time sample. Matrices are
+//!   held here in glam's column-vector convention (`world = M * local`);
+//!   files store Imath's row-vector matrices (`world = local * M`, translation
+//!   in the last row), which are the same 16 numbers read in column-major
+//!   order: [`from_imath`] / [`to_imath`] convert.
+//! * **Frustum**: per time sample, a screen-to-world and a camera-to-world
+//!   matrix. Screen space is `[-1, 1]^2` in x and y, the camera looks down
+//!   -Z. Local x, y are `(screen + 1) / 2`. Local z depends on the z
+//!   distribution: *perspective* uses screen-space z directly (voxels
+//!   thinner near the camera); *uniform* is linear in camera depth between
+//!   the near and far planes, `z = (-camera.z - near) / (far - near)`. Near
+//!   and far are the camera depths of the screen-space points (0, 0, 0) and
+//!   (0, 0, 1) of each time sample.
+//!
+//! # Time
+//!
+//! Time samples are sorted by time. At time `t` the mapping uses the
+//! element-wise linear interpolation of the matrices of the two samples
+//! around `t` (and of near / far), clamped to the first / last sample, as
+//! Field3D's `Curve` does. [`Mapping::at`] resolves a mapping at one time
+//! into a [`MappingAt`] holding both directions, so a ray resolves its
+//! mapping once and then converts points both ways without inverting
+//! matrices per point.
+
+use glam::{DMat4, DVec3, DVec4};
+use serde::Serialize;
+
+use super::{Box3i, FieldError};
+
+/// Converts 16 numbers in Imath order (row-vector, row-major) into a glam
+/// column-vector matrix.
+pub fn from_imath(m: &[f64; 16]) -> DMat4 {
+    DMat4::from_cols_array(m)
+}
+
+/// Converts a glam column-vector matrix into Imath's 16 numbers.
+pub fn to_imath(m: &DMat4) -> [f64; 16] {
+    m.to_cols_array()
+}
+
+/// How a frustum mapping spaces its z slices.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ZDistribution {
+    Perspective,
+    Uniform,
+}
+
+impl ZDistribution {
+    /// Field3D's name.
+    pub fn name(self) -> &'static str {
+        match self {
+            ZDistribution::Perspective => "perspective",
+            ZDistribution::Uniform => "uniform",
+        }
+    }
+}
+
+/// Local-to-world matrices over time.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MatrixMapping {
+    samples: Vec<(f64, DMat4)>,
+}
+
+/// Frustum matrices over time.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FrustumMapping {
+    /// (time, screen-to-world, camera-to-world).
+    samples: Vec<(f64, DMat4, DMat4)>,
+    /// (near, far) per sample.
+    planes: Vec<(f64, f64)>,
+    z: ZDistribution,
+}
+
+/// A field's placement in the world.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Mapping {
+    Null,
+    Matrix(MatrixMapping),
+    Frustum(FrustumMapping),
+}
+
+fn check_matrix(m: &DMat4, what: &str) -> Result<DMat4, FieldError> {
+    if !m.to_cols_array().iter().all(|v| v.is_finite()) {
+        return Err(FieldError(format!("{what} has a NaN or infinite entry")));
+    }
+    let scale = m.to_cols_array().iter().fold(0.0f64, |a, v| a.max(v.abs())).max(f64::MIN_POSITIVE);
+    let det = m.determinant();
+    // det scales with the fourth power of the entries: compare relatively.
+    if !det.is_finite() || det.abs() <= 1e-14 * scale.powi(4) {
+        return Err(FieldError(format!("{what} is singular (determinant {det})")));
+    }
+    let inv = m.inverse();
+    if !inv.to_cols_array().iter().all(|v| v.is_finite()) {
+        return Err(FieldError(format!("{what} cannot be inverted")));
+    }
+    Ok(inv)
+}
+
+fn check_times<T>(samples: &mut [(f64, T)]) -> Result<(), FieldError> {
+    if samples.is_empty() {
+        return Err(FieldError("a mapping needs at least one time sample".into()));
+    }
+    if samples.iter().any(|s| !s.0.is_finite()) {
+        return Err(FieldError("a mapping time sample is NaN or infinite".into()));
+    }
+    samples.sort_by(|a, b| a.0.total_cmp(&b.0));
+    if samples.windows(2).any(|w| w[0].0 == w[1].0) {
+        return Err(FieldError("two mapping time samples share one time".into()));
+    }
+    Ok(())
+}
+
+/// The bracketing samples and weight of `t` among sorted `times`.
+fn bracket(times: impl Fn(usize) -> f64, n: usize, t: f64) -> (usize, usize, f64) {
+    if n == 1 || t.is_nan() || t <= times(0) {
+        return (0, 0, 0.0);
+    }
+    if t >= times(n - 1) {
+        return (n - 1, n - 1, 0.0);
+    }
+    // Few samples in practice: a linear scan is fastest.
+    let mut i = 0;
+    while i + 1 < n && times(i + 1) <= t {
+        i += 1;
+    }
+    let (t0, t1) = (times(i), times(i + 1));
+    (i, i + 1, (t - t0) / (t1 - t0))
+}
+
+fn lerp_mat(a: &DMat4, b: &DMat4, w: f64) -> DMat4 {
+    if w == 0.0 {
+        return *a;
+    }
+    *a * (1.0 - w) + *b * w
+}
+
+impl MatrixMapping {
+    /// A mapping from (time, local-to-world) samples (column-vector
+    /// convention). Rejects NaN, singular matrices and duplicate times.
+    pub fn new(mut samples: Vec<(f64, DMat4)>) -> Result<MatrixMapping, FieldError> {
+        check_times(&mut samples)?;
+        for (t, m) in &samples {
+            check_matrix(m, &format!("local-to-world matrix at time {t}"))?;
+        }
+        Ok(MatrixMapping { samples })
+    }
+
+    /// A single, static local-to-world matrix.
+    pub fn fixed(local_to_world: DMat4) -> Result<MatrixMapping, FieldError> {
+        Self::new(vec![(0.0, local_to_world)])
+    }
+
+    pub fn samples(&self) -> &[(f64, DMat4)] {
+        &self.samples
+    }
+
+    /// Local-to-world at time `t`.
+    pub fn local_to_world(&self, t: f64) -> DMat4 {
+        let (a, b, w) = bracket(|i| self.samples[i].0, self.samples.len(), t);
+        lerp_mat(&self.samples[a].1, &self.samples[b].1, w)
+    }
+}
+
+impl FrustumMapping {
+    /// A mapping from (time, screen-to-world, camera-to-world) samples.
+    pub fn new(
+        mut samples: Vec<(f64, DMat4, DMat4)>,
+        z: ZDistribution,
+    ) -> Result<FrustumMapping, FieldError> {
+        let mut keyed: Vec<(f64, (DMat4, DMat4))> = samples.drain(..).map(|(t, a, b)| (t, (a, b))).collect();
+        check_times(&mut keyed)?;
+        let mut planes = Vec::with_capacity(keyed.len());
+        for (t, (ss, cs)) in &keyed {
+            check_matrix(ss, &format!("screen-to-world matrix at time {t}"))?;
+            let ws_to_cs = check_matrix(cs, &format!("camera-to-world matrix at time {t}"))?;
+            let near = -ws_to_cs.project_point3(ss.project_point3(DVec3::ZERO)).z;
+            let far = -ws_to_cs.project_point3(ss.project_point3(DVec3::Z)).z;
+            if !(near.is_finite() && far.is_finite() && far != near) {
+                return Err(FieldError(format!(
+                    "frustum at time {t} has degenerate near/far planes ({near}, {far})"
+                )));
+            }
+            planes.push((near, far));
+        }
+        Ok(FrustumMapping { samples: keyed.into_iter().map(|(t, (a, b))| (t, a, b)).collect(), planes, z })
+    }
+
+    /// (time, screen-to-world, camera-to-world) samples.
+    pub fn samples(&self) -> &[(f64, DMat4, DMat4)] {
+        &self.samples
+    }
+
+    pub fn z_distribution(&self) -> ZDistribution {
+        self.z
+    }
+
+    /// (near, far) of each time sample.
+    pub fn planes(&self) -> &[(f64, f64)] {
+        &self.planes
+    }
+}
+
+impl Mapping {
+    /// A static matrix mapping placing the extents' local cube at
+    /// `[min, max]` in the world.
+    pub fn world_box(min: DVec3, max: DVec3) -> Result<Mapping, FieldError> {
+        let m = DMat4::from_translation(min) * DMat4::from_scale(max - min);
+        Ok(Mapping::Matrix(MatrixMapping::fixed(m)?))
+    }
+
+    /// Field3D's class name.
+    pub fn class_name(&self) -> &'static str {
+        match self {
+            Mapping::Null => "NullFieldMapping",
+            Mapping::Matrix(_) => "MatrixFieldMapping",
+            Mapping::Frustum(_) => "FrustumFieldMapping",
+        }
+    }
+
+    /// Number of time samples (1 for the null mapping).
+    pub fn time_samples(&self) -> usize {
+        match self {
+            Mapping::Null => 1,
+            Mapping::Matrix(m) => m.samples.len(),
+            Mapping::Frustum(f) => f.samples.len(),
+        }
+    }
+
+    /// Resolves the mapping at `time` for a field with `extents`.
+    pub fn at(&self, time: f64, extents: Box3i) -> MappingAt {
+        let size = extents.size().unwrap_or([1, 1, 1]);
+        let origin =
+            DVec3::new(f64::from(extents.min[0]), f64::from(extents.min[1]), f64::from(extents.min[2]));
+        let res = DVec3::new(size[0] as f64, size[1] as f64, size[2] as f64);
+        let kind = match self {
+            Mapping::Null => Resolved::Null,
+            Mapping::Matrix(m) => {
+                let l2w = m.local_to_world(time);
+                // Interpolated matrices of valid samples can still be
+                // singular (e.g. a flip over time); fall back to the nearest
+                // sample's inverse rather than produce NaN.
+                let w2l = check_matrix(&l2w, "").unwrap_or_else(|_| {
+                    let (a, _, _) = bracket(|i| m.samples[i].0, m.samples.len(), time);
+                    m.samples[a].1.inverse()
+                });
+                Resolved::Matrix { l2w, w2l }
+            }
+            Mapping::Frustum(f) => {
+                let (a, b, w) = bracket(|i| f.samples[i].0, f.samples.len(), time);
+                let ss2ws = lerp_mat(&f.samples[a].1, &f.samples[b].1, w);
+                let cs2ws = lerp_mat(&f.samples[a].2, &f.samples[b].2, w);
+                let near = f.planes[a].0 * (1.0 - w) + f.planes[b].0 * w;
+                let far = f.planes[a].1 * (1.0 - w) + f.planes[b].1 * w;
+                Resolved::Frustum {
+                    ws2ss: ss2ws.inverse(),
+                    ws2cs: cs2ws.inverse(),
+                    ss2ws,
+                    cs2ws,
+                    near,
+                    far,
+                    z: f.z,
+                }
+            }
+        };
+        MappingAt { kind, origin, res }
+    }
+}
+
+// Resolved mappings live on the stack once per ray; boxing the frustum
+// variant would add an allocation per ray.
+#[allow(clippy::large_enum_variant)]
+#[derive(Debug, Clone, Copy)]
+enum Resolved {
+    Null,
+    Matrix { l2w: DMat4, w2l: DMat4 },
+    Frustum { ss2ws: DMat4, ws2ss: DMat4, cs2ws: DMat4, ws2cs: DMat4, near: f64, far: f64, z: ZDistribution },
+}
+
+/// A mapping resolved at one time, with both directions ready.
+#[derive(Debug, Clone, Copy)]
+pub struct MappingAt {
+    kind: Resolved,
+    origin: DVec3,
+    res: DVec3,
+}
+
+impl MappingAt {
+    pub fn local_to_voxel(&self, p: DVec3) -> DVec3 {
+        p * self.res + self.origin
+    }
+
+    pub fn voxel_to_local(&self, p: DVec3) -> DVec3 {
+        (p - self.origin) / self.res
+    }
+
+    pub fn world_to_local(&self, p: DVec3) -> DVec3 {
+        match self.kind {
+            Resolved::Null => self.voxel_to_local(p),
+            Resolved::Matrix { w2l, .. } => w2l.transform_point3(p),
+            Resolved::Frustum { ws2ss, ws2cs, near, far, z, .. } => {
+                let ss = project(&ws2ss, p);
+                let lz = match z {
+                    ZDistribution::Perspective => ss.z,
+                    ZDistribution::Uniform => {
+                        let cs = project(&ws2cs, p);
+                        (-cs.z - near) / (far - near)
+                    }
+                };
+                DVec3::new((ss.x + 1.0) * 0.5, (ss.y + 1.0) * 0.5, lz)
+            }
+        }
+    }
+
+    pub fn local_to_world(&self, p: DVec3) -> DVec3 {
+        match self.kind {
+            Resolved::Null => self.local_to_voxel(p),
+            Resolved::Matrix { l2w, .. } => l2w.transform_point3(p),
+            Resolved::Frustum { ss2ws, ws2cs, cs2ws, near, far, z, .. } => {
+                let (sx, sy) = (p.x * 2.0 - 1.0, p.y * 2.0 - 1.0);
+                match z {
+                    ZDistribution::Perspective => project(&ss2ws, DVec3::new(sx, sy, p.z)),
+                    ZDistribution::Uniform => {
+                        // Walk the screen point's ray in camera space (a
+                        // straight line) to the wanted depth.
+                        let cn = project(&ws2cs, project(&ss2ws, DVec3::new(sx, sy, 0.0)));
+                        let cf = project(&ws2cs, project(&ss2ws, DVec3::new(sx, sy, 1.0)));
+                        let depth = near + p.z * (far - near);
+                        let (dn, df) = (-cn.z, -cf.z);
+                        let t = if df != dn { (depth - dn) / (df - dn) } else { 0.0 };
+                        project(&cs2ws, cn + (cf - cn) * t)
+                    }
+                }
+            }
+        }
+    }
+
+    pub fn world_to_voxel(&self, p: DVec3) -> DVec3 {
+        match self.kind {
+            Resolved::Null => p,
+            _ => self.local_to_voxel(self.world_to_local(p)),
+        }
+    }
+
+    pub fn voxel_to_world(&self, p: DVec3) -> DVec3 {
+        match self.kind {
+            Resolved::Null => p,
+            _ => self.local_to_world(self.voxel_to_local(p)),
+        }
+    }
+
+    /// The world-to-voxel map as one (projective) matrix, when it is one:
+    /// null, matrix and perspective frustum mappings. `None` for uniform
+    /// frustums, whose z is not projective.
+    pub fn world_to_voxel_matrix(&self) -> Option<DMat4> {
+        let l2v = DMat4::from_translation(self.origin) * DMat4::from_scale(self.res);
+        match self.kind {
+            Resolved::Null => Some(DMat4::IDENTITY),
+            Resolved::Matrix { w2l, .. } => Some(l2v * w2l),
+            Resolved::Frustum { ws2ss, z, .. } => match z {
+                ZDistribution::Perspective => {
+                    // local = (ss.xy + 1) / 2, ss.z.
+                    let s2l = DMat4::from_cols(
+                        DVec4::new(0.5, 0.0, 0.0, 0.0),
+                        DVec4::new(0.0, 0.5, 0.0, 0.0),
+                        DVec4::new(0.0, 0.0, 1.0, 0.0),
+                        DVec4::new(0.5, 0.5, 0.0, 1.0),
+                    );
+                    Some(l2v * s2l * ws2ss)
+                }
+                ZDistribution::Uniform => None,
+            },
+        }
+    }
+
+    /// World AABB of the voxel box (inclusive voxel indices, so the box
+    /// spans `[min, max + 1]` in voxel space).
+    pub fn voxel_box_world_bounds(&self, b: Box3i) -> ([f64; 3], [f64; 3]) {
+        let lo = DVec3::new(f64::from(b.min[0]), f64::from(b.min[1]), f64::from(b.min[2]));
+        let hi = DVec3::new(f64::from(b.max[0]) + 1.0, f64::from(b.max[1]) + 1.0, f64::from(b.max[2]) + 1.0);
+        let mut mn = DVec3::splat(f64::INFINITY);
+        let mut mx = DVec3::splat(f64::NEG_INFINITY);
+        for c in 0..8 {
+            let v = DVec3::new(
+                if c & 1 == 0 { lo.x } else { hi.x },
+                if c & 2 == 0 { lo.y } else { hi.y },
+                if c & 4 == 0 { lo.z } else { hi.z },
+            );
+            let w = self.voxel_to_world(v);
+            mn = mn.min(w);
+            mx = mx.max(w);
+        }
+        (mn.to_array(), mx.to_array())
+    }
+}
+
+/// Applies a projective matrix (divides by w, as Imath's `multVecMatrix`).
+#[inline]
+fn project(m: &DMat4, p: DVec3) -> DVec3 {
+    let v = *m * p.extend(1.0);
+    v.truncate() / v.w
+}
