@@ -3,6 +3,8 @@
 //! MAC components sample on their staggered grids, block stats bound every
 //! sample, and world <-> voxel round trips for every mapping at several times.
 
+#![allow(clippy::needless_range_loop)]
+
 mod field_common;
 
 use field_common::*;

@@ -31,7 +31,7 @@ fn cloud64_raw_loads_with_the_right_placement() {
     for n in 0..5000 {
         let ijk = if n < 8 {
             // The corners.
-            [n & 1, (n >> 1) & 1, (n >> 2) & 1].map(|b| b as i32 * 63)
+            [n & 1, (n >> 1) & 1, (n >> 2) & 1].map(|b| b * 63)
         } else {
             [0; 3].map(|_| (rng.next_u64() % 64) as i32)
         };
