@@ -2,4 +2,5 @@
 //! integrators, film and scenes.
 
 pub mod field;
+pub mod info;
 pub mod io;

@@ -15,7 +15,7 @@ fn sparse_field(p: Precision) -> Field {
     let mut rng = Rng(17);
     let block = vec![0.5f32; 4096];
     for idx in 0..s.block_count() {
-        if rng.next_u64() % 3 == 0 {
+        if rng.next_u64().is_multiple_of(3) {
             s.set_block_index(idx, &block).unwrap();
         }
     }

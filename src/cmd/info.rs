@@ -1,11 +1,125 @@
-//! `nimbus info` (to be written).
+//! `nimbus info FILE [--json] [--load]`: the fields of a .f3d / .vdb / .raw
+//! volume file, from its directory (no voxels read unless `--load`).
 
+use std::path::PathBuf;
 use std::process::ExitCode;
 
-#[derive(clap::Args)]
-pub struct Args {}
+use nimbus_runtime::info::{FieldInfo, describe};
+use nimbus_runtime::io;
 
-pub fn run(_args: Args) -> ExitCode {
-    eprintln!("nimbus info: not available yet");
-    ExitCode::FAILURE
+#[derive(clap::Args)]
+pub struct Args {
+    /// The volume file (.f3d, .vdb, or .raw with its .json sidecar).
+    pub file: PathBuf,
+    /// Print JSON (an array of fields) instead of a table.
+    #[arg(long)]
+    pub json: bool,
+    /// Load every field's voxels (validating them) and report memory.
+    #[arg(long)]
+    pub load: bool,
+}
+
+pub fn run(args: Args) -> ExitCode {
+    let file = match io::open(&args.file) {
+        Ok(f) => f,
+        Err(e) => {
+            eprintln!("nimbus info: {e}");
+            return ExitCode::FAILURE;
+        }
+    };
+    if args.load {
+        for i in 0..file.fields().len() {
+            if let Err(e) = file.load_index(i) {
+                eprintln!("nimbus info: {e}");
+                return ExitCode::FAILURE;
+            }
+        }
+    }
+    let fields = describe(&file);
+    if args.json {
+        match serde_json::to_string_pretty(&fields) {
+            Ok(s) => println!("{s}"),
+            Err(e) => {
+                eprintln!("nimbus info: cannot encode JSON: {e}");
+                return ExitCode::FAILURE;
+            }
+        }
+    } else {
+        print!("{}", table(&args.file, file.format().name(), &fields));
+    }
+    ExitCode::SUCCESS
+}
+
+fn human_bytes(b: u64) -> String {
+    const UNITS: [&str; 5] = ["B", "KiB", "MiB", "GiB", "TiB"];
+    let mut v = b as f64;
+    let mut u = 0;
+    while v >= 1024.0 && u + 1 < UNITS.len() {
+        v /= 1024.0;
+        u += 1;
+    }
+    if u == 0 { format!("{b} B") } else { format!("{v:.1} {}", UNITS[u]) }
+}
+
+fn fmt3(v: [f64; 3]) -> String {
+    format!("({:.4}, {:.4}, {:.4})", v[0], v[1], v[2])
+}
+
+/// The readable table: one header line, then one row per field.
+fn table(path: &std::path::Path, format: &str, fields: &[FieldInfo]) -> String {
+    let mut rows = vec![[
+        "field".to_string(),
+        "layout".into(),
+        "type".into(),
+        "bits".into(),
+        "resolution".into(),
+        "active voxels".into(),
+        "mapping".into(),
+        "world bounds".into(),
+        "memory".into(),
+    ]];
+    for f in fields {
+        let kind = match f.block_order {
+            Some(o) => format!("{:?} {}^3", f.kind, 1u32 << o).to_lowercase(),
+            None => format!("{:?}", f.kind).to_lowercase(),
+        };
+        let ty = if f.components == 1 { "scalar" } else { "vector" };
+        let mut mapping = f.mapping.kind.trim_end_matches("FieldMapping").to_lowercase();
+        if let Some(z) = &f.mapping.z_distribution {
+            mapping = format!("{mapping} ({z})");
+        }
+        if f.mapping.time_samples.len() > 1 {
+            mapping = format!("{mapping}, {} times", f.mapping.time_samples.len());
+        }
+        let r = f.resolution;
+        rows.push([
+            format!("{}:{}", f.name, f.attribute),
+            kind,
+            ty.into(),
+            format!("{} ({})", f.bit_depth, f.precision.name()),
+            format!("{}x{}x{}", r[0], r[1], r[2]),
+            f.active_voxels.to_string(),
+            mapping,
+            format!("{} .. {}", fmt3(f.world_bounds_min), fmt3(f.world_bounds_max)),
+            f.memory_bytes.map_or("not loaded".into(), human_bytes),
+        ]);
+    }
+    let mut width = [0usize; 9];
+    for row in &rows {
+        for (w, c) in width.iter_mut().zip(row) {
+            *w = (*w).max(c.chars().count());
+        }
+    }
+    let mut out = format!(
+        "{}: {format}, {} field{}\n",
+        path.display(),
+        fields.len(),
+        if fields.len() == 1 { "" } else { "s" }
+    );
+    for row in &rows {
+        let cells: Vec<String> = row.iter().zip(width).map(|(c, w)| format!("{c:<w$}")).collect();
+        out.push_str(cells.join("  ").trim_end());
+        out.push('\n');
+    }
+    out
 }
