@@ -289,3 +289,20 @@ fn mappings_follow_field3d_conventions() {
         assert!((w - eye).dot(right) > 0.0, "{name}");
     }
 }
+
+#[test]
+fn voxel_to_world_constructor_matches_the_given_matrix() {
+    use nimbus_runtime::field::MatrixMapping;
+    let v2w = glam::DMat4::from_scale_rotation_translation(
+        DVec3::new(0.1, 0.2, 0.3),
+        glam::DQuat::from_rotation_y(0.7),
+        DVec3::new(5.0, -1.0, 2.0),
+    );
+    let m = Mapping::Matrix(MatrixMapping::from_voxel_to_world(v2w, EXTENTS).unwrap());
+    let at = m.at(0.3, EXTENTS);
+    let mut rng = Rng(4);
+    for _ in 0..100 {
+        let v = DVec3::new(rng.range(-5.0, 30.0), rng.range(-5.0, 30.0), rng.range(-5.0, 30.0));
+        assert!((at.voxel_to_world(v) - v2w.transform_point3(v)).length() < 1e-9);
+    }
+}

@@ -162,6 +162,21 @@ impl MatrixMapping {
         Ok(MatrixMapping { samples })
     }
 
+    /// A static mapping from a voxel-to-world matrix (voxel space as in this
+    /// module: voxel `i`'s centre at `i + 0.5`) for a field with `extents`:
+    /// `local_to_world = voxel_to_world * translate(extents.min) *
+    /// scale(res)`.
+    ///
+    /// For OpenVDB grids, whose index space puts voxel `i`'s centre at the
+    /// integer `i`, pass `index_to_world * translate(-0.5)`.
+    pub fn from_voxel_to_world(voxel_to_world: DMat4, extents: Box3i) -> Result<MatrixMapping, FieldError> {
+        let size = extents.size()?;
+        let origin =
+            DVec3::new(f64::from(extents.min[0]), f64::from(extents.min[1]), f64::from(extents.min[2]));
+        let res = DVec3::new(size[0] as f64, size[1] as f64, size[2] as f64);
+        Self::fixed(voxel_to_world * DMat4::from_translation(origin) * DMat4::from_scale(res))
+    }
+
     /// A single, static local-to-world matrix.
     pub fn fixed(local_to_world: DMat4) -> Result<MatrixMapping, FieldError> {
         Self::new(vec![(0.0, local_to_world)])
