@@ -58,9 +58,40 @@ fn many_fields_share_partitions_by_name_and_mapping() {
 
 #[test]
 fn legacy_single_matrix_form_is_read() {
-    // The reference files use only "MatrixFieldMapping data"; our writer
-    // emits both forms and the reader prefers the time samples. Check the
-    // reference file's form reads as a one-sample mapping.
+    // The reference files hold only the old "MatrixFieldMapping data".
     let file = io::open(reference("field3d/dense_half.f3d")).unwrap();
     assert_eq!(file.fields()[0].mapping.time_samples(), 1);
+}
+
+#[test]
+fn mappings_are_written_in_field3d_1_7_form() {
+    // Field3D reads "MatrixFieldMapping data" before the time samples, so a
+    // moving mapping must not carry it; matrices are [4, 4] doubles, times
+    // floats, z_distribution an int.
+    let maps = mappings();
+    let a = Field::new("a", "d", maps[2].1.clone(), dense(nimbus_runtime::field::Precision::F32, 1, 1));
+    let b = Field::new("b", "d", maps[4].1.clone(), dense(nimbus_runtime::field::Precision::F32, 1, 2));
+    let h = hdf5_reader::Hdf5File::from_bytes(&f3d::encode(&[&a, &b]).unwrap()).unwrap();
+    let m = h.group("/a.0/mapping").unwrap();
+    assert!(m.attribute("MatrixFieldMapping data").is_err());
+    assert_eq!(m.attribute("num_time_samples").unwrap().read_1d::<i32>().unwrap(), vec![3]);
+    assert_eq!(m.attribute("matrix_2").unwrap().shape, vec![4, 4]);
+    assert!(matches!(
+        m.attribute("time_1").unwrap().datatype,
+        hdf5_reader::Datatype::FloatingPoint { size: 4, .. }
+    ));
+    let f = h.group("/b.0/mapping").unwrap();
+    assert_eq!(f.attribute("mapping_type").unwrap().read_string().unwrap(), "FrustumFieldMapping");
+    assert_eq!(f.attribute("z_distribution").unwrap().read_1d::<i32>().unwrap(), vec![1]);
+    assert_eq!(f.attribute("screen_to_world_0").unwrap().shape, vec![4, 4]);
+}
+
+#[test]
+fn times_a_float_cannot_hold_are_refused() {
+    use nimbus_runtime::field::{Mapping, MatrixMapping};
+    let m = glam::DMat4::IDENTITY;
+    let mapping = Mapping::Matrix(MatrixMapping::new(vec![(0.0, m), (0.1, m)]).unwrap());
+    let f = Field::new("a", "d", mapping, dense(nimbus_runtime::field::Precision::F32, 1, 1));
+    let e = f3d::encode(&[&f]).unwrap_err().to_string();
+    assert!(e.contains("time sample 0.1"), "{e}");
 }

@@ -33,9 +33,12 @@
 //! `@time_<i>`, `@screen_to_world_<i>`, `@camera_to_world_<i>`. Matrices
 //! are Imath row-vector matrices, row-major.
 //!
-//! The writer writes the time-sample form and, for matrix mappings, also the
-//! old `MatrixFieldMapping data` attribute (first sample) so that readers
-//! predating motion blur still place the field.
+//! Time-sampled matrices are `[4, 4]` double attributes, times are floats
+//! and `z_distribution` is an int (0 perspective, 1 uniform), as Field3D 1.7
+//! writes them; the reader also accepts the strings. As in Field3D, an old
+//! `MatrixFieldMapping data` attribute takes precedence over time samples.
+//! The writer writes only the time-sample form (what Field3D 1.7 writes),
+//! and refuses time samples that a float cannot hold exactly.
 //!
 //! # Lazy loading and validation
 //!
@@ -265,15 +268,18 @@ fn read_mapping(path: &Path, part: &str, g: &hdf5_reader::group::Group) -> Resul
     match kind.as_str() {
         "NullFieldMapping" => Ok(Mapping::Null),
         "MatrixFieldMapping" => {
-            let samples = match times(&a)? {
-                Some(t) => {
-                    let mut s = Vec::with_capacity(t.len());
-                    for (i, t) in t.into_iter().enumerate() {
-                        s.push((t, a.matrix(&format!("matrix_{i}"))?));
-                    }
-                    s
+            // As Field3D: the old single-matrix form wins when present.
+            let samples = if a.get("MatrixFieldMapping data").is_some() {
+                vec![(0.0, a.matrix("MatrixFieldMapping data")?)]
+            } else {
+                let t = times(&a)?.ok_or_else(|| {
+                    a.err("neither 'MatrixFieldMapping data' nor 'num_time_samples' is present".into())
+                })?;
+                let mut s = Vec::with_capacity(t.len());
+                for (i, t) in t.into_iter().enumerate() {
+                    s.push((t, a.matrix(&format!("matrix_{i}"))?));
                 }
-                None => vec![(0.0, a.matrix("MatrixFieldMapping data")?)],
+                s
             };
             Ok(Mapping::Matrix(MatrixMapping::new(samples).map_err(fe)?))
         }
@@ -753,43 +759,64 @@ fn write_mapping(path: &Path, mut b: Hdf5Builder, g: &str, m: &Mapping) -> Resul
             );
         }
         Mapping::Matrix(mm) => {
+            // Only the time-sample form: Field3D reads the old
+            // "MatrixFieldMapping data" first when present, which would
+            // freeze a moving mapping at its first sample.
             let s = mm.samples();
-            b = b.group_attribute(
-                g,
-                AttributeBuilder::vector("MatrixFieldMapping data", &to_imath(&s[0].1)).map_err(e)?,
-            );
             b = b
                 .group_attribute(g, AttributeBuilder::scalar("num_time_samples", s.len() as i32).map_err(e)?);
             for (i, (t, mat)) in s.iter().enumerate() {
-                b = b.group_attribute(g, AttributeBuilder::scalar(format!("time_{i}"), *t).map_err(e)?);
-                b = b.group_attribute(
-                    g,
-                    AttributeBuilder::vector(format!("matrix_{i}"), &to_imath(mat)).map_err(e)?,
-                );
+                b = b.group_attribute(g, time_attr(path, g, i, *t)?);
+                b = b.group_attribute(g, matrix_attr(&format!("matrix_{i}"), mat));
             }
         }
         Mapping::Frustum(fm) => {
             let s = fm.samples();
-            b = b.group_attribute(
-                g,
-                AttributeBuilder::fixed_string("z_distribution", fm.z_distribution().name()),
-            );
             b = b
                 .group_attribute(g, AttributeBuilder::scalar("num_time_samples", s.len() as i32).map_err(e)?);
             for (i, (t, ss, cs)) in s.iter().enumerate() {
-                b = b.group_attribute(g, AttributeBuilder::scalar(format!("time_{i}"), *t).map_err(e)?);
-                b = b.group_attribute(
-                    g,
-                    AttributeBuilder::vector(format!("screen_to_world_{i}"), &to_imath(ss)).map_err(e)?,
-                );
-                b = b.group_attribute(
-                    g,
-                    AttributeBuilder::vector(format!("camera_to_world_{i}"), &to_imath(cs)).map_err(e)?,
-                );
+                b = b.group_attribute(g, time_attr(path, g, i, *t)?);
+                b = b.group_attribute(g, matrix_attr(&format!("screen_to_world_{i}"), ss));
+                b = b.group_attribute(g, matrix_attr(&format!("camera_to_world_{i}"), cs));
             }
+            // Field3D's enum: 0 = perspective, 1 = uniform.
+            let z = match fm.z_distribution() {
+                ZDistribution::Perspective => 0i32,
+                ZDistribution::Uniform => 1,
+            };
+            b = b.group_attribute(g, AttributeBuilder::scalar("z_distribution", z).map_err(e)?);
         }
     }
     Ok(b)
+}
+
+/// A time sample, stored as float as Field3D does; refuses times that f32
+/// cannot hold exactly, since they would not read back as written.
+fn time_attr(path: &Path, g: &str, i: usize, t: f64) -> Result<AttributeBuilder, FileError> {
+    let t32 = t as f32;
+    if f64::from(t32) != t {
+        return Err(FileError::new(
+            path,
+            Some(g),
+            format!("time sample {t} is not representable as a 32-bit float"),
+        ));
+    }
+    AttributeBuilder::scalar(format!("time_{i}"), t32).map_err(|x| werr(path, Some(g), x))
+}
+
+/// A 4x4 double matrix attribute in Imath order, shaped [4, 4] as Field3D
+/// writes time-sampled matrices.
+fn matrix_attr(name: &str, m: &DMat4) -> AttributeBuilder {
+    let mut raw = Vec::with_capacity(128);
+    for v in to_imath(m) {
+        raw.extend_from_slice(&v.to_le_bytes());
+    }
+    AttributeBuilder::new(
+        name,
+        hdf5_writer::Datatype::FloatingPoint { size: 8, byte_order: hdf5_writer::ByteOrder::LittleEndian },
+        vec![4, 4],
+        raw,
+    )
 }
 
 fn box_attr(name: &str, bx: &Box3i) -> hdf5_writer::Result<AttributeBuilder> {
