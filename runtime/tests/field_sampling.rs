@@ -306,3 +306,14 @@ fn voxel_to_world_constructor_matches_the_given_matrix() {
         assert!((at.voxel_to_world(v) - v2w.transform_point3(v)).length() < 1e-9);
     }
 }
+
+#[test]
+fn boxes_whose_offsets_overflow_i32_are_refused() {
+    // A long thin box within the voxel cap but wider than i32 offsets.
+    let b = Box3i::new([i32::MIN, 0, 0], [i32::MAX - 1, 0, 0]);
+    assert!(b.size().unwrap_err().0.contains("too large"));
+    assert!(DenseField::zeros(b, b, 1, Precision::F16).is_err());
+    assert!(SparseField::new(b, b, 1, Precision::F16, 4).is_err());
+    let edge = Box3i::new([0, 0, 0], [3, 3, i32::MAX]);
+    assert!(MacField::zeros(edge, edge, Precision::F32).is_err());
+}

@@ -172,6 +172,11 @@ impl Box3i {
             if n <= 0 {
                 return err(format!("empty box: max {:?} is below min {:?} on axis {a}", self.max, self.min));
             }
+            // Offsets inside the box must fit an i32 (index arithmetic), and
+            // MAC grids add one face past max.
+            if n > i64::from(i32::MAX) || self.max[a] == i32::MAX {
+                return err(format!("box {:?}..{:?} is too large on axis {a}", self.min, self.max));
+            }
             s[a] = n as u64;
         }
         Ok(s)
