@@ -11,7 +11,8 @@
 //! 4. the values: when the grid's `COMPRESS_ACTIVE_MASK` flag is set and the
 //!    code is not 6, only the active ones, else all of them; as half floats if
 //!    the grid was saved as half; zip- or blosc-wrapped per the grid's flags
-//!    (an i64 byte count, negative meaning "stored raw").
+//!    (an i64 byte count, negative meaning "stored raw"); an empty half array
+//!    is written as nothing at all.
 //!
 //! Invariant: the output slice is fully written, and every byte count is
 //! checked against what the value count implies before anything is read.
@@ -187,7 +188,13 @@ pub(crate) fn read_values<T: VdbValue>(
     let masked = codec.compression & COMPRESS_ACTIVE_MASK != 0 && meta != 6;
     let count = if masked { value_mask.count_on() } else { dest.len() };
     let size = if codec.half { T::HALF_SIZE } else { T::SIZE };
-    let bytes = read_chunk(inp, count * size, codec.compression)?;
+    // OpenVDB's HalfReader/HalfWriter skip an empty array entirely (no chunk
+    // header), while full-precision arrays always carry one.
+    let bytes = if codec.half && count == 0 {
+        (&[][..]).into()
+    } else {
+        read_chunk(inp, count * size, codec.compression)?
+    };
     let value = |i: usize| {
         let b = &bytes[i * size..(i + 1) * size];
         if codec.half { T::from_half_le(b) } else { T::from_le(b) }
