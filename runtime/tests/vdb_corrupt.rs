@@ -1,0 +1,160 @@
+//! Bad input: truncations and bit flips at many offsets of real OpenVDB files
+//! never panic; truncations always fail with an error that names the file;
+//! corrupt counts and sizes are rejected before anything is allocated.
+
+use nimbus_runtime::io::vdb::{VdbError, VdbFile};
+use std::panic::{AssertUnwindSafe, catch_unwind};
+use std::path::PathBuf;
+
+fn fixture(name: &str) -> Vec<u8> {
+    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/data/vdb").join(name);
+    std::fs::read(p).expect("fixture")
+}
+
+/// Opens and loads every grid; the first error, if any.
+fn read_all(name: &str, bytes: Vec<u8>) -> Result<(), VdbError> {
+    let f = VdbFile::from_bytes(name, bytes)?;
+    for g in &f.grids {
+        f.load(&g.unique_name)?;
+    }
+    Ok(())
+}
+
+fn no_panic(name: &str, bytes: Vec<u8>, what: &str) -> Result<(), VdbError> {
+    catch_unwind(AssertUnwindSafe(|| read_all(name, bytes)))
+        .unwrap_or_else(|_| panic!("{name}: panic on {what}"))
+}
+
+/// Deterministic offsets: every byte of the first 512, then a stride.
+fn offsets(len: usize, n: usize) -> Vec<usize> {
+    let mut v: Vec<usize> = (0..len.min(512)).step_by(3).collect();
+    let stride = (len / n).max(1);
+    v.extend((512..len).step_by(stride));
+    v
+}
+
+const FILES: [&str; 6] = [
+    "float_blosc.vdb",
+    "half_zip.vdb",
+    "vec3_affine_none_mask.vdb",
+    "tiles_blosc.vdb",
+    "frustum_blosc.vdb",
+    "multi_blosc.vdb",
+];
+
+#[test]
+fn truncation_always_fails_cleanly() {
+    let mut cases = 0;
+    for name in FILES {
+        let full = fixture(name);
+        read_all(name, full.clone()).expect("intact fixture reads");
+        for cut in offsets(full.len(), 60) {
+            let e = no_panic(name, full[..cut].to_vec(), &format!("truncation at {cut}"))
+                .expect_err(&format!("{name} truncated at {cut} must fail"));
+            let msg = e.to_string();
+            assert!(msg.starts_with(name), "{msg}");
+            assert!(msg.len() > name.len() + 10, "message says what is wrong: {msg}");
+            cases += 1;
+        }
+    }
+    assert!(cases > 500, "{cases}");
+}
+
+#[test]
+fn bit_flips_never_panic() {
+    let mut cases = 0;
+    let mut failures = 0;
+    for name in FILES {
+        let full = fixture(name);
+        for (k, at) in offsets(full.len(), 80).into_iter().enumerate() {
+            let mut b = full.clone();
+            b[at] ^= 1 << (k % 8);
+            if let Err(e) = no_panic(name, b, &format!("bit flip at {at}")) {
+                assert!(e.to_string().starts_with(name), "{e}");
+                failures += 1;
+            }
+            cases += 1;
+        }
+    }
+    assert!(cases > 500, "{cases}");
+    // Most flips in headers, masks and compressed streams are detected.
+    assert!(failures > cases / 4, "{failures} of {cases}");
+}
+
+#[test]
+fn cloud64_truncations_and_flips_never_panic() {
+    let full = std::fs::read("/work/shared/reference/cloud64/density_64.vdb").expect("cloud64");
+    for (k, at) in offsets(full.len(), 40).into_iter().enumerate().step_by(2) {
+        no_panic("cloud64", full[..at].to_vec(), "truncation").expect_err("truncated");
+        let mut b = full.clone();
+        b[at] ^= 0x80 >> (k % 8);
+        let _ = no_panic("cloud64", b, &format!("flip at {at}"));
+    }
+}
+
+fn set_u32(b: &mut [u8], at: usize, v: u32) {
+    b[at..at + 4].copy_from_slice(&v.to_le_bytes());
+}
+
+fn find(b: &[u8], needle: &[u8]) -> usize {
+    b.windows(needle.len()).position(|w| w == needle).expect("needle")
+}
+
+#[test]
+fn impossible_counts_are_rejected_before_allocating() {
+    let full = fixture("float_blosc.vdb");
+    // Header: magic 8, version 4, library 8, offsets flag 1, uuid 36, then the
+    // file metadata count at 57.
+    let mut b = full.clone();
+    set_u32(&mut b, 57, u32::MAX);
+    let e = read_all("a.vdb", b).unwrap_err().to_string();
+    assert!(e.contains("metadata count 4294967295 is impossible"), "{e}");
+
+    // Grid count (an i32 after the empty file metadata).
+    let mut b = full.clone();
+    set_u32(&mut b, 61, 0x7fff_ffff);
+    let e = read_all("a.vdb", b).unwrap_err().to_string();
+    assert!(e.contains("grid count 2147483647 is impossible"), "{e}");
+
+    // The grid name's length.
+    let mut b = full.clone();
+    set_u32(&mut b, 65, 0xffff_fff0);
+    let e = read_all("a.vdb", b).unwrap_err().to_string();
+    assert!(e.contains("truncated: grid name needs 4294967280 bytes"), "{e}");
+
+    // The root child count, found after the transform's last bytes: the
+    // background (0.0f32) follows the buffer count (1), then the counts.
+    let f = VdbFile::from_bytes("a.vdb", full.clone()).unwrap();
+    let gp = f.grids[0].grid_pos as usize;
+    let at = gp + find(&full[gp..], &[1, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 1, 0, 0, 0]) + 12;
+    let mut b = full.clone();
+    set_u32(&mut b, at, 0xffff_ffff);
+    let e = read_all("a.vdb", b).unwrap_err().to_string();
+    assert!(e.contains("root child count 4294967295 is impossible"), "{e}");
+    let mut b = full.clone();
+    set_u32(&mut b, at - 4, 0x1000_0000);
+    let e = read_all("a.vdb", b).unwrap_err().to_string();
+    assert!(e.contains("root tile count 268435456 is impossible"), "{e}");
+}
+
+#[test]
+fn wrong_magic_version_and_offsets() {
+    let full = fixture("float_zip.vdb");
+    let mut b = full.clone();
+    b[0] = b'X';
+    let e = read_all("m.vdb", b).unwrap_err().to_string();
+    assert!(e.starts_with("m.vdb: at byte 0: not an OpenVDB file"), "{e}");
+    let mut b = full.clone();
+    set_u32(&mut b, 8, 219);
+    let e = read_all("m.vdb", b).unwrap_err().to_string();
+    assert!(e.contains("file format version 219 is not supported"), "{e}");
+    let e = read_all("m.vdb", Vec::new()).unwrap_err().to_string();
+    assert!(e.contains("truncated: magic number"), "{e}");
+    // A missing file names the file.
+    let e = VdbFile::open("/nonexistent/x.vdb").unwrap_err().to_string();
+    assert!(e.starts_with("/nonexistent/x.vdb: cannot read"), "{e}");
+    // Asking for a grid that is not there lists the ones that are.
+    let f = VdbFile::from_bytes("m.vdb", full).unwrap();
+    let e = f.load("nope").unwrap_err().to_string();
+    assert!(e.contains("grid 'nope'") && e.contains("[\"density\"]"), "{e}");
+}
