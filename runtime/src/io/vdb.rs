@@ -27,6 +27,7 @@
 mod blosc;
 mod compression;
 mod error;
+pub mod import;
 mod input;
 mod metadata;
 mod transform;
@@ -34,6 +35,7 @@ mod tree;
 
 pub use compression::VdbValue;
 pub use error::VdbError;
+pub use import::{VdbReader, open};
 pub use metadata::{MetaValue, Metadata};
 pub use transform::{Map, Mat4, Transform};
 pub use tree::{Internal, Leaf, Mask, Node, Node4, Node5, RootTile, Tree};

@@ -36,6 +36,10 @@ pub trait VdbValue: Copy + Default + PartialEq + std::fmt::Debug + Send + Sync +
     fn from_le(b: &[u8]) -> Self;
     fn from_half_le(b: &[u8]) -> Self;
     fn negate(self) -> Self;
+    /// Scalar (1) or vector (3).
+    const COMPONENTS: usize;
+    /// Component `i` widened to f64 (exact).
+    fn component(self, i: usize) -> f64;
 }
 
 fn f16_at(b: &[u8], i: usize) -> f32 {
@@ -51,6 +55,10 @@ fn f64_at(b: &[u8], i: usize) -> f64 {
 }
 
 impl VdbValue for f32 {
+    const COMPONENTS: usize = 1;
+    fn component(self, _: usize) -> f64 {
+        f64::from(self)
+    }
     const SIZE: usize = 4;
     const HALF_SIZE: usize = 2;
     fn from_le(b: &[u8]) -> Self {
@@ -64,6 +72,10 @@ impl VdbValue for f32 {
     }
 }
 impl VdbValue for f64 {
+    const COMPONENTS: usize = 1;
+    fn component(self, _: usize) -> f64 {
+        self
+    }
     const SIZE: usize = 8;
     const HALF_SIZE: usize = 2;
     fn from_le(b: &[u8]) -> Self {
@@ -77,6 +89,10 @@ impl VdbValue for f64 {
     }
 }
 impl VdbValue for [f32; 3] {
+    const COMPONENTS: usize = 3;
+    fn component(self, i: usize) -> f64 {
+        f64::from(self[i])
+    }
     const SIZE: usize = 12;
     const HALF_SIZE: usize = 6;
     fn from_le(b: &[u8]) -> Self {
@@ -90,6 +106,10 @@ impl VdbValue for [f32; 3] {
     }
 }
 impl VdbValue for [f64; 3] {
+    const COMPONENTS: usize = 3;
+    fn component(self, i: usize) -> f64 {
+        self[i]
+    }
     const SIZE: usize = 24;
     const HALF_SIZE: usize = 6;
     fn from_le(b: &[u8]) -> Self {
