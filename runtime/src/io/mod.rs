@@ -148,9 +148,7 @@ impl VolumeFile {
         let (format, reader): (Format, Box<dyn FormatReader>) = match ext.as_str() {
             "f3d" => (Format::Field3d, Box::new(f3d::F3dReader::open(path)?)),
             "raw" | "json" => (Format::Raw, Box::new(raw::RawReader::open(path)?)),
-            "vdb" => {
-                return Err(FileError::new(path, None, "OpenVDB files are not supported by this build"));
-            }
+            "vdb" => (Format::Vdb, vdb::open(path)?),
             _ => {
                 return Err(FileError::new(
                     path,
