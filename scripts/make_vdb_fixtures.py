@@ -97,7 +97,10 @@ def as_list(v):
 def describe(path, rng):
     grids, file_meta = vdb.readAll(path)
     out = {"file": os.path.basename(path), "grids": []}
+    out["unsupported"] = [g.name for g in grids if g.valueTypeName not in ("float", "vec3s")]
     for g in grids:
+        if g.valueTypeName not in ("float", "vec3s"):
+            continue
         acc = g.getConstAccessor()
         voxels = []
         tiles = []
@@ -197,6 +200,21 @@ def main():
     c["units"] = "kelvin"
     c["scale"] = 2.5
     write("multi_blosc", [a, b, c], None, random.Random(6))
+
+    # An instance (a shallow copy shares the tree; OpenVDB writes it as an
+    # instance of the first) with its own ScaleTranslateMap, and a bool grid
+    # (a type the reader lists but does not decode).
+    p = sparse_float(rng, "parent", n=60, spread=8)
+    p.transform = vdb.createLinearTransform(voxelSize=0.5)
+    inst = p.copy()
+    inst.name = "instance"
+    inst.transform = vdb.createLinearTransform(voxelSize=1.0)
+    inst.transform.scale((1.0, 2.0, 3.0))
+    inst.transform.translate((4.0, 5.0, 6.0))
+    mask = vdb.BoolGrid()
+    mask.name = "mask"
+    mask.getAccessor().setValueOn((1, 2, 3), True)
+    write("instance_bool_blosc", [p, inst, mask], None, random.Random(7))
 
     total = sum(os.path.getsize(os.path.join(OUT, f)) for f in os.listdir(OUT))
     print(f"wrote {len(os.listdir(OUT))} files, {total} bytes", file=sys.stderr)

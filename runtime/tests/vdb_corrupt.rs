@@ -11,10 +11,10 @@ fn fixture(name: &str) -> Vec<u8> {
     std::fs::read(p).expect("fixture")
 }
 
-/// Opens and loads every grid; the first error, if any.
+/// Opens and loads every supported grid; the first error, if any.
 fn read_all(name: &str, bytes: Vec<u8>) -> Result<(), VdbError> {
     let f = VdbFile::from_bytes(name, bytes)?;
-    for g in &f.grids {
+    for g in f.grids.iter().filter(|g| g.value_type.is_some()) {
         f.load(&g.unique_name)?;
     }
     Ok(())
@@ -33,7 +33,8 @@ fn offsets(len: usize, n: usize) -> Vec<usize> {
     v
 }
 
-const FILES: [&str; 6] = [
+const FILES: [&str; 7] = [
+    "instance_bool_blosc.vdb",
     "float_blosc.vdb",
     "half_zip.vdb",
     "vec3_affine_none_mask.vdb",

@@ -101,7 +101,15 @@ fn fixtures_match_openvdb() {
         assert_eq!(file.header.file_version, 224, "{name}");
         assert_eq!(file.header.library_version, (10, 0), "{name}");
         let want_grids = json["grids"].as_array().expect("grids");
-        assert_eq!(file.grids.len(), want_grids.len(), "{name}: grid count");
+        let supported = file.grids.iter().filter(|g| g.value_type.is_some()).count();
+        assert_eq!(supported, want_grids.len(), "{name}: grid count");
+        for u in json["unsupported"].as_array().expect("unsupported") {
+            let u = u.as_str().expect("name");
+            let info = file.grid(u).expect("unsupported grids are listed");
+            assert_eq!(info.value_type, None);
+            let e = file.load(u).unwrap_err().to_string();
+            assert!(e.contains(&format!("grid '{u}'")) && e.contains("is not supported"), "{e}");
+        }
         for g in want_grids {
             let gname = g["name"].as_str().expect("name");
             let ctx = format!("{name}/{gname}");
@@ -156,6 +164,18 @@ fn fixtures_match_openvdb() {
             }
         }
     }
+}
+
+#[test]
+fn instances_share_the_parent_tree() {
+    let file = VdbFile::open(data_dir().join("instance_bool_blosc.vdb")).expect("open");
+    let inst = file.grid("instance").expect("instance");
+    assert_eq!(inst.instance_parent, "parent");
+    assert_eq!(inst.transform.map_type, "ScaleTranslateMap");
+    let (a, b) = (file.load("parent").unwrap(), file.load("instance").unwrap());
+    assert_eq!(a.tree, b.tree);
+    assert_ne!(a.info.transform, b.info.transform);
+    assert_eq!(file.grid("mask").unwrap().grid_type, "Tree_bool_5_4_3");
 }
 
 #[test]

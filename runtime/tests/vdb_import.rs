@@ -23,7 +23,12 @@ fn cloud64_through_io_open() {
         ("density", FieldKind::Sparse, 1, Precision::F32)
     );
     assert!(f.loaded(0).is_none(), "open must not read voxels");
+    // The directory read touches a few KB of the 178 KB file (its 4 KB read
+    // blocks), not the 172 KB of grid data.
+    let opened = f.bytes_read().expect("counted");
+    assert!(opened <= 16 * 1024, "{opened}");
     let field = f.load("density").expect("load");
+    assert!(f.bytes_read().unwrap() >= opened + 170_000);
     let raw = std::fs::read("/work/shared/reference/cloud64/density_64.raw").expect("raw");
     let m = field.mapping_at(0.0);
     for z in 0..64i32 {

@@ -47,6 +47,7 @@ use std::fs::File;
 use std::io::{Read, Seek, SeekFrom};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
 
 const MAGIC: i64 = 0x5644_4220;
 /// First format with per-grid compression flags and mask-compressed nodes.
@@ -218,6 +219,8 @@ pub struct VdbFile {
     path: PathBuf,
     source: Source,
     len: u64,
+    /// Bytes read from the source so far (directory and grids).
+    bytes_read: AtomicU64,
     pub header: Header,
     pub grids: Vec<GridInfo>,
 }
@@ -243,6 +246,7 @@ impl VdbFile {
             path: path.to_path_buf(),
             source: Source::Path,
             len,
+            bytes_read: AtomicU64::new(0),
             header: empty_header(),
             grids: vec![],
         };
@@ -258,6 +262,7 @@ impl VdbFile {
             path: path.into(),
             source: Source::Bytes(bytes),
             len,
+            bytes_read: AtomicU64::new(0),
             header: empty_header(),
             grids: vec![],
         };
@@ -267,6 +272,21 @@ impl VdbFile {
 
     pub fn path(&self) -> &Path {
         &self.path
+    }
+
+    /// Bytes read from the file so far (to check that opening is lazy).
+    pub fn bytes_read(&self) -> u64 {
+        self.bytes_read.load(Ordering::Relaxed)
+    }
+
+    /// The file's size in bytes.
+    pub fn len(&self) -> u64 {
+        self.len
+    }
+
+    /// True for an empty file (which never opens, as it has no header).
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
     }
 
     /// The directory entry of a grid, by name or unique name.
@@ -279,6 +299,7 @@ impl VdbFile {
 
     /// Reads bytes `start..start+len` of the file (the caller has checked the range).
     fn read_range(&self, start: u64, len: u64) -> Result<Vec<u8>, Problem> {
+        self.bytes_read.fetch_add(len, Ordering::Relaxed);
         match &self.source {
             Source::Bytes(b) => Ok(b[start as usize..(start + len) as usize].to_vec()),
             Source::Path => {
@@ -323,6 +344,9 @@ impl VdbFile {
             })?;
             let (name, grid_type, parent, [gp, bp, ep], after) = desc;
             let gerr = |p| VdbError::from_problem(&self.path, Some(&name), p);
+            // An instance stores no tree, and OpenVDB writes its block position as 0.
+            let instance = !parent.is_empty();
+            let bp = if instance && bp == 0 { ep } else { bp };
             if !(after <= gp && gp <= bp && bp <= ep && ep <= self.len) {
                 return Err(gerr(Problem::at(
                     after - 24,
@@ -337,7 +361,9 @@ impl VdbFile {
                 None => (false, grid_type.clone()),
             };
             let value_type = ValueType::from_grid_type(&base_type);
-            let head = self.parse_at(gp, bp, |inp| read_grid_head(inp, value_type)).map_err(gerr)?;
+            let head = self
+                .parse_at(gp, bp, |inp| read_grid_head(inp, if instance { None } else { value_type }))
+                .map_err(gerr)?;
             if grids.iter().any(|g| g.unique_name == name) {
                 return Err(gerr(Problem::new("two grids have this name")));
             }
@@ -357,6 +383,13 @@ impl VdbFile {
                 end_pos: ep,
             });
             pos = ep;
+        }
+        // Instances take their background from their parent.
+        for i in 0..grids.len() {
+            if !grids[i].instance_parent.is_empty() {
+                let parent = grids.iter().find(|g| g.unique_name == grids[i].instance_parent);
+                grids[i].background = parent.and_then(|p| p.background);
+            }
         }
         self.header = header;
         self.grids = grids;

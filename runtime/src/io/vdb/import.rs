@@ -120,6 +120,10 @@ impl FormatReader for VdbReader {
         )
         .with_metadata(desc.metadata.clone()))
     }
+
+    fn bytes_read(&self) -> Option<u64> {
+        Some(self.file.bytes_read())
+    }
 }
 
 fn precision(info: &GridInfo) -> Precision {
