@@ -74,15 +74,17 @@ def sparse_vec3(rng, name, bg=(0.0, 0.0, 0.0), n=200, spread=12, neg=False):
     return g
 
 
-def tiled(name):
+def tiled(name, root_tile=True):
     """Root tile, Node5 tile, Node4 tile and voxels, non-zero background."""
     g = vdb.FloatGrid(background=1.5)
     g.name = name
-    g.fill((4096, 0, 0), (8191, 4095, 4095), 2.0, True)  # a whole root tile
+    if root_tile:
+        g.fill((4096, 0, 0), (8191, 4095, 4095), 2.0, True)  # a whole root tile
     g.fill((0, 0, 0), (127, 127, 127), 3.0, True)  # a Node5 tile (128^3)
     g.fill((128, 0, 0), (135, 7, 7), 4.0, True)  # a Node4 tile (8^3)
     g.fill((128, 8, 0), (135, 15, 7), -1.0, False)  # an inactive Node4 tile
-    g.fill((-4096, -4096, -4096), (-1, -1, -1), 0.5, False)  # inactive root tile
+    if root_tile:
+        g.fill((-4096, -4096, -4096), (-1, -1, -1), 0.5, False)  # inactive root tile
     acc = g.getAccessor()
     acc.setValueOn((140, 3, 3), 9.0)
     acc.setValueOn((-5, -6, -7), -3.5)
@@ -184,6 +186,11 @@ def main():
     t.transform.scale((1.0, 2.0, 3.0))
     write("tiles_blosc", [t], None, random.Random(4))
     write("tiles_zip", [t], ZIP | MASK, random.Random(4))
+
+    # Internal tiles only (no root tile), small enough to import as a field.
+    it = tiled("internal_tiles", root_tile=False)
+    it.transform = vdb.createLinearTransform(voxelSize=0.5)
+    write("internal_tiles_zip", [it], ZIP | MASK, random.Random(8))
 
     fr = sparse_float(rng, "fog", n=150, spread=12, neg=True)
     fr.transform = vdb.createFrustumTransform((-20, -20, -20), (21, 21, 21), 0.5, 3.0, 0.1)

@@ -2,7 +2,7 @@
 //! must reproduce `density_64.raw` exactly at every voxel, with its README's
 //! placement: voxel size 1/64, index (0,0,0) at world -0.4921875.
 
-use nimbus_runtime::io::vdb::{Codec_, GridTree, ValueType, VdbFile};
+use nimbus_runtime::io::vdb::{CodecKind, GridTree, ValueType, VdbFile};
 use std::path::Path;
 
 const DIR: &str = "/work/shared/reference/cloud64";
@@ -22,7 +22,7 @@ fn cloud64_matches_raw_exactly() {
     let info = &f.grids[0];
     assert_eq!(info.name, "density");
     assert_eq!(info.value_type, Some(ValueType::Float));
-    assert_eq!(info.codec(), Codec_::Blosc);
+    assert_eq!(info.codec(), CodecKind::Blosc);
     assert!(!info.saved_as_half);
     let g = f.load("density").expect("load");
     let GridTree::Float(tree) = &g.tree else { panic!("not a float tree") };

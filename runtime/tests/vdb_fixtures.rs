@@ -4,7 +4,7 @@
 //! bounds, leaf count, map type, index-to-world samples, every active voxel,
 //! every active tile and (value, active) probes at random and tile coordinates.
 
-use nimbus_runtime::io::vdb::{Codec_, GridTree, Tree, ValueType, VdbFile, VdbValue};
+use nimbus_runtime::io::vdb::{CodecKind, GridTree, Tree, ValueType, VdbFile, VdbValue};
 use serde_json::Value;
 use std::path::PathBuf;
 
@@ -116,9 +116,9 @@ fn fixtures_match_openvdb() {
             let info = file.grid(gname).unwrap_or_else(|| panic!("{ctx}: not listed"));
             assert_eq!(u64::from(info.compression), json["compression"].as_u64().expect("flags"), "{ctx}");
             let codec = match info.compression & 5 {
-                4 => Codec_::Blosc,
-                1 => Codec_::Zip,
-                _ => Codec_::None,
+                4 => CodecKind::Blosc,
+                1 => CodecKind::Zip,
+                _ => CodecKind::None,
             };
             assert_eq!(info.codec(), codec);
             assert_eq!(info.saved_as_half, g["saved_as_half"].as_bool().expect("half"), "{ctx}");

@@ -87,7 +87,7 @@ impl ValueType {
 
 /// Which codec a grid's node values use.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Codec_ {
+pub enum CodecKind {
     None,
     Zip,
     Blosc,
@@ -128,13 +128,13 @@ pub struct GridInfo {
 }
 
 impl GridInfo {
-    pub fn codec(&self) -> Codec_ {
+    pub fn codec(&self) -> CodecKind {
         if self.compression & COMPRESS_BLOSC != 0 {
-            Codec_::Blosc
+            CodecKind::Blosc
         } else if self.compression & COMPRESS_ZIP != 0 {
-            Codec_::Zip
+            CodecKind::Zip
         } else {
-            Codec_::None
+            CodecKind::None
         }
     }
     pub fn active_mask_compression(&self) -> bool {

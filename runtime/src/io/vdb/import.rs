@@ -191,9 +191,9 @@ pub fn mapping(t: &Transform, extents: Box3i) -> Result<Mapping, String> {
         }
         Map::Frustum { bbox_min, bbox_max, taper, depth, second } => {
             let a2 = glam_of(second);
-            let (lx, ly, lz) =
-                (bbox_max[0] - bbox_min[0], bbox_max[1] - bbox_min[1], bbox_max[2] - bbox_min[2]);
-            let _ = ly; // OpenVDB scales y by the x extent too (square pixels).
+            // OpenVDB scales y by the x extent too (square pixels); the y
+            // extent only sets where the box ends.
+            let (lx, lz) = (bbox_max[0] - bbox_min[0], bbox_max[2] - bbox_min[2]);
             let xo = 0.5 * (bbox_max[0] + bbox_min[0]);
             let yo = 0.5 * (bbox_max[1] + bbox_min[1]);
             let gamma = (1.0 / taper - 1.0) / depth;
