@@ -159,3 +159,53 @@ fn wrong_magic_version_and_offsets() {
     let e = f.load("nope").unwrap_err().to_string();
     assert!(e.contains("grid 'nope'") && e.contains("[\"density\"]"), "{e}");
 }
+
+#[test]
+fn bad_transforms_and_codecs_are_named() {
+    let full = fixture("vec3_affine_blosc.vdb");
+    // The AffineMap's 16 doubles follow its type name; make one NaN.
+    let at = find(&full, b"AffineMap") + 9;
+    let mut b = full.clone();
+    b[at + 8..at + 16].copy_from_slice(&f64::NAN.to_le_bytes());
+    let e = read_all("t.vdb", b).unwrap_err().to_string();
+    assert!(
+        e.starts_with("t.vdb: grid 'velocity'") && e.contains("AffineMap has a non-finite number"),
+        "{e}"
+    );
+    // A singular matrix.
+    let mut b = full.clone();
+    for k in 0..12 {
+        b[at + 8 * k..at + 8 * k + 8].copy_from_slice(&0f64.to_le_bytes());
+    }
+    let e = read_all("t.vdb", b).unwrap_err().to_string();
+    assert!(e.contains("AffineMap is singular"), "{e}");
+    // An unknown map type names the map.
+    let mut b = full.clone();
+    b[at - 1] = b'q';
+    let e = read_all("t.vdb", b).unwrap_err().to_string();
+    assert!(e.contains("transform map type 'AffineMaq' is not supported"), "{e}");
+    // Unknown compression flags.
+    let f = VdbFile::from_bytes("t.vdb", full.clone()).unwrap();
+    let gp = f.grids[0].grid_pos as usize;
+    let mut b = full.clone();
+    set_u32(&mut b, gp, 0x8 | 0x4);
+    let e = read_all("t.vdb", b).unwrap_err().to_string();
+    assert!(e.contains("unknown compression flags 0xc"), "{e}");
+}
+
+#[test]
+fn bad_frustum_is_named() {
+    let full = fixture("frustum_blosc.vdb");
+    let at = find(&full, b"NonlinearFrustumMap") + 19;
+    // Taper (after the two bbox corners) set to -1.
+    let mut b = full.clone();
+    b[at + 48..at + 56].copy_from_slice(&(-1f64).to_le_bytes());
+    let e = read_all("f.vdb", b).unwrap_err().to_string();
+    assert!(e.contains("frustum map needs taper > 0 and depth > 0, has -1"), "{e}");
+    // An empty box: max.x = min.x.
+    let mut b = full.clone();
+    let minx: [u8; 8] = full[at..at + 8].try_into().unwrap();
+    b[at + 24..at + 32].copy_from_slice(&minx);
+    let e = read_all("f.vdb", b).unwrap_err().to_string();
+    assert!(e.contains("frustum map has an empty box"), "{e}");
+}
