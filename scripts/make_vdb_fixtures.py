@@ -208,6 +208,12 @@ def main():
     c["scale"] = 2.5
     write("multi_blosc", [a, b, c], None, random.Random(6))
 
+    # A double grid: OpenVDB's converted copy of float_zip, whose JSON (values
+    # widened exactly) it must match.
+    for src, dst, flags in [("float_zip", "double_zip", ZIP | MASK)]:
+        subprocess.check_call([TOOL, os.path.join(OUT, src + ".vdb"), os.path.join(OUT, dst + ".vdb"),
+                               str(flags), "double"])
+
     # An instance (a shallow copy shares the tree; OpenVDB writes it as an
     # instance of the first) with its own ScaleTranslateMap, and a bool grid
     # (a type the reader lists but does not decode).

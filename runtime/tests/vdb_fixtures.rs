@@ -18,6 +18,8 @@ fn fixtures() -> Vec<String> {
         .filter_map(|e| e.ok()?.file_name().into_string().ok())
         .filter(|n| n.ends_with(".vdb"))
         .map(|n| n.trim_end_matches(".vdb").to_owned())
+        // double_zip has no JSON of its own (see double_grid_matches_its_float_source).
+        .filter(|n| data_dir().join(format!("{n}.json")).exists())
         .collect();
     v.sort();
     v
@@ -163,6 +165,30 @@ fn fixtures_match_openvdb() {
                 (_, t) => panic!("{ctx}: decoded the wrong value type for {t}"),
             }
         }
+    }
+}
+
+#[test]
+fn double_grid_matches_its_float_source() {
+    // double_zip.vdb is OpenVDB's value-converting copy of float_zip.vdb as a
+    // DoubleGrid: every value is the float value widened exactly.
+    let file = VdbFile::open(data_dir().join("double_zip.vdb")).expect("open");
+    let info = file.grid("density").expect("density");
+    assert_eq!((info.grid_type.as_str(), info.value_type), ("Tree_double_5_4_3", Some(ValueType::Double)));
+    let json: Value =
+        serde_json::from_str(&std::fs::read_to_string(data_dir().join("float_zip.json")).unwrap()).unwrap();
+    let g = &json["grids"][0];
+    let grid = file.load("density").expect("load");
+    let GridTree::Double(t) = &grid.tree else { panic!("not a double tree") };
+    assert_eq!(grid.tree.active_voxel_count(), g["active_voxel_count"].as_u64().unwrap());
+    assert_eq!(t.background, g["background"].as_f64().unwrap());
+    for (p, v) in
+        g["voxels"].as_array().unwrap().iter().chain(g["probes"].as_array().unwrap()).map(|x| (&x[0], &x[1]))
+    {
+        let p = coord(p);
+        assert_eq!(t.get(p).0 as f32, v.as_f64().unwrap() as f32, "{p:?}");
+        // Widened from f32: the double must be exactly an f32 value.
+        assert_eq!(f64::from(t.get(p).0 as f32), t.get(p).0);
     }
 }
 

@@ -1,4 +1,5 @@
-//! OpenVDB `.vdb` reader (file format versions 222..=224, OpenVDB 3 to 12).
+//! OpenVDB `.vdb` reader: file format versions 222 (per-grid compression and
+//! mask-compressed nodes) to 224 (the current format; OpenVDB 10 writes it).
 //!
 //! Written from OpenVDB's sources (`io/Archive.cc`, `io/File.cc`,
 //! `io/GridDescriptor.cc`, `io/Compression.{h,cc}`, `tree/*Node.h`,
