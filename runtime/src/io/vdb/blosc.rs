@@ -232,6 +232,29 @@ mod tests {
     }
 
     #[test]
+    fn zlib_codec_frame() {
+        use std::io::Write;
+        let d = data(2048);
+        let sh = shuffle(4, &d);
+        let mut z = flate2::write::ZlibEncoder::new(Vec::new(), flate2::Compression::default());
+        z.write_all(&sh).unwrap();
+        let c = z.finish().unwrap();
+        // One unsplit block (flag 0x10), codec 3 (zlib), byte shuffle.
+        let mut f = vec![2, 1, 0x1 | 0x10 | (3 << 5), 4];
+        f.extend_from_slice(&2048u32.to_le_bytes());
+        f.extend_from_slice(&2048u32.to_le_bytes());
+        f.extend_from_slice(&((HEADER + 4 + 4 + c.len()) as u32).to_le_bytes());
+        f.extend_from_slice(&((HEADER + 4) as u32).to_le_bytes());
+        f.extend_from_slice(&(c.len() as i32).to_le_bytes());
+        f.extend_from_slice(&c);
+        assert_eq!(decompress(&f, 2048).unwrap(), d);
+        // A corrupt stream is an error, not a panic.
+        let n = f.len();
+        f[n - 3] ^= 0xff;
+        assert!(decompress(&f, 2048).is_err());
+    }
+
+    #[test]
     fn memcpyed_frame_and_errors() {
         let d = data(40);
         let mut f = vec![2, 1, 0x2, 4];
