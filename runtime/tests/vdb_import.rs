@@ -132,3 +132,49 @@ fn grid_too_large_for_the_field_model_is_an_error() {
     let e = f.load("tiles").unwrap_err().to_string();
     assert!(e.contains("tiles_blosc.vdb") && e.contains("field 'tiles'") && e.contains("voxels"), "{e}");
 }
+
+/// The field mapping built from a VDB frustum reproduces the VDB map at
+/// points all over (and beyond) the extents, for tapers below 1 and the
+/// untapered (affine) case, whatever the extents, with a general second map.
+#[test]
+fn frustum_mapping_matches_the_vdb_map() {
+    use nimbus_runtime::field::Box3i;
+    use nimbus_runtime::io::vdb::import::mapping;
+    use nimbus_runtime::io::vdb::{Map, Transform};
+    let second = [[0.0, 0.6, 0.1, 0.0], [-0.5, 0.0, 0.2, 0.0], [0.1, 0.0, 0.3, 0.0], [1.0, -2.0, 3.0, 1.0]];
+    for taper in [1.0, 0.8, 0.3] {
+        for extents in [Box3i::new([-10, -5, 0], [29, 24, 49]), Box3i::new([-16, -8, -8], [39, 31, 63])] {
+            let t = Transform {
+                map_type: "NonlinearFrustumMap".into(),
+                map: Map::Frustum {
+                    bbox_min: [-10.0, -5.0, 0.0],
+                    bbox_max: [30.0, 25.0, 50.0],
+                    taper,
+                    depth: 7.0,
+                    second,
+                },
+            };
+            let m = mapping(&t, extents).unwrap().at(0.0, extents);
+            for p in [
+                [0.0, 0.0, 0.0],
+                [-10.0, -5.0, 0.0],
+                [29.0, 24.0, 49.0],
+                [3.5, -2.25, 17.0],
+                [12.0, 30.0, 45.0],
+            ] {
+                let want = DVec3::from(t.index_to_world(p));
+                let v = DVec3::new(p[0] + 0.5, p[1] + 0.5, p[2] + 0.5);
+                let got = m.voxel_to_world(v);
+                assert!((got - want).abs().max_element() < 1e-9, "taper {taper} {p:?}: {got} vs {want}");
+                let back = m.world_to_voxel(want);
+                assert!((back - v).abs().max_element() < 1e-8, "taper {taper} {p:?}: {back} vs {v}");
+            }
+        }
+    }
+    let t = Transform {
+        map_type: "NonlinearFrustumMap".into(),
+        map: Map::Frustum { bbox_min: [0.0; 3], bbox_max: [10.0; 3], taper: 2.0, depth: 1.0, second },
+    };
+    let e = mapping(&t, Box3i::new([0; 3], [9; 3])).unwrap_err();
+    assert!(e.contains("taper 2"), "{e}");
+}
