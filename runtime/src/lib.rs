@@ -3,3 +3,4 @@
 
 pub mod field;
 pub mod io;
+pub mod traversal;

@@ -1,0 +1,169 @@
+//! The block occupancy grid of a field and its 3D DDA (Amanatides-Woo).
+//!
+//! The grid is the field's block statistics ([`BlockStats`]) reduced to one
+//! majorant per block: `scale * max(upper bound of the magnitude, 0)`, zero
+//! meaning empty. For sparse fields the blocks are the field's own; for
+//! dense and MAC fields they are the statistics' 16^3 blocks, so a dense
+//! field gets its coarse occupancy grid from the same place.
+//!
+//! Geometry (voxel space): block `b` on axis `a` spans
+//! `[origin + b * size, min(origin + (b + 1) * size, hi)]`, where `hi` is the
+//! data window's max + 1 (the last block may hang over the data window; its
+//! overhang is outside the volume).
+//!
+//! The DDA computes every boundary crossing directly from the boundary's
+//! coordinate (`t = (x_b - o) / d`), never by accumulating `t_delta`, so `t`
+//! carries no drift over long walks; each crossing's `t` is the exit of one
+//! cell and the entry of the next, and `t` never decreases.
+
+use std::ops::ControlFlow;
+
+use glam::DVec3;
+
+use super::TraversalError;
+use crate::field::{BlockStats, Field};
+
+/// One majorant per block of a field, with the blocks' voxel-space layout.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BlockGrid {
+    /// Voxel coordinate of block (0, 0, 0)'s min corner.
+    pub origin: [f64; 3],
+    /// Block side in voxels.
+    pub size: f64,
+    /// Blocks per axis.
+    pub res: [u32; 3],
+    /// The volume's max corner in voxel space (data window max + 1).
+    pub hi: [f64; 3],
+    /// Majorant per block, x fastest; 0 = empty.
+    pub majorant: Vec<f64>,
+}
+
+impl BlockGrid {
+    /// The grid of `field`, majorants scaled by `scale`.
+    pub fn from_field(field: &Field, scale: f64) -> Result<BlockGrid, TraversalError> {
+        let stats: &BlockStats = field.stats();
+        let dw = field.data_window();
+        let res = stats.res();
+        if res.contains(&0) {
+            return Err(TraversalError(format!("field '{}' has an empty block grid {res:?}", field.name)));
+        }
+        let mut majorant = Vec::with_capacity(stats.block_count());
+        for b in 0..stats.block_count() {
+            let (_, hi) = stats.magnitude_range(b);
+            // The statistics widen every upper bound by f32::MIN_POSITIVE
+            // (so f32 rounding in the sampler stays inside): a bound at or
+            // below it means the true maximum is <= 0, an empty block.
+            // NaN bounds (a NaN-only block) are treated as unbounded rather
+            // than empty, so nothing is silently lost.
+            let m = if hi.is_nan() {
+                f64::INFINITY
+            } else if hi <= f32::MIN_POSITIVE {
+                0.0
+            } else {
+                f64::from(hi) * scale
+            };
+            majorant.push(m);
+        }
+        let origin = stats.origin().map(f64::from);
+        let hi = [0, 1, 2].map(|a| f64::from(dw.max[a]) + 1.0);
+        Ok(BlockGrid { origin, size: f64::from(1u32 << stats.order()), res, hi, majorant })
+    }
+
+    /// Flat index of block `b` (x fastest); `b` must be inside the grid.
+    #[inline]
+    pub fn index(&self, b: [u32; 3]) -> usize {
+        (b[2] as usize * self.res[1] as usize + b[1] as usize) * self.res[0] as usize + b[0] as usize
+    }
+
+    /// The voxel coordinate of block boundary `k` on `axis` (`0..=res`).
+    #[inline]
+    pub fn boundary(&self, axis: usize, k: u32) -> f64 {
+        if k >= self.res[axis] { self.hi[axis] } else { self.origin[axis] + f64::from(k) * self.size }
+    }
+
+    /// Number of occupied blocks.
+    pub fn occupied(&self) -> usize {
+        self.majorant.iter().filter(|&&m| m > 0.0).count()
+    }
+
+    /// Walks the voxel-space line `o + t d` through the grid over
+    /// `[tmin, tmax]`, calling `cell(t0, t1, majorant)` for each block in
+    /// order (empty blocks included, with majorant 0, so the caller sees
+    /// gaps). Stops when `cell` breaks.
+    pub fn dda(
+        &self,
+        o: DVec3,
+        d: DVec3,
+        tmin: f64,
+        tmax: f64,
+        cell: &mut dyn FnMut(f64, f64, f64) -> ControlFlow<()>,
+    ) {
+        // Clip to the volume's box.
+        let (mut t0, mut t1) = (tmin, tmax);
+        for a in 0..3 {
+            let lo = self.origin[a];
+            let hi = self.hi[a];
+            if d[a] == 0.0 {
+                if o[a] < lo || o[a] > hi {
+                    return;
+                }
+                continue;
+            }
+            let (mut n, mut f) = ((lo - o[a]) / d[a], (hi - o[a]) / d[a]);
+            if n > f {
+                std::mem::swap(&mut n, &mut f);
+            }
+            t0 = t0.max(n);
+            t1 = t1.min(f);
+        }
+        // NaN-safe: also rejects NaN bounds.
+        if t0.partial_cmp(&t1) != Some(std::cmp::Ordering::Less) {
+            return;
+        }
+        // Starting cell: the block holding the entry point, clamped into the
+        // grid (the entry point lies on a face up to rounding). A cell that
+        // rounding puts one step behind only yields a zero-length cell,
+        // since exits are clamped to be >= t.
+        let p = o + d * t0;
+        let mut b = [0i64; 3];
+        let mut step = [0i64; 3];
+        let mut next = [f64::INFINITY; 3];
+        for a in 0..3 {
+            let q = ((p[a] - self.origin[a]) / self.size).floor();
+            let mut c = if q.is_finite() { q as i64 } else { 0 };
+            c = c.clamp(0, i64::from(self.res[a]) - 1);
+            b[a] = c;
+            if d[a] > 0.0 {
+                step[a] = 1;
+                next[a] = (self.boundary(a, (c + 1) as u32) - o[a]) / d[a];
+            } else if d[a] < 0.0 {
+                step[a] = -1;
+                next[a] = (self.boundary(a, c as u32) - o[a]) / d[a];
+            }
+        }
+        let mut t = t0;
+        loop {
+            // The axis whose boundary comes first (ties: lowest axis; the
+            // others follow as zero-length cells).
+            let mut ax = 0;
+            if next[1] < next[ax] {
+                ax = 1;
+            }
+            if next[2] < next[ax] {
+                ax = 2;
+            }
+            let exit = next[ax].min(t1).max(t);
+            let idx = self.index([b[0] as u32, b[1] as u32, b[2] as u32]);
+            if cell(t, exit, self.majorant[idx]).is_break() || exit >= t1 {
+                return;
+            }
+            t = exit;
+            b[ax] += step[ax];
+            if b[ax] < 0 || b[ax] >= i64::from(self.res[ax]) {
+                return;
+            }
+            let k = if step[ax] > 0 { b[ax] + 1 } else { b[ax] };
+            next[ax] = (self.boundary(ax, k as u32) - o[ax]) / d[ax];
+        }
+    }
+}
