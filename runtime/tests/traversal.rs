@@ -553,3 +553,25 @@ fn bounded_box_and_sphere_are_one_analytic_segment() {
     assert!(z.segments(&Ray::new(DVec3::splat(-1.0), DVec3::ONE, 0.0), 0.0, 9.0).is_empty());
     let _ = Vec3::ZERO;
 }
+
+/// The benchmark's exact columns on cloud64 and the synthetic frustum
+/// buffer: most of the bounding box is skipped (cloud64's outer voxels are
+/// zero and its 16^3 blocks near the corners empty), and the DDA and the
+/// kd-tree skip the same length on the same rays.
+#[test]
+fn bench_rows_are_consistent() {
+    let path = field_common::reference("cloud64").join("density_64.raw");
+    let rows = nimbus_runtime::traversal::bench::traversal_bench(&path, 300).unwrap();
+    assert_eq!(rows.len(), 3);
+    for r in &rows {
+        assert_eq!(r.rays, 300);
+        assert!(r.segments_per_ray >= 0.5 && r.segments_per_ray < 50.0, "{r:?}");
+        assert!(r.skipped_fraction > 0.0 && r.skipped_fraction < 1.0, "{r:?}");
+        assert!(r.rays_per_second > 0.0);
+    }
+    let (dda, kd) = (&rows[0], &rows[1]);
+    assert_eq!((dda.volume.as_str(), dda.path, kd.path), ("cloud64", "dda", "kd"));
+    assert!((dda.skipped_fraction - kd.skipped_fraction).abs() < 1e-9, "{dda:?} {kd:?}");
+    // The frustum buffer's puffs fill a small part of it.
+    assert!(rows[2].skipped_fraction > 0.5, "{:?}", rows[2]);
+}

@@ -21,7 +21,10 @@ use std::ops::ControlFlow;
 use glam::DVec3;
 
 use super::TraversalError;
-use crate::field::{BlockStats, Field};
+use crate::field::{BlockStats, Field, FieldData};
+
+/// Block order of the occupancy grid of dense fields (4^3 voxels).
+pub const DENSE_ORDER: u32 = 2;
 
 /// One majorant per block of a field, with the blocks' voxel-space layout.
 #[derive(Debug, Clone, PartialEq)]
@@ -39,8 +42,73 @@ pub struct BlockGrid {
 }
 
 impl BlockGrid {
-    /// The grid of `field`, majorants scaled by `scale`.
+    /// The grid of `field`, majorants scaled by `scale`: the sparse field's
+    /// own blocks (from its statistics); for dense fields a finer grid of
+    /// [`DENSE_ORDER`] blocks ([`BlockGrid::dense`]); for MAC fields the
+    /// statistics' blocks.
     pub fn from_field(field: &Field, scale: f64) -> Result<BlockGrid, TraversalError> {
+        if let FieldData::Dense(_) = field.data() {
+            return Self::dense(field, scale, DENSE_ORDER);
+        }
+        Self::from_stats(field, scale)
+    }
+
+    /// An occupancy grid of `2^order`-voxel blocks read from the voxels of
+    /// any field: a block's bound is the largest magnitude of the voxels of
+    /// the block grown by one voxel on every side (trilinear and nearest
+    /// sampling anywhere in the block read only those), clamped to the data
+    /// window as lookups are, widened by a relative 1e-6 for f32 rounding.
+    pub fn dense(field: &Field, scale: f64, order: u32) -> Result<BlockGrid, TraversalError> {
+        if order > 7 {
+            return Err(TraversalError(format!("occupancy block order {order} is above 7")));
+        }
+        let dw = field.data_window();
+        let size = dw.size().map_err(|e| TraversalError(e.0))?;
+        let bs = 1u64 << order;
+        let res = size.map(|s| s.div_ceil(bs) as u32);
+        let comps = field.components();
+        let n = res.iter().map(|&r| r as usize).product::<usize>();
+        let mut majorant = Vec::with_capacity(n);
+        for bk in 0..res[2] {
+            for bj in 0..res[1] {
+                for bi in 0..res[0] {
+                    let b = [bi, bj, bk];
+                    let lo = [0, 1, 2].map(|a| dw.min[a] as i64 + i64::from(b[a]) * bs as i64 - 1);
+                    let hi = [0, 1, 2].map(|a| {
+                        (dw.min[a] as i64 + (i64::from(b[a]) + 1) * bs as i64).min(dw.max[a] as i64 + 1)
+                    });
+                    let (mut m, mut nan) = (0.0f64, false);
+                    for k in lo[2].max(dw.min[2] as i64)..=hi[2].min(dw.max[2] as i64) {
+                        for j in lo[1].max(dw.min[1] as i64)..=hi[1].min(dw.max[1] as i64) {
+                            for i in lo[0].max(dw.min[0] as i64)..=hi[0].min(dw.max[0] as i64) {
+                                let ijk = [i as i32, j as i32, k as i32];
+                                let v = if comps == 1 {
+                                    field.voxel_f64(ijk, 0)
+                                } else {
+                                    (0..comps).map(|c| field.voxel_f64(ijk, c).powi(2)).sum::<f64>().sqrt()
+                                };
+                                nan |= v.is_nan();
+                                m = m.max(v);
+                            }
+                        }
+                    }
+                    majorant.push(if nan {
+                        f64::INFINITY
+                    } else if m > 0.0 {
+                        (m * (1.0 + 1e-6) + f64::from(f32::MIN_POSITIVE)) * scale
+                    } else {
+                        0.0
+                    });
+                }
+            }
+        }
+        let origin = dw.min.map(f64::from);
+        let hi = [0, 1, 2].map(|a| f64::from(dw.max[a]) + 1.0);
+        Ok(BlockGrid { origin, size: bs as f64, res, hi, majorant })
+    }
+
+    /// The grid of the field's block statistics.
+    pub fn from_stats(field: &Field, scale: f64) -> Result<BlockGrid, TraversalError> {
         let stats: &BlockStats = field.stats();
         let dw = field.data_window();
         let res = stats.res();
