@@ -2,9 +2,11 @@
 //!
 //! The grid is the field's block statistics ([`BlockStats`]) reduced to one
 //! majorant per block: `scale * max(upper bound of the magnitude, 0)`, zero
-//! meaning empty. For sparse fields the blocks are the field's own; for
-//! dense and MAC fields they are the statistics' 16^3 blocks, so a dense
-//! field gets its coarse occupancy grid from the same place.
+//! meaning empty. For sparse fields the blocks are the field's own (from the
+//! statistics); dense fields get a finer occupancy grid of 4^3 blocks read
+//! from their voxels once ([`BlockGrid::dense`]), since the statistics'
+//! 16^3 blocks are too coarse to skip much of a typical cloud; MAC fields use
+//! the statistics' 16^3 blocks.
 //!
 //! Geometry (voxel space): block `b` on axis `a` spans
 //! `[origin + b * size, min(origin + (b + 1) * size, hi)]`, where `hi` is the
