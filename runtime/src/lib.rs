@@ -4,3 +4,4 @@
 pub mod field;
 pub mod info;
 pub mod io;
+pub mod traversal;
