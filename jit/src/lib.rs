@@ -1,2 +1,496 @@
-//! nimbus-jit: lowers checked, linked shader-group IR (from `nimbus-lang`) to
-//! native code with Cranelift. Filled in by the JIT issue.
+//! nimbus-jit: lowers checked Nimbus IR (from `nimbus-lang`) to native code
+//! with Cranelift.
+//!
+//! [`Jit::compile`] turns an [`ir::Module`] with a shader entry function into
+//! a [`CompiledShader`]: one `JITModule` holding the shader function and the
+//! user functions it calls, freed when the `CompiledShader` is dropped. The
+//! native function has the C ABI documented in [`abi`]; the runtime calls it
+//! through [`CompiledShader::function`] with buffers laid out by
+//! [`CompiledShader::layout`]. [`CompiledShader::run`] is the convenience
+//! form for tools and tests.
+//!
+//! Guarantees of generated code (see [`lower`] for how):
+//! - no read or write outside its buffers and its own stack: dynamic indices
+//!   are clamped (and counted in [`ExecContext::index_clamps`]);
+//! - no hang: loops spend a per-evaluation budget; when it runs out the
+//!   shader stops, its outputs are written as they stand, and
+//!   [`ExecContext::budget_stops`] grows;
+//! - no trap: integer division and remainder by zero give 0, and
+//!   `INT_MIN / -1` wraps; float division by zero gives 0; float-to-int
+//!   conversion saturates;
+//! - non-finite output and `Ci` components are counted
+//!   ([`ExecContext::nonfinite_results`]).
+//!
+//! Semantics follow the reference interpreter (`nimbus_lang::interp`), which
+//! defines what IR means; the differential tests hold the two together.
+
+pub mod abi;
+pub mod builtins;
+mod lower;
+
+use std::collections::HashMap;
+use std::sync::Mutex;
+
+use cranelift_codegen::ir::{AbiParam, UserFuncName, types};
+use cranelift_codegen::settings::{self, Configurable};
+use cranelift_frontend::{FunctionBuilder, FunctionBuilderContext};
+use cranelift_jit::{JITBuilder, JITModule};
+use cranelift_module::{FuncId, Linkage, Module, default_libcall_names};
+use nimbus_lang::closure::ClosureValue;
+use nimbus_lang::ir::{self, Handle, Literal, Statement};
+use nimbus_lang::types::{BaseType, Type};
+
+pub use abi::{ExecContext, Layout, ShaderFn, ShaderGlobals};
+
+/// Why a module could not be compiled.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum JitError {
+    /// The IR breaks an invariant the validator should have enforced.
+    InvalidIr(String),
+    /// A construct or builtin this JIT does not implement.
+    Unsupported(String),
+    /// Cranelift refused the generated code (a JIT bug).
+    Codegen(String),
+}
+
+impl std::fmt::Display for JitError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            JitError::InvalidIr(m) => write!(f, "invalid IR: {m}"),
+            JitError::Unsupported(m) => write!(f, "not supported by the JIT: {m}"),
+            JitError::Codegen(m) => write!(f, "code generation failed: {m}"),
+        }
+    }
+}
+
+impl std::error::Error for JitError {}
+
+/// Cranelift's optimisation level.
+#[derive(Copy, Clone, Debug, PartialEq, Eq, Default)]
+pub enum OptLevel {
+    None,
+    #[default]
+    Speed,
+}
+
+/// Compilation options.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct JitOptions {
+    pub opt_level: OptLevel,
+    /// Run Cranelift's IR verifier on the generated code (on in tests and
+    /// debug builds; it costs compile time).
+    pub verify: bool,
+}
+
+impl Default for JitOptions {
+    fn default() -> Self {
+        JitOptions { opt_level: OptLevel::Speed, verify: cfg!(debug_assertions) }
+    }
+}
+
+/// The JIT compiler.
+pub struct Jit;
+
+impl Jit {
+    /// Compiles the shader of `module` and every user function it calls.
+    pub fn compile(module: &ir::Module, opts: &JitOptions) -> Result<CompiledShader, JitError> {
+        let shader = module.shader.ok_or_else(|| JitError::InvalidIr("the module has no shader".into()))?;
+        if shader.index() >= module.functions.len() {
+            return Err(JitError::InvalidIr("shader handle out of range".into()));
+        }
+        let entry = &module.functions[shader];
+        let layout = Layout::of(module, entry)?;
+        let reachable = reachable_functions(module, shader)?;
+
+        let mut flags = settings::builder();
+        let set = |f: &mut settings::Builder, k: &str, v: &str| {
+            f.set(k, v).map_err(|e| JitError::Codegen(format!("setting {k}: {e}")))
+        };
+        set(&mut flags, "opt_level", if opts.opt_level == OptLevel::Speed { "speed" } else { "none" })?;
+        set(&mut flags, "enable_verifier", if opts.verify { "true" } else { "false" })?;
+        set(&mut flags, "is_pic", "false")?;
+        set(&mut flags, "use_colocated_libcalls", "false")?;
+        let isa = cranelift_native::builder()
+            .map_err(|e| JitError::Codegen(format!("host not supported: {e}")))?
+            .finish(settings::Flags::new(flags))
+            .map_err(|e| JitError::Codegen(e.to_string()))?;
+        let mut jb = JITBuilder::with_isa(isa, default_libcall_names());
+        for s in builtins::shims() {
+            jb.symbol(s.name, s.addr);
+        }
+        let jit = JITModule::new(jb);
+        // From here on `guard` owns the module, so every error path frees it.
+        let mut guard = ModuleGuard(Some(jit));
+        let jit = guard.0.as_mut().ok_or_else(|| JitError::Codegen("module lost".into()))?;
+
+        let mut sig = jit.make_signature();
+        for _ in 0..5 {
+            sig.params.push(AbiParam::new(types::I64));
+        }
+        let entry_id =
+            jit.declare_function(&format!("shader_{}", entry.name), Linkage::Local, &sig).map_err(codegen)?;
+        let mut func_ids = HashMap::new();
+        let mut user_sigs = Vec::new();
+        for &h in &reachable {
+            let f = &module.functions[h];
+            let mut s = jit.make_signature();
+            for _ in 0..4 + f.arguments.len() {
+                s.params.push(AbiParam::new(types::I64));
+            }
+            s.returns.push(AbiParam::new(types::I32));
+            let id = jit
+                .declare_function(&format!("fn{}_{}", h.index(), f.name), Linkage::Local, &s)
+                .map_err(codegen)?;
+            func_ids.insert(h, id);
+            user_sigs.push((h, id, s));
+        }
+        let mut shared =
+            lower::Shared { module, jit, func_ids, strings: Vec::new(), shim_ids: HashMap::new() };
+        let mut ctx = shared.jit.make_context();
+        let mut fctx = FunctionBuilderContext::new();
+
+        ctx.func.signature = sig;
+        ctx.func.name = UserFuncName::user(0, entry_id.as_u32());
+        define(&mut shared, &mut ctx, &mut fctx, entry, entry_id, lower::FnKind::Shader { layout: &layout })?;
+        for (h, id, s) in user_sigs {
+            ctx.func.signature = s;
+            ctx.func.name = UserFuncName::user(0, id.as_u32());
+            define(&mut shared, &mut ctx, &mut fctx, &module.functions[h], id, lower::FnKind::User)?;
+        }
+        let strings = std::mem::take(&mut shared.strings);
+        let jit = shared.jit;
+        jit.finalize_definitions().map_err(codegen)?;
+        let code = jit.get_finalized_function(entry_id);
+        // SAFETY: the function was defined with exactly the ABI of
+        // `ShaderFn` (five pointer arguments, no result).
+        let function = unsafe { std::mem::transmute::<*const u8, ShaderFn>(code) };
+        Ok(CompiledShader {
+            _code: guard,
+            function,
+            layout,
+            strings: Mutex::new(strings),
+            defaults: entry.arguments.iter().map(|a| a.default_value.clone()).collect(),
+        })
+    }
+}
+
+fn codegen(e: impl std::fmt::Display) -> JitError {
+    JitError::Codegen(e.to_string())
+}
+
+fn define<'m>(
+    sh: &mut lower::Shared<'m>,
+    ctx: &mut cranelift_codegen::Context,
+    fctx: &mut FunctionBuilderContext,
+    f: &'m ir::Function,
+    id: FuncId,
+    kind: lower::FnKind<'_>,
+) -> Result<(), JitError> {
+    let config = sh.jit.target_config();
+    let b = FunctionBuilder::new(&mut ctx.func, fctx);
+    let r = lower::lower_function(sh, b, f, kind, config);
+    if let Err(e) = r {
+        sh.jit.clear_context(ctx);
+        return Err(e);
+    }
+    let r = sh.jit.define_function(id, ctx).map_err(|e| match e {
+        cranelift_module::ModuleError::Compilation(cranelift_codegen::CodegenError::Verifier(v)) => {
+            JitError::Codegen(format!("verifier: {v}\n{}", ctx.func.display()))
+        }
+        e => JitError::Codegen(format!("{e:?}")),
+    });
+    sh.jit.clear_context(ctx);
+    r
+}
+
+/// User functions reachable from the shader, checking there is no
+/// recursion (OSL has none; a recursive call would overflow the stack).
+fn reachable_functions(
+    module: &ir::Module,
+    shader: Handle<ir::Function>,
+) -> Result<Vec<Handle<ir::Function>>, JitError> {
+    fn calls(b: &ir::Block, out: &mut Vec<Handle<ir::Function>>) {
+        for s in &b.stmts {
+            match s {
+                Statement::Call { function, .. } => out.push(*function),
+                Statement::Block(b) => calls(b, out),
+                Statement::If { accept, reject, .. } => {
+                    calls(accept, out);
+                    calls(reject, out);
+                }
+                Statement::Loop { body, continuing, .. } => {
+                    calls(body, out);
+                    calls(continuing, out);
+                }
+                _ => {}
+            }
+        }
+    }
+    fn callees(module: &ir::Module, h: Handle<ir::Function>) -> Vec<Handle<ir::Function>> {
+        let f = &module.functions[h];
+        let mut out = Vec::new();
+        calls(&f.body, &mut out);
+        for a in &f.arguments {
+            if let Some(d) = &a.default {
+                calls(d, &mut out);
+            }
+        }
+        out
+    }
+    // Depth-first with colours: 1 = on the stack, 2 = done.
+    let mut state = vec![0u8; module.functions.len()];
+    let mut order = Vec::new();
+    let mut stack = vec![(shader, false)];
+    while let Some((h, done)) = stack.pop() {
+        if h.index() >= module.functions.len() {
+            return Err(JitError::InvalidIr("call of an unknown function".into()));
+        }
+        if done {
+            state[h.index()] = 2;
+            if h != shader {
+                order.push(h);
+            }
+            continue;
+        }
+        match state[h.index()] {
+            1 => {
+                return Err(JitError::Unsupported(format!(
+                    "recursive call of `{}`",
+                    module.functions[h].name
+                )));
+            }
+            2 => continue,
+            _ => {}
+        }
+        state[h.index()] = 1;
+        stack.push((h, true));
+        for c in callees(module, h) {
+            if c.index() >= module.functions.len() {
+                return Err(JitError::InvalidIr("call of an unknown function".into()));
+            }
+            match state[c.index()] {
+                1 => {
+                    return Err(JitError::Unsupported(format!(
+                        "recursive call of `{}`",
+                        module.functions[c].name
+                    )));
+                }
+                0 => stack.push((c, false)),
+                _ => {}
+            }
+        }
+    }
+    Ok(order)
+}
+
+/// Owns a `JITModule` and frees its code memory when dropped (dropping a
+/// `JITModule` alone leaks it).
+struct ModuleGuard(Option<JITModule>);
+
+impl Drop for ModuleGuard {
+    fn drop(&mut self) {
+        if let Some(m) = self.0.take() {
+            // SAFETY: the only pointers into this module's code are the
+            // `ShaderFn` of the `CompiledShader` that owns this guard, which
+            // is being dropped with it (or, on a compile error, none).
+            unsafe { m.free_memory() };
+        }
+    }
+}
+
+/// A compiled shader: native code plus the layouts to call it.
+pub struct CompiledShader {
+    // Held for its `Drop`, which frees the code `function` points into.
+    _code: ModuleGuard,
+    function: ShaderFn,
+    layout: Layout,
+    strings: Mutex<Vec<String>>,
+    defaults: Vec<Option<Literal>>,
+}
+
+// SAFETY: the code memory is immutable after `finalize_definitions`, and the
+// generated function keeps no state of its own (all state is in the
+// caller's buffers and `ExecContext`); the string table is behind a Mutex.
+unsafe impl Send for CompiledShader {}
+unsafe impl Sync for CompiledShader {}
+
+/// What one [`CompiledShader::run`] produced.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RunResult {
+    /// Output parameters in declaration order: name and value.
+    pub outputs: Vec<(String, Literal)>,
+    pub ci: ClosureValue,
+    /// The counters of this evaluation.
+    pub stats: ExecContext,
+}
+
+impl CompiledShader {
+    /// The native entry point (see [`abi`] for the contract).
+    pub fn function(&self) -> ShaderFn {
+        self.function
+    }
+
+    pub fn layout(&self) -> &Layout {
+        &self.layout
+    }
+
+    /// The id generated code uses for string `s`, adding it to the table if
+    /// new (equal strings always get equal ids).
+    pub fn string_id(&self, s: &str) -> i32 {
+        let mut t = self.strings.lock().unwrap_or_else(|p| p.into_inner());
+        match t.iter().position(|x| x == s) {
+            Some(i) => i as i32,
+            None => {
+                t.push(s.to_owned());
+                t.len() as i32 - 1
+            }
+        }
+    }
+
+    /// The string with id `id`.
+    pub fn string(&self, id: i32) -> Option<String> {
+        let t = self.strings.lock().unwrap_or_else(|p| p.into_inner());
+        usize::try_from(id).ok().and_then(|i| t.get(i).cloned())
+    }
+
+    /// The constant default of each parameter, where the checker found one.
+    pub fn default_values(&self) -> &[Option<Literal>] {
+        &self.defaults
+    }
+
+    /// Encodes a parameter value into the parameter block layout.
+    pub fn encode(&self, ty: Type, value: &Literal, out: &mut Vec<u8>) -> Result<(), String> {
+        let push_f = |out: &mut Vec<u8>, x: f32| out.extend_from_slice(&x.to_ne_bytes());
+        match (value, ty.array) {
+            (Literal::Aggregate(items), Some(n)) => {
+                if items.len() != n as usize {
+                    return Err(format!("expected {n} elements for {ty}, got {}", items.len()));
+                }
+                for it in items {
+                    self.encode(ty.element(), it, out)?;
+                }
+                return Ok(());
+            }
+            (_, Some(_)) => return Err(format!("expected an array value for {ty}")),
+            _ => {}
+        }
+        match (ty.base, value) {
+            (BaseType::Int, Literal::Int(i)) => out.extend_from_slice(&i.to_ne_bytes()),
+            (BaseType::Float, Literal::Float(x)) => push_f(out, *x),
+            (BaseType::Float, Literal::Int(i)) => push_f(out, *i as f32),
+            (b, Literal::Triple(t)) if b.is_triple() => t.iter().for_each(|x| push_f(out, *x)),
+            (b, Literal::Float(x)) if b.is_triple() => (0..3).for_each(|_| push_f(out, *x)),
+            (b, Literal::Int(i)) if b.is_triple() => (0..3).for_each(|_| push_f(out, *i as f32)),
+            (BaseType::Matrix, Literal::Matrix(m)) => m.iter().for_each(|x| push_f(out, *x)),
+            (BaseType::Matrix, Literal::Float(x)) => {
+                (0..16).for_each(|k| push_f(out, if k % 5 == 0 { *x } else { 0.0 }))
+            }
+            (BaseType::String, Literal::String(s)) => out.extend_from_slice(&self.string_id(s).to_ne_bytes()),
+            (BaseType::Closure, Literal::NullClosure) => {
+                out.extend(std::iter::repeat_n(0u8, std::mem::size_of::<ClosureValue>()))
+            }
+            (BaseType::Struct(_), Literal::Aggregate(_)) => {
+                return Err(format!("struct parameter values are not supported ({ty})"));
+            }
+            _ => return Err(format!("a {value:?} is not a value of type {ty}")),
+        }
+        Ok(())
+    }
+
+    /// Decodes a value of type `ty` from `bytes` (the output layout).
+    pub fn decode(&self, ty: Type, bytes: &[u8]) -> Literal {
+        let f = |k: usize| {
+            bytes.get(4 * k..4 * k + 4).map_or(0.0, |b| f32::from_ne_bytes([b[0], b[1], b[2], b[3]]))
+        };
+        let i = |k: usize| {
+            bytes.get(4 * k..4 * k + 4).map_or(0, |b| i32::from_ne_bytes([b[0], b[1], b[2], b[3]]))
+        };
+        if let Some(n) = ty.array {
+            let et = ty.element();
+            let es = abi_elem_size(et);
+            return Literal::Aggregate(
+                (0..n as usize)
+                    .map(|k| self.decode(et, bytes.get(k * es..(k + 1) * es).unwrap_or(&[])))
+                    .collect(),
+            );
+        }
+        match ty.base {
+            BaseType::Int => Literal::Int(i(0)),
+            BaseType::Float => Literal::Float(f(0)),
+            b if b.is_triple() => Literal::Triple([f(0), f(1), f(2)]),
+            BaseType::Matrix => Literal::Matrix(std::array::from_fn(f)),
+            BaseType::String => Literal::String(self.string(i(0)).unwrap_or_default()),
+            _ => Literal::Aggregate(Vec::new()),
+        }
+    }
+
+    /// Runs the shader once. `params[i]` is the value of parameter `i`
+    /// (`None`: run its default). Strings, arrays of scalars and triples,
+    /// matrices are accepted; struct-typed parameters always use their
+    /// default here.
+    pub fn run(
+        &self,
+        globals: &ShaderGlobals,
+        params: &[Option<Literal>],
+        loop_budget: u64,
+    ) -> Result<RunResult, String> {
+        let lay = &self.layout;
+        // u32 words keep the buffers 4-byte aligned.
+        let mut block = vec![0u32; (lay.params_size as usize).div_ceil(4).max(1)];
+        {
+            // SAFETY: reinterpreting the u32 buffer as bytes.
+            let bytes =
+                unsafe { std::slice::from_raw_parts_mut(block.as_mut_ptr() as *mut u8, block.len() * 4) };
+            for (i, a) in lay.args.iter().enumerate() {
+                let Some(Some(v)) = params.get(i) else { continue };
+                let mut enc = Vec::new();
+                self.encode(a.ty, v, &mut enc).map_err(|e| format!("parameter {}: {e}", a.name))?;
+                if enc.len() != a.size as usize {
+                    return Err(format!(
+                        "parameter {}: encoded {} bytes, expected {}",
+                        a.name,
+                        enc.len(),
+                        a.size
+                    ));
+                }
+                bytes[a.offset as usize..(a.offset + a.size) as usize].copy_from_slice(&enc);
+                bytes[i] = 1;
+            }
+        }
+        let mut out = vec![0u32; (lay.out_size as usize).div_ceil(4).max(1)];
+        let mut ci = ClosureValue::NULL;
+        let mut ctx = ExecContext::new(loop_budget);
+        // SAFETY: the buffers have the sizes of the layout, are 4-byte
+        // aligned, and live across the call; `ctx` is exclusive.
+        unsafe {
+            (self.function)(
+                globals,
+                block.as_ptr() as *const u8,
+                out.as_mut_ptr() as *mut u8,
+                &mut ci,
+                &mut ctx,
+            );
+        }
+        // SAFETY: reinterpreting the u32 buffer as bytes.
+        let out_bytes = unsafe { std::slice::from_raw_parts(out.as_ptr() as *const u8, out.len() * 4) };
+        let outputs = lay
+            .args
+            .iter()
+            .filter_map(|a| {
+                let o = a.out_offset? as usize;
+                Some((a.name.clone(), self.decode(a.ty, &out_bytes[o..o + a.size as usize])))
+            })
+            .collect();
+        Ok(RunResult { outputs, ci, stats: ctx })
+    }
+}
+
+fn abi_elem_size(t: Type) -> usize {
+    match t.base {
+        BaseType::Int | BaseType::Float | BaseType::String => 4,
+        b if b.is_triple() => 12,
+        BaseType::Matrix => 64,
+        BaseType::Closure => std::mem::size_of::<ClosureValue>(),
+        _ => 0,
+    }
+}

@@ -1,0 +1,523 @@
+//! The JIT side of the builtin library: how each builtin is lowered, and the
+//! `extern "C"` shims generated code calls.
+//!
+//! [`lookup`] maps a builtin *name* (from `nimbus_lang::builtins::TABLE`,
+//! which the checker resolves calls against) to a [`How`]: a few operations
+//! are Cranelift instructions (`sqrt`, `floor`, `fabs`, `min`, ...), the
+//! rest call a scalar shim. Triple-valued calls are lowered component by
+//! component; a float argument of a triple call is used for every
+//! component (OSL's `mix(color, color, float)`).
+//!
+//! [`SHIMS`] is the one symbol table: the JIT registers every entry with the
+//! `JITBuilder`, and the lowering refuses to import a symbol that is not in
+//! it. That matters because cranelift-jit *panics* inside
+//! `finalize_definitions` on an unknown import; checking first turns that
+//! into a [`crate::JitError`].
+//!
+//! Numerics follow OSL's published definitions (its `opmath`/OIIO `fmath`
+//! "safe" functions): `sqrt` of a negative is 0, `inversesqrt` of a
+//! non-positive is 0, `log` clamps its argument to `FLT_MIN`, `pow` follows
+//! `safe_pow`, `asin`/`acos` clamp to [-1, 1], `fmod(x, 0)` is 0, `round`
+//! rounds half away from zero. The stdlib's `nimbus_lang::library` is
+//! meant to become the single implementation the shims wrap; until it
+//! lands these definitions are here, written to the same OSL sources.
+
+use nimbus_lang::closure::ClosureValue;
+
+/// How a builtin is lowered.
+#[derive(Copy, Clone, Debug, PartialEq, Eq)]
+pub enum How {
+    /// An inline instruction sequence (see `lower.rs`), component-wise.
+    Inline(Inline),
+    /// A scalar shim `extern "C" fn(f32, ...) -> f32` of this many
+    /// arguments, applied component-wise.
+    Shim(&'static str, u8),
+}
+
+/// Builtins lowered to Cranelift instructions.
+#[derive(Copy, Clone, Debug, PartialEq, Eq)]
+pub enum Inline {
+    Sqrt,
+    InverseSqrt,
+    Floor,
+    Ceil,
+    Trunc,
+    Abs,
+    Sign,
+    Min,
+    Max,
+    Clamp,
+    Mix,
+    Step,
+    Radians,
+    Degrees,
+    Dot,
+    Cross,
+    Length,
+    Distance,
+    Normalize,
+    Luminance,
+}
+
+/// The lowering of builtin `name` with `arity` arguments, if the JIT has one.
+pub fn lookup(name: &str, arity: usize) -> Option<How> {
+    use Inline::*;
+    let (how, n) = match name {
+        "sqrt" => (How::Inline(Sqrt), 1),
+        "inversesqrt" => (How::Inline(InverseSqrt), 1),
+        "floor" => (How::Inline(Floor), 1),
+        "ceil" => (How::Inline(Ceil), 1),
+        "trunc" => (How::Inline(Trunc), 1),
+        "abs" | "fabs" => (How::Inline(Abs), 1),
+        "sign" => (How::Inline(Sign), 1),
+        "min" => (How::Inline(Min), 2),
+        "max" => (How::Inline(Max), 2),
+        "clamp" => (How::Inline(Clamp), 3),
+        "mix" => (How::Inline(Mix), 3),
+        "step" => (How::Inline(Step), 2),
+        "radians" => (How::Inline(Radians), 1),
+        "degrees" => (How::Inline(Degrees), 1),
+        "dot" => (How::Inline(Dot), 2),
+        "cross" => (How::Inline(Cross), 2),
+        "length" => (How::Inline(Length), 1),
+        "distance" => (How::Inline(Distance), 2),
+        "normalize" => (How::Inline(Normalize), 1),
+        "luminance" => (How::Inline(Luminance), 1),
+        _ => {
+            let (sym, n) =
+                SCALAR_SHIMS.iter().find(|(builtin, _, _)| *builtin == name).map(|(_, s, n)| (*s, *n))?;
+            (How::Shim(sym, n), n as usize)
+        }
+    };
+    (n == arity).then_some(how)
+}
+
+/// Builtin name, shim symbol, arity.
+const SCALAR_SHIMS: &[(&str, &str, u8)] = &[
+    ("sin", "nimbus_sin", 1),
+    ("cos", "nimbus_cos", 1),
+    ("tan", "nimbus_tan", 1),
+    ("asin", "nimbus_asin", 1),
+    ("acos", "nimbus_acos", 1),
+    ("atan", "nimbus_atan", 1),
+    ("sinh", "nimbus_sinh", 1),
+    ("cosh", "nimbus_cosh", 1),
+    ("tanh", "nimbus_tanh", 1),
+    ("exp", "nimbus_exp", 1),
+    ("exp2", "nimbus_exp2", 1),
+    ("expm1", "nimbus_expm1", 1),
+    ("log", "nimbus_log", 1),
+    ("log2", "nimbus_log2", 1),
+    ("log10", "nimbus_log10", 1),
+    ("cbrt", "nimbus_cbrt", 1),
+    ("round", "nimbus_round", 1),
+    ("atan2", "nimbus_atan2", 2),
+    ("pow", "nimbus_pow", 2),
+    ("fmod", "nimbus_fmod", 2),
+    ("hypot", "nimbus_hypot", 2),
+    ("smoothstep", "nimbus_smoothstep", 3),
+    ("linearstep", "nimbus_linearstep", 3),
+];
+
+/// Shim argument/result kinds, for building Cranelift signatures.
+#[derive(Copy, Clone, Debug, PartialEq, Eq)]
+pub enum ShimTy {
+    F32,
+    Ptr,
+}
+
+/// One shim symbol: name, address, parameters, result.
+pub struct Shim {
+    pub name: &'static str,
+    pub addr: *const u8,
+    pub params: &'static [ShimTy],
+    pub ret: Option<ShimTy>,
+}
+
+use ShimTy::{F32, Ptr};
+
+macro_rules! shims {
+    ($( $name:ident ( $($p:ident),* ) $(-> $r:ident)? ),* $(,)?) => {
+        /// Every symbol generated code may import (see the module docs).
+        pub fn shims() -> Vec<Shim> {
+            vec![$( Shim {
+                name: stringify!($name),
+                addr: $name as *const u8,
+                params: &[$($p),*],
+                ret: shims!(@ret $($r)?),
+            } ),*]
+        }
+    };
+    (@ret) => { None };
+    (@ret $r:ident) => { Some($r) };
+}
+
+shims! {
+    nimbus_sin(F32) -> F32,
+    nimbus_cos(F32) -> F32,
+    nimbus_tan(F32) -> F32,
+    nimbus_asin(F32) -> F32,
+    nimbus_acos(F32) -> F32,
+    nimbus_atan(F32) -> F32,
+    nimbus_sinh(F32) -> F32,
+    nimbus_cosh(F32) -> F32,
+    nimbus_tanh(F32) -> F32,
+    nimbus_exp(F32) -> F32,
+    nimbus_exp2(F32) -> F32,
+    nimbus_expm1(F32) -> F32,
+    nimbus_log(F32) -> F32,
+    nimbus_log2(F32) -> F32,
+    nimbus_log10(F32) -> F32,
+    nimbus_cbrt(F32) -> F32,
+    nimbus_round(F32) -> F32,
+    nimbus_atan2(F32, F32) -> F32,
+    nimbus_pow(F32, F32) -> F32,
+    nimbus_fmod(F32, F32) -> F32,
+    nimbus_hypot(F32, F32) -> F32,
+    nimbus_smoothstep(F32, F32, F32) -> F32,
+    nimbus_linearstep(F32, F32, F32) -> F32,
+    nimbus_matrix_mul(Ptr, Ptr, Ptr),
+    nimbus_matrix_div(Ptr, Ptr, Ptr),
+    nimbus_closure_emission(Ptr),
+    nimbus_closure_absorption(Ptr),
+    nimbus_closure_diffuse(Ptr),
+    nimbus_closure_hg(Ptr, F32),
+    nimbus_closure_vdf(Ptr, F32, F32, F32, F32, F32, F32, F32),
+    nimbus_closure_scale(Ptr, Ptr, F32, F32, F32),
+    nimbus_closure_add(Ptr, Ptr, Ptr),
+}
+
+/// The shim named `name`, if it exists.
+pub fn shim(name: &str) -> Option<Shim> {
+    shims().into_iter().find(|s| s.name == name)
+}
+
+// ---------------------------------------------------------------------------
+// Scalar math (OSL's safe definitions; see the module docs)
+
+pub extern "C" fn nimbus_sin(x: f32) -> f32 {
+    x.sin()
+}
+pub extern "C" fn nimbus_cos(x: f32) -> f32 {
+    x.cos()
+}
+pub extern "C" fn nimbus_tan(x: f32) -> f32 {
+    x.tan()
+}
+pub extern "C" fn nimbus_asin(x: f32) -> f32 {
+    clamp_unit(x).asin()
+}
+pub extern "C" fn nimbus_acos(x: f32) -> f32 {
+    clamp_unit(x).acos()
+}
+pub extern "C" fn nimbus_atan(x: f32) -> f32 {
+    x.atan()
+}
+pub extern "C" fn nimbus_sinh(x: f32) -> f32 {
+    x.sinh()
+}
+pub extern "C" fn nimbus_cosh(x: f32) -> f32 {
+    x.cosh()
+}
+pub extern "C" fn nimbus_tanh(x: f32) -> f32 {
+    x.tanh()
+}
+pub extern "C" fn nimbus_exp(x: f32) -> f32 {
+    x.exp()
+}
+pub extern "C" fn nimbus_exp2(x: f32) -> f32 {
+    x.exp2()
+}
+pub extern "C" fn nimbus_expm1(x: f32) -> f32 {
+    x.exp_m1()
+}
+pub extern "C" fn nimbus_log(x: f32) -> f32 {
+    clamp_log(x).ln()
+}
+pub extern "C" fn nimbus_log2(x: f32) -> f32 {
+    clamp_log(x).log2()
+}
+pub extern "C" fn nimbus_log10(x: f32) -> f32 {
+    clamp_log(x).log10()
+}
+pub extern "C" fn nimbus_cbrt(x: f32) -> f32 {
+    x.cbrt()
+}
+pub extern "C" fn nimbus_round(x: f32) -> f32 {
+    x.round()
+}
+pub extern "C" fn nimbus_atan2(y: f32, x: f32) -> f32 {
+    y.atan2(x)
+}
+/// OIIO `safe_pow`: `pow(x, 0) = 1`, `pow(0, y) = 0`, a negative base
+/// with a non-integer exponent gives 0 (instead of NaN).
+pub extern "C" fn nimbus_pow(x: f32, y: f32) -> f32 {
+    if y == 0.0 {
+        return 1.0;
+    }
+    if x == 0.0 {
+        return 0.0;
+    }
+    if x < 0.0 && y != y.trunc() {
+        return 0.0;
+    }
+    x.powf(y)
+}
+/// OSL `safe_fmod`: C `fmod`, with `fmod(x, 0) = 0`.
+pub extern "C" fn nimbus_fmod(x: f32, y: f32) -> f32 {
+    if y == 0.0 { 0.0 } else { x % y }
+}
+pub extern "C" fn nimbus_hypot(x: f32, y: f32) -> f32 {
+    x.hypot(y)
+}
+/// OSL `smoothstep`: 0 below `e0`, 1 at or above `e1`, the cubic between.
+pub extern "C" fn nimbus_smoothstep(e0: f32, e1: f32, x: f32) -> f32 {
+    if x < e0 {
+        0.0
+    } else if x >= e1 {
+        1.0
+    } else {
+        let t = (x - e0) / (e1 - e0);
+        (3.0 - 2.0 * t) * t * t
+    }
+}
+/// OSL `linearstep`: 0 below `e0`, 1 at or above `e1`, linear between.
+pub extern "C" fn nimbus_linearstep(e0: f32, e1: f32, x: f32) -> f32 {
+    if x < e0 {
+        0.0
+    } else if x >= e1 {
+        1.0
+    } else {
+        (x - e0) / (e1 - e0)
+    }
+}
+
+fn clamp_unit(x: f32) -> f32 {
+    x.clamp(-1.0, 1.0)
+}
+
+/// OIIO `safe_log`'s domain clamp (NaN passes through).
+fn clamp_log(x: f32) -> f32 {
+    if x < f32::MIN_POSITIVE { f32::MIN_POSITIVE } else { x }
+}
+
+// ---------------------------------------------------------------------------
+// Matrices (row-major 4x4, OSL's row-vector convention)
+
+/// `a * b`.
+pub fn matrix_mul(a: &[f32; 16], b: &[f32; 16]) -> [f32; 16] {
+    let mut r = [0.0f32; 16];
+    for i in 0..4 {
+        for j in 0..4 {
+            r[i * 4 + j] = a[i * 4] * b[j]
+                + a[i * 4 + 1] * b[4 + j]
+                + a[i * 4 + 2] * b[8 + j]
+                + a[i * 4 + 3] * b[12 + j];
+        }
+    }
+    r
+}
+
+/// The inverse by Gauss-Jordan elimination with partial pivoting, as
+/// Imath's `gjInverse`; a singular matrix gives the identity (Imath's
+/// behaviour without exceptions, which OSL uses).
+pub fn matrix_inverse(m: &[f32; 16]) -> [f32; 16] {
+    let mut a = [[0.0f64; 4]; 4];
+    let mut inv = [[0.0f64; 4]; 4];
+    for i in 0..4 {
+        for j in 0..4 {
+            a[i][j] = m[i * 4 + j] as f64;
+        }
+        inv[i][i] = 1.0;
+    }
+    for c in 0..4 {
+        let p = (c..4).max_by(|&x, &y| a[x][c].abs().total_cmp(&a[y][c].abs())).unwrap_or(c);
+        if a[p][c] == 0.0 || a[p][c].is_nan() {
+            let mut id = [0.0f32; 16];
+            for i in 0..4 {
+                id[i * 5] = 1.0;
+            }
+            return id;
+        }
+        a.swap(c, p);
+        inv.swap(c, p);
+        let d = a[c][c];
+        for j in 0..4 {
+            a[c][j] /= d;
+            inv[c][j] /= d;
+        }
+        for r in 0..4 {
+            if r != c {
+                let f = a[r][c];
+                for j in 0..4 {
+                    a[r][j] -= f * a[c][j];
+                    inv[r][j] -= f * inv[c][j];
+                }
+            }
+        }
+    }
+    let mut r = [0.0f32; 16];
+    for i in 0..4 {
+        for j in 0..4 {
+            r[i * 4 + j] = inv[i][j] as f32;
+        }
+    }
+    r
+}
+
+/// # Safety
+/// `out`, `a` and `b` point to 16 readable (`out`: writable) `f32`s.
+pub unsafe extern "C" fn nimbus_matrix_mul(out: *mut f32, a: *const f32, b: *const f32) {
+    // SAFETY: the caller (generated code) passes three 64-byte stack slots.
+    unsafe {
+        let r = matrix_mul(&*(a as *const [f32; 16]), &*(b as *const [f32; 16]));
+        *(out as *mut [f32; 16]) = r;
+    }
+}
+
+/// `a / b = a * inverse(b)` (OSL's matrix division).
+///
+/// # Safety
+/// As [`nimbus_matrix_mul`].
+pub unsafe extern "C" fn nimbus_matrix_div(out: *mut f32, a: *const f32, b: *const f32) {
+    // SAFETY: as in `nimbus_matrix_mul`.
+    unsafe {
+        let r = matrix_mul(&*(a as *const [f32; 16]), &matrix_inverse(&*(b as *const [f32; 16])));
+        *(out as *mut [f32; 16]) = r;
+    }
+}
+
+// ---------------------------------------------------------------------------
+// Closures: thin wrappers over `ClosureValue`'s methods, so the interpreter
+// and the JIT compute closures with the same code.
+
+/// # Safety
+/// `out` points to a writable `ClosureValue` (all shims below likewise).
+pub unsafe extern "C" fn nimbus_closure_emission(out: *mut ClosureValue) {
+    // SAFETY: see the function docs.
+    unsafe { out.write(ClosureValue::emission()) }
+}
+/// # Safety
+/// See [`nimbus_closure_emission`].
+pub unsafe extern "C" fn nimbus_closure_absorption(out: *mut ClosureValue) {
+    // SAFETY: see the function docs.
+    unsafe { out.write(ClosureValue::absorption()) }
+}
+/// # Safety
+/// See [`nimbus_closure_emission`].
+pub unsafe extern "C" fn nimbus_closure_diffuse(out: *mut ClosureValue) {
+    // SAFETY: see the function docs.
+    unsafe { out.write(ClosureValue::diffuse()) }
+}
+/// `henyey_greenstein(g)`; `isotropic()` is `g = 0`.
+///
+/// # Safety
+/// See [`nimbus_closure_emission`].
+pub unsafe extern "C" fn nimbus_closure_hg(out: *mut ClosureValue, g: f32) {
+    // SAFETY: see the function docs.
+    unsafe { out.write(ClosureValue::henyey_greenstein(g)) }
+}
+/// `anisotropic_vdf(albedo, extinction, g)`.
+///
+/// # Safety
+/// See [`nimbus_closure_emission`].
+#[allow(clippy::too_many_arguments)]
+pub unsafe extern "C" fn nimbus_closure_vdf(
+    out: *mut ClosureValue,
+    a0: f32,
+    a1: f32,
+    a2: f32,
+    e0: f32,
+    e1: f32,
+    e2: f32,
+    g: f32,
+) {
+    // SAFETY: see the function docs.
+    unsafe { out.write(ClosureValue::anisotropic_vdf([a0, a1, a2], [e0, e1, e2], g)) }
+}
+/// `c * color(w0, w1, w2)`; `out` may equal `c`.
+///
+/// # Safety
+/// `c` points to a valid `ClosureValue`; see [`nimbus_closure_emission`].
+pub unsafe extern "C" fn nimbus_closure_scale(
+    out: *mut ClosureValue,
+    c: *const ClosureValue,
+    w0: f32,
+    w1: f32,
+    w2: f32,
+) {
+    // SAFETY: see the function docs; the read completes before the write.
+    unsafe {
+        let r = sanitize(*c).scaled([w0, w1, w2]);
+        out.write(r)
+    }
+}
+/// `a + b`; `out` may equal `a` or `b`.
+///
+/// # Safety
+/// `a` and `b` point to valid `ClosureValue`s; see
+/// [`nimbus_closure_emission`].
+pub unsafe extern "C" fn nimbus_closure_add(
+    out: *mut ClosureValue,
+    a: *const ClosureValue,
+    b: *const ClosureValue,
+) {
+    // SAFETY: see the function docs; the reads complete before the write.
+    unsafe {
+        let r = sanitize(*a).added(&sanitize(*b));
+        out.write(r)
+    }
+}
+
+/// Closure values only come from these shims, but a `lobe_count` out of
+/// range would index out of bounds in `ClosureValue`'s methods: clamp it so
+/// no bit pattern can make a shim panic across the C ABI.
+fn sanitize(mut c: ClosureValue) -> ClosureValue {
+    c.lobe_count = c.lobe_count.min(nimbus_lang::closure::MAX_LOBES as u32);
+    c
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_scalar_shim_is_registered_with_its_arity() {
+        for (name, sym, n) in SCALAR_SHIMS {
+            let s = shim(sym).unwrap_or_else(|| panic!("{sym} for {name} is not in the shim table"));
+            assert_eq!(s.params.len(), *n as usize, "{sym}");
+            assert!(s.params.iter().all(|p| *p == ShimTy::F32));
+            assert_eq!(s.ret, Some(ShimTy::F32));
+            assert_eq!(lookup(name, *n as usize), Some(How::Shim(sym, *n)));
+            assert_eq!(lookup(name, *n as usize + 1), None);
+        }
+    }
+
+    #[test]
+    fn safe_math_edges() {
+        assert_eq!(nimbus_pow(-2.0, 0.5), 0.0);
+        assert_eq!(nimbus_pow(-2.0, 3.0), -8.0);
+        assert_eq!(nimbus_pow(0.0, -1.0), 0.0);
+        assert_eq!(nimbus_pow(f32::NAN, 0.0), 1.0);
+        assert_eq!(nimbus_fmod(5.5, 0.0), 0.0);
+        assert_eq!(nimbus_fmod(-5.5, 2.0), -1.5);
+        assert_eq!(nimbus_log(0.0), f32::MIN_POSITIVE.ln());
+        assert!(nimbus_log(f32::NAN).is_nan());
+        assert_eq!(nimbus_acos(2.0), 0.0);
+        assert_eq!(nimbus_round(-2.5), -3.0);
+        assert_eq!(nimbus_smoothstep(0.0, 1.0, 0.5), 0.5);
+        assert_eq!(nimbus_smoothstep(0.0, 1.0, 1.0), 1.0);
+    }
+
+    #[test]
+    fn matrix_inverse_round_trips_and_singular_is_identity() {
+        let m = [2.0, 0.0, 0.0, 0.0, 0.0, 4.0, 0.0, 0.0, 1.0, 0.0, 0.5, 0.0, 3.0, -1.0, 2.0, 1.0];
+        let p = matrix_mul(&m, &matrix_inverse(&m));
+        for (i, x) in p.iter().enumerate() {
+            let want = if i % 5 == 0 { 1.0 } else { 0.0 };
+            assert!((x - want).abs() < 1e-6, "{i}: {x}");
+        }
+        let id = matrix_inverse(&[0.0; 16]);
+        assert_eq!(id, [1., 0., 0., 0., 0., 1., 0., 0., 0., 0., 1., 0., 0., 0., 0., 1.]);
+    }
+}
