@@ -261,10 +261,9 @@ pub(crate) fn lower_function<'m>(
         l.shader_prologue(params_ptr, layout)?;
         l.block(&f.body)?;
         l.jump_if_open(exit);
-        for blk in [abort, exit] {
-            l.b.switch_to_block(blk);
-            l.jump_if_open(exit);
-        }
+        // A budget stop ends the shader through the normal exit.
+        l.b.switch_to_block(abort);
+        l.b.ins().jump(exit, &[]);
         l.b.switch_to_block(exit);
         l.shader_epilogue(out_ptr, layout)?;
         l.b.ins().return_(&[]);
@@ -1594,11 +1593,11 @@ impl<'m> Lower<'_, '_, 'm> {
             }
             How::Inline(i) => match i {
                 Inline::Sqrt => {
-                    // OSL safe_sqrt: negative -> 0.
+                    // OSL safe_sqrt: x >= 0 ? sqrt(x) : 0 (so NaN -> 0).
                     let z = f(self, 0.0);
-                    let neg = self.b.ins().fcmp(FloatCC::LessThan, x[0], z);
+                    let ok = self.b.ins().fcmp(FloatCC::GreaterThanOrEqual, x[0], z);
                     let s = self.b.ins().sqrt(x[0]);
-                    self.b.ins().select(neg, z, s)
+                    self.b.ins().select(ok, s, z)
                 }
                 Inline::InverseSqrt => {
                     let z = f(self, 0.0);
