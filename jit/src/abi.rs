@@ -62,49 +62,30 @@ use nimbus_lang::types::{BaseType, Type};
 
 use crate::JitError;
 
-/// The renderer state a shader reads, `#[repr(C)]`. The field order is the
-/// interpreter's `ShaderGlobals` (DESIGN.md §2 globals). Derivatives
-/// (`dPdu`, `dPdv`) are zero in volumes unless the renderer provides them.
-#[repr(C)]
-#[derive(Copy, Clone, Debug, Default, PartialEq)]
-#[allow(non_snake_case)]
-pub struct ShaderGlobals {
-    pub P: [f32; 3],
-    pub I: [f32; 3],
-    pub N: [f32; 3],
-    pub Ng: [f32; 3],
-    pub u: f32,
-    pub v: f32,
-    pub dPdu: [f32; 3],
-    pub dPdv: [f32; 3],
-    pub time: f32,
-    pub dtime: f32,
-    pub dPdtime: [f32; 3],
-    pub Ps: [f32; 3],
-}
+/// The renderer state a shader reads: the interpreter's `#[repr(C)]`
+/// struct, so both read the same fields at the same offsets.
+pub use nimbus_lang::globals::ShaderGlobals;
 
-impl ShaderGlobals {
-    /// Byte offset of a global's value inside [`ShaderGlobals`]; `None` for
-    /// `Ci`, which has its own pointer.
-    pub fn offset_of(g: ir::Global) -> Option<u32> {
-        use std::mem::offset_of;
-        let o = match g {
-            ir::Global::P => offset_of!(ShaderGlobals, P),
-            ir::Global::I => offset_of!(ShaderGlobals, I),
-            ir::Global::N => offset_of!(ShaderGlobals, N),
-            ir::Global::Ng => offset_of!(ShaderGlobals, Ng),
-            ir::Global::U => offset_of!(ShaderGlobals, u),
-            ir::Global::V => offset_of!(ShaderGlobals, v),
-            ir::Global::DPdu => offset_of!(ShaderGlobals, dPdu),
-            ir::Global::DPdv => offset_of!(ShaderGlobals, dPdv),
-            ir::Global::Time => offset_of!(ShaderGlobals, time),
-            ir::Global::Dtime => offset_of!(ShaderGlobals, dtime),
-            ir::Global::DPdtime => offset_of!(ShaderGlobals, dPdtime),
-            ir::Global::Ps => offset_of!(ShaderGlobals, Ps),
-            ir::Global::Ci => return None,
-        };
-        Some(o as u32)
-    }
+/// Byte offset of a global's value inside [`ShaderGlobals`]; `None` for
+/// `Ci`, which has its own pointer.
+pub fn global_offset(g: ir::Global) -> Option<u32> {
+    use std::mem::offset_of;
+    let o = match g {
+        ir::Global::P => offset_of!(ShaderGlobals, P),
+        ir::Global::I => offset_of!(ShaderGlobals, I),
+        ir::Global::N => offset_of!(ShaderGlobals, N),
+        ir::Global::Ng => offset_of!(ShaderGlobals, Ng),
+        ir::Global::U => offset_of!(ShaderGlobals, u),
+        ir::Global::V => offset_of!(ShaderGlobals, v),
+        ir::Global::DPdu => offset_of!(ShaderGlobals, dPdu),
+        ir::Global::DPdv => offset_of!(ShaderGlobals, dPdv),
+        ir::Global::Time => offset_of!(ShaderGlobals, time),
+        ir::Global::Dtime => offset_of!(ShaderGlobals, dtime),
+        ir::Global::DPdtime => offset_of!(ShaderGlobals, dPdtime),
+        ir::Global::Ps => offset_of!(ShaderGlobals, Ps),
+        ir::Global::Ci => return None,
+    };
+    Some(o as u32)
 }
 
 /// Per-thread execution state: the loop budget and the safety counters.

@@ -22,7 +22,8 @@
 //!   ([`ExecContext::nonfinite_results`]).
 //!
 //! Semantics follow the reference interpreter (`nimbus_lang::interp`), which
-//! defines what IR means; the differential tests hold the two together.
+//! defines what IR means; every test in `tests/lowering.rs` also runs the
+//! interpreter and requires bit-equal outputs, `Ci` and counters.
 
 pub mod abi;
 pub mod builtins;

@@ -43,7 +43,7 @@ use nimbus_lang::ir::{self, BinaryOp, ClosureKind, Expression, Handle, Literal, 
 use nimbus_lang::types::{BaseType, Type};
 
 use crate::JitError;
-use crate::abi::{self, ExecContext, Layout, ShaderGlobals};
+use crate::abi::{self, ExecContext, Layout};
 use crate::builtins::{self, How, Inline, ShimTy};
 
 const PTR: clif::Type = types::I64;
@@ -937,7 +937,7 @@ impl<'m> Lower<'_, '_, 'm> {
             Expression::Argument(i) => self.arg_addr(*i),
             Expression::Global(ir::Global::Ci) => Ok(self.ci),
             Expression::Global(g) => {
-                let o = ShaderGlobals::offset_of(*g).unwrap_or(0);
+                let o = abi::global_offset(*g).unwrap_or(0);
                 Ok(self.b.ins().iadd_imm_s(self.globals, o as i64))
             }
             Expression::Access { .. } | Expression::AccessIndex { .. } | Expression::AccessMatrix { .. } => {

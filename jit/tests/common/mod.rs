@@ -5,6 +5,7 @@
 
 use nimbus_jit::{CompiledShader, Jit, JitOptions, OptLevel, RunResult, ShaderGlobals};
 use nimbus_lang::ast::ShaderKind;
+use nimbus_lang::interp::{InterpOptions, NoFields, ShaderInputs, Value, run_shader};
 use nimbus_lang::ir::*;
 use nimbus_lang::span::Span;
 use nimbus_lang::types::Type;
@@ -260,7 +261,58 @@ pub fn run_both(m: &Module, globals: &ShaderGlobals, params: &[Option<Literal>],
         results.push(s.run(globals, params, budget).unwrap());
     }
     assert_eq!(bits(&results[0]), bits(&results[1]), "opt levels disagree");
-    results.pop().unwrap()
+    let r = results.pop().unwrap();
+    differential(m, globals, params, budget, &r);
+    r
+}
+
+fn to_value(l: &Literal) -> Value {
+    match l {
+        Literal::Int(i) => Value::Int(*i),
+        Literal::Float(x) => Value::Float(*x),
+        Literal::Triple(t) => Value::Triple(*t),
+        Literal::Matrix(m) => Value::Matrix(*m),
+        Literal::String(s) => Value::String(s.clone()),
+        Literal::Aggregate(a) => Value::Aggregate(a.iter().map(to_value).collect()),
+        Literal::NullClosure => Value::Closure(nimbus_lang::closure::ClosureValue::NULL),
+    }
+}
+
+/// The reference interpreter on the same module must agree with the JIT
+/// bit for bit (every operation in these tests is the same IEEE operation
+/// in both), including the safety counters.
+fn differential(
+    m: &Module,
+    globals: &ShaderGlobals,
+    params: &[Option<Literal>],
+    budget: u64,
+    jit: &RunResult,
+) {
+    let inputs = ShaderInputs { params: params.iter().map(|p| p.as_ref().map(to_value)).collect() };
+    let opts = InterpOptions { loop_budget: budget, lookup: &NoFields };
+    let r = run_shader(m, &inputs, globals, &opts).unwrap_or_else(|e| panic!("interpreter: {e}"));
+    let want: Vec<(String, Value)> = jit.outputs.iter().map(|(n, l)| (n.clone(), to_value(l))).collect();
+    let fmt = |o: &[(String, Value)]| format!("{o:?}").replace("NaN", "nan");
+    assert_eq!(fmt(&r.outputs), fmt(&want), "interpreter and JIT outputs differ");
+    for ((_, a), (_, b)) in r.outputs.iter().zip(&want) {
+        assert_eq!(value_bits(a), value_bits(b), "bit patterns differ");
+    }
+    // Debug text, so NaN equals NaN.
+    assert_eq!(format!("{:?}", r.ci), format!("{:?}", jit.ci), "Ci differs");
+    assert_eq!(r.stats.index_clamps, jit.stats.index_clamps, "index clamp counts differ");
+    assert_eq!(r.stats.budget_stopped, jit.stats.budget_stops > 0, "budget stops differ");
+    assert_eq!(r.stats.nan_results, jit.stats.nonfinite_results, "non-finite counts differ");
+}
+
+fn value_bits(v: &Value) -> Vec<u32> {
+    match v {
+        Value::Int(i) => vec![*i as u32],
+        Value::Float(x) => vec![x.to_bits()],
+        Value::Triple(t) => t.iter().map(|x| x.to_bits()).collect(),
+        Value::Matrix(m) => m.iter().map(|x| x.to_bits()).collect(),
+        Value::Aggregate(a) => a.iter().flat_map(value_bits).collect(),
+        _ => vec![],
+    }
 }
 
 /// A bit-exact rendering of a result (NaN payloads and -0 included).
