@@ -18,11 +18,12 @@
 //! "safe" functions): `sqrt` of a negative is 0, `inversesqrt` of a
 //! non-positive is 0, `log` clamps its argument to `FLT_MIN`, `pow` follows
 //! `safe_pow`, `asin`/`acos` clamp to [-1, 1], `fmod(x, 0)` is 0, `round`
-//! rounds half away from zero. The stdlib's `nimbus_lang::library` is
-//! meant to become the single implementation the shims wrap; until it
-//! lands these definitions are here, written to the same OSL sources.
+//! rounds half away from zero. Where `nimbus_lang::library::math` has the
+//! function, the shim calls it, so the interpreter and the JIT share one
+//! implementation.
 
 use nimbus_lang::closure::ClosureValue;
+use nimbus_lang::library::math;
 
 /// How a builtin is lowered.
 #[derive(Copy, Clone, Debug, PartialEq, Eq)]
@@ -205,10 +206,10 @@ pub extern "C" fn nimbus_tan(x: f32) -> f32 {
     x.tan()
 }
 pub extern "C" fn nimbus_asin(x: f32) -> f32 {
-    clamp_unit(x).asin()
+    math::asin(x)
 }
 pub extern "C" fn nimbus_acos(x: f32) -> f32 {
-    clamp_unit(x).acos()
+    math::acos(x)
 }
 pub extern "C" fn nimbus_atan(x: f32) -> f32 {
     x.atan()
@@ -232,19 +233,19 @@ pub extern "C" fn nimbus_expm1(x: f32) -> f32 {
     x.exp_m1()
 }
 pub extern "C" fn nimbus_log(x: f32) -> f32 {
-    clamp_log(x).ln()
+    math::log(x)
 }
 pub extern "C" fn nimbus_log2(x: f32) -> f32 {
-    clamp_log(x).log2()
+    math::log2(x)
 }
 pub extern "C" fn nimbus_log10(x: f32) -> f32 {
-    clamp_log(x).log10()
+    math::log10(x)
 }
 pub extern "C" fn nimbus_cbrt(x: f32) -> f32 {
     x.cbrt()
 }
 pub extern "C" fn nimbus_round(x: f32) -> f32 {
-    x.round()
+    math::round(x)
 }
 pub extern "C" fn nimbus_atan2(y: f32, x: f32) -> f32 {
     y.atan2(x)
@@ -252,125 +253,33 @@ pub extern "C" fn nimbus_atan2(y: f32, x: f32) -> f32 {
 /// OIIO `safe_pow`: `pow(x, 0) = 1`, `pow(0, y) = 0`, a negative base
 /// with a non-integer exponent gives 0 (instead of NaN).
 pub extern "C" fn nimbus_pow(x: f32, y: f32) -> f32 {
-    if y == 0.0 {
-        return 1.0;
-    }
-    if x == 0.0 {
-        return 0.0;
-    }
-    if x < 0.0 && y != y.trunc() {
-        return 0.0;
-    }
-    x.powf(y)
+    math::pow(x, y)
 }
 /// OSL `safe_fmod`: C `fmod`, with `fmod(x, 0) = 0`.
 pub extern "C" fn nimbus_fmod(x: f32, y: f32) -> f32 {
-    if y == 0.0 { 0.0 } else { x % y }
+    math::fmod(x, y)
 }
 pub extern "C" fn nimbus_hypot(x: f32, y: f32) -> f32 {
-    x.hypot(y)
+    math::hypot(x, y)
 }
 /// OSL `smoothstep`: 0 below `e0`, 1 at or above `e1`, the cubic between.
 pub extern "C" fn nimbus_smoothstep(e0: f32, e1: f32, x: f32) -> f32 {
-    if x < e0 {
-        0.0
-    } else if x >= e1 {
-        1.0
-    } else {
-        let t = (x - e0) / (e1 - e0);
-        (3.0 - 2.0 * t) * t * t
-    }
+    math::smoothstep(e0, e1, x)
 }
 /// OSL `linearstep`: 0 below `e0`, 1 at or above `e1`, linear between.
 pub extern "C" fn nimbus_linearstep(e0: f32, e1: f32, x: f32) -> f32 {
-    if x < e0 {
-        0.0
-    } else if x >= e1 {
-        1.0
-    } else {
-        (x - e0) / (e1 - e0)
-    }
-}
-
-fn clamp_unit(x: f32) -> f32 {
-    x.clamp(-1.0, 1.0)
-}
-
-/// OIIO `safe_log`'s domain clamp (NaN passes through).
-fn clamp_log(x: f32) -> f32 {
-    if x < f32::MIN_POSITIVE { f32::MIN_POSITIVE } else { x }
+    math::linearstep(e0, e1, x)
 }
 
 // ---------------------------------------------------------------------------
 // Matrices (row-major 4x4, OSL's row-vector convention)
-
-/// `a * b`.
-pub fn matrix_mul(a: &[f32; 16], b: &[f32; 16]) -> [f32; 16] {
-    let mut r = [0.0f32; 16];
-    for i in 0..4 {
-        for j in 0..4 {
-            r[i * 4 + j] = a[i * 4] * b[j]
-                + a[i * 4 + 1] * b[4 + j]
-                + a[i * 4 + 2] * b[8 + j]
-                + a[i * 4 + 3] * b[12 + j];
-        }
-    }
-    r
-}
-
-/// The inverse by Gauss-Jordan elimination with partial pivoting, as
-/// Imath's `gjInverse`; a singular matrix gives the identity (Imath's
-/// behaviour without exceptions, which OSL uses).
-pub fn matrix_inverse(m: &[f32; 16]) -> [f32; 16] {
-    let mut a = [[0.0f64; 4]; 4];
-    let mut inv = [[0.0f64; 4]; 4];
-    for i in 0..4 {
-        for j in 0..4 {
-            a[i][j] = m[i * 4 + j] as f64;
-        }
-        inv[i][i] = 1.0;
-    }
-    for c in 0..4 {
-        let p = (c..4).max_by(|&x, &y| a[x][c].abs().total_cmp(&a[y][c].abs())).unwrap_or(c);
-        if a[p][c] == 0.0 || a[p][c].is_nan() {
-            let mut id = [0.0f32; 16];
-            for i in 0..4 {
-                id[i * 5] = 1.0;
-            }
-            return id;
-        }
-        a.swap(c, p);
-        inv.swap(c, p);
-        let d = a[c][c];
-        for j in 0..4 {
-            a[c][j] /= d;
-            inv[c][j] /= d;
-        }
-        for r in 0..4 {
-            if r != c {
-                let f = a[r][c];
-                for j in 0..4 {
-                    a[r][j] -= f * a[c][j];
-                    inv[r][j] -= f * inv[c][j];
-                }
-            }
-        }
-    }
-    let mut r = [0.0f32; 16];
-    for i in 0..4 {
-        for j in 0..4 {
-            r[i * 4 + j] = inv[i][j] as f32;
-        }
-    }
-    r
-}
 
 /// # Safety
 /// `out`, `a` and `b` point to 16 readable (`out`: writable) `f32`s.
 pub unsafe extern "C" fn nimbus_matrix_mul(out: *mut f32, a: *const f32, b: *const f32) {
     // SAFETY: the caller (generated code) passes three 64-byte stack slots.
     unsafe {
-        let r = matrix_mul(&*(a as *const [f32; 16]), &*(b as *const [f32; 16]));
+        let r = math::mat_mul(&*(a as *const [f32; 16]), &*(b as *const [f32; 16]));
         *(out as *mut [f32; 16]) = r;
     }
 }
@@ -382,7 +291,7 @@ pub unsafe extern "C" fn nimbus_matrix_mul(out: *mut f32, a: *const f32, b: *con
 pub unsafe extern "C" fn nimbus_matrix_div(out: *mut f32, a: *const f32, b: *const f32) {
     // SAFETY: as in `nimbus_matrix_mul`.
     unsafe {
-        let r = matrix_mul(&*(a as *const [f32; 16]), &matrix_inverse(&*(b as *const [f32; 16])));
+        let r = math::mat_div(&*(a as *const [f32; 16]), &*(b as *const [f32; 16]));
         *(out as *mut [f32; 16]) = r;
     }
 }
@@ -507,17 +416,5 @@ mod tests {
         assert_eq!(nimbus_round(-2.5), -3.0);
         assert_eq!(nimbus_smoothstep(0.0, 1.0, 0.5), 0.5);
         assert_eq!(nimbus_smoothstep(0.0, 1.0, 1.0), 1.0);
-    }
-
-    #[test]
-    fn matrix_inverse_round_trips_and_singular_is_identity() {
-        let m = [2.0, 0.0, 0.0, 0.0, 0.0, 4.0, 0.0, 0.0, 1.0, 0.0, 0.5, 0.0, 3.0, -1.0, 2.0, 1.0];
-        let p = matrix_mul(&m, &matrix_inverse(&m));
-        for (i, x) in p.iter().enumerate() {
-            let want = if i % 5 == 0 { 1.0 } else { 0.0 };
-            assert!((x - want).abs() < 1e-6, "{i}: {x}");
-        }
-        let id = matrix_inverse(&[0.0; 16]);
-        assert_eq!(id, [1., 0., 0., 0., 0., 1., 0., 0., 0., 0., 1., 0., 0., 0., 0., 1.]);
     }
 }
