@@ -70,12 +70,6 @@ pub fn lookup(name: &str, arity: usize) -> Option<How> {
         "ceil" => (How::Inline(Ceil), 1),
         "trunc" => (How::Inline(Trunc), 1),
         "abs" | "fabs" => (How::Inline(Abs), 1),
-        "sign" => (How::Inline(Sign), 1),
-        "min" => (How::Inline(Min), 2),
-        "max" => (How::Inline(Max), 2),
-        "clamp" => (How::Inline(Clamp), 3),
-        "mix" => (How::Inline(Mix), 3),
-        "step" => (How::Inline(Step), 2),
         "radians" => (How::Inline(Radians), 1),
         "degrees" => (How::Inline(Degrees), 1),
         "dot" => (How::Inline(Dot), 2),
@@ -112,6 +106,12 @@ const SCALAR_SHIMS: &[(&str, &str, u8)] = &[
     ("log10", "nimbus_log10", 1),
     ("cbrt", "nimbus_cbrt", 1),
     ("round", "nimbus_round", 1),
+    ("sign", "nimbus_sign", 1),
+    ("min", "nimbus_min", 2),
+    ("max", "nimbus_max", 2),
+    ("step", "nimbus_step", 2),
+    ("clamp", "nimbus_clamp", 3),
+    ("mix", "nimbus_mix", 3),
     ("atan2", "nimbus_atan2", 2),
     ("pow", "nimbus_pow", 2),
     ("fmod", "nimbus_fmod", 2),
@@ -171,6 +171,12 @@ shims! {
     nimbus_log10(F32) -> F32,
     nimbus_cbrt(F32) -> F32,
     nimbus_round(F32) -> F32,
+    nimbus_sign(F32) -> F32,
+    nimbus_min(F32, F32) -> F32,
+    nimbus_max(F32, F32) -> F32,
+    nimbus_step(F32, F32) -> F32,
+    nimbus_clamp(F32, F32, F32) -> F32,
+    nimbus_mix(F32, F32, F32) -> F32,
     nimbus_atan2(F32, F32) -> F32,
     nimbus_pow(F32, F32) -> F32,
     nimbus_fmod(F32, F32) -> F32,
@@ -246,6 +252,26 @@ pub extern "C" fn nimbus_cbrt(x: f32) -> f32 {
 }
 pub extern "C" fn nimbus_round(x: f32) -> f32 {
     math::round(x)
+}
+pub extern "C" fn nimbus_sign(x: f32) -> f32 {
+    math::sign(x)
+}
+/// IEEE minNum as the interpreter (Rust's `f32::min`): a NaN operand is
+/// ignored.
+pub extern "C" fn nimbus_min(a: f32, b: f32) -> f32 {
+    a.min(b)
+}
+pub extern "C" fn nimbus_max(a: f32, b: f32) -> f32 {
+    a.max(b)
+}
+pub extern "C" fn nimbus_step(edge: f32, x: f32) -> f32 {
+    math::step(edge, x)
+}
+pub extern "C" fn nimbus_clamp(x: f32, lo: f32, hi: f32) -> f32 {
+    math::clamp(x, lo, hi)
+}
+pub extern "C" fn nimbus_mix(x: f32, y: f32, a: f32) -> f32 {
+    math::mix(x, y, a)
 }
 pub extern "C" fn nimbus_atan2(y: f32, x: f32) -> f32 {
     y.atan2(x)

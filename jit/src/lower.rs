@@ -1541,6 +1541,13 @@ impl<'m> Lower<'_, '_, 'm> {
         // Integer forms of abs/min/max/clamp keep int semantics.
         if repr(rty)? == Repr::Int && args.iter().all(|(_, t)| repr(*t).ok() == Some(Repr::Int)) {
             let v: Vec<Value> = args.iter().map(|(v, _)| v.s()).collect::<Result<_, _>>()?;
+            let how = match name {
+                "min" => How::Inline(Inline::Min),
+                "max" => How::Inline(Inline::Max),
+                "clamp" => How::Inline(Inline::Clamp),
+                "sign" => How::Inline(Inline::Sign),
+                _ => how,
+            };
             let r = match how {
                 How::Inline(Inline::Abs) => {
                     let n = self.b.ins().ineg(v[0]);
@@ -1548,9 +1555,10 @@ impl<'m> Lower<'_, '_, 'm> {
                 }
                 How::Inline(Inline::Min) => self.b.ins().smin(v[0], v[1]),
                 How::Inline(Inline::Max) => self.b.ins().smax(v[0], v[1]),
+                // min(x, hi) then max(.., lo), as OSL's stdosl.h.
                 How::Inline(Inline::Clamp) => {
-                    let lo = self.b.ins().smax(v[0], v[1]);
-                    self.b.ins().smin(lo, v[2])
+                    let hi = self.b.ins().smin(v[0], v[2]);
+                    self.b.ins().smax(hi, v[1])
                 }
                 How::Inline(Inline::Sign) => {
                     let zero = self.b.ins().iconst(types::I32, 0);
