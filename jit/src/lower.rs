@@ -1718,7 +1718,9 @@ impl<'m> Lower<'_, '_, 'm> {
                 Rv::T([m(self, 1, 2), m(self, 2, 0), m(self, 0, 1)])
             }
             How::Inline(Inline::Luminance) => {
-                let w = [0.2126f32, 0.7152, 0.0722].map(|c| self.b.ins().f32const(c));
+                // The library's weights (OSL's, from the Rec.709
+                // chromaticities), as compile-time constants.
+                let w = nimbus_lang::library::color::luminance_weights().map(|c| self.b.ins().f32const(c));
                 Rv::S(self.dot3(t[0], w))
             }
             _ => return Err(JitError::Codegen("not a geometric builtin".into())),

@@ -57,11 +57,15 @@ fn bref(name: &str, arity: usize) -> BuiltinRef {
 }
 
 fn check(name: &str, arity: usize, ty: Type) {
+    check_to(name, arity, ty, ty)
+}
+
+fn check_to(name: &str, arity: usize, ty: Type, rty: Type) {
     let mut s = FB::shader("b");
     let ps: Vec<H> = (0..arity).map(|i| s.arg(&format!("a{i}"), ty, false, None)).collect();
-    let r = s.arg("r", ty, true, None);
+    let r = s.arg("r", rty, true, None);
     let args: Vec<H> = ps.iter().map(|p| s.load(*p)).collect();
-    let v = s.x(Expression::Builtin { func: bref(name, arity), args }, ty);
+    let v = s.x(Expression::Builtin { func: bref(name, arity), args }, rty);
     s.store(r, v);
     let m = module(s, vec![]);
     // Every combination for unary; a diagonal-ish sweep for more args.
@@ -105,4 +109,18 @@ fn ternary_builtins_agree() {
     for name in TERNARY {
         check(name, 3, Type::FLOAT);
     }
+}
+
+#[test]
+fn geometric_builtins_agree() {
+    for (name, arity, rty) in [
+        ("dot", 2, Type::FLOAT),
+        ("length", 1, Type::FLOAT),
+        ("distance", 2, Type::FLOAT),
+        ("normalize", 1, Type::VECTOR),
+        ("cross", 2, Type::VECTOR),
+    ] {
+        check_to(name, arity, Type::VECTOR, rty);
+    }
+    check_to("luminance", 1, Type::COLOR, Type::FLOAT);
 }

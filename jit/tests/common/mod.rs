@@ -304,18 +304,27 @@ fn differential(
     assert_eq!(r.stats.nan_results, jit.stats.nonfinite_results, "non-finite counts differ");
 }
 
+/// Bits of a float, with every NaN made the canonical quiet NaN: which NaN
+/// payload and sign an operation returns depends on operand order at the
+/// machine level and carries no meaning, so it is the one difference the
+/// differential tests allow.
+pub fn fbits(x: f32) -> u32 {
+    if x.is_nan() { 0x7fc0_0000 } else { x.to_bits() }
+}
+
 fn value_bits(v: &Value) -> Vec<u32> {
     match v {
         Value::Int(i) => vec![*i as u32],
-        Value::Float(x) => vec![x.to_bits()],
-        Value::Triple(t) => t.iter().map(|x| x.to_bits()).collect(),
-        Value::Matrix(m) => m.iter().map(|x| x.to_bits()).collect(),
+        Value::Float(x) => vec![fbits(*x)],
+        Value::Triple(t) => t.iter().map(|x| fbits(*x)).collect(),
+        Value::Matrix(m) => m.iter().map(|x| fbits(*x)).collect(),
         Value::Aggregate(a) => a.iter().flat_map(value_bits).collect(),
         _ => vec![],
     }
 }
 
-/// A bit-exact rendering of a result (NaN payloads and -0 included).
+/// A bit-exact rendering of a result (-0 included; NaNs canonical, see
+/// [`fbits`]).
 pub fn bits(r: &RunResult) -> String {
     fn lit(l: &Literal) -> String {
         match l {
