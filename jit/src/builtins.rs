@@ -1,0 +1,446 @@
+//! The JIT side of the builtin library: how each builtin is lowered, and the
+//! `extern "C"` shims generated code calls.
+//!
+//! [`lookup`] maps a builtin *name* (from `nimbus_lang::builtins::TABLE`,
+//! which the checker resolves calls against) to a [`How`]: a few operations
+//! are Cranelift instructions (`sqrt`, `floor`, `fabs`, `min`, ...), the
+//! rest call a scalar shim. Triple-valued calls are lowered component by
+//! component; a float argument of a triple call is used for every
+//! component (OSL's `mix(color, color, float)`).
+//!
+//! [`SHIMS`] is the one symbol table: the JIT registers every entry with the
+//! `JITBuilder`, and the lowering refuses to import a symbol that is not in
+//! it. That matters because cranelift-jit *panics* inside
+//! `finalize_definitions` on an unknown import; checking first turns that
+//! into a [`crate::JitError`].
+//!
+//! Numerics follow OSL's published definitions (its `opmath`/OIIO `fmath`
+//! "safe" functions): `sqrt` of a negative is 0, `inversesqrt` of a
+//! non-positive is 0, `log` clamps its argument to `FLT_MIN`, `pow` follows
+//! `safe_pow`, `asin`/`acos` clamp to [-1, 1], `fmod(x, 0)` is 0, `round`
+//! rounds half away from zero. Where `nimbus_lang::library::math` has the
+//! function, the shim calls it, so the interpreter and the JIT share one
+//! implementation.
+
+use nimbus_lang::closure::ClosureValue;
+use nimbus_lang::library::math;
+
+/// How a builtin is lowered.
+#[derive(Copy, Clone, Debug, PartialEq, Eq)]
+pub enum How {
+    /// An inline instruction sequence (see `lower.rs`), component-wise.
+    Inline(Inline),
+    /// A scalar shim `extern "C" fn(f32, ...) -> f32` of this many
+    /// arguments, applied component-wise.
+    Shim(&'static str, u8),
+}
+
+/// Builtins lowered to Cranelift instructions.
+#[derive(Copy, Clone, Debug, PartialEq, Eq)]
+pub enum Inline {
+    Sqrt,
+    InverseSqrt,
+    Floor,
+    Ceil,
+    Trunc,
+    Abs,
+    Sign,
+    Min,
+    Max,
+    Clamp,
+    Mix,
+    Step,
+    Radians,
+    Degrees,
+    Dot,
+    Cross,
+    Length,
+    Distance,
+    Normalize,
+    Luminance,
+}
+
+/// The lowering of builtin `name` with `arity` arguments, if the JIT has one.
+pub fn lookup(name: &str, arity: usize) -> Option<How> {
+    use Inline::*;
+    let (how, n) = match name {
+        "sqrt" => (How::Inline(Sqrt), 1),
+        "inversesqrt" => (How::Inline(InverseSqrt), 1),
+        "floor" => (How::Inline(Floor), 1),
+        "ceil" => (How::Inline(Ceil), 1),
+        "trunc" => (How::Inline(Trunc), 1),
+        "abs" | "fabs" => (How::Inline(Abs), 1),
+        "radians" => (How::Inline(Radians), 1),
+        "degrees" => (How::Inline(Degrees), 1),
+        "dot" => (How::Inline(Dot), 2),
+        "cross" => (How::Inline(Cross), 2),
+        "length" => (How::Inline(Length), 1),
+        "distance" => (How::Inline(Distance), 2),
+        "normalize" => (How::Inline(Normalize), 1),
+        "luminance" => (How::Inline(Luminance), 1),
+        _ => {
+            let (sym, n) =
+                SCALAR_SHIMS.iter().find(|(builtin, _, _)| *builtin == name).map(|(_, s, n)| (*s, *n))?;
+            (How::Shim(sym, n), n as usize)
+        }
+    };
+    (n == arity).then_some(how)
+}
+
+/// Builtin name, shim symbol, arity.
+const SCALAR_SHIMS: &[(&str, &str, u8)] = &[
+    ("sin", "nimbus_sin", 1),
+    ("cos", "nimbus_cos", 1),
+    ("tan", "nimbus_tan", 1),
+    ("asin", "nimbus_asin", 1),
+    ("acos", "nimbus_acos", 1),
+    ("atan", "nimbus_atan", 1),
+    ("sinh", "nimbus_sinh", 1),
+    ("cosh", "nimbus_cosh", 1),
+    ("tanh", "nimbus_tanh", 1),
+    ("exp", "nimbus_exp", 1),
+    ("exp2", "nimbus_exp2", 1),
+    ("expm1", "nimbus_expm1", 1),
+    ("log", "nimbus_log", 1),
+    ("log2", "nimbus_log2", 1),
+    ("log10", "nimbus_log10", 1),
+    ("cbrt", "nimbus_cbrt", 1),
+    ("round", "nimbus_round", 1),
+    ("sign", "nimbus_sign", 1),
+    ("min", "nimbus_min", 2),
+    ("max", "nimbus_max", 2),
+    ("step", "nimbus_step", 2),
+    ("clamp", "nimbus_clamp", 3),
+    ("mix", "nimbus_mix", 3),
+    ("atan2", "nimbus_atan2", 2),
+    ("pow", "nimbus_pow", 2),
+    ("fmod", "nimbus_fmod", 2),
+    ("hypot", "nimbus_hypot", 2),
+    ("smoothstep", "nimbus_smoothstep", 3),
+    ("linearstep", "nimbus_linearstep", 3),
+];
+
+/// Shim argument/result kinds, for building Cranelift signatures.
+#[derive(Copy, Clone, Debug, PartialEq, Eq)]
+pub enum ShimTy {
+    F32,
+    Ptr,
+}
+
+/// One shim symbol: name, address, parameters, result.
+pub struct Shim {
+    pub name: &'static str,
+    pub addr: *const u8,
+    pub params: &'static [ShimTy],
+    pub ret: Option<ShimTy>,
+}
+
+use ShimTy::{F32, Ptr};
+
+macro_rules! shims {
+    ($( $name:ident ( $($p:ident),* ) $(-> $r:ident)? ),* $(,)?) => {
+        /// Every symbol generated code may import (see the module docs).
+        pub fn shims() -> Vec<Shim> {
+            vec![$( Shim {
+                name: stringify!($name),
+                addr: $name as *const u8,
+                params: &[$($p),*],
+                ret: shims!(@ret $($r)?),
+            } ),*]
+        }
+    };
+    (@ret) => { None };
+    (@ret $r:ident) => { Some($r) };
+}
+
+shims! {
+    nimbus_sin(F32) -> F32,
+    nimbus_cos(F32) -> F32,
+    nimbus_tan(F32) -> F32,
+    nimbus_asin(F32) -> F32,
+    nimbus_acos(F32) -> F32,
+    nimbus_atan(F32) -> F32,
+    nimbus_sinh(F32) -> F32,
+    nimbus_cosh(F32) -> F32,
+    nimbus_tanh(F32) -> F32,
+    nimbus_exp(F32) -> F32,
+    nimbus_exp2(F32) -> F32,
+    nimbus_expm1(F32) -> F32,
+    nimbus_log(F32) -> F32,
+    nimbus_log2(F32) -> F32,
+    nimbus_log10(F32) -> F32,
+    nimbus_cbrt(F32) -> F32,
+    nimbus_round(F32) -> F32,
+    nimbus_sign(F32) -> F32,
+    nimbus_min(F32, F32) -> F32,
+    nimbus_max(F32, F32) -> F32,
+    nimbus_step(F32, F32) -> F32,
+    nimbus_clamp(F32, F32, F32) -> F32,
+    nimbus_mix(F32, F32, F32) -> F32,
+    nimbus_atan2(F32, F32) -> F32,
+    nimbus_pow(F32, F32) -> F32,
+    nimbus_fmod(F32, F32) -> F32,
+    nimbus_hypot(F32, F32) -> F32,
+    nimbus_smoothstep(F32, F32, F32) -> F32,
+    nimbus_linearstep(F32, F32, F32) -> F32,
+    nimbus_matrix_mul(Ptr, Ptr, Ptr),
+    nimbus_matrix_div(Ptr, Ptr, Ptr),
+    nimbus_closure_emission(Ptr),
+    nimbus_closure_absorption(Ptr),
+    nimbus_closure_diffuse(Ptr),
+    nimbus_closure_hg(Ptr, F32),
+    nimbus_closure_vdf(Ptr, F32, F32, F32, F32, F32, F32, F32),
+    nimbus_closure_scale(Ptr, Ptr, F32, F32, F32),
+    nimbus_closure_add(Ptr, Ptr, Ptr),
+}
+
+/// The shim named `name`, if it exists.
+pub fn shim(name: &str) -> Option<Shim> {
+    shims().into_iter().find(|s| s.name == name)
+}
+
+// ---------------------------------------------------------------------------
+// Scalar math (OSL's safe definitions; see the module docs)
+
+pub extern "C" fn nimbus_sin(x: f32) -> f32 {
+    x.sin()
+}
+pub extern "C" fn nimbus_cos(x: f32) -> f32 {
+    x.cos()
+}
+pub extern "C" fn nimbus_tan(x: f32) -> f32 {
+    x.tan()
+}
+pub extern "C" fn nimbus_asin(x: f32) -> f32 {
+    math::asin(x)
+}
+pub extern "C" fn nimbus_acos(x: f32) -> f32 {
+    math::acos(x)
+}
+pub extern "C" fn nimbus_atan(x: f32) -> f32 {
+    x.atan()
+}
+pub extern "C" fn nimbus_sinh(x: f32) -> f32 {
+    x.sinh()
+}
+pub extern "C" fn nimbus_cosh(x: f32) -> f32 {
+    x.cosh()
+}
+pub extern "C" fn nimbus_tanh(x: f32) -> f32 {
+    x.tanh()
+}
+pub extern "C" fn nimbus_exp(x: f32) -> f32 {
+    x.exp()
+}
+pub extern "C" fn nimbus_exp2(x: f32) -> f32 {
+    x.exp2()
+}
+pub extern "C" fn nimbus_expm1(x: f32) -> f32 {
+    x.exp_m1()
+}
+pub extern "C" fn nimbus_log(x: f32) -> f32 {
+    math::log(x)
+}
+pub extern "C" fn nimbus_log2(x: f32) -> f32 {
+    math::log2(x)
+}
+pub extern "C" fn nimbus_log10(x: f32) -> f32 {
+    math::log10(x)
+}
+pub extern "C" fn nimbus_cbrt(x: f32) -> f32 {
+    x.cbrt()
+}
+pub extern "C" fn nimbus_round(x: f32) -> f32 {
+    math::round(x)
+}
+pub extern "C" fn nimbus_sign(x: f32) -> f32 {
+    math::sign(x)
+}
+/// IEEE minNum as the interpreter (Rust's `f32::min`): a NaN operand is
+/// ignored.
+pub extern "C" fn nimbus_min(a: f32, b: f32) -> f32 {
+    a.min(b)
+}
+pub extern "C" fn nimbus_max(a: f32, b: f32) -> f32 {
+    a.max(b)
+}
+pub extern "C" fn nimbus_step(edge: f32, x: f32) -> f32 {
+    math::step(edge, x)
+}
+pub extern "C" fn nimbus_clamp(x: f32, lo: f32, hi: f32) -> f32 {
+    math::clamp(x, lo, hi)
+}
+pub extern "C" fn nimbus_mix(x: f32, y: f32, a: f32) -> f32 {
+    math::mix(x, y, a)
+}
+pub extern "C" fn nimbus_atan2(y: f32, x: f32) -> f32 {
+    y.atan2(x)
+}
+/// OIIO `safe_pow`: `pow(x, 0) = 1`, `pow(0, y) = 0`, a negative base
+/// with a non-integer exponent gives 0 (instead of NaN).
+pub extern "C" fn nimbus_pow(x: f32, y: f32) -> f32 {
+    math::pow(x, y)
+}
+/// OSL `safe_fmod`: C `fmod`, with `fmod(x, 0) = 0`.
+pub extern "C" fn nimbus_fmod(x: f32, y: f32) -> f32 {
+    math::fmod(x, y)
+}
+pub extern "C" fn nimbus_hypot(x: f32, y: f32) -> f32 {
+    math::hypot(x, y)
+}
+/// OSL `smoothstep`: 0 below `e0`, 1 at or above `e1`, the cubic between.
+pub extern "C" fn nimbus_smoothstep(e0: f32, e1: f32, x: f32) -> f32 {
+    math::smoothstep(e0, e1, x)
+}
+/// OSL `linearstep`: 0 below `e0`, 1 at or above `e1`, linear between.
+pub extern "C" fn nimbus_linearstep(e0: f32, e1: f32, x: f32) -> f32 {
+    math::linearstep(e0, e1, x)
+}
+
+// ---------------------------------------------------------------------------
+// Matrices (row-major 4x4, OSL's row-vector convention)
+
+/// # Safety
+/// `out`, `a` and `b` point to 16 readable (`out`: writable) `f32`s.
+pub unsafe extern "C" fn nimbus_matrix_mul(out: *mut f32, a: *const f32, b: *const f32) {
+    // SAFETY: the caller (generated code) passes three 64-byte stack slots.
+    unsafe {
+        let r = math::mat_mul(&*(a as *const [f32; 16]), &*(b as *const [f32; 16]));
+        *(out as *mut [f32; 16]) = r;
+    }
+}
+
+/// `a / b = a * inverse(b)` (OSL's matrix division).
+///
+/// # Safety
+/// As [`nimbus_matrix_mul`].
+pub unsafe extern "C" fn nimbus_matrix_div(out: *mut f32, a: *const f32, b: *const f32) {
+    // SAFETY: as in `nimbus_matrix_mul`.
+    unsafe {
+        let r = math::mat_div(&*(a as *const [f32; 16]), &*(b as *const [f32; 16]));
+        *(out as *mut [f32; 16]) = r;
+    }
+}
+
+// ---------------------------------------------------------------------------
+// Closures: thin wrappers over `ClosureValue`'s methods, so the interpreter
+// and the JIT compute closures with the same code.
+
+/// # Safety
+/// `out` points to a writable `ClosureValue` (all shims below likewise).
+pub unsafe extern "C" fn nimbus_closure_emission(out: *mut ClosureValue) {
+    // SAFETY: see the function docs.
+    unsafe { out.write(ClosureValue::emission()) }
+}
+/// # Safety
+/// See [`nimbus_closure_emission`].
+pub unsafe extern "C" fn nimbus_closure_absorption(out: *mut ClosureValue) {
+    // SAFETY: see the function docs.
+    unsafe { out.write(ClosureValue::absorption()) }
+}
+/// # Safety
+/// See [`nimbus_closure_emission`].
+pub unsafe extern "C" fn nimbus_closure_diffuse(out: *mut ClosureValue) {
+    // SAFETY: see the function docs.
+    unsafe { out.write(ClosureValue::diffuse()) }
+}
+/// `henyey_greenstein(g)`; `isotropic()` is `g = 0`.
+///
+/// # Safety
+/// See [`nimbus_closure_emission`].
+pub unsafe extern "C" fn nimbus_closure_hg(out: *mut ClosureValue, g: f32) {
+    // SAFETY: see the function docs.
+    unsafe { out.write(ClosureValue::henyey_greenstein(g)) }
+}
+/// `anisotropic_vdf(albedo, extinction, g)`.
+///
+/// # Safety
+/// See [`nimbus_closure_emission`].
+#[allow(clippy::too_many_arguments)]
+pub unsafe extern "C" fn nimbus_closure_vdf(
+    out: *mut ClosureValue,
+    a0: f32,
+    a1: f32,
+    a2: f32,
+    e0: f32,
+    e1: f32,
+    e2: f32,
+    g: f32,
+) {
+    // SAFETY: see the function docs.
+    unsafe { out.write(ClosureValue::anisotropic_vdf([a0, a1, a2], [e0, e1, e2], g)) }
+}
+/// `c * color(w0, w1, w2)`; `out` may equal `c`.
+///
+/// # Safety
+/// `c` points to a valid `ClosureValue`; see [`nimbus_closure_emission`].
+pub unsafe extern "C" fn nimbus_closure_scale(
+    out: *mut ClosureValue,
+    c: *const ClosureValue,
+    w0: f32,
+    w1: f32,
+    w2: f32,
+) {
+    // SAFETY: see the function docs; the read completes before the write.
+    unsafe {
+        let r = sanitize(*c).scaled([w0, w1, w2]);
+        out.write(r)
+    }
+}
+/// `a + b`; `out` may equal `a` or `b`.
+///
+/// # Safety
+/// `a` and `b` point to valid `ClosureValue`s; see
+/// [`nimbus_closure_emission`].
+pub unsafe extern "C" fn nimbus_closure_add(
+    out: *mut ClosureValue,
+    a: *const ClosureValue,
+    b: *const ClosureValue,
+) {
+    // SAFETY: see the function docs; the reads complete before the write.
+    unsafe {
+        let r = sanitize(*a).added(&sanitize(*b));
+        out.write(r)
+    }
+}
+
+/// Closure values only come from these shims, but a `lobe_count` out of
+/// range would index out of bounds in `ClosureValue`'s methods: clamp it so
+/// no bit pattern can make a shim panic across the C ABI.
+fn sanitize(mut c: ClosureValue) -> ClosureValue {
+    c.lobe_count = c.lobe_count.min(nimbus_lang::closure::MAX_LOBES as u32);
+    c
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_scalar_shim_is_registered_with_its_arity() {
+        for (name, sym, n) in SCALAR_SHIMS {
+            let s = shim(sym).unwrap_or_else(|| panic!("{sym} for {name} is not in the shim table"));
+            assert_eq!(s.params.len(), *n as usize, "{sym}");
+            assert!(s.params.iter().all(|p| *p == ShimTy::F32));
+            assert_eq!(s.ret, Some(ShimTy::F32));
+            assert_eq!(lookup(name, *n as usize), Some(How::Shim(sym, *n)));
+            assert_eq!(lookup(name, *n as usize + 1), None);
+        }
+    }
+
+    #[test]
+    fn safe_math_edges() {
+        assert_eq!(nimbus_pow(-2.0, 0.5), 0.0);
+        assert_eq!(nimbus_pow(-2.0, 3.0), -8.0);
+        assert_eq!(nimbus_pow(0.0, -1.0), 0.0);
+        assert_eq!(nimbus_pow(f32::NAN, 0.0), 1.0);
+        assert_eq!(nimbus_fmod(5.5, 0.0), 0.0);
+        assert_eq!(nimbus_fmod(-5.5, 2.0), -1.5);
+        assert_eq!(nimbus_log(0.0), f32::MIN_POSITIVE.ln());
+        assert!(nimbus_log(f32::NAN).is_nan());
+        assert_eq!(nimbus_acos(2.0), 0.0);
+        assert_eq!(nimbus_round(-2.5), -3.0);
+        assert_eq!(nimbus_smoothstep(0.0, 1.0, 0.5), 0.5);
+        assert_eq!(nimbus_smoothstep(0.0, 1.0, 1.0), 1.0);
+    }
+}
