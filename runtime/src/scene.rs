@@ -1,0 +1,1176 @@
+//! Scene files (TOML) and the built, render-ready [`Scene`].
+//!
+//! Parsing is two-stage: serde deserialises the file into the `*Def` types
+//! (every table `deny_unknown_fields`, every value [`Spanned`] so later
+//! checks can name the line), then [`build`] validates values, resolves
+//! paths relative to the scene file, loads meshes and textures and builds
+//! the BVH. Every error is a [`SceneError`] naming the file, the line and
+//! the key.
+//!
+//! Format (all keys optional unless marked; colours are a number or an
+//! `[r, g, b]` array; vectors are `[x, y, z]`):
+//!
+//! ```toml
+//! [render]
+//! resolution = [320, 240]    # width, height
+//! spp = 16                   # 1..=65536
+//! seed = 0
+//! threads = 0                # 0 = all cores
+//! method = "tracking"        # delta/ratio tracking (only method so far)
+//! strategy = "mis"           # mis | light | bsdf (direct-lighting estimators)
+//! max_surface_bounces = 8
+//! max_volume_bounces = 64
+//! rr_depth = 3               # Russian roulette from this many events on
+//! tile_size = 16
+//!
+//! [output]
+//! exr = "out.exr"            # beauty RGBA + AOVs
+//! png = "out.png"            # sRGB quick look
+//! half = false               # f16 EXR channels
+//!
+//! [camera]                   # required
+//! position = [0, 1, 5]
+//! look_at = [0, 0, 0]
+//! up = [0, 1, 0]
+//! fov = 40                   # horizontal, degrees
+//! aperture_radius = 0.0      # > 0: thin lens
+//! focus_distance = 5.0
+//! shutter = [0.0, 0.0]
+//!
+//! [[lights]]                 # type = point | spot | distant | quad | disk | sphere | sky
+//! type = "point"
+//! position = [0, 2, 0]
+//! intensity = 10             # point/spot: W/sr; see `lights` for all units
+//!
+//! [[surfaces]]               # type = sphere | quad | disk | plane | mesh
+//! type = "plane"
+//! point = [0, 0, 0]
+//! normal = [0, 1, 0]
+//! albedo = 0.5               # Lambertian; or emission = <colour> (emissive)
+//!
+//! [[volumes]]                # type = homogeneous
+//! shape = "box"              # box (min, max) | sphere (center, radius)
+//! min = [-1, 0, -1]
+//! max = [1, 1, 1]
+//! sigma_a = 0.1
+//! sigma_s = 0.5
+//! g = 0.3
+//! emission = 0.0
+//! ```
+//!
+//! Reserved for volume transport (parsed, then rejected with "not supported
+//! yet" until it lands): on `[[volumes]]`, `shader = "file.osl"` or
+//! `group = """..."""` (a shader group), `params = { ... }` (instance
+//! values) and `fields = { file = "smoke.vdb", names = ["density"] }`;
+//! `[render] method = "decoupled"` and its knobs.
+
+// `!(x > 0.0)` is deliberate throughout: it rejects NaN as well.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
+use std::path::{Path, PathBuf};
+
+use glam::Vec3;
+use serde::Deserialize;
+use toml::Spanned;
+
+use crate::bvh::Bvh;
+use crate::camera::Camera;
+use crate::geometry::Ray;
+use crate::lights::Light;
+use crate::math::Rgb;
+use crate::media::{HomogeneousMedium, Medium, MediumRegion};
+use crate::sampler::MAX_SPP;
+use crate::shapes::{Hit, Shape};
+use crate::sky::{Sky, SkyTexture};
+
+/// An error in a scene file: file, 1-based line (when known), key and what
+/// is wrong.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SceneError {
+    pub file: PathBuf,
+    pub line: Option<usize>,
+    pub key: Option<String>,
+    pub message: String,
+}
+
+impl std::fmt::Display for SceneError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}", self.file.display())?;
+        if let Some(l) = self.line {
+            write!(f, ":{l}")?;
+        }
+        write!(f, ": ")?;
+        if let Some(k) = &self.key {
+            write!(f, "key `{k}`: ")?;
+        }
+        write!(f, "{}", self.message)
+    }
+}
+
+impl std::error::Error for SceneError {}
+
+/// Volume integration methods.
+#[derive(Copy, Clone, Debug, PartialEq, Eq)]
+pub enum Method {
+    /// Delta tracking for distances, residual ratio tracking for
+    /// transmittance (unbiased).
+    Tracking,
+}
+
+/// Which direct-lighting estimators the integrator combines.
+#[derive(Copy, Clone, Debug, PartialEq, Eq)]
+pub enum Strategy {
+    /// Light sampling and BSDF/phase sampling, power-heuristic MIS.
+    Mis,
+    /// Light sampling only (emitters hit by scattered rays count only when
+    /// light sampling cannot reach them).
+    LightOnly,
+    /// BSDF/phase sampling only (brute force; delta lights are invisible).
+    BsdfOnly,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct RenderSettings {
+    pub width: u32,
+    pub height: u32,
+    pub spp: u32,
+    pub seed: u64,
+    /// 0 = all cores.
+    pub threads: usize,
+    pub method: Method,
+    pub strategy: Strategy,
+    pub max_surface_bounces: u32,
+    pub max_volume_bounces: u32,
+    pub rr_depth: u32,
+    pub tile_size: u32,
+    pub exr: Option<PathBuf>,
+    pub png: Option<PathBuf>,
+    pub half: bool,
+}
+
+impl Default for RenderSettings {
+    fn default() -> Self {
+        RenderSettings {
+            width: 320,
+            height: 240,
+            spp: 16,
+            seed: 0,
+            threads: 0,
+            method: Method::Tracking,
+            strategy: Strategy::Mis,
+            max_surface_bounces: 8,
+            max_volume_bounces: 64,
+            rr_depth: 3,
+            tile_size: 16,
+            exr: None,
+            png: None,
+            half: false,
+        }
+    }
+}
+
+/// Surface materials.
+#[derive(Copy, Clone, Debug, PartialEq)]
+pub enum Material {
+    Diffuse { albedo: Rgb },
+    Emissive { radiance: Rgb, two_sided: bool },
+}
+
+/// What a primitive is made of, parallel to `Scene::shapes`.
+#[derive(Copy, Clone, Debug, PartialEq)]
+pub struct PrimInfo {
+    pub material: Material,
+    /// The area light this primitive is the surface of.
+    pub light: Option<u32>,
+}
+
+/// A render-ready scene.
+#[derive(Clone, Debug)]
+pub struct Scene {
+    pub settings: RenderSettings,
+    pub camera: Camera,
+    pub shapes: Vec<Shape>,
+    pub prims: Vec<PrimInfo>,
+    pub bvh: Bvh,
+    pub lights: Vec<Light>,
+    /// Indices of lights visible to escaping rays.
+    pub infinite_lights: Vec<u32>,
+    pub media: Vec<Medium>,
+}
+
+impl Scene {
+    /// Assembles a scene from parts (used by [`build`] and by tests that
+    /// construct scenes in code). Area lights get their emitting surface
+    /// added as a primitive.
+    pub fn new(
+        settings: RenderSettings,
+        camera: Camera,
+        surfaces: Vec<(Shape, Material)>,
+        lights: Vec<Light>,
+        media: Vec<Medium>,
+    ) -> Scene {
+        let mut shapes = Vec::new();
+        let mut prims = Vec::new();
+        for (s, m) in surfaces {
+            shapes.push(s);
+            prims.push(PrimInfo { material: m, light: None });
+        }
+        let mut infinite_lights = Vec::new();
+        for (i, l) in lights.iter().enumerate() {
+            let shape = match *l {
+                Light::Quad { corner, edge1, edge2, .. } => Some(Shape::Quad { corner, edge1, edge2 }),
+                Light::Disk { center, normal, radius, .. } => Some(Shape::Disk { center, normal, radius }),
+                Light::Sphere { center, radius, .. } => Some(Shape::Sphere { center, radius }),
+                _ => None,
+            };
+            if let Some(s) = shape {
+                shapes.push(s);
+                prims.push(PrimInfo {
+                    material: Material::Emissive { radiance: Rgb::ZERO, two_sided: false },
+                    light: Some(i as u32),
+                });
+            }
+            if l.is_infinite() {
+                infinite_lights.push(i as u32);
+            }
+        }
+        let bvh = Bvh::build(&shapes);
+        Scene { settings, camera, shapes, prims, bvh, lights, infinite_lights, media }
+    }
+
+    pub fn intersect(&self, ray: &Ray, tmin: f32, tmax: f32) -> Option<Hit> {
+        self.bvh.intersect(&self.shapes, ray, tmin, tmax).map(|(t, n, prim)| Hit { t, p: ray.at(t), n, prim })
+    }
+
+    pub fn occluded(&self, ray: &Ray, tmin: f32, tmax: f32) -> bool {
+        self.bvh.occluded(&self.shapes, ray, tmin, tmax)
+    }
+}
+
+// ---------------------------------------------------------------- file types
+
+type S<T> = Spanned<T>;
+
+/// A colour: one number (grey) or `[r, g, b]`.
+#[derive(Copy, Clone, Debug, PartialEq)]
+pub struct Color(pub Rgb);
+
+impl<'de> Deserialize<'de> for Color {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Color, D::Error> {
+        struct V;
+        impl<'de> serde::de::Visitor<'de> for V {
+            type Value = Color;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                write!(f, "a number or an [r, g, b] array")
+            }
+            fn visit_f64<E: serde::de::Error>(self, v: f64) -> Result<Color, E> {
+                Ok(Color(Rgb::splat(v as f32)))
+            }
+            fn visit_i64<E: serde::de::Error>(self, v: i64) -> Result<Color, E> {
+                Ok(Color(Rgb::splat(v as f32)))
+            }
+            fn visit_u64<E: serde::de::Error>(self, v: u64) -> Result<Color, E> {
+                Ok(Color(Rgb::splat(v as f32)))
+            }
+            fn visit_seq<A: serde::de::SeqAccess<'de>>(self, mut a: A) -> Result<Color, A::Error> {
+                let mut c = [0.0f32; 3];
+                for (i, x) in c.iter_mut().enumerate() {
+                    *x =
+                        a.next_element::<f32>()?.ok_or_else(|| serde::de::Error::invalid_length(i, &self))?;
+                }
+                if a.next_element::<f32>()?.is_some() {
+                    return Err(serde::de::Error::invalid_length(4, &self));
+                }
+                Ok(Color(Rgb::from_array(c)))
+            }
+        }
+        d.deserialize_any(V)
+    }
+}
+
+#[derive(Deserialize, Debug, Default)]
+#[serde(deny_unknown_fields)]
+struct FileDef {
+    render: Option<RenderDef>,
+    output: Option<OutputDef>,
+    camera: Option<S<CameraDef>>,
+    #[serde(default)]
+    lights: Vec<S<LightDef>>,
+    #[serde(default)]
+    surfaces: Vec<S<SurfaceDef>>,
+    #[serde(default)]
+    volumes: Vec<S<VolumeDef>>,
+}
+
+#[derive(Deserialize, Debug, Default)]
+#[serde(deny_unknown_fields)]
+struct RenderDef {
+    resolution: Option<S<[i64; 2]>>,
+    spp: Option<S<i64>>,
+    seed: Option<S<i64>>,
+    threads: Option<S<i64>>,
+    method: Option<S<String>>,
+    strategy: Option<S<String>>,
+    max_surface_bounces: Option<S<i64>>,
+    max_volume_bounces: Option<S<i64>>,
+    rr_depth: Option<S<i64>>,
+    tile_size: Option<S<i64>>,
+}
+
+#[derive(Deserialize, Debug, Default)]
+#[serde(deny_unknown_fields)]
+struct OutputDef {
+    exr: Option<S<String>>,
+    png: Option<S<String>>,
+    half: Option<bool>,
+}
+
+#[derive(Deserialize, Debug)]
+#[serde(deny_unknown_fields)]
+struct CameraDef {
+    position: S<[f32; 3]>,
+    look_at: S<[f32; 3]>,
+    up: Option<S<[f32; 3]>>,
+    fov: Option<S<f32>>,
+    aperture_radius: Option<S<f32>>,
+    focus_distance: Option<S<f32>>,
+    shutter: Option<S<[f32; 2]>>,
+}
+
+#[derive(Deserialize, Debug)]
+#[serde(deny_unknown_fields)]
+struct LightDef {
+    #[serde(rename = "type")]
+    kind: S<String>,
+    position: Option<S<[f32; 3]>>,
+    intensity: Option<S<Color>>,
+    direction: Option<S<[f32; 3]>>,
+    cone_angle: Option<S<f32>>,
+    falloff: Option<S<f32>>,
+    irradiance: Option<S<Color>>,
+    angular_diameter: Option<S<f32>>,
+    radiance: Option<S<Color>>,
+    corner: Option<S<[f32; 3]>>,
+    edge1: Option<S<[f32; 3]>>,
+    edge2: Option<S<[f32; 3]>>,
+    center: Option<S<[f32; 3]>>,
+    normal: Option<S<[f32; 3]>>,
+    radius: Option<S<f32>>,
+    two_sided: Option<S<bool>>,
+    texture: Option<S<String>>,
+    rotation: Option<S<f32>>,
+    scale: Option<S<f32>>,
+}
+
+#[derive(Deserialize, Debug)]
+#[serde(deny_unknown_fields)]
+struct SurfaceDef {
+    #[serde(rename = "type")]
+    kind: S<String>,
+    center: Option<S<[f32; 3]>>,
+    radius: Option<S<f32>>,
+    corner: Option<S<[f32; 3]>>,
+    edge1: Option<S<[f32; 3]>>,
+    edge2: Option<S<[f32; 3]>>,
+    point: Option<S<[f32; 3]>>,
+    normal: Option<S<[f32; 3]>>,
+    file: Option<S<String>>,
+    translate: Option<S<[f32; 3]>>,
+    scale: Option<S<f32>>,
+    albedo: Option<S<Color>>,
+    emission: Option<S<Color>>,
+    two_sided: Option<S<bool>>,
+}
+
+#[derive(Deserialize, Debug)]
+#[serde(deny_unknown_fields)]
+struct VolumeDef {
+    #[serde(rename = "type")]
+    kind: Option<S<String>>,
+    shape: Option<S<String>>,
+    min: Option<S<[f32; 3]>>,
+    max: Option<S<[f32; 3]>>,
+    center: Option<S<[f32; 3]>>,
+    radius: Option<S<f32>>,
+    sigma_a: Option<S<Color>>,
+    sigma_s: Option<S<Color>>,
+    g: Option<S<f32>>,
+    emission: Option<S<Color>>,
+    /// Reserved: a shader file (volume transport work).
+    shader: Option<S<String>>,
+    /// Reserved: an inline shader group.
+    group: Option<S<String>>,
+    /// Reserved: instance parameter values.
+    params: Option<S<toml::Table>>,
+    /// Reserved: voxel fields bound by name.
+    fields: Option<S<toml::Table>>,
+}
+
+// ---------------------------------------------------------------- loading
+
+/// Overrides from the command line, applied on top of the file.
+#[derive(Clone, Debug, Default)]
+pub struct Overrides {
+    pub spp: Option<u32>,
+    pub resolution: Option<(u32, u32)>,
+    pub seed: Option<u64>,
+    pub threads: Option<usize>,
+    /// Replaces `[output] exr` (or `png` when it ends in `.png`).
+    pub output: Option<PathBuf>,
+    /// `key.path=value` (array elements by index: `lights.0.intensity=5`);
+    /// the value is TOML, or a bare string.
+    pub set: Vec<String>,
+}
+
+struct Ctx<'a> {
+    file: &'a Path,
+    text: &'a str,
+    dir: PathBuf,
+    /// Spans refer to re-serialised text after `--set`: no line numbers.
+    overridden: bool,
+}
+
+impl Ctx<'_> {
+    fn line_of(&self, offset: usize) -> Option<usize> {
+        if self.overridden {
+            return None;
+        }
+        Some(self.text[..offset.min(self.text.len())].bytes().filter(|&b| b == b'\n').count() + 1)
+    }
+
+    fn err<T>(
+        &self,
+        span: std::ops::Range<usize>,
+        key: &str,
+        message: impl Into<String>,
+    ) -> Result<T, SceneError> {
+        Err(SceneError {
+            file: self.file.to_path_buf(),
+            line: self.line_of(span.start),
+            key: Some(key.to_string()),
+            message: message.into(),
+        })
+    }
+
+    fn path(&self, p: &S<String>, key: &str) -> Result<PathBuf, SceneError> {
+        let path = self.dir.join(p.get_ref());
+        if !path.is_file() {
+            return self.err(p.span(), key, format!("file not found: {}", path.display()));
+        }
+        Ok(path)
+    }
+}
+
+/// Loads and builds a scene file.
+pub fn load(path: &Path, ov: &Overrides) -> Result<Scene, SceneError> {
+    let text = std::fs::read_to_string(path).map_err(|e| SceneError {
+        file: path.to_path_buf(),
+        line: None,
+        key: None,
+        message: format!("cannot read scene file: {e}"),
+    })?;
+    parse(path, &text, ov)
+}
+
+/// Parses scene text as if read from `path` (paths resolve next to it).
+pub fn parse(path: &Path, text: &str, ov: &Overrides) -> Result<Scene, SceneError> {
+    let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
+    let mut ctx = Ctx { file: path, text, dir, overridden: false };
+    let def: FileDef = toml::from_str(text).map_err(|e| toml_error(&ctx, &e))?;
+    if ov.set.is_empty() {
+        return build(&ctx, def, ov);
+    }
+    // Apply `--set` to the document, then re-parse it: the original text
+    // was valid (errors there name their lines), so anything that fails now
+    // is due to an override and is reported by key.
+    let mut doc: toml::Table = toml::from_str(text).map_err(|e| toml_error(&ctx, &e))?;
+    for s in &ov.set {
+        apply_set(&mut doc, s).map_err(|m| SceneError {
+            file: path.to_path_buf(),
+            line: None,
+            key: Some(s.clone()),
+            message: m,
+        })?;
+    }
+    let new_text = toml::to_string(&doc).map_err(|e| SceneError {
+        file: path.to_path_buf(),
+        line: None,
+        key: None,
+        message: format!("cannot apply --set overrides: {e}"),
+    })?;
+    ctx.text = &new_text;
+    ctx.overridden = true;
+    let def: FileDef = toml::from_str(&new_text).map_err(|e| {
+        let mut err = toml_error(&ctx, &e);
+        err.message = format!("{} (after --set overrides)", err.message);
+        err
+    })?;
+    build(&ctx, def, ov)
+}
+
+fn toml_error(ctx: &Ctx, e: &toml::de::Error) -> SceneError {
+    let (line, key) = match e.span() {
+        Some(sp) => {
+            let line = ctx.line_of(sp.start);
+            // The key is what precedes `=` on the offending line.
+            let start = ctx.text[..sp.start.min(ctx.text.len())].rfind('\n').map_or(0, |i| i + 1);
+            let end = ctx.text[start..].find('\n').map_or(ctx.text.len(), |i| start + i);
+            let l = &ctx.text[start..end];
+            let key = l
+                .split_once('=')
+                .map(|(k, _)| k.trim().to_string())
+                .filter(|k| !k.is_empty() && !k.starts_with('['));
+            (line, key)
+        }
+        None => (None, None),
+    };
+    SceneError { file: ctx.file.to_path_buf(), line, key, message: e.message().trim().to_string() }
+}
+
+fn apply_set(doc: &mut toml::Table, s: &str) -> Result<(), String> {
+    let (path, value) = s.split_once('=').ok_or("expected key.path=value")?;
+    let value: toml::Value = match toml::from_str::<toml::Table>(&format!("v = {value}")) {
+        Ok(mut t) => t.remove("v").ok_or("no value")?,
+        Err(_) => toml::Value::String(value.to_string()),
+    };
+    let keys: Vec<&str> = path.trim().split('.').collect();
+    if keys.iter().any(|k| k.is_empty()) {
+        return Err("empty key in path".into());
+    }
+    // Work on the document as a value, then put it back.
+    let mut root = toml::Value::Table(std::mem::take(doc));
+    let mut cur = &mut root;
+    for (i, k) in keys.iter().enumerate() {
+        let last = i + 1 == keys.len();
+        cur = match cur {
+            toml::Value::Table(t) => {
+                if last {
+                    t.insert(k.to_string(), value);
+                    break;
+                }
+                t.entry(k.to_string()).or_insert_with(|| toml::Value::Table(toml::Table::new()))
+            }
+            toml::Value::Array(a) => {
+                let idx: usize = k.parse().map_err(|_| format!("`{k}` is not an array index"))?;
+                let len = a.len();
+                let slot = a.get_mut(idx).ok_or(format!("index {idx} out of range (array has {len})"))?;
+                if last {
+                    *slot = value;
+                    break;
+                }
+                slot
+            }
+            _ => return Err(format!("`{k}`: parent is not a table or array")),
+        };
+    }
+    match root {
+        toml::Value::Table(t) => {
+            *doc = t;
+            Ok(())
+        }
+        _ => Err("document root must stay a table".into()),
+    }
+}
+
+fn int_in(ctx: &Ctx, v: &S<i64>, key: &str, lo: i64, hi: i64) -> Result<i64, SceneError> {
+    let x = *v.get_ref();
+    if x < lo || x > hi {
+        return ctx.err(v.span(), key, format!("must be between {lo} and {hi}, got {x}"));
+    }
+    Ok(x)
+}
+
+fn finite3(ctx: &Ctx, v: &S<[f32; 3]>, key: &str) -> Result<Vec3, SceneError> {
+    let a = Vec3::from_array(*v.get_ref());
+    if !a.is_finite() {
+        return ctx.err(v.span(), key, "must be finite");
+    }
+    Ok(a)
+}
+
+fn unit3(ctx: &Ctx, v: &S<[f32; 3]>, key: &str) -> Result<Vec3, SceneError> {
+    let a = finite3(ctx, v, key)?;
+    if !(a.length_squared() > 0.0) {
+        return ctx.err(v.span(), key, "must be a non-zero vector");
+    }
+    Ok(a.normalize())
+}
+
+fn color(ctx: &Ctx, v: &Option<S<Color>>, key: &str, default: Rgb) -> Result<Rgb, SceneError> {
+    match v {
+        None => Ok(default),
+        Some(c) => {
+            let x = c.get_ref().0;
+            if !x.is_finite() || x.min_element() < 0.0 {
+                return ctx.err(c.span(), key, "must be finite and non-negative");
+            }
+            Ok(x)
+        }
+    }
+}
+
+fn positive(ctx: &Ctx, v: &S<f32>, key: &str) -> Result<f32, SceneError> {
+    let x = *v.get_ref();
+    if !(x > 0.0 && x.is_finite()) {
+        return ctx.err(v.span(), key, format!("must be positive, got {x}"));
+    }
+    Ok(x)
+}
+
+/// Rejects keys that exist in the file format but do not apply to `kind`.
+fn only(
+    ctx: &Ctx,
+    kind: &str,
+    given: &[(&str, Option<std::ops::Range<usize>>)],
+    allowed: &[&str],
+) -> Result<(), SceneError> {
+    for (k, sp) in given {
+        if let Some(sp) = sp
+            && !allowed.contains(k)
+        {
+            return ctx.err(
+                sp.clone(),
+                k,
+                format!("does not apply to a {kind} (allowed: {})", allowed.join(", ")),
+            );
+        }
+    }
+    Ok(())
+}
+
+macro_rules! given {
+    ($d:expr, $($f:ident),*) => {
+        [$((stringify!($f), $d.$f.as_ref().map(|v| v.span()))),*]
+    };
+}
+
+fn build(ctx: &Ctx, def: FileDef, ov: &Overrides) -> Result<Scene, SceneError> {
+    let mut st = RenderSettings::default();
+    if let Some(r) = &def.render {
+        if let Some(res) = &r.resolution {
+            let [w, h] = *res.get_ref();
+            if w < 1 || h < 1 || w > 65536 || h > 65536 {
+                return ctx.err(
+                    res.span(),
+                    "resolution",
+                    format!("image size must be between 1x1 and 65536x65536, got {w}x{h}"),
+                );
+            }
+            if w * h > 1 << 28 {
+                return ctx.err(res.span(), "resolution", format!("{w}x{h} exceeds 2^28 pixels"));
+            }
+            (st.width, st.height) = (w as u32, h as u32);
+        }
+        if let Some(v) = &r.spp {
+            st.spp = int_in(ctx, v, "spp", 1, MAX_SPP as i64)? as u32;
+        }
+        if let Some(v) = &r.seed {
+            st.seed = *v.get_ref() as u64;
+        }
+        if let Some(v) = &r.threads {
+            st.threads = int_in(ctx, v, "threads", 0, 4096)? as usize;
+        }
+        if let Some(m) = &r.method {
+            st.method = match m.get_ref().as_str() {
+                "tracking" => Method::Tracking,
+                "decoupled" => {
+                    return ctx.err(m.span(), "method", "decoupled ray marching is not supported yet");
+                }
+                other => {
+                    return ctx.err(
+                        m.span(),
+                        "method",
+                        format!("unknown method `{other}` (expected tracking)"),
+                    );
+                }
+            };
+        }
+        if let Some(m) = &r.strategy {
+            st.strategy = match m.get_ref().as_str() {
+                "mis" => Strategy::Mis,
+                "light" => Strategy::LightOnly,
+                "bsdf" => Strategy::BsdfOnly,
+                other => {
+                    return ctx.err(
+                        m.span(),
+                        "strategy",
+                        format!("unknown strategy `{other}` (expected mis, light or bsdf)"),
+                    );
+                }
+            };
+        }
+        if let Some(v) = &r.max_surface_bounces {
+            st.max_surface_bounces = int_in(ctx, v, "max_surface_bounces", 0, 100000)? as u32;
+        }
+        if let Some(v) = &r.max_volume_bounces {
+            st.max_volume_bounces = int_in(ctx, v, "max_volume_bounces", 0, 100000)? as u32;
+        }
+        if let Some(v) = &r.rr_depth {
+            st.rr_depth = int_in(ctx, v, "rr_depth", 0, 100000)? as u32;
+        }
+        if let Some(v) = &r.tile_size {
+            st.tile_size = int_in(ctx, v, "tile_size", 1, 4096)? as u32;
+        }
+    }
+    if let Some(o) = &def.output {
+        // Output paths need not exist; they resolve next to the scene.
+        st.exr = o.exr.as_ref().map(|p| ctx.dir.join(p.get_ref()));
+        st.png = o.png.as_ref().map(|p| ctx.dir.join(p.get_ref()));
+        st.half = o.half.unwrap_or(false);
+    }
+    // Command-line overrides (validated by the caller for range).
+    if let Some(v) = ov.spp {
+        st.spp = v.clamp(1, MAX_SPP);
+    }
+    if let Some((w, h)) = ov.resolution {
+        (st.width, st.height) = (w.max(1), h.max(1));
+    }
+    if let Some(v) = ov.seed {
+        st.seed = v;
+    }
+    if let Some(v) = ov.threads {
+        st.threads = v;
+    }
+    if let Some(p) = &ov.output {
+        if p.extension().is_some_and(|e| e.eq_ignore_ascii_case("png")) {
+            st.png = Some(p.clone());
+        } else {
+            st.exr = Some(p.clone());
+        }
+    }
+
+    let Some(cam) = &def.camera else {
+        return Err(SceneError {
+            file: ctx.file.to_path_buf(),
+            line: None,
+            key: Some("camera".into()),
+            message: "missing [camera] table".into(),
+        });
+    };
+    let c = cam.get_ref();
+    let position = finite3(ctx, &c.position, "position")?;
+    let look_at = finite3(ctx, &c.look_at, "look_at")?;
+    let up = match &c.up {
+        Some(u) => finite3(ctx, u, "up")?,
+        None => Vec3::Y,
+    };
+    let camera = Camera::new(
+        position,
+        look_at,
+        up,
+        c.fov.as_ref().map_or(40.0, |v| *v.get_ref()),
+        st.width,
+        st.height,
+        c.aperture_radius.as_ref().map_or(0.0, |v| *v.get_ref()),
+        c.focus_distance.as_ref().map_or((look_at - position).length().max(1e-6), |v| *v.get_ref()),
+        c.shutter.as_ref().map_or([0.0, 0.0], |v| *v.get_ref()),
+    )
+    .or_else(|e| {
+        use crate::camera::CameraError as E;
+        let (span, key) = match e {
+            E::ZeroViewDirection => (c.look_at.span(), "look_at"),
+            E::UpParallelToView => (c.up.as_ref().map_or(cam.span(), |u| u.span()), "up"),
+            E::BadFov(_) => (c.fov.as_ref().map_or(cam.span(), |u| u.span()), "fov"),
+            E::BadAperture(_) => {
+                (c.aperture_radius.as_ref().map_or(cam.span(), |u| u.span()), "aperture_radius")
+            }
+            E::BadFocusDistance(_) => {
+                (c.focus_distance.as_ref().map_or(cam.span(), |u| u.span()), "focus_distance")
+            }
+            E::BadShutter(_) => (c.shutter.as_ref().map_or(cam.span(), |u| u.span()), "shutter"),
+            E::ZeroResolution => (cam.span(), "resolution"),
+        };
+        ctx.err(span, key, e.to_string())
+    })?;
+
+    let mut lights = Vec::new();
+    for l in &def.lights {
+        lights.push(build_light(ctx, l)?);
+    }
+    let mut surfaces = Vec::new();
+    for s in &def.surfaces {
+        build_surface(ctx, s, &mut surfaces)?;
+    }
+    let mut media = Vec::new();
+    for v in &def.volumes {
+        media.push(build_volume(ctx, v)?);
+    }
+    Ok(Scene::new(st, camera, surfaces, lights, media))
+}
+
+fn build_light(ctx: &Ctx, sl: &S<LightDef>) -> Result<Light, SceneError> {
+    let l = sl.get_ref();
+    let kind = l.kind.get_ref().as_str();
+    let g = given!(
+        l,
+        position,
+        intensity,
+        direction,
+        cone_angle,
+        falloff,
+        irradiance,
+        angular_diameter,
+        radiance,
+        corner,
+        edge1,
+        edge2,
+        center,
+        normal,
+        radius,
+        two_sided,
+        texture,
+        rotation,
+        scale
+    );
+    let what = format!("a {kind} light");
+    Ok(match kind {
+        "point" => {
+            only(ctx, "point light", &g, &["position", "intensity"])?;
+            Light::Point {
+                position: finite3(ctx, ctx.req_s(&l.position, sl, "position", &what)?, "position")?,
+                intensity: color(ctx, &l.intensity, "intensity", Rgb::ONE)?,
+            }
+        }
+        "spot" => {
+            only(ctx, "spot light", &g, &["position", "intensity", "direction", "cone_angle", "falloff"])?;
+            let cone = l.cone_angle.as_ref().map_or(Ok(30.0), |v| positive(ctx, v, "cone_angle"))?;
+            if cone >= 180.0 {
+                return ctx.err(
+                    l.cone_angle.as_ref().map_or(sl.span(), |v| v.span()),
+                    "cone_angle",
+                    "must be below 180 degrees",
+                );
+            }
+            let falloff = l.falloff.as_ref().map_or(0.0, |v| *v.get_ref());
+            if !(0.0..=cone).contains(&falloff) {
+                return ctx.err(
+                    l.falloff.as_ref().map_or(sl.span(), |v| v.span()),
+                    "falloff",
+                    format!("must be between 0 and cone_angle ({cone}), got {falloff}"),
+                );
+            }
+            Light::Spot {
+                position: finite3(ctx, ctx.req_s(&l.position, sl, "position", &what)?, "position")?,
+                direction: unit3(ctx, ctx.req_s(&l.direction, sl, "direction", &what)?, "direction")?,
+                intensity: color(ctx, &l.intensity, "intensity", Rgb::ONE)?,
+                cos_outer: cone.to_radians().cos(),
+                cos_inner: (cone - falloff).to_radians().cos(),
+            }
+        }
+        "distant" => {
+            only(ctx, "distant light", &g, &["direction", "irradiance", "angular_diameter"])?;
+            let dia = l.angular_diameter.as_ref().map_or(0.0, |v| *v.get_ref());
+            if !(0.0..180.0).contains(&dia) {
+                return ctx.err(
+                    l.angular_diameter.as_ref().map_or(sl.span(), |v| v.span()),
+                    "angular_diameter",
+                    format!("must be in [0, 180) degrees, got {dia}"),
+                );
+            }
+            Light::distant(
+                unit3(ctx, ctx.req_s(&l.direction, sl, "direction", &what)?, "direction")?,
+                color(ctx, &l.irradiance, "irradiance", Rgb::ONE)?,
+                dia.to_radians(),
+            )
+        }
+        "quad" => {
+            only(ctx, "quad light", &g, &["corner", "edge1", "edge2", "radiance", "two_sided"])?;
+            let e1 = finite3(ctx, ctx.req_s(&l.edge1, sl, "edge1", &what)?, "edge1")?;
+            let e2 = finite3(ctx, ctx.req_s(&l.edge2, sl, "edge2", &what)?, "edge2")?;
+            if !(e1.cross(e2).length() > 0.0) {
+                return ctx.err(
+                    l.edge2.as_ref().map_or(sl.span(), |v| v.span()),
+                    "edge2",
+                    "quad has zero area (edges parallel or zero)",
+                );
+            }
+            Light::Quad {
+                corner: finite3(ctx, ctx.req_s(&l.corner, sl, "corner", &what)?, "corner")?,
+                edge1: e1,
+                edge2: e2,
+                radiance: color(ctx, &l.radiance, "radiance", Rgb::ONE)?,
+                two_sided: l.two_sided.as_ref().is_some_and(|v| *v.get_ref()),
+            }
+        }
+        "disk" => {
+            only(ctx, "disk light", &g, &["center", "normal", "radius", "radiance", "two_sided"])?;
+            Light::Disk {
+                center: finite3(ctx, ctx.req_s(&l.center, sl, "center", &what)?, "center")?,
+                normal: unit3(ctx, ctx.req_s(&l.normal, sl, "normal", &what)?, "normal")?,
+                radius: positive(ctx, ctx.req_s(&l.radius, sl, "radius", &what)?, "radius")?,
+                radiance: color(ctx, &l.radiance, "radiance", Rgb::ONE)?,
+                two_sided: l.two_sided.as_ref().is_some_and(|v| *v.get_ref()),
+            }
+        }
+        "sphere" => {
+            only(ctx, "sphere light", &g, &["center", "radius", "radiance"])?;
+            Light::Sphere {
+                center: finite3(ctx, ctx.req_s(&l.center, sl, "center", &what)?, "center")?,
+                radius: positive(ctx, ctx.req_s(&l.radius, sl, "radius", &what)?, "radius")?,
+                radiance: color(ctx, &l.radiance, "radiance", Rgb::ONE)?,
+            }
+        }
+        "sky" => {
+            only(ctx, "sky", &g, &["radiance", "texture", "rotation", "scale"])?;
+            let texture = match &l.texture {
+                Some(t) => {
+                    let p = ctx.path(t, "texture")?;
+                    Some(SkyTexture::load_exr(&p).or_else(|m| ctx.err(t.span(), "texture", m))?)
+                }
+                None => None,
+            };
+            let intensity = l.scale.as_ref().map_or(1.0, |v| *v.get_ref());
+            if !(intensity >= 0.0 && intensity.is_finite()) {
+                return ctx.err(
+                    l.scale.as_ref().map_or(sl.span(), |v| v.span()),
+                    "scale",
+                    "must be finite and non-negative",
+                );
+            }
+            Light::Sky(Sky {
+                radiance: color(ctx, &l.radiance, "radiance", Rgb::ONE)?,
+                intensity,
+                rotation: l.rotation.as_ref().map_or(0.0, |v| v.get_ref().to_radians()),
+                texture,
+            })
+        }
+        other => {
+            return ctx.err(
+                l.kind.span(),
+                "type",
+                format!(
+                    "unknown light type `{other}` (expected point, spot, distant, quad, disk, sphere or sky)"
+                ),
+            );
+        }
+    })
+}
+
+impl Ctx<'_> {
+    fn req_s<'b, T>(
+        &self,
+        v: &'b Option<S<T>>,
+        table: &S<impl Sized>,
+        key: &str,
+        what: &str,
+    ) -> Result<&'b S<T>, SceneError> {
+        match v {
+            Some(v) => Ok(v),
+            None => self.err(table.span(), key, format!("missing for {what}")),
+        }
+    }
+}
+
+fn material(ctx: &Ctx, s: &SurfaceDef) -> Result<Material, SceneError> {
+    if s.emission.is_some() {
+        if let Some(a) = &s.albedo {
+            return ctx.err(
+                a.span(),
+                "albedo",
+                "a surface is either diffuse (albedo) or emissive (emission), not both",
+            );
+        }
+        return Ok(Material::Emissive {
+            radiance: color(ctx, &s.emission, "emission", Rgb::ZERO)?,
+            two_sided: s.two_sided.as_ref().is_some_and(|v| *v.get_ref()),
+        });
+    }
+    let albedo = color(ctx, &s.albedo, "albedo", Rgb::splat(0.5))?;
+    if albedo.max_element() > 1.0 {
+        return ctx.err(
+            s.albedo.as_ref().map(|a| a.span()).unwrap_or(0..0),
+            "albedo",
+            "must be at most 1 (energy conservation)",
+        );
+    }
+    Ok(Material::Diffuse { albedo })
+}
+
+fn build_surface(ctx: &Ctx, ss: &S<SurfaceDef>, out: &mut Vec<(Shape, Material)>) -> Result<(), SceneError> {
+    let s = ss.get_ref();
+    let kind = s.kind.get_ref().as_str();
+    let g = given!(s, center, radius, corner, edge1, edge2, point, normal, file, translate, scale);
+    let what = format!("a {kind} surface");
+    let m = material(ctx, s)?;
+    if matches!(m, Material::Diffuse { .. })
+        && let Some(t) = &s.two_sided
+    {
+        return ctx.err(t.span(), "two_sided", "applies only to emissive surfaces");
+    }
+    let shape = match kind {
+        "sphere" => {
+            only(ctx, "sphere", &g, &["center", "radius"])?;
+            Shape::Sphere {
+                center: finite3(ctx, ctx.req_s(&s.center, ss, "center", &what)?, "center")?,
+                radius: positive(ctx, ctx.req_s(&s.radius, ss, "radius", &what)?, "radius")?,
+            }
+        }
+        "quad" => {
+            only(ctx, "quad", &g, &["corner", "edge1", "edge2"])?;
+            let e1 = finite3(ctx, ctx.req_s(&s.edge1, ss, "edge1", &what)?, "edge1")?;
+            let e2 = finite3(ctx, ctx.req_s(&s.edge2, ss, "edge2", &what)?, "edge2")?;
+            if !(e1.cross(e2).length() > 0.0) {
+                return ctx.err(
+                    s.edge2.as_ref().map_or(ss.span(), |v| v.span()),
+                    "edge2",
+                    "quad has zero area (edges parallel or zero)",
+                );
+            }
+            Shape::Quad {
+                corner: finite3(ctx, ctx.req_s(&s.corner, ss, "corner", &what)?, "corner")?,
+                edge1: e1,
+                edge2: e2,
+            }
+        }
+        "disk" => {
+            only(ctx, "disk", &g, &["center", "normal", "radius"])?;
+            Shape::Disk {
+                center: finite3(ctx, ctx.req_s(&s.center, ss, "center", &what)?, "center")?,
+                normal: unit3(ctx, ctx.req_s(&s.normal, ss, "normal", &what)?, "normal")?,
+                radius: positive(ctx, ctx.req_s(&s.radius, ss, "radius", &what)?, "radius")?,
+            }
+        }
+        "plane" => {
+            only(ctx, "plane", &g, &["point", "normal"])?;
+            Shape::Plane {
+                point: finite3(ctx, ctx.req_s(&s.point, ss, "point", &what)?, "point")?,
+                normal: unit3(ctx, ctx.req_s(&s.normal, ss, "normal", &what)?, "normal")?,
+            }
+        }
+        "mesh" => {
+            only(ctx, "mesh", &g, &["file", "translate", "scale"])?;
+            let f = ctx.req_s(&s.file, ss, "file", &what)?;
+            let path = ctx.path(f, "file")?;
+            let translate = s.translate.as_ref().map_or(Ok(Vec3::ZERO), |v| finite3(ctx, v, "translate"))?;
+            let scale = s.scale.as_ref().map_or(Ok(1.0), |v| positive(ctx, v, "scale"))?;
+            let tris = load_obj(&path).or_else(|m| ctx.err(f.span(), "file", m))?;
+            for t in tris {
+                out.push((Shape::Triangle { v: t.map(|p| p * scale + translate) }, m));
+            }
+            return Ok(());
+        }
+        other => {
+            return ctx.err(
+                s.kind.span(),
+                "type",
+                format!("unknown surface type `{other}` (expected sphere, quad, disk, plane or mesh)"),
+            );
+        }
+    };
+    out.push((shape, m));
+    Ok(())
+}
+
+/// Triangles of every model in an OBJ file (faces triangulated).
+pub fn load_obj(path: &Path) -> Result<Vec<[Vec3; 3]>, String> {
+    let opts =
+        tobj::LoadOptions { triangulate: true, single_index: false, ignore_points: true, ignore_lines: true };
+    let (models, _) =
+        tobj::load_obj(path, &opts).map_err(|e| format!("{}: cannot read OBJ: {e}", path.display()))?;
+    let mut tris = Vec::new();
+    for m in &models {
+        let pos = &m.mesh.positions;
+        let idx = &m.mesh.indices;
+        if idx.len() % 3 != 0 {
+            return Err(format!(
+                "{}: model `{}` has a face index count not divisible by 3",
+                path.display(),
+                m.name
+            ));
+        }
+        for f in idx.chunks_exact(3) {
+            let mut v = [Vec3::ZERO; 3];
+            for (k, &i) in f.iter().enumerate() {
+                let i = i as usize * 3;
+                if i + 2 >= pos.len() {
+                    return Err(format!(
+                        "{}: model `{}` has a vertex index out of range",
+                        path.display(),
+                        m.name
+                    ));
+                }
+                v[k] = Vec3::new(pos[i], pos[i + 1], pos[i + 2]);
+            }
+            if v.iter().all(|p| p.is_finite()) && (v[1] - v[0]).cross(v[2] - v[0]).length_squared() > 0.0 {
+                tris.push(v);
+            }
+        }
+    }
+    if tris.is_empty() {
+        return Err(format!("{}: OBJ file has no triangles", path.display()));
+    }
+    Ok(tris)
+}
+
+fn build_volume(ctx: &Ctx, sv: &S<VolumeDef>) -> Result<Medium, SceneError> {
+    let v = sv.get_ref();
+    for (key, sp) in [
+        ("shader", v.shader.as_ref().map(|x| x.span())),
+        ("group", v.group.as_ref().map(|x| x.span())),
+        ("params", v.params.as_ref().map(|x| x.span())),
+        ("fields", v.fields.as_ref().map(|x| x.span())),
+    ] {
+        if let Some(sp) = sp {
+            return ctx.err(
+                sp,
+                key,
+                "shaded and voxel volumes are not supported yet (only homogeneous volumes)",
+            );
+        }
+    }
+    if let Some(k) = &v.kind
+        && k.get_ref() != "homogeneous"
+    {
+        return ctx.err(
+            k.span(),
+            "type",
+            format!("unknown volume type `{}` (expected homogeneous)", k.get_ref()),
+        );
+    }
+    let shape = v.shape.as_ref().map_or("box", |s| s.get_ref().as_str());
+    let what = format!("a {shape} volume");
+    let region = match shape {
+        "box" => {
+            only(ctx, "box volume", &given!(v, center, radius), &[])?;
+            let lo = finite3(ctx, ctx.req_s(&v.min, sv, "min", &what)?, "min")?;
+            let hi = finite3(ctx, ctx.req_s(&v.max, sv, "max", &what)?, "max")?;
+            if !(hi.cmpgt(lo).all()) {
+                return ctx.err(
+                    v.max.as_ref().map_or(sv.span(), |x| x.span()),
+                    "max",
+                    "must exceed min on every axis",
+                );
+            }
+            MediumRegion::Box(crate::geometry::Aabb::new(lo, hi))
+        }
+        "sphere" => {
+            only(ctx, "sphere volume", &given!(v, min, max), &[])?;
+            MediumRegion::Sphere {
+                center: finite3(ctx, ctx.req_s(&v.center, sv, "center", &what)?, "center")?,
+                radius: positive(ctx, ctx.req_s(&v.radius, sv, "radius", &what)?, "radius")?,
+            }
+        }
+        other => {
+            return ctx.err(
+                v.shape.as_ref().map_or(sv.span(), |x| x.span()),
+                "shape",
+                format!("unknown volume shape `{other}` (expected box or sphere)"),
+            );
+        }
+    };
+    let g = v.g.as_ref().map_or(0.0, |x| *x.get_ref());
+    if !(g > -1.0 && g < 1.0) {
+        return ctx.err(
+            v.g.as_ref().map_or(sv.span(), |x| x.span()),
+            "g",
+            format!("must be in (-1, 1), got {g}"),
+        );
+    }
+    Ok(Medium::Homogeneous(HomogeneousMedium {
+        region,
+        sigma_a: color(ctx, &v.sigma_a, "sigma_a", Rgb::ZERO)?,
+        sigma_s: color(ctx, &v.sigma_s, "sigma_s", Rgb::ZERO)?,
+        g,
+        emission: color(ctx, &v.emission, "emission", Rgb::ZERO)?,
+    }))
+}
