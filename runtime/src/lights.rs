@@ -26,8 +26,8 @@
 use glam::Vec3;
 
 use crate::math::{
-    PI, Rgb, coordinate_system, from_local, one_minus_cos, one_minus_cos_from_sin2, safe_sqrt,
-    sample_concentric_disk, sample_uniform_cone, smoothstep, uniform_cone_pdf,
+    PI, Rgb, coordinate_system, from_local, one_minus_cos, one_minus_cos_from_sin2, sample_concentric_disk,
+    sample_uniform_cone, smoothstep, uniform_cone_pdf,
 };
 use crate::sky::Sky;
 
@@ -45,11 +45,13 @@ pub enum Light {
         cos_inner: f32,
     },
     /// `to_light` is the unit vector towards the light; `cos_max = 1` for a
-    /// delta light; `radiance` is `E / (pi sin^2 alpha)` otherwise.
+    /// delta light; `radiance` is `E / (pi sin^2 alpha)` otherwise; `omc`
+    /// is `1 - cos_max` computed without cancellation (0 for a delta light).
     Distant {
         to_light: Vec3,
         irradiance: Rgb,
         cos_max: f32,
+        omc: f32,
         radiance: Rgb,
     },
     Quad {

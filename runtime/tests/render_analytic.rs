@@ -31,7 +31,13 @@ fn slab_transmittance_is_exponential() {
     let sigma_a = Rgb::new(0.2, 0.5, 1.0);
     let sigma_s = Rgb::new(0.3, 0.1, 0.0);
     let d = 1.7;
-    let sc = scene(settings(4, 4, Strategy::Mis), camera(Vec3::Z * 5.0, Vec3::ZERO, 30.0, 4, 4), vec![], vec![], vec![slab(sigma_a, sigma_s, d)]);
+    let sc = scene(
+        settings(4, 4, Strategy::Mis),
+        camera(Vec3::Z * 5.0, Vec3::ZERO, 30.0, 4, 4),
+        vec![],
+        vec![],
+        vec![slab(sigma_a, sigma_s, d)],
+    );
     let ray = Ray::new(Vec3::new(0.3, -0.2, 3.0), Vec3::new(0.0, 0.0, -1.0), 0.0);
     let mut s = Sampler::new(0, 0, 0, 0);
     let tr = transmittance(&sc, &ray, f32::INFINITY, &mut s, &mut Vec::new(), &mut Counters::default());
@@ -39,7 +45,14 @@ fn slab_transmittance_is_exponential() {
     assert!((tr - want).abs().max_element() < 1e-5, "{tr} vs {want}");
     // Oblique: path length d / cos.
     let dir = Vec3::new(0.6, 0.0, -0.8);
-    let tr = transmittance(&sc, &Ray::new(Vec3::new(0.0, 0.0, 1.0), dir, 0.0), f32::INFINITY, &mut s, &mut Vec::new(), &mut Counters::default());
+    let tr = transmittance(
+        &sc,
+        &Ray::new(Vec3::new(0.0, 0.0, 1.0), dir, 0.0),
+        f32::INFINITY,
+        &mut s,
+        &mut Vec::new(),
+        &mut Counters::default(),
+    );
     let want = (-(sigma_a + sigma_s) * d / 0.8).exp();
     assert!((tr - want).abs().max_element() < 1e-5, "{tr} vs {want}");
 }
@@ -169,7 +182,13 @@ fn emissive_absorbing_slab() {
         g: 0.0,
         emission: em,
     });
-    let sc = scene(settings(8, 8, Strategy::Mis), camera(Vec3::Z * 3.0, Vec3::ZERO, 2.0, 8, 8), vec![], vec![], vec![m]);
+    let sc = scene(
+        settings(8, 8, Strategy::Mis),
+        camera(Vec3::Z * 3.0, Vec3::ZERO, 2.0, 8, 8),
+        vec![],
+        vec![],
+        vec![m],
+    );
     let e = estimate(&sc, [4.0, 4.0], 4096, 8);
     assert_near("emissive slab", e, em / sigma_a * (Rgb::ONE - (-sigma_a * d).exp()), 0.03);
 }

@@ -61,10 +61,15 @@ pub fn estimate(scene: &Scene, raster: [f32; 2], n: u32, seed: u64) -> Estimate 
     }
     let nf = n as f64;
     let mean = sum.map(|s| s / nf);
-    let var: Vec<f64> = (0..3).map(|c| (sum2[c] / nf - mean[c] * mean[c]).max(0.0) * nf / (nf - 1.0)).collect();
+    let var: Vec<f64> =
+        (0..3).map(|c| (sum2[c] / nf - mean[c] * mean[c]).max(0.0) * nf / (nf - 1.0)).collect();
     Estimate {
         mean: Rgb::new(mean[0] as f32, mean[1] as f32, mean[2] as f32),
-        stderr: Rgb::new((var[0] / nf).sqrt() as f32, (var[1] / nf).sqrt() as f32, (var[2] / nf).sqrt() as f32),
+        stderr: Rgb::new(
+            (var[0] / nf).sqrt() as f32,
+            (var[1] / nf).sqrt() as f32,
+            (var[2] / nf).sqrt() as f32,
+        ),
     }
 }
 
@@ -76,7 +81,12 @@ pub fn assert_agree(what: &str, a: Estimate, b: Estimate) {
     for c in 0..3 {
         let se = (a.stderr[c].powi(2) + b.stderr[c].powi(2)).sqrt();
         let d = (a.mean[c] - b.mean[c]).abs();
-        assert!(d <= 4.5 * se + 1e-6, "{what}: channel {c}: {} vs {} (diff {d}, stderr {se})", a.mean[c], b.mean[c]);
+        assert!(
+            d <= 4.5 * se + 1e-6,
+            "{what}: channel {c}: {} vs {} (diff {d}, stderr {se})",
+            a.mean[c],
+            b.mean[c]
+        );
     }
     assert!(a.mean.max_element() > 0.0, "{what}: estimate is zero");
 }
@@ -86,7 +96,18 @@ pub fn assert_agree(what: &str, a: Estimate, b: Estimate) {
 pub fn assert_near(what: &str, e: Estimate, want: Rgb, rel: f32) {
     for c in 0..3 {
         let d = (e.mean[c] - want[c]).abs();
-        assert!(d <= 4.5 * e.stderr[c] + 1e-6 * want[c].abs().max(1.0), "{what}: channel {c}: {} vs {} (stderr {})", e.mean[c], want[c], e.stderr[c]);
-        assert!(d <= rel * want[c].abs() + 1e-7, "{what}: channel {c}: {} vs {} (rel tol {rel})", e.mean[c], want[c]);
+        assert!(
+            d <= 4.5 * e.stderr[c] + 1e-6 * want[c].abs().max(1.0),
+            "{what}: channel {c}: {} vs {} (stderr {})",
+            e.mean[c],
+            want[c],
+            e.stderr[c]
+        );
+        assert!(
+            d <= rel * want[c].abs() + 1e-7,
+            "{what}: channel {c}: {} vs {} (rel tol {rel})",
+            e.mean[c],
+            want[c]
+        );
     }
 }

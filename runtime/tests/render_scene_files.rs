@@ -1,0 +1,220 @@
+//! Scene files end to end: determinism across thread counts, AOVs summing
+//! to the beauty, overrides, and the error suite for bad input (messages
+//! checked in full, including file and line).
+
+use std::path::{Path, PathBuf};
+use std::sync::atomic::AtomicBool;
+
+use nimbus_runtime::output::{read_exr_channels, write_exr};
+use nimbus_runtime::render::{Progress, render};
+use nimbus_runtime::scene::{Overrides, load, parse};
+
+fn tmpdir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("nimbus_render_{name}_{}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn example() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/fog_box.toml")
+}
+
+fn small(threads: usize) -> Overrides {
+    Overrides { spp: Some(2), resolution: Some((24, 16)), threads: Some(threads), ..Default::default() }
+}
+
+/// The shipped example renders identically (byte for byte in the EXR) at 1
+/// and 2 threads.
+#[test]
+fn example_is_deterministic_across_threads() {
+    let dir = tmpdir("det");
+    let mut files = Vec::new();
+    for threads in [1, 2] {
+        let mut sc = load(&example(), &small(threads)).unwrap();
+        sc.settings.tile_size = 5; // ragged tiles on purpose
+        let (film, stats) = render(&sc, Progress::Quiet, &AtomicBool::new(false)).unwrap();
+        assert!(!stats.interrupted && stats.samples == 24 * 16 * 2);
+        let p = dir.join(format!("t{threads}.exr"));
+        write_exr(&p, &film, false).unwrap();
+        files.push(std::fs::read(&p).unwrap());
+    }
+    assert!(files[0] == files[1], "EXRs differ between 1 and 2 threads");
+}
+
+/// The AOVs partition the beauty; alpha is in [0, 1]; sample_count is spp.
+#[test]
+fn aovs_sum_to_beauty() {
+    let sc = load(&example(), &small(2)).unwrap();
+    let (film, _) = render(&sc, Progress::Quiet, &AtomicBool::new(false)).unwrap();
+    let dir = tmpdir("aov");
+    let p = dir.join("aov.exr");
+    write_exr(&p, &film, true).unwrap();
+    let (w, h, ch) = read_exr_channels(&p).unwrap();
+    assert_eq!((w, h), (24, 16));
+    let get = |n: &str| &ch.iter().find(|c| c.0 == n).unwrap_or_else(|| panic!("no channel {n}")).1;
+    for c in ["R", "G", "B"] {
+        let beauty = get(c);
+        let parts: Vec<&Vec<f32>> = ["surfaces", "volume_direct", "volume_indirect", "emission"]
+            .iter()
+            .map(|a| get(&format!("{a}.{c}")))
+            .collect();
+        for i in 0..w * h {
+            let s: f32 = parts.iter().map(|p| p[i]).sum();
+            // f16 channels: relative precision 2^-11 per term.
+            assert!(
+                (s - beauty[i]).abs() <= 4e-3 * beauty[i].abs().max(1e-3),
+                "pixel {i} {c}: {s} vs {}",
+                beauty[i]
+            );
+        }
+    }
+    assert!(get("A").iter().all(|a| (0.0..=1.0).contains(a)));
+    assert!(get("sample_count").iter().all(|&n| n == 2.0));
+    let r = get("R");
+    assert!(r.iter().sum::<f32>() > 0.0, "example renders black");
+}
+
+/// `--set` changes a nested key, including inside an array of tables.
+#[test]
+fn set_overrides_apply() {
+    let ov = Overrides {
+        set: vec!["render.spp=7".into(), "lights.2.intensity=[9, 8, 7]".into()],
+        ..Default::default()
+    };
+    let sc = load(&example(), &ov).unwrap();
+    assert_eq!(sc.settings.spp, 7);
+    match &sc.lights[2] {
+        nimbus_runtime::lights::Light::Point { intensity, .. } => {
+            assert_eq!(intensity.to_array(), [9.0, 8.0, 7.0])
+        }
+        other => panic!("expected the point light, got {other:?}"),
+    }
+    let err =
+        load(&example(), &Overrides { set: vec!["render.spp=-1".into()], ..Default::default() }).unwrap_err();
+    assert_eq!(
+        err.to_string().split(": ").skip(1).collect::<Vec<_>>().join(": "),
+        "key `spp`: must be between 1 and 65536, got -1"
+    );
+}
+
+const GOOD: &str = r#"[render]
+resolution = [8, 8]
+spp = 4
+
+[camera]
+position = [0, 1, 5]
+look_at = [0, 0, 0]
+"#;
+
+fn err_of(text: &str) -> String {
+    let path = Path::new("/scenes/bad.toml");
+    parse(path, text, &Overrides::default()).map(|_| ()).unwrap_err().to_string()
+}
+
+#[test]
+fn good_scene_parses() {
+    let sc = parse(Path::new("/scenes/good.toml"), GOOD, &Overrides::default()).unwrap();
+    assert_eq!((sc.settings.width, sc.settings.height, sc.settings.spp), (8, 8, 4));
+}
+
+#[test]
+fn error_unknown_key() {
+    let e = err_of(&GOOD.replace("spp = 4", "spp = 4\nsamples = 9"));
+    assert!(
+        e.starts_with("/scenes/bad.toml:4: key `samples`: unknown field `samples`, expected one of"),
+        "{e}"
+    );
+}
+
+#[test]
+fn error_wrong_type() {
+    let e = err_of(&GOOD.replace("spp = 4", "spp = \"four\""));
+    assert!(
+        e.starts_with("/scenes/bad.toml:3: key `spp`: invalid type: string \"four\", expected i64"),
+        "{e}"
+    );
+}
+
+#[test]
+fn error_negative_spp() {
+    assert_eq!(
+        err_of(&GOOD.replace("spp = 4", "spp = -4")),
+        "/scenes/bad.toml:3: key `spp`: must be between 1 and 65536, got -4"
+    );
+}
+
+#[test]
+fn error_zero_size_image() {
+    assert_eq!(
+        err_of(&GOOD.replace("[8, 8]", "[0, 8]")),
+        "/scenes/bad.toml:2: key `resolution`: image size must be between 1x1 and 65536x65536, got 0x8"
+    );
+}
+
+#[test]
+fn error_degenerate_camera() {
+    assert_eq!(
+        err_of(&GOOD.replace("look_at = [0, 0, 0]", "look_at = [0, 1, 5]")),
+        "/scenes/bad.toml:7: key `look_at`: degenerate camera: look_at equals position"
+    );
+    assert_eq!(
+        err_of(&format!("{GOOD}up = [0, 0, -2]\n").replace("position = [0, 1, 5]", "position = [0, 0, 5]")),
+        "/scenes/bad.toml:8: key `up`: degenerate camera: up is zero or parallel to the view direction"
+    );
+}
+
+#[test]
+fn error_missing_file() {
+    let dir = tmpdir("missing");
+    let path = dir.join("scene.toml");
+    std::fs::write(&path, format!("{GOOD}\n[[surfaces]]\ntype = \"mesh\"\nfile = \"nope.obj\"\n")).unwrap();
+    let e = load(&path, &Overrides::default()).unwrap_err().to_string();
+    assert_eq!(
+        e,
+        format!("{}:11: key `file`: file not found: {}", path.display(), dir.join("nope.obj").display())
+    );
+    let e = load(&dir.join("absent.toml"), &Overrides::default()).unwrap_err().to_string();
+    assert!(e.starts_with(&format!("{}: cannot read scene file:", dir.join("absent.toml").display())), "{e}");
+}
+
+#[test]
+fn error_key_not_for_this_type() {
+    let e = err_of(&format!("{GOOD}\n[[lights]]\ntype = \"point\"\nposition = [0, 1, 0]\nradius = 2\n"));
+    assert_eq!(
+        e,
+        "/scenes/bad.toml:12: key `radius`: does not apply to a point light (allowed: position, intensity)"
+    );
+}
+
+#[test]
+fn error_reserved_volume_keys_not_supported_yet() {
+    let e =
+        err_of(&format!("{GOOD}\n[[volumes]]\nshader = \"smoke.osl\"\nmin = [0, 0, 0]\nmax = [1, 1, 1]\n"));
+    assert_eq!(
+        e,
+        "/scenes/bad.toml:10: key `shader`: shaded and voxel volumes are not supported yet (only homogeneous volumes)"
+    );
+}
+
+#[test]
+fn error_missing_camera_and_bad_toml() {
+    assert_eq!(err_of("[render]\nspp = 4\n"), "/scenes/bad.toml: key `camera`: missing [camera] table");
+    let e = err_of("[render\nspp = 4\n");
+    assert!(e.starts_with("/scenes/bad.toml:1: "), "{e}");
+}
+
+/// OBJ meshes load (relative to the scene file) and render as surfaces.
+#[test]
+fn obj_mesh_loads() {
+    let dir = tmpdir("obj");
+    std::fs::write(dir.join("quad.obj"), "v -1 0 -1\nv 1 0 -1\nv 1 0 1\nv -1 0 1\nf 1 2 3 4\n").unwrap();
+    let path = dir.join("scene.toml");
+    std::fs::write(&path, format!("{GOOD}\n[[surfaces]]\ntype = \"mesh\"\nfile = \"quad.obj\"\nscale = 2\n"))
+        .unwrap();
+    let sc = load(&path, &Overrides::default()).unwrap();
+    assert_eq!(sc.shapes.len(), 2);
+    std::fs::write(dir.join("bad.obj"), "v 0 0 0\nf 1 2 3\n").unwrap();
+    std::fs::write(&path, format!("{GOOD}\n[[surfaces]]\ntype = \"mesh\"\nfile = \"bad.obj\"\n")).unwrap();
+    let e = load(&path, &Overrides::default()).unwrap_err().to_string();
+    assert!(e.starts_with(&format!("{}:11: key `file`: ", path.display())), "{e}");
+}
