@@ -158,14 +158,18 @@ impl Bvh {
         best
     }
 
-    /// Whether anything is hit in `(tmin, tmax)`.
-    pub fn occluded(&self, shapes: &[Shape], ray: &Ray, tmin: f32, tmax: f32) -> bool {
-        if self.unbounded.iter().any(|&i| shapes[i as usize].intersect(ray, tmin, tmax).is_some()) {
+    /// Whether anything but primitive `skip` is hit in `(tmin, tmax)`.
+    pub fn occluded(&self, shapes: &[Shape], ray: &Ray, tmin: f32, tmax: f32, skip: Option<u32>) -> bool {
+        if self
+            .unbounded
+            .iter()
+            .any(|&i| Some(i) != skip && shapes[i as usize].intersect(ray, tmin, tmax).is_some())
+        {
             return true;
         }
         let mut hit = false;
         self.traverse(ray, tmin, tmax, |i, tmax| {
-            hit = shapes[i as usize].intersect(ray, tmin, *tmax).is_some();
+            hit = Some(i) != skip && shapes[i as usize].intersect(ray, tmin, *tmax).is_some();
             hit
         });
         hit
@@ -249,7 +253,15 @@ mod tests {
             }
             let got = bvh.intersect(&shapes, &ray, 0.0, f32::INFINITY).map(|h| (h.0, h.2));
             assert_eq!(got, want);
-            assert_eq!(bvh.occluded(&shapes, &ray, 0.0, f32::INFINITY), want.is_some());
+            assert_eq!(bvh.occluded(&shapes, &ray, 0.0, f32::INFINITY, None), want.is_some());
+            if let Some(w) = want {
+                // Skipping the nearest primitive still finds any other.
+                let other = shapes
+                    .iter()
+                    .enumerate()
+                    .any(|(i, s)| i as u32 != w.1 && s.intersect(&ray, 0.0, f32::INFINITY).is_some());
+                assert_eq!(bvh.occluded(&shapes, &ray, 0.0, f32::INFINITY, Some(w.1)), other);
+            }
         }
     }
 }

@@ -224,11 +224,11 @@ pub fn trace_path(
             }
             acc.vertex += 1;
             // Next-event estimation with the phase function.
-            if let Some((ls, sel_pdf)) = pick_light(scene, p, sampler).filter(|_| nee) {
+            if let Some((ls, sel_pdf, li)) = pick_light(scene, p, sampler).filter(|_| nee) {
                 let (f, pdf_phase) = c.phase_eval(ray.d, ls.wi);
                 if f.max_element() > 0.0 && ls.li.max_element() > 0.0 {
                     let shadow = Ray::new(p, ls.wi, ray.time);
-                    let tr = shadow_transmittance(scene, &shadow, ls.dist, sampler, scratch, ctr);
+                    let tr = shadow_transmittance(scene, &shadow, ls.dist, li, sampler, scratch, ctr);
                     if tr.max_element() > 0.0 {
                         let light_pdf = ls.pdf * sel_pdf;
                         let w = nee_weight(s.strategy, ls.is_delta, light_pdf, pdf_phase);
@@ -254,7 +254,8 @@ pub fn trace_path(
                     if le.max_element() > 0.0 {
                         let w = match prev {
                             None => 1.0,
-                            Some(pv) => power_heuristic(
+                            Some(pv) => hit_weight(
+                                s.strategy,
                                 pv.pdf,
                                 light.pdf_li(pv.p, ray.d, Vec3::ZERO, Vec3::ZERO) * scene.light_select_pdf(),
                             ),
@@ -297,11 +298,11 @@ pub fn trace_path(
                     }
                     acc.vertex += 1;
                     let n = if h.n.dot(wo) >= 0.0 { h.n } else { -h.n };
-                    if let Some((ls, sel_pdf)) = pick_light(scene, h.p, sampler).filter(|_| nee) {
+                    if let Some((ls, sel_pdf, li)) = pick_light(scene, h.p, sampler).filter(|_| nee) {
                         let cos = n.dot(ls.wi);
                         if cos > 0.0 && ls.li.max_element() > 0.0 {
                             let shadow = Ray::new(offset_origin(h.p, n, ls.wi), ls.wi, ray.time);
-                            let tr = shadow_transmittance(scene, &shadow, ls.dist, sampler, scratch, ctr);
+                            let tr = shadow_transmittance(scene, &shadow, ls.dist, li, sampler, scratch, ctr);
                             if tr.max_element() > 0.0 {
                                 let light_pdf = ls.pdf * sel_pdf;
                                 let pdf_bsdf = cos * INV_PI;
@@ -369,8 +370,13 @@ fn hit_weight(strategy: Strategy, pb: f32, pl: f32) -> f32 {
     }
 }
 
-/// Chooses a light uniformly and samples it: `(sample, selection pdf)`.
-fn pick_light(scene: &Scene, p: Vec3, sampler: &mut Sampler) -> Option<(crate::lights::LightSample, f32)> {
+/// Chooses a light uniformly and samples it: `(sample, selection pdf,
+/// light index)`.
+fn pick_light(
+    scene: &Scene,
+    p: Vec3,
+    sampler: &mut Sampler,
+) -> Option<(crate::lights::LightSample, f32, u32)> {
     let n = scene.lights.len();
     let u = sampler.get1();
     if n == 0 {
@@ -378,23 +384,26 @@ fn pick_light(scene: &Scene, p: Vec3, sampler: &mut Sampler) -> Option<(crate::l
     }
     let i = ((u * n as f32) as usize).min(n - 1);
     let ls = scene.lights[i].sample_li(p, sampler.get2())?;
-    Some((ls, 1.0 / n as f32))
+    Some((ls, 1.0 / n as f32, i as u32))
 }
 
 /// Visibility times media transmittance from `ray.o` to distance `dist`
-/// (infinite for distant lights and the sky). The light's own surface is not
-/// an occluder: the shadow ray stops just short of the sampled point.
+/// (infinite for distant lights and the sky). The light's own surface never
+/// occludes (area lights are convex: the sampled point is the first point
+/// of the light along the ray); relying on a distance epsilon instead fails
+/// for grazing samples, whose sampled distance carries f32 error.
 fn shadow_transmittance(
     scene: &Scene,
     ray: &Ray,
     dist: f32,
+    light: u32,
     sampler: &mut Sampler,
     scratch: &mut Scratch,
     ctr: &mut Counters,
 ) -> Rgb {
     ctr.shadow_rays += 1;
     let tmax = if dist.is_finite() { dist * (1.0 - 1e-4) } else { f32::INFINITY };
-    if scene.occluded(ray, 0.0, tmax) {
+    if scene.occluded(ray, 0.0, tmax, scene.light_prims[light as usize]) {
         return Rgb::ZERO;
     }
     transmittance(scene, ray, tmax, sampler, &mut scratch.shadow_segs, ctr)

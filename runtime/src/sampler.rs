@@ -1,27 +1,35 @@
-//! Deterministic low-discrepancy sampling: Owen-scrambled Sobol
-//! (Burley 2020, the `sobol_burley` crate).
+//! Deterministic low-discrepancy sampling: padded Owen-scrambled Sobol
+//! (Burley 2020, the `sobol_burley` crate; pbrt-v4's `PaddedSobolSampler`).
 //!
-//! A pixel's sample `i` is a point of one Owen-scrambled Sobol sequence whose
-//! scrambling seed is a hash of (scene seed, pixel x, pixel y): values depend
-//! only on (seed, pixel, sample index, dimension), never on the thread or
-//! tile that computes them, so an image is bit-identical at any thread count.
+//! Dimensions are consumed in pairs. Pair `k` of a pixel's sample `i` is
+//! point `i` of the first two Sobol dimensions, with the sample index
+//! shuffled and the values Owen-scrambled by a hash of (scene seed, pixel,
+//! k). Each pair is therefore a (0,2)-sequence (every power-of-two prefix
+//! is stratified in 2D) and different pairs are statistically independent.
+//! This "padding" avoids the correlations between higher Sobol dimensions
+//! of one scrambled sequence (dimensions 0 and 4 of a single
+//! `sobol_burley` sequence track each other closely, which biased
+//! light sampling in an early version).
 //!
-//! Dimension allocation (each `get` consumes the next dimension):
+//! Values depend only on (seed, pixel, sample index, dimension), never on
+//! the thread or tile that computes them, so an image is bit-identical at
+//! any thread count.
+//!
+//! Dimension allocation (each `get1` consumes one dimension; `get2` first
+//! aligns to an even dimension so its two values form one stratified pair):
 //!
 //! | dims | use |
 //! |---|---|
 //! | 0, 1 | position inside the pixel (box filter) |
 //! | 2, 3 | lens position (thin lens) |
 //! | 4 | time in the shutter interval |
-//! | 5 + 12 k .. 5 + 12 (k+1) | path vertex k: free-flight and event choice (4), light selection + light sample (3), phase/BSDF sample (2), Russian roulette (1), spare (2) |
+//! | 6 + 12 k .. 6 + 12 (k+1) | path vertex k: free flight and event choice, light selection, light sample (pair), phase/BSDF sample (pair), Russian roulette |
 //!
 //! The integrator calls [`Sampler::start_vertex`] at every path vertex so a
 //! vertex's dimensions do not shift with how many numbers the previous vertex
-//! consumed (e.g. the number of tentative collisions). Inside a vertex, free
-//! flight may consume an unbounded count of numbers; past the vertex's
-//! budget, and past the 256 tabulated Sobol dimensions, values come from a
-//! counter-based hash (still a pure function of the same inputs), which is
-//! the standard "padding" with independent random numbers.
+//! consumed (e.g. the number of tentative collisions). Past a vertex's
+//! budget, and from [`AUX_BASE`] on, values come from a counter-based hash
+//! (still a pure function of the same inputs).
 //!
 //! Sobol supports 2^16 samples per pixel; scenes are validated against
 //! [`MAX_SPP`].
@@ -31,10 +39,9 @@ use crate::math::mix64;
 /// Largest samples-per-pixel count the sequence supports.
 pub const MAX_SPP: u32 = 1 << 16;
 /// First dimension of path vertex 0.
-pub const VERTEX_BASE: u32 = 5;
+pub const VERTEX_BASE: u32 = 6;
 /// Dimensions reserved per path vertex.
 pub const VERTEX_DIMS: u32 = 12;
-const SOBOL_DIMS: u32 = 256;
 /// Dimensions from here on are hashed (auxiliary estimates such as the
 /// camera ray's transmittance for alpha).
 pub const AUX_BASE: u32 = 1 << 30;
@@ -71,8 +78,9 @@ impl Sampler {
         let d = self.dim;
         self.dim = self.dim.wrapping_add(1);
         let in_budget = d < VERTEX_BASE || d < self.vertex_end;
-        if in_budget && d < SOBOL_DIMS && self.index < MAX_SPP {
-            sobol_burley::sample(self.index, d, self.seed)
+        if in_budget && self.index < MAX_SPP {
+            let pair_seed = mix64(self.hash_seed ^ (d as u64 >> 1).wrapping_mul(0x9e3779b97f4a7c15)) as u32;
+            sobol_burley::sample(self.index, d & 1, pair_seed ^ self.seed)
         } else {
             let h = mix64(self.hash_seed ^ mix64((self.index as u64) << 32 | d as u64));
             // 24 high bits -> exactly representable float in [0, 1).
@@ -80,7 +88,10 @@ impl Sampler {
         }
     }
 
+    /// Two values forming one stratified pair (aligns to an even
+    /// dimension first).
     pub fn get2(&mut self) -> [f32; 2] {
+        self.dim = self.dim.wrapping_add(self.dim & 1);
         [self.get1(), self.get1()]
     }
 }
@@ -112,6 +123,35 @@ mod tests {
             cells[(u * 16.0) as usize * 16 + (v * 16.0) as usize] += 1;
         }
         assert!(cells.iter().all(|&c| c == 1));
+    }
+
+    /// No two of the first 40 dimensions are correlated: |Pearson r| < 0.15
+    /// over 1024 samples (for independent uniforms the standard deviation
+    /// of r is 1/32; the largest of 780 pairs is typically ~3.4 sigma, so
+    /// 0.15 = 4.8 sigma flags real correlation only).
+    #[test]
+    fn dimensions_are_uncorrelated() {
+        let n = 1024;
+        let d = 40;
+        let mut v = vec![vec![0.0f64; n]; d];
+        for i in 0..n {
+            let mut s = Sampler::new(3, 7, 9, i as u32);
+            s.start_vertex(0);
+            s.set_dimension(0);
+            for row in v.iter_mut() {
+                row[i] = s.get1() as f64;
+            }
+        }
+        for a in 0..d {
+            for b in a + 1..d {
+                let (ma, mb) = (v[a].iter().sum::<f64>() / n as f64, v[b].iter().sum::<f64>() / n as f64);
+                let cov: f64 = (0..n).map(|i| (v[a][i] - ma) * (v[b][i] - mb)).sum();
+                let va: f64 = v[a].iter().map(|x| (x - ma).powi(2)).sum();
+                let vb: f64 = v[b].iter().map(|x| (x - mb).powi(2)).sum();
+                let r = cov / (va * vb).sqrt();
+                assert!(r.abs() < 0.15, "dims {a} and {b}: r = {r}");
+            }
+        }
     }
 
     #[test]

@@ -195,6 +195,8 @@ pub struct Scene {
     pub lights: Vec<Light>,
     /// Indices of lights visible to escaping rays.
     pub infinite_lights: Vec<u32>,
+    /// Per light, the primitive that is its surface (area lights).
+    pub light_prims: Vec<Option<u32>>,
     pub media: Vec<Medium>,
 }
 
@@ -216,6 +218,7 @@ impl Scene {
             prims.push(PrimInfo { material: m, light: None });
         }
         let mut infinite_lights = Vec::new();
+        let mut light_prims = Vec::new();
         for (i, l) in lights.iter().enumerate() {
             let shape = match *l {
                 Light::Quad { corner, edge1, edge2, .. } => Some(Shape::Quad { corner, edge1, edge2 }),
@@ -223,6 +226,7 @@ impl Scene {
                 Light::Sphere { center, radius, .. } => Some(Shape::Sphere { center, radius }),
                 _ => None,
             };
+            light_prims.push(shape.as_ref().map(|_| shapes.len() as u32));
             if let Some(s) = shape {
                 shapes.push(s);
                 prims.push(PrimInfo {
@@ -235,15 +239,17 @@ impl Scene {
             }
         }
         let bvh = Bvh::build(&shapes);
-        Scene { settings, camera, shapes, prims, bvh, lights, infinite_lights, media }
+        Scene { settings, camera, shapes, prims, bvh, lights, infinite_lights, light_prims, media }
     }
 
     pub fn intersect(&self, ray: &Ray, tmin: f32, tmax: f32) -> Option<Hit> {
         self.bvh.intersect(&self.shapes, ray, tmin, tmax).map(|(t, n, prim)| Hit { t, p: ray.at(t), n, prim })
     }
 
-    pub fn occluded(&self, ray: &Ray, tmin: f32, tmax: f32) -> bool {
-        self.bvh.occluded(&self.shapes, ray, tmin, tmax)
+    /// Whether a surface other than primitive `skip` blocks `ray` in
+    /// `(tmin, tmax)`.
+    pub fn occluded(&self, ray: &Ray, tmin: f32, tmax: f32, skip: Option<u32>) -> bool {
+        self.bvh.occluded(&self.shapes, ray, tmin, tmax, skip)
     }
 }
 

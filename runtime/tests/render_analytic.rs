@@ -144,8 +144,8 @@ fn furnace_diffuse_sphere() {
 /// Furnace: a sphere of albedo-1 homogeneous medium (optical radius 3,
 /// anisotropic g = 0.5) under a uniform sky returns the sky radiance: every
 /// path ends at the sky with throughput exactly 1 (grey medium, no
-/// absorption, weights 1), including dozens of scattering events. 4096
-/// paths through the middle, 1%.
+/// absorption, weights 1), including dozens of scattering events. 32768
+/// paths through the middle (standard error about 0.3%), 1%.
 #[test]
 fn furnace_scattering_medium() {
     let l = Rgb::splat(0.7);
@@ -164,7 +164,7 @@ fn furnace_scattering_medium() {
             emission: Rgb::ZERO,
         })],
     );
-    let e = estimate(&sc, [4.0, 4.0], 4096, 5);
+    let e = estimate(&sc, [4.0, 4.0], 32768, 5);
     assert_near("medium furnace", e, l, 0.01);
 }
 

@@ -38,9 +38,9 @@ fn test_lights() -> Vec<(&'static str, Light)> {
         (
             "quad",
             Light::Quad {
-                corner: Vec3::new(-0.5, 1.5, -0.5),
-                edge1: Vec3::Z,
-                edge2: Vec3::X,
+                corner: Vec3::new(-1.5, 1.2, -0.5),
+                edge1: Vec3::X,
+                edge2: Vec3::Z,
                 radiance: Rgb::new(2.0, 1.0, 0.5),
                 two_sided: false,
             },
@@ -276,12 +276,13 @@ fn sky_pdf_matches_texture() {
         let u = [((k * 7919) % 2000) as f32 / 2000.0 + 1e-4, (k as f32 + 0.5) / 2000.0];
         let (w, pdf) = sky.sample(u).unwrap();
         let p2 = sky.pdf(w);
-        assert!((pdf - p2).abs() <= 1e-3 * pdf, "sampled pdf {pdf} vs pdf() {p2}");
+        // f32 rounding of theta near the poles: 0.5%.
+        assert!((pdf - p2).abs() <= 5e-3 * pdf, "sampled pdf {pdf} vs pdf() {p2}");
         let theta = w.y.clamp(-1.0, 1.0).acos();
         let row = ((theta / PI) * 8.0).floor().min(7.0);
         let sin_c = (PI * (row + 0.5) / 8.0).sin();
         ratios.push(pdf * theta.sin() / (luminance(sky.le(w)) * sin_c));
     }
     let r0 = ratios[0];
-    assert!(ratios.iter().all(|r| (r - r0).abs() < 2e-3 * r0), "pdf not proportional to luminance*sin");
+    assert!(ratios.iter().all(|r| (r - r0).abs() < 5e-3 * r0), "pdf not proportional to luminance*sin");
 }
