@@ -218,3 +218,59 @@ fn obj_mesh_loads() {
     let e = load(&path, &Overrides::default()).unwrap_err().to_string();
     assert!(e.starts_with(&format!("{}:11: key `file`: ", path.display())), "{e}");
 }
+
+/// A textured sky loads from an EXR next to the scene (rotation, scale),
+/// and its radiance is what the camera sees in the texel's direction.
+#[test]
+fn sky_texture_loads_from_exr() {
+    use exr::prelude::*;
+    let dir = tmpdir("sky");
+    // 8x4 lat-long: every texel (r, g, b) = (col, row, 1).
+    write_rgb_file(dir.join("sky.exr"), 8, 4, |x, y| (x as f32, y as f32, 1.0f32)).unwrap();
+    let path = dir.join("scene.toml");
+    std::fs::write(&path, format!("{GOOD}\n[[lights]]\ntype = \"sky\"\ntexture = \"sky.exr\"\nscale = 2\n"))
+        .unwrap();
+    let sc = load(&path, &Overrides::default()).unwrap();
+    let nimbus_runtime::lights::Light::Sky(sky) = &sc.lights[0] else { panic!("expected a sky") };
+    // Straight up is row 0; towards -Z (phi = 0) is column 0, towards +X
+    // (phi = pi/2) column 2.
+    let up_ish = glam::Vec3::new(0.0, 0.95, -0.3122499).normalize();
+    assert_eq!(sky.le(up_ish).to_array(), [0.0, 0.0, 2.0]);
+    let px = glam::Vec3::new(1.0, -0.1, 0.0).normalize();
+    assert_eq!(sky.le(px).to_array(), [4.0, 4.0, 2.0]);
+    // A missing texture is an error naming the line.
+    std::fs::write(&path, format!("{GOOD}\n[[lights]]\ntype = \"sky\"\ntexture = \"nope.exr\"\n")).unwrap();
+    let e = load(&path, &Overrides::default()).unwrap_err().to_string();
+    assert!(e.starts_with(&format!("{}:11: key `texture`: file not found", path.display())), "{e}");
+    // A corrupt one too.
+    std::fs::write(dir.join("bad.exr"), b"not an exr").unwrap();
+    std::fs::write(&path, format!("{GOOD}\n[[lights]]\ntype = \"sky\"\ntexture = \"bad.exr\"\n")).unwrap();
+    let e = load(&path, &Overrides::default()).unwrap_err().to_string();
+    assert!(
+        e.starts_with(&format!("{}:11: key `texture`: ", path.display()))
+            && e.contains("cannot read sky texture"),
+        "{e}"
+    );
+}
+
+/// A cancelled render returns at once with nothing done, and says so.
+#[test]
+fn cancelled_render_reports_interrupted() {
+    let sc = load(&example(), &small(1)).unwrap();
+    let (film, stats) = render(&sc, Progress::Quiet, &AtomicBool::new(true)).unwrap();
+    assert!(stats.interrupted && stats.tiles_done == 0 && stats.samples == 0);
+    assert!(film.channels().iter().find(|c| c.0 == "sample_count").unwrap().1.iter().all(|&n| n == 0.0));
+}
+
+/// Writing to a directory that does not exist fails cleanly and leaves no
+/// temporary file behind.
+#[test]
+fn failed_write_leaves_nothing() {
+    let film = nimbus_runtime::film::Film::new(2, 2);
+    let dir = tmpdir("nowrite");
+    let target = dir.join("missing_dir").join("x.exr");
+    let e = write_exr(&target, &film, false).unwrap_err();
+    assert!(e.contains("x.exr"), "{e}");
+    assert!(!target.exists());
+    assert!(std::fs::read_dir(&dir).unwrap().next().is_none(), "leftover files in {}", dir.display());
+}
