@@ -1,0 +1,163 @@
+//! Deterministic low-discrepancy sampling: padded Owen-scrambled Sobol
+//! (Burley 2020, the `sobol_burley` crate; pbrt-v4's `PaddedSobolSampler`).
+//!
+//! Dimensions are consumed in pairs. Pair `k` of a pixel's sample `i` is
+//! point `i` of the first two Sobol dimensions, with the sample index
+//! shuffled and the values Owen-scrambled by a hash of (scene seed, pixel,
+//! k). Each pair is therefore a (0,2)-sequence (every power-of-two prefix
+//! is stratified in 2D) and different pairs are statistically independent.
+//! This "padding" avoids the correlations between higher Sobol dimensions
+//! of one scrambled sequence (dimensions 0 and 4 of a single
+//! `sobol_burley` sequence track each other closely, which biased
+//! light sampling in an early version).
+//!
+//! Values depend only on (seed, pixel, sample index, dimension), never on
+//! the thread or tile that computes them, so an image is bit-identical at
+//! any thread count.
+//!
+//! Dimension allocation (each `get1` consumes one dimension; `get2` first
+//! aligns to an even dimension so its two values form one stratified pair):
+//!
+//! | dims | use |
+//! |---|---|
+//! | 0, 1 | position inside the pixel (box filter) |
+//! | 2, 3 | lens position (thin lens) |
+//! | 4 | time in the shutter interval |
+//! | 6 + 12 k .. 6 + 12 (k+1) | path vertex k: free flight and event choice, light selection, light sample (pair), phase/BSDF sample (pair), Russian roulette |
+//!
+//! The integrator calls [`Sampler::start_vertex`] at every path vertex so a
+//! vertex's dimensions do not shift with how many numbers the previous vertex
+//! consumed (e.g. the number of tentative collisions). Past a vertex's
+//! budget, and from [`AUX_BASE`] on, values come from a counter-based hash
+//! (still a pure function of the same inputs).
+//!
+//! Sobol supports 2^16 samples per pixel; scenes are validated against
+//! [`MAX_SPP`].
+
+use crate::math::mix64;
+
+/// Largest samples-per-pixel count the sequence supports.
+pub const MAX_SPP: u32 = 1 << 16;
+/// First dimension of path vertex 0.
+pub const VERTEX_BASE: u32 = 6;
+/// Dimensions reserved per path vertex.
+pub const VERTEX_DIMS: u32 = 12;
+/// Dimensions from here on are hashed (auxiliary estimates such as the
+/// camera ray's transmittance for alpha).
+pub const AUX_BASE: u32 = 1 << 30;
+
+#[derive(Clone, Debug)]
+pub struct Sampler {
+    seed: u32,
+    hash_seed: u64,
+    index: u32,
+    dim: u32,
+    vertex_end: u32,
+}
+
+impl Sampler {
+    /// The sampler for sample `index` of pixel (`x`, `y`) under scene `seed`.
+    pub fn new(seed: u64, x: u32, y: u32, index: u32) -> Sampler {
+        let h = mix64(seed ^ mix64(((x as u64) << 32 | y as u64) ^ 0x5bd1e995));
+        Sampler { seed: h as u32, hash_seed: mix64(h), index, dim: 0, vertex_end: VERTEX_BASE }
+    }
+
+    /// Jump to the dimensions of path vertex `k`.
+    pub fn start_vertex(&mut self, k: u32) {
+        self.dim = VERTEX_BASE.saturating_add(k.saturating_mul(VERTEX_DIMS));
+        self.vertex_end = self.dim.saturating_add(VERTEX_DIMS);
+    }
+
+    /// Set the next dimension explicitly (camera dims 0..5).
+    pub fn set_dimension(&mut self, d: u32) {
+        self.dim = d;
+    }
+
+    /// Next value in [0, 1).
+    pub fn get1(&mut self) -> f32 {
+        let d = self.dim;
+        self.dim = self.dim.wrapping_add(1);
+        let in_budget = d < VERTEX_BASE || d < self.vertex_end;
+        if in_budget && self.index < MAX_SPP {
+            let pair_seed = mix64(self.hash_seed ^ (d as u64 >> 1).wrapping_mul(0x9e3779b97f4a7c15)) as u32;
+            sobol_burley::sample(self.index, d & 1, pair_seed ^ self.seed)
+        } else {
+            let h = mix64(self.hash_seed ^ mix64((self.index as u64) << 32 | d as u64));
+            // 24 high bits -> exactly representable float in [0, 1).
+            (h >> 40) as f32 * (1.0 / (1u64 << 24) as f32)
+        }
+    }
+
+    /// Two values forming one stratified pair (aligns to an even
+    /// dimension first).
+    pub fn get2(&mut self) -> [f32; 2] {
+        self.dim = self.dim.wrapping_add(self.dim & 1);
+        [self.get1(), self.get1()]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn deterministic_and_in_range() {
+        let mut a = Sampler::new(7, 3, 4, 11);
+        let mut b = Sampler::new(7, 3, 4, 11);
+        for _ in 0..600 {
+            let (x, y) = (a.get1(), b.get1());
+            assert_eq!(x.to_bits(), y.to_bits());
+            assert!((0.0..1.0).contains(&x));
+        }
+    }
+
+    /// The first two dimensions over 256 samples are stratified: each of the
+    /// 16x16 cells holds exactly one point (a (0,2)-sequence property that
+    /// Owen scrambling preserves). Plain random points would fail this.
+    #[test]
+    fn pixel_dims_are_stratified() {
+        let mut cells = [0u32; 256];
+        for i in 0..256 {
+            let mut s = Sampler::new(1, 10, 20, i);
+            let [u, v] = s.get2();
+            cells[(u * 16.0) as usize * 16 + (v * 16.0) as usize] += 1;
+        }
+        assert!(cells.iter().all(|&c| c == 1));
+    }
+
+    /// No two of the first 40 dimensions are correlated: |Pearson r| < 0.15
+    /// over 1024 samples (for independent uniforms the standard deviation
+    /// of r is 1/32; the largest of 780 pairs is typically ~3.4 sigma, so
+    /// 0.15 = 4.8 sigma flags real correlation only).
+    #[test]
+    fn dimensions_are_uncorrelated() {
+        let n = 1024;
+        let d = 40;
+        let mut v = vec![vec![0.0f64; n]; d];
+        for i in 0..n {
+            let mut s = Sampler::new(3, 7, 9, i as u32);
+            s.start_vertex(0);
+            s.set_dimension(0);
+            for row in v.iter_mut() {
+                row[i] = s.get1() as f64;
+            }
+        }
+        for a in 0..d {
+            for b in a + 1..d {
+                let (ma, mb) = (v[a].iter().sum::<f64>() / n as f64, v[b].iter().sum::<f64>() / n as f64);
+                let cov: f64 = (0..n).map(|i| (v[a][i] - ma) * (v[b][i] - mb)).sum();
+                let va: f64 = v[a].iter().map(|x| (x - ma).powi(2)).sum();
+                let vb: f64 = v[b].iter().map(|x| (x - mb).powi(2)).sum();
+                let r = cov / (va * vb).sqrt();
+                assert!(r.abs() < 0.15, "dims {a} and {b}: r = {r}");
+            }
+        }
+    }
+
+    #[test]
+    fn pixels_get_different_sequences() {
+        let mut a = Sampler::new(1, 0, 0, 0);
+        let mut b = Sampler::new(1, 1, 0, 0);
+        assert_ne!(a.get1(), b.get1());
+    }
+}
