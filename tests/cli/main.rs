@@ -1,0 +1,171 @@
+//! End-to-end tests of the `nimbus` binary: the commands a TD runs, their
+//! exit codes, and what they print. (This target belongs to the root
+//! `nimbus` package so that Cargo builds the binary and names it in
+//! `CARGO_BIN_EXE_nimbus`.)
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn nimbus(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_nimbus")).args(args).output().expect("run nimbus")
+}
+
+fn repo() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// `shared/reference`, found by walking up from the repository (it sits
+/// beside the checkout, on developer machines and in CI alike).
+fn reference() -> PathBuf {
+    let mut dir = repo();
+    loop {
+        let cand = dir.join("shared/reference");
+        if cand.is_dir() {
+            return cand;
+        }
+        let cand = dir.join("../shared/reference");
+        if cand.is_dir() {
+            return cand;
+        }
+        assert!(dir.pop(), "shared/reference not found above {}", repo().display());
+    }
+}
+
+fn temp_dir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("nimbus-cli-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn text(b: &[u8]) -> String {
+    String::from_utf8_lossy(b).into_owned()
+}
+
+#[test]
+fn check_accepts_the_whole_shader_library() {
+    let lib = repo().join("shaders/lib");
+    let mut files: Vec<String> = std::fs::read_dir(&lib)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "osl"))
+        .map(|p| p.display().to_string())
+        .collect();
+    files.sort();
+    assert!(files.len() >= 10, "the library has {} shaders", files.len());
+    let mut args = vec!["check"];
+    args.extend(files.iter().map(|s| s.as_str()));
+    let out = nimbus(&args);
+    assert!(out.status.success(), "stderr:\n{}", text(&out.stderr));
+    assert_eq!(text(&out.stderr), "");
+}
+
+#[test]
+fn check_reports_located_errors_and_exits_1() {
+    let dir = temp_dir("check");
+    let file = dir.join("bad.osl");
+    std::fs::write(&file, "volume v(float d = 1)\n{\n    float x = d + \"a\";\n    Ci = foo(d);\n}\n")
+        .unwrap();
+    let out = nimbus(&["check", file.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(1));
+    let err = text(&out.stderr);
+    // Both errors, each at its line and column, and a count per file.
+    assert!(err.contains("error: cannot apply `+` to `float` and `string`"), "{err}");
+    assert!(err.contains(&format!("{}:3:15", file.display())), "{err}");
+    assert!(err.contains("error: cannot find function `foo`"), "{err}");
+    assert!(err.contains(&format!("{}:4:10", file.display())), "{err}");
+    assert!(err.contains("bad.osl: 2 errors"), "{err}");
+}
+
+#[test]
+fn check_of_a_missing_file_names_it() {
+    let out = nimbus(&["check", "/nonexistent/nope.osl"]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(text(&out.stderr).contains("/nonexistent/nope.osl"), "{}", text(&out.stderr));
+}
+
+#[test]
+fn check_resolves_includes_from_the_library_and_dumps_ir() {
+    let dir = temp_dir("include");
+    let file = dir.join("uses_stdosl.osl");
+    std::fs::write(
+        &file,
+        "#include \"stdosl.h\"\nshader s(float a = 1, output float o = 0)\n{\n    o = a * M_PI;\n}\n",
+    )
+    .unwrap();
+    let out = nimbus(&["check", "--dump-ir", file.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let ir = text(&out.stdout);
+    assert!(ir.contains("shader") && ir.contains("arg a0 a: float"), "{ir}");
+    assert!(ir.contains("mul"), "{ir}");
+}
+
+#[test]
+fn info_describes_the_reference_vdb_as_json() {
+    let vdb = reference().join("cloud64/density_64.vdb");
+    let out = nimbus(&["info", "--json", vdb.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("info --json prints JSON");
+    let field = &v.as_array().expect("an array of fields")[0];
+    assert_eq!(field["name"], "density");
+    assert_eq!(field["kind"], "sparse");
+    assert_eq!(field["components"], 1);
+    // The grid's active voxels, as OpenVDB stored them.
+    assert_eq!(field["active_voxels"], 41702);
+}
+
+#[test]
+fn info_on_a_corrupt_file_is_an_error_not_a_panic() {
+    let dir = temp_dir("info");
+    let file = dir.join("broken.vdb");
+    let mut bytes = std::fs::read(reference().join("cloud64/density_64.vdb")).unwrap();
+    bytes.truncate(100);
+    std::fs::write(&file, &bytes).unwrap();
+    let out = nimbus(&["info", file.to_str().unwrap()]);
+    assert!(!out.status.success());
+    assert_ne!(out.status.code(), Some(101), "panicked: {}", text(&out.stderr));
+    assert!(text(&out.stderr).contains("broken.vdb"), "{}", text(&out.stderr));
+}
+
+/// Copies the shipped fog-box example into a temporary folder, so the
+/// outputs it writes next to itself stay out of the source tree.
+fn fog_box_copy(name: &str) -> PathBuf {
+    let dir = temp_dir(name);
+    let scene = dir.join("fog_box.toml");
+    std::fs::copy(repo().join("examples/fog_box.toml"), &scene).unwrap();
+    scene
+}
+
+fn render(scene: &Path, extra: &[&str]) -> Output {
+    let mut args = vec!["render", scene.to_str().unwrap(), "--res", "24x16", "--spp", "2", "-q"];
+    args.extend_from_slice(extra);
+    nimbus(&args)
+}
+
+#[test]
+fn render_writes_the_same_exr_at_any_thread_count() {
+    let scene = fog_box_copy("render");
+    let dir = scene.parent().unwrap();
+    let a = render(&scene, &["--threads", "1", "-o", dir.join("a.exr").to_str().unwrap()]);
+    assert!(a.status.success(), "{}", text(&a.stderr));
+    let b = render(&scene, &["--threads", "2", "-o", dir.join("b.exr").to_str().unwrap()]);
+    assert!(b.status.success(), "{}", text(&b.stderr));
+    let ea = std::fs::read(dir.join("a.exr")).unwrap();
+    let eb = std::fs::read(dir.join("b.exr")).unwrap();
+    assert!(ea.len() > 1000);
+    assert!(ea == eb, "the EXRs differ between 1 and 2 threads");
+    assert!(dir.join("fog_box.png").is_file());
+}
+
+#[test]
+fn render_rejects_a_bad_scene_with_file_and_line() {
+    let scene = fog_box_copy("badscene");
+    let text_in = std::fs::read_to_string(&scene).unwrap();
+    std::fs::write(&scene, text_in.replacen("spp = 32", "spp = 32\nsamples_per_pixle = 4", 1)).unwrap();
+    let out = render(&scene, &[]);
+    assert!(!out.status.success());
+    let err = text(&out.stderr);
+    assert!(err.contains("fog_box.toml:"), "{err}");
+    assert!(err.contains("samples_per_pixle"), "{err}");
+    assert!(!scene.with_extension("exr").exists(), "no output on error");
+}
