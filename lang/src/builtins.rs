@@ -345,7 +345,7 @@ pub static TABLE: &[Builtin] = &[
     pure("trunc", T_T),
     // C's fmod (sign of a), 0 when b == 0.
     pure("fmod", &[o(&["int", "int"], "int"), o(&["T", "T"], "T"), o(&["T", "float"], "T")]),
-    // a - b * floor(a / b), 0 when b == 0.
+    // stdosl.h: a - b * floor(a / b) with safe division, so mod(a, 0) = a.
     pure("mod", &[o(&["int", "int"], "int"), o(&["T", "T"], "T"), o(&["T", "float"], "T")]),
     pure("min", &[o(&["int", "int"], "int"), o(&["T", "T"], "T")]),
     pure("max", &[o(&["int", "int"], "int"), o(&["T", "T"], "T")]),

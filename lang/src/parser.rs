@@ -51,6 +51,11 @@ pub struct FrontEndOptions {
     pub virtual_files: Vec<(String, String)>,
     /// Predefined macros `(name, value)`, as `-DNAME=VALUE`.
     pub defines: Vec<(String, String)>,
+    /// Files included before the main file, as if it began with
+    /// `#include "name"` for each (like `cc -include`). The CLI passes
+    /// `stdosl.h`, as `oslc` includes it implicitly, so shaders that use
+    /// `M_PI` without including it check as under OSL.
+    pub implicit_includes: Vec<String>,
 }
 
 /// A parser location: one edge (left or right) of a token.

@@ -227,6 +227,11 @@ impl<'a> Pp<'a> {
     }
 
     fn run_main(&mut self, name: &str, text: String, dir: Option<PathBuf>, key: String) {
+        if !self.opts.implicit_includes.is_empty() {
+            let text: String =
+                self.opts.implicit_includes.iter().map(|f| format!("#include \"{f}\"\n")).collect();
+            self.run_file("<command line>", text, None, "<implicit includes>".into(), Span::DUMMY);
+        }
         self.run_file(name, text, dir, key, Span::DUMMY);
     }
 

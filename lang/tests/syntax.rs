@@ -596,6 +596,7 @@ fn includes_search_own_folder_then_paths_then_virtual() {
         include_paths: vec![inc_dir.clone()],
         virtual_files: vec![("virt.h".into(), "struct Virt { float c; };\n".into())],
         defines: vec![],
+        implicit_includes: vec![],
     };
     let mut sm = SourceMap::new();
     let (tu, diags) = parse_file(&mut sm, &main_dir.join("main.osl"), &opts);

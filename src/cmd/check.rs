@@ -24,7 +24,8 @@ pub struct Args {
 
 /// The front-end options every command uses: the user's include folders,
 /// then the shader library (on disk when the source tree is there, and
-/// always as embedded files).
+/// always as embedded files); `stdosl.h` is included implicitly, as `oslc`
+/// does.
 pub fn front_end_options(include: &[PathBuf]) -> nimbus_lang::parser::FrontEndOptions {
     let mut include_paths = include.to_vec();
     let lib = nimbus_shaders::library_dir();
@@ -35,6 +36,7 @@ pub fn front_end_options(include: &[PathBuf]) -> nimbus_lang::parser::FrontEndOp
         include_paths,
         virtual_files: nimbus_shaders::SOURCES.iter().map(|(n, s)| (n.to_string(), s.to_string())).collect(),
         defines: Vec::new(),
+        implicit_includes: vec!["stdosl.h".into()],
     }
 }
 

@@ -101,6 +101,15 @@ fn check_resolves_includes_from_the_library_and_dumps_ir() {
 }
 
 #[test]
+fn check_includes_stdosl_implicitly_as_oslc_does() {
+    let dir = temp_dir("implicit");
+    let file = dir.join("no_include.osl");
+    std::fs::write(&file, "shader s(output float o = 0)\n{\n    o = M_PI;\n}\n").unwrap();
+    let out = nimbus(&["check", file.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+}
+
+#[test]
 fn info_describes_the_reference_vdb_as_json() {
     let vdb = reference().join("cloud64/density_64.vdb");
     let out = nimbus(&["info", "--json", vdb.to_str().unwrap()]);
