@@ -128,7 +128,9 @@ fn check_times<T>(samples: &mut [(f64, T)]) -> Result<(), FieldError> {
 }
 
 /// The bracketing samples and weight of `t` among sorted `times`.
-fn bracket(times: impl Fn(usize) -> f64, n: usize, t: f64) -> (usize, usize, f64) {
+/// Shared with the frustum kd-tree so its planes interpolate exactly as
+/// point lookups do.
+pub(crate) fn bracket(times: impl Fn(usize) -> f64, n: usize, t: f64) -> (usize, usize, f64) {
     if n == 1 || t.is_nan() || t <= times(0) {
         return (0, 0, 0.0);
     }
@@ -144,7 +146,7 @@ fn bracket(times: impl Fn(usize) -> f64, n: usize, t: f64) -> (usize, usize, f64
     (i, i + 1, (t - t0) / (t1 - t0))
 }
 
-fn lerp_mat(a: &DMat4, b: &DMat4, w: f64) -> DMat4 {
+pub(crate) fn lerp_mat(a: &DMat4, b: &DMat4, w: f64) -> DMat4 {
     if w == 0.0 {
         return *a;
     }

@@ -31,9 +31,10 @@
 
 use std::ops::ControlFlow;
 
-use glam::{DMat4, DVec3, DVec4};
+use glam::{DVec3, DVec4};
 
 use super::{BlockGrid, Ray};
+use crate::field::mapping::{bracket, lerp_mat};
 use crate::field::{Box3i, Mapping, ZDistribution};
 
 /// Largest tree depth.
@@ -62,31 +63,6 @@ pub struct KdTree {
 pub struct AxisRows {
     pub a: [DVec4; 3],
     pub b: [DVec4; 3],
-}
-
-/// Linear interpolation of sample matrices, exactly as
-/// [`Mapping::at`] does (same bracket, same arithmetic), so the planes agree
-/// with point lookups.
-fn bracket(times: impl Fn(usize) -> f64, n: usize, t: f64) -> (usize, usize, f64) {
-    if n == 1 || t.is_nan() || t <= times(0) {
-        return (0, 0, 0.0);
-    }
-    if t >= times(n - 1) {
-        return (n - 1, n - 1, 0.0);
-    }
-    let mut i = 0;
-    while i + 1 < n && times(i + 1) <= t {
-        i += 1;
-    }
-    let (t0, t1) = (times(i), times(i + 1));
-    (i, i + 1, (t - t0) / (t1 - t0))
-}
-
-fn lerp_mat(a: &DMat4, b: &DMat4, w: f64) -> DMat4 {
-    if w == 0.0 {
-        return *a;
-    }
-    *a * (1.0 - w) + *b * w
 }
 
 impl AxisRows {
