@@ -1,0 +1,301 @@
+//! End-to-end tests of `nimbus shade`, running the built binary.
+//!
+//! This is an integration test of the root package (declared as a
+//! `[[test]]` in the root `Cargo.toml`, because the root `tests/` folder is
+//! the nimbus-tests crate), so Cargo builds the `nimbus` binary first and
+//! gives its path in `CARGO_BIN_EXE_nimbus`; `cargo test --workspace` on a
+//! clean clone needs nothing else.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use serde_json::Value as Json;
+
+/// A fresh folder for one test's files (removed at the end if the test
+/// passes; left for inspection otherwise).
+struct TempDir(PathBuf);
+
+impl TempDir {
+    fn new(tag: &str) -> TempDir {
+        let p = std::env::temp_dir().join(format!("nimbus-shade-{tag}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&p);
+        std::fs::create_dir_all(&p).unwrap();
+        TempDir(p)
+    }
+    fn write(&self, name: &str, text: &str) -> PathBuf {
+        let p = self.0.join(name);
+        std::fs::write(&p, text).unwrap();
+        p
+    }
+}
+
+impl Drop for TempDir {
+    fn drop(&mut self) {
+        if !std::thread::panicking() {
+            let _ = std::fs::remove_dir_all(&self.0);
+        }
+    }
+}
+
+fn shade(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_nimbus")).arg("shade").args(args).output().expect("run nimbus")
+}
+
+fn stdout(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn json_lines(o: &Output) -> Vec<Json> {
+    assert_eq!(o.status.code(), Some(0), "stderr: {}", stderr(o));
+    stdout(o).lines().map(|l| serde_json::from_str(l).unwrap_or_else(|e| panic!("{e}: {l}"))).collect()
+}
+
+fn f(v: &Json) -> f32 {
+    v.as_f64().unwrap_or_else(|| panic!("not a number: {v}")) as f32
+}
+
+fn triple(v: &Json) -> [f32; 3] {
+    let a = v.as_array().unwrap_or_else(|| panic!("not an array: {v}"));
+    assert_eq!(a.len(), 3, "{v}");
+    [f(&a[0]), f(&a[1]), f(&a[2])]
+}
+
+const LINEAR: &str = "volume linear(float p = 1.0, output float o = 0.0, output color c = 0.0)\n\
+{\n    o = P[0] * 2 + p;\n    c = color(P[1], time, p);\n    Ci = emission() * c;\n}\n";
+
+fn root_volume() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("shaders/lib/root_volume.osl")
+}
+
+#[test]
+fn exact_outputs_at_points_jit_and_interp() {
+    let dir = TempDir::new("exact");
+    let file = dir.write("linear.osl", LINEAR);
+    let file = file.to_str().unwrap();
+    for engine in [&[][..], &["--interp"][..]] {
+        let mut args =
+            vec![file, "--json", "--at", "1,2,3", "--at", "0.5,-4,0", "--param", "p=0.25", "--time", "0.75"];
+        args.extend_from_slice(engine);
+        let lines = json_lines(&shade(&args));
+        assert_eq!(lines.len(), 2, "{engine:?}");
+        // o = P[0] * 2 + p: exact in f32 for these inputs.
+        assert_eq!(f(&lines[0]["outputs"]["o"]), 2.25, "{engine:?}");
+        assert_eq!(f(&lines[1]["outputs"]["o"]), 1.25, "{engine:?}");
+        assert_eq!(triple(&lines[0]["P"]), [1.0, 2.0, 3.0]);
+        assert_eq!(triple(&lines[1]["outputs"]["c"]), [-4.0, 0.75, 0.25], "{engine:?}");
+        // The emission closure carries c; nothing scatters or absorbs.
+        assert_eq!(triple(&lines[0]["Ci"]["emission"]), [2.0, 0.75, 0.25], "{engine:?}");
+        assert_eq!(triple(&lines[0]["Ci"]["sigma_a"]), [0.0; 3]);
+        assert_eq!(triple(&lines[0]["Ci"]["sigma_s"]), [0.0; 3]);
+        assert_eq!(lines[0]["Ci"]["lobes"].as_array().map(Vec::len), Some(0));
+    }
+}
+
+#[test]
+fn defaults_without_points_run_once_at_origin() {
+    let dir = TempDir::new("defaults");
+    let file = dir.write("linear.osl", LINEAR);
+    let lines = json_lines(&shade(&[file.to_str().unwrap(), "--json"]));
+    assert_eq!(lines.len(), 1);
+    assert_eq!(triple(&lines[0]["P"]), [0.0; 3]);
+    assert_eq!(f(&lines[0]["outputs"]["o"]), 1.0);
+}
+
+#[test]
+fn root_volume_jit_and_interp_agree_with_the_analytic_sample() {
+    let file = root_volume();
+    let file = file.to_str().unwrap();
+    let common = [
+        file,
+        "--json",
+        "--at",
+        "0,0,0",
+        "--at",
+        "1.5,-2,3",
+        "--at",
+        "-7,0.25,100",
+        "--param",
+        "density=2",
+        "--param",
+        "anisotropy=0.3",
+        "--param",
+        "emission=0.5,1,2",
+    ];
+    let jit = json_lines(&shade(&common));
+    let mut interp_args = common.to_vec();
+    interp_args.push("--interp");
+    let interp = json_lines(&shade(&interp_args));
+    assert_eq!(jit.len(), 3);
+    // The JIT promises bit-equal results with the interpreter.
+    assert_eq!(jit, interp);
+    for line in &jit {
+        let ci = &line["Ci"];
+        let sa = 0.1f32 * 2.0;
+        let ss = 0.8f32 * 2.0;
+        assert_eq!(triple(&ci["sigma_a"]), [sa; 3]);
+        assert_eq!(triple(&ci["sigma_s"]), [ss; 3]);
+        assert_eq!(triple(&ci["emission"]), [0.5, 1.0, 2.0]);
+        let lobes = ci["lobes"].as_array().unwrap();
+        assert_eq!(lobes.len(), 1, "{ci}");
+        assert_eq!(triple(&lobes[0]["sigma_s"]), [ss; 3]);
+        assert_eq!(f(&lobes[0]["g"]), 0.3);
+        assert_eq!(triple(&line["outputs"]["sigma_t_out"]), [ss + sa; 3]);
+    }
+}
+
+#[test]
+fn bad_params_are_usage_errors() {
+    let dir = TempDir::new("badparam");
+    let file = dir.write("linear.osl", LINEAR);
+    let file = file.to_str().unwrap();
+
+    let o = shade(&[file, "--param", "nope=1"]);
+    assert_eq!(o.status.code(), Some(2));
+    let e = stderr(&o);
+    assert!(e.contains("no parameter `nope`") && e.contains("p, o, c"), "{e}");
+
+    let o = shade(&[file, "--param", "p=abc"]);
+    assert_eq!(o.status.code(), Some(2));
+    let e = stderr(&o);
+    assert!(e.contains("--param p") && e.contains("`abc`") && e.contains("float"), "{e}");
+
+    let o = shade(&[file, "--param", "c=1,2"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("color"), "{}", stderr(&o));
+
+    let o = shade(&[file, "--param", "p"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("NAME=VALUE"), "{}", stderr(&o));
+
+    let o = shade(&[file, "--at", "1,2"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("three numbers"), "{}", stderr(&o));
+
+    let o = shade(&[file, "--grid", "0", "3"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("--grid 0 3"), "{}", stderr(&o));
+}
+
+#[test]
+fn triple_and_int_params_parse_by_type() {
+    let dir = TempDir::new("types");
+    let file = dir.write(
+        "types.osl",
+        "volume types(int n = 0, color k = 0, float a[3] = {0, 0, 0}, string s = \"\",\n\
+         output float o = 0, output float len = 0)\n\
+         {\n    o = n + k[1] + a[2];\n    len = strlen(s);\n}\n",
+    );
+    let file = file.to_str().unwrap();
+    for engine in [&[][..], &["--interp"][..]] {
+        let mut args = vec![file, "--json", "--param", "n=3", "--param", "k=0.5", "--param", "a=1,2,4"];
+        args.extend(["--param", "s=hello"]);
+        args.extend_from_slice(engine);
+        let lines = json_lines(&shade(&args));
+        assert_eq!(f(&lines[0]["outputs"]["o"]), 7.5, "{engine:?}");
+        assert_eq!(f(&lines[0]["outputs"]["len"]), 5.0, "{engine:?}");
+    }
+    let o = shade(&[file, "--param", "n=1.5"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("int"), "{}", stderr(&o));
+    let o = shade(&[file, "--param", "a=1,2"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("3 comma-separated"), "{}", stderr(&o));
+}
+
+#[test]
+fn syntax_error_exits_1_with_located_message() {
+    let dir = TempDir::new("syntax");
+    let file = dir.write("broken.osl", "volume broken(output float o = 0)\n{\n    o = 1 +;\n}\n");
+    let o = shade(&[file.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1));
+    let e = stderr(&o);
+    assert!(e.contains("broken.osl:3:"), "{e}");
+    assert!(stdout(&o).is_empty());
+}
+
+#[test]
+fn table_is_aligned_and_lists_every_column() {
+    let dir = TempDir::new("table");
+    let file = dir.write("linear.osl", LINEAR);
+    let o = shade(&[file.to_str().unwrap(), "--at", "1,2,3", "--at", "10,20,30"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let text = stdout(&o);
+    let lines: Vec<&str> = text.lines().collect();
+    assert_eq!(lines.len(), 3, "{text}");
+    for col in ["P", "o", "c", "sigma_a", "sigma_s", "lobes", "emission"] {
+        assert!(lines[0].split_whitespace().any(|w| w == col), "{col} missing: {}", lines[0]);
+    }
+    // The `o` column starts at the same place in every row.
+    let at = lines[0].find("  o ").unwrap() + 2;
+    assert!(lines[1][at..].starts_with("3 "), "{text}");
+    assert!(lines[2][at..].starts_with("21 "), "{text}");
+}
+
+#[test]
+fn grid_writes_exr_channels() {
+    use exr::prelude::*;
+    let dir = TempDir::new("grid");
+    let file = dir.write("linear.osl", LINEAR);
+    let out = dir.0.join("out.exr");
+    let o = shade(&[
+        file.to_str().unwrap(),
+        "--grid",
+        "4",
+        "2",
+        "--plane",
+        "xz",
+        "--origin",
+        "1,5,0",
+        "--size",
+        "2",
+        "--json",
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    let lines = json_lines(&o);
+    assert_eq!(lines.len(), 8);
+    // Pixel (i, j) sits at the centre of its cell; rows go down the z axis.
+    let second = &lines[1];
+    assert_eq!(second["pixel"], serde_json::json!([1, 0]));
+    assert_eq!(triple(&second["P"]), [1.0 + 0.75, 5.0, 1.5]);
+
+    let image = read_all_flat_layers_from_file(&out).unwrap();
+    let layer = &image.layer_data[0];
+    assert_eq!(layer.size, Vec2(4, 2));
+    let channel = |name: &str| -> Vec<f32> {
+        let c = layer
+            .channel_data
+            .list
+            .iter()
+            .find(|c| c.name == Text::from(name))
+            .unwrap_or_else(|| panic!("no channel {name}"));
+        c.sample_data.values_as_f32().collect()
+    };
+    let o_chan = channel("o");
+    for (k, line) in lines.iter().enumerate() {
+        let p = triple(&line["P"]);
+        assert_eq!(o_chan[k], p[0] * 2.0 + 1.0, "pixel {k}");
+    }
+    // c = (P[1], time, p) = (5, 0, 1) everywhere; emission equals c.
+    assert!(channel("c.R").iter().all(|&v| v == 5.0));
+    assert!(channel("Ci.emission.B").iter().all(|&v| v == 1.0));
+    assert!(channel("Ci.sigma_a.G").iter().all(|&v| v == 0.0));
+    // The temporary file was renamed away.
+    let leftovers: Vec<_> =
+        std::fs::read_dir(&dir.0).unwrap().filter_map(|e| e.ok()).map(|e| e.file_name()).collect();
+    assert_eq!(leftovers.len(), 2, "{leftovers:?}");
+}
+
+#[test]
+fn output_without_grid_is_refused() {
+    let dir = TempDir::new("nogrid");
+    let file = dir.write("linear.osl", LINEAR);
+    let out = dir.0.join("x.exr");
+    let o = shade(&[file.to_str().unwrap(), "-o", out.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(!out.exists());
+}
