@@ -187,7 +187,7 @@ fn triple_and_int_params_parse_by_type() {
         "types.osl",
         "volume types(int n = 0, color k = 0, float a[3] = {0, 0, 0}, string s = \"\",\n\
          output float o = 0, output float len = 0)\n\
-         {\n    o = n + k[1] + a[2];\n    len = strlen(s);\n}\n",
+         {\n    o = n + k[1] + a[2];\n    len = s == \"hello\" ? 5 : 1;\n}\n",
     );
     let file = file.to_str().unwrap();
     for engine in [&[][..], &["--interp"][..]] {
@@ -204,6 +204,25 @@ fn triple_and_int_params_parse_by_type() {
     let o = shade(&[file, "--param", "a=1,2"]);
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("3 comma-separated"), "{}", stderr(&o));
+}
+
+#[test]
+fn jit_unsupported_builtin_suggests_interp() {
+    // `strlen` is not implemented by the JIT at this commit; if it gains
+    // it, point this test at another builtin the JIT lacks.
+    let dir = TempDir::new("unsupported");
+    let file = dir.write(
+        "strlen.osl",
+        "volume uses_strlen(string s = \"abc\", output float len = 0)\n{\n    len = strlen(s);\n}\n",
+    );
+    let file = file.to_str().unwrap();
+    let o = shade(&[file, "--json"]);
+    assert_eq!(o.status.code(), Some(1));
+    let e = stderr(&o);
+    assert!(e.contains("strlen") && e.contains("--interp"), "{e}");
+    assert!(stdout(&o).is_empty());
+    let lines = json_lines(&shade(&[file, "--json", "--interp"]));
+    assert_eq!(f(&lines[0]["outputs"]["len"]), 3.0);
 }
 
 #[test]
@@ -271,7 +290,7 @@ fn grid_writes_exr_channels() {
             .channel_data
             .list
             .iter()
-            .find(|c| c.name == Text::from(name))
+            .find(|c| c.name == *name)
             .unwrap_or_else(|| panic!("no channel {name}"));
         c.sample_data.values_as_f32().collect()
     };

@@ -47,7 +47,7 @@ pub struct Args {
     /// The shader source file (.osl).
     file: PathBuf,
     /// Evaluate at this point (repeatable).
-    #[arg(long = "at", value_name = "X,Y,Z")]
+    #[arg(long = "at", value_name = "X,Y,Z", allow_hyphen_values = true)]
     at: Vec<String>,
     /// Evaluate over a W x H grid of points on a plane.
     #[arg(long, num_args = 2, value_names = ["W", "H"])]
@@ -56,17 +56,17 @@ pub struct Args {
     #[arg(long, default_value = "xy", value_parser = ["xy", "xz", "yz"])]
     plane: String,
     /// The grid's corner (minimum of both plane axes).
-    #[arg(long, value_name = "X,Y,Z")]
+    #[arg(long, value_name = "X,Y,Z", allow_hyphen_values = true)]
     origin: Option<String>,
     /// The grid's side length along both plane axes.
     #[arg(long, default_value_t = 1.0)]
     size: f32,
     /// Set a shader parameter (repeatable): int, float, triple as `a,b,c`
     /// or one float, string, arrays as comma lists.
-    #[arg(long = "param", value_name = "NAME=VALUE")]
+    #[arg(long = "param", value_name = "NAME=VALUE", allow_hyphen_values = true)]
     params: Vec<String>,
     /// The shutter time of every sample.
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
     time: f32,
     /// Print one JSON object per point instead of a table.
     #[arg(long)]
@@ -315,7 +315,14 @@ fn parse_params(f: &ir::Function, params: &[String]) -> Result<Vec<Option<Litera
 }
 
 /// The points to evaluate, with their grid pixel when on a grid.
-fn points(args: &Args) -> Result<(Vec<([f32; 3], Option<(u64, u64)>)>, Option<(u64, u64)>), UsageError> {
+/// A point to evaluate and its grid pixel (when on a grid).
+type Point = ([f32; 3], Option<(u64, u64)>);
+
+/// Width and height of a grid.
+type GridSize = (u64, u64);
+
+/// The points and, for a grid, its size.
+fn points(args: &Args) -> Result<(Vec<Point>, Option<GridSize>), UsageError> {
     let Some(grid) = &args.grid else {
         if args.output.is_some() {
             return Err(UsageError("-o needs --grid (an image needs a grid of points)".into()));
@@ -482,11 +489,11 @@ pub fn run(args: Args) -> ExitCode {
     }
 
     let printed = if args.json { print_json(&samples) } else { print_table(&samples) };
-    if let Err(e) = printed {
-        if e.kind() != std::io::ErrorKind::BrokenPipe {
-            eprintln!("nimbus shade: writing output: {e}");
-            return ExitCode::FAILURE;
-        }
+    if let Err(e) = printed
+        && e.kind() != std::io::ErrorKind::BrokenPipe
+    {
+        eprintln!("nimbus shade: writing output: {e}");
+        return ExitCode::FAILURE;
     }
     if totals.index_clamps > 0 {
         eprintln!("{file}: {} out-of-range indices clamped", totals.index_clamps);
@@ -497,11 +504,11 @@ pub fn run(args: Args) -> ExitCode {
     if totals.nonfinite > 0 {
         eprintln!("{file}: {} NaN or infinite result components", totals.nonfinite);
     }
-    if let (Some(out), Some((w, h))) = (&args.output, grid) {
-        if let Err(e) = write_exr(out, w as usize, h as usize, &samples) {
-            eprintln!("{}: {e}", out.display());
-            return ExitCode::FAILURE;
-        }
+    if let (Some(out), Some((w, h))) = (&args.output, grid)
+        && let Err(e) = write_exr(out, w as usize, h as usize, &samples)
+    {
+        eprintln!("{}: {e}", out.display());
+        return ExitCode::FAILURE;
     }
     ExitCode::SUCCESS
 }
@@ -551,6 +558,9 @@ fn print_table(samples: &[Sample]) -> std::io::Result<()> {
     out.flush()
 }
 
+/// Adds one channel: its name and how to read it from a sample.
+type AddChannel<'a> = dyn FnMut(String, &dyn Fn(&Sample) -> f32) + 'a;
+
 /// EXR channels of the grid: each int/float output as `name`, each triple
 /// output (of any triple type) as `name.R/G/B`, and `Ci.sigma_a.*`, `Ci.sigma_s.*`, `Ci.emission.*`, plus
 /// `Ci.lobeK.sigma_s.*` and `Ci.lobeK.g` for every lobe any pixel uses.
@@ -584,9 +594,7 @@ fn grid_channels(samples: &[Sample]) -> Vec<(String, Vec<f32>)> {
             }
         }
     }
-    let triple = |add: &mut dyn FnMut(String, &dyn Fn(&Sample) -> f32),
-                  base: &str,
-                  get: &dyn Fn(&Sample) -> [f32; 3]| {
+    let triple = |add: &mut AddChannel, base: &str, get: &dyn Fn(&Sample) -> [f32; 3]| {
         for (c, suffix) in ["R", "G", "B"].iter().enumerate() {
             add(format!("{base}.{suffix}"), &|s: &Sample| get(s)[c]);
         }
