@@ -318,3 +318,19 @@ fn output_without_grid_is_refused() {
     assert_eq!(o.status.code(), Some(2));
     assert!(!out.exists());
 }
+
+#[test]
+fn budget_stop_is_reported_on_stderr() {
+    let dir = TempDir::new("budget");
+    let file = dir.write(
+        "spin.osl",
+        "volume spin(output float o = 0)\n{\n    while (1) {\n        o += 1;\n    }\n}\n",
+    );
+    let o = shade(&[file.to_str().unwrap(), "--json", "--at", "0,0,0", "--at", "1,0,0"]);
+    let lines = json_lines(&o);
+    assert_eq!(lines.len(), 2);
+    let e = stderr(&o);
+    assert!(e.contains("2 evaluations stopped by the loop budget"), "{e}");
+    // The shader stopped with its output as it stood: positive, finite.
+    assert!(f(&lines[0]["outputs"]["o"]) > 0.0);
+}
