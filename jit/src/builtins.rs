@@ -23,7 +23,9 @@
 //! implementation.
 
 use nimbus_lang::closure::ClosureValue;
+use nimbus_lang::interp::{Value as IValue, call_pure_builtin};
 use nimbus_lang::library::math;
+use nimbus_lang::types::{BaseType, Type};
 
 /// How a builtin is lowered.
 #[derive(Copy, Clone, Debug, PartialEq, Eq)]
@@ -192,6 +194,8 @@ shims! {
     nimbus_closure_vdf(Ptr, F32, F32, F32, F32, F32, F32, F32),
     nimbus_closure_scale(Ptr, Ptr, F32, F32, F32),
     nimbus_closure_add(Ptr, Ptr, Ptr),
+    nimbus_generic(Ptr, Ptr, Ptr),
+    nimbus_sincos(F32, Ptr, Ptr),
 }
 
 /// The shim named `name`, if it exists.
@@ -410,6 +414,212 @@ pub unsafe extern "C" fn nimbus_closure_add(
 fn sanitize(mut c: ClosureValue) -> ClosureValue {
     c.lobe_count = c.lobe_count.min(nimbus_lang::closure::MAX_LOBES as u32);
     c
+}
+
+// ---------------------------------------------------------------------------
+// Generic builtins: every pure builtin without an inline lowering or a
+// scalar shim (noise, spline, colour, matrices, ...) is a call of
+// `nimbus_generic` with a `GenericCall` descriptor built at compile time.
+// The shim rebuilds the interpreter's argument values and calls
+// `interp::call_pure_builtin`, the interpreter's own dispatch, so the two
+// agree bit for bit by construction (the numerics live in
+// `nimbus_lang::library`). Constant string arguments (noise kinds, spline
+// bases, space names) are resolved at compile time into the descriptor.
+
+/// Bytes per argument in the argument buffer of `nimbus_generic`: a scalar
+/// or a triple is stored inline at the start of its entry, a matrix or an
+/// array as the address of its storage (an 8-byte pointer).
+pub const GENERIC_STRIDE: u32 = 16;
+
+/// One argument of a generic builtin call.
+#[derive(Clone, Debug, PartialEq)]
+pub enum ArgSpec {
+    Int,
+    Float,
+    Triple,
+    /// Stored as a pointer to 16 row-major `f32`s.
+    Matrix,
+    /// A compile-time constant string; nothing is stored in the buffer.
+    Str(String),
+    /// Stored as a pointer to `n` consecutive elements of this kind
+    /// (`Int`, `Float` or `Triple`).
+    Array(Box<ArgSpec>, u32),
+}
+
+impl ArgSpec {
+    /// The spec of a non-string argument of type `ty`, if supported.
+    pub fn of(ty: Type) -> Option<ArgSpec> {
+        let elem = match ty.base {
+            BaseType::Int => ArgSpec::Int,
+            BaseType::Float => ArgSpec::Float,
+            BaseType::Color | BaseType::Point | BaseType::Vector | BaseType::Normal => ArgSpec::Triple,
+            BaseType::Matrix if ty.array.is_none() => ArgSpec::Matrix,
+            _ => return None,
+        };
+        Some(match ty.array {
+            Some(n) => ArgSpec::Array(Box::new(elem), n),
+            None => elem,
+        })
+    }
+
+    fn zero(&self) -> IValue {
+        match self {
+            ArgSpec::Int => IValue::Int(0),
+            ArgSpec::Float => IValue::Float(0.0),
+            ArgSpec::Triple => IValue::Triple([0.0; 3]),
+            ArgSpec::Matrix => IValue::Matrix([0.0; 16]),
+            ArgSpec::Str(s) => IValue::String(s.clone()),
+            ArgSpec::Array(e, n) => IValue::Aggregate((0..*n).map(|_| e.zero()).collect()),
+        }
+    }
+
+    /// Reads one element of this (non-array, non-string) kind at `p`.
+    ///
+    /// # Safety
+    /// `p` points to a readable value of this kind.
+    unsafe fn read_elem(&self, p: *const u8) -> IValue {
+        // SAFETY: see the function docs; values are 4-byte aligned, read
+        // unaligned anyway so no layout assumption is needed.
+        unsafe {
+            match self {
+                ArgSpec::Int => IValue::Int((p as *const i32).read_unaligned()),
+                ArgSpec::Float => IValue::Float((p as *const f32).read_unaligned()),
+                ArgSpec::Triple => IValue::Triple((p as *const [f32; 3]).read_unaligned()),
+                ArgSpec::Matrix => IValue::Matrix((p as *const [f32; 16]).read_unaligned()),
+                ArgSpec::Str(s) => IValue::String(s.clone()),
+                ArgSpec::Array(..) => IValue::Aggregate(Vec::new()),
+            }
+        }
+    }
+
+    fn elem_size(&self) -> usize {
+        match self {
+            ArgSpec::Int | ArgSpec::Float => 4,
+            ArgSpec::Triple => 12,
+            _ => 64,
+        }
+    }
+}
+
+/// The compile-time descriptor of one generic builtin call site. Owned by
+/// the compiled shader (boxed, so its address is stable for as long as the
+/// code that embeds it exists).
+#[derive(Debug)]
+pub struct GenericCall {
+    pub name: &'static str,
+    pub args: Vec<ArgSpec>,
+    pub result: Type,
+}
+
+impl GenericCall {
+    /// A descriptor for `name(args) -> result`. The call is tried once on
+    /// zero values: which overload applies, and whether a constant string
+    /// (a noise kind, a spline basis, a space name) is known, depend only
+    /// on the types and the constants, so an error here is the error the
+    /// interpreter would raise at run time, reported at compile time.
+    pub fn new(name: &'static str, args: Vec<ArgSpec>, result: Type) -> Result<GenericCall, String> {
+        let call = GenericCall { name, args, result };
+        if Self::result_size(result).is_none() {
+            return Err(format!("builtin `{name}` returning {result}"));
+        }
+        let zeros: Vec<IValue> = call.args.iter().map(ArgSpec::zero).collect();
+        let v = call_pure_builtin(name, &zeros, result)?;
+        if !call.result_fits(&v) {
+            return Err(format!("builtin `{name}` gives a {} for a {result} result", v.kind_name()));
+        }
+        Ok(call)
+    }
+
+    /// Bytes of the result buffer, for the result kinds the JIT supports.
+    pub fn result_size(result: Type) -> Option<u32> {
+        if result.array.is_some() {
+            return None;
+        }
+        Some(match result.base {
+            BaseType::Int | BaseType::Float => 4,
+            BaseType::Color | BaseType::Point | BaseType::Vector | BaseType::Normal => 12,
+            BaseType::Matrix => 64,
+            _ => return None,
+        })
+    }
+
+    fn result_fits(&self, v: &IValue) -> bool {
+        matches!(
+            (self.result.base, v),
+            (BaseType::Int, IValue::Int(_))
+                | (BaseType::Float, IValue::Float(_))
+                | (BaseType::Matrix, IValue::Matrix(_))
+                | (
+                    BaseType::Color | BaseType::Point | BaseType::Vector | BaseType::Normal,
+                    IValue::Triple(_)
+                )
+        )
+    }
+
+    /// The argument values stored in `buf` (see [`GENERIC_STRIDE`]).
+    ///
+    /// # Safety
+    /// `buf` holds one entry per argument as the lowering writes them, and
+    /// every stored pointer points to storage of the argument's type.
+    pub unsafe fn read_args(&self, buf: *const u8) -> Vec<IValue> {
+        let mut out = Vec::with_capacity(self.args.len());
+        for (i, a) in self.args.iter().enumerate() {
+            // SAFETY: see the function docs.
+            unsafe {
+                let entry = buf.add(i * GENERIC_STRIDE as usize);
+                let v = match a {
+                    ArgSpec::Int | ArgSpec::Float | ArgSpec::Triple | ArgSpec::Str(_) => a.read_elem(entry),
+                    ArgSpec::Matrix => a.read_elem((entry as *const *const u8).read_unaligned()),
+                    ArgSpec::Array(e, n) => {
+                        let base = (entry as *const *const u8).read_unaligned();
+                        IValue::Aggregate(
+                            (0..*n as usize).map(|k| e.read_elem(base.add(k * e.elem_size()))).collect(),
+                        )
+                    }
+                };
+                out.push(v);
+            }
+        }
+        out
+    }
+}
+
+/// Evaluates the generic builtin `desc` on the arguments in `args`, writing
+/// the result to `out`. An error (which [`GenericCall::new`] rules out for
+/// well-typed calls) writes zeros rather than unwinding across the C ABI.
+///
+/// # Safety
+/// `desc` is a live [`GenericCall`]; `args` is laid out as
+/// [`GenericCall::read_args`] requires; `out` has
+/// [`GenericCall::result_size`] writable bytes.
+pub unsafe extern "C" fn nimbus_generic(desc: *const GenericCall, args: *const u8, out: *mut u8) {
+    // SAFETY: see the function docs.
+    unsafe {
+        let desc = &*desc;
+        let vals = desc.read_args(args);
+        let size = GenericCall::result_size(desc.result).unwrap_or(0) as usize;
+        let r = call_pure_builtin(desc.name, &vals, desc.result).ok().filter(|v| desc.result_fits(v));
+        match r {
+            Some(IValue::Int(i)) => (out as *mut i32).write_unaligned(i),
+            Some(IValue::Float(x)) => (out as *mut f32).write_unaligned(x),
+            Some(IValue::Triple(t)) => (out as *mut [f32; 3]).write_unaligned(t),
+            Some(IValue::Matrix(m)) => (out as *mut [f32; 16]).write_unaligned(m),
+            _ => std::ptr::write_bytes(out, 0, size),
+        }
+    }
+}
+
+/// `sincos(x, output s, output c)` for floats, as the interpreter: `sin`
+/// and `cos` of the scalar math table.
+///
+/// # Safety
+/// `s` and `c` point to writable `f32`s.
+pub unsafe extern "C" fn nimbus_sincos(x: f32, s: *mut f32, c: *mut f32) {
+    // SAFETY: see the function docs.
+    unsafe {
+        s.write_unaligned(nimbus_sin(x));
+        c.write_unaligned(nimbus_cos(x));
+    }
 }
 
 #[cfg(test)]

@@ -145,8 +145,14 @@ impl Jit {
             func_ids.insert(h, id);
             user_sigs.push((h, id, s));
         }
-        let mut shared =
-            lower::Shared { module, jit, func_ids, strings: Vec::new(), shim_ids: HashMap::new() };
+        let mut shared = lower::Shared {
+            module,
+            jit,
+            func_ids,
+            strings: Vec::new(),
+            shim_ids: HashMap::new(),
+            generic_calls: Vec::new(),
+        };
         let mut ctx = shared.jit.make_context();
         let mut fctx = FunctionBuilderContext::new();
 
@@ -159,6 +165,7 @@ impl Jit {
             define(&mut shared, &mut ctx, &mut fctx, &module.functions[h], id, lower::FnKind::User)?;
         }
         let strings = std::mem::take(&mut shared.strings);
+        let generic_calls = std::mem::take(&mut shared.generic_calls);
         let jit = shared.jit;
         jit.finalize_definitions().map_err(codegen)?;
         let code = jit.get_finalized_function(entry_id);
@@ -170,6 +177,7 @@ impl Jit {
             function,
             layout,
             strings: Mutex::new(strings),
+            _generic_calls: generic_calls,
             defaults: entry.arguments.iter().map(|a| a.default_value.clone()).collect(),
         })
     }
@@ -306,6 +314,12 @@ pub struct CompiledShader {
     function: ShaderFn,
     layout: Layout,
     strings: Mutex<Vec<String>>,
+    // The descriptors the code's `nimbus_generic` calls point to: they
+    // must live as long as `_code`.
+    // Boxed on purpose: code embeds each descriptor's address, which must
+    // not move when the Vec grows.
+    #[allow(clippy::vec_box)]
+    _generic_calls: Vec<Box<builtins::GenericCall>>,
     defaults: Vec<Option<Literal>>,
 }
 

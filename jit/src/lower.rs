@@ -55,6 +55,12 @@ pub(crate) struct Shared<'m> {
     pub func_ids: HashMap<Handle<ir::Function>, FuncId>,
     pub strings: Vec<String>,
     pub shim_ids: HashMap<&'static str, FuncId>,
+    /// Descriptors of `nimbus_generic` call sites (see `builtins`), kept
+    /// alive by the compiled shader.
+    // Boxed on purpose: code embeds each descriptor's address, which must
+    // not move when the Vec grows.
+    #[allow(clippy::vec_box)]
+    pub generic_calls: Vec<Box<builtins::GenericCall>>,
 }
 
 impl Shared<'_> {
@@ -596,6 +602,18 @@ impl<'m> Lower<'_, '_, 'm> {
             Statement::Call { function, arguments, result } => self.call(*function, arguments, *result)?,
             Statement::CallBuiltin { func, arguments, result } => {
                 let name = builtin_name(*func)?;
+                if let Some(done) = self.output_builtin(name, arguments, *result)? {
+                    return Ok(done);
+                }
+                if !self.fast_builtin(name, arguments, result.map(|r| self.ty(r)).transpose()?)? {
+                    let Some(r) = result else {
+                        return Err(JitError::Unsupported(format!("builtin `{name}` as a statement")));
+                    };
+                    let rty = self.ty(*r)?;
+                    let v = self.generic_builtin(name, arguments, rty)?;
+                    self.set_slot(*r, v)?;
+                    return Ok(());
+                }
                 let mut args = Vec::with_capacity(arguments.len());
                 for a in arguments {
                     if self.is_pointer(*a)? {
@@ -1058,9 +1076,14 @@ impl<'m> Lower<'_, '_, 'm> {
             }
             Expression::Builtin { func, args } => {
                 let name = builtin_name(*func)?;
-                let mut vals = Vec::with_capacity(args.len());
                 for a in args {
                     check(*a)?;
+                }
+                if !self.fast_builtin(name, args, Some(ty))? {
+                    return self.generic_builtin(name, args, ty);
+                }
+                let mut vals = Vec::with_capacity(args.len());
+                for a in args {
                     vals.push((self.value(*a)?, self.ty(*a)?));
                 }
                 self.builtin(name, &vals, ty)
@@ -1519,6 +1542,173 @@ impl<'m> Lower<'_, '_, 'm> {
     }
 
     // -- builtins ----------------------------------------------------------
+
+    /// Whether `name(args) -> rty` has a direct lowering (an inline
+    /// sequence or a scalar shim); otherwise it goes through
+    /// [`Self::generic_builtin`].
+    fn fast_builtin(
+        &self,
+        name: &str,
+        args: &[Handle<Expression>],
+        rty: Option<Type>,
+    ) -> Result<bool, JitError> {
+        if builtins::lookup(name, args.len()).is_none() {
+            return Ok(false);
+        }
+        for a in args {
+            let t = self.ty(*a)?;
+            if t.array.is_some() || !matches!(repr(t)?, Repr::Int | Repr::Float | Repr::Triple) {
+                return Ok(false);
+            }
+        }
+        // Int results only for the int forms the direct path implements.
+        Ok(match rty {
+            Some(t) if repr(t)? == Repr::Int => {
+                matches!(name, "min" | "max" | "clamp" | "sign" | "abs" | "fabs")
+            }
+            Some(t) => matches!(repr(t)?, Repr::Float | Repr::Triple),
+            None => false,
+        })
+    }
+
+    /// A pure builtin through `nimbus_generic` (see `builtins`): the
+    /// arguments are stored to a buffer, the result read back.
+    fn generic_builtin(
+        &mut self,
+        name: &'static str,
+        args: &[Handle<Expression>],
+        rty: Type,
+    ) -> Result<Rv, JitError> {
+        if name == "isconnected" {
+            // No shader network in Nimbus: never connected (as the
+            // interpreter).
+            return Ok(Rv::S(self.b.ins().iconst(types::I32, 0)));
+        }
+        let mut specs = Vec::with_capacity(args.len());
+        let mut vals = Vec::with_capacity(args.len());
+        for a in args {
+            let ty = self.ty(*a)?;
+            if ty.base == BaseType::String && ty.array.is_none() {
+                let Expression::Literal(Literal::String(s)) = self.expr(*a)? else {
+                    return Err(JitError::Unsupported(format!(
+                        "builtin `{name}` with a string argument that is not a constant"
+                    )));
+                };
+                specs.push(builtins::ArgSpec::Str(s.clone()));
+                vals.push(None);
+                continue;
+            }
+            let spec = builtins::ArgSpec::of(ty)
+                .ok_or_else(|| JitError::Unsupported(format!("builtin `{name}` with a {ty} argument")))?;
+            specs.push(spec);
+            vals.push(Some(self.value(*a)?));
+        }
+        let call = builtins::GenericCall::new(name, specs, rty).map_err(JitError::Unsupported)?;
+        let size = builtins::GenericCall::result_size(rty)
+            .ok_or_else(|| JitError::Unsupported(format!("builtin `{name}` returning {rty}")))?;
+        let call = Box::new(call);
+        let desc = self.b.ins().iconst(PTR, &*call as *const builtins::GenericCall as i64);
+        self.sh.generic_calls.push(call);
+        let stride = builtins::GENERIC_STRIDE;
+        let buf = self.b.create_sized_stack_slot(StackSlotData::new(
+            StackSlotKind::ExplicitSlot,
+            (args.len() as u32).max(1) * stride,
+            3,
+        ));
+        for (i, v) in vals.iter().enumerate() {
+            let off = (i as u32 * stride) as i32;
+            match v {
+                None => {}
+                Some(Rv::S(x)) => {
+                    self.b.ins().stack_store(PTR, *x, buf, off);
+                }
+                Some(Rv::T(t)) => {
+                    for (k, x) in t.iter().enumerate() {
+                        self.b.ins().stack_store(PTR, *x, buf, off + 4 * k as i32);
+                    }
+                }
+                Some(Rv::M(p)) => {
+                    self.b.ins().stack_store(PTR, *p, buf, off);
+                }
+            }
+        }
+        let out = self.b.create_sized_stack_slot(StackSlotData::new(StackSlotKind::ExplicitSlot, size, 2));
+        let args_addr = self.b.ins().stack_addr(PTR, buf, 0);
+        let out_addr = self.b.ins().stack_addr(PTR, out, 0);
+        self.call_shim("nimbus_generic", &[desc, args_addr, out_addr])?;
+        Ok(match repr(rty)? {
+            Repr::Int => Rv::S(self.b.ins().stack_load(PTR, types::I32, out, 0)),
+            Repr::Float => Rv::S(self.b.ins().stack_load(PTR, types::F32, out, 0)),
+            Repr::Triple => Rv::T([0, 4, 8].map(|o| self.b.ins().stack_load(PTR, types::F32, out, o))),
+            _ => Rv::M(out_addr),
+        })
+    }
+
+    /// Builtins with output arguments the JIT implements: `sincos` and
+    /// `getmatrix`. `Some(())` when `name` was lowered here.
+    fn output_builtin(
+        &mut self,
+        name: &'static str,
+        args: &[Handle<Expression>],
+        result: Option<Handle<Expression>>,
+    ) -> Result<Option<()>, JitError> {
+        match (name, args) {
+            ("sincos", [x, s, c]) if self.is_pointer(*s)? && self.is_pointer(*c)? => {
+                let (xt, st, ct) = (self.ty(*x)?, self.ty(*s)?, self.ty(*c)?);
+                let lanes = match (repr(xt)?, repr(st)?, repr(ct)?) {
+                    (Repr::Float, Repr::Float, Repr::Float) => 1,
+                    (Repr::Triple, Repr::Triple, Repr::Triple) => 3,
+                    _ => return Err(JitError::Unsupported(format!("sincos({xt}, {st}, {ct})"))),
+                };
+                let xv = self.value(*x)?;
+                let sp = self.pointer(*s)?;
+                let cp = self.pointer(*c)?;
+                for k in 0..lanes {
+                    let xk = match xv {
+                        Rv::S(v) => v,
+                        Rv::T(t) => t[k],
+                        Rv::M(_) => return Err(JitError::InvalidIr("sincos of memory".into())),
+                    };
+                    let sk = self.b.ins().iadd_imm_s(sp, 4 * k as i64);
+                    let ck = self.b.ins().iadd_imm_s(cp, 4 * k as i64);
+                    self.call_shim("nimbus_sincos", &[xk, sk, ck])?;
+                }
+                Ok(Some(()))
+            }
+            ("getmatrix", [from, to, m]) if self.is_pointer(*m)? => {
+                let space = |this: &Self, h: Handle<Expression>| -> Result<String, JitError> {
+                    match this.expr(h)? {
+                        Expression::Literal(Literal::String(s)) => Ok(s.clone()),
+                        _ => Err(JitError::Unsupported(
+                            "getmatrix with a space name that is not a constant".into(),
+                        )),
+                    }
+                };
+                let (a, b) = (space(self, *from)?, space(self, *to)?);
+                let mp = self.pointer(*m)?;
+                let known = match (
+                    nimbus_lang::interp::transform_space_matrix(&a),
+                    nimbus_lang::interp::transform_space_matrix(&b),
+                ) {
+                    (Some(a), Some(b)) => {
+                        let mat = nimbus_lang::interp::mat_mul(&a, &nimbus_lang::interp::mat_inverse(&b));
+                        for (i, x) in mat.iter().enumerate() {
+                            let v = self.b.ins().f32const(*x);
+                            self.b.ins().store(mem(), v, mp, 4 * i as i32);
+                        }
+                        1
+                    }
+                    _ => 0,
+                };
+                if let Some(r) = result {
+                    let v = self.b.ins().iconst(types::I32, known);
+                    self.set_slot(r, Rv::S(v))?;
+                }
+                Ok(Some(()))
+            }
+            _ => Ok(None),
+        }
+    }
 
     fn builtin(&mut self, name: &'static str, args: &[(Rv, Type)], rty: Type) -> Result<Rv, JitError> {
         let how = builtins::lookup(name, args.len()).ok_or_else(|| {
