@@ -46,12 +46,12 @@ pub enum Inline {
     Ceil,
     Trunc,
     Abs,
+    /// `sign`, `min`, `max`, `clamp`: only the int forms are inline (float
+    /// forms call the library's shims, so NaN handling matches).
     Sign,
     Min,
     Max,
     Clamp,
-    Mix,
-    Step,
     Radians,
     Degrees,
     Dot,

@@ -1809,37 +1809,6 @@ impl<'m> Lower<'_, '_, 'm> {
                 Inline::Ceil => self.b.ins().ceil(x[0]),
                 Inline::Trunc => self.b.ins().trunc(x[0]),
                 Inline::Abs => self.b.ins().fabs(x[0]),
-                Inline::Sign => {
-                    let z = f(self, 0.0);
-                    let one = f(self, 1.0);
-                    let m1 = f(self, -1.0);
-                    let pos = self.b.ins().fcmp(FloatCC::GreaterThan, x[0], z);
-                    let neg = self.b.ins().fcmp(FloatCC::LessThan, x[0], z);
-                    let s = self.b.ins().select(neg, m1, z);
-                    self.b.ins().select(pos, one, s)
-                }
-                // OSL: min(a, b) = b < a ? b : a; max(a, b) = b > a ? b : a.
-                Inline::Min => self.fmin(x[0], x[1]),
-                Inline::Max => self.fmax(x[0], x[1]),
-                Inline::Clamp => {
-                    let lo = self.fmax(x[0], x[1]);
-                    self.fmin(lo, x[2])
-                }
-                Inline::Mix => {
-                    // x * (1 - a) + y * a
-                    let one = f(self, 1.0);
-                    let om = self.b.ins().fsub(one, x[2]);
-                    let p = self.b.ins().fmul(x[0], om);
-                    let q = self.b.ins().fmul(x[1], x[2]);
-                    self.b.ins().fadd(p, q)
-                }
-                Inline::Step => {
-                    // step(edge, x) = x < edge ? 0 : 1
-                    let z = f(self, 0.0);
-                    let one = f(self, 1.0);
-                    let lt = self.b.ins().fcmp(FloatCC::LessThan, x[1], x[0]);
-                    self.b.ins().select(lt, z, one)
-                }
                 Inline::Radians => {
                     let c = f(self, std::f32::consts::PI / 180.0);
                     self.b.ins().fmul(x[0], c)
@@ -1851,16 +1820,6 @@ impl<'m> Lower<'_, '_, 'm> {
                 _ => return Err(JitError::Codegen(format!("{i:?} is not component-wise"))),
             },
         })
-    }
-
-    fn fmin(&mut self, a: Value, b: Value) -> Value {
-        let lt = self.b.ins().fcmp(FloatCC::LessThan, b, a);
-        self.b.ins().select(lt, b, a)
-    }
-
-    fn fmax(&mut self, a: Value, b: Value) -> Value {
-        let gt = self.b.ins().fcmp(FloatCC::GreaterThan, b, a);
-        self.b.ins().select(gt, b, a)
     }
 
     fn dot3(&mut self, a: [Value; 3], b: [Value; 3]) -> Value {
