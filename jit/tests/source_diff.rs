@@ -132,3 +132,27 @@ fn spline_color_and_misc_agree() {
     );
     agree_on_grid("misc", &m);
 }
+
+/// A constant string the interpreter rejects at run time (an unknown noise
+/// kind or space) is a JIT compile error naming the problem,
+/// never a panic or a silent guess; the interpreter reports the same.
+#[test]
+fn unknown_constant_strings_are_errors_in_both() {
+    use nimbus_jit::{Jit, JitOptions, OptLevel};
+    use nimbus_lang::interp::{InterpOptions, NoFields, ShaderInputs, run_shader};
+    for (body, needle) in
+        [("f = noise(\"bogus\", P);", "bogus"), ("c = color(transform(\"camera\", P));", "camera")]
+    {
+        let m = program(body);
+        let err = match Jit::compile(&m, &JitOptions { opt_level: OptLevel::None, verify: true }) {
+            Ok(_) => panic!("`{body}` compiled"),
+            Err(e) => e.to_string(),
+        };
+        assert!(err.contains(needle), "`{body}`: {err}");
+        let inputs = ShaderInputs { params: vec![None, None] };
+        let opts = InterpOptions { loop_budget: 100, lookup: &NoFields };
+        let r = run_shader(&m, &inputs, &ShaderGlobals::default(), &opts);
+        let e = r.err().unwrap_or_else(|| panic!("interpreter accepted `{body}`"));
+        assert!(e.to_string().contains(needle), "`{body}`: {e}");
+    }
+}
