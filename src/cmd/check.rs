@@ -3,7 +3,7 @@
 //! of each file that checks.
 
 use std::io::IsTerminal;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use nimbus_lang::span::SourceMap;
@@ -40,28 +40,43 @@ pub fn front_end_options(include: &[PathBuf]) -> nimbus_lang::parser::FrontEndOp
     }
 }
 
+/// Preprocesses, parses and checks one file, printing its diagnostics to
+/// stderr. Returns the source map (to locate later run-time messages) and
+/// the checked module, or `None` (after a per-file error count) when the
+/// file has errors.
+pub fn compile_file(
+    file: &Path,
+    opts: &nimbus_lang::parser::FrontEndOptions,
+    color: bool,
+) -> Option<(SourceMap, nimbus_lang::ir::Module)> {
+    let mut sm = SourceMap::new();
+    let (unit, mut diags) = nimbus_lang::parser::parse_file(&mut sm, file, opts);
+    let mut module = None;
+    if let Some(unit) = unit {
+        let (m, check_diags) = nimbus_lang::check::check(&unit);
+        diags.extend(check_diags);
+        module = m;
+    }
+    if !diags.is_empty() {
+        eprint!("{}", nimbus_lang::report::render(&diags, &sm, color));
+    }
+    let errors = diags.iter().filter(|d| d.is_error()).count();
+    if errors > 0 {
+        eprintln!("{}: {errors} error{}", file.display(), if errors == 1 { "" } else { "s" });
+        return None;
+    }
+    module.map(|m| (sm, m))
+}
+
 pub fn run(args: Args) -> ExitCode {
     let opts = front_end_options(&args.include);
     let color = std::io::stderr().is_terminal();
     let mut failed = false;
     for file in &args.files {
-        let mut sm = SourceMap::new();
-        let (unit, mut diags) = nimbus_lang::parser::parse_file(&mut sm, file, &opts);
-        let mut module = None;
-        if let Some(unit) = unit {
-            let (m, check_diags) = nimbus_lang::check::check(&unit);
-            diags.extend(check_diags);
-            module = m;
-        }
-        if !diags.is_empty() {
-            eprint!("{}", nimbus_lang::report::render(&diags, &sm, color));
-        }
-        let errors = diags.iter().filter(|d| d.is_error()).count();
-        if errors > 0 {
-            failed = true;
-            eprintln!("{}: {errors} error{}", file.display(), if errors == 1 { "" } else { "s" });
-        } else if let (true, Some(m)) = (args.dump_ir, &module) {
-            print!("{}", nimbus_lang::dump::dump_module(m));
+        match compile_file(file, &opts, color) {
+            None => failed = true,
+            Some((_, m)) if args.dump_ir => print!("{}", nimbus_lang::dump::dump_module(&m)),
+            Some(_) => {}
         }
     }
     if failed { ExitCode::FAILURE } else { ExitCode::SUCCESS }

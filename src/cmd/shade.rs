@@ -34,7 +34,6 @@ use nimbus_lang::closure::ClosureValue;
 use nimbus_lang::globals::ShaderGlobals;
 use nimbus_lang::interp::{self, InterpOptions, ShaderInputs, Value};
 use nimbus_lang::ir::{self, Literal};
-use nimbus_lang::span::SourceMap;
 use nimbus_lang::types::{BaseType, Type};
 use serde_json::json;
 
@@ -376,24 +375,8 @@ pub fn run(args: Args) -> ExitCode {
     let color = std::io::stderr().is_terminal();
     let file = args.file.display().to_string();
 
-    let mut sm = SourceMap::new();
-    let (unit, mut diags) = nimbus_lang::parser::parse_file(&mut sm, &args.file, &opts);
-    let mut module = None;
-    if let Some(unit) = unit {
-        let (m, check_diags) = nimbus_lang::check::check(&unit);
-        diags.extend(check_diags);
-        module = m;
-    }
-    if !diags.is_empty() {
-        eprint!("{}", nimbus_lang::report::render(&diags, &sm, color));
-    }
-    let errors = diags.iter().filter(|d| d.is_error()).count();
-    let module = match module {
-        Some(m) if errors == 0 => m,
-        _ => {
-            eprintln!("{file}: {errors} error{}", if errors == 1 { "" } else { "s" });
-            return ExitCode::FAILURE;
-        }
+    let Some((sm, module)) = crate::cmd::check::compile_file(&args.file, &opts, color) else {
+        return ExitCode::FAILURE;
     };
     let Some(entry) = module.shader.filter(|h| h.index() < module.functions.len()) else {
         eprintln!("{file}: no shader to evaluate (declare a `volume`, `shader` or other shader function)");
