@@ -80,7 +80,7 @@ fn assert_well_formed(f: &Function) {
         }
     }
     for (h, e) in f.expressions.iter() {
-        let is_ptr_chain = is_pointer(f, h);
+        let is_ptr_chain = nimbus_lang::validate::is_pointer_expr(f, h);
         if e.needs_no_emit() || is_ptr_chain {
             assert_eq!(count[h.index()], 0, "{h:?} {e:?} must not be emitted");
         } else {
@@ -89,16 +89,6 @@ fn assert_well_formed(f: &Function) {
         for op in operands(e) {
             assert!(op < h, "{h:?} uses later {op:?}");
         }
-    }
-}
-
-fn is_pointer(f: &Function, h: ir::Handle<Expression>) -> bool {
-    match &f.expressions[h] {
-        Expression::Local(_) | Expression::Argument(_) | Expression::Global(_) => true,
-        Expression::Access { base, .. }
-        | Expression::AccessIndex { base, .. }
-        | Expression::AccessMatrix { base, .. } => is_pointer(f, *base),
-        _ => false,
     }
 }
 
