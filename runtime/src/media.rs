@@ -65,6 +65,25 @@ pub struct Lobe {
     pub g: f32,
 }
 
+/// The multiple-scattering approximation's controls (DESIGN §7; Wrenninge,
+/// Kulla, Lundqvist 2013): octave `i` of `octaves` scales the shadow ray's
+/// extinction by `attenuation^i` and the anisotropy by `eccentricity^i`,
+/// and contributes `contribution^i`. `octaves == 1` is single scattering.
+#[derive(Copy, Clone, Debug, PartialEq)]
+pub struct MsParams {
+    pub octaves: u32,
+    pub attenuation: f32,
+    pub contribution: f32,
+    pub eccentricity: f32,
+}
+
+impl Default for MsParams {
+    /// The seed's defaults: N = 8, a = b = c = 1/2.
+    fn default() -> Self {
+        MsParams { octaves: 8, attenuation: 0.5, contribution: 0.5, eccentricity: 0.5 }
+    }
+}
+
 /// Coefficients at a point.
 #[derive(Copy, Clone, Debug, Default, PartialEq)]
 pub struct MediumCoefficients {
@@ -73,6 +92,9 @@ pub struct MediumCoefficients {
     pub emission: Rgb,
     pub lobes: [Lobe; MAX_LOBES],
     pub lobe_count: usize,
+    /// The multiple-scattering controls of the medium that scatters most
+    /// here (by mean sigma_s, when media overlap).
+    pub ms: MsParams,
 }
 
 impl MediumCoefficients {
@@ -88,6 +110,9 @@ impl MediumCoefficients {
     /// [`MAX_LOBES`] merge into the last one with the sigma_s-weighted mean
     /// g (documented approximation; never reached by fewer than 5 overlaps).
     pub fn add(&mut self, o: &MediumCoefficients) {
+        if average(o.sigma_s()) > average(self.sigma_s()) {
+            self.ms = o.ms;
+        }
         self.sigma_a += o.sigma_a;
         self.emission += o.emission;
         for l in &o.lobes[..o.lobe_count] {
@@ -210,6 +235,7 @@ pub struct HomogeneousMedium {
     pub sigma_s: Rgb,
     pub g: f32,
     pub emission: Rgb,
+    pub ms: MsParams,
 }
 
 /// The closed set of medium kinds.
@@ -242,8 +268,12 @@ impl Medium {
         match self {
             Medium::Homogeneous(m) => {
                 if m.region.contains(p) {
-                    let mut c =
-                        MediumCoefficients { sigma_a: m.sigma_a, emission: m.emission, ..Default::default() };
+                    let mut c = MediumCoefficients {
+                        sigma_a: m.sigma_a,
+                        emission: m.emission,
+                        ms: m.ms,
+                        ..Default::default()
+                    };
                     c.lobes[0] = Lobe { sigma_s: m.sigma_s, g: m.g };
                     c.lobe_count = 1;
                     acc.add(&c);
@@ -359,6 +389,7 @@ mod tests {
             sigma_s: Rgb::splat(1.0),
             g: 0.0,
             emission: Rgb::ZERO,
+            ms: Default::default(),
         });
         let b = Medium::Homogeneous(HomogeneousMedium {
             region: MediumRegion::Sphere { center: Vec3::new(0.0, 0.0, 1.0), radius: 1.0 },
@@ -366,6 +397,7 @@ mod tests {
             sigma_s: Rgb::ZERO,
             g: 0.0,
             emission: Rgb::ZERO,
+            ms: Default::default(),
         });
         let ray = Ray::new(Vec3::new(0.0, 0.0, -5.0), Vec3::Z, 0.0);
         let mut out = Vec::new();

@@ -1178,5 +1178,6 @@ fn build_volume(ctx: &Ctx, sv: &S<VolumeDef>) -> Result<Medium, SceneError> {
         sigma_s: color(ctx, &v.sigma_s, "sigma_s", Rgb::ZERO)?,
         g,
         emission: color(ctx, &v.emission, "emission", Rgb::ZERO)?,
+        ms: Default::default(),
     }))
 }

@@ -21,6 +21,7 @@ fn slab(sigma_a: Rgb, sigma_s: Rgb, d: f32) -> Medium {
         sigma_s,
         g: 0.0,
         emission: Rgb::ZERO,
+        ms: Default::default(),
     })
 }
 
@@ -162,6 +163,7 @@ fn furnace_scattering_medium() {
             sigma_s: Rgb::splat(3.0),
             g: 0.5,
             emission: Rgb::ZERO,
+            ms: Default::default(),
         })],
     );
     let e = estimate(&sc, [4.0, 4.0], 32768, 5);
@@ -181,6 +183,7 @@ fn emissive_absorbing_slab() {
         sigma_s: Rgb::ZERO,
         g: 0.0,
         emission: em,
+        ms: Default::default(),
     });
     let sc = scene(
         settings(8, 8, Strategy::Mis),

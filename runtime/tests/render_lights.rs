@@ -102,6 +102,7 @@ fn fog() -> Medium {
         sigma_s: Rgb::new(0.8, 1.0, 1.2),
         g: 0.3,
         emission: Rgb::ZERO,
+        ms: Default::default(),
     })
 }
 
@@ -205,6 +206,7 @@ fn point_light_single_scattering_matches_quadrature() {
         sigma_s: Rgb::splat(sigma_s),
         g,
         emission: Rgb::ZERO,
+        ms: Default::default(),
     });
     let mut st = settings(1, 1, Strategy::Mis);
     st.max_volume_bounces = 1;

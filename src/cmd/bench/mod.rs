@@ -1,0 +1,37 @@
+//! `nimbus bench <name> [--json]`: runs a benchmark and prints its table.
+//!
+//! One file per benchmark; this one only parses the arguments and
+//! dispatches.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+mod traversal;
+
+#[derive(clap::Args)]
+pub struct Args {
+    #[command(subcommand)]
+    which: Which,
+}
+
+#[derive(clap::Subcommand)]
+enum Which {
+    /// Traversal of occupied space (DDA and kd-tree).
+    Traversal {
+        /// Print the rows as JSON.
+        #[arg(long)]
+        json: bool,
+        /// Rays per row.
+        #[arg(long, default_value_t = 20_000)]
+        rays: usize,
+        /// The cloud64 raw volume (density_64.raw or its .json).
+        #[arg(long, default_value = "/work/shared/reference/cloud64/density_64.raw")]
+        cloud64: PathBuf,
+    },
+}
+
+pub fn run(args: Args) -> ExitCode {
+    match args.which {
+        Which::Traversal { json, rays, cloud64 } => traversal::run(json, rays, &cloud64),
+    }
+}
