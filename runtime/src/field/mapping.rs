@@ -96,14 +96,27 @@ pub enum Mapping {
     Frustum(FrustumMapping),
 }
 
+/// Rejects non-finite and (numerically) singular matrices and returns the
+/// inverse.
+///
+/// Singularity is judged scale-free with Hadamard's inequality:
+/// `|det| <= prod_i |row_i|` (and likewise for columns), with equality for
+/// orthogonal rows. The ratio is near 0 only for a nearly dependent set;
+/// taking the better of the row and column ratios keeps it independent of
+/// where the translation sits (row- or column-vector convention), so a grid
+/// of tiny voxels far from the origin is accepted.
 fn check_matrix(m: &DMat4, what: &str) -> Result<DMat4, FieldError> {
     if !m.to_cols_array().iter().all(|v| v.is_finite()) {
         return Err(FieldError(format!("{what} has a NaN or infinite entry")));
     }
-    let scale = m.to_cols_array().iter().fold(0.0f64, |a, v| a.max(v.abs())).max(f64::MIN_POSITIVE);
     let det = m.determinant();
-    // det scales with the fourth power of the entries: compare relatively.
-    if !det.is_finite() || det.abs() <= 1e-14 * scale.powi(4) {
+    let cols = [m.x_axis, m.y_axis, m.z_axis, m.w_axis];
+    let rows = [m.row(0), m.row(1), m.row(2), m.row(3)];
+    let hadamard = |v: &[glam::DVec4; 4]| v.iter().map(|x| x.length()).product::<f64>();
+    let ratio = |h: f64| if h > 0.0 { det.abs() / h } else { 0.0 };
+    let conditioning = ratio(hadamard(&cols)).max(ratio(hadamard(&rows)));
+    // `conditioning` is NaN-free here (finite det, non-negative norms).
+    if !det.is_finite() || conditioning <= 1e-12 {
         return Err(FieldError(format!("{what} is singular (determinant {det})")));
     }
     let inv = m.inverse();
@@ -432,4 +445,31 @@ impl MappingAt {
 fn project(m: &DMat4, p: DVec3) -> DVec3 {
     let v = *m * p.extend(1.0);
     v.truncate() / v.w
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use glam::DVec3;
+
+    /// Tiny voxels far from the origin are a valid placement (the old
+    /// largest-entry test rejected them); a rank-deficient matrix is not.
+    #[test]
+    fn check_matrix_is_scale_free() {
+        for (voxel, offset) in [(1e-4, 1e3), (1e4, -1e6), (1.0 / 64.0, 0.0)] {
+            let m = DMat4::from_scale_rotation_translation(
+                DVec3::splat(voxel),
+                glam::DQuat::from_rotation_y(0.3),
+                DVec3::new(offset, 2.0 * offset, -offset),
+            );
+            assert!(check_matrix(&m, "m").is_ok(), "voxel {voxel} at {offset}");
+            assert!(check_matrix(&m.transpose(), "m").is_ok(), "transposed, voxel {voxel} at {offset}");
+        }
+        let flat = DMat4::from_scale(DVec3::new(1.0, 1.0, 0.0));
+        assert!(check_matrix(&flat, "m").is_err());
+        let nearly = DMat4::from_cols_array(&[
+            1.0, 0.0, 0.0, 0.0, 1.0, 1e-15, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 5.0, 5.0, 5.0, 1.0,
+        ]);
+        assert!(check_matrix(&nearly, "m").is_err());
+    }
 }
