@@ -894,3 +894,26 @@ fn kitchen_sink_shader_checks() {
     let names: Vec<&str> = m.functions.iter().map(|(_, f)| f.name.as_str()).collect();
     assert_eq!(names, vec!["fbm", "tint", "split", "total", "smoke"]);
 }
+
+/// A constant unknown spline basis is a warning (OSL means "linear"), and
+/// the shader still checks; a known one gives no warning.
+#[test]
+fn unknown_spline_basis_warns() {
+    let src = |basis: &str| {
+        format!(
+            "shader s(output float o = 0) {{ float k[4] = {{0, 1, 2, 3}}; o = spline(\"{basis}\", 0.5, k); }}"
+        )
+    };
+    let diags_of = |text: &str| {
+        let mut sm = SourceMap::new();
+        let (unit, diags) = parse_str(&mut sm, "test.osl", text, &FrontEndOptions::default());
+        assert!(diags.is_empty());
+        let (m, diags) = check(&unit.expect("parses"));
+        assert!(m.is_some(), "{}", report::render(&diags, &sm, false));
+        report::render(&diags, &sm, false)
+    };
+    let warned = diags_of(&src("catmul-rom"));
+    assert!(warned.contains("warning: unknown spline basis \"catmul-rom\""), "{warned}");
+    assert!(warned.contains("not a spline basis"), "{warned}");
+    assert_eq!(diags_of(&src("catmull-rom")), "");
+}

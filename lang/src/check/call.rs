@@ -524,6 +524,19 @@ impl Lower<'_, '_> {
         purity: Purity,
         span: Span,
     ) -> Option<Val> {
+        if matches!(r.name(), "spline" | "splineinverse")
+            && let Some(a) = args.first()
+            && let ExprKind::StringLit(name) = &a.kind
+            && !crate::library::spline::Basis::is_known_name(name)
+        {
+            // OSL silently treats an unknown basis as linear; a typo here
+            // would go unnoticed, so say what will happen.
+            self.error(
+                Diagnostic::warning(format!("unknown spline basis \"{name}\": OSL uses \"linear\""), a.span)
+                    .with_label_text("not a spline basis")
+                    .with_help("the bases are catmull-rom, bezier, bspline, hermite, linear and constant"),
+            );
+        }
         let hargs = self.call_args(c, args, vals, r.name())?;
         Some(self.emit_builtin(r, hargs, c.ret, purity, span))
     }
