@@ -5,7 +5,7 @@
 //! Phases, one module each, in order: [`preprocess`] (includes, macros,
 //! conditionals) -> [`lexer`] -> [`parser`] ([`ast`]) -> [`check`]
 //! (names, types, overloads; lowers to [`ir`]) -> [`validate`] -> [`interp`]
-//! (the reference interpreter). [`builtins`] is the one table of builtin
+//! (the reference interpreter); [`opt`] specializes and optimizes IR. [`builtins`] is the one table of builtin
 //! functions; [`library`] holds their numeric implementations (noise,
 //! splines, color), shared by the interpreter and the JIT. [`closure`] is the
 //! closure value both execute to. [`span`] and [`diagnostics`] locate and
@@ -22,6 +22,7 @@ pub mod interp;
 pub mod ir;
 pub mod lexer;
 pub mod library;
+pub mod opt;
 pub mod parser;
 pub use parser::{FrontEndOptions, parse_file, parse_str};
 pub mod preprocess;

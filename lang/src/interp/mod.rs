@@ -39,6 +39,8 @@ mod value;
 
 pub use builtins::{call_pure_builtin, transform_space_matrix};
 pub use format::format_osl;
+/// The operator semantics, for the optimizer's constant folding.
+pub(crate) use ops::{binary as binary_op, convert as convert_value, unary as unary_op};
 pub use ops::{float_div, float_mod, float_to_int, int_div, int_mod};
 pub use value::{IDENTITY, Value, mat_inverse, mat_mul};
 
