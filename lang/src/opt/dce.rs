@@ -251,7 +251,13 @@ fn rebuild_emits(func: &mut Function, rank: &[u32], n: usize) {
                         match (needs, run_start) {
                             (true, None) => run_start = Some(i),
                             (false, Some(s0)) => {
-                                block.push(Statement::Emit(Range::from_indices(s0, i)), span);
+                                // Adjacent ranges merge into one Emit.
+                                match block.stmts.last_mut() {
+                                    Some(Statement::Emit(prev)) if prev.end as usize == s0 => {
+                                        *prev = Range::from_indices(prev.start as usize, i)
+                                    }
+                                    _ => block.push(Statement::Emit(Range::from_indices(s0, i)), span),
+                                }
                                 run_start = None;
                             }
                             _ => {}

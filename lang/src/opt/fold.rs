@@ -11,7 +11,8 @@
 //!
 //! A `Select` with a literal condition, a `Convert` to the operand's own
 //! type, and the identities `x * 1`, `1 * x`, `x / 1`, `x - (+0)`,
-//! `x + (-0)` (and `x + 0` for ints), which are exact for every float
+//! `x + (-0)` (and `x + 0` for ints), a constant element of a `Compose`
+//! (the part itself), which are exact for every float
 //! including signed zeros, infinities and NaN (a NaN stays a NaN), become
 //! *aliases* of an operand: every use is redirected to it. An
 //! operand is always available wherever its user is (the validator checks
@@ -162,6 +163,13 @@ fn fold_one(module: &Module, func: &Function, h: H, e: &Expression) -> Fold {
             })
         }
         Expression::AccessIndex { base, index } if !is_pointer_expr(func, *base) => {
+            // An element of a value just composed is that part.
+            if let Expression::Compose { components } = &func.expressions[*base]
+                && let Some(&part) = components.get(*index as usize)
+                && func.expr_type(part) == ty
+            {
+                return Fold::Alias(part);
+            }
             lit(*base).and_then(|b| element(&b, *index as usize))
         }
         Expression::Access { base, index } if !is_pointer_expr(func, *base) => lit(*base).and_then(|b| {

@@ -1,0 +1,290 @@
+//! Golden IR dumps of small shaders before and after optimization, showing
+//! each fold (`tests/opt_data/<name>.txt`, reviewed as diffs; run with
+//! `NIMBUS_BLESS=1` to rewrite them). Each case is also run before and
+//! after, and must agree exactly; and the stats must show the pass at work.
+//! Also: specialization's error cases and output parameters, and a shader
+//! that loops forever still reports its budget stop after optimization.
+
+use nimbus_lang::globals::ShaderGlobals;
+use nimbus_lang::interp::{self, InterpOptions, ShaderInputs, ShaderResult, Value};
+use nimbus_lang::ir::{Literal, Module};
+use nimbus_lang::opt::{OptStats, optimize, specialize};
+use nimbus_lang::parser::{FrontEndOptions, parse_str};
+use nimbus_lang::span::SourceMap;
+
+fn front_end(name: &str, text: &str) -> Module {
+    let mut sm = SourceMap::new();
+    let (unit, diags) = parse_str(&mut sm, name, text, &FrontEndOptions::default());
+    let unit = unit.unwrap_or_else(|| panic!("{name}: parse failed: {diags:#?}"));
+    let (module, diags) = nimbus_lang::check::check(&unit);
+    assert!(diags.iter().all(|d| !d.is_error()), "{name}: {diags:#?}");
+    let module = module.unwrap_or_else(|| panic!("{name}: no module"));
+    nimbus_lang::validate::validate(&module).unwrap();
+    module
+}
+
+fn run(m: &Module, g: &ShaderGlobals, budget: u64) -> ShaderResult {
+    let opts = InterpOptions { loop_budget: budget, ..InterpOptions::default() };
+    interp::run_shader(m, &ShaderInputs::defaults(), g, &opts).unwrap_or_else(|e| panic!("{e}"))
+}
+
+fn globals() -> Vec<ShaderGlobals> {
+    [(0.0, 0.0), (0.25, 0.75), (-1.5, 2.0), (3.0, -0.5)]
+        .iter()
+        .map(|&(u, v)| ShaderGlobals { u, v, P: [u, v, u - v], ..Default::default() })
+        .collect()
+}
+
+/// Optimizes `before`, checks the golden text of both dumps, and that both
+/// evaluate alike. Returns the stats.
+fn golden(name: &str, before: &Module) -> OptStats {
+    let mut after = before.clone();
+    let stats = optimize(&mut after);
+    nimbus_lang::validate::validate(&after).unwrap_or_else(|e| panic!("{name}: invalid {e:#?}"));
+    let text = format!(
+        "# {name}: before optimization\n{}\n# after optimization\n{}\n# {} -> {} expressions, {} -> {} statements\n",
+        nimbus_lang::dump::dump_module(before),
+        nimbus_lang::dump::dump_module(&after),
+        stats.expressions_before,
+        stats.expressions_after,
+        stats.statements_before,
+        stats.statements_after,
+    );
+    let path =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/opt_data").join(format!("{name}.txt"));
+    if std::env::var_os("NIMBUS_BLESS").is_some() {
+        std::fs::write(&path, &text).unwrap();
+    } else {
+        let expected = std::fs::read_to_string(&path)
+            .unwrap_or_else(|e| panic!("{}: {e} (run with NIMBUS_BLESS=1 to create it)", path.display()));
+        assert!(
+            text == expected,
+            "{name} differs from {}:\n--- expected\n{expected}\n--- got\n{text}",
+            path.display()
+        );
+    }
+    for g in globals() {
+        let (a, b) = (run(before, &g, 1000), run(&after, &g, 1000));
+        assert_eq!(format!("{:?}", a.outputs), format!("{:?}", b.outputs), "{name}");
+        assert_eq!(format!("{:?}", a.ci), format!("{:?}", b.ci), "{name}");
+        assert_eq!(a.stats.messages, b.stats.messages, "{name}");
+        assert_eq!(a.stats.index_clamps, b.stats.index_clamps, "{name}");
+    }
+    stats
+}
+
+#[test]
+fn folds_operators_and_builtins_with_osl_semantics() {
+    let m = front_end(
+        "fold_arith.osl",
+        r#"
+shader fold_arith(output float a = 0, output int q = 0, output color c = 0, output float z = 0)
+{
+    a = 2.0 * 3.0 + sqrt(16.0);
+    q = 7 / 2 + (-7) % 3 + 5 / 0 + (-7) / 2;
+    c = color(1, 2, 3) * 0.5 / 0.0;
+    z = u * 1.0 - 0.0;
+}
+"#,
+    );
+    let stats = golden("fold_arith", &m);
+    assert!(stats.folded_constants >= 8, "{stats:?}");
+    assert!(stats.aliased >= 2, "{stats:?}");
+    // The folded values are the interpreter's: 7/2 + -7%3 + 5/0 + -7/2 = 3 - 1 + 0 - 3.
+    let r = run(&m, &ShaderGlobals::default(), 10);
+    assert_eq!(r.output("q"), Some(&Value::Int(-1)));
+    assert_eq!(r.output("c"), Some(&Value::Triple([0.0; 3])));
+}
+
+#[test]
+fn folds_branches_dead_loops_and_unreachable_code() {
+    let m = front_end(
+        "fold_branches.osl",
+        r#"
+float unused_after_folding(float x) { return x * 2; }
+
+shader fold_branches(output float a = 0, output float b = 0)
+{
+    if (1 < 2) {
+        a = u;
+    } else {
+        a = unused_after_folding(v);
+    }
+    for (int i = 0; 0; i++) {
+        b += 1;
+    }
+    while (0) {
+        b += 2;
+    }
+    if (v > 0) {
+        b = 3;
+        return;
+        b = 4;
+    }
+    b = b + 5;
+}
+"#,
+    );
+    let stats = golden("fold_branches", &m);
+    assert!(stats.folded_branches >= 3, "{stats:?}");
+    assert_eq!(stats.removed_functions, 1, "{stats:?}");
+}
+
+#[test]
+fn forwards_once_assigned_locals_and_removes_dead_ones() {
+    let m = front_end(
+        "forwarding.osl",
+        r#"
+shader forwarding(output float a = 0, output color c = 0)
+{
+    float k = 3;
+    float x = u * k;
+    float dead = sin(v);
+    color tint = color(0.5, x, 2);
+    float y = x + tint[1] + tint.b;
+    a = y;
+    c = tint;
+}
+"#,
+    );
+    let stats = golden("forwarding", &m);
+    assert!(stats.forwarded_loads >= 5, "{stats:?}");
+    assert!(stats.removed_locals >= 5, "{stats:?}");
+}
+
+#[test]
+fn specialization_folds_instance_values() {
+    let source = r#"
+shader spec(float gain = 0.5, int mode = 0, color tint = color(1, 0, 0), output float out = 0)
+{
+    if (mode == 1) {
+        out = u * gain * tint[1];
+    } else {
+        out = v * gain + tint.r;
+    }
+}
+"#;
+    let mut m = front_end("spec.osl", source);
+    specialize(
+        &mut m,
+        &[("mode".into(), Literal::Int(1)), ("tint".into(), Literal::Triple([0.0, 2.0, 4.0]))],
+    )
+    .unwrap();
+    nimbus_lang::validate::validate(&m).unwrap();
+    let stats = golden("specialize", &m);
+    assert_eq!(stats.folded_branches, 1, "{stats:?}");
+    // Same as the original with those inputs.
+    let orig = front_end("spec.osl", source);
+    let inputs = ShaderInputs::defaults()
+        .with(&orig, "mode", Value::Int(1))
+        .unwrap()
+        .with(&orig, "tint", Value::Triple([0.0, 2.0, 4.0]))
+        .unwrap();
+    let mut opt = m.clone();
+    optimize(&mut opt);
+    for g in globals() {
+        let a = interp::run_shader(&orig, &inputs, &g, &InterpOptions::default()).unwrap();
+        let b = run(&opt, &g, 1000);
+        assert_eq!(format!("{:?}", a.outputs), format!("{:?}", b.outputs));
+    }
+}
+
+#[test]
+fn specialized_outputs_keep_their_initial_value_and_body_writes() {
+    let source = r#"
+shader outs(output float acc = 1, output float untouched = 2)
+{
+    acc += u;
+}
+"#;
+    let orig = front_end("outs.osl", source);
+    let mut m = orig.clone();
+    specialize(&mut m, &[("acc".into(), Literal::Float(10.0)), ("untouched".into(), Literal::Float(7.0))])
+        .unwrap();
+    optimize(&mut m);
+    nimbus_lang::validate::validate(&m).unwrap();
+    let g = ShaderGlobals { u: 0.5, ..Default::default() };
+    let r = run(&m, &g, 10);
+    assert_eq!(r.output("acc"), Some(&Value::Float(10.5)));
+    assert_eq!(r.output("untouched"), Some(&Value::Float(7.0)));
+    let inputs = ShaderInputs::defaults()
+        .with(&orig, "acc", Value::Float(10.0))
+        .unwrap()
+        .with(&orig, "untouched", Value::Float(7.0))
+        .unwrap();
+    let a = interp::run_shader(&orig, &inputs, &g, &InterpOptions::default()).unwrap();
+    assert_eq!(a.outputs, r.outputs);
+}
+
+#[test]
+fn specialization_errors_name_the_parameter_and_change_nothing() {
+    let source = r#"
+shader errs(float k[] = {1, 2, 3}, float f = 1, output float out = 0)
+{
+    out = k[1] + f + arraylength(k);
+}
+"#;
+    let orig = front_end("errs.osl", source);
+    let err = |values: Vec<(String, Literal)>| {
+        let mut m = orig.clone();
+        let e = specialize(&mut m, &values).unwrap_err();
+        assert_eq!(nimbus_lang::dump::dump_module(&m), nimbus_lang::dump::dump_module(&orig), "{e}");
+        e
+    };
+    let e = err(vec![("nope".into(), Literal::Float(1.0))]);
+    assert!(e.contains("has no parameter `nope`"), "{e}");
+    let e = err(vec![("f".into(), Literal::Float(1.0)), ("f".into(), Literal::Float(2.0))]);
+    assert!(e.contains("`f`") && e.contains("twice"), "{e}");
+    let e = err(vec![("f".into(), Literal::Int(1))]);
+    assert!(e.contains("does not fit parameter `f`"), "{e}");
+    let e = err(vec![("k".into(), Literal::Aggregate(vec![Literal::Float(1.0); 5]))]);
+    assert!(e.contains("unsized array") && e.contains("3 elements") && e.contains("5 elements"), "{e}");
+    // The checked length works, and `arraylength` stays what the checker folded.
+    let mut m = orig.clone();
+    let k = Literal::Aggregate(vec![Literal::Float(4.0), Literal::Float(5.0), Literal::Float(6.0)]);
+    specialize(&mut m, &[("k".into(), k)]).unwrap();
+    optimize(&mut m);
+    let r = run(&m, &ShaderGlobals::default(), 10);
+    assert_eq!(r.output("out"), Some(&Value::Float(5.0 + 1.0 + 3.0)));
+}
+
+#[test]
+fn an_infinite_loop_still_stops_on_its_budget() {
+    let m = front_end(
+        "spin.osl",
+        r#"
+shader spin(output float x = 0)
+{
+    while (1 > 0) {
+        x += 1;
+        if (0) break;
+    }
+    x = -1;
+}
+"#,
+    );
+    let mut opt = m.clone();
+    let stats = optimize(&mut opt);
+    nimbus_lang::validate::validate(&opt).unwrap();
+    assert!(stats.folded_branches >= 1, "{stats:?}");
+    for budget in [1, 10, 1000] {
+        let (a, b) =
+            (run(&m, &ShaderGlobals::default(), budget), run(&opt, &ShaderGlobals::default(), budget));
+        assert!(a.stats.budget_stopped && b.stats.budget_stopped, "budget {budget}");
+        assert_eq!(a.outputs, b.outputs, "budget {budget}");
+        assert_eq!(b.output("x"), Some(&Value::Float(budget as f32)));
+        assert_eq!(a.stats.loop_iterations, b.stats.loop_iterations);
+    }
+}
+
+#[test]
+fn invalid_input_is_left_unchanged() {
+    let mut m = front_end("ok.osl", "shader ok(output float a = 0) { a = 1 + 2; }");
+    let sh = m.shader.unwrap();
+    m.functions[sh].expr_types.pop();
+    let before = format!("{m:?}");
+    let stats = optimize(&mut m);
+    assert!(stats.input_invalid);
+    assert_eq!(format!("{m:?}"), before);
+    assert!(specialize(&mut m, &[]).unwrap_err().contains("not valid IR"));
+}
