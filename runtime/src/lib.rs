@@ -5,7 +5,8 @@
 //! [`io`] (lazy .f3d / .vdb / .raw readers), [`info`]. Occupied space:
 //! [`traversal`]. The renderer: [`scene`] (TOML), [`camera`], [`sampler`],
 //! [`shapes`] + [`bvh`], [`lights`] + [`sky`], [`media`], [`integrator`],
-//! [`film`] + [`output`], [`render`] (tiles, progress, summary).
+//! [`film`] + [`output`], [`render`] (tiles, progress, summary). Shaded
+//! heterogeneous volumes: [`volume`].
 
 pub mod bvh;
 pub mod camera;
@@ -25,3 +26,4 @@ pub mod scene;
 pub mod shapes;
 pub mod sky;
 pub mod traversal;
+pub mod volume;

@@ -242,6 +242,9 @@ pub struct HomogeneousMedium {
 #[derive(Clone, Debug, PartialEq)]
 pub enum Medium {
     Homogeneous(HomogeneousMedium),
+    /// A shaded heterogeneous volume ([`crate::volume`]); shared, since
+    /// it owns compiled code and fields.
+    Shaded(std::sync::Arc<crate::volume::ShadedVolume>),
 }
 
 impl Medium {
@@ -260,12 +263,22 @@ impl Medium {
                     });
                 }
             }
+            Medium::Shaded(v) => v.segments(ray, tmin, tmax, out),
         }
     }
 
     /// Adds this medium's coefficients at `p` (time `time`) into `acc`.
-    pub fn add_coefficients(&self, p: Vec3, _time: f32, acc: &mut MediumCoefficients) {
+    /// Shaded volumes see `I` = (0, 0, -1); use
+    /// [`Self::add_coefficients_dir`] to give them the ray direction.
+    pub fn add_coefficients(&self, p: Vec3, time: f32, acc: &mut MediumCoefficients) {
+        self.add_coefficients_dir(p, Vec3::NEG_Z, time, acc)
+    }
+
+    /// Adds this medium's coefficients at `p`, seen along unit direction
+    /// `dir` (a shader's `I`) at time `time`, into `acc`.
+    pub fn add_coefficients_dir(&self, p: Vec3, dir: Vec3, time: f32, acc: &mut MediumCoefficients) {
         match self {
+            Medium::Shaded(v) => v.add_coefficients(p, dir, time, acc),
             Medium::Homogeneous(m) => {
                 if m.region.contains(p) {
                     let mut c = MediumCoefficients {
@@ -320,11 +333,18 @@ pub fn merged_segments(media: &[Medium], ray: &Ray, tmin: f32, tmax: f32, out: &
     }
 }
 
-/// Sum of the coefficients of every medium at `p`.
+/// Sum of the coefficients of every medium at `p` (shaded volumes see
+/// `I` = (0, 0, -1); see [`coefficients_dir`]).
 pub fn coefficients_at(media: &[Medium], p: Vec3, time: f32) -> MediumCoefficients {
+    coefficients_dir(media, p, Vec3::NEG_Z, time)
+}
+
+/// Sum of the coefficients of every medium at `p` seen along unit
+/// direction `dir` (the ray's direction: a shader's `I`).
+pub fn coefficients_dir(media: &[Medium], p: Vec3, dir: Vec3, time: f32) -> MediumCoefficients {
     let mut c = MediumCoefficients::default();
     for m in media {
-        m.add_coefficients(p, time, &mut c);
+        m.add_coefficients_dir(p, dir, time, &mut c);
     }
     c
 }

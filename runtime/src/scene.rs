@@ -402,14 +402,16 @@ struct VolumeDef {
     sigma_s: Option<S<Color>>,
     g: Option<S<f32>>,
     emission: Option<S<Color>>,
-    /// Reserved: a shader file (volume transport work).
+    /// A library shader name or a path to a `.osl` file.
     shader: Option<S<String>>,
-    /// Reserved: an inline shader group.
+    /// Reserved: a shader group file (wired by the group linker).
     group: Option<S<String>>,
-    /// Reserved: instance parameter values.
+    /// Instance parameter values.
     params: Option<S<toml::Table>>,
-    /// Reserved: voxel fields bound by name.
-    fields: Option<S<toml::Table>>,
+    /// A volume file whose fields bind to shader parameters by name.
+    file: Option<S<String>>,
+    /// Multiplies the shaded volume's majorants.
+    majorant_scale: Option<S<f32>>,
 }
 
 // ---------------------------------------------------------------- loading
@@ -1110,32 +1112,60 @@ pub fn load_obj(path: &Path) -> Result<Vec<[Vec3; 3]>, String> {
 
 fn build_volume(ctx: &Ctx, sv: &S<VolumeDef>) -> Result<Medium, SceneError> {
     let v = sv.get_ref();
-    for (key, sp) in [
-        ("shader", v.shader.as_ref().map(|x| x.span())),
-        ("group", v.group.as_ref().map(|x| x.span())),
-        ("params", v.params.as_ref().map(|x| x.span())),
-        ("fields", v.fields.as_ref().map(|x| x.span())),
-    ] {
-        if let Some(sp) = sp {
+    if let Some(g) = &v.group {
+        return ctx.err(g.span(), "group", "shader groups are not supported yet (use `shader`)");
+    }
+    let shaded = v.shader.is_some();
+    if let Some(k) = &v.kind {
+        let expected = if shaded { "shaded" } else { "homogeneous" };
+        if k.get_ref() != expected {
             return ctx.err(
-                sp,
-                key,
-                "shaded and voxel volumes are not supported yet (only homogeneous volumes)",
+                k.span(),
+                "type",
+                format!(
+                    "unknown volume type `{}` (expected {expected}{})",
+                    k.get_ref(),
+                    if shaded { ", since `shader` is given" } else { ", or give `shader`" }
+                ),
             );
         }
     }
-    if let Some(k) = &v.kind
-        && k.get_ref() != "homogeneous"
-    {
+    if !shaded {
+        only(ctx, "homogeneous volume", &given!(v, file, params, majorant_scale), &[])?;
+    } else {
+        only(ctx, "shaded volume", &given!(v, sigma_a, sigma_s, g, emission), &[])?;
+    }
+    let has_shape =
+        [v.min.is_some(), v.max.is_some(), v.center.is_some(), v.radius.is_some(), v.shape.is_some()];
+    let region = if !shaded || has_shape.contains(&true) { Some(volume_region(ctx, sv)?) } else { None };
+    if shaded {
+        return build_shaded_volume(ctx, sv, region).map(Medium::Shaded);
+    }
+    let region = region.expect("homogeneous volumes always have a region");
+    let g = v.g.as_ref().map_or(0.0, |x| *x.get_ref());
+    if !(g > -1.0 && g < 1.0) {
         return ctx.err(
-            k.span(),
-            "type",
-            format!("unknown volume type `{}` (expected homogeneous)", k.get_ref()),
+            v.g.as_ref().map_or(sv.span(), |x| x.span()),
+            "g",
+            format!("must be in (-1, 1), got {g}"),
         );
     }
+    Ok(Medium::Homogeneous(HomogeneousMedium {
+        region,
+        sigma_a: color(ctx, &v.sigma_a, "sigma_a", Rgb::ZERO)?,
+        sigma_s: color(ctx, &v.sigma_s, "sigma_s", Rgb::ZERO)?,
+        g,
+        emission: color(ctx, &v.emission, "emission", Rgb::ZERO)?,
+        ms: Default::default(),
+    }))
+}
+
+/// The region of a volume: `shape` box (min, max) or sphere (center, radius).
+fn volume_region(ctx: &Ctx, sv: &S<VolumeDef>) -> Result<MediumRegion, SceneError> {
+    let v = sv.get_ref();
     let shape = v.shape.as_ref().map_or("box", |s| s.get_ref().as_str());
     let what = format!("a {shape} volume");
-    let region = match shape {
+    Ok(match shape {
         "box" => {
             only(ctx, "box volume", &given!(v, center, radius), &[])?;
             let lo = finite3(ctx, ctx.req_s(&v.min, sv, "min", &what)?, "min")?;
@@ -1163,21 +1193,88 @@ fn build_volume(ctx: &Ctx, sv: &S<VolumeDef>) -> Result<Medium, SceneError> {
                 format!("unknown volume shape `{other}` (expected box or sphere)"),
             );
         }
+    })
+}
+
+/// A TOML instance value as a literal (numbers, booleans as 0/1, strings,
+/// arrays of those).
+fn toml_literal(v: &toml::Value) -> Result<nimbus_lang::ir::Literal, String> {
+    use nimbus_lang::ir::Literal;
+    Ok(match v {
+        toml::Value::Integer(i) => {
+            Literal::Int(i32::try_from(*i).map_err(|_| format!("integer {i} is out of range"))?)
+        }
+        toml::Value::Float(x) => {
+            if !x.is_finite() {
+                return Err(format!("{x} is not a finite number"));
+            }
+            Literal::Float(*x as f32)
+        }
+        toml::Value::Boolean(b) => Literal::Int(i32::from(*b)),
+        toml::Value::String(s) => Literal::String(s.clone()),
+        toml::Value::Array(a) => Literal::Aggregate(a.iter().map(toml_literal).collect::<Result<_, _>>()?),
+        other => return Err(format!("a {} is not a shader value", other.type_str())),
+    })
+}
+
+/// A `[[volumes]]` table with `shader`: compiles the shader, opens the
+/// file (directory only; bound fields load on binding) and builds the
+/// volume.
+fn build_shaded_volume(
+    ctx: &Ctx,
+    sv: &S<VolumeDef>,
+    region: Option<MediumRegion>,
+) -> Result<std::sync::Arc<crate::volume::ShadedVolume>, SceneError> {
+    use crate::volume::{ShadedVolume, VolumeOptions, compile};
+    let v = sv.get_ref();
+    let sh = v.shader.as_ref().expect("shaded volumes have a shader");
+    let name = sh.get_ref();
+    let module = if compile::is_library_name(name) {
+        compile::compile_library(name)
+    } else {
+        let path = ctx.path(sh, "shader")?;
+        compile::compile_path(&path)
     };
-    let g = v.g.as_ref().map_or(0.0, |x| *x.get_ref());
-    if !(g > -1.0 && g < 1.0) {
-        return ctx.err(
-            v.g.as_ref().map_or(sv.span(), |x| x.span()),
-            "g",
-            format!("must be in (-1, 1), got {g}"),
-        );
+    let module = match module {
+        Ok(m) => m,
+        Err(e) => return ctx.err(sh.span(), "shader", e),
+    };
+    let mut instance = Vec::new();
+    if let Some(p) = &v.params {
+        for (k, val) in p.get_ref() {
+            match toml_literal(val) {
+                Ok(l) => instance.push((k.clone(), l)),
+                Err(e) => return ctx.err(p.span(), "params", format!("`{k}`: {e}")),
+            }
+        }
     }
-    Ok(Medium::Homogeneous(HomogeneousMedium {
-        region,
-        sigma_a: color(ctx, &v.sigma_a, "sigma_a", Rgb::ZERO)?,
-        sigma_s: color(ctx, &v.sigma_s, "sigma_s", Rgb::ZERO)?,
-        g,
-        emission: color(ctx, &v.emission, "emission", Rgb::ZERO)?,
-        ms: Default::default(),
-    }))
+    let file = match &v.file {
+        Some(f) => {
+            let path = ctx.path(f, "file")?;
+            match crate::io::open(&path) {
+                Ok(vf) => Some((f, vf)),
+                Err(e) => return ctx.err(f.span(), "file", e.to_string()),
+            }
+        }
+        None => None,
+    };
+    let majorant_scale = match &v.majorant_scale {
+        Some(m) => positive(ctx, m, "majorant_scale")?,
+        None => 1.0,
+    };
+    let opts = VolumeOptions { name: name.clone(), region, majorant_scale, ..VolumeOptions::default() };
+    match ShadedVolume::new(&module, &instance, file.as_ref().map(|(_, f)| f), &opts) {
+        Ok(vol) => Ok(std::sync::Arc::new(vol)),
+        Err(e) => {
+            // Blame the key the message is about.
+            let (span, key) = if e.contains("parameter `") && !e.contains("field '") {
+                (v.params.as_ref().map_or(sh.span(), |p| p.span()), "params")
+            } else if let Some((f, _)) = &file {
+                (f.span(), "file")
+            } else {
+                (sh.span(), "shader")
+            };
+            ctx.err(span, key, e)
+        }
+    }
 }

@@ -1,0 +1,223 @@
+//! Binding a compiled shader's parameters: instance values and fields bound
+//! by name (DESIGN §4).
+//!
+//! Precedence per parameter: field bound by name > instance value >
+//! default. (Connections come first in a shader group; a linked group's
+//! module has its connected inputs folded away, so what is left are the
+//! params this module binds.) The *prepared block* is the shader's
+//! parameter block with the given flags and encoded instance values set
+//! once; a bound field's flag is set too, and its value bytes are written
+//! per sample.
+//!
+//! Binding rules for a field of the volume file:
+//! - it binds to the unconnected *input* parameter whose name equals the
+//!   field's attribute (Field3D layer, VDB grid name) or, failing that, its
+//!   name; output parameters never bind;
+//! - scalar field -> `float` (or a triple type, read as grey); vector field
+//!   -> `color point vector normal`; any other pairing is an error naming
+//!   the file, the field and the parameter;
+//! - parameters listed in [`CONSTANT_PARAMS`] (the multiple-scattering
+//!   controls, read by the renderer as constants of the volume) must not be
+//!   bound to a field.
+//!
+//! Only the bound fields are loaded from the file.
+
+use std::sync::Arc;
+
+use nimbus_jit::CompiledShader;
+use nimbus_lang::ir::Literal;
+use nimbus_lang::types::{BaseType, Type};
+
+use crate::field::{Field, MappingAt};
+use crate::io::VolumeFile;
+
+/// Parameters the renderer reads as constants of the volume: they may be
+/// set by instance values but never bound to fields or connected.
+pub const CONSTANT_PARAMS: [&str; 4] = ["ms_octaves", "ms_attenuation", "ms_contribution", "ms_eccentricity"];
+
+/// A field bound to a shader parameter.
+#[derive(Debug, Clone)]
+pub struct BoundField {
+    /// The parameter's name (equal to the field's attribute or name).
+    pub param: String,
+    pub field: Arc<Field>,
+    /// Byte offset of the parameter's value in the block.
+    pub offset: usize,
+    /// The parameter is a triple (3 floats) rather than a float.
+    pub triple: bool,
+    /// The field's mapping resolved once, when it is static.
+    pub static_mapping: Option<MappingAt>,
+}
+
+/// The parameter block prepared once, and the fields to sample per call.
+#[derive(Debug, Clone)]
+pub struct Bindings {
+    /// Flags + values, as 4-byte words (the ABI wants 4-byte alignment).
+    pub block: Vec<u32>,
+    pub fields: Vec<BoundField>,
+}
+
+/// Converts an instance value to a literal of the parameter's type.
+pub fn literal_for(ty: Type, v: &Literal) -> Result<Literal, String> {
+    let bad = || Err(format!("a value of type {ty} is expected"));
+    if let Some(n) = ty.array {
+        let Literal::Aggregate(items) = v else { return bad() };
+        if items.len() != n as usize {
+            return Err(format!("{n} elements are expected, got {}", items.len()));
+        }
+        return items
+            .iter()
+            .map(|it| literal_for(ty.element(), it))
+            .collect::<Result<_, _>>()
+            .map(Literal::Aggregate);
+    }
+    Ok(match (ty.base, v) {
+        (BaseType::Int, Literal::Int(i)) => Literal::Int(*i),
+        (BaseType::Float, Literal::Float(x)) => Literal::Float(*x),
+        (BaseType::Float, Literal::Int(i)) => Literal::Float(*i as f32),
+        (b, Literal::Float(x)) if b.is_triple() => Literal::Triple([*x; 3]),
+        (b, Literal::Int(i)) if b.is_triple() => Literal::Triple([*i as f32; 3]),
+        (b, Literal::Triple(t)) if b.is_triple() => Literal::Triple(*t),
+        (b, Literal::Aggregate(items)) if b.is_triple() && items.len() == 3 => {
+            let mut t = [0.0; 3];
+            for (k, it) in items.iter().enumerate() {
+                t[k] = match it {
+                    Literal::Float(x) => *x,
+                    Literal::Int(i) => *i as f32,
+                    _ => return bad(),
+                };
+            }
+            Literal::Triple(t)
+        }
+        (BaseType::String, Literal::String(s)) => Literal::String(s.clone()),
+        (BaseType::Matrix, Literal::Matrix(m)) => Literal::Matrix(*m),
+        (BaseType::Matrix, Literal::Float(x)) => Literal::Float(*x),
+        _ => return bad(),
+    })
+}
+
+/// The index in the directory of `file` of the field that binds to
+/// parameter `param`, if any (attribute match first, then name).
+fn field_for(file: &VolumeFile, param: &str) -> Result<Option<usize>, String> {
+    let fields = file.fields();
+    for by_attribute in [true, false] {
+        let key =
+            |d: &crate::io::FieldDesc| if by_attribute { d.attribute == param } else { d.name == param };
+        let hits: Vec<usize> = (0..fields.len()).filter(|&i| key(&fields[i])).collect();
+        match hits.len() {
+            0 => continue,
+            1 => return Ok(Some(hits[0])),
+            _ => {
+                let names: Vec<String> = hits.iter().map(|&i| fields[i].full_name()).collect();
+                return Err(format!(
+                    "{}: several fields could bind to parameter `{param}`: {}",
+                    file.path().display(),
+                    names.join(", ")
+                ));
+            }
+        }
+    }
+    Ok(None)
+}
+
+/// Prepares the parameter block of `shader` and binds the fields of
+/// `file` (loading only those that bind). `instance` values are by
+/// parameter name; unknown names are errors.
+pub fn bind(
+    shader: &CompiledShader,
+    instance: &[(String, Literal)],
+    file: Option<&VolumeFile>,
+) -> Result<Bindings, String> {
+    let lay = shader.layout();
+    let mut block = vec![0u32; (lay.params_size as usize).div_ceil(4).max(1)];
+    let mut fields = Vec::new();
+    {
+        // SAFETY: viewing the u32 buffer as bytes (any bit pattern is valid).
+        let bytes = unsafe { std::slice::from_raw_parts_mut(block.as_mut_ptr() as *mut u8, block.len() * 4) };
+        for (name, value) in instance {
+            let Some((i, a)) = lay.arg(name) else {
+                let names: Vec<&str> =
+                    lay.args.iter().filter(|a| !a.is_output).map(|a| a.name.as_str()).collect();
+                return Err(format!("the shader has no parameter `{name}` (it has: {})", names.join(", ")));
+            };
+            let lit = literal_for(a.ty, value).map_err(|e| format!("parameter `{name}`: {e}"))?;
+            let mut enc = Vec::new();
+            shader.encode(a.ty, &lit, &mut enc).map_err(|e| format!("parameter `{name}`: {e}"))?;
+            if enc.len() != a.size as usize {
+                return Err(format!("parameter `{name}`: encoded {} bytes, expected {}", enc.len(), a.size));
+            }
+            bytes[a.offset as usize..(a.offset + a.size) as usize].copy_from_slice(&enc);
+            bytes[i] = 1;
+        }
+        if let Some(file) = file {
+            for (i, a) in lay.args.iter().enumerate() {
+                if a.is_output {
+                    continue;
+                }
+                let Some(fi) = field_for(file, &a.name)? else { continue };
+                let desc = &file.fields()[fi];
+                let where_ = || format!("{}: field '{}'", file.path().display(), desc.full_name());
+                if CONSTANT_PARAMS.contains(&a.name.as_str()) {
+                    return Err(format!(
+                        "{}: parameter `{}` is a constant of the volume and must not be bound to a field",
+                        where_(),
+                        a.name
+                    ));
+                }
+                let triple = match (desc.components, a.ty.base, a.ty.array) {
+                    (_, _, Some(_)) => None,
+                    (1, BaseType::Float, None) => Some(false),
+                    (1 | 3, b, None) if b.is_triple() => Some(true),
+                    _ => None,
+                };
+                let Some(triple) = triple else {
+                    return Err(format!(
+                        "{}: a {}-component field cannot bind to parameter `{}` of type {} \
+                         (scalar fields bind to float, vector fields to color/point/vector/normal)",
+                        where_(),
+                        desc.components,
+                        a.name,
+                        a.ty
+                    ));
+                };
+                let field = file.load_index(fi).map_err(|e| e.to_string())?;
+                let static_mapping =
+                    (field.mapping.time_samples() <= 1).then(|| field.mapping.at(0.0, field.extents()));
+                bytes[i] = 1;
+                fields.push(BoundField {
+                    param: a.name.clone(),
+                    field,
+                    offset: a.offset as usize,
+                    triple,
+                    static_mapping,
+                });
+            }
+        }
+    }
+    Ok(Bindings { block, fields })
+}
+
+impl BoundField {
+    /// Samples the field at world point `p` (time `time`) and writes the
+    /// value at the parameter's offset in `bytes`.
+    #[inline]
+    pub fn write(&self, bytes: &mut [u8], p: glam::DVec3, time: f32) {
+        let at = match self.static_mapping {
+            Some(m) => m,
+            None => self.field.mapping_at(f64::from(time)),
+        };
+        let v = self.field.sample(at.world_to_voxel(p).as_vec3(), crate::field::Interp::Linear);
+        self.write_value(bytes, v);
+    }
+
+    /// Writes `v` (three components; a scalar's value repeated) at the
+    /// parameter's offset.
+    #[inline]
+    pub fn write_value(&self, bytes: &mut [u8], v: [f32; 3]) {
+        let n = if self.triple { 3 } else { 1 };
+        for (k, x) in v.iter().take(n).enumerate() {
+            let o = self.offset + 4 * k;
+            bytes[o..o + 4].copy_from_slice(&x.to_ne_bytes());
+        }
+    }
+}

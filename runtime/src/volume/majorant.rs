@@ -1,0 +1,166 @@
+//! Majorants of shaded volumes: upper bounds of the extinction along rays,
+//! built once per volume so that empty space costs no shader call.
+//!
+//! Two kinds:
+//!
+//! - **Field-driven** ([`FieldMajorant`]): the *driver* field (the field
+//!   bound to `density` if any, else the first bound field) is walked with
+//!   the existing traversal (`crate::traversal`: grid DDA, kd-tree for
+//!   frustum buffers), whose segments carry an upper bound `m` of the
+//!   field. The field bound becomes an extinction bound through a table
+//!   `f(m)`, made by evaluating the shader with the driver field's value at
+//!   levels `m_k = k M / K` (`M` the field's global bound, `K` =
+//!   [`LEVELS`]) and every other bound field at its global bound, at the
+//!   centre of the volume. **Assumption** (documented for TDs): the
+//!   extinction is non-decreasing in the bound field values and does not
+//!   grow with position beyond what the centre shows; the driver field's
+//!   support contains the extinction's support. A shader that breaks this
+//!   (e.g. multiplies density by a noise above 1) has samples above their
+//!   majorant, which the integrator counts and reports; the user knob
+//!   `majorant_scale` (default 1) multiplies every majorant to fix it.
+//!   The table is a running maximum over the levels (so it is monotone even
+//!   where the shader is not), and a segment uses the level at or above its
+//!   `m`.
+//! - **Procedural** ([`GridMajorant`]): volumes without fields get a coarse
+//!   grid ([`GRID_RES`]^3 cells) over their region's bounding box; each
+//!   cell holds the largest `max_c sigma_t,c` of [`CELL_SAMPLES`] jittered
+//!   stratified shader evaluations in the cell times a safety factor
+//!   (default [`DEFAULT_SAFETY`], times `majorant_scale`). Rays walk it with
+//!   the grid DDA. A cell where every evaluation gave zero extinction is
+//!   empty; features thinner than the sampling are missed there (the price
+//!   of a bound by sampling; raise the safety factor or use fields for
+//!   such shaders).
+//!
+//! Either way the segments have `sigma_ctrl = 0` and `residual_maj =
+//! sigma_maj` (plain ratio tracking on the shaded part).
+
+use std::ops::ControlFlow;
+
+use glam::{DVec3, Vec3};
+
+use crate::field::{Box3i, Mapping};
+use crate::geometry::Aabb;
+use crate::math::{Rgb, mix64};
+use crate::media::MajorantSegment;
+use crate::traversal::{self, BlockGrid, GridTraversal, Traversal, TraversalOptions};
+
+/// Levels of the field-bound -> extinction-bound table.
+pub const LEVELS: usize = 256;
+/// Cells per axis of a procedural volume's majorant grid.
+pub const GRID_RES: u32 = 16;
+/// Jittered evaluations per cell of the procedural grid (3^3 strata).
+pub const CELL_SAMPLES: u32 = 27;
+/// Default safety factor of the procedural grid.
+pub const DEFAULT_SAFETY: f32 = 1.5;
+
+/// A field traversal and its bound-to-extinction table.
+#[derive(Debug, Clone)]
+pub struct FieldMajorant {
+    pub traversal: Traversal,
+    /// Global bound `M` of the driver field.
+    pub field_max: f64,
+    /// `table[k]` bounds the extinction for driver values in
+    /// `[0, k M / LEVELS]` (already times `majorant_scale`).
+    pub table: Vec<f32>,
+}
+
+impl FieldMajorant {
+    /// Extinction bound for a segment whose field bound is `m`.
+    pub fn bound(&self, m: f64) -> f32 {
+        if !(m > 0.0) {
+            return if m.is_nan() { f32::INFINITY } else { 0.0 };
+        }
+        if !(self.field_max > 0.0) {
+            return 0.0;
+        }
+        let x = m / self.field_max * LEVELS as f64;
+        if x <= LEVELS as f64 {
+            self.table[(x.ceil() as usize).min(LEVELS)]
+        } else {
+            // Above the global bound (cannot happen with one field's own
+            // statistics): extrapolate linearly, the natural guess.
+            (self.table[LEVELS] as f64 * x / LEVELS as f64) as f32
+        }
+    }
+
+    pub fn segments(&self, ray: &traversal::Ray, tmin: f64, tmax: f64, out: &mut Vec<MajorantSegment>) {
+        self.traversal.walk(ray, tmin, tmax, &mut |s| {
+            let maj = self.bound(s.majorant);
+            if maj > 0.0 {
+                push(out, s.t0 as f32, s.t1 as f32, maj);
+            }
+            ControlFlow::Continue(())
+        });
+    }
+}
+
+/// A coarse majorant grid over a procedural volume's bounding box.
+#[derive(Debug, Clone)]
+pub struct GridMajorant {
+    pub traversal: Traversal,
+}
+
+impl GridMajorant {
+    /// Builds the grid over `bounds`; `sigma_t_max(p)` is the shader's
+    /// `max_c sigma_t,c` at world point `p`.
+    pub fn build(
+        bounds: Aabb,
+        safety: f32,
+        mut sigma_t_max: impl FnMut(Vec3) -> f32,
+    ) -> Result<GridMajorant, String> {
+        let n = GRID_RES;
+        let size = bounds.max - bounds.min;
+        let mut majorant = Vec::with_capacity((n * n * n) as usize);
+        let strata = 3u32;
+        for k in 0..n {
+            for j in 0..n {
+                for i in 0..n {
+                    let cell = [i, j, k];
+                    let mut m = 0.0f32;
+                    for s in 0..CELL_SAMPLES {
+                        let st = [s % strata, (s / strata) % strata, s / (strata * strata)];
+                        let h = mix64(((k * n + j) * n + i) as u64 * 64 + s as u64);
+                        let p = Vec3::from_array(std::array::from_fn(|a| {
+                            let jit = ((h >> (16 * a)) & 0xffff) as f32 / 65536.0;
+                            let f = (cell[a] as f32 + (st[a] as f32 + jit) / strata as f32) / n as f32;
+                            bounds.min[a] + size[a] * f
+                        }));
+                        let v = sigma_t_max(p);
+                        m = if v.is_nan() { f32::INFINITY } else { m.max(v) };
+                    }
+                    majorant.push(if m > 0.0 { f64::from(m) * f64::from(safety) } else { 0.0 });
+                }
+            }
+        }
+        if majorant.iter().any(|m| m.is_infinite()) {
+            return Err("the shader's extinction is not finite somewhere in the volume".into());
+        }
+        let grid = BlockGrid { origin: [0.0; 3], size: 1.0, res: [n; 3], hi: [n as f64; 3], majorant };
+        let mapping = Mapping::world_box(bounds.min.as_dvec3(), bounds.max.as_dvec3()).map_err(|e| e.0)?;
+        let traversal = Traversal::Grid(GridTraversal {
+            grid,
+            mapping,
+            extents: Box3i::from_res([n; 3]),
+            merge_ratio: TraversalOptions::default().merge_ratio,
+        });
+        Ok(GridMajorant { traversal })
+    }
+
+    pub fn segments(&self, ray: &traversal::Ray, tmin: f64, tmax: f64, out: &mut Vec<MajorantSegment>) {
+        self.traversal.walk(ray, tmin, tmax, &mut |s| {
+            push(out, s.t0 as f32, s.t1 as f32, s.majorant as f32);
+            ControlFlow::Continue(())
+        });
+    }
+}
+
+fn push(out: &mut Vec<MajorantSegment>, t0: f32, t1: f32, maj: f32) {
+    if t1 > t0 && maj > 0.0 {
+        out.push(MajorantSegment { t0, t1, sigma_maj: maj, sigma_ctrl: Rgb::ZERO, residual_maj: maj });
+    }
+}
+
+/// The traversal ray of a renderer ray.
+pub fn traversal_ray(ray: &crate::geometry::Ray) -> traversal::Ray {
+    traversal::Ray::new(DVec3::from(ray.o.as_dvec3()), ray.d.as_dvec3(), f64::from(ray.time))
+}

@@ -1,0 +1,556 @@
+//! Shaded heterogeneous volumes: a region (a box or a sphere, or the bounds
+//! of its fields) + a compiled shader + bindings (DESIGN §4).
+//!
+//! A [`ShadedVolume`] is built from *an `ir::Module` + instance values +
+//! the available fields* ([`ShadedVolume::new`]): a single shader today, a
+//! linked shader group (`nimbus_lang::group::link`, whose params are the
+//! bound fields) tomorrow; the volume does not care which. Building it
+//! JIT-compiles the module, prepares the parameter block once
+//! ([`bind`]), loads only the fields that bind to a parameter, and builds
+//! the majorants ([`majorant`]).
+//!
+//! # Evaluation
+//!
+//! [`ShadedVolume::coefficients`] at a point: outside the volume's bounds
+//! nothing (no shader call). Inside, the prepared block is copied into a
+//! per-thread buffer, each bound field is sampled at `P` (world space, its
+//! mapping at the ray's time) and written at its parameter's offset, and the
+//! shader runs with `ShaderGlobals { P, I = ray direction, time }`. Its
+//! `Ci` becomes [`MediumCoefficients`]: `absorption()` weight -> sigma_a,
+//! each phase lobe -> (sigma_s, g), `emission()` weight -> emission per
+//! unit length. The multiple-scattering controls are constants of the
+//! volume (instance value or the shader's default of `ms_octaves
+//! ms_attenuation ms_contribution ms_eccentricity`), put in
+//! [`MediumCoefficients::ms`]; they must not be connected or bound.
+//!
+//! **Guard**: a NaN, infinite or negative coefficient component (sigma_a,
+//! sigma_s, emission) or a NaN `g` is set to 0 and counted
+//! ([`ShaderStats::guarded`]), so transport never sees a bad value.
+//!
+//! # Threads and counters
+//!
+//! Each thread has its own `ExecContext` and scratch buffers (a
+//! thread-local; the shader ABI forbids sharing a context). Counters are
+//! per volume and per thread (one writer each, so plain relaxed stores);
+//! [`ShadedVolume::stats`] sums them. Evaluation results do not depend on
+//! the thread, so renders stay deterministic at any thread count.
+
+pub mod bind;
+pub mod compile;
+pub mod majorant;
+
+use std::cell::RefCell;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Arc, Mutex};
+
+use glam::Vec3;
+use nimbus_jit::{CompiledShader, ExecContext, Jit, JitOptions, ShaderGlobals};
+use nimbus_lang::closure::ClosureValue;
+use nimbus_lang::ir::{self, Literal};
+
+use crate::geometry::{Aabb, Ray};
+use crate::io::VolumeFile;
+use crate::math::Rgb;
+use crate::media::{Lobe, MAX_LOBES, MajorantSegment, MediumCoefficients, MediumRegion, MsParams};
+
+pub use bind::{BoundField, CONSTANT_PARAMS};
+pub use majorant::{DEFAULT_SAFETY, FieldMajorant, GridMajorant};
+
+/// How a shaded volume is built.
+#[derive(Clone, Debug, PartialEq)]
+pub struct VolumeOptions {
+    /// A name for messages (the shader's name or file).
+    pub name: String,
+    /// Where the volume is. Required without fields; with fields it clips
+    /// them (default: the driver field's data window).
+    pub region: Option<MediumRegion>,
+    /// Multiplies every majorant (>= 1 fixes a shader that breaks the
+    /// majorant assumption; see [`majorant`]).
+    pub majorant_scale: f32,
+    /// Safety factor of the procedural majorant grid.
+    pub safety: f32,
+    /// Loop iterations a shader evaluation may spend.
+    pub loop_budget: u64,
+}
+
+impl Default for VolumeOptions {
+    fn default() -> Self {
+        VolumeOptions {
+            name: "volume".into(),
+            region: None,
+            majorant_scale: 1.0,
+            safety: DEFAULT_SAFETY,
+            loop_budget: ExecContext::DEFAULT_LOOP_BUDGET,
+        }
+    }
+}
+
+/// Counters of a volume's shader evaluations.
+#[derive(Copy, Clone, Debug, Default, PartialEq, Eq)]
+pub struct ShaderStats {
+    pub evals: u64,
+    pub budget_stops: u64,
+    pub index_clamps: u64,
+    /// Non-finite components of `Ci` and outputs (the JIT's count).
+    pub nonfinite_results: u64,
+    /// Coefficient components set to 0 by the guard (NaN, Inf, negative).
+    pub guarded: u64,
+}
+
+impl ShaderStats {
+    pub fn add(&mut self, o: &ShaderStats) {
+        self.evals += o.evals;
+        self.budget_stops += o.budget_stops;
+        self.index_clamps += o.index_clamps;
+        self.nonfinite_results += o.nonfinite_results;
+        self.guarded += o.guarded;
+    }
+
+    /// `self - earlier` (counters only grow).
+    pub fn since(&self, earlier: &ShaderStats) -> ShaderStats {
+        ShaderStats {
+            evals: self.evals.saturating_sub(earlier.evals),
+            budget_stops: self.budget_stops.saturating_sub(earlier.budget_stops),
+            index_clamps: self.index_clamps.saturating_sub(earlier.index_clamps),
+            nonfinite_results: self.nonfinite_results.saturating_sub(earlier.nonfinite_results),
+            guarded: self.guarded.saturating_sub(earlier.guarded),
+        }
+    }
+}
+
+/// One thread's counters for one volume (single writer).
+#[derive(Default, Debug)]
+struct Slot {
+    evals: AtomicU64,
+    budget_stops: AtomicU64,
+    index_clamps: AtomicU64,
+    nonfinite: AtomicU64,
+    guarded: AtomicU64,
+}
+
+#[inline]
+fn bump(c: &AtomicU64, n: u64) {
+    // One writer per slot: a load and a store, no locked read-modify-write.
+    c.store(c.load(Ordering::Relaxed) + n, Ordering::Relaxed);
+}
+
+struct ThreadState {
+    ctx: ExecContext,
+    block: Vec<u32>,
+    out: Vec<u32>,
+    slots: Vec<(u64, Arc<Slot>)>,
+}
+
+thread_local! {
+    static STATE: RefCell<ThreadState> =
+        RefCell::new(ThreadState { ctx: ExecContext::default(), block: Vec::new(), out: Vec::new(), slots: Vec::new() });
+}
+
+static NEXT_ID: AtomicU64 = AtomicU64::new(1);
+
+/// How rays find the volume's non-empty space.
+#[derive(Debug, Clone)]
+pub enum Majorants {
+    Field(FieldMajorant),
+    Grid(GridMajorant),
+}
+
+/// A shaded heterogeneous volume (see the module docs).
+pub struct ShadedVolume {
+    id: u64,
+    pub name: String,
+    shader: CompiledShader,
+    block: Vec<u32>,
+    fields: Vec<BoundField>,
+    /// Explicit region (clips everything), if any.
+    region: Option<MediumRegion>,
+    /// Where the shader is evaluated: the region's box, or the driver
+    /// field's world bounds.
+    bounds: Aabb,
+    majorants: Majorants,
+    ms: MsParams,
+    loop_budget: u64,
+    slots: Mutex<Vec<Arc<Slot>>>,
+}
+
+impl std::fmt::Debug for ShadedVolume {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("ShadedVolume")
+            .field("name", &self.name)
+            .field("fields", &self.fields.iter().map(|b| b.param.as_str()).collect::<Vec<_>>())
+            .field("region", &self.region)
+            .field("bounds", &self.bounds)
+            .field("ms", &self.ms)
+            .finish()
+    }
+}
+
+fn lit_f32(l: &Literal) -> Option<f32> {
+    match l {
+        Literal::Float(x) => Some(*x),
+        Literal::Int(i) => Some(*i as f32),
+        _ => None,
+    }
+}
+
+impl ShadedVolume {
+    /// Builds a volume from a checked module with a `volume` shader,
+    /// instance values by parameter name, and optionally a volume file
+    /// whose fields bind by name (only bound fields are loaded).
+    pub fn new(
+        module: &ir::Module,
+        instance: &[(String, Literal)],
+        file: Option<&VolumeFile>,
+        opts: &VolumeOptions,
+    ) -> Result<ShadedVolume, String> {
+        if !(opts.majorant_scale > 0.0 && opts.majorant_scale.is_finite()) {
+            return Err(format!("majorant_scale must be positive and finite, got {}", opts.majorant_scale));
+        }
+        if !(opts.safety >= 1.0 && opts.safety.is_finite()) {
+            return Err(format!("the majorant safety factor must be >= 1, got {}", opts.safety));
+        }
+        let shader =
+            Jit::compile(module, &JitOptions::default()).map_err(|e| format!("{}: {e}", opts.name))?;
+        let b = bind::bind(&shader, instance, file).map_err(|e| format!("{}: {e}", opts.name))?;
+        let ms = ms_params(&shader, instance).map_err(|e| format!("{}: {e}", opts.name))?;
+        if file.is_some() && b.fields.is_empty() {
+            let names: Vec<String> = file.unwrap().fields().iter().map(|d| d.full_name()).collect();
+            return Err(format!(
+                "{}: no field of {} binds to a shader parameter (fields: {})",
+                opts.name,
+                file.unwrap().path().display(),
+                names.join(", ")
+            ));
+        }
+        let mut v = ShadedVolume {
+            id: NEXT_ID.fetch_add(1, Ordering::Relaxed),
+            name: opts.name.clone(),
+            shader,
+            block: b.block,
+            fields: b.fields,
+            region: opts.region,
+            bounds: Aabb::new(Vec3::ZERO, Vec3::ZERO),
+            // Replaced below once the volume can evaluate itself.
+            majorants: Majorants::Field(FieldMajorant {
+                traversal: crate::traversal::Traversal::Bounded(
+                    crate::traversal::Bounded::new(
+                        crate::traversal::Shape::Box { min: glam::DVec3::ZERO, max: glam::DVec3::ONE },
+                        0.0,
+                    )
+                    .map_err(|e| e.0)?,
+                ),
+                field_max: 0.0,
+                table: vec![0.0; majorant::LEVELS + 1],
+            }),
+            ms,
+            loop_budget: opts.loop_budget,
+            slots: Mutex::new(Vec::new()),
+        };
+        let region_box = opts.region.map(|r| match r {
+            MediumRegion::Box(b) => b,
+            MediumRegion::Sphere { center, radius } => {
+                Aabb::new(center - Vec3::splat(radius), center + Vec3::splat(radius))
+            }
+        });
+        if v.fields.is_empty() {
+            let Some(bounds) = region_box else {
+                return Err(format!("{}: a volume without fields needs a region (box or sphere)", opts.name));
+            };
+            v.bounds = bounds;
+            let scale = opts.safety * opts.majorant_scale;
+            let grid = GridMajorant::build(bounds, scale, |p| v.setup_sigma_t_max(p, None))
+                .map_err(|e| format!("{}: {e}", opts.name))?;
+            v.majorants = Majorants::Grid(grid);
+        } else {
+            let driver = v.fields.iter().position(|f| f.param == "density").unwrap_or(0);
+            let field = v.fields[driver].field.clone();
+            let (lo, hi) = field.world_bounds(0.0);
+            let fb = Aabb::new(
+                Vec3::new(lo[0] as f32, lo[1] as f32, lo[2] as f32),
+                Vec3::new(hi[0] as f32, hi[1] as f32, hi[2] as f32),
+            );
+            v.bounds = match region_box {
+                Some(r) => Aabb::new(r.min.max(fb.min), r.max.min(fb.max)),
+                None => fb,
+            };
+            let topts = crate::traversal::TraversalOptions::default();
+            let traversal = crate::traversal::Traversal::for_field(&field, &topts)
+                .map_err(|e| format!("{}: field '{}': {e}", opts.name, field.name))?;
+            let maxes: Vec<f64> = v.fields.iter().map(|b| field_max(&b.field)).collect();
+            let field_max = maxes[driver];
+            if !field_max.is_finite() {
+                return Err(format!("{}: field '{}' holds NaN or infinite values", opts.name, field.name));
+            }
+            let center = v.bounds.centroid();
+            let mut table = Vec::with_capacity(majorant::LEVELS + 1);
+            let mut run = 0.0f32;
+            for k in 0..=majorant::LEVELS {
+                let level = field_max * k as f64 / majorant::LEVELS as f64;
+                let values: Vec<f32> = maxes
+                    .iter()
+                    .enumerate()
+                    .map(|(i, &m)| if i == driver { level as f32 } else { m as f32 })
+                    .collect();
+                let s = v.setup_sigma_t_max(center, Some(&values));
+                if !s.is_finite() {
+                    return Err(format!(
+                        "{}: the extinction is not finite at field value {level}",
+                        opts.name
+                    ));
+                }
+                run = run.max(s);
+                // Widened by a relative 1e-5 for f32 rounding in the shader.
+                table.push(run * (1.0 + 1e-5) * opts.majorant_scale);
+            }
+            v.majorants = Majorants::Field(FieldMajorant { traversal, field_max, table });
+        }
+        Ok(v)
+    }
+
+    /// The multiple-scattering controls of this volume.
+    pub fn ms(&self) -> MsParams {
+        self.ms
+    }
+
+    /// The bound fields.
+    pub fn bound_fields(&self) -> &[BoundField] {
+        &self.fields
+    }
+
+    pub fn majorants(&self) -> &Majorants {
+        &self.majorants
+    }
+
+    /// Where the shader is evaluated.
+    pub fn bounds(&self) -> Aabb {
+        self.bounds
+    }
+
+    fn inside(&self, p: Vec3) -> bool {
+        self.bounds.contains(p) && self.region.is_none_or(|r| r.contains(p))
+    }
+
+    /// Appends this volume's majorant segments of `ray` within `[tmin, tmax]`.
+    pub fn segments(&self, ray: &Ray, tmin: f32, tmax: f32, out: &mut Vec<MajorantSegment>) {
+        let (mut t0, mut t1) = (tmin, tmax);
+        if let Some(r) = &self.region {
+            let Some((a, b)) = r.clip(ray, tmin, tmax) else { return };
+            (t0, t1) = (a, b);
+        }
+        let tr = majorant::traversal_ray(ray);
+        match &self.majorants {
+            Majorants::Field(f) => f.segments(&tr, f64::from(t0), f64::from(t1), out),
+            Majorants::Grid(g) => g.segments(&tr, f64::from(t0), f64::from(t1), out),
+        }
+    }
+
+    /// Evaluation used while building majorants: `max_c sigma_t,c` with
+    /// the bound fields either sampled at `p` (`None`) or set to `values`.
+    /// Not counted in the stats.
+    fn setup_sigma_t_max(&self, p: Vec3, values: Option<&[f32]>) -> f32 {
+        let mut block = self.block.clone();
+        // SAFETY: viewing the u32 buffer as bytes.
+        let bytes = unsafe { std::slice::from_raw_parts_mut(block.as_mut_ptr() as *mut u8, block.len() * 4) };
+        for (i, b) in self.fields.iter().enumerate() {
+            match values {
+                Some(v) => b.write_value(bytes, [v[i]; 3]),
+                None => b.write(bytes, p.as_dvec3(), 0.0),
+            }
+        }
+        let mut ctx = ExecContext::new(self.loop_budget);
+        let mut out = vec![0u32; (self.shader.layout().out_size as usize).div_ceil(4).max(1)];
+        let g = ShaderGlobals { P: p.to_array(), ..ShaderGlobals::default() };
+        let ci = self.call(&g, &block, &mut out, &mut ctx);
+        let t = ci.sigma_t();
+        let m = t[0].max(t[1]).max(t[2]);
+        if t.iter().any(|x| x.is_nan()) { f32::NAN } else { m }
+    }
+
+    fn call(&self, g: &ShaderGlobals, block: &[u32], out: &mut [u32], ctx: &mut ExecContext) -> ClosureValue {
+        debug_assert!(block.len() * 4 >= self.shader.layout().params_size as usize);
+        debug_assert!(out.len() * 4 >= self.shader.layout().out_size as usize);
+        let mut ci = ClosureValue::NULL;
+        // SAFETY: `block` and `out` have at least the layout's sizes and are
+        // 4-byte aligned (u32); `ctx` is exclusive to this call.
+        unsafe {
+            (self.shader.function())(
+                g,
+                block.as_ptr() as *const u8,
+                out.as_mut_ptr() as *mut u8,
+                &mut ci,
+                ctx,
+            );
+        }
+        ci
+    }
+
+    /// Adds the coefficients at `p` (seen along direction `dir` at `time`)
+    /// into `acc`; nothing outside the volume.
+    pub fn add_coefficients(&self, p: Vec3, dir: Vec3, time: f32, acc: &mut MediumCoefficients) {
+        if !self.inside(p) {
+            return;
+        }
+        STATE.with(|st| {
+            let Ok(mut st) = st.try_borrow_mut() else { return };
+            let st = &mut *st;
+            let slot = self.slot(&mut st.slots);
+            st.block.clear();
+            st.block.extend_from_slice(&self.block);
+            let out_words = (self.shader.layout().out_size as usize).div_ceil(4).max(1);
+            if st.out.len() < out_words {
+                st.out.resize(out_words, 0);
+            }
+            {
+                // SAFETY: viewing the u32 buffer as bytes.
+                let bytes = unsafe {
+                    std::slice::from_raw_parts_mut(st.block.as_mut_ptr() as *mut u8, st.block.len() * 4)
+                };
+                let pd = p.as_dvec3();
+                for b in &self.fields {
+                    b.write(bytes, pd, time);
+                }
+            }
+            let g = ShaderGlobals { P: p.to_array(), I: dir.to_array(), time, ..ShaderGlobals::default() };
+            st.ctx = ExecContext::new(self.loop_budget);
+            let ci = self.call(&g, &st.block, &mut st.out, &mut st.ctx);
+            bump(&slot.evals, 1);
+            if st.ctx.budget_stops > 0 {
+                bump(&slot.budget_stops, st.ctx.budget_stops);
+            }
+            if st.ctx.index_clamps > 0 {
+                bump(&slot.index_clamps, st.ctx.index_clamps);
+            }
+            if st.ctx.nonfinite_results > 0 {
+                bump(&slot.nonfinite, st.ctx.nonfinite_results);
+            }
+            let mut guarded = 0u64;
+            let c = self.convert(&ci, &mut guarded);
+            if guarded > 0 {
+                bump(&slot.guarded, guarded);
+            }
+            acc.add(&c);
+        });
+    }
+
+    /// `Ci` -> coefficients, with the guard (see the module docs).
+    pub fn convert(&self, ci: &ClosureValue, guarded: &mut u64) -> MediumCoefficients {
+        let g3 = |v: [f32; 3], guarded: &mut u64| {
+            Rgb::from_array(v.map(|x| {
+                if x.is_finite() && x >= 0.0 {
+                    x
+                } else {
+                    *guarded += 1;
+                    0.0
+                }
+            }))
+        };
+        let mut c = MediumCoefficients {
+            sigma_a: g3(ci.sigma_a, guarded),
+            emission: g3(ci.emission, guarded),
+            ms: self.ms,
+            ..Default::default()
+        };
+        let n = (ci.lobe_count as usize).min(MAX_LOBES).min(nimbus_lang::closure::MAX_LOBES);
+        let mut lobes = [Lobe::default(); MAX_LOBES];
+        let mut count = 0;
+        for l in &ci.lobes[..n] {
+            let sigma_s = g3(l.sigma_s, guarded);
+            let g = if l.g.is_nan() {
+                *guarded += 1;
+                0.0
+            } else {
+                l.g.clamp(-0.999, 0.999)
+            };
+            if sigma_s != Rgb::ZERO {
+                lobes[count] = Lobe { sigma_s, g };
+                count += 1;
+            }
+        }
+        c.lobes = lobes;
+        c.lobe_count = count;
+        c
+    }
+
+    fn slot(&self, slots: &mut Vec<(u64, Arc<Slot>)>) -> Arc<Slot> {
+        if let Some((_, s)) = slots.iter().find(|(id, _)| *id == self.id) {
+            return s.clone();
+        }
+        // Drop the slots of volumes that no longer exist.
+        slots.retain(|(_, s)| Arc::strong_count(s) > 1);
+        let s = Arc::new(Slot::default());
+        self.slots.lock().unwrap_or_else(|e| e.into_inner()).push(s.clone());
+        slots.push((self.id, s.clone()));
+        s
+    }
+
+    /// The counters summed over every thread so far.
+    pub fn stats(&self) -> ShaderStats {
+        let slots = self.slots.lock().unwrap_or_else(|e| e.into_inner());
+        let mut s = ShaderStats::default();
+        for sl in slots.iter() {
+            s.evals += sl.evals.load(Ordering::Relaxed);
+            s.budget_stops += sl.budget_stops.load(Ordering::Relaxed);
+            s.index_clamps += sl.index_clamps.load(Ordering::Relaxed);
+            s.nonfinite_results += sl.nonfinite.load(Ordering::Relaxed);
+            s.guarded += sl.guarded.load(Ordering::Relaxed);
+        }
+        s
+    }
+}
+
+/// Upper bound of a field's magnitude (0 for an empty field; infinite if
+/// it holds NaN).
+fn field_max(f: &crate::field::Field) -> f64 {
+    match crate::traversal::BlockGrid::from_field(f, 1.0) {
+        Ok(g) => g.majorant.iter().fold(0.0f64, |a, &m| if m.is_nan() { f64::INFINITY } else { a.max(m) }),
+        Err(_) => f64::INFINITY,
+    }
+}
+
+/// The multiple-scattering controls: instance values, else the shader's
+/// constant defaults, else [`MsParams::default`].
+fn ms_params(shader: &CompiledShader, instance: &[(String, Literal)]) -> Result<MsParams, String> {
+    let lay = shader.layout();
+    let get = |name: &str| -> Result<Option<f32>, String> {
+        if let Some((_, v)) = instance.iter().find(|(n, _)| n == name) {
+            return lit_f32(v).map(Some).ok_or_else(|| format!("parameter `{name}` must be a number"));
+        }
+        Ok(lay.arg(name).and_then(|(i, _)| shader.default_values().get(i)?.as_ref().and_then(lit_f32)))
+    };
+    let d = MsParams::default();
+    let octaves = get("ms_octaves")?.unwrap_or(d.octaves as f32);
+    if !(octaves >= 1.0 && octaves <= 64.0 && octaves.fract() == 0.0) {
+        return Err(format!("ms_octaves must be an integer in 1..=64, got {octaves}"));
+    }
+    let unit = |name: &str, dv: f32| -> Result<f32, String> {
+        let x = get(name)?.unwrap_or(dv);
+        if !(0.0..=1.0).contains(&x) {
+            return Err(format!("{name} must be in [0, 1], got {x}"));
+        }
+        Ok(x)
+    };
+    Ok(MsParams {
+        octaves: octaves as u32,
+        attenuation: unit("ms_attenuation", d.attenuation)?,
+        contribution: unit("ms_contribution", d.contribution)?,
+        eccentricity: unit("ms_eccentricity", d.eccentricity)?,
+    })
+}
+
+impl PartialEq for ShadedVolume {
+    /// Volumes are equal when they are the same volume.
+    fn eq(&self, o: &ShadedVolume) -> bool {
+        self.id == o.id
+    }
+}
+
+/// The shader counters of every shaded volume in `media`, summed.
+pub fn stats_of(media: &[crate::media::Medium]) -> ShaderStats {
+    let mut s = ShaderStats::default();
+    for m in media {
+        if let crate::media::Medium::Shaded(v) = m {
+            s.add(&v.stats());
+        }
+    }
+    s
+}
