@@ -292,6 +292,58 @@ impl Light {
         }
     }
 
+    /// Whether the light is at a finite place (point, spot, quad, disk,
+    /// sphere): the lights equiangular sampling aims at.
+    pub fn is_local(&self) -> bool {
+        matches!(
+            self,
+            Light::Point { .. }
+                | Light::Spot { .. }
+                | Light::Quad { .. }
+                | Light::Disk { .. }
+                | Light::Sphere { .. }
+        )
+    }
+
+    /// The point equiangular sampling aims at (DESIGN appendix): the
+    /// position of a point or spot light, a uniformly sampled point of a
+    /// quad or disk (which [`Self::sample_li_toward`] then uses as the
+    /// light sample, so the distance pdf follows that point's 1/r^2), the
+    /// centre of a sphere. `None` for distant lights and the sky.
+    pub fn aim_point(&self, u: [f32; 2]) -> Option<Vec3> {
+        match *self {
+            Light::Point { position, .. } | Light::Spot { position, .. } => Some(position),
+            Light::Quad { corner, edge1, edge2, .. } => Some(corner + edge1 * u[0] + edge2 * u[1]),
+            Light::Disk { center, normal, radius, .. } => {
+                let (x, y) = sample_concentric_disk(u);
+                let (t, b) = coordinate_system(normal);
+                Some(center + (t * x + b * y) * radius)
+            }
+            Light::Sphere { center, .. } => Some(center),
+            Light::Distant { .. } | Light::Sky(_) => None,
+        }
+    }
+
+    /// A light sample at `p` consistent with [`Self::pdf_li`]: for quads
+    /// and disks the point `aim` from [`Self::aim_point`] (area sampling,
+    /// exactly the distribution of [`Self::sample_li`]); for the others
+    /// [`Self::sample_li`] with `u` (a sphere's cone sampling does not
+    /// depend on the aim point).
+    pub fn sample_li_toward(&self, p: Vec3, aim: Vec3, u: [f32; 2]) -> Option<LightSample> {
+        let ls = match *self {
+            Light::Quad { edge1, edge2, radiance, two_sided, .. } => {
+                let n = edge1.cross(edge2);
+                let area = n.length();
+                self.area_sample(p, aim, n / area, area, radiance, two_sided)?
+            }
+            Light::Disk { normal, radius, radiance, two_sided, .. } => {
+                self.area_sample(p, aim, normal, PI * radius * radius, radiance, two_sided)?
+            }
+            _ => return self.sample_li(p, u),
+        };
+        if ls.pdf.is_finite() && ls.pdf > 0.0 && ls.dist > 0.0 { Some(ls) } else { None }
+    }
+
     /// Whether escaping rays can see this light.
     pub fn is_infinite(&self) -> bool {
         matches!(self, Light::Sky(_)) || matches!(self, Light::Distant { omc, .. } if *omc > 0.0)

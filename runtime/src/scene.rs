@@ -16,7 +16,12 @@
 //! spp = 16                   # 1..=65536
 //! seed = 0
 //! threads = 0                # 0 = all cores
-//! method = "tracking"        # delta/ratio tracking (only method so far)
+//! method = "tracking"        # tracking (unbiased) | decoupled (ray marching, biased by step)
+//! march_step = 0.05          # decoupled: step in world units (default: 1/64 of each ray's occupied extent)
+//! shadow = "march"           # march | ratio (shadow transmittance; default march for decoupled, ratio for tracking)
+//! shadow_step = 0.1          # marched shadow rays: step in world units (default: 1/32 of the occupied extent)
+//! equiangular = true         # equiangular sampling toward point/spot/area lights, MIS with distance sampling
+//! ms = "off"                 # off | camera | camera_indirect (multiple-scattering approximation)
 //! strategy = "mis"           # mis | light | bsdf (direct-lighting estimators)
 //! max_surface_bounces = 8
 //! max_volume_bounces = 64
@@ -56,13 +61,16 @@
 //! sigma_s = 0.5
 //! g = 0.3
 //! emission = 0.0
+//! ms_octaves = 8             # multiple-scattering approximation controls (N, a, b, c)
+//! ms_attenuation = 0.5
+//! ms_contribution = 0.5
+//! ms_eccentricity = 0.5
 //! ```
 //!
 //! Reserved for volume transport (parsed, then rejected with "not supported
 //! yet" until it lands): on `[[volumes]]`, `shader = "file.osl"` or
 //! `group = """..."""` (a shader group), `params = { ... }` (instance
-//! values) and `fields = { file = "smoke.vdb", names = ["density"] }`;
-//! `[render] method = "decoupled"` and its knobs.
+//! values) and `fields = { file = "smoke.vdb", names = ["density"] }`.
 
 // `!(x > 0.0)` is deliberate throughout: it rejects NaN as well.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
@@ -78,7 +86,7 @@ use crate::camera::Camera;
 use crate::geometry::Ray;
 use crate::lights::Light;
 use crate::math::Rgb;
-use crate::media::{HomogeneousMedium, Medium, MediumRegion};
+use crate::media::{HomogeneousMedium, Medium, MediumRegion, MsParams};
 use crate::sampler::MAX_SPP;
 use crate::shapes::{Hit, Shape};
 use crate::sky::{Sky, SkyTexture};
@@ -115,6 +123,42 @@ pub enum Method {
     /// Delta tracking for distances, residual ratio tracking for
     /// transmittance (unbiased).
     Tracking,
+    /// Decoupled ray marching (Kulla & Fajardo 2012): one jittered march
+    /// per ray, distances sampled from the table (biased by the step).
+    Decoupled,
+}
+
+/// How shadow rays estimate media transmittance.
+#[derive(Copy, Clone, Debug, PartialEq, Eq)]
+pub enum ShadowMethod {
+    /// Residual ratio tracking (unbiased).
+    Ratio,
+    /// Jittered ray marching with `shadow_step` (biased by the step).
+    March,
+}
+
+/// Where the multiple-scattering approximation (DESIGN §7) applies.
+#[derive(Copy, Clone, Debug, PartialEq, Eq)]
+pub enum MsMode {
+    /// Plain transport (single and brute-force multiple scattering).
+    Off,
+    /// On the shadow rays of the first medium scattering vertex; the path
+    /// ends there (direct lighting only).
+    Camera,
+    /// On the shadow rays of the first two medium scattering vertices (one
+    /// indirect bounce); the path ends at the second.
+    CameraIndirect,
+}
+
+impl MsMode {
+    /// How many medium scattering vertices use the approximation (0: off).
+    pub fn depth(self) -> u32 {
+        match self {
+            MsMode::Off => 0,
+            MsMode::Camera => 1,
+            MsMode::CameraIndirect => 2,
+        }
+    }
 }
 
 /// Which direct-lighting estimators the integrator combines.
@@ -138,6 +182,20 @@ pub struct RenderSettings {
     /// 0 = all cores.
     pub threads: usize,
     pub method: Method,
+    /// Decoupled marching step in world units; `None`: 1/64 of each ray's
+    /// occupied extent.
+    pub march_step: Option<f32>,
+    /// Shadow-ray transmittance estimator; `None`: ratio tracking with
+    /// `Tracking`, marching with `Decoupled`.
+    pub shadow: Option<ShadowMethod>,
+    /// Marched shadow-ray step in world units; `None`: 1/32 of the shadow
+    /// ray's occupied extent.
+    pub shadow_step: Option<f32>,
+    /// Equiangular sampling toward point, spot and area lights, combined
+    /// with distance sampling by one-sample MIS (no effect without such
+    /// lights).
+    pub equiangular: bool,
+    pub ms: MsMode,
     pub strategy: Strategy,
     pub max_surface_bounces: u32,
     pub max_volume_bounces: u32,
@@ -157,6 +215,11 @@ impl Default for RenderSettings {
             seed: 0,
             threads: 0,
             method: Method::Tracking,
+            march_step: None,
+            shadow: None,
+            shadow_step: None,
+            equiangular: true,
+            ms: MsMode::Off,
             strategy: Strategy::Mis,
             max_surface_bounces: 8,
             max_volume_bounces: 64,
@@ -316,6 +379,11 @@ struct RenderDef {
     seed: Option<S<i64>>,
     threads: Option<S<i64>>,
     method: Option<S<String>>,
+    march_step: Option<S<f32>>,
+    shadow: Option<S<String>>,
+    shadow_step: Option<S<f32>>,
+    equiangular: Option<bool>,
+    ms: Option<S<String>>,
     strategy: Option<S<String>>,
     max_surface_bounces: Option<S<i64>>,
     max_volume_bounces: Option<S<i64>>,
@@ -402,6 +470,10 @@ struct VolumeDef {
     sigma_s: Option<S<Color>>,
     g: Option<S<f32>>,
     emission: Option<S<Color>>,
+    ms_octaves: Option<S<i64>>,
+    ms_attenuation: Option<S<f32>>,
+    ms_contribution: Option<S<f32>>,
+    ms_eccentricity: Option<S<f32>>,
     /// Reserved: a shader file (volume transport work).
     shader: Option<S<String>>,
     /// Reserved: an inline shader group.
@@ -679,14 +751,48 @@ fn build(ctx: &Ctx, def: FileDef, ov: &Overrides) -> Result<Scene, SceneError> {
         if let Some(m) = &r.method {
             st.method = match m.get_ref().as_str() {
                 "tracking" => Method::Tracking,
-                "decoupled" => {
-                    return ctx.err(m.span(), "method", "decoupled ray marching is not supported yet");
-                }
+                "decoupled" => Method::Decoupled,
                 other => {
                     return ctx.err(
                         m.span(),
                         "method",
-                        format!("unknown method `{other}` (expected tracking)"),
+                        format!("unknown method `{other}` (expected tracking or decoupled)"),
+                    );
+                }
+            };
+        }
+        if let Some(v) = &r.march_step {
+            st.march_step = Some(positive(ctx, v, "march_step")?);
+        }
+        if let Some(v) = &r.shadow_step {
+            st.shadow_step = Some(positive(ctx, v, "shadow_step")?);
+        }
+        if let Some(m) = &r.shadow {
+            st.shadow = Some(match m.get_ref().as_str() {
+                "ratio" => ShadowMethod::Ratio,
+                "march" => ShadowMethod::March,
+                other => {
+                    return ctx.err(
+                        m.span(),
+                        "shadow",
+                        format!("unknown shadow method `{other}` (expected ratio or march)"),
+                    );
+                }
+            });
+        }
+        if let Some(v) = r.equiangular {
+            st.equiangular = v;
+        }
+        if let Some(m) = &r.ms {
+            st.ms = match m.get_ref().as_str() {
+                "off" => MsMode::Off,
+                "camera" => MsMode::Camera,
+                "camera_indirect" => MsMode::CameraIndirect,
+                other => {
+                    return ctx.err(
+                        m.span(),
+                        "ms",
+                        format!("unknown ms mode `{other}` (expected off, camera or camera_indirect)"),
                     );
                 }
             };
@@ -704,6 +810,16 @@ fn build(ctx: &Ctx, def: FileDef, ov: &Overrides) -> Result<Scene, SceneError> {
                     );
                 }
             };
+        }
+        if st.ms != MsMode::Off
+            && st.strategy == Strategy::BsdfOnly
+            && let Some(m) = &r.ms
+        {
+            return ctx.err(
+                m.span(),
+                "ms",
+                "the multiple-scattering approximation works on light samples; it needs strategy mis or light",
+            );
         }
         if let Some(v) = &r.max_surface_bounces {
             st.max_surface_bounces = int_in(ctx, v, "max_surface_bounces", 0, 100000)? as u32;
@@ -1178,6 +1294,29 @@ fn build_volume(ctx: &Ctx, sv: &S<VolumeDef>) -> Result<Medium, SceneError> {
         sigma_s: color(ctx, &v.sigma_s, "sigma_s", Rgb::ZERO)?,
         g,
         emission: color(ctx, &v.emission, "emission", Rgb::ZERO)?,
-        ms: Default::default(),
+        ms: ms_params(ctx, v)?,
     }))
+}
+
+/// The multiple-scattering controls of a homogeneous volume: octaves in
+/// 1..=64, attenuation, contribution and eccentricity in [0, 1].
+fn ms_params(ctx: &Ctx, v: &VolumeDef) -> Result<MsParams, SceneError> {
+    let mut ms = MsParams::default();
+    if let Some(n) = &v.ms_octaves {
+        ms.octaves = int_in(ctx, n, "ms_octaves", 1, 64)? as u32;
+    }
+    for (key, val, dst) in [
+        ("ms_attenuation", &v.ms_attenuation, &mut ms.attenuation),
+        ("ms_contribution", &v.ms_contribution, &mut ms.contribution),
+        ("ms_eccentricity", &v.ms_eccentricity, &mut ms.eccentricity),
+    ] {
+        if let Some(x) = val {
+            let f = *x.get_ref();
+            if !(0.0..=1.0).contains(&f) {
+                return ctx.err(x.span(), key, format!("must be in [0, 1], got {f}"));
+            }
+            *dst = f;
+        }
+    }
+    Ok(ms)
 }

@@ -7,6 +7,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 mod traversal;
+mod volume;
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -28,10 +29,30 @@ enum Which {
         #[arg(long, default_value = "/work/shared/reference/cloud64/density_64.raw")]
         cloud64: PathBuf,
     },
+    /// Volume transport on cloud64: spp, marching step, tracking, the
+    /// multiple-scattering approximation against brute force; time, RMSE
+    /// against the Mitsuba references, efficiency.
+    Volume {
+        /// Print the rows as JSON.
+        #[arg(long)]
+        json: bool,
+        /// A short ladder (fewer spp rungs).
+        #[arg(long)]
+        quick: bool,
+        /// Directory holding cloud64.toml and cloud64_ms.toml.
+        #[arg(long)]
+        scene_dir: Option<PathBuf>,
+        /// Directory holding ref_a0.9_d2.exr and ref_a0.9_d64.exr.
+        #[arg(long)]
+        reference_dir: Option<PathBuf>,
+    },
 }
 
 pub fn run(args: Args) -> ExitCode {
     match args.which {
         Which::Traversal { json, rays, cloud64 } => traversal::run(json, rays, &cloud64),
+        Which::Volume { json, quick, scene_dir, reference_dir } => {
+            volume::run(json, quick, scene_dir, reference_dir)
+        }
     }
 }

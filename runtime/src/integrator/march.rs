@@ -1,0 +1,295 @@
+//! Decoupled ray marching (`method = "decoupled"`; Kulla & Fajardo 2012;
+//! DESIGN appendix).
+//!
+//! A ray's occupied segments are marched once with step `h` and one
+//! jittered offset per ray: inside a segment `[t0, t1]` the step
+//! boundaries are `t0, t0 + u h, t0 + (u + 1) h, ...` and each step takes
+//! the coefficients at its midpoint (piecewise-constant media). The table
+//! holds, per step, the coefficients, sigma_t and the transmittance `T_k`
+//! at its start, so that
+//! - transmittance at any `t` is `T_k exp(-sigma_t,k (t - t_k))` (exact
+//!   inside the piecewise-constant medium);
+//! - the scattering-distance density is `p(t) = avg_c(sigma_s,c T_c(t)) / W`
+//!   with `W` its integral: the mean channel's target, sampled exactly by
+//!   picking a step by its mass, a channel by its share and an
+//!   exponential inside the step; chromatic throughput is weighted per
+//!   channel by `sigma_s,c T_c / (P p)`;
+//! - emission along the ray is integrated in closed form per step;
+//! - every light sample along the ray reuses the table.
+//!
+//! Invariants: steps are ascending and disjoint, cover exactly the
+//! segments with `sigma_maj > 0` (empty space is skipped), `cdf` is
+//! non-decreasing and ends at `W`. The estimate is biased by the step
+//! (midpoint sampling of the coefficients) and converges as `h -> 0`; for
+//! homogeneous media it is exact at any step.
+//!
+//! Default steps: `march_step` unset takes 1/64 of the ray's occupied
+//! extent, `shadow_step` unset 1/32 of the shadow ray's. A ray never takes
+//! more than [`MAX_STEPS`] steps (the step grows instead), which bounds the
+//! table's memory whatever the settings.
+
+// `!(x > 0.0)` is deliberate throughout: it rejects NaN as well.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
+use super::Counters;
+use crate::geometry::Ray;
+use crate::math::{Rgb, average};
+use crate::media::{MajorantSegment, MediumCoefficients, coefficients_at, merged_segments};
+use crate::scene::Scene;
+
+/// Most steps one marched ray takes.
+pub const MAX_STEPS: usize = 1 << 14;
+/// Steps per occupied extent when no step is set (camera/indirect rays).
+pub const AUTO_STEPS: f32 = 64.0;
+/// Steps per occupied extent when no step is set (shadow rays).
+pub const AUTO_SHADOW_STEPS: f32 = 32.0;
+
+/// `integral_0^dt exp(-s x) dx`, stable as `s dt -> 0`.
+fn exp_integral(s: f32, dt: f32) -> f32 {
+    let x = s * dt;
+    if x < 1e-4 { dt * (1.0 - 0.5 * x) } else { -(-x).exp_m1() / s }
+}
+
+fn exp_integral_rgb(s: Rgb, dt: f32) -> Rgb {
+    Rgb::new(exp_integral(s.x, dt), exp_integral(s.y, dt), exp_integral(s.z, dt))
+}
+
+/// One step of the table.
+#[derive(Copy, Clone, Debug)]
+pub struct Step {
+    pub t0: f32,
+    pub t1: f32,
+    pub c: MediumCoefficients,
+    pub sigma_t: Rgb,
+    /// Transmittance from the ray origin to `t0`.
+    pub tr0: Rgb,
+    /// Per-channel scattering mass `sigma_s,c T0_c int exp(-sigma_t,c x)`.
+    pub mass: Rgb,
+    /// Running sum of `avg(mass)` up to and including this step.
+    pub cdf: f32,
+}
+
+/// The march of one ray (see the module docs).
+#[derive(Default, Debug)]
+pub struct MarchTable {
+    pub steps: Vec<Step>,
+    /// `W`: the integral of the mean channel's `sigma_s T`.
+    pub total: f32,
+    /// Transmittance over the whole marched range.
+    pub tr_end: Rgb,
+    /// `integral T(t) emission(t) dt` over the marched range.
+    pub emission: Rgb,
+}
+
+/// Step boundaries of `seg` for step `h` and jitter `u` in [0, 1): calls
+/// `f(a, b)` for each step.
+fn for_steps(seg: &MajorantSegment, h: f32, u: f32, mut f: impl FnMut(f32, f32)) {
+    let mut a = seg.t0;
+    let mut b = (seg.t0 + u * h).min(seg.t1);
+    let mut k = 0.0f32;
+    loop {
+        if b > a {
+            f(a, b);
+        }
+        if !(b < seg.t1) {
+            break;
+        }
+        a = b;
+        k += 1.0;
+        // From the jittered origin, not by accumulation, so rounding does
+        // not drift over thousands of steps.
+        b = (seg.t0 + (u + k) * h).min(seg.t1);
+        if !(b > a) {
+            b = seg.t1;
+        }
+    }
+}
+
+/// The step for `segs`: `step` if set, else the occupied extent over
+/// `auto`, never giving more than [`MAX_STEPS`] steps.
+fn choose_step(segs: &[MajorantSegment], step: Option<f32>, auto: f32) -> Option<f32> {
+    let occupied: f32 = segs.iter().filter(|s| s.sigma_maj > 0.0).map(|s| s.t1 - s.t0).sum();
+    if !(occupied > 0.0) || !occupied.is_finite() {
+        return None;
+    }
+    let h = step.unwrap_or(occupied / auto);
+    let min_h = occupied / (MAX_STEPS as f32 - 2.0 * segs.len() as f32).max(1.0);
+    Some(h.max(min_h))
+}
+
+impl MarchTable {
+    /// Marches `ray` over `segs` (its merged segments) with jitter `u`.
+    pub fn build(
+        &mut self,
+        scene: &Scene,
+        ray: &Ray,
+        segs: &[MajorantSegment],
+        step: Option<f32>,
+        u: f32,
+        ctr: &mut Counters,
+    ) {
+        self.steps.clear();
+        self.total = 0.0;
+        self.tr_end = Rgb::ONE;
+        self.emission = Rgb::ZERO;
+        let Some(h) = choose_step(segs, step, AUTO_STEPS) else {
+            return;
+        };
+        let mut tr = Rgb::ONE;
+        let mut cdf = 0.0f32;
+        let mut emission = Rgb::ZERO;
+        for seg in segs.iter().filter(|s| s.sigma_maj > 0.0) {
+            for_steps(seg, h, u, |a, b| {
+                let c = coefficients_at(&scene.media, ray.at(0.5 * (a + b)), ray.time);
+                ctr.medium_evals += 1;
+                let sigma_t = c.sigma_t();
+                let dt = b - a;
+                let integ = exp_integral_rgb(sigma_t, dt);
+                let mass = c.sigma_s() * tr * integ;
+                cdf += average(mass);
+                emission += c.emission * tr * integ;
+                self.steps.push(Step { t0: a, t1: b, c, sigma_t, tr0: tr, mass, cdf });
+                tr *= (-sigma_t * dt).exp();
+            });
+        }
+        self.total = cdf;
+        self.tr_end = tr;
+        self.emission = emission;
+    }
+
+    /// The step containing `t`, if any.
+    pub fn step_at(&self, t: f32) -> Option<&Step> {
+        let i = self.steps.partition_point(|s| s.t1 < t);
+        self.steps.get(i).filter(|s| s.t0 <= t && t <= s.t1)
+    }
+
+    /// Transmittance from the ray origin to `t` (inside or outside the
+    /// marched range).
+    pub fn transmittance_at(&self, t: f32) -> Rgb {
+        let i = self.steps.partition_point(|s| s.t1 < t);
+        match self.steps.get(i) {
+            None => self.tr_end,
+            Some(s) if t < s.t0 => s.tr0,
+            Some(s) => s.tr0 * (-s.sigma_t * (t - s.t0)).exp(),
+        }
+    }
+
+    /// The marched range `(first t0, last t1)`, if any step exists.
+    pub fn extent(&self) -> Option<(f32, f32)> {
+        Some((self.steps.first()?.t0, self.steps.last()?.t1))
+    }
+
+    /// Samples a scattering distance from `p(t)` (module docs): `u` picks
+    /// the step and channel, `u2` the place inside it. Returns `(t, pdf)`.
+    pub fn sample(&self, u: f32, u2: f32) -> Option<(f32, f32)> {
+        if !(self.total > 0.0) {
+            return None;
+        }
+        let target = u * self.total;
+        let i = self.steps.partition_point(|s| s.cdf <= target).min(self.steps.len() - 1);
+        let s = &self.steps[i];
+        let m = s.mass.x + s.mass.y + s.mass.z;
+        if !(m > 0.0) {
+            return None;
+        }
+        let prev = if i == 0 { 0.0 } else { self.steps[i - 1].cdf };
+        // The remainder of u inside this step chooses the channel.
+        let v = (((target - prev) / (s.cdf - prev).max(f32::MIN_POSITIVE)).clamp(0.0, 1.0)) * m;
+        let ch = if v < s.mass.x {
+            0
+        } else if v < s.mass.x + s.mass.y {
+            1
+        } else {
+            2
+        };
+        let st = s.sigma_t[ch];
+        let dt = s.t1 - s.t0;
+        let x = if st * dt < 1e-4 {
+            u2 * dt
+        } else {
+            // Inverse CDF of the exponential truncated to the step.
+            -(-u2 * -(-st * dt).exp_m1()).ln_1p() / st
+        };
+        let t = (s.t0 + x).clamp(s.t0, s.t1);
+        let pdf = self.pdf_in(s, t);
+        if pdf > 0.0 { Some((t, pdf)) } else { None }
+    }
+
+    fn pdf_in(&self, s: &Step, t: f32) -> f32 {
+        average(s.c.sigma_s() * s.tr0 * (-s.sigma_t * (t - s.t0)).exp()) / self.total
+    }
+
+    /// The density of [`Self::sample`] at `t`.
+    pub fn pdf(&self, t: f32) -> f32 {
+        if !(self.total > 0.0) {
+            return 0.0;
+        }
+        self.step_at(t).map_or(0.0, |s| self.pdf_in(s, t))
+    }
+}
+
+/// Marched transmittance of `ray` on `[0, tmax]` with every extinction
+/// times `scale`: `exp(-scale sum sigma_t(mid_k) dt_k)` over the occupied
+/// segments, jitter `u`.
+#[allow(clippy::too_many_arguments)]
+pub(super) fn marched_transmittance(
+    scene: &Scene,
+    ray: &Ray,
+    tmax: f32,
+    scale: f32,
+    step: Option<f32>,
+    u: f32,
+    segs: &mut Vec<MajorantSegment>,
+    ctr: &mut Counters,
+) -> Rgb {
+    merged_segments(&scene.media, ray, 0.0, tmax, segs);
+    let Some(h) = choose_step(segs, step, AUTO_SHADOW_STEPS) else {
+        return Rgb::ONE;
+    };
+    let mut tau = Rgb::ZERO;
+    for seg in segs.iter().filter(|s| s.sigma_maj > 0.0) {
+        for_steps(seg, h, u, |a, b| {
+            let c = coefficients_at(&scene.media, ray.at(0.5 * (a + b)), ray.time);
+            ctr.medium_evals += 1;
+            tau += c.sigma_t() * (b - a);
+        });
+    }
+    (-tau * scale).exp()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn seg(t0: f32, t1: f32) -> MajorantSegment {
+        MajorantSegment { t0, t1, sigma_maj: 1.0, sigma_ctrl: Rgb::ONE, residual_maj: 0.0 }
+    }
+
+    /// Steps tile the segment exactly, the first has length u h, the rest
+    /// h (but the last).
+    #[test]
+    fn steps_tile_segments() {
+        for u in [0.0, 0.3, 0.999] {
+            let mut v = Vec::new();
+            for_steps(&seg(1.0, 2.05), 0.1, u, |a, b| v.push((a, b)));
+            assert_eq!(v[0].0, 1.0);
+            assert_eq!(v.last().unwrap().1, 2.05);
+            for w in v.windows(2) {
+                assert_eq!(w[0].1, w[1].0);
+                assert!(w[0].1 > w[0].0);
+            }
+            for &(a, b) in &v[1..v.len() - 1] {
+                assert!((b - a - 0.1).abs() < 1e-5, "{a} {b}");
+            }
+        }
+    }
+
+    #[test]
+    fn exp_integral_is_continuous_across_the_switch() {
+        let dt = 2.0;
+        let below = exp_integral(0.99e-4 / dt, dt);
+        let above = exp_integral(1.01e-4 / dt, dt);
+        assert!((below - above).abs() < 1e-6 * dt);
+        assert!((exp_integral(3.0, 0.5) - (1.0 - (-1.5f32).exp()) / 3.0).abs() < 1e-6);
+    }
+}

@@ -1,0 +1,657 @@
+//! Unidirectional volumetric path tracer with next-event estimation and
+//! multiple importance sampling (power heuristic) between light sampling
+//! and BSDF/phase sampling.
+//!
+//! Transport in media consumes [`MajorantSegment`]s and
+//! [`coefficients_at`] only, by one of two methods
+//! ([`crate::scene::Method`]):
+//! - [`tracking`] (default, unbiased): spectral delta tracking for free
+//!   flights, residual ratio tracking for transmittance;
+//! - [`march`]: decoupled ray marching, one jittered table per ray reused
+//!   for the distance sample, emission and every light sample (biased by
+//!   the step).
+//!
+//! Shadow rays use ratio tracking or marching
+//! ([`crate::scene::ShadowMethod`]; default: the method's own).
+//!
+//! Single scattering from point, spot and area lights along every ray
+//! through media is estimated by [`equiangular`] sampling combined with
+//! distance sampling (one-sample MIS) when `equiangular` is on; free-flight
+//! vertices then sample only distant lights and the sky. The
+//! multiple-scattering approximation ([`ms`]) replaces the shadow rays of
+//! the first one or two medium scattering vertices ([`crate::scene::MsMode`]),
+//! with light sampling alone (weight 1) and the path ending at the last
+//! such vertex.
+//!
+//! MIS weights use directional pdfs only; a BSDF/phase-sampled ray that
+//! reaches a light carries the media's transmittance in its throughput, a
+//! light sample carries the shadow-ray transmittance; both are unbiased, so
+//! the combination is too.
+//!
+//! [`Strategy`] selects MIS (the default) or one strategy alone; the single
+//! strategies exist so tests can check each estimator against the others.
+//!
+//! Light selection is uniform over the scene's lights. Emissive surfaces
+//! that are not lights are found by BSDF sampling only; surfaces of area
+//! lights are black (they do not reflect).
+//!
+//! AOVs partition the beauty by the first scattering event of the path:
+//! `emission` (no scattering: visible lights, sky, emissive media seen
+//! directly), `surfaces` (first event on a surface), `volume_direct` (first
+//! event in a medium, light arriving at that event, by NEE or an emitter
+//! hit by the next ray) and `volume_indirect` (first event in a medium,
+//! later events). Their sum is the beauty.
+//!
+//! Sampler dimensions per vertex (after [`Sampler::start_vertex`]): the
+//! march jitter (decoupled), the ray estimator of local lights, then the
+//! free flight, light sampling, phase/BSDF sampling and Russian roulette.
+
+// `!(x > 0.0)` is deliberate throughout: it rejects NaN as well.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
+pub mod equiangular;
+pub mod march;
+pub mod ms;
+pub mod tracking;
+
+pub use tracking::transmittance;
+
+use glam::Vec3;
+
+use crate::geometry::{Ray, offset_origin};
+use crate::lights::LightSample;
+use crate::math::{INV_PI, Rgb, average, from_local, power_heuristic, sample_cosine_hemisphere};
+use crate::media::{MajorantSegment, coefficients_at, merged_segments};
+use crate::sampler::Sampler;
+use crate::scene::{Material, Method, Scene, ShadowMethod, Strategy};
+use equiangular::Equiangular;
+use march::MarchTable;
+use ms::Octave;
+use tracking::{ExpDistance, Flight};
+
+/// The result of one camera path.
+#[derive(Copy, Clone, Debug, Default, PartialEq)]
+pub struct PathSample {
+    pub l: Rgb,
+    /// 1 - camera transmittance (1 when a surface is hit).
+    pub alpha: f32,
+    pub surfaces: Rgb,
+    pub volume_direct: Rgb,
+    pub volume_indirect: Rgb,
+    pub emission: Rgb,
+}
+
+impl PathSample {
+    pub fn is_finite(&self) -> bool {
+        self.l.is_finite()
+            && self.alpha.is_finite()
+            && self.surfaces.is_finite()
+            && self.volume_direct.is_finite()
+            && self.volume_indirect.is_finite()
+            && self.emission.is_finite()
+    }
+}
+
+/// Work counters, summed over threads for the render summary.
+#[derive(Copy, Clone, Debug, Default, PartialEq, Eq)]
+pub struct Counters {
+    pub camera_rays: u64,
+    pub indirect_rays: u64,
+    pub shadow_rays: u64,
+    /// Medium coefficient evaluations (shader evaluations once volumes are
+    /// shaded).
+    pub medium_evals: u64,
+    /// Tentative collisions where sigma_t exceeded the majorant.
+    pub majorant_violations: u64,
+}
+
+impl Counters {
+    pub fn add(&mut self, o: &Counters) {
+        self.camera_rays += o.camera_rays;
+        self.indirect_rays += o.indirect_rays;
+        self.shadow_rays += o.shadow_rays;
+        self.medium_evals += o.medium_evals;
+        self.majorant_violations += o.majorant_violations;
+    }
+}
+
+/// Per-thread scratch buffers.
+#[derive(Default)]
+pub struct Scratch {
+    segs: Vec<MajorantSegment>,
+    shadow_segs: Vec<MajorantSegment>,
+    table: MarchTable,
+}
+
+#[derive(Copy, Clone, PartialEq, Eq)]
+enum FirstEvent {
+    None,
+    Surface,
+    Volume,
+}
+
+pub(crate) struct Accum {
+    out: PathSample,
+    first: FirstEvent,
+    /// Scattering events so far.
+    vertex: u32,
+}
+
+impl Accum {
+    fn add(&mut self, c: Rgb) {
+        self.out.l += c;
+        match (self.first, self.vertex) {
+            (FirstEvent::None, _) => self.out.emission += c,
+            (FirstEvent::Surface, _) => self.out.surfaces += c,
+            (FirstEvent::Volume, 1) => self.out.volume_direct += c,
+            (FirstEvent::Volume, _) => self.out.volume_indirect += c,
+        }
+    }
+
+    /// Adds light scattered at a medium point of the current ray (the ray
+    /// estimator of local lights): filed as a scattering event at vertex
+    /// `vertex + 1` would be.
+    fn add_medium(&mut self, c: Rgb) {
+        self.out.l += c;
+        match self.first {
+            FirstEvent::None => self.out.volume_direct += c,
+            FirstEvent::Surface => self.out.surfaces += c,
+            FirstEvent::Volume => self.out.volume_indirect += c,
+        }
+    }
+}
+
+/// The previous scattering vertex, for MIS on emitters hit by its ray.
+#[derive(Copy, Clone)]
+struct Prev {
+    p: Vec3,
+    pdf: f32,
+    /// The vertex used light sampling alone (multiple-scattering
+    /// approximation): emitters its next ray hits get the light-only
+    /// weight.
+    light_only: bool,
+}
+
+/// Estimates the radiance along camera ray `ray`.
+pub fn trace_path(
+    scene: &Scene,
+    ray: Ray,
+    sampler: &mut Sampler,
+    scratch: &mut Scratch,
+    ctr: &mut Counters,
+) -> PathSample {
+    let s = &scene.settings;
+    let nee = s.strategy != Strategy::BsdfOnly;
+    let ms_depth = s.ms.depth();
+    let has_local = s.equiangular && scene.lights.iter().any(|l| l.is_local());
+    let mut acc = Accum { out: PathSample::default(), first: FirstEvent::None, vertex: 0 };
+    let mut beta = Rgb::ONE;
+    let mut ray = ray;
+    let mut prev: Option<Prev> = None;
+    let (mut surface_bounces, mut volume_bounces) = (0u32, 0u32);
+    ctr.camera_rays += 1;
+    loop {
+        sampler.start_vertex(acc.vertex);
+        let hit = scene.intersect(&ray, 0.0, f32::INFINITY);
+        let t_end = hit.map_or(f32::INFINITY, |h| h.t);
+        merged_segments(&scene.media, &ray, 0.0, t_end, &mut scratch.segs);
+        let decoupled = s.method == Method::Decoupled && !scratch.segs.is_empty();
+        if acc.vertex == 0 && !decoupled {
+            acc.out.alpha = if hit.is_some() {
+                1.0
+            } else {
+                // Own dimensions, so vertex 0's free flight is unaffected.
+                sampler.set_dimension(crate::sampler::AUX_BASE);
+                let tr = transmittance(scene, &ray, t_end, sampler, &mut scratch.shadow_segs, ctr);
+                sampler.start_vertex(0);
+                1.0 - average(tr)
+            };
+        }
+        if decoupled {
+            let u = sampler.get1();
+            scratch.table.build(scene, &ray, &scratch.segs, s.march_step, u, ctr);
+            if acc.vertex == 0 {
+                acc.out.alpha = if hit.is_some() { 1.0 } else { 1.0 - average(scratch.table.tr_end) };
+            }
+        }
+
+        // Single scattering of local lights along this ray (equiangular +
+        // distance sampling); free-flight vertices on it skip them.
+        let ray_nee = nee && has_local && !scratch.segs.is_empty() && volume_bounces < s.max_volume_bounces;
+        if ray_nee {
+            ray_direct(
+                scene,
+                &ray,
+                beta,
+                volume_bounces < ms_depth,
+                decoupled,
+                sampler,
+                scratch,
+                ctr,
+                &mut acc,
+            );
+        }
+
+        // Free flight through the media up to the surface.
+        let flight = if decoupled {
+            decoupled_flight(&scratch.table, &ray, sampler, &mut beta, &mut acc)
+        } else {
+            tracking::free_flight(scene, &ray, &scratch.segs, sampler, &mut beta, &mut acc, ctr)
+        };
+
+        match flight {
+            Flight::Absorbed => return acc.out,
+            Flight::Scatter(p, c) => {
+                if volume_bounces >= s.max_volume_bounces {
+                    return acc.out;
+                }
+                volume_bounces += 1;
+                if acc.first == FirstEvent::None {
+                    acc.first = FirstEvent::Volume;
+                }
+                acc.vertex += 1;
+                let ms_vertex = volume_bounces <= ms_depth;
+                // Next-event estimation with the phase function.
+                if let Some((ls, sel_pdf, li)) = pick_light(scene, p, sampler).filter(|_| nee)
+                    && !(ray_nee && scene.lights[li as usize].is_local())
+                {
+                    let oct = if ms_vertex { Octave::choose(&c.ms, sampler) } else { Octave::SINGLE };
+                    let (f, pdf_phase) = oct.phase_coefficients(&c).phase_eval(ray.d, ls.wi);
+                    if f.max_element() > 0.0 && ls.li.max_element() > 0.0 {
+                        let shadow = Ray::new(p, ls.wi, ray.time);
+                        let tr = shadow_transmittance(
+                            scene,
+                            &shadow,
+                            ls.dist,
+                            li,
+                            oct.sigma_scale,
+                            sampler,
+                            &mut scratch.shadow_segs,
+                            ctr,
+                        );
+                        if tr.max_element() > 0.0 {
+                            let light_pdf = ls.pdf * sel_pdf;
+                            let w = if ms_vertex {
+                                1.0
+                            } else {
+                                nee_weight(s.strategy, ls.is_delta, light_pdf, pdf_phase)
+                            };
+                            acc.add(beta * f * ls.li * tr * (w * oct.weight / light_pdf));
+                        }
+                    }
+                } else {
+                    sampler.get2();
+                }
+                if ms_vertex && volume_bounces >= ms_depth {
+                    return acc.out;
+                }
+                let u_lobe = sampler.get1();
+                let Some((w, f, pdf)) = c.sample_phase(ray.d, u_lobe, sampler.get2()) else {
+                    return acc.out;
+                };
+                beta *= f / pdf;
+                prev = Some(Prev { p, pdf, light_only: ms_vertex });
+                ray = Ray::new(p, w, ray.time);
+            }
+            Flight::Through => {
+                let Some(h) = hit else {
+                    // Escaped: infinite lights.
+                    for &li in &scene.infinite_lights {
+                        let light = &scene.lights[li as usize];
+                        let le = light.le_escaped(ray.d);
+                        if le.max_element() > 0.0 {
+                            let w = match prev {
+                                None => 1.0,
+                                Some(pv) => hit_weight(
+                                    prev_strategy(s.strategy, &pv),
+                                    pv.pdf,
+                                    light.pdf_li(pv.p, ray.d, Vec3::ZERO, Vec3::ZERO)
+                                        * scene.light_select_pdf(),
+                                ),
+                            };
+                            acc.add(beta * le * w);
+                        }
+                    }
+                    return acc.out;
+                };
+                let info = &scene.prims[h.prim as usize];
+                let wo = -ray.d;
+                match info.material {
+                    Material::Emissive { radiance, two_sided } => {
+                        let le = match info.light {
+                            Some(l) => scene.lights[l as usize].l_surface(h.n, wo),
+                            None if two_sided || h.n.dot(wo) > 0.0 => radiance,
+                            None => Rgb::ZERO,
+                        };
+                        if le.max_element() > 0.0 {
+                            let w = match (prev, info.light) {
+                                (Some(pv), Some(l)) => hit_weight(
+                                    prev_strategy(s.strategy, &pv),
+                                    pv.pdf,
+                                    scene.lights[l as usize].pdf_li(pv.p, ray.d, h.p, h.n)
+                                        * scene.light_select_pdf(),
+                                ),
+                                _ => 1.0,
+                            };
+                            acc.add(beta * le * w);
+                        }
+                        return acc.out;
+                    }
+                    Material::Diffuse { albedo } => {
+                        if surface_bounces >= s.max_surface_bounces {
+                            return acc.out;
+                        }
+                        surface_bounces += 1;
+                        if acc.first == FirstEvent::None {
+                            acc.first = FirstEvent::Surface;
+                        }
+                        acc.vertex += 1;
+                        let n = if h.n.dot(wo) >= 0.0 { h.n } else { -h.n };
+                        if let Some((ls, sel_pdf, li)) = pick_light(scene, h.p, sampler).filter(|_| nee) {
+                            let cos = n.dot(ls.wi);
+                            if cos > 0.0 && ls.li.max_element() > 0.0 {
+                                let shadow = Ray::new(offset_origin(h.p, n, ls.wi), ls.wi, ray.time);
+                                let tr = shadow_transmittance(
+                                    scene,
+                                    &shadow,
+                                    ls.dist,
+                                    li,
+                                    1.0,
+                                    sampler,
+                                    &mut scratch.shadow_segs,
+                                    ctr,
+                                );
+                                if tr.max_element() > 0.0 {
+                                    let light_pdf = ls.pdf * sel_pdf;
+                                    let pdf_bsdf = cos * INV_PI;
+                                    let w = nee_weight(s.strategy, ls.is_delta, light_pdf, pdf_bsdf);
+                                    acc.add(beta * albedo * INV_PI * cos * ls.li * tr * (w / light_pdf));
+                                }
+                            }
+                        } else {
+                            sampler.get2();
+                        }
+                        sampler.get1();
+                        let local = sample_cosine_hemisphere(sampler.get2());
+                        let w = from_local(n, local).normalize();
+                        let cos = n.dot(w);
+                        if !(cos > 0.0) {
+                            return acc.out;
+                        }
+                        // f cos / pdf = (albedo / pi) cos / (cos / pi) = albedo.
+                        beta *= albedo;
+                        prev = Some(Prev { p: h.p, pdf: cos * INV_PI, light_only: false });
+                        ray = Ray::new(offset_origin(h.p, n, w), w, ray.time);
+                    }
+                }
+            }
+        }
+        ctr.indirect_rays += 1;
+
+        // Russian roulette on the throughput, after a few events.
+        if acc.vertex >= s.rr_depth {
+            let q = (1.0 - beta.max_element()).max(0.05);
+            if sampler.get1() < q {
+                return acc.out;
+            }
+            beta /= 1.0 - q;
+        }
+        if beta.max_element() <= 0.0 {
+            return acc.out;
+        }
+    }
+}
+
+/// Free flight from the march table (module docs of [`march`]): emission
+/// along the whole ray, then a scattering event with probability
+/// `1 - avg(T_end)` at a distance from the table, or passage to the end.
+fn decoupled_flight(
+    table: &MarchTable,
+    ray: &Ray,
+    sampler: &mut Sampler,
+    beta: &mut Rgb,
+    acc: &mut Accum,
+) -> Flight {
+    if table.emission != Rgb::ZERO {
+        acc.add(*beta * table.emission);
+    }
+    let p_s = if table.total > 0.0 { (1.0 - average(table.tr_end)).clamp(0.0, 1.0) } else { 0.0 };
+    let xi = sampler.get1();
+    if xi < p_s {
+        let (u, u2) = (sampler.get1(), sampler.get1());
+        let Some((t, pdf)) = table.sample(u, u2) else {
+            return Flight::Absorbed;
+        };
+        let Some(step) = table.step_at(t) else {
+            return Flight::Absorbed;
+        };
+        *beta *= step.c.sigma_s() * table.transmittance_at(t) / (p_s * pdf);
+        if !(beta.max_element() > 0.0) {
+            return Flight::Absorbed;
+        }
+        Flight::Scatter(ray.at(t), step.c)
+    } else {
+        *beta *= table.tr_end / (1.0 - p_s);
+        if !(beta.max_element() > 0.0) {
+            return Flight::Absorbed;
+        }
+        Flight::Through
+    }
+}
+
+/// The distance-sampling half of the ray estimator.
+enum Distance<'a> {
+    Table(&'a MarchTable),
+    Exp(ExpDistance<'a>),
+}
+
+impl Distance<'_> {
+    fn extent(&self) -> Option<(f32, f32)> {
+        match self {
+            Distance::Table(t) => t.extent(),
+            Distance::Exp(e) => Some(e.extent()),
+        }
+    }
+
+    fn sample(&self, u: f32, u2: f32) -> Option<f32> {
+        match self {
+            Distance::Table(t) => t.sample(u, u2).map(|(t, _)| t),
+            Distance::Exp(e) => e.sample(u),
+        }
+    }
+
+    fn pdf(&self, t: f32) -> f32 {
+        match self {
+            Distance::Table(tb) => tb.pdf(t),
+            Distance::Exp(e) => e.pdf(t),
+        }
+    }
+}
+
+/// Single scattering of one uniformly chosen local light along `ray`
+/// (module docs of [`equiangular`]), added into `acc` with throughput
+/// `beta`. `ms_here`: the ray's scattering points use the
+/// multiple-scattering approximation.
+#[allow(clippy::too_many_arguments)]
+fn ray_direct(
+    scene: &Scene,
+    ray: &Ray,
+    beta: Rgb,
+    ms_here: bool,
+    decoupled: bool,
+    sampler: &mut Sampler,
+    scratch: &mut Scratch,
+    ctr: &mut Counters,
+    acc: &mut Accum,
+) {
+    let s = &scene.settings;
+    let n = scene.lights.len();
+    let u_light = sampler.get1();
+    let u_aim = sampler.get2();
+    let (u_sel, u_t, u_t2) = (sampler.get1(), sampler.get1(), sampler.get1());
+    let u_li = sampler.get2();
+    if n == 0 {
+        return;
+    }
+    let li = ((u_light * n as f32) as usize).min(n - 1);
+    let light = &scene.lights[li];
+    let Some(aim) = light.aim_point(u_aim) else {
+        return;
+    };
+    let dist = if decoupled {
+        Distance::Table(&scratch.table)
+    } else {
+        match ExpDistance::new(&scratch.segs) {
+            Some(e) => Distance::Exp(e),
+            None => return,
+        }
+    };
+    let Some((ta, tb)) = dist.extent() else {
+        return;
+    };
+    let eq = Equiangular::new(ray, aim, ta, tb);
+    let c_eq = if eq.is_some() { 0.5 } else { 0.0 };
+    let t = match eq {
+        Some(e) if u_sel < c_eq => e.sample(u_t),
+        _ => match dist.sample(u_t, u_t2) {
+            Some(t) => t,
+            None => return,
+        },
+    };
+    let pdf_t = c_eq * eq.map_or(0.0, |e| e.pdf(t)) + (1.0 - c_eq) * dist.pdf(t);
+    if !(pdf_t > 0.0 && pdf_t.is_finite()) {
+        return;
+    }
+    let p = ray.at(t);
+    let (tr_cam, c) = if decoupled {
+        let Some(step) = scratch.table.step_at(t) else {
+            return;
+        };
+        (scratch.table.transmittance_at(t), step.c)
+    } else {
+        let tr = transmittance(scene, ray, t, sampler, &mut scratch.shadow_segs, ctr);
+        ctr.medium_evals += 1;
+        (tr, coefficients_at(&scene.media, p, ray.time))
+    };
+    let sigma_s = c.sigma_s();
+    if !(sigma_s.max_element() > 0.0 && tr_cam.max_element() > 0.0) {
+        return;
+    }
+    let Some(ls) = light.sample_li_toward(p, aim, u_li) else {
+        return;
+    };
+    if !(ls.li.max_element() > 0.0) {
+        return;
+    }
+    let oct = if ms_here { Octave::choose(&c.ms, sampler) } else { Octave::SINGLE };
+    let (f, pdf_phase) = oct.phase_coefficients(&c).phase_eval(ray.d, ls.wi);
+    if !(f.max_element() > 0.0) {
+        return;
+    }
+    let shadow = Ray::new(p, ls.wi, ray.time);
+    let tr = shadow_transmittance(
+        scene,
+        &shadow,
+        ls.dist,
+        li as u32,
+        oct.sigma_scale,
+        sampler,
+        &mut scratch.shadow_segs,
+        ctr,
+    );
+    if !(tr.max_element() > 0.0) {
+        return;
+    }
+    let light_pdf = ls.pdf / n as f32;
+    let w = if ms_here { 1.0 } else { nee_weight(s.strategy, ls.is_delta, light_pdf, pdf_phase) };
+    acc.add_medium(beta * tr_cam * sigma_s * f * ls.li * tr * (w * oct.weight / (light_pdf * pdf_t)));
+}
+
+/// The strategy whose weights apply to emitters hit from vertex `pv`.
+fn prev_strategy(strategy: Strategy, pv: &Prev) -> Strategy {
+    if pv.light_only { Strategy::LightOnly } else { strategy }
+}
+
+/// MIS weight of a light sample (light pdf `pl`, BSDF/phase pdf `pb`).
+fn nee_weight(strategy: Strategy, is_delta: bool, pl: f32, pb: f32) -> f32 {
+    match strategy {
+        _ if is_delta => 1.0,
+        Strategy::Mis => power_heuristic(pl, pb),
+        Strategy::LightOnly => 1.0,
+        Strategy::BsdfOnly => 0.0,
+    }
+}
+
+/// MIS weight of a light reached by a BSDF/phase-sampled ray.
+fn hit_weight(strategy: Strategy, pb: f32, pl: f32) -> f32 {
+    match strategy {
+        Strategy::Mis => power_heuristic(pb, pl),
+        // Lights that light sampling can reach get weight 0; a light it
+        // cannot reach (pdf 0) keeps weight 1.
+        Strategy::LightOnly => {
+            if pl > 0.0 {
+                0.0
+            } else {
+                1.0
+            }
+        }
+        Strategy::BsdfOnly => 1.0,
+    }
+}
+
+/// Chooses a light uniformly and samples it: `(sample, selection pdf,
+/// light index)`.
+fn pick_light(scene: &Scene, p: Vec3, sampler: &mut Sampler) -> Option<(LightSample, f32, u32)> {
+    let n = scene.lights.len();
+    let u = sampler.get1();
+    if n == 0 {
+        return None;
+    }
+    let i = ((u * n as f32) as usize).min(n - 1);
+    let ls = scene.lights[i].sample_li(p, sampler.get2())?;
+    Some((ls, 1.0 / n as f32, i as u32))
+}
+
+/// Visibility times media transmittance from `ray.o` to distance `dist`
+/// (infinite for distant lights and the sky), with the media's extinction
+/// times `scale` (the multiple-scattering octave; 1 otherwise), by the
+/// scene's shadow method. The light's own surface never occludes (area
+/// lights are convex: the sampled point is the first point of the light
+/// along the ray); relying on a distance epsilon instead fails for grazing
+/// samples, whose sampled distance carries f32 error.
+#[allow(clippy::too_many_arguments)]
+fn shadow_transmittance(
+    scene: &Scene,
+    ray: &Ray,
+    dist: f32,
+    light: u32,
+    scale: f32,
+    sampler: &mut Sampler,
+    segs: &mut Vec<MajorantSegment>,
+    ctr: &mut Counters,
+) -> Rgb {
+    ctr.shadow_rays += 1;
+    let tmax = if dist.is_finite() { dist * (1.0 - 1e-4) } else { f32::INFINITY };
+    if scene.occluded(ray, 0.0, tmax, scene.light_prims[light as usize]) {
+        return Rgb::ZERO;
+    }
+    let st = &scene.settings;
+    let method = st.shadow.unwrap_or(match st.method {
+        Method::Tracking => ShadowMethod::Ratio,
+        Method::Decoupled => ShadowMethod::March,
+    });
+    match method {
+        ShadowMethod::Ratio => tracking::transmittance_scaled(scene, ray, tmax, scale, sampler, segs, ctr),
+        ShadowMethod::March => {
+            let u = sampler.get1();
+            march::marched_transmittance(scene, ray, tmax, scale, st.shadow_step, u, segs, ctr)
+        }
+    }
+}
+
+/// The light list's selection probability per light (uniform).
+impl Scene {
+    pub fn light_select_pdf(&self) -> f32 {
+        if self.lights.is_empty() { 0.0 } else { 1.0 / self.lights.len() as f32 }
+    }
+}

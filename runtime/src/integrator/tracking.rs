@@ -1,0 +1,230 @@
+//! Unbiased tracking (`method = "tracking"`): spectral delta tracking for
+//! free flights and residual ratio tracking for transmittance.
+//!
+//! - Free flight: delta tracking with the segment's *scalar* majorant `mu`
+//!   (>= every channel's sigma_t). At a tentative collision the event is
+//!   chosen with channel-independent probabilities
+//!   `P_a = avg(sigma_a)/mu`, `P_s = avg(sigma_s)/mu`, `P_n = 1 - P_a - P_s`,
+//!   and the throughput is reweighted per channel by
+//!   `sigma_x,c / (mu P_x)` (spectral tracking, Kutz et al. 2017). This is
+//!   unbiased for chromatic media in every channel, and reduces to analog
+//!   delta tracking (weights 1) for grey media. Emission per unit length is
+//!   collected at every tentative collision as `beta * emission / mu`
+//!   (pbrt-v4), unbiased because collisions have density `mu` against the
+//!   majorant transmittance.
+//! - Transmittance: the control extinction `sigma_ctrl` in closed form
+//!   times ratio tracking on the residual (Novak et al. 2014); exact for
+//!   homogeneous media. Russian roulette below 0.1 bounds the cost.
+//!
+//! Majorant violations (sigma_t above `sigma_maj` at a free-flight
+//! collision, or `|sigma_t - sigma_ctrl|` above `residual_maj` in ratio
+//! tracking) make the estimate biased; they are counted in
+//! [`Counters::majorant_violations`] and printed in the render summary.
+
+// `!(x > 0.0)` is deliberate throughout: it rejects NaN as well.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
+use glam::Vec3;
+
+use super::{Accum, Counters};
+use crate::geometry::Ray;
+use crate::math::{Rgb, average};
+use crate::media::{MajorantSegment, MediumCoefficients, coefficients_at, merged_segments};
+use crate::sampler::Sampler;
+use crate::scene::Scene;
+
+/// Relative slack before a sample counts as above its majorant (f32
+/// rounding of sums of coefficients).
+const VIOLATION_SLACK: f32 = 1e-5;
+
+/// How a free flight ended.
+pub(super) enum Flight {
+    /// A real scattering collision at a point with these coefficients.
+    Scatter(Vec3, MediumCoefficients),
+    /// The path ended (absorbed, or a zero throughput).
+    Absorbed,
+    /// No collision before the end of the segments.
+    Through,
+}
+
+/// Delta-tracks `ray` through `segs`, updating `beta` and adding emission
+/// into `acc`.
+pub(super) fn free_flight(
+    scene: &Scene,
+    ray: &Ray,
+    segs: &[MajorantSegment],
+    sampler: &mut Sampler,
+    beta: &mut Rgb,
+    acc: &mut Accum,
+    ctr: &mut Counters,
+) -> Flight {
+    for seg in segs {
+        let mu = seg.sigma_maj;
+        if !(mu > 0.0) {
+            continue;
+        }
+        let mut t = seg.t0;
+        loop {
+            t -= (1.0 - sampler.get1()).ln() / mu;
+            if !(t < seg.t1) {
+                break;
+            }
+            let p = ray.at(t);
+            let c = coefficients_at(&scene.media, p, ray.time);
+            ctr.medium_evals += 1;
+            if c.emission != Rgb::ZERO {
+                acc.add(*beta * c.emission / mu);
+            }
+            let sigma_s = c.sigma_s();
+            let sigma_t = c.sigma_a + sigma_s;
+            if sigma_t.max_element() > mu * (1.0 + VIOLATION_SLACK) {
+                ctr.majorant_violations += 1;
+            }
+            let p_a = (average(c.sigma_a) / mu).max(0.0);
+            let p_s = (average(sigma_s) / mu).max(0.0);
+            let p_n = (1.0 - p_a - p_s).max(0.0);
+            let xi = sampler.get1() * (p_a + p_s + p_n);
+            if xi < p_a {
+                return Flight::Absorbed;
+            } else if xi < p_a + p_s {
+                *beta *= sigma_s / (mu * p_s);
+                return Flight::Scatter(p, c);
+            } else {
+                if !(p_n > 0.0) {
+                    return Flight::Absorbed;
+                }
+                *beta *= (Rgb::splat(mu) - sigma_t) / (mu * p_n);
+                if beta.max_element() <= 0.0 {
+                    return Flight::Absorbed;
+                }
+            }
+        }
+    }
+    Flight::Through
+}
+
+/// Unbiased transmittance estimate of the media along `ray` on `[0, tmax]`
+/// (residual ratio tracking; see the module docs).
+pub fn transmittance(
+    scene: &Scene,
+    ray: &Ray,
+    tmax: f32,
+    sampler: &mut Sampler,
+    segs: &mut Vec<MajorantSegment>,
+    ctr: &mut Counters,
+) -> Rgb {
+    transmittance_scaled(scene, ray, tmax, 1.0, sampler, segs, ctr)
+}
+
+/// [`transmittance`] of the media with every extinction multiplied by
+/// `scale` (the multiple-scattering approximation's `a^i`; 1 is exact
+/// transmittance, and multiplying by 1.0 is exact in floating point).
+pub(super) fn transmittance_scaled(
+    scene: &Scene,
+    ray: &Ray,
+    tmax: f32,
+    scale: f32,
+    sampler: &mut Sampler,
+    segs: &mut Vec<MajorantSegment>,
+    ctr: &mut Counters,
+) -> Rgb {
+    merged_segments(&scene.media, ray, 0.0, tmax, segs);
+    let mut tr = Rgb::ONE;
+    for seg in segs.iter() {
+        let ctrl = seg.sigma_ctrl * scale;
+        tr *= (-ctrl * (seg.t1 - seg.t0)).exp();
+        let mu = seg.residual_maj * scale;
+        if mu > 0.0 {
+            let mut t = seg.t0;
+            loop {
+                t -= (1.0 - sampler.get1()).ln() / mu;
+                if !(t < seg.t1) {
+                    break;
+                }
+                let c = coefficients_at(&scene.media, ray.at(t), ray.time);
+                ctr.medium_evals += 1;
+                let residual = c.sigma_t() * scale - ctrl;
+                if residual.abs().max_element() > mu * (1.0 + VIOLATION_SLACK) {
+                    ctr.majorant_violations += 1;
+                }
+                tr *= Rgb::ONE - residual / mu;
+                // Russian roulette once the estimate is small keeps the
+                // cost bounded without bias.
+                let m = tr.max_element();
+                if m < 0.1 {
+                    let q = 1.0 - m.max(0.0) / 0.1;
+                    if sampler.get1() < q {
+                        return Rgb::ZERO;
+                    }
+                    tr /= 1.0 - q;
+                }
+            }
+        }
+        if tr.max_element() <= 0.0 {
+            return Rgb::ZERO;
+        }
+    }
+    tr
+}
+
+/// A distance pdf for the distance-sampling half of equiangular MIS under
+/// tracking: piecewise exponential over the ray's segments with rate
+/// `avg(sigma_ctrl) + residual_maj / 2` (the exact analog density
+/// `sigma_t T` for a grey homogeneous medium), normalised over the
+/// segments. Its pdf can be evaluated anywhere, which free-flight
+/// sampling's cannot in heterogeneous media.
+pub(super) struct ExpDistance<'a> {
+    segs: &'a [MajorantSegment],
+    /// `1 - exp(-R_total)`, the normalisation.
+    mass: f32,
+}
+
+impl<'a> ExpDistance<'a> {
+    fn rate(s: &MajorantSegment) -> f32 {
+        let r = average(s.sigma_ctrl) + 0.5 * s.residual_maj;
+        if r > 0.0 { r } else { s.sigma_maj.max(0.0) }
+    }
+
+    pub(super) fn new(segs: &'a [MajorantSegment]) -> Option<ExpDistance<'a>> {
+        let r_total: f32 = segs.iter().map(|s| Self::rate(s) * (s.t1 - s.t0)).sum();
+        let mass = -(-r_total).exp_m1();
+        if mass > 0.0 && mass.is_finite() { Some(ExpDistance { segs, mass }) } else { None }
+    }
+
+    /// The range of `t` with a non-zero pdf.
+    pub(super) fn extent(&self) -> (f32, f32) {
+        (self.segs[0].t0, self.segs[self.segs.len() - 1].t1)
+    }
+
+    pub(super) fn sample(&self, u: f32) -> Option<f32> {
+        // Optical depth at which the CDF reaches u.
+        let target = -(-u * self.mass).ln_1p();
+        let mut r_acc = 0.0;
+        for s in self.segs {
+            let r = Self::rate(s);
+            let dr = r * (s.t1 - s.t0);
+            if r > 0.0 && r_acc + dr >= target {
+                let t = s.t0 + (target - r_acc) / r;
+                return Some(t.clamp(s.t0, s.t1));
+            }
+            r_acc += dr;
+        }
+        // Rounding at u -> 1: the end of the last sampled segment.
+        self.segs.iter().rev().find(|s| Self::rate(s) > 0.0).map(|s| s.t1)
+    }
+
+    pub(super) fn pdf(&self, t: f32) -> f32 {
+        let mut r_acc = 0.0;
+        for s in self.segs {
+            let r = Self::rate(s);
+            if t < s.t0 {
+                return 0.0;
+            }
+            if t <= s.t1 {
+                return r * (-(r_acc + r * (t - s.t0))).exp() / self.mass;
+            }
+            r_acc += r * (s.t1 - s.t0);
+        }
+        0.0
+    }
+}

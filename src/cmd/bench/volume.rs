@@ -1,0 +1,280 @@
+//! `nimbus bench volume`: the speed/accuracy trade of volume transport on
+//! cloud64 (issue 7's report).
+//!
+//! Two scenes, each with its Mitsuba reference: single scattering
+//! (`cloud64.toml` against `ref_a0.9_d2.exr`) and multiple scattering
+//! (`cloud64_ms.toml` against `ref_a0.9_d64.exr`). Each row renders one
+//! scene with `--set`-style overrides (spp, method, marching steps, ms)
+//! and reports render time, RMSE against the reference (all pixels and
+//! channels), mean pixel, efficiency `1 / (RMSE^2 time)` and, for rows
+//! marked so, the noise alone: the RMS difference of two renders with
+//! different seeds over sqrt 2 (so bias does not count). The
+//! single-scattering tracking rows are the baseline every other row is
+//! compared with in the same run. Times are wall-clock on this machine
+//! with its load: compare ratios within one run.
+//!
+//! Defaults find `examples/cloud64*.toml` and the references by walking
+//! up from the current directory (`examples/`, `shared/reference/cloud64`
+//! or `reference/cloud64` in an ancestor); `--scene-dir` and
+//! `--reference-dir` override. `--quick` runs a short ladder.
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::sync::atomic::AtomicBool;
+use std::time::Instant;
+
+use nimbus_runtime::output::read_exr_channels;
+use nimbus_runtime::render::{Progress, render};
+use nimbus_runtime::scene::{Overrides, load};
+
+/// One rung of the ladder.
+struct Rung {
+    /// `ss` or `ms` (which scene and reference).
+    case: &'static str,
+    label: String,
+    spp: u32,
+    set: Vec<String>,
+    noise: bool,
+}
+
+struct Row {
+    case: &'static str,
+    label: String,
+    spp: u32,
+    seconds: f64,
+    rmse: f64,
+    mean: f64,
+    noise: Option<f64>,
+    violations: u64,
+    nan: u64,
+}
+
+fn rung(case: &'static str, label: &str, spp: u32, set: &[&str], noise: bool) -> Rung {
+    Rung { case, label: label.to_string(), spp, set: set.iter().map(|s| s.to_string()).collect(), noise }
+}
+
+fn ladder(quick: bool) -> Vec<Rung> {
+    let mut v = Vec::new();
+    let spps: &[u32] = if quick { &[4, 16] } else { &[4, 16, 64, 256] };
+    for &spp in spps {
+        v.push(rung("ss", "tracking", spp, &["render.method=\"tracking\""], spp == 16));
+    }
+    for step in ["0.0625", "0.015625", "0.00390625"] {
+        v.push(rung(
+            "ss",
+            &format!("decoupled step {step}"),
+            16,
+            &[
+                "render.method=\"decoupled\"",
+                &format!("render.march_step={step}"),
+                &format!("render.shadow_step={step}"),
+            ],
+            step == "0.015625",
+        ));
+    }
+    v.push(rung(
+        "ss",
+        "decoupled, ratio shadows",
+        16,
+        &["render.method=\"decoupled\"", "render.shadow=\"ratio\""],
+        false,
+    ));
+    for &spp in spps {
+        v.push(rung("ms", "tracking (brute force)", spp, &["render.method=\"tracking\""], spp == 16));
+    }
+    v.push(rung(
+        "ms",
+        "decoupled step 0.015625",
+        16,
+        &["render.method=\"decoupled\"", "render.march_step=0.015625", "render.shadow_step=0.015625"],
+        false,
+    ));
+    for (mode, spp) in [("camera", 16), ("camera", 64), ("camera_indirect", 16)] {
+        v.push(rung("ms", &format!("ms approx {mode}"), spp, &[&format!("render.ms=\"{mode}\"")], spp == 16));
+    }
+    v
+}
+
+/// The first ancestor of the current directory holding `rel`.
+fn find_up(rel: &str) -> Option<PathBuf> {
+    let mut d = std::env::current_dir().ok()?;
+    loop {
+        let p = d.join(rel);
+        if p.exists() {
+            return Some(p);
+        }
+        if !d.pop() {
+            return None;
+        }
+    }
+}
+
+fn read_rgb(path: &Path) -> Result<(usize, usize, Vec<[f32; 3]>), String> {
+    let (w, h, ch) = read_exr_channels(path)?;
+    let get = |n: &str| {
+        ch.iter()
+            .find(|(name, _)| name == n)
+            .map(|(_, v)| v)
+            .ok_or_else(|| format!("{}: no channel {n}", path.display()))
+    };
+    let (r, g, b) = (get("R")?, get("G")?, get("B")?);
+    Ok((w, h, (0..w * h).map(|i| [r[i], g[i], b[i]]).collect()))
+}
+
+fn rms_diff(a: &[[f32; 3]], b: &[[f32; 3]]) -> f64 {
+    let s: f64 =
+        a.iter().zip(b).flat_map(|(x, y)| (0..3).map(move |c| (x[c] as f64 - y[c] as f64).powi(2))).sum();
+    (s / (3 * a.len()) as f64).sqrt()
+}
+
+/// Renders `scene` with `set` overrides at `spp` and `seed`: (pixels,
+/// seconds, majorant violations, NaN samples).
+fn render_once(
+    scene: &Path,
+    set: &[String],
+    spp: u32,
+    seed: u64,
+) -> Result<(Vec<[f32; 3]>, f64, u64, u64), String> {
+    let ov = Overrides { spp: Some(spp), seed: Some(seed), set: set.to_vec(), ..Default::default() };
+    let mut sc = load(scene, &ov).map_err(|e| e.to_string())?;
+    // The bench never writes images.
+    sc.settings.exr = None;
+    sc.settings.png = None;
+    let cancel = AtomicBool::new(false);
+    let t = Instant::now();
+    let (film, stats) = render(&sc, Progress::Quiet, &cancel)?;
+    let secs = t.elapsed().as_secs_f64();
+    let (w, h) = (sc.settings.width, sc.settings.height);
+    let px = (0..h).flat_map(|y| (0..w).map(move |x| (x, y))).map(|(x, y)| film.rgb(x, y)).collect();
+    Ok((px, secs, stats.counters.majorant_violations, stats.nan_samples))
+}
+
+pub fn run(json: bool, quick: bool, scene_dir: Option<PathBuf>, reference_dir: Option<PathBuf>) -> ExitCode {
+    match bench(quick, scene_dir, reference_dir) {
+        Ok(rows) => {
+            if json {
+                print_json(&rows);
+            } else {
+                print_table(&rows);
+            }
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("nimbus bench volume: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn bench(
+    quick: bool,
+    scene_dir: Option<PathBuf>,
+    reference_dir: Option<PathBuf>,
+) -> Result<Vec<Row>, String> {
+    let scenes = scene_dir
+        .or_else(|| find_up("examples/cloud64.toml").and_then(|p| p.parent().map(Path::to_path_buf)))
+        .ok_or("cannot find examples/cloud64.toml above the current directory (use --scene-dir)")?;
+    let refs = reference_dir
+        .or_else(|| find_up("shared/reference/cloud64"))
+        .or_else(|| find_up("reference/cloud64"))
+        .ok_or("cannot find reference/cloud64 above the current directory (use --reference-dir)")?;
+    let case_files = |case: &str| match case {
+        "ss" => (scenes.join("cloud64.toml"), refs.join("ref_a0.9_d2.exr")),
+        _ => (scenes.join("cloud64_ms.toml"), refs.join("ref_a0.9_d64.exr")),
+    };
+    let mut references = Vec::new();
+    for case in ["ss", "ms"] {
+        let (scene, reference) = case_files(case);
+        if !scene.is_file() {
+            return Err(format!("{}: not found", scene.display()));
+        }
+        references.push(read_rgb(&reference)?);
+    }
+    let mut rows = Vec::new();
+    for r in ladder(quick) {
+        let (scene, _) = case_files(r.case);
+        let (w, h, reference) = &references[if r.case == "ss" { 0 } else { 1 }];
+        let (px, seconds, violations, nan) = render_once(&scene, &r.set, r.spp, 0)?;
+        if px.len() != w * h {
+            return Err(format!("{}: image is not {w}x{h} like its reference", scene.display()));
+        }
+        let noise = if r.noise {
+            let (px2, ..) = render_once(&scene, &r.set, r.spp, 1)?;
+            Some(rms_diff(&px, &px2) / 2f64.sqrt())
+        } else {
+            None
+        };
+        let mean = px.iter().flat_map(|p| p.iter().map(|&x| x as f64)).sum::<f64>() / (3 * px.len()) as f64;
+        let row = Row {
+            case: r.case,
+            label: r.label,
+            spp: r.spp,
+            seconds,
+            rmse: rms_diff(&px, reference),
+            mean,
+            noise,
+            violations,
+            nan,
+        };
+        eprintln!(
+            "bench volume: {} {} {} spp: {:.2} s, rmse {:.5}",
+            row.case, row.label, row.spp, row.seconds, row.rmse
+        );
+        rows.push(row);
+    }
+    Ok(rows)
+}
+
+fn efficiency(r: &Row) -> f64 {
+    1.0 / (r.rmse * r.rmse * r.seconds.max(1e-9))
+}
+
+fn print_table(rows: &[Row]) {
+    println!(
+        "{:<4} {:<28} {:>5} {:>9} {:>9} {:>9} {:>9} {:>11} {:>9}",
+        "case", "setting", "spp", "time s", "RMSE", "noise", "mean", "1/(E^2 t)", "t/base"
+    );
+    for r in rows {
+        let base = rows.iter().find(|b| b.case == "ss" && b.label == "tracking" && b.spp == r.spp);
+        println!(
+            "{:<4} {:<28} {:>5} {:>9.2} {:>9.5} {:>9} {:>9.5} {:>11.1} {:>9}",
+            r.case,
+            r.label,
+            r.spp,
+            r.seconds,
+            r.rmse,
+            r.noise.map_or("-".to_string(), |n| format!("{n:.5}")),
+            r.mean,
+            efficiency(r),
+            base.map_or("-".to_string(), |b| format!("{:.2}", r.seconds / b.seconds.max(1e-9))),
+        );
+        if r.violations > 0 || r.nan > 0 {
+            println!("     ^ {} majorant violations, {} NaN samples", r.violations, r.nan);
+        }
+    }
+    println!("t/base: time over single-scattering tracking at the same spp (the baseline of this run)");
+}
+
+fn print_json(rows: &[Row]) {
+    let v: Vec<serde_json::Value> = rows
+        .iter()
+        .map(|r| {
+            serde_json::json!({
+                "case": r.case,
+                "setting": r.label,
+                "spp": r.spp,
+                "seconds": r.seconds,
+                "rmse": r.rmse,
+                "noise": r.noise,
+                "mean": r.mean,
+                "efficiency": efficiency(r),
+                "majorant_violations": r.violations,
+                "nan_samples": r.nan,
+            })
+        })
+        .collect();
+    match serde_json::to_string_pretty(&v) {
+        Ok(s) => println!("{s}"),
+        Err(e) => eprintln!("nimbus bench volume: {e}"),
+    }
+}
