@@ -29,6 +29,10 @@ enum Command {
     Render(cmd::render::Args),
     /// Run a benchmark and print its table.
     Bench(cmd::bench::Args),
+    /// Run shader unit tests (`*_test.osl`) in the interpreter and the JIT.
+    TestShaders(cmd::test_shaders::Args),
+    /// Write a geometric proxy (OBJ boxes) of a volume file's field.
+    Proxy(cmd::proxy::Args),
 }
 
 fn main() -> ExitCode {
@@ -39,5 +43,7 @@ fn main() -> ExitCode {
         Command::Info(a) => cmd::info::run(a),
         Command::Render(a) => cmd::render::run(a),
         Command::Bench(a) => cmd::bench::run(a),
+        Command::TestShaders(a) => cmd::test_shaders::run(a),
+        Command::Proxy(a) => cmd::proxy::run(a),
     }
 }

@@ -19,6 +19,7 @@ pub mod lights;
 pub mod math;
 pub mod media;
 pub mod output;
+pub mod proxy;
 pub mod render;
 pub mod sampler;
 pub mod scene;

@@ -17,7 +17,7 @@ fn temp_path(path: &Path) -> PathBuf {
 }
 
 /// Writes with `write` to a temp file, then renames it to `path`.
-fn atomic(
+pub(crate) fn atomic(
     path: &Path,
     write: impl FnOnce(&mut BufWriter<std::fs::File>) -> Result<(), String>,
 ) -> Result<(), String> {

@@ -3,5 +3,7 @@
 pub mod bench;
 pub mod check;
 pub mod info;
+pub mod proxy;
 pub mod render;
 pub mod shade;
+pub mod test_shaders;
