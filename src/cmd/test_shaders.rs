@@ -139,6 +139,8 @@ fn record(outputs: &[(String, Out)]) -> Result<Record, String> {
         }
         .map_err(|()| format!("output `{name}` is not a colour array"))
     };
+    // The counters first: a shader without them is not a test at all.
+    let (checks, failures) = (int(CHECKS)?, int(FAILURES)?);
     let (lines, kinds, counts): (Vec<i32>, Vec<i32>, Vec<i32>) =
         (ints(FAIL_LINE)?, ints(FAIL_KIND)?, ints(FAIL_COUNT)?);
     let (got, want): (Vec<[f32; 3]>, Vec<[f32; 3]>) = (triples(FAIL_GOT)?, triples(FAIL_WANT)?);
@@ -147,7 +149,7 @@ fn record(outputs: &[(String, Out)]) -> Result<Record, String> {
         .filter(|&k| counts[k] > 0)
         .map(|k| Failure { line: lines[k], kind: kinds[k], count: counts[k], got: got[k], want: want[k] })
         .collect();
-    Ok(Record { checks: int(CHECKS)?, failures: int(FAILURES)?, list })
+    Ok(Record { checks, failures, list })
 }
 
 /// A point to run a test at: P and time.
