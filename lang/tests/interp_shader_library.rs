@@ -5,7 +5,7 @@
 
 use nimbus_lang::globals::ShaderGlobals;
 use nimbus_lang::interp::{self, InterpOptions, ShaderInputs, Value};
-use nimbus_lang::ir::Module;
+use nimbus_lang::ir::{Literal, Module};
 use nimbus_lang::parser::{FrontEndOptions, parse_str};
 use nimbus_lang::span::SourceMap;
 use std::path::PathBuf;
@@ -81,4 +81,94 @@ fn root_volume_gives_the_documented_coefficients() {
     assert!((r.ci.lobes[0].g - 0.99).abs() < 1e-6);
     let Some(Value::Triple(st)) = r.output("sigma_t_out") else { panic!("{r:?}") };
     assert!(close(*st, [1.8; 3]));
+}
+
+fn library_shaders() -> Vec<PathBuf> {
+    let mut paths: Vec<PathBuf> = std::fs::read_dir(lib_dir())
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "osl"))
+        .collect();
+    paths.sort();
+    paths
+}
+
+fn meta<'a>(m: &'a [nimbus_lang::ir::Metadata], name: &str) -> Option<&'a Literal> {
+    m.iter().find(|x| x.name == name).map(|x| &x.value)
+}
+
+fn as_f32(l: &Literal) -> Option<f32> {
+    match l {
+        Literal::Int(i) => Some(*i as f32),
+        Literal::Float(f) => Some(*f),
+        _ => None,
+    }
+}
+
+/// Every library shader documents itself: a non-empty `help` on the shader
+/// and on every parameter; `min <= max` where both are given; and a
+/// constant numeric default within the declared range.
+#[test]
+fn every_library_shader_and_parameter_has_help_and_a_consistent_range() {
+    for path in library_shaders() {
+        let module = compile_file(&path);
+        let f = &module.functions[module.shader.unwrap()];
+        let name = path.display();
+        let help = |m: &[nimbus_lang::ir::Metadata]| matches!(meta(m, "help"), Some(Literal::String(s)) if !s.trim().is_empty());
+        assert!(help(&f.metadata), "{name}: the shader has no help");
+        for a in &f.arguments {
+            assert!(help(&a.metadata), "{name}: parameter `{}` has no help", a.name);
+            let lo = meta(&a.metadata, "min").and_then(as_f32);
+            let hi = meta(&a.metadata, "max").and_then(as_f32);
+            if let (Some(lo), Some(hi)) = (lo, hi) {
+                assert!(lo <= hi, "{name}: `{}` has min {lo} > max {hi}", a.name);
+            }
+            if let Some(d) = a.default_value.as_ref().and_then(as_f32) {
+                assert!(lo.is_none_or(|lo| d >= lo), "{name}: `{}` default {d} below its min", a.name);
+                assert!(hi.is_none_or(|hi| d <= hi), "{name}: `{}` default {d} above its max", a.name);
+            }
+        }
+    }
+}
+
+/// The pattern nodes' outputs stay in their documented ranges over many
+/// points and times, with default parameters.
+#[test]
+fn pattern_node_outputs_stay_in_their_documented_ranges() {
+    let ranges: &[(&str, &str, f32, f32)] = &[
+        ("fbm_fog.osl", "density", 0.0, 1.0),
+        ("turbulence.osl", "result", 0.0, 1.0),
+        ("billow.osl", "result", 0.0, 1.0),
+        ("ridged_noise.osl", "result", 0.0, 1.0),
+        ("domain_warp.osl", "result", 0.0, 1.0),
+        ("worley.osl", "F1", 0.0, 3f32.sqrt()),
+        ("worley.osl", "F2", 0.0, 6f32.sqrt()),
+        ("worley.osl", "edge", 0.0, 6f32.sqrt()),
+        ("worley.osl", "cells", 0.0, 1.0),
+        ("ground_fog.osl", "density", 0.0, 0.5),
+        ("fog_box.osl", "density", 0.0, 1.0),
+        ("fog_sphere.osl", "density", 0.0, 1.0),
+    ];
+    let mut modules = std::collections::HashMap::new();
+    for &(file, output, lo, hi) in ranges {
+        let module = modules.entry(file).or_insert_with(|| compile_file(&lib_dir().join(file)));
+        let (mut min, mut max) = (f32::INFINITY, f32::NEG_INFINITY);
+        for i in 0..300 {
+            let p = [
+                (i as f32 * 0.618).rem_euclid(6.0) - 3.0,
+                (i as f32 * 0.414).rem_euclid(6.0) - 3.0,
+                (i as f32 * 0.732).rem_euclid(6.0) - 3.0,
+            ];
+            let globals = ShaderGlobals { P: p, time: (i % 5) as f32 * 0.4, ..Default::default() };
+            let r =
+                interp::run_shader(module, &ShaderInputs::defaults(), &globals, &InterpOptions::default())
+                    .unwrap_or_else(|e| panic!("{file}: {e}"));
+            let Some(Value::Float(v)) = r.output(output) else { panic!("{file}: no float output {output}") };
+            assert!((lo..=hi).contains(v), "{file}: {output} = {v} at {p:?} outside [{lo}, {hi}]");
+            min = min.min(*v);
+            max = max.max(*v);
+        }
+        // A range test over a constant would prove nothing.
+        assert!(max > min, "{file}: {output} is constant {min}");
+    }
 }
