@@ -3,11 +3,15 @@
 //!
 //! # What the proxy is
 //!
-//! * **Occupied** means what traversal treats as occupied
-//!   ([`crate::traversal`]): a block of the field's [`BlockStats`] whose
-//!   magnitude upper bound is `> 0`. Every voxel with a non-zero value lies in
-//!   an occupied block (its own block's bound covers it), so the proxy holds
-//!   everything the renderer can ever see of the field.
+//! * **Occupied** blocks are the blocks of the field's [`BlockStats`] grid
+//!   (the sparse field's own blocks; 16^3 for dense and MAC fields) that
+//!   hold a voxel with a non-zero component. So every non-zero voxel lies in
+//!   an occupied block, and the proxy is tight to the data. (Traversal's
+//!   notion is wider: its per-block bounds include the neighbours' first
+//!   voxel layer, which trilinear sampling reads, so a block next to smoke
+//!   counts as occupied there; for a layout proxy that would grow every
+//!   cloud by a block on each side.) Blocks whose stats bound every channel
+//!   to exactly 0 are skipped without reading their voxels.
 //! * **Boxes** are unions of occupied blocks, merged greedily in voxel
 //!   space: runs along x, then rows of equal runs along y, then slabs of
 //!   equal rows along z. The union of the boxes is exactly the union of the
@@ -65,9 +69,29 @@ pub fn shutter_open(mapping: &Mapping) -> f64 {
     }
 }
 
-/// Whether block `index` of `stats` is occupied (see the module docs).
-fn occupied(stats: &BlockStats, index: usize) -> bool {
-    stats.magnitude_range(index).1 > 0.0
+/// Whether block `b` (flat index `index`) of `field`'s stats grid holds a
+/// voxel with a non-zero component (see the module docs).
+fn occupied(field: &Field, stats: &BlockStats, b: [u32; 3], index: usize) -> bool {
+    let zero = (0..stats.channels()).all(|c| stats.range(index, c) == (0.0, 0.0));
+    if zero {
+        return false;
+    }
+    let dw = field.data_window();
+    let side = 1i64 << stats.order();
+    let lo: [i64; 3] = std::array::from_fn(|a| i64::from(stats.origin()[a]) + i64::from(b[a]) * side);
+    let hi: [i64; 3] = std::array::from_fn(|a| (lo[a] + side).min(i64::from(dw.max[a]) + 1));
+    let comps = field.components();
+    for k in lo[2]..hi[2] {
+        for j in lo[1]..hi[1] {
+            for i in lo[0]..hi[0] {
+                let ijk = [i as i32, j as i32, k as i32];
+                if (0..comps).any(|c| field.voxel_f64(ijk, c) != 0.0) {
+                    return true;
+                }
+            }
+        }
+    }
+    false
 }
 
 /// The greedy merge of the occupied blocks into disjoint boxes, in block
@@ -118,7 +142,16 @@ impl Proxy {
         let time = shutter_open(&field.mapping);
         let stats = field.stats();
         let res = stats.res();
-        let occ: Vec<bool> = (0..stats.block_count()).map(|i| occupied(stats, i)).collect();
+        let mut occ = vec![false; stats.block_count()];
+        for z in 0..res[2] {
+            for y in 0..res[1] {
+                for x in 0..res[0] {
+                    if let Some(i) = stats.block_index([x, y, z]) {
+                        occ[i] = occupied(field, stats, [x, y, z], i);
+                    }
+                }
+            }
+        }
         let occupied_blocks = occ.iter().filter(|&&o| o).count();
         let side = 1i64 << stats.order();
         let origin = stats.origin().map(i64::from);

@@ -339,38 +339,44 @@ fn proxy_of_cloud64_covers_every_voxel_and_matches_the_occupied_blocks() {
     assert!(text(&out.stdout).contains("boxes from"), "{}", text(&out.stdout));
     let boxes = read_obj(&obj);
 
-    // The same field through the runtime: occupied blocks (upper bound > 0).
+    // The same field through the runtime: the blocks holding a non-zero
+    // voxel, found by brute force over every voxel.
     let file = nimbus_runtime::io::open(&vdb).unwrap();
     let field = file.load("density").unwrap();
     let stats = field.stats();
     let at = field.mapping_at(0.0);
     let side = 1i64 << stats.order();
     let dw = field.data_window();
-    let (mut lo, mut hi) = (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY));
-    let mut occupied = 0;
-    let res = stats.res();
-    for bz in 0..res[2] {
-        for by in 0..res[1] {
-            for bx in 0..res[0] {
-                let b = [bx, by, bz];
-                if stats.magnitude_range(stats.block_index(b).unwrap()).1 <= 0.0 {
-                    continue;
-                }
-                occupied += 1;
-                for k in 0..8 {
-                    let v: [f64; 3] = std::array::from_fn(|a| {
-                        let o = i64::from(stats.origin()[a]) + i64::from(b[a]) * side;
-                        let e = if k >> a & 1 == 1 { (o + side).min(i64::from(dw.max[a]) + 1) } else { o };
-                        e as f64
-                    });
-                    let w = at.voxel_to_world(DVec3::from(v));
-                    lo = lo.min(w);
-                    hi = hi.max(w);
+    let mut blocks = std::collections::BTreeSet::new();
+    for k in dw.min[2]..=dw.max[2] {
+        for j in dw.min[1]..=dw.max[1] {
+            for i in dw.min[0]..=dw.max[0] {
+                if field.voxel_f64([i, j, k], 0) != 0.0 {
+                    blocks.insert(stats.block_of_voxel([i, j, k]).unwrap());
                 }
             }
         }
     }
+    let occupied = blocks.len();
+    let (mut lo, mut hi) = (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY));
+    for b in &blocks {
+        for k in 0..8 {
+            let v: [f64; 3] = std::array::from_fn(|a| {
+                let o = i64::from(stats.origin()[a]) + i64::from(b[a]) * side;
+                let e = if k >> a & 1 == 1 { (o + side).min(i64::from(dw.max[a]) + 1) } else { o };
+                e as f64
+            });
+            let w = at.voxel_to_world(DVec3::from(v));
+            lo = lo.min(w);
+            hi = hi.max(w);
+        }
+    }
     assert!(occupied > 0 && boxes.len() < occupied, "{} boxes for {occupied} blocks", boxes.len());
+    assert!(
+        text(&out.stdout).contains(&format!("boxes from {occupied} occupied blocks")),
+        "{}",
+        text(&out.stdout)
+    );
     let (mut plo, mut phi) = (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY));
     for (c, _) in &boxes {
         for p in c {
