@@ -469,3 +469,25 @@ fn the_builtin_reference_in_the_docs_is_up_to_date() {
          run NIMBUS_BLESS=1 cargo test --test cli_library and review the diff"
     );
 }
+
+#[test]
+fn animated_noise_advects_with_velocity_and_evolves_with_time() {
+    let shader = repo().join("shaders/lib/fbm_fog.osl").display().to_string();
+    let run = |at: &str, time: &str, params: &[&str]| {
+        let mut args = vec!["shade", shader.as_str(), "--json", "--at", at, "--time", time];
+        for p in params {
+            args.extend(["--param", p]);
+        }
+        let out = nimbus(&args);
+        assert!(out.status.success(), "{}", text(&out.stderr));
+        let v: serde_json::Value = serde_json::from_str(text(&out.stdout).trim()).unwrap();
+        out_f(&v, "density")
+    };
+    // Pure advection: the pattern at (p, t) is the pattern at (p - v t, 0).
+    let moved = run("1.5,0.25,-0.5", "2", &["velocity=0.5,0,0.25"]);
+    let still = run("0.5,0.25,-1", "0", &["velocity=0.5,0,0.25"]);
+    assert!((moved - still).abs() < 1e-6, "{moved} vs {still}");
+    // Evolution changes the pattern in place; frozen, time changes nothing.
+    assert_eq!(run("0.3,0.2,0.1", "0", &[]), run("0.3,0.2,0.1", "3", &[]));
+    assert_ne!(run("0.3,0.2,0.1", "0", &["evolution=1"]), run("0.3,0.2,0.1", "3", &["evolution=1"]));
+}
