@@ -288,3 +288,30 @@ fn invalid_input_is_left_unchanged() {
     assert_eq!(format!("{m:?}"), before);
     assert!(specialize(&mut m, &[]).unwrap_err().contains("not valid IR"));
 }
+
+#[test]
+fn inlines_calls_with_outputs_results_and_fresh_locals() {
+    let m = front_end(
+        "inline.osl",
+        r#"
+float acc(float x) { float s; s += x; return s; }
+void nudge(output float a, float d) { a += d; a *= 0.5; }
+
+shader inl(output float a = 0, output float b = 0)
+{
+    float t = u;
+    for (int i = 0; i < 3; i++) {
+        b += acc(t);
+    }
+    nudge(t, 2);
+    a = t;
+}
+"#,
+    );
+    let stats = golden("inline", &m);
+    assert_eq!(stats.inlined_calls, 2, "{stats:?}");
+    assert_eq!(stats.removed_functions, 2, "{stats:?}");
+    let r = run(&m, &ShaderGlobals { u: 1.0, ..Default::default() }, 100);
+    assert_eq!(r.output("a"), Some(&Value::Float(1.5)));
+    assert_eq!(r.output("b"), Some(&Value::Float(3.0)));
+}

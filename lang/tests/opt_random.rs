@@ -6,7 +6,8 @@
 //! conditions, `for` loops with literal trip counts (including zero),
 //! `while (0)`, early `return`, builtin calls, conditionals, component
 //! reads with constant indices (some out of range, so clamps are counted)
-//! and dynamic ones, a user function, a `printf`. Operands are literals
+//! and dynamic ones, user functions (one with a local read before it is
+//! written, one with an output parameter), a `printf`. Operands are literals
 //! half of the time, so much of each program folds. Each program runs in
 //! the interpreter before and after `optimize` at several globals; outputs,
 //! `Ci`, messages and clamp counts must be identical (bit for bit via
@@ -75,7 +76,8 @@ impl Gen {
             7 if !self.no_vars => format!("c{}[{}]", self.pick(2), self.pick(3)),
             7 => "v".into(),
             8 => format!("clamp({}, {}, {})", self.fexpr(), self.float_lit(), "4.0"),
-            9 => format!("twice({})", self.fexpr()),
+            9 if self.chance(50) => format!("twice({})", self.fexpr()),
+            9 => format!("acc({})", self.fexpr()),
             _ => format!("mix({}, {}, {})", self.fexpr(), self.fexpr(), self.float_lit()),
         };
         self.depth -= 1;
@@ -196,9 +198,12 @@ impl Gen {
                 if self.chance(50) {
                     let c = self.cond();
                     out.push_str(&format!("{pad}if ({c}) {{ of = f0; return; }}\n"));
-                } else {
+                } else if self.chance(50) {
                     let e = self.fexpr();
                     out.push_str(&format!("{pad}printf(\"%g %d\\n\", {e}, i0);\n"));
+                } else {
+                    let e = self.fexpr();
+                    out.push_str(&format!("{pad}nudge(f{}, {e});\n", self.pick(3)));
                 }
             }
         }
@@ -206,7 +211,9 @@ impl Gen {
 
     fn program(&mut self) -> String {
         let mut s = String::from(
-            "float twice(float x) { return x * 2; }\n\n\
+            "float twice(float x) { return x * 2; }\n\
+             float acc(float x) { float s; s += x; if (x > 1) { s *= 2; } return s; }\n\
+             void nudge(output float a, float d) { a += d; a *= 0.5; }\n\n\
              shader rnd(output float of = 0, output int oi = 0, output color oc = 0)\n{\n",
         );
         self.depth = 0;

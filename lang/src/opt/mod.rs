@@ -6,6 +6,8 @@
 //! values); [`optimize`] then runs its passes over every function to a
 //! fixed point:
 //!
+//! 0. inlining of user-function calls into the shader, so instance values
+//!    reach the callee's code (`inline`);
 //! 1. constant folding of pure operations and pure builtins on literals,
 //!    with the interpreter's own operator and builtin functions, so folding
 //!    is bit-identical to evaluation (`fold`);
@@ -45,6 +47,7 @@
 mod dce;
 mod fold;
 mod forward;
+mod inline;
 mod specialize;
 mod walk;
 
@@ -83,6 +86,8 @@ pub struct OptStats {
     pub removed_statements: usize,
     pub removed_locals: usize,
     pub removed_functions: usize,
+    /// User-function calls inlined into the shader.
+    pub inlined_calls: usize,
     /// Fixed-point iterations run.
     pub iterations: usize,
     /// The input did not validate and was left unchanged.
@@ -125,6 +130,9 @@ pub fn optimize(module: &mut Module) -> OptStats {
             let fh = Handle::from_index(i);
             let placeholder = Function::new("", FunctionKind::User, Type::VOID, Span::DUMMY);
             let mut func = std::mem::replace(&mut module.functions[fh], placeholder);
+            if module.shader == Some(fh) {
+                changed |= inline::inline_calls(module, &mut func, &mut stats);
+            }
             changed |= fold::fold_expressions(module, &mut func, &mut stats);
             changed |= fold::simplify_statements(&mut func, &mut stats);
             changed |= forward::forward_locals(&mut func, &mut stats);

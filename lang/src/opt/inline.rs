@@ -1,0 +1,329 @@
+//! Inlining of user-function calls into the shader, so that specialized
+//! values flow into the callee's code and fold there.
+//!
+//! A callee is inlined when it has no `Return` except, possibly, one as
+//! the last statement of its body (a non-void callee must end with one),
+//! and it is not too large. The call statement is replaced, in place, by:
+//! stores of the argument values into fresh locals (output arguments: the
+//! current value read through the caller's pointer), zero stores for the
+//! callee's locals that might be read before they are written (each call
+//! of a function starts with zeroed locals, and an inlined body may run
+//! several times in the same frame), the callee's body in a block with its
+//! final `return v` turned into a store into a result local, the copy-back
+//! of output arguments, and an `Emit` of the call's result, which becomes a
+//! load of the result local.
+//!
+//! This is exactly the interpreter's call semantics: inputs are copied in,
+//! outputs copied in and back at the end; a budget stop inside the callee
+//! stops the shader before the copy-back in both; calls spend no budget.
+//!
+//! The callee's expressions are inserted into the caller's arena at the
+//! call result's position (or at the end for a void call), shifting later
+//! handles, so operands stay earlier than their users; no `Emit` range
+//! spans that position (a range never covers a call result).
+
+use super::OptStats;
+use super::walk::{
+    H, map_operands, map_stmt_uses, operands, pointer_root, remap_all, sub_blocks, visit_blocks_mut,
+};
+use crate::interp::Value;
+use crate::ir::{Block, Expression, Function, Handle, LocalVariable, Module, Range, Statement};
+use crate::span::Span;
+use crate::types::Type;
+
+/// Callees larger than this (expressions) are left as calls.
+pub const MAX_INLINE_EXPRESSIONS: usize = 2000;
+
+/// Inlined calls per function and optimizer iteration, bounding the work
+/// on (malformed) recursive modules.
+const MAX_INLINES_PER_ITERATION: usize = 64;
+
+fn has_inner_return(block: &Block, top: bool) -> bool {
+    block.stmts.iter().enumerate().any(|(i, s)| match s {
+        Statement::Return { .. } => !(top && i + 1 == block.stmts.len()),
+        other => sub_blocks(other).into_iter().any(|b| has_inner_return(b, false)),
+    })
+}
+
+fn inlinable(callee: &Function) -> bool {
+    if callee.expressions.len() > MAX_INLINE_EXPRESSIONS || has_inner_return(&callee.body, true) {
+        return false;
+    }
+    let ends_with_value = matches!(callee.body.stmts.last(), Some(Statement::Return { value: Some(_) }));
+    callee.result == Type::VOID || ends_with_value
+}
+
+/// The local a pointer chain is rooted at, if any.
+fn local_root(func: &Function, h: H) -> Option<usize> {
+    match func.expressions[pointer_root(func, h)?] {
+        Expression::Local(l) => Some(l.index()),
+        _ => None,
+    }
+}
+
+/// Locals of `callee` that need a zero store first: all but those whose
+/// first mention at the top level of the body is a whole store.
+fn needs_zero(callee: &Function) -> Vec<bool> {
+    let mut need = vec![true; callee.locals.len()];
+    let mut seen = vec![false; callee.locals.len()];
+    for s in &callee.body.stmts {
+        let mut mentioned = Vec::new();
+        collect_mentions(callee, s, &mut mentioned);
+        if let Statement::Store { pointer, .. } = s
+            && let Expression::Local(l) = callee.expressions[*pointer]
+            && !seen[l.index()]
+        {
+            // The stored value was emitted by an earlier statement: a load
+            // of `l` there would have marked it seen.
+            need[l.index()] = false;
+        }
+        for l in mentioned {
+            seen[l] = true;
+        }
+    }
+    need
+}
+
+fn collect_mentions(func: &Function, s: &Statement, out: &mut Vec<usize>) {
+    match s {
+        Statement::Emit(r) => {
+            for h in r.iter() {
+                let mut stack = vec![h];
+                while let Some(x) = stack.pop() {
+                    if let Expression::Local(l) = func.expressions[x] {
+                        out.push(l.index());
+                    }
+                    stack.extend(operands(&func.expressions[x]));
+                }
+            }
+        }
+        other => {
+            for h in super::walk::stmt_uses(other) {
+                if let Some(l) = local_root(func, h) {
+                    out.push(l);
+                }
+            }
+            for b in sub_blocks(other) {
+                for s in &b.stmts {
+                    collect_mentions(func, s, out);
+                }
+            }
+        }
+    }
+}
+
+/// Finds the first inlinable call in `block` (depth first): its path of
+/// (statement index, sub-block index) steps, ending with the statement.
+fn find_call(module: &Module, block: &Block, path: &mut Vec<usize>) -> bool {
+    for (i, s) in block.stmts.iter().enumerate() {
+        path.push(i);
+        if let Statement::Call { function, arguments, result } = s
+            && function.index() < module.functions.len()
+        {
+            let callee = &module.functions[*function];
+            let args_before = match result {
+                Some(r) => arguments.iter().all(|a| a < r),
+                None => true,
+            };
+            if args_before && inlinable(callee) {
+                return true;
+            }
+        }
+        for (b, sub) in sub_blocks(s).into_iter().enumerate() {
+            path.push(b);
+            if find_call(module, sub, path) {
+                return true;
+            }
+            path.pop();
+        }
+        path.pop();
+    }
+    false
+}
+
+fn block_at<'a>(root: &'a mut Block, path: &[usize]) -> &'a mut Block {
+    let mut b = root;
+    let mut i = 0;
+    while i + 1 < path.len() {
+        let s = &mut b.stmts[path[i]];
+        b = super::walk::sub_blocks_mut(s).into_iter().nth(path[i + 1]).expect("path");
+        i += 2;
+    }
+    b
+}
+
+/// Inlines calls in the shader's body (see the module docs). Returns true
+/// if any call was inlined.
+pub(super) fn inline_calls(module: &Module, func: &mut Function, stats: &mut OptStats) -> bool {
+    let mut changed = false;
+    for _ in 0..MAX_INLINES_PER_ITERATION {
+        let mut path = Vec::new();
+        if !find_call(module, &func.body, &mut path) {
+            break;
+        }
+        inline_one(module, func, &path);
+        stats.inlined_calls += 1;
+        changed = true;
+    }
+    changed
+}
+
+fn inline_one(module: &Module, func: &mut Function, path: &[usize]) {
+    let stmt_index = *path.last().expect("path");
+    let (callee_h, arguments, result, span) = {
+        let b = block_at(&mut func.body, path);
+        let span = b.spans[stmt_index];
+        match &b.stmts[stmt_index] {
+            Statement::Call { function, arguments, result } => (*function, arguments.clone(), *result, span),
+            _ => unreachable!("find_call returns a call"),
+        }
+    };
+    let callee = &module.functions[callee_h];
+    let nc = callee.expressions.len();
+    let p = match result {
+        Some(r) => r.index(),
+        None => func.expressions.len(),
+    };
+
+    // New locals: one per callee argument, per callee local, and the result.
+    let arg_locals: Vec<Handle<LocalVariable>> = callee
+        .arguments
+        .iter()
+        .map(|a| {
+            func.locals.append(
+                LocalVariable { name: format!("{}.{}", callee.name, a.name), ty: a.ty, span: a.span },
+                a.span,
+            )
+        })
+        .collect();
+    let local_map: Vec<Handle<LocalVariable>> = callee
+        .locals
+        .iter()
+        .map(|(lh, l)| {
+            func.locals.append(
+                LocalVariable { name: format!("{}.{}", callee.name, l.name), ty: l.ty, span: l.span },
+                callee.locals.get_span(lh),
+            )
+        })
+        .collect();
+    let result_local = (callee.result != Type::VOID).then(|| {
+        func.locals
+            .append(LocalVariable { name: format!("{}.result", callee.name), ty: callee.result, span }, span)
+    });
+
+    // The inserted expressions: the callee's (shifted by p), then extras.
+    let mut new: Vec<(Expression, Type, Span)> = Vec::with_capacity(nc + 8);
+    let shift = |h: H| Handle::from_index(h.index() + p);
+    for (h, e) in callee.expressions.iter() {
+        let mut e = e.clone();
+        match &mut e {
+            Expression::Argument(i) => e = Expression::Local(arg_locals[*i as usize]),
+            Expression::Local(l) => *l = local_map[l.index()],
+            other => map_operands(other, &mut |x| shift(x)),
+        }
+        new.push((e, callee.expr_type(h), callee.expressions.get_span(h)));
+    }
+    let extra = |e: Expression, ty: Type, new: &mut Vec<(Expression, Type, Span)>| {
+        new.push((e, ty, span));
+        Handle::<Expression>::from_index(p + new.len() - 1)
+    };
+    let mut prologue = Block::new();
+    let mut epilogue = Block::new();
+    for (i, (a, &arg)) in callee.arguments.iter().zip(&arguments).enumerate() {
+        let ptr = extra(Expression::Local(arg_locals[i]), a.ty, &mut new);
+        let value = if a.is_output {
+            let v = extra(Expression::Load { pointer: arg }, a.ty, &mut new);
+            prologue.push(Statement::Emit(Range::new_inclusive(v, v)), span);
+            v
+        } else {
+            arg
+        };
+        prologue.push(Statement::Store { pointer: ptr, value }, span);
+        if a.is_output {
+            let back = extra(Expression::Local(arg_locals[i]), a.ty, &mut new);
+            let v = extra(Expression::Load { pointer: back }, a.ty, &mut new);
+            epilogue.push(Statement::Emit(Range::new_inclusive(v, v)), span);
+            epilogue.push(Statement::Store { pointer: arg, value: v }, span);
+        }
+    }
+    for (l, need) in needs_zero(callee).into_iter().enumerate() {
+        if !need {
+            continue;
+        }
+        let ty = callee.locals[Handle::from_index(l)].ty;
+        let Some(zero) = super::fold::value_to_literal(&Value::zero(module, ty)) else { continue };
+        let ptr = extra(Expression::Local(local_map[l]), ty, &mut new);
+        let z = extra(Expression::Literal(zero), ty, &mut new);
+        prologue.push(Statement::Store { pointer: ptr, value: z }, span);
+    }
+    let result_ptr = result_local.map(|rl| extra(Expression::Local(rl), callee.result, &mut new));
+
+    // The callee body, handles shifted, final `return v` -> store.
+    let mut body = callee.body.clone();
+    fn shift_block(b: &mut Block, p: usize) {
+        for s in &mut b.stmts {
+            match s {
+                Statement::Emit(r) => {
+                    *r = Range::from_indices(r.start as usize + p, r.end as usize + p);
+                }
+                other => {
+                    map_stmt_uses(other, &mut |x| Handle::from_index(x.index() + p));
+                    for sub in super::walk::sub_blocks_mut(other) {
+                        shift_block(sub, p);
+                    }
+                }
+            }
+        }
+    }
+    shift_block(&mut body, p);
+    if let Some(Statement::Return { value }) = body.stmts.last().cloned() {
+        let ret_span = body.spans.last().copied().unwrap_or(span);
+        body.stmts.pop();
+        body.spans.pop();
+        if let (Some(v), Some(rp)) = (value, result_ptr) {
+            body.push(Statement::Store { pointer: rp, value: v }, ret_span);
+        }
+    }
+
+    // Shift the caller's handles >= p by k and insert the new expressions.
+    let k = new.len();
+    let up = |h: H| if h.index() >= p { Handle::from_index(h.index() + k) } else { h };
+    remap_all(func, &mut |h| up(h));
+    visit_blocks_mut(func, &mut |b: &mut Block| {
+        for s in &mut b.stmts {
+            if let Statement::Emit(r) = s
+                && r.start as usize >= p
+            {
+                *r = Range::from_indices(r.start as usize + k, r.end as usize + k);
+            }
+        }
+    });
+    let old_exprs = std::mem::take(&mut func.expressions);
+    let old_types = std::mem::take(&mut func.expr_types);
+    for (h, e) in old_exprs.iter().take(p) {
+        func.add_expr(e.clone(), old_types[h.index()], old_exprs.get_span(h));
+    }
+    for (e, ty, sp) in new {
+        func.add_expr(e, ty, sp);
+    }
+    for (h, e) in old_exprs.iter().skip(p) {
+        func.add_expr(e.clone(), old_types[h.index()], old_exprs.get_span(h));
+    }
+
+    // The call statement becomes the inlined sequence.
+    let mut seq = prologue;
+    seq.push(Statement::Block(body), span);
+    for (s, sp) in epilogue.stmts.into_iter().zip(epilogue.spans) {
+        seq.push(s, sp);
+    }
+    if let (Some(r), Some(rp)) = (result, result_ptr) {
+        let r = Handle::from_index(r.index() + k);
+        func.expressions[r] = Expression::Load { pointer: rp };
+        seq.push(Statement::Emit(Range::new_inclusive(r, r)), span);
+    }
+    // Spliced into the caller's block (not a nested block: the result's
+    // Emit must stay visible to the statements after the call).
+    let b = block_at(&mut func.body, path);
+    b.stmts.splice(stmt_index..=stmt_index, seq.stmts);
+    b.spans.splice(stmt_index..=stmt_index, seq.spans);
+}
