@@ -5,6 +5,9 @@
 //! Also: specialization's error cases and output parameters, and a shader
 //! that loops forever still reports its budget stop after optimization.
 
+mod interp_support;
+
+use interp_support::{FnBuilder, module_of};
 use nimbus_lang::globals::ShaderGlobals;
 use nimbus_lang::interp::{self, InterpOptions, ShaderInputs, ShaderResult, Value};
 use nimbus_lang::ir::{Literal, Module};
@@ -314,4 +317,38 @@ shader inl(output float a = 0, output float b = 0)
     let r = run(&m, &ShaderGlobals { u: 1.0, ..Default::default() }, 100);
     assert_eq!(r.output("a"), Some(&Value::Float(1.5)));
     assert_eq!(r.output("b"), Some(&Value::Float(3.0)));
+}
+
+#[test]
+fn recursion_is_inlined_a_bounded_number_of_times() {
+    use nimbus_lang::ir::{BinaryOp, Handle};
+    use nimbus_lang::types::Type;
+    // f(x) = f(x + 1): not OSL (no recursion), but valid IR.
+    let mut f = FnBuilder::user("f", Type::FLOAT);
+    let x = f.arg("x", Type::FLOAT, false);
+    let px = f.arg_ptr(x);
+    let xv = f.load(px);
+    let one = f.float(1.0);
+    let next = f.bin(BinaryOp::Add, xv, one);
+    let r = f.call(Handle::from_index(0), &[next], Some(Type::FLOAT)).unwrap();
+    f.ret(Some(r));
+    let mut s = FnBuilder::shader("rec");
+    let out = s.arg("out", Type::FLOAT, true);
+    let po = s.arg_ptr(out);
+    let two = s.float(2.0);
+    let r = s.call(Handle::from_index(0), &[two], Some(Type::FLOAT)).unwrap();
+    s.store(po, r);
+    let mut m = module_of(vec![f.finish(), s.finish()]);
+    nimbus_lang::validate::validate(&m).unwrap();
+    let stats = optimize(&mut m);
+    nimbus_lang::validate::validate(&m).unwrap_or_else(|e| panic!("{e:#?}"));
+    assert_eq!(stats.inlined_calls, nimbus_lang::opt::inline::MAX_INLINED_CALLS, "{stats:?}");
+    // Both versions end in the interpreter's call-depth error, not a hang.
+    let e = interp::run_shader(
+        &m,
+        &ShaderInputs::defaults(),
+        &ShaderGlobals::default(),
+        &InterpOptions::default(),
+    );
+    assert!(e.is_err_and(|e| e.message.contains("call depth")));
 }

@@ -34,9 +34,10 @@ use crate::types::Type;
 /// Callees larger than this (expressions) are left as calls.
 pub const MAX_INLINE_EXPRESSIONS: usize = 2000;
 
-/// Inlined calls per function and optimizer iteration, bounding the work
-/// on (malformed) recursive modules.
-const MAX_INLINES_PER_ITERATION: usize = 64;
+/// Inlined calls per `optimize` run. OSL has no recursion, but the IR
+/// does not forbid it; this bounds the growth on a recursive module (the
+/// calls left over simply stay calls).
+pub const MAX_INLINED_CALLS: usize = 256;
 
 fn has_inner_return(block: &Block, top: bool) -> bool {
     block.stmts.iter().enumerate().any(|(i, s)| match s {
@@ -156,7 +157,7 @@ fn block_at<'a>(root: &'a mut Block, path: &[usize]) -> &'a mut Block {
 /// if any call was inlined.
 pub(super) fn inline_calls(module: &Module, func: &mut Function, stats: &mut OptStats) -> bool {
     let mut changed = false;
-    for _ in 0..MAX_INLINES_PER_ITERATION {
+    while stats.inlined_calls < MAX_INLINED_CALLS {
         let mut path = Vec::new();
         if !find_call(module, &func.body, &mut path) {
             break;

@@ -42,12 +42,15 @@
 //!   hangs still reports a budget stop after optimization. (If the original
 //!   exhausts the budget exactly at a removed loop, the optimized module
 //!   runs on further before stopping; this is the one difference.)
+//! - Inlining keeps the interpreter's call semantics exactly (see
+//!   `inline`); at most [`inline::MAX_INLINED_CALLS`] calls are inlined per
+//!   run, so a (malformed) recursive module cannot grow without bound.
 //! - Deterministic: the result depends only on the input module.
 
 mod dce;
 mod fold;
 mod forward;
-mod inline;
+pub mod inline;
 mod specialize;
 mod walk;
 
