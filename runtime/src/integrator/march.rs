@@ -34,7 +34,7 @@
 use super::Counters;
 use crate::geometry::Ray;
 use crate::math::{Rgb, average};
-use crate::media::{MajorantSegment, MediumCoefficients, coefficients_at, merged_segments};
+use crate::media::{MajorantSegment, MediumCoefficients, coefficients_dir, merged_segments};
 use crate::scene::Scene;
 
 /// Most steps one marched ray takes.
@@ -140,7 +140,7 @@ impl MarchTable {
         let mut emission = Rgb::ZERO;
         for seg in segs.iter().filter(|s| s.sigma_maj > 0.0) {
             for_steps(seg, h, u, |a, b| {
-                let c = coefficients_at(&scene.media, ray.at(0.5 * (a + b)), ray.time);
+                let c = coefficients_dir(&scene.media, ray.at(0.5 * (a + b)), ray.d, ray.time);
                 ctr.medium_evals += 1;
                 let sigma_t = c.sigma_t();
                 let dt = b - a;
@@ -249,7 +249,7 @@ pub(super) fn marched_transmittance(
     let mut tau = Rgb::ZERO;
     for seg in segs.iter().filter(|s| s.sigma_maj > 0.0) {
         for_steps(seg, h, u, |a, b| {
-            let c = coefficients_at(&scene.media, ray.at(0.5 * (a + b)), ray.time);
+            let c = coefficients_dir(&scene.media, ray.at(0.5 * (a + b)), ray.d, ray.time);
             ctr.medium_evals += 1;
             tau += c.sigma_t() * (b - a);
         });
