@@ -86,13 +86,13 @@ pub fn ray_stats(scene: &Scene, ray: Ray, n: u32, seed: u64) -> Stats {
     stats(&samples(scene, ray, n, seed))
 }
 
-/// `|e - want| <= 4.5 stderr` (a false alarm has probability ~1e-5 per
+/// `|e - want| <= 4.5 stderr + 1e-5 |want|` (f32 rounding; a false alarm has probability ~1e-5 per
 /// channel for near-normal means) and within `rel` of `want`.
 pub fn assert_near(what: &str, e: Stats, want: Rgb, rel: f32) {
     for c in 0..3 {
         let d = (e.mean[c] - want[c]).abs();
         assert!(
-            d <= 4.5 * e.stderr[c] + 1e-7 * want[c].abs().max(1e-3),
+            d <= 4.5 * e.stderr[c] + 1e-5 * want[c].abs() + 1e-9,
             "{what}: channel {c}: {} vs {} (stderr {})",
             e.mean[c],
             want[c],

@@ -56,10 +56,11 @@ fn rung(case: &'static str, label: &str, spp: u32, set: &[&str], noise: bool) ->
 fn ladder(quick: bool) -> Vec<Rung> {
     let mut v = Vec::new();
     let spps: &[u32] = if quick { &[4, 16] } else { &[4, 16, 64, 256] };
+    let steps: &[&str] = if quick { &["0.0625", "0.015625"] } else { &["0.0625", "0.015625", "0.00390625"] };
     for &spp in spps {
         v.push(rung("ss", "tracking", spp, &["render.method=\"tracking\""], spp == 16));
     }
-    for step in ["0.0625", "0.015625", "0.00390625"] {
+    for &step in steps {
         v.push(rung(
             "ss",
             &format!("decoupled step {step}"),
@@ -69,27 +70,34 @@ fn ladder(quick: bool) -> Vec<Rung> {
                 &format!("render.march_step={step}"),
                 &format!("render.shadow_step={step}"),
             ],
-            step == "0.015625",
+            step == "0.0625",
         ));
     }
-    v.push(rung(
-        "ss",
-        "decoupled, ratio shadows",
-        16,
-        &["render.method=\"decoupled\"", "render.shadow=\"ratio\""],
-        false,
-    ));
+    if !quick {
+        v.push(rung(
+            "ss",
+            "decoupled, ratio shadows",
+            16,
+            &["render.method=\"decoupled\"", "render.shadow=\"ratio\""],
+            false,
+        ));
+    }
     for &spp in spps {
         v.push(rung("ms", "tracking (brute force)", spp, &["render.method=\"tracking\""], spp == 16));
     }
     v.push(rung(
         "ms",
-        "decoupled step 0.015625",
+        "decoupled step 0.0625",
         16,
-        &["render.method=\"decoupled\"", "render.march_step=0.015625", "render.shadow_step=0.015625"],
+        &["render.method=\"decoupled\"", "render.march_step=0.0625", "render.shadow_step=0.0625"],
         false,
     ));
-    for (mode, spp) in [("camera", 16), ("camera", 64), ("camera_indirect", 16)] {
+    let approx: &[(&str, u32)] = if quick {
+        &[("camera", 16), ("camera_indirect", 16)]
+    } else {
+        &[("camera", 16), ("camera", 64), ("camera_indirect", 16)]
+    };
+    for &(mode, spp) in approx {
         v.push(rung("ms", &format!("ms approx {mode}"), spp, &[&format!("render.ms=\"{mode}\"")], spp == 16));
     }
     v
