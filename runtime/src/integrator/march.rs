@@ -284,12 +284,16 @@ mod tests {
         }
     }
 
+    /// Both branches (series below s dt = 1e-4, expm1 above) match the f64
+    /// closed form to f32 precision on either side of the switch.
     #[test]
-    fn exp_integral_is_continuous_across_the_switch() {
-        let dt = 2.0;
-        let below = exp_integral(0.99e-4 / dt, dt);
-        let above = exp_integral(1.01e-4 / dt, dt);
-        assert!((below - above).abs() < 1e-6 * dt);
-        assert!((exp_integral(3.0, 0.5) - (1.0 - (-1.5f32).exp()) / 3.0).abs() < 1e-6);
+    fn exp_integral_is_accurate_across_the_switch() {
+        let dt = 2.0f32;
+        for x in [0.5e-4f32, 0.99e-4, 1.01e-4, 1e-3, 1.5] {
+            let s = x / dt;
+            let exact = -(-(s as f64) * dt as f64).exp_m1() / s as f64;
+            let got = exp_integral(s, dt) as f64;
+            assert!((got - exact).abs() < 2e-6 * exact, "s dt = {x}: {got} vs {exact}");
+        }
     }
 }
