@@ -122,6 +122,7 @@ pub fn assert_agree(what: &str, a: Stats, b: Stats) {
 /// integral of `T(t) sigma_s p(cos) I / r^2 T(r)` by the midpoint rule
 /// with `cells` cells in the equiangular variable (exact to ~1e-6 for a
 /// smooth integrand even when the light is close to the ray).
+#[allow(clippy::too_many_arguments)]
 pub fn point_single_scatter(
     ray: &Ray,
     x_l: Vec3,

@@ -135,14 +135,12 @@ fn rms_diff(a: &[[f32; 3]], b: &[[f32; 3]]) -> f64 {
     (s / (3 * a.len()) as f64).sqrt()
 }
 
-/// Renders `scene` with `set` overrides at `spp` and `seed`: (pixels,
-/// seconds, majorant violations, NaN samples).
-fn render_once(
-    scene: &Path,
-    set: &[String],
-    spp: u32,
-    seed: u64,
-) -> Result<(Vec<[f32; 3]>, f64, u64, u64), String> {
+/// What one render gives: (pixels, seconds, majorant violations, NaN
+/// samples).
+type Rendered = (Vec<[f32; 3]>, f64, u64, u64);
+
+/// Renders `scene` with `set` overrides at `spp` and `seed`.
+fn render_once(scene: &Path, set: &[String], spp: u32, seed: u64) -> Result<Rendered, String> {
     let ov = Overrides { spp: Some(spp), seed: Some(seed), set: set.to_vec(), ..Default::default() };
     let mut sc = load(scene, &ov).map_err(|e| e.to_string())?;
     // The bench never writes images.
