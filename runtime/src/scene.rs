@@ -1249,7 +1249,22 @@ fn build_volume(ctx: &Ctx, sv: &S<VolumeDef>) -> Result<Medium, SceneError> {
     if !shaded {
         only(ctx, "homogeneous volume", &given!(v, file, params, majorant_scale), &[])?;
     } else {
-        only(ctx, "shaded volume", &given!(v, sigma_a, sigma_s, g, emission), &[])?;
+        only(
+            ctx,
+            "shaded volume",
+            &given!(
+                v,
+                sigma_a,
+                sigma_s,
+                g,
+                emission,
+                ms_octaves,
+                ms_attenuation,
+                ms_contribution,
+                ms_eccentricity
+            ),
+            &[],
+        )?;
     }
     let has_shape =
         [v.min.is_some(), v.max.is_some(), v.center.is_some(), v.radius.is_some(), v.shape.is_some()];

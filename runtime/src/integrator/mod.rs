@@ -61,7 +61,7 @@ use glam::Vec3;
 use crate::geometry::{Ray, offset_origin};
 use crate::lights::LightSample;
 use crate::math::{INV_PI, Rgb, average, from_local, power_heuristic, sample_cosine_hemisphere};
-use crate::media::{MajorantSegment, coefficients_at, merged_segments};
+use crate::media::{MajorantSegment, coefficients_dir, merged_segments};
 use crate::sampler::Sampler;
 use crate::scene::{Material, Method, Scene, ShadowMethod, Strategy};
 use equiangular::Equiangular;
@@ -531,7 +531,7 @@ fn ray_direct(
     } else {
         let tr = transmittance(scene, ray, t, sampler, &mut scratch.shadow_segs, ctr);
         ctr.medium_evals += 1;
-        (tr, coefficients_at(&scene.media, p, ray.time))
+        (tr, coefficients_dir(&scene.media, p, ray.d, ray.time))
     };
     let sigma_s = c.sigma_s();
     if !(sigma_s.max_element() > 0.0 && tr_cam.max_element() > 0.0) {

@@ -29,7 +29,7 @@ use glam::Vec3;
 use super::{Accum, Counters};
 use crate::geometry::Ray;
 use crate::math::{Rgb, average};
-use crate::media::{MajorantSegment, MediumCoefficients, coefficients_at, merged_segments};
+use crate::media::{MajorantSegment, MediumCoefficients, coefficients_dir, merged_segments};
 use crate::sampler::Sampler;
 use crate::scene::Scene;
 
@@ -70,7 +70,7 @@ pub(super) fn free_flight(
                 break;
             }
             let p = ray.at(t);
-            let c = coefficients_at(&scene.media, p, ray.time);
+            let c = coefficients_dir(&scene.media, p, ray.d, ray.time);
             ctr.medium_evals += 1;
             if c.emission != Rgb::ZERO {
                 acc.add(*beta * c.emission / mu);
@@ -141,7 +141,7 @@ pub(super) fn transmittance_scaled(
                 if !(t < seg.t1) {
                     break;
                 }
-                let c = coefficients_at(&scene.media, ray.at(t), ray.time);
+                let c = coefficients_dir(&scene.media, ray.at(t), ray.d, ray.time);
                 ctr.medium_evals += 1;
                 let residual = c.sigma_t() * scale - ctrl;
                 if residual.abs().max_element() > mu * (1.0 + VIOLATION_SLACK) {

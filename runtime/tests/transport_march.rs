@@ -1,0 +1,94 @@
+//! Decoupled ray marching converges as the step shrinks: on cloud64 (a
+//! shaded heterogeneous volume), the marched transmittance and scattering
+//! mass of rays through the cloud approach the fine-step limit with an
+//! error that shrinks with the step, and that limit agrees with unbiased
+//! ratio tracking.
+
+use std::path::Path;
+
+use glam::Vec3;
+use nimbus_runtime::geometry::Ray;
+use nimbus_runtime::integrator::march::MarchTable;
+use nimbus_runtime::integrator::{Counters, transmittance};
+use nimbus_runtime::math::average;
+use nimbus_runtime::media::merged_segments;
+use nimbus_runtime::sampler::Sampler;
+use nimbus_runtime::scene::{Overrides, Scene, load};
+
+fn cloud() -> Scene {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/cloud64.toml");
+    load(&p, &Overrides::default()).unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// Rays from the camera through a 4x4 grid of points in the cloud's
+/// middle.
+fn rays() -> Vec<Ray> {
+    let o = Vec3::new(0.0, 0.0, 2.5);
+    (0..16)
+        .map(|k| {
+            let target = Vec3::new(-0.2 + 0.13 * (k % 4) as f32, -0.2 + 0.13 * (k / 4) as f32, 0.0);
+            Ray::new(o, (target - o).normalize(), 0.0)
+        })
+        .collect()
+}
+
+/// (transmittance, scattering mass) of the march of `ray` with step `h`
+/// and jitter `u`.
+fn march(sc: &Scene, ray: &Ray, h: f32, u: f32) -> (f64, f64) {
+    let mut segs = Vec::new();
+    merged_segments(&sc.media, ray, 0.0, f32::INFINITY, &mut segs);
+    let mut t = MarchTable::default();
+    t.build(sc, ray, &segs, Some(h), u, &mut Counters::default());
+    (average(t.tr_end) as f64, t.total as f64)
+}
+
+#[test]
+fn marching_converges_with_step() {
+    let sc = cloud();
+    let rays = rays();
+    let reference: Vec<(f64, f64)> = rays.iter().map(|r| march(&sc, r, 1.0 / 2048.0, 0.5)).collect();
+    assert!(reference.iter().any(|&(t, _)| t < 0.5), "the rays must cross dense cloud: {reference:?}");
+    let mut errors = Vec::new();
+    for h in [1.0 / 8.0, 1.0 / 32.0, 1.0 / 128.0] {
+        let mut e = 0.0f64;
+        for (r, &(t_ref, m_ref)) in rays.iter().zip(&reference) {
+            for j in 0..4 {
+                let (t, m) = march(&sc, r, h, (j as f32 + 0.37) / 4.0);
+                e += (t - t_ref).abs() + (m - m_ref).abs();
+            }
+        }
+        errors.push(e / (rays.len() * 4) as f64);
+    }
+    println!("mean |error| at steps 1/8, 1/32, 1/128: {errors:?}");
+    // Each 4x refinement cuts the error (by ~2-16x depending on how
+    // smooth the density is between voxels); 1/128 is two voxels' worth
+    // of subdivision beyond the data's resolution.
+    assert!(errors[1] < 0.7 * errors[0], "{errors:?}");
+    assert!(errors[2] < 0.7 * errors[1], "{errors:?}");
+    assert!(errors[2] < 2e-3, "{errors:?}");
+}
+
+/// The fine-step limit is the true transmittance: ratio tracking's
+/// unbiased mean over 4096 estimates matches it within 4.5 standard errors
+/// (plus 1e-3 for the remaining step bias) on four rays.
+#[test]
+fn fine_march_matches_ratio_tracking() {
+    let sc = cloud();
+    for r in rays().iter().step_by(5) {
+        let (t_ref, _) = march(&sc, r, 1.0 / 2048.0, 0.5);
+        let n = 4096;
+        let (mut s, mut s2) = (0.0f64, 0.0f64);
+        let mut segs = Vec::new();
+        for i in 0..n {
+            let mut smp = Sampler::new(1, 0, 0, i);
+            let t =
+                average(transmittance(&sc, r, f32::INFINITY, &mut smp, &mut segs, &mut Counters::default()))
+                    as f64;
+            s += t;
+            s2 += t * t;
+        }
+        let mean = s / n as f64;
+        let se = ((s2 / n as f64 - mean * mean).max(0.0) / n as f64).sqrt();
+        assert!((mean - t_ref).abs() <= 4.5 * se + 1e-3, "ratio {mean} (se {se}) vs march {t_ref}");
+    }
+}
