@@ -1,5 +1,6 @@
 //! The film: per-pixel sums of path samples with a box filter (a pixel's
-//! value is the mean of the samples drawn uniformly over its square).
+//! value is the mean of the samples drawn uniformly over its square), and
+//! the per-pixel error estimates the adaptive and time-limited renders use.
 //!
 //! Sums are f64 so that 2^16 samples per pixel keep full f32 precision in
 //! the mean. Samples with a NaN or infinite component are not added; the
@@ -9,18 +10,47 @@
 //! Every pixel is written by exactly one tile, and samples within a pixel
 //! are added in sample-index order, so the film is independent of the
 //! thread count.
+//!
+//! # Error estimates
+//!
+//! Besides the sums, each pixel keeps the sums of squares of the beauty
+//! R, G, B and of its luminance Y (Rec.709). With `n` samples of sample
+//! variance `s^2` (the unbiased estimator, `n - 1` in the denominator) the
+//! standard error of the pixel's mean is `sqrt(s^2 / n)`: the `error.R/G/B`
+//! AOV. This is the Monte Carlo standard error; the sampler is a scrambled
+//! Sobol sequence, whose true error is usually somewhat lower for
+//! smooth integrands, so the estimate leans conservative (the tests measure
+//! it against the spread across seeds).
+//!
+//! The **relative error** of a pixel is `sqrt(var(mean Y) / (Y^2 +
+//! eps^2))` with [`LUMINANCE_FLOOR`] as `eps`: the error relative to the
+//! pixel's brightness, measured in absolute terms for pixels darker than
+//! `eps` (so black pixels do not demand infinite samples). The image's
+//! **relative RMSE** is `sqrt(mean over pixels of var(mean Y) / (Y^2 +
+//! eps^2))`, over pixels with at least two samples (a single sample has no
+//! variance estimate).
 
 use crate::integrator::PathSample;
 
 /// Channel layout of [`Film::channels`], in EXR order of presentation.
 pub const AOV_NAMES: [&str; 4] = ["surfaces", "volume_direct", "volume_indirect", "emission"];
 
+/// The `eps` of the relative error: radiance below this luminance counts
+/// as this bright. Scenes are exposed for radiance around 1, where 1e-3 is
+/// below an 8-bit display step.
+pub const LUMINANCE_FLOOR: f64 = 1e-3;
+
 const N: usize = 16;
+
+/// Rec.709 luminance weights (as [`crate::math::luminance`]), in f64.
+const LUMA: [f64; 3] = [0.2126, 0.7152, 0.0722];
 
 #[derive(Copy, Clone, Debug, Default)]
 pub struct Pixel {
     /// beauty rgb, alpha, then the four AOVs' rgb in [`AOV_NAMES`] order.
     sums: [f64; N],
+    /// Sums of squares of the beauty R, G, B and luminance Y.
+    squares: [f64; 4],
     pub count: u32,
 }
 
@@ -47,11 +77,84 @@ impl Pixel {
         for (a, b) in self.sums.iter_mut().zip(v) {
             *a += b as f64;
         }
+        let (r, g, b) = (s.l.x as f64, s.l.y as f64, s.l.z as f64);
+        let y = LUMA[0] * r + LUMA[1] * g + LUMA[2] * b;
+        for (q, v) in self.squares.iter_mut().zip([r, g, b, y]) {
+            *q += v * v;
+        }
         self.count += 1;
     }
 
     fn mean(&self, i: usize) -> f32 {
         if self.count == 0 { 0.0 } else { (self.sums[i] / self.count as f64) as f32 }
+    }
+
+    /// Mean beauty luminance.
+    pub fn luminance(&self) -> f64 {
+        if self.count == 0 { 0.0 } else { self.luminance_sum() / self.count as f64 }
+    }
+
+    /// Sum of the samples' luminance, in f64 (luminance is linear).
+    fn luminance_sum(&self) -> f64 {
+        LUMA[0] * self.sums[0] + LUMA[1] * self.sums[1] + LUMA[2] * self.sums[2]
+    }
+
+    /// Estimated variance of the mean of beauty channel `c` (0..3 = R, G,
+    /// B; 3 = luminance); `None` with fewer than two samples.
+    pub fn variance_of_mean(&self, c: usize) -> Option<f64> {
+        if self.count < 2 {
+            return None;
+        }
+        let n = self.count as f64;
+        let sum = if c == 3 { self.luminance_sum() } else { self.sums[c] };
+        let mean = sum / n;
+        // Clamped: rounding can make a zero variance slightly negative.
+        let s2 = ((self.squares[c] - n * mean * mean) / (n - 1.0)).max(0.0);
+        Some(s2 / n)
+    }
+
+    /// Standard error of the mean of beauty R, G, B (0 with fewer than two
+    /// samples: unknown, and the AOV cannot hold "unknown").
+    pub fn stderr_rgb(&self) -> [f32; 3] {
+        [0, 1, 2].map(|c| self.variance_of_mean(c).map_or(0.0, |v| v.sqrt() as f32))
+    }
+
+    /// Squared relative error of the mean (see the module docs).
+    pub fn relative_error2(&self) -> Option<f64> {
+        let v = self.variance_of_mean(3)?;
+        let y = self.luminance();
+        Some(v / (y * y + LUMINANCE_FLOOR * LUMINANCE_FLOOR))
+    }
+}
+
+/// Sum of squared relative errors over pixels that have one, and how many
+/// they are: the parts of the relative RMSE, so that tiles can be summed.
+#[derive(Copy, Clone, Debug, Default, PartialEq)]
+pub struct ErrorSum {
+    pub sum: f64,
+    pub pixels: u64,
+}
+
+impl ErrorSum {
+    pub fn of(px: &[Pixel]) -> ErrorSum {
+        let mut e = ErrorSum::default();
+        for p in px {
+            if let Some(r) = p.relative_error2() {
+                e.sum += r;
+                e.pixels += 1;
+            }
+        }
+        e
+    }
+
+    pub fn add(&mut self, o: &ErrorSum) {
+        self.sum += o.sum;
+        self.pixels += o.pixels;
+    }
+
+    /// The relative RMSE, if any pixel has an estimate.
+    pub fn rmse(&self) -> Option<f64> {
+        (self.pixels > 0).then(|| (self.sum / self.pixels as f64).sqrt())
     }
 }
 
@@ -67,8 +170,17 @@ impl Film {
         Film { width, height, pixels: vec![Pixel::default(); width as usize * height as usize] }
     }
 
+    pub fn pixel(&self, x: u32, y: u32) -> &Pixel {
+        &self.pixels[y as usize * self.width as usize + x as usize]
+    }
+
     pub fn pixel_mut(&mut self, x: u32, y: u32) -> &mut Pixel {
         &mut self.pixels[y as usize * self.width as usize + x as usize]
+    }
+
+    /// All pixels, row-major.
+    pub fn pixels(&self) -> &[Pixel] {
+        &self.pixels
     }
 
     /// Copies a tile's pixels (row-major, `w x h`) in at (`x0`, `y0`).
@@ -80,15 +192,38 @@ impl Film {
         }
     }
 
+    /// Copies a tile's pixels out (row-major, `w x h`) from (`x0`, `y0`).
+    pub fn get_tile(&self, x0: u32, y0: u32, w: u32, h: u32) -> Vec<Pixel> {
+        let mut out = Vec::with_capacity((w * h) as usize);
+        for y in 0..h {
+            for x in 0..w {
+                out.push(*self.pixel(x0 + x, y0 + y));
+            }
+        }
+        out
+    }
+
     /// Beauty RGB mean of a pixel.
     pub fn rgb(&self, x: u32, y: u32) -> [f32; 3] {
-        let p = &self.pixels[y as usize * self.width as usize + x as usize];
+        let p = self.pixel(x, y);
         [p.mean(0), p.mean(1), p.mean(2)]
     }
 
+    /// Standard error of a pixel's beauty RGB mean (the `error` AOV).
+    pub fn error_rgb(&self, x: u32, y: u32) -> [f32; 3] {
+        self.pixel(x, y).stderr_rgb()
+    }
+
+    /// The image's estimated relative RMSE (module docs), `None` when no
+    /// pixel has two samples.
+    pub fn relative_rmse(&self) -> Option<f64> {
+        ErrorSum::of(&self.pixels).rmse()
+    }
+
     /// All output channels, named as in the EXR: `R G B A`, then
-    /// `<aov>.R/G/B` for each of [`AOV_NAMES`], then `sample_count`;
-    /// row-major, row 0 at the top.
+    /// `<aov>.R/G/B` for each of [`AOV_NAMES`], then `error.R/G/B` (the
+    /// standard error of the beauty mean), then `sample_count`; row-major,
+    /// row 0 at the top.
     pub fn channels(&self) -> Vec<(String, Vec<f32>)> {
         let mut out = Vec::new();
         let col = |i: usize| self.pixels.iter().map(|p| p.mean(i)).collect::<Vec<f32>>();
@@ -99,6 +234,10 @@ impl Film {
             for (c, n) in ["R", "G", "B"].iter().enumerate() {
                 out.push((format!("{aov}.{n}"), col(4 + 3 * k + c)));
             }
+        }
+        let err: Vec<[f32; 3]> = self.pixels.iter().map(Pixel::stderr_rgb).collect();
+        for (c, n) in ["R", "G", "B"].iter().enumerate() {
+            out.push((format!("error.{n}"), err.iter().map(|e| e[c]).collect()));
         }
         out.push(("sample_count".to_string(), self.pixels.iter().map(|p| p.count as f32).collect()));
         out
@@ -114,5 +253,59 @@ impl Film {
             }
         }
         m.map(|v| v / self.pixels.len().max(1) as f64)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::math::Rgb;
+
+    fn sample(l: Rgb) -> PathSample {
+        PathSample { l, ..PathSample::default() }
+    }
+
+    #[test]
+    fn variance_of_the_mean_is_the_textbook_estimator() {
+        let mut p = Pixel::default();
+        assert_eq!(p.variance_of_mean(0), None);
+        for v in [1.0f32, 2.0, 3.0, 6.0] {
+            p.add(&sample(Rgb::new(v, 2.0 * v, 0.5)));
+        }
+        // mean 3, sample variance ((4 + 1 + 0 + 9) / 3) = 14/3; of the mean: 14/12.
+        assert!((p.variance_of_mean(0).unwrap() - 14.0 / 12.0).abs() < 1e-12);
+        assert!((p.variance_of_mean(1).unwrap() - 4.0 * 14.0 / 12.0).abs() < 1e-12);
+        assert_eq!(p.variance_of_mean(2), Some(0.0));
+        let e = p.stderr_rgb();
+        assert!((e[0] as f64 - (14.0f64 / 12.0).sqrt()).abs() < 1e-6);
+        // Luminance is linear: var(Y) = var(0.2126 R + 0.7152 G) with G = 2R.
+        let k = 0.2126 + 2.0 * 0.7152;
+        assert!((p.variance_of_mean(3).unwrap() - k * k * 14.0 / 12.0).abs() < 1e-4);
+    }
+
+    #[test]
+    fn relative_error_uses_the_floor_for_black_pixels() {
+        let mut p = Pixel::default();
+        p.add(&sample(Rgb::ZERO));
+        p.add(&sample(Rgb::ZERO));
+        assert_eq!(p.relative_error2(), Some(0.0));
+        let mut q = Pixel::default();
+        q.add(&sample(Rgb::splat(0.0)));
+        q.add(&sample(Rgb::splat(2e-3)));
+        // mean 1e-3, var of mean = (2 * 1e-6) / 2 = 1e-6, over (1e-6 + 1e-6).
+        assert!((q.relative_error2().unwrap() - 0.5).abs() < 1e-3, "{:?}", q.relative_error2());
+    }
+
+    #[test]
+    fn error_channels_are_in_the_exr_layout() {
+        let mut f = Film::new(2, 1);
+        f.pixel_mut(0, 0).add(&sample(Rgb::splat(1.0)));
+        f.pixel_mut(0, 0).add(&sample(Rgb::splat(3.0)));
+        let ch = f.channels();
+        let names: Vec<&str> = ch.iter().map(|c| c.0.as_str()).collect();
+        assert_eq!(&names[16..], &["error.R", "error.G", "error.B", "sample_count"]);
+        assert!((ch[16].1[0] - 1.0).abs() < 1e-6);
+        assert_eq!(ch[16].1[1], 0.0);
+        assert!((f.relative_rmse().unwrap() - 0.5).abs() < 1e-3);
     }
 }

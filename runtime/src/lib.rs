@@ -7,6 +7,7 @@
 //! [`shapes`] + [`bvh`], [`lights`] + [`sky`], [`media`], [`integrator`],
 //! [`film`] + [`output`], [`render`] (tiles, progress, summary).
 
+pub mod adaptive;
 pub mod bvh;
 pub mod camera;
 pub mod field;
@@ -19,6 +20,7 @@ pub mod lights;
 pub mod math;
 pub mod media;
 pub mod output;
+pub mod quality;
 pub mod render;
 pub mod sampler;
 pub mod scene;

@@ -1,18 +1,31 @@
-//! Running a render: tiles over a rayon pool, progress reporting,
-//! cancellation and the end-of-render summary.
+//! Running a render: rounds of tiles over a rayon pool, progress with the
+//! estimated error, adaptive sampling and time limits, cancellation and
+//! the end-of-render summary.
+//!
+//! A render is a sequence of rounds. A plain render is one round of `spp`
+//! samples per pixel. An adaptive render ([`crate::adaptive`]) is rounds in
+//! which the pixels still above the target error double their samples; a
+//! time-limited render is whole passes over the image until the time is
+//! up. In every round each pixel continues its own sample sequence (image
+//! samples `n..n'` under the scene seed), so a pixel's value depends only
+//! on its final count.
 //!
 //! Determinism: the image is cut into fixed tiles (row-major order); each
 //! tile renders its pixels' samples in index order into its own buffer, and
 //! tiles are placed into the film by position. Sample values depend only on
-//! (seed, pixel, sample index), so the film is identical at any thread
-//! count.
+//! (seed, pixel, sample index), and the adaptive decisions only on
+//! per-pixel data, so the film is identical at any thread count (for a time
+//! limit: at the same number of passes, which the summary reports).
 //!
 //! Cancellation: a shared flag (set by Ctrl-C, see [`install_ctrlc`]) is
-//! checked before each tile and each pixel row; finished tiles are kept, the
-//! rest are left empty (sample count 0), and the render reports itself as
-//! interrupted so the caller still writes what is done.
+//! checked before each tile and each pixel row. In a single-round render
+//! finished tiles are kept and the rest are left empty (sample count 0); in
+//! a multi-round render the unfinished round is discarded, leaving the
+//! previous rounds' complete image. Either way the render reports itself
+//! as interrupted so the caller still writes what is done.
 
 use std::io::IsTerminal;
+use std::ops::Range;
 use std::sync::Arc;
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -20,10 +33,12 @@ use std::time::{Duration, Instant};
 
 use rayon::prelude::*;
 
+use crate::adaptive::{DECISION_SALT, Decision, decision_count, pass_size};
 use crate::camera::CameraSample;
-use crate::film::{Film, Pixel};
-use crate::integrator::{Counters, Scratch, trace_path};
-use crate::sampler::Sampler;
+use crate::film::{ErrorSum, Film, Pixel};
+use crate::integrator::{Counters, PathSample, Scratch, trace_path};
+use crate::math::luminance;
+use crate::sampler::{MAX_SPP, Sampler};
 use crate::scene::Scene;
 
 /// How progress is shown.
@@ -43,12 +58,41 @@ pub struct RenderStats {
     pub counters: Counters,
     /// Camera samples accepted into the film.
     pub samples: u64,
+    /// Samples of the adaptive decision stream (not in the image).
+    pub decision_samples: u64,
     /// Samples dropped because a component was NaN or infinite.
     pub nan_samples: u64,
+    /// Tiles of the last round that finished, out of the tiles per round.
     pub tiles_done: usize,
     pub tiles_total: usize,
     pub interrupted: bool,
     pub threads: usize,
+    /// Rounds (passes) whose samples are in the image.
+    pub passes: u32,
+    /// Fewest and most samples of any pixel.
+    pub spp_min: u32,
+    pub spp_max: u32,
+    /// Estimated relative RMSE of the image ([`crate::film`]).
+    pub rel_rmse: Option<f64>,
+    /// Adaptive renders: pixels that reached the target error.
+    pub converged_pixels: u64,
+    pub pixels: u64,
+    /// Why the render stopped, for the summary.
+    pub stop: StopReason,
+}
+
+/// Why a render stopped.
+#[derive(Copy, Clone, Debug, Default, PartialEq, Eq)]
+pub enum StopReason {
+    /// All samples asked for were taken.
+    #[default]
+    Done,
+    /// Adaptive: every pixel converged or reached `max_spp`.
+    Converged,
+    /// The time limit came before the next pass could finish.
+    TimeLimit,
+    /// Ctrl-C (or the caller's cancel flag).
+    Interrupted,
 }
 
 struct Tile {
@@ -58,12 +102,63 @@ struct Tile {
     h: u32,
 }
 
+/// What one pixel does in a round.
+#[derive(Clone, Debug, Default)]
+struct Work {
+    image: Range<u32>,
+    decision: Range<u32>,
+}
+
 struct TileResult {
     pixels: Vec<Pixel>,
+    decisions: Vec<Decision>,
     counters: Counters,
     samples: u64,
+    decision_samples: u64,
     nans: u64,
     done: bool,
+}
+
+/// Renders sample `i` of pixel (`x`, `y`) under sampler seed `seed`.
+fn camera_sample(
+    scene: &Scene,
+    seed: u64,
+    x: u32,
+    y: u32,
+    i: u32,
+    scratch: &mut Scratch,
+    ctr: &mut Counters,
+) -> PathSample {
+    let mut sampler = Sampler::new(seed, x, y, i);
+    let j = sampler.get2();
+    let lens = sampler.get2();
+    let time = sampler.get1();
+    let cs = CameraSample { raster: [x as f32 + j[0], y as f32 + j[1]], lens, time };
+    let ray = scene.camera.generate_ray(&cs);
+    trace_path(scene, ray, &mut sampler, scratch, ctr)
+}
+
+/// Renders one pixel's samples `range` into `px`; returns how many were
+/// dropped as non-finite.
+pub fn render_samples(
+    scene: &Scene,
+    x: u32,
+    y: u32,
+    range: Range<u32>,
+    px: &mut Pixel,
+    scratch: &mut Scratch,
+    ctr: &mut Counters,
+) -> u64 {
+    let mut nans = 0;
+    for i in range {
+        let s = camera_sample(scene, scene.settings.seed, x, y, i, scratch, ctr);
+        if s.is_finite() {
+            px.add(&s);
+        } else {
+            nans += 1;
+        }
+    }
+    nans
 }
 
 /// Renders one pixel's samples `0..spp` into `px`.
@@ -75,58 +170,228 @@ pub fn render_pixel(
     scratch: &mut Scratch,
     ctr: &mut Counters,
 ) -> u64 {
-    let mut nans = 0;
-    for i in 0..scene.settings.spp {
-        let mut sampler = Sampler::new(scene.settings.seed, x, y, i);
-        let j = sampler.get2();
-        let lens = sampler.get2();
-        let time = sampler.get1();
-        let cs = CameraSample { raster: [x as f32 + j[0], y as f32 + j[1]], lens, time };
-        let ray = scene.camera.generate_ray(&cs);
-        let s = trace_path(scene, ray, &mut sampler, scratch, ctr);
-        if s.is_finite() {
-            px.add(&s);
-        } else {
-            nans += 1;
-        }
-    }
-    nans
+    render_samples(scene, x, y, 0..scene.settings.spp, px, scratch, ctr)
 }
 
-fn render_tile(scene: &Scene, t: &Tile, cancel: &AtomicBool) -> TileResult {
+/// When to give up on a round.
+struct Stop<'a> {
+    cancel: &'a AtomicBool,
+    deadline: Option<Instant>,
+}
+
+impl Stop<'_> {
+    fn now(&self) -> bool {
+        self.cancel.load(Ordering::Relaxed) || self.deadline.is_some_and(|d| Instant::now() >= d)
+    }
+}
+
+fn render_tile(
+    scene: &Scene,
+    t: &Tile,
+    film: &Film,
+    decisions: &[Decision],
+    work: &(dyn Fn(usize) -> Work + Sync),
+    stop: &Stop,
+) -> TileResult {
     let mut res = TileResult {
-        pixels: vec![Pixel::default(); (t.w * t.h) as usize],
+        pixels: film.get_tile(t.x0, t.y0, t.w, t.h),
+        decisions: Vec::new(),
         counters: Counters::default(),
         samples: 0,
+        decision_samples: 0,
         nans: 0,
         done: false,
     };
-    if cancel.load(Ordering::Relaxed) {
+    if stop.now() {
         return res;
     }
+    let dseed = scene.settings.seed ^ DECISION_SALT;
     let mut scratch = Scratch::default();
     for y in 0..t.h {
-        if cancel.load(Ordering::Relaxed) {
-            // A partial tile is discarded whole: partially sampled rows
-            // would be indistinguishable from finished ones but for the
-            // sample count.
-            res.pixels.iter_mut().for_each(|p| *p = Pixel::default());
-            res.counters = Counters::default();
-            res.samples = 0;
-            res.nans = 0;
+        // A partial tile is discarded whole (by the caller): partially
+        // sampled rows would be indistinguishable from finished ones but
+        // for the sample count.
+        if stop.now() {
             return res;
         }
         for x in 0..t.w {
+            let (gx, gy) = (t.x0 + x, t.y0 + y);
+            let idx = gy as usize * film.width as usize + gx as usize;
+            let w = work(idx);
             let px = &mut res.pixels[(y * t.w + x) as usize];
-            res.nans += render_pixel(scene, t.x0 + x, t.y0 + y, px, &mut scratch, &mut res.counters);
-            res.samples += px.count as u64;
+            let before = px.count;
+            res.nans += render_samples(scene, gx, gy, w.image, px, &mut scratch, &mut res.counters);
+            res.samples += (px.count - before) as u64;
+            if !w.decision.is_empty() {
+                let mut d = decisions[idx];
+                for i in w.decision {
+                    let s = camera_sample(scene, dseed, gx, gy, i, &mut scratch, &mut res.counters);
+                    res.decision_samples += 1;
+                    if s.is_finite() {
+                        d.add(luminance(s.l) as f64);
+                    }
+                }
+                res.decisions.push(d);
+            }
         }
     }
     res.done = true;
     res
 }
 
-/// Renders the scene into a film.
+/// Progress display shared by the rounds.
+struct Reporter {
+    bar: Option<indicatif::ProgressBar>,
+    plain: bool,
+    start: Instant,
+    last_print: Mutex<Instant>,
+}
+
+impl Reporter {
+    fn new(progress: Progress, start: Instant) -> Reporter {
+        let bar = match progress {
+            Progress::Auto if std::io::stderr().is_terminal() => {
+                let b = indicatif::ProgressBar::new(0);
+                b.set_style(
+                    indicatif::ProgressStyle::with_template(
+                        "render {bar:40} {pos}/{len} tiles  {elapsed_precise} eta {eta}  {msg}",
+                    )
+                    .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+                );
+                Some(b)
+            }
+            _ => None,
+        };
+        let plain =
+            matches!(progress, Progress::Plain) || (matches!(progress, Progress::Auto) && bar.is_none());
+        // The first plain line comes after 5 s, as the later ones.
+        Reporter { bar, plain, start, last_print: Mutex::new(start) }
+    }
+
+    fn start_round(&self, label: &str, tiles: usize) {
+        if let Some(b) = &self.bar {
+            b.set_length(tiles as u64);
+            b.set_position(0);
+            b.reset_eta();
+            b.set_message(label.to_string());
+        }
+    }
+
+    /// A tile of a round finished: `n` of `total` so far, `err` the
+    /// running error of the pixels finished so far.
+    fn tile_done(&self, label: &str, n: u64, total: usize, err: Option<f64>) {
+        if let Some(b) = &self.bar {
+            b.inc(1);
+            if let Some(e) = err {
+                b.set_message(format!("{label} rel. RMSE {:.2}%", 100.0 * e));
+            }
+        } else if self.plain
+            && let Ok(mut lp) = self.last_print.lock()
+            && lp.elapsed() >= Duration::from_secs(5)
+        {
+            *lp = Instant::now();
+            let el = self.start.elapsed().as_secs_f64();
+            let eta = el * (total as f64 - n as f64) / n as f64;
+            let e = err.map_or(String::new(), |e| format!(", rel. RMSE {:.2}%", 100.0 * e));
+            eprintln!(
+                "render: {label}{:5.1}% ({n}/{total} tiles), elapsed {el:.1}s, eta {eta:.1}s{e}",
+                100.0 * n as f64 / total as f64
+            );
+        }
+    }
+
+    /// A round of a multi-round render finished.
+    fn round_done(&self, line: &str) {
+        if let Some(b) = &self.bar {
+            b.set_message(line.to_string());
+        } else if self.plain {
+            eprintln!("render: {line}, elapsed {:.1}s", self.start.elapsed().as_secs_f64());
+        }
+    }
+
+    fn finish(self) {
+        if let Some(b) = self.bar {
+            b.finish_and_clear();
+        }
+    }
+}
+
+/// Shared state of a render.
+struct Ctx<'a> {
+    scene: &'a Scene,
+    pool: rayon::ThreadPool,
+    tiles: Vec<Tile>,
+    reporter: Reporter,
+    stats: RenderStats,
+}
+
+impl Ctx<'_> {
+    /// Runs one round. A round that does not finish is applied only with
+    /// `keep_partial` (its finished tiles); returns whether it finished.
+    fn round(
+        &mut self,
+        label: &str,
+        film: &mut Film,
+        decisions: &mut [Decision],
+        work: &(dyn Fn(usize) -> Work + Sync),
+        stop: &Stop,
+        keep_partial: bool,
+    ) -> bool {
+        let total = self.tiles.len();
+        self.reporter.start_round(label, total);
+        let done = AtomicU64::new(0);
+        let err = Mutex::new(ErrorSum::default());
+        let (scene, tiles, reporter, f, d) = (self.scene, &self.tiles, &self.reporter, &*film, &*decisions);
+        let results: Vec<TileResult> = self.pool.install(|| {
+            tiles
+                .par_iter()
+                .map(|t| {
+                    let r = render_tile(scene, t, f, d, work, stop);
+                    let n = done.fetch_add(1, Ordering::Relaxed) + 1;
+                    let e = err.lock().ok().and_then(|mut e| {
+                        if r.done {
+                            e.add(&ErrorSum::of(&r.pixels));
+                        }
+                        e.rmse()
+                    });
+                    reporter.tile_done(label, n, total, e);
+                    r
+                })
+                .collect()
+        });
+        let finished = results.iter().filter(|r| r.done).count();
+        let complete = finished == total;
+        self.stats.tiles_done = finished;
+        if !complete && !keep_partial {
+            return false;
+        }
+        for (t, r) in self.tiles.iter().zip(results) {
+            if !r.done {
+                continue;
+            }
+            film.put_tile(t.x0, t.y0, t.w, t.h, &r.pixels);
+            if !r.decisions.is_empty() {
+                let mut k = 0;
+                for y in t.y0..t.y0 + t.h {
+                    for x in t.x0..t.x0 + t.w {
+                        decisions[y as usize * film.width as usize + x as usize] = r.decisions[k];
+                        k += 1;
+                    }
+                }
+            }
+            self.stats.counters.add(&r.counters);
+            self.stats.samples += r.samples;
+            self.stats.decision_samples += r.decision_samples;
+            self.stats.nan_samples += r.nans;
+        }
+        self.stats.passes += 1;
+        complete
+    }
+}
+
+/// Renders the scene into a film: one round of `spp` samples, adaptive
+/// rounds when `target_error` is set, progressive passes under a
+/// `time_limit` (see [`crate::adaptive`]).
 pub fn render(scene: &Scene, progress: Progress, cancel: &AtomicBool) -> Result<(Film, RenderStats), String> {
     let st = &scene.settings;
     let threads = if st.threads == 0 {
@@ -145,65 +410,168 @@ pub fn render(scene: &Scene, progress: Progress, cancel: &AtomicBool) -> Result<
             tiles.push(Tile { x0, y0, w: ts.min(st.width - x0), h: ts.min(st.height - y0) });
         }
     }
-    let total = tiles.len();
     let start = Instant::now();
-    let done = AtomicU64::new(0);
-    let bar = match progress {
-        Progress::Auto if std::io::stderr().is_terminal() => {
-            let b = indicatif::ProgressBar::new(total as u64);
-            b.set_style(
-                indicatif::ProgressStyle::with_template(
-                    "render {bar:40} {pos}/{len} tiles  {elapsed_precise} eta {eta}",
-                )
-                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
-            );
-            Some(b)
-        }
-        _ => None,
+    let npix = st.width as usize * st.height as usize;
+    let mut ctx = Ctx {
+        scene,
+        pool,
+        stats: RenderStats { tiles_total: tiles.len(), threads, pixels: npix as u64, ..Default::default() },
+        tiles,
+        reporter: Reporter::new(progress, start),
     };
-    let plain = matches!(progress, Progress::Plain) || (matches!(progress, Progress::Auto) && bar.is_none());
-    let last_print = Mutex::new(Instant::now());
-    let results: Vec<TileResult> = pool.install(|| {
-        tiles
-            .par_iter()
-            .map(|t| {
-                let r = render_tile(scene, t, cancel);
-                let n = done.fetch_add(1, Ordering::Relaxed) + 1;
-                if let Some(b) = &bar {
-                    b.inc(1);
-                } else if plain
-                    && let Ok(mut lp) = last_print.lock()
-                    && lp.elapsed() >= Duration::from_secs(5)
-                {
-                    *lp = Instant::now();
-                    let el = start.elapsed().as_secs_f64();
-                    let eta = el * (total as f64 - n as f64) / n as f64;
-                    eprintln!(
-                        "render: {:5.1}% ({n}/{total} tiles), elapsed {el:.1}s, eta {eta:.1}s",
-                        100.0 * n as f64 / total as f64
-                    );
-                }
-                r
-            })
-            .collect()
-    });
-    if let Some(b) = bar {
-        b.finish_and_clear();
-    }
     let mut film = Film::new(st.width, st.height);
-    let mut stats = RenderStats { tiles_total: total, threads, ..Default::default() };
-    for (t, r) in tiles.iter().zip(&results) {
-        film.put_tile(t.x0, t.y0, t.w, t.h, &r.pixels);
-        stats.counters.add(&r.counters);
-        stats.samples += r.samples;
-        stats.nan_samples += r.nans;
-        stats.tiles_done += r.done as usize;
+    let deadline = st.sampling.time_limit.map(|s| start + Duration::from_secs_f64(s as f64));
+    if st.sampling.target_error.is_some() {
+        adaptive(&mut ctx, &mut film, cancel, deadline, start);
+    } else if deadline.is_some() {
+        progressive(&mut ctx, &mut film, cancel, deadline, start);
+    } else {
+        let spp = st.spp;
+        let ok = ctx.round(
+            "",
+            &mut film,
+            &mut [],
+            &|_| Work { image: 0..spp, decision: 0..0 },
+            &Stop { cancel, deadline: None },
+            true,
+        );
+        ctx.stats.stop = if ok { StopReason::Done } else { StopReason::Interrupted };
     }
-    stats.interrupted = stats.tiles_done < total;
+    let Ctx { reporter, mut stats, .. } = ctx;
+    reporter.finish();
+    stats.interrupted = stats.stop == StopReason::Interrupted;
+    let counts = film.pixels().iter().map(|p| p.count);
+    stats.spp_min = counts.clone().min().unwrap_or(0);
+    stats.spp_max = counts.max().unwrap_or(0);
+    stats.rel_rmse = film.relative_rmse();
     stats.render_time = start.elapsed();
     Ok((film, stats))
 }
 
+/// Whether a round of `samples` image samples, started now, is predicted
+/// to end before `deadline` at the time per sample measured so far.
+fn fits(stats: &RenderStats, start: Instant, samples: u64, deadline: Option<Instant>) -> bool {
+    let Some(d) = deadline else { return true };
+    let done = stats.samples + stats.decision_samples;
+    if done == 0 {
+        return true;
+    }
+    let per = start.elapsed().as_secs_f64() / done as f64;
+    Instant::now() + Duration::from_secs_f64(per * samples as f64) <= d
+}
+
+fn progressive(
+    ctx: &mut Ctx,
+    film: &mut Film,
+    cancel: &AtomicBool,
+    deadline: Option<Instant>,
+    start: Instant,
+) {
+    let max = ctx.scene.settings.sampling.max_spp.unwrap_or(MAX_SPP).min(MAX_SPP);
+    let npix = ctx.stats.pixels;
+    let mut n = 0u32;
+    loop {
+        if n >= max {
+            ctx.stats.stop = StopReason::Done;
+            return;
+        }
+        let k = pass_size(n).min(max - n);
+        // The first pass always runs to the end: a complete image.
+        let first = n == 0;
+        if !first && !fits(&ctx.stats, start, npix * k as u64, deadline) {
+            ctx.stats.stop = StopReason::TimeLimit;
+            return;
+        }
+        let stop = Stop { cancel, deadline: if first { None } else { deadline } };
+        let label = format!("pass {} ({} spp) ", ctx.stats.passes + 1, n + k);
+        if !ctx.round(&label, film, &mut [], &|_| Work { image: n..n + k, decision: 0..0 }, &stop, false) {
+            ctx.stats.stop =
+                if cancel.load(Ordering::Relaxed) { StopReason::Interrupted } else { StopReason::TimeLimit };
+            if first {
+                // Cancelled during the first pass: keep nothing half-done.
+                ctx.stats.stop = StopReason::Interrupted;
+            }
+            return;
+        }
+        n += k;
+        let e = film.relative_rmse().map_or(String::new(), |e| format!(", rel. RMSE {:.2}%", 100.0 * e));
+        ctx.reporter.round_done(&format!("pass {}: {n} spp{e}", ctx.stats.passes));
+    }
+}
+
+fn adaptive(ctx: &mut Ctx, film: &mut Film, cancel: &AtomicBool, deadline: Option<Instant>, start: Instant) {
+    let st = &ctx.scene.settings;
+    let target = st.sampling.target_error.unwrap_or(0.0) as f64;
+    let max = st.sampling.max_spp.unwrap_or(st.spp).clamp(1, MAX_SPP);
+    let min = st.sampling.min_spp.clamp(1, max);
+    let npix = ctx.stats.pixels as usize;
+    let mut decisions = vec![Decision::default(); npix];
+    // Image samples each pixel will have after the current round.
+    let mut goal = vec![min; npix];
+    // Image samples taken (the next sample index; the film's count can be
+    // lower by dropped NaN samples).
+    let mut taken = vec![0u32; npix];
+    let mut round = 0u32;
+    loop {
+        let first = round == 0;
+        let planned: u64 = (0..npix)
+            .filter(|&i| !decisions[i].done)
+            .map(|i| {
+                (goal[i] - taken[i]) as u64
+                    + decision_count(goal[i]).saturating_sub(decisions[i].count) as u64
+            })
+            .sum();
+        if !first && !fits(&ctx.stats, start, planned, deadline) {
+            ctx.stats.stop = StopReason::TimeLimit;
+            break;
+        }
+        let work = |i: usize| {
+            if decisions[i].done {
+                return Work::default();
+            }
+            Work { image: taken[i]..goal[i], decision: decisions[i].count..decision_count(goal[i]) }
+        };
+        let stop = Stop { cancel, deadline: if first { None } else { deadline } };
+        let label = format!("round {} ", round + 1);
+        let mut dec = decisions.clone();
+        if !ctx.round(&label, film, &mut dec, &work, &stop, false) {
+            ctx.stats.stop = StopReason::Interrupted;
+            if !cancel.load(Ordering::Relaxed) {
+                ctx.stats.stop = StopReason::TimeLimit;
+            }
+            break;
+        }
+        decisions = dec;
+        round += 1;
+        for i in 0..npix {
+            if !decisions[i].done {
+                taken[i] = goal[i];
+            }
+        }
+        // Decide, from the decision streams only.
+        let mut active = 0u64;
+        for i in 0..npix {
+            let d = &mut decisions[i];
+            if d.done {
+                continue;
+            }
+            let ok = d.relative_error(goal[i]).is_some_and(|e| e <= target);
+            if ok || goal[i] >= max {
+                d.done = true;
+                ctx.stats.converged_pixels += ok as u64;
+            } else {
+                goal[i] = goal[i].saturating_mul(2).min(max);
+                active += 1;
+            }
+        }
+        let e = film.relative_rmse().map_or(String::new(), |e| format!(", rel. RMSE {:.2}%", 100.0 * e));
+        ctx.reporter.round_done(&format!("round {round}: {active}/{npix} pixels still sampling{e}"));
+        if active == 0 {
+            ctx.stats.stop = StopReason::Converged;
+            break;
+        }
+    }
+}
 /// Peak resident memory of this process in bytes (Linux `VmHWM`), if known.
 pub fn peak_memory_bytes() -> Option<u64> {
     let s = std::fs::read_to_string("/proc/self/status").ok()?;
@@ -252,6 +620,43 @@ pub fn summary(stats: &RenderStats, phases: &[(&str, Duration)]) -> String {
         if stats.interrupted { " (interrupted)" } else { "" }
     );
     let _ = writeln!(s, "  samples      {} ({:.0}/s)", stats.samples, stats.samples as f64 / secs);
+    let spp = if stats.spp_min == stats.spp_max {
+        format!("{}", stats.spp_max)
+    } else {
+        format!(
+            "{}..{} (mean {:.1})",
+            stats.spp_min,
+            stats.spp_max,
+            stats.samples as f64 / stats.pixels.max(1) as f64
+        )
+    };
+    let stop = match stats.stop {
+        StopReason::Done => "",
+        StopReason::Converged => ", adaptive: done",
+        StopReason::TimeLimit => ", stopped by the time limit",
+        StopReason::Interrupted => ", interrupted",
+    };
+    let _ = writeln!(
+        s,
+        "  spp          {spp} in {} pass{}{stop}",
+        stats.passes,
+        if stats.passes == 1 { "" } else { "es" }
+    );
+    if stats.decision_samples > 0 {
+        let _ = writeln!(
+            s,
+            "  adaptive     {}/{} pixels reached the target, {} decision samples",
+            stats.converged_pixels, stats.pixels, stats.decision_samples
+        );
+    }
+    match stats.rel_rmse {
+        Some(e) => {
+            let _ = writeln!(s, "  rel. RMSE    {:.3}% (estimated from the per-pixel variance)", 100.0 * e);
+        }
+        None => {
+            let _ = writeln!(s, "  rel. RMSE    unknown (needs 2 samples per pixel)");
+        }
+    }
     let _ = writeln!(
         s,
         "  rays         camera {}, indirect {}, shadow {}",

@@ -22,6 +22,11 @@
 //! max_volume_bounces = 64
 //! rr_depth = 3               # Russian roulette from this many events on
 //! tile_size = 16
+//! quality = "draft"          # preset: preview | draft | production | reference (see `quality`)
+//! target_error = 0.02        # adaptive: stop pixels at this relative error (see `adaptive`)
+//! min_spp = 16               # adaptive: first pass
+//! max_spp = 1024             # adaptive / time limit: cap (adaptive default: spp)
+//! time_limit = 60            # seconds: progressive whole passes until time runs out
 //!
 //! [output]
 //! exr = "out.exr"            # beauty RGBA + AOVs
@@ -146,6 +151,10 @@ pub struct RenderSettings {
     pub exr: Option<PathBuf>,
     pub png: Option<PathBuf>,
     pub half: bool,
+    /// The preset these settings started from, if any.
+    pub quality: Option<crate::quality::Quality>,
+    /// Adaptive sampling and time limits.
+    pub sampling: crate::adaptive::Sampling,
 }
 
 impl Default for RenderSettings {
@@ -165,6 +174,8 @@ impl Default for RenderSettings {
             exr: None,
             png: None,
             half: false,
+            quality: None,
+            sampling: crate::adaptive::Sampling::default(),
         }
     }
 }
@@ -321,6 +332,11 @@ struct RenderDef {
     max_volume_bounces: Option<S<i64>>,
     rr_depth: Option<S<i64>>,
     tile_size: Option<S<i64>>,
+    quality: Option<S<String>>,
+    target_error: Option<S<f32>>,
+    min_spp: Option<S<i64>>,
+    max_spp: Option<S<i64>>,
+    time_limit: Option<S<f32>>,
 }
 
 #[derive(Deserialize, Debug, Default)]
@@ -426,6 +442,30 @@ pub struct Overrides {
     /// `key.path=value` (array elements by index: `lights.0.intensity=5`);
     /// the value is TOML, or a bare string.
     pub set: Vec<String>,
+    /// `--quality`: applied after the file's keys (see `quality`).
+    pub quality: Option<crate::quality::Quality>,
+    /// `--target-error`, `--min-spp`, `--max-spp`, `--time-limit`.
+    pub target_error: Option<f32>,
+    pub min_spp: Option<u32>,
+    pub max_spp: Option<u32>,
+    pub time_limit: Option<f32>,
+}
+
+impl Overrides {
+    fn apply_sampling(&self, s: &mut crate::adaptive::Sampling) {
+        if let Some(v) = self.target_error {
+            s.target_error = Some(v);
+        }
+        if let Some(v) = self.min_spp {
+            s.min_spp = v.clamp(1, MAX_SPP);
+        }
+        if let Some(v) = self.max_spp {
+            s.max_spp = Some(v.clamp(1, MAX_SPP));
+        }
+        if let Some(v) = self.time_limit {
+            s.time_limit = Some(v);
+        }
+    }
 }
 
 struct Ctx<'a> {
@@ -653,6 +693,32 @@ macro_rules! given {
 fn build(ctx: &Ctx, def: FileDef, ov: &Overrides) -> Result<Scene, SceneError> {
     let mut st = RenderSettings::default();
     if let Some(r) = &def.render {
+        if let Some(q) = &r.quality {
+            let Some(q) = crate::quality::Quality::parse(q.get_ref()) else {
+                return ctx.err(
+                    q.span(),
+                    "quality",
+                    format!(
+                        "unknown quality `{}` (expected {})",
+                        q.get_ref(),
+                        crate::quality::Quality::names()
+                    ),
+                );
+            };
+            q.apply(&mut st);
+        }
+        if let Some(v) = &r.target_error {
+            st.sampling.target_error = Some(positive(ctx, v, "target_error")?);
+        }
+        if let Some(v) = &r.min_spp {
+            st.sampling.min_spp = int_in(ctx, v, "min_spp", 1, MAX_SPP as i64)? as u32;
+        }
+        if let Some(v) = &r.max_spp {
+            st.sampling.max_spp = Some(int_in(ctx, v, "max_spp", 1, MAX_SPP as i64)? as u32);
+        }
+        if let Some(v) = &r.time_limit {
+            st.sampling.time_limit = Some(positive(ctx, v, "time_limit")?);
+        }
         if let Some(res) = &r.resolution {
             let [w, h] = *res.get_ref();
             if w < 1 || h < 1 || w > 65536 || h > 65536 {
@@ -725,6 +791,10 @@ fn build(ctx: &Ctx, def: FileDef, ov: &Overrides) -> Result<Scene, SceneError> {
         st.half = o.half.unwrap_or(false);
     }
     // Command-line overrides (validated by the caller for range).
+    if let Some(q) = ov.quality {
+        q.apply(&mut st);
+    }
+    ov.apply_sampling(&mut st.sampling);
     if let Some(v) = ov.spp {
         st.spp = v.clamp(1, MAX_SPP);
     }

@@ -9,6 +9,7 @@ use std::process::ExitCode;
 use std::sync::atomic::Ordering;
 use std::time::Instant;
 
+use nimbus_runtime::quality::Quality;
 use nimbus_runtime::render::{Progress, install_ctrlc, render, summary};
 use nimbus_runtime::scene::{Overrides, load};
 
@@ -35,12 +36,42 @@ pub struct Args {
     /// `--set lights.0.intensity=[1,2,3]`.
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub set: Vec<String>,
+    /// Quality preset: preview, draft, production or reference (explicit
+    /// options such as --spp override it).
+    #[arg(long, value_parser = parse_quality)]
+    pub quality: Option<Quality>,
+    /// Adaptive sampling: stop each pixel when its estimated relative error
+    /// falls below this (e.g. 0.02 = 2%).
+    #[arg(long, value_parser = parse_positive)]
+    pub target_error: Option<f32>,
+    /// Adaptive sampling: samples every pixel takes first.
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=65536))]
+    pub min_spp: Option<u32>,
+    /// Cap on samples per pixel for adaptive and time-limited renders
+    /// (adaptive default: --spp).
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=65536))]
+    pub max_spp: Option<u32>,
+    /// Render whole progressive passes for this many seconds and keep the
+    /// last complete one (the first pass always completes).
+    #[arg(long, value_name = "SECONDS", value_parser = parse_positive)]
+    pub time_limit: Option<f32>,
     /// Progress as plain lines even on a terminal.
     #[arg(long)]
     pub plain: bool,
     /// No progress output.
     #[arg(long, short)]
     pub quiet: bool,
+}
+
+fn parse_quality(s: &str) -> Result<Quality, String> {
+    Quality::parse(s).ok_or_else(|| format!("unknown quality `{s}` (expected {})", Quality::names()))
+}
+
+fn parse_positive(s: &str) -> Result<f32, String> {
+    match s.trim().parse::<f32>() {
+        Ok(v) if v > 0.0 && v.is_finite() => Ok(v),
+        _ => Err(format!("expected a positive number, got `{s}`")),
+    }
 }
 
 fn parse_res(s: &str) -> Result<(u32, u32), String> {
@@ -64,6 +95,11 @@ pub fn run(args: Args) -> ExitCode {
         threads: args.threads,
         output: args.output.clone(),
         set: args.set.clone(),
+        quality: args.quality,
+        target_error: args.target_error,
+        min_spp: args.min_spp,
+        max_spp: args.max_spp,
+        time_limit: args.time_limit,
     };
     let scene = match load(&args.scene, &ov) {
         Ok(s) => s,
@@ -82,12 +118,28 @@ pub fn run(args: Args) -> ExitCode {
         return ExitCode::FAILURE;
     }
     if !args.quiet {
+        let sp = &st.sampling;
+        let mut spp = match (sp.target_error, sp.time_limit) {
+            (Some(e), _) => format!(
+                "adaptive to {}% rel. error, {}..{} spp",
+                100.0 * e,
+                sp.min_spp.min(sp.max_spp.unwrap_or(st.spp)),
+                sp.max_spp.unwrap_or(st.spp)
+            ),
+            (None, Some(_)) => format!("progressive up to {} spp", sp.max_spp.unwrap_or(65536)),
+            (None, None) => format!("{} spp", st.spp),
+        };
+        if let Some(t) = sp.time_limit {
+            spp += &format!(", time limit {t} s");
+        }
+        if let Some(q) = st.quality {
+            spp += &format!(", quality {}", q.name());
+        }
         eprintln!(
-            "rendering {} at {}x{}, {} spp, {} lights, {} primitives, {} volumes",
+            "rendering {} at {}x{}, {spp}, {} lights, {} primitives, {} volumes",
             args.scene.display(),
             st.width,
             st.height,
-            st.spp,
             scene.lights.len(),
             scene.shapes.len(),
             scene.media.len()
