@@ -222,7 +222,9 @@ fn render_tile(
             let before = px.count;
             res.nans += render_samples(scene, gx, gy, w.image, px, &mut scratch, &mut res.counters);
             res.samples += (px.count - before) as u64;
-            if !w.decision.is_empty() {
+            // Adaptive rounds return every pixel's decision state, in
+            // tile order (the caller writes them back by position).
+            if !decisions.is_empty() {
                 let mut d = decisions[idx];
                 for i in w.decision {
                     let s = camera_sample(scene, dseed, gx, gy, i, &mut scratch, &mut res.counters);

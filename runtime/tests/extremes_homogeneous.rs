@@ -1,0 +1,246 @@
+//! The numerical-extremes suite on homogeneous media: each row is a scene
+//! at an extreme (sigma_t from 1e-6 to 1e6, albedo 0 and exactly 1, g from
+//! -0.999 to 0.999, scene scales from 1e-3 to 1e5, cameras inside volumes,
+//! emission of 1e6) with its analytic answer and a tolerance.
+//!
+//! Every row asserts that no path sample is NaN or infinite (the shared
+//! `estimate` helper checks each one) and that the pixel's estimate
+//! matches the analytic value within 4.5 standard errors (a false alarm
+//! has probability ~1e-5 per channel) *and* within the row's relative
+//! tolerance. Rows with a deterministic answer (transmittance of a pure
+//! absorber seen against a constant sky is exp(-sigma_t d) exactly, in
+//! expectation and with spectral tracking weights) use a tight tolerance.
+//!
+//! Adding a case is adding a row to [`rows`]; shaded media join as rows
+//! whose `scene` builds a shaded volume.
+
+mod render_common;
+use render_common::*;
+
+use glam::Vec3;
+use nimbus_runtime::geometry::Aabb;
+use nimbus_runtime::lights::Light;
+use nimbus_runtime::math::{INV_4PI, Rgb};
+use nimbus_runtime::media::{HomogeneousMedium, Medium, MediumRegion};
+use nimbus_runtime::scene::{Scene, Strategy};
+
+use nimbus_runtime::sky::Sky;
+
+/// One case: a scene, the pixel to estimate, how many paths, the answer and
+/// the relative tolerance.
+struct Row {
+    name: String,
+    scene: Scene,
+    paths: u32,
+    want: Rgb,
+    rel: f32,
+    /// Absolute slack, for rows whose sample standard error can be 0 by
+    /// chance: a pure absorber with optical depth tau terminates a path
+    /// with probability p = 1 - exp(-tau) and leaves it at weight 1
+    /// otherwise, so the estimate is binomial and `n` paths may see no
+    /// termination; then `abs = 4.5 sqrt(p (1 - p) / n)` (the model's
+    /// standard error) replaces the sample's.
+    abs: f32,
+}
+
+fn binomial_slack(tau: f32, n: u32) -> f32 {
+    let p = 1.0 - (-tau).exp();
+    4.5 * (p * (1.0 - p) / n as f32).sqrt()
+}
+
+const W: u32 = 8;
+
+fn medium(region: MediumRegion, sigma_a: f32, sigma_s: f32, g: f32, emission: f32) -> Medium {
+    Medium::Homogeneous(HomogeneousMedium {
+        region,
+        sigma_a: Rgb::splat(sigma_a),
+        sigma_s: Rgb::splat(sigma_s),
+        g,
+        emission: Rgb::splat(emission),
+        ms: Default::default(),
+    })
+}
+
+/// A slab `z in [-d, 0]`, laterally 200 d wide, seen along -z from z = 2 d
+/// through a 2-degree field of view (path lengths within 0.02% of d).
+fn slab_scene(d: f32, m: impl Fn(MediumRegion) -> Medium, lights: Vec<Light>, bounces: u32) -> Scene {
+    let mut st = settings(W, W, Strategy::Mis);
+    st.max_volume_bounces = bounces;
+    st.rr_depth = 1000;
+    let region = MediumRegion::Box(Aabb::new(
+        Vec3::new(-100.0 * d, -100.0 * d, -d),
+        Vec3::new(100.0 * d, 100.0 * d, 0.0),
+    ));
+    scene(st, camera(Vec3::Z * 2.0 * d, Vec3::ZERO, 2.0, W, W), vec![], lights, vec![m(region)])
+}
+
+/// A sphere of radius `r` at the origin in a constant sky `l`, camera at
+/// `cam` looking at the origin.
+fn sphere_scene(r: f32, cam: Vec3, look: Vec3, l: f32, sigma_a: f32, sigma_s: f32, g: f32) -> Scene {
+    let mut st = settings(W, W, Strategy::Mis);
+    st.max_volume_bounces = 100000;
+    let region = MediumRegion::Sphere { center: Vec3::ZERO, radius: r };
+    scene(
+        st,
+        camera(cam, look, 2.0, W, W),
+        vec![],
+        vec![Light::Sky(Sky::constant(Rgb::splat(l)))],
+        vec![medium(region, sigma_a, sigma_s, g, 0.0)],
+    )
+}
+
+fn hg(g: f32, cos: f32) -> f32 {
+    (1.0 - g * g) * INV_4PI / (1.0 + g * g - 2.0 * g * cos).powf(1.5)
+}
+
+fn rows() -> Vec<Row> {
+    let mut rows = Vec::new();
+    // Transmittance of a pure absorber against a unit sky: optical depth
+    // 0.7 at every sigma_t (this is also the scale sweep: d = 0.7 / sigma_t
+    // runs from 7e5 to 7e-7 units), and a unit-thick slab where the answer
+    // underflows to 0 at 1e6.
+    for sigma in [1e-6f32, 1e-3, 1.0, 1e3, 1e6] {
+        let sky = || vec![Light::Sky(Sky::constant(Rgb::ONE))];
+        let d = 0.7 / sigma;
+        rows.push(Row {
+            name: format!("absorber sigma_t={sigma:e} tau=0.7"),
+            scene: slab_scene(d, |r| medium(r, sigma, 0.0, 0.0, 0.0), sky(), 64),
+            paths: 256,
+            want: Rgb::splat((-0.7f32).exp()),
+            rel: 2e-3,
+            abs: 0.0,
+        });
+        rows.push(Row {
+            name: format!("absorber sigma_t={sigma:e} d=1"),
+            scene: slab_scene(1.0, |r| medium(r, sigma, 0.0, 0.0, 0.0), sky(), 64),
+            paths: 256,
+            want: Rgb::splat((-sigma).exp()),
+            rel: 2e-3,
+            abs: binomial_slack(sigma, 256),
+        });
+    }
+    // Single scattering of a slab (optical depth 0.2) under a distant light
+    // of irradiance E from (0, 0.6, 0.8): one scattering event only
+    // (max_volume_bounces = 1, and phase sampling cannot reach a delta
+    // light), so L = E p(-0.8) sigma_s (1 - exp(-sigma_t d (1 + 1/0.8))) /
+    // (sigma_t (1 + 1/0.8)). Swept over sigma_t (scale) and g.
+    for (sigma, g) in [(1e-4f32, 0.3f32), (1.0, 0.3), (1e4, 0.3), (1.0, -0.999), (1.0, 0.0), (1.0, 0.999)] {
+        let d = 0.2 / sigma;
+        let to_light = Vec3::new(0.0, 0.6, 0.8);
+        let e = 2.0;
+        let k = 1.0 + 1.0 / 0.8;
+        let want = e * hg(g, -0.8) * sigma * (1.0 - (-sigma * d * k).exp()) / (sigma * k);
+        rows.push(Row {
+            name: format!("single scattering sigma_s={sigma:e} g={g}"),
+            scene: slab_scene(
+                d,
+                |r| medium(r, 0.0, sigma, g, 0.0),
+                vec![Light::distant(to_light, Rgb::splat(e), 0.0)],
+                1,
+            ),
+            paths: 16384,
+            want: Rgb::splat(want),
+            rel: 0.1,
+            abs: 0.0,
+        });
+    }
+    // White furnace: albedo exactly 1 in a uniform sky gives the sky's
+    // radiance whatever the density, anisotropy or scale.
+    for (sigma, g) in [(1e-6f32, 0.0f32), (1e-2, 0.0), (3.0, 0.0), (10.0, 0.0), (3.0, -0.999), (3.0, 0.999)] {
+        rows.push(Row {
+            name: format!("furnace sigma_s={sigma:e} g={g}"),
+            scene: sphere_scene(1.0, Vec3::Z * 4.0, Vec3::ZERO, 0.7, 0.0, sigma, g),
+            paths: 16384,
+            want: Rgb::splat(0.7),
+            rel: 0.03,
+            abs: 0.0,
+        });
+    }
+    for s in [1e-3f32, 1e5] {
+        rows.push(Row {
+            name: format!("furnace at scale {s:e}"),
+            scene: sphere_scene(s, Vec3::Z * 4.0 * s, Vec3::ZERO, 0.7, 0.0, 3.0 / s, 0.5),
+            paths: 16384,
+            want: Rgb::splat(0.7),
+            rel: 0.03,
+            abs: 0.0,
+        });
+    }
+    // Albedo 0: the sphere only absorbs; through its centre the chord is
+    // 2 r.
+    rows.push(Row {
+        name: "albedo 0 sphere".into(),
+        scene: sphere_scene(1.0, Vec3::Z * 4.0, Vec3::ZERO, 0.7, 1.5, 0.0, 0.0),
+        paths: 65536,
+        want: Rgb::splat(0.7 * (-3.0f32).exp()),
+        // Binomial (a path is absorbed or not): the standard error is
+        // sqrt((1 - p) / (p n)) = 1.7% of the answer.
+        rel: 0.1,
+        abs: 0.0,
+    });
+    // Cameras inside volumes: at the centre of an absorbing sphere (one
+    // radius of absorber to the sky) and inside a white furnace.
+    rows.push(Row {
+        name: "camera inside an absorber".into(),
+        scene: sphere_scene(1.0, Vec3::ZERO, Vec3::new(0.3, 0.2, -1.0), 0.7, 2.0, 0.0, 0.0),
+        paths: 65536,
+        want: Rgb::splat(0.7 * (-2.0f32).exp()),
+        // Binomial: standard error 1% of the answer.
+        rel: 0.06,
+        abs: 0.0,
+    });
+    rows.push(Row {
+        name: "camera inside a white furnace".into(),
+        scene: sphere_scene(1.0, Vec3::new(0.2, 0.0, 0.1), Vec3::new(1.0, 0.0, 0.0), 0.7, 0.0, 4.0, 0.3),
+        paths: 16384,
+        want: Rgb::splat(0.7),
+        rel: 0.03,
+        abs: 0.0,
+    });
+    // Very bright emission: 1e6 per unit length in an absorbing slab,
+    // L = (emission / sigma_a)(1 - exp(-sigma_a d)), no overflow.
+    // Optical depth 1 (emission is collected at tentative collisions, so
+    // an optically thin emitter is noisy, not wrong).
+    for (em, sigma) in [(1e6f32, 1.0f32), (1e6, 1e-3), (1e6, 1e3)] {
+        rows.push(Row {
+            name: format!("emission {em:e} sigma_a={sigma:e}"),
+            scene: slab_scene(1.0 / sigma, |r| medium(r, sigma, 0.0, 0.0, em), vec![], 64),
+            paths: 4096,
+            want: Rgb::splat(em / sigma * (1.0 - (-1.0f32).exp())),
+            rel: 0.08,
+            abs: 0.0,
+        });
+    }
+    rows
+}
+
+#[test]
+fn every_extreme_row_is_finite_and_matches_its_analytic_value() {
+    let mut failures = Vec::new();
+    for (i, row) in rows().into_iter().enumerate() {
+        let name = row.name.clone();
+        let r = std::panic::catch_unwind(move || {
+            let e = estimate(&row.scene, [W as f32 / 2.0, W as f32 / 2.0], row.paths, 11 + i as u64);
+            for c in 0..3 {
+                let (m, want) = (e.mean[c], row.want[c]);
+                let d = (m - want).abs();
+                assert!(
+                    d <= 4.5 * e.stderr[c] + row.abs + 1e-6 * want.abs().max(1.0),
+                    "channel {c}: {m} vs {want} (stderr {}, slack {})",
+                    e.stderr[c],
+                    row.abs
+                );
+                assert!(
+                    d <= row.rel * want.abs() + row.abs,
+                    "channel {c}: {m} vs {want} (rel tol {})",
+                    row.rel
+                );
+            }
+        });
+        if let Err(p) = r {
+            let msg = p.downcast_ref::<String>().cloned().unwrap_or_else(|| "panic".into());
+            failures.push(format!("{name}: {msg}"));
+        }
+    }
+    assert!(failures.is_empty(), "{} rows failed:\n{}", failures.len(), failures.join("\n"));
+}
