@@ -422,10 +422,15 @@ pub fn render(scene: &Scene, progress: Progress, cancel: &AtomicBool) -> Result<
         reporter: Reporter::new(progress, start),
     };
     let mut film = Film::new(st.width, st.height);
-    let deadline = st.sampling.time_limit.map(|s| start + Duration::from_secs_f64(s as f64));
+    // A limit too large to represent as an instant is no limit.
+    let deadline = st
+        .sampling
+        .time_limit
+        .and_then(|s| Duration::try_from_secs_f64(s as f64).ok())
+        .and_then(|d| start.checked_add(d));
     if st.sampling.target_error.is_some() {
         adaptive(&mut ctx, &mut film, cancel, deadline, start);
-    } else if deadline.is_some() {
+    } else if st.sampling.time_limit.is_some() {
         progressive(&mut ctx, &mut film, cancel, deadline, start);
     } else {
         let spp = st.spp;
@@ -459,7 +464,10 @@ fn fits(stats: &RenderStats, start: Instant, samples: u64, deadline: Option<Inst
         return true;
     }
     let per = start.elapsed().as_secs_f64() / done as f64;
-    Instant::now() + Duration::from_secs_f64(per * samples as f64) <= d
+    Duration::try_from_secs_f64(per * samples as f64)
+        .ok()
+        .and_then(|need| Instant::now().checked_add(need))
+        .is_some_and(|end| end <= d)
 }
 
 fn progressive(

@@ -151,4 +151,10 @@ fn time_limited_renders_are_whole_uniform_passes() {
     assert_eq!((st.passes, st.spp_min, st.spp_max, st.stop), (3, 4, 4, StopReason::Done));
     u.settings.spp = 4;
     assert!(f.channels() == run(&u).0.channels());
+
+    // A limit too large for an `Instant` is no limit (not a panic).
+    sc.settings.sampling.time_limit = Some(f32::MAX);
+    sc.settings.sampling.max_spp = Some(2);
+    let (_, st) = run(&sc);
+    assert_eq!((st.passes, st.spp_max, st.stop), (2, 2, StopReason::Done));
 }
