@@ -78,6 +78,10 @@ pub fn pass_size(done: u32) -> u32 {
 /// Running luminance statistics of a pixel's decision stream.
 #[derive(Copy, Clone, Debug, Default, PartialEq)]
 pub struct Decision {
+    /// Decision samples drawn (the next sample index), including
+    /// non-finite ones, which are not added.
+    pub taken: u32,
+    /// Finite samples added.
     pub count: u32,
     pub sum: f64,
     pub sum2: f64,

@@ -229,6 +229,7 @@ fn render_tile(
                 for i in w.decision {
                     let s = camera_sample(scene, dseed, gx, gy, i, &mut scratch, &mut res.counters);
                     res.decision_samples += 1;
+                    d.taken += 1;
                     if s.is_finite() {
                         d.add(luminance(s.l) as f64);
                     }
@@ -363,10 +364,11 @@ impl Ctx<'_> {
         });
         let finished = results.iter().filter(|r| r.done).count();
         let complete = finished == total;
-        self.stats.tiles_done = finished;
         if !complete && !keep_partial {
+            // The film keeps the previous rounds' complete image.
             return false;
         }
+        self.stats.tiles_done = finished;
         for (t, r) in self.tiles.iter().zip(results) {
             if !r.done {
                 continue;
@@ -494,11 +496,11 @@ fn progressive(
         }
         let stop = Stop { cancel, deadline: if first { None } else { deadline } };
         let label = format!("pass {} ({} spp) ", ctx.stats.passes + 1, n + k);
-        if !ctx.round(&label, film, &mut [], &|_| Work { image: n..n + k, decision: 0..0 }, &stop, false) {
+        if !ctx.round(&label, film, &mut [], &|_| Work { image: n..n + k, decision: 0..0 }, &stop, first) {
             ctx.stats.stop =
                 if cancel.load(Ordering::Relaxed) { StopReason::Interrupted } else { StopReason::TimeLimit };
             if first {
-                // Cancelled during the first pass: keep nothing half-done.
+                // Only Ctrl-C stops a first pass; its finished tiles are kept.
                 ctx.stats.stop = StopReason::Interrupted;
             }
             return;
@@ -528,7 +530,7 @@ fn adaptive(ctx: &mut Ctx, film: &mut Film, cancel: &AtomicBool, deadline: Optio
             .filter(|&i| !decisions[i].done)
             .map(|i| {
                 (goal[i] - taken[i]) as u64
-                    + decision_count(goal[i]).saturating_sub(decisions[i].count) as u64
+                    + decision_count(goal[i]).saturating_sub(decisions[i].taken) as u64
             })
             .sum();
         if !first && !fits(&ctx.stats, start, planned, deadline) {
@@ -539,12 +541,14 @@ fn adaptive(ctx: &mut Ctx, film: &mut Film, cancel: &AtomicBool, deadline: Optio
             if decisions[i].done {
                 return Work::default();
             }
-            Work { image: taken[i]..goal[i], decision: decisions[i].count..decision_count(goal[i]) }
+            Work { image: taken[i]..goal[i], decision: decisions[i].taken..decision_count(goal[i]) }
         };
         let stop = Stop { cancel, deadline: if first { None } else { deadline } };
         let label = format!("round {} ", round + 1);
         let mut dec = decisions.clone();
-        if !ctx.round(&label, film, &mut dec, &work, &stop, false) {
+        // As in a plain render, an interrupted first round keeps its
+        // finished tiles (there is no earlier image to fall back on).
+        if !ctx.round(&label, film, &mut dec, &work, &stop, first) {
             ctx.stats.stop = StopReason::Interrupted;
             if !cancel.load(Ordering::Relaxed) {
                 ctx.stats.stop = StopReason::TimeLimit;
