@@ -8,6 +8,7 @@
 //! [`film`] + [`output`], [`render`] (tiles, progress, summary). Shaded
 //! heterogeneous volumes: [`volume`].
 
+pub mod adaptive;
 pub mod bvh;
 pub mod camera;
 pub mod field;
@@ -21,6 +22,7 @@ pub mod math;
 pub mod media;
 pub mod output;
 pub mod proxy;
+pub mod quality;
 pub mod render;
 pub mod sampler;
 pub mod scene;
