@@ -54,13 +54,17 @@
 //! The caller sets `loop_budget` (loop iterations allowed per evaluation,
 //! summed over all loops of the shader and the functions it calls). The
 //! shader resets `budget_left` from it on entry. The counters only ever
-//! grow; they are the caller's to read and reset.
+//! grow; they are the caller's to read and reset. `log` is null or points
+//! to the thread's [`MessageLog`], which receives `printf`/`warning`/
+//! `error` output (fields appended at the end of the struct, so the offsets
+//! of the older fields are unchanged).
 
 use nimbus_lang::closure::ClosureValue;
 use nimbus_lang::ir;
 use nimbus_lang::types::{BaseType, Type};
 
 use crate::JitError;
+use crate::log::MessageLog;
 
 /// The renderer state a shader reads: the interpreter's `#[repr(C)]`
 /// struct, so both read the same fields at the same offsets.
@@ -88,9 +92,10 @@ pub fn global_offset(g: ir::Global) -> Option<u32> {
     Some(o as u32)
 }
 
-/// Per-thread execution state: the loop budget and the safety counters.
+/// Per-thread execution state: the loop budget, the safety counters and
+/// the message log.
 #[repr(C)]
-#[derive(Copy, Clone, Debug, Default, PartialEq, Eq)]
+#[derive(Copy, Clone, Debug, PartialEq, Eq)]
 pub struct ExecContext {
     /// Loop iterations allowed per evaluation (all loops together).
     pub loop_budget: u64,
@@ -103,7 +108,30 @@ pub struct ExecContext {
     pub nonfinite_results: u64,
     /// Evaluations stopped because the loop budget ran out.
     pub budget_stops: u64,
+    /// `printf`/`warning`/`error` calls executed (kept or not).
+    pub messages: u64,
+    /// Where messages go: null (only counted) or a [`MessageLog`] used by
+    /// this context alone for as long as it is set (see `crate::log`).
+    pub log: *mut MessageLog,
 }
+
+impl Default for ExecContext {
+    fn default() -> Self {
+        ExecContext {
+            loop_budget: 0,
+            budget_left: 0,
+            index_clamps: 0,
+            nonfinite_results: 0,
+            budget_stops: 0,
+            messages: 0,
+            log: std::ptr::null_mut(),
+        }
+    }
+}
+
+// SAFETY: the only non-Send field is `log`, which the contract makes
+// exclusive to this context; `MessageLog` itself is `Send`.
+unsafe impl Send for ExecContext {}
 
 impl ExecContext {
     /// Default loop budget: generous for real shaders (fBm octaves, ray

@@ -81,8 +81,10 @@ pub fn lookup(name: &str, arity: usize) -> Option<How> {
         "normalize" => (How::Inline(Normalize), 1),
         "luminance" => (How::Inline(Luminance), 1),
         _ => {
-            let (sym, n) =
-                SCALAR_SHIMS.iter().find(|(builtin, _, _)| *builtin == name).map(|(_, s, n)| (*s, *n))?;
+            let (sym, n) = SCALAR_SHIMS
+                .iter()
+                .find(|(builtin, _, n)| *builtin == name && *n as usize == arity)
+                .map(|(_, s, n)| (*s, *n))?;
             (How::Shim(sym, n), n as usize)
         }
     };
@@ -120,12 +122,20 @@ const SCALAR_SHIMS: &[(&str, &str, u8)] = &[
     ("hypot", "nimbus_hypot", 2),
     ("smoothstep", "nimbus_smoothstep", 3),
     ("linearstep", "nimbus_linearstep", 3),
+    ("erf", "nimbus_erf", 1),
+    ("erfc", "nimbus_erfc", 1),
+    ("logb", "nimbus_logb", 1),
+    ("log", "nimbus_log_base", 2),
+    ("mod", "nimbus_mod", 2),
+    ("hypot", "nimbus_hypot3", 3),
+    ("smooth_linearstep", "nimbus_smooth_linearstep", 4),
 ];
 
 /// Shim argument/result kinds, for building Cranelift signatures.
 #[derive(Copy, Clone, Debug, PartialEq, Eq)]
 pub enum ShimTy {
     F32,
+    I32,
     Ptr,
 }
 
@@ -137,7 +147,10 @@ pub struct Shim {
     pub ret: Option<ShimTy>,
 }
 
-use ShimTy::{F32, Ptr};
+#[allow(clippy::wildcard_imports)]
+use crate::direct::*;
+use crate::log::nimbus_message;
+use ShimTy::{F32, I32, Ptr};
 
 macro_rules! shims {
     ($( $name:ident ( $($p:ident),* ) $(-> $r:ident)? ),* $(,)?) => {
@@ -196,6 +209,62 @@ shims! {
     nimbus_closure_add(Ptr, Ptr, Ptr),
     nimbus_generic(Ptr, Ptr, Ptr),
     nimbus_sincos(F32, Ptr, Ptr),
+    nimbus_message(Ptr, Ptr, Ptr),
+    nimbus_noise_kind(Ptr, I32) -> I32,
+    nimbus_spline_basis(Ptr, I32) -> I32,
+    nimbus_color_space(Ptr, I32) -> I32,
+    nimbus_strlen(Ptr, I32) -> I32,
+    nimbus_startswith(Ptr, I32, I32) -> I32,
+    nimbus_endswith(Ptr, I32, I32) -> I32,
+    nimbus_noise1(I32, F32) -> F32,
+    nimbus_noise2(I32, F32, F32) -> F32,
+    nimbus_noise3(I32, F32, F32, F32) -> F32,
+    nimbus_noise4(I32, F32, F32, F32, F32) -> F32,
+    nimbus_pnoise1(I32, F32, F32) -> F32,
+    nimbus_pnoise2(I32, F32, F32, F32, F32) -> F32,
+    nimbus_pnoise3(I32, F32, F32, F32, F32, F32, F32) -> F32,
+    nimbus_pnoise4(I32, F32, F32, F32, F32, F32, F32, F32, F32) -> F32,
+    nimbus_vnoise1(Ptr, I32, F32),
+    nimbus_vnoise2(Ptr, I32, F32, F32),
+    nimbus_vnoise3(Ptr, I32, F32, F32, F32),
+    nimbus_vnoise4(Ptr, I32, F32, F32, F32, F32),
+    nimbus_vpnoise1(Ptr, I32, F32, F32),
+    nimbus_vpnoise2(Ptr, I32, F32, F32, F32, F32),
+    nimbus_vpnoise3(Ptr, I32, F32, F32, F32, F32, F32, F32),
+    nimbus_vpnoise4(Ptr, I32, F32, F32, F32, F32, F32, F32, F32, F32),
+    nimbus_perlin3(F32, F32, F32) -> F32,
+    nimbus_uperlin3(F32, F32, F32) -> F32,
+    nimbus_perlin4(F32, F32, F32, F32) -> F32,
+    nimbus_uperlin4(F32, F32, F32, F32) -> F32,
+    nimbus_spline(I32, F32, Ptr, I32) -> F32,
+    nimbus_spline3(Ptr, I32, F32, Ptr, I32),
+    nimbus_splineinverse(I32, F32, Ptr, I32) -> F32,
+    nimbus_blackbody(Ptr, F32),
+    nimbus_wavelength_color(Ptr, F32),
+    nimbus_transformc(Ptr, I32, I32, F32, F32, F32),
+    nimbus_erf(F32) -> F32,
+    nimbus_erfc(F32) -> F32,
+    nimbus_logb(F32) -> F32,
+    nimbus_log_base(F32, F32) -> F32,
+    nimbus_mod(F32, F32) -> F32,
+    nimbus_hypot3(F32, F32, F32) -> F32,
+    nimbus_smooth_linearstep(F32, F32, F32, F32) -> F32,
+    nimbus_fmod_i(I32, I32) -> I32,
+    nimbus_mod_i(I32, I32) -> I32,
+    nimbus_hash_i(I32) -> I32,
+    nimbus_hash1(F32) -> I32,
+    nimbus_hash2(F32, F32) -> I32,
+    nimbus_hash3(F32, F32, F32) -> I32,
+    nimbus_hash4(F32, F32, F32, F32) -> I32,
+    nimbus_faceforward(Ptr, Ptr),
+    nimbus_reflect(Ptr, Ptr),
+    nimbus_refract(Ptr, Ptr, F32),
+    nimbus_rotate(Ptr, Ptr, F32),
+    nimbus_distance_segment(Ptr) -> F32,
+    nimbus_determinant(Ptr) -> F32,
+    nimbus_inverse(Ptr, Ptr),
+    nimbus_transpose(Ptr, Ptr),
+    nimbus_transform(Ptr, Ptr, I32, F32, F32, F32),
 }
 
 /// The shim named `name`, if it exists.
@@ -634,7 +703,9 @@ mod tests {
             assert!(s.params.iter().all(|p| *p == ShimTy::F32));
             assert_eq!(s.ret, Some(ShimTy::F32));
             assert_eq!(lookup(name, *n as usize), Some(How::Shim(sym, *n)));
-            assert_eq!(lookup(name, *n as usize + 1), None);
+            // Another arity is another overload with its own shim, or none.
+            let more = SCALAR_SHIMS.iter().find(|(b, _, m)| b == name && *m == n + 1);
+            assert_eq!(lookup(name, *n as usize + 1), more.map(|(_, s, m)| How::Shim(s, *m)));
         }
     }
 

@@ -27,10 +27,12 @@
 
 pub mod abi;
 pub mod builtins;
+pub mod direct;
+pub mod log;
 mod lower;
 
 use std::collections::HashMap;
-use std::sync::Mutex;
+use std::sync::RwLock;
 
 use cranelift_codegen::ir::{AbiParam, UserFuncName, types};
 use cranelift_codegen::settings::{self, Configurable};
@@ -42,6 +44,56 @@ use nimbus_lang::ir::{self, Handle, Literal, Statement};
 use nimbus_lang::types::{BaseType, Type};
 
 pub use abi::{ExecContext, Layout, ShaderFn, ShaderGlobals};
+pub use log::{LogSink, MessageLog};
+
+/// The string table of a compiled shader: string values are `i32` ids into
+/// it (see `abi`). Append-only, so an id stays valid for the life of the
+/// shader; generated code reads it (through shims) to resolve a string
+/// that is not a compile-time constant, e.g. a `string` parameter naming a
+/// noise kind. Readers take a shared lock and never allocate.
+#[derive(Debug, Default)]
+pub struct StringTable(RwLock<Vec<String>>);
+
+impl StringTable {
+    /// The id of `s`, adding it if new (equal strings get equal ids).
+    pub fn intern(&self, s: &str) -> i32 {
+        if let Some(i) = self.find(s) {
+            return i;
+        }
+        let mut t = self.0.write().unwrap_or_else(|p| p.into_inner());
+        match t.iter().position(|x| x == s) {
+            Some(i) => i as i32,
+            None => {
+                t.push(s.to_owned());
+                t.len() as i32 - 1
+            }
+        }
+    }
+
+    fn find(&self, s: &str) -> Option<i32> {
+        let t = self.0.read().unwrap_or_else(|p| p.into_inner());
+        t.iter().position(|x| x == s).map(|i| i as i32)
+    }
+
+    /// Calls `f` with the string of id `id` (`None` for an id not in the
+    /// table), under a shared lock.
+    pub fn with<R>(&self, id: i32, f: impl FnOnce(Option<&str>) -> R) -> R {
+        let t = self.0.read().unwrap_or_else(|p| p.into_inner());
+        f(usize::try_from(id).ok().and_then(|i| t.get(i)).map(String::as_str))
+    }
+
+    /// As [`StringTable::with`] for two ids; a missing id reads as "".
+    pub fn with2<R>(&self, a: i32, b: i32, f: impl FnOnce(&str, &str) -> R) -> R {
+        let t = self.0.read().unwrap_or_else(|p| p.into_inner());
+        let get = |id: i32| usize::try_from(id).ok().and_then(|i| t.get(i)).map_or("", String::as_str);
+        f(get(a), get(b))
+    }
+
+    /// The string of id `id`, copied.
+    pub fn get(&self, id: i32) -> Option<String> {
+        self.with(id, |s| s.map(str::to_owned))
+    }
+}
 
 /// Why a module could not be compiled.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -149,8 +201,10 @@ impl Jit {
             module,
             jit,
             func_ids,
-            strings: Vec::new(),
+            strings: Box::default(),
             shim_ids: HashMap::new(),
+            messages: Vec::new(),
+            shader_name: entry.name.as_str().into(),
             generic_calls: Vec::new(),
         };
         let mut ctx = shared.jit.make_context();
@@ -166,6 +220,7 @@ impl Jit {
         }
         let strings = std::mem::take(&mut shared.strings);
         let generic_calls = std::mem::take(&mut shared.generic_calls);
+        let messages = std::mem::take(&mut shared.messages);
         let jit = shared.jit;
         jit.finalize_definitions().map_err(codegen)?;
         let code = jit.get_finalized_function(entry_id);
@@ -176,8 +231,9 @@ impl Jit {
             _code: guard,
             function,
             layout,
-            strings: Mutex::new(strings),
+            strings,
             _generic_calls: generic_calls,
+            _messages: messages,
             defaults: entry.arguments.iter().map(|a| a.default_value.clone()).collect(),
         })
     }
@@ -313,13 +369,17 @@ pub struct CompiledShader {
     _code: ModuleGuard,
     function: ShaderFn,
     layout: Layout,
-    strings: Mutex<Vec<String>>,
+    // Boxed: generated code embeds the table's address.
+    strings: Box<StringTable>,
     // The descriptors the code's `nimbus_generic` calls point to: they
     // must live as long as `_code`.
     // Boxed on purpose: code embeds each descriptor's address, which must
     // not move when the Vec grows.
     #[allow(clippy::vec_box)]
     _generic_calls: Vec<Box<builtins::GenericCall>>,
+    // The descriptors of `printf`/`warning`/`error` call sites, likewise.
+    #[allow(clippy::vec_box)]
+    _messages: Vec<Box<log::MessageCall>>,
     defaults: Vec<Option<Literal>>,
 }
 
@@ -352,20 +412,17 @@ impl CompiledShader {
     /// The id generated code uses for string `s`, adding it to the table if
     /// new (equal strings always get equal ids).
     pub fn string_id(&self, s: &str) -> i32 {
-        let mut t = self.strings.lock().unwrap_or_else(|p| p.into_inner());
-        match t.iter().position(|x| x == s) {
-            Some(i) => i as i32,
-            None => {
-                t.push(s.to_owned());
-                t.len() as i32 - 1
-            }
-        }
+        self.strings.intern(s)
     }
 
     /// The string with id `id`.
     pub fn string(&self, id: i32) -> Option<String> {
-        let t = self.strings.lock().unwrap_or_else(|p| p.into_inner());
-        usize::try_from(id).ok().and_then(|i| t.get(i).cloned())
+        self.strings.get(id)
+    }
+
+    /// The shader's string table.
+    pub fn strings(&self) -> &StringTable {
+        &self.strings
     }
 
     /// The constant default of each parameter, where the checker found one.
@@ -449,6 +506,28 @@ impl CompiledShader {
         params: &[Option<Literal>],
         loop_budget: u64,
     ) -> Result<RunResult, String> {
+        self.run_inner(globals, params, loop_budget, std::ptr::null_mut())
+    }
+
+    /// As [`CompiledShader::run`], with `printf`/`warning`/`error` output
+    /// going to `log`.
+    pub fn run_logged(
+        &self,
+        globals: &ShaderGlobals,
+        params: &[Option<Literal>],
+        loop_budget: u64,
+        log: &mut MessageLog,
+    ) -> Result<RunResult, String> {
+        self.run_inner(globals, params, loop_budget, log)
+    }
+
+    fn run_inner(
+        &self,
+        globals: &ShaderGlobals,
+        params: &[Option<Literal>],
+        loop_budget: u64,
+        log: *mut MessageLog,
+    ) -> Result<RunResult, String> {
         let lay = &self.layout;
         // u32 words keep the buffers 4-byte aligned.
         let mut block = vec![0u32; (lay.params_size as usize).div_ceil(4).max(1)];
@@ -475,8 +554,10 @@ impl CompiledShader {
         let mut out = vec![0u32; (lay.out_size as usize).div_ceil(4).max(1)];
         let mut ci = ClosureValue::NULL;
         let mut ctx = ExecContext::new(loop_budget);
+        ctx.log = log;
         // SAFETY: the buffers have the sizes of the layout, are 4-byte
-        // aligned, and live across the call; `ctx` is exclusive.
+        // aligned, and live across the call; `ctx` is exclusive, and `log`
+        // is null or the caller's exclusive borrow.
         unsafe {
             (self.function)(
                 globals,
@@ -496,6 +577,7 @@ impl CompiledShader {
                 Some((a.name.clone(), self.decode(a.ty, &out_bytes[o..o + a.size as usize])))
             })
             .collect();
+        ctx.log = std::ptr::null_mut();
         Ok(RunResult { outputs, ci, stats: ctx })
     }
 }

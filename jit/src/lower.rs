@@ -46,6 +46,8 @@ use crate::JitError;
 use crate::abi::{self, ExecContext, Layout};
 use crate::builtins::{self, How, Inline, ShimTy};
 
+mod direct;
+
 const PTR: clif::Type = types::I64;
 
 /// Module-wide state shared by the functions being lowered.
@@ -53,8 +55,14 @@ pub(crate) struct Shared<'m> {
     pub module: &'m ir::Module,
     pub jit: &'m mut JITModule,
     pub func_ids: HashMap<Handle<ir::Function>, FuncId>,
-    pub strings: Vec<String>,
+    /// The compiled shader's string table (boxed: code embeds its address).
+    pub strings: Box<crate::StringTable>,
     pub shim_ids: HashMap<&'static str, FuncId>,
+    /// Descriptors of `printf`/`warning`/`error` call sites (see `log`).
+    #[allow(clippy::vec_box)]
+    pub messages: Vec<Box<crate::log::MessageCall>>,
+    /// The name of the shader being compiled (messages name it).
+    pub shader_name: std::sync::Arc<str>,
     /// Descriptors of `nimbus_generic` call sites (see `builtins`), kept
     /// alive by the compiled shader.
     // Boxed on purpose: code embeds each descriptor's address, which must
@@ -65,13 +73,7 @@ pub(crate) struct Shared<'m> {
 
 impl Shared<'_> {
     pub fn intern(&mut self, s: &str) -> i32 {
-        match self.strings.iter().position(|x| x == s) {
-            Some(i) => i as i32,
-            None => {
-                self.strings.push(s.to_owned());
-                self.strings.len() as i32 - 1
-            }
-        }
+        self.strings.intern(s)
     }
 
     fn shim_id(&mut self, name: &'static str) -> Result<FuncId, JitError> {
@@ -101,6 +103,7 @@ impl Shared<'_> {
 fn shim_ty(t: ShimTy) -> clif::Type {
     match t {
         ShimTy::F32 => types::F32,
+        ShimTy::I32 => types::I32,
         ShimTy::Ptr => PTR,
     }
 }
@@ -195,6 +198,8 @@ pub(crate) struct Lower<'a, 'b, 'm> {
     abort: clif::Block,
     shim_refs: HashMap<&'static str, clif::FuncRef>,
     func_refs: HashMap<Handle<ir::Function>, clif::FuncRef>,
+    /// Source span of the statement being lowered (for messages).
+    span: nimbus_lang::span::Span,
 }
 
 fn mem() -> MemFlagsData {
@@ -250,6 +255,7 @@ pub(crate) fn lower_function<'m>(
         abort,
         shim_refs: HashMap::new(),
         func_refs: HashMap::new(),
+        span: nimbus_lang::span::Span::DUMMY,
     };
     if f.expr_types.len() != f.expressions.len() {
         return Err(JitError::InvalidIr(format!("function {}: expression types missing", f.name)));
@@ -493,10 +499,11 @@ impl<'m> Lower<'_, '_, 'm> {
     // -- statements --------------------------------------------------------
 
     fn block(&mut self, blk: &'m ir::Block) -> Result<(), JitError> {
-        for stmt in &blk.stmts {
+        for (i, stmt) in blk.stmts.iter().enumerate() {
             if !self.is_open() {
                 self.dead_block();
             }
+            self.span = blk.spans.get(i).copied().unwrap_or(nimbus_lang::span::Span::DUMMY);
             self.statement(stmt)?;
         }
         Ok(())
@@ -605,12 +612,18 @@ impl<'m> Lower<'_, '_, 'm> {
                 if let Some(done) = self.output_builtin(name, arguments, *result)? {
                     return Ok(done);
                 }
+                if let (Some(kind), None) = (message_kind(name), result) {
+                    return self.message(kind, name, arguments);
+                }
                 if !self.fast_builtin(name, arguments, result.map(|r| self.ty(r)).transpose()?)? {
                     let Some(r) = result else {
                         return Err(JitError::Unsupported(format!("builtin `{name}` as a statement")));
                     };
                     let rty = self.ty(*r)?;
-                    let v = self.generic_builtin(name, arguments, rty)?;
+                    let v = match self.direct_builtin(name, arguments, rty)? {
+                        Some(v) => v,
+                        None => self.generic_builtin(name, arguments, rty)?,
+                    };
                     self.set_slot(*r, v)?;
                     return Ok(());
                 }
@@ -1080,6 +1093,9 @@ impl<'m> Lower<'_, '_, 'm> {
                     check(*a)?;
                 }
                 if !self.fast_builtin(name, args, Some(ty))? {
+                    if let Some(v) = self.direct_builtin(name, args, ty)? {
+                        return Ok(v);
+                    }
                     return self.generic_builtin(name, args, ty);
                 }
                 let mut vals = Vec::with_capacity(args.len());
@@ -1881,6 +1897,16 @@ impl<'m> Lower<'_, '_, 'm> {
         }
         Ok(r)
     }
+}
+
+fn message_kind(name: &str) -> Option<nimbus_lang::interp::MessageKind> {
+    use nimbus_lang::interp::MessageKind;
+    Some(match name {
+        "printf" => MessageKind::Printf,
+        "warning" => MessageKind::Warning,
+        "error" => MessageKind::Error,
+        _ => return None,
+    })
 }
 
 /// The name of a resolved builtin, checked against the table (an index

@@ -266,7 +266,29 @@ pub fn run_both(m: &Module, globals: &ShaderGlobals, params: &[Option<Literal>],
     r
 }
 
-fn to_value(l: &Literal) -> Value {
+/// A module compiled once at both levels, for running many points.
+pub struct Both<'m> {
+    pub m: &'m Module,
+    pub shaders: Vec<CompiledShader>,
+}
+
+impl<'m> Both<'m> {
+    pub fn new(m: &'m Module) -> Both<'m> {
+        Both { m, shaders: LEVELS.iter().map(|l| compile(m, *l)).collect() }
+    }
+
+    /// As [`run_both`] without recompiling.
+    pub fn check(&self, globals: &ShaderGlobals, params: &[Option<Literal>], budget: u64) -> RunResult {
+        let mut results: Vec<RunResult> =
+            self.shaders.iter().map(|s| s.run(globals, params, budget).unwrap()).collect();
+        assert_eq!(bits(&results[0]), bits(&results[1]), "opt levels disagree");
+        let r = results.pop().unwrap();
+        differential(self.m, globals, params, budget, &r);
+        r
+    }
+}
+
+pub fn to_value(l: &Literal) -> Value {
     match l {
         Literal::Int(i) => Value::Int(*i),
         Literal::Float(x) => Value::Float(*x),
