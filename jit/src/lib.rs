@@ -420,6 +420,13 @@ impl CompiledShader {
         self.strings.get(id)
     }
 
+    /// The builtins this shader calls through the generic shim
+    /// (`builtins::nimbus_generic`), one entry per call site. Every builtin
+    /// with a typed shim or an inline lowering is absent.
+    pub fn generic_builtins(&self) -> Vec<&'static str> {
+        self._generic_calls.iter().map(|c| c.name).collect()
+    }
+
     /// The shader's string table.
     pub fn strings(&self) -> &StringTable {
         &self.strings

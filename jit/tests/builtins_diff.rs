@@ -45,6 +45,16 @@ const TERNARY: &[&str] = &["clamp", "mix", "smoothstep", "linearstep"];
 const VALUES: &[f32] =
     &[0.0, -0.0, 0.5, -0.75, 1.0, 2.5, -3.0, 100.0, f32::INFINITY, f32::NEG_INFINITY, f32::NAN];
 
+fn bref_int(name: &str, arity: usize) -> BuiltinRef {
+    let b = lookup(name).unwrap_or_else(|| panic!("`{name}` is not in the builtin table"));
+    let overload = TABLE[b as usize]
+        .overloads
+        .iter()
+        .position(|o| o.params.len() == arity && o.params.iter().all(|p| *p == "int") && o.ret == "int")
+        .unwrap_or_else(|| panic!("`{name}` has no {arity}-argument int overload"));
+    BuiltinRef { builtin: b, overload: overload as u16 }
+}
+
 fn bref(name: &str, arity: usize) -> BuiltinRef {
     let b = lookup(name).unwrap_or_else(|| panic!("`{name}` is not in the builtin table"));
     let entry = &TABLE[b as usize];
@@ -72,7 +82,7 @@ fn check_to(name: &str, arity: usize, ty: Type, rty: Type) {
     let n = VALUES.len();
     for i in 0..n {
         for j in 0..if arity == 1 { 1 } else { n } {
-            let pick = [VALUES[i], VALUES[j], VALUES[(i + j) % n]];
+            let pick = [VALUES[i], VALUES[j], VALUES[(i + j) % n], VALUES[(i + 2 * j + 1) % n]];
             let params: Vec<Option<Literal>> = (0..arity)
                 .map(|k| {
                     let x = pick[k];
@@ -123,4 +133,43 @@ fn geometric_builtins_agree() {
         check_to(name, arity, Type::VECTOR, rty);
     }
     check_to("luminance", 1, Type::COLOR, Type::FLOAT);
+}
+
+/// The scalar math shims added for builtins that used to take the generic
+/// path, on the same edge values (NaN, infinities, signed zeros).
+#[test]
+fn shimmed_math_agrees() {
+    for name in ["erf", "erfc", "logb"] {
+        check(name, 1, Type::FLOAT);
+    }
+    check("logb", 1, Type::COLOR);
+    check("log", 2, Type::FLOAT);
+    check("mod", 2, Type::FLOAT);
+    check("mod", 2, Type::COLOR);
+    check("hypot", 3, Type::FLOAT);
+    check("smooth_linearstep", 4, Type::FLOAT);
+}
+
+/// Integer `fmod`, `mod` and `select` on edge values (zero divisors,
+/// `INT_MIN / -1`).
+#[test]
+fn int_builtins_agree() {
+    const INTS: &[i32] = &[0, 1, -1, 7, -7, 3, i32::MIN, i32::MAX];
+    for (name, arity) in [("fmod", 2), ("mod", 2), ("select", 3)] {
+        let mut s = FB::shader("b");
+        let ps: Vec<H> = (0..arity).map(|i| s.arg(&format!("a{i}"), Type::INT, false, None)).collect();
+        let r = s.arg("r", Type::INT, true, None);
+        let args: Vec<H> = ps.iter().map(|p| s.load(*p)).collect();
+        let v = s.x(Expression::Builtin { func: bref_int(name, arity), args }, Type::INT);
+        s.store(r, v);
+        let m = module(s, vec![]);
+        let both = Both::new(&m);
+        for a in INTS {
+            for b in INTS {
+                let params: Vec<Option<Literal>> =
+                    [*a, *b, a ^ b].iter().take(arity).map(|x| Some(Literal::Int(*x))).collect();
+                both.check(&ShaderGlobals::default(), &params, 100);
+            }
+        }
+    }
 }

@@ -49,6 +49,9 @@ fn grid() -> Vec<ShaderGlobals> {
 
 fn agree_on_grid(name: &str, m: &Module) {
     let params = vec![None; m.functions.iter().next().map(|(_, f)| f.arguments.len()).unwrap_or(0)];
+    // Compiles at both levels and checks no builtin is left on the
+    // generic shim.
+    common::Both::new(m);
     for g in grid() {
         run_both(m, &g, &params, 10_000);
     }
@@ -342,5 +345,81 @@ fn string_creating_builtins_are_rejected_by_name() {
                 assert!(e.contains(needle) && e.contains("not supported"), "`{body}`: {e}");
             }
         }
+    }
+}
+
+/// `printf`, `warning` and `error` produce the interpreter's messages:
+/// same kind, shader name, text (its own formatter on the same values) and
+/// source span, in the same order, at both opt levels.
+#[test]
+fn messages_match_the_interpreter() {
+    use nimbus_jit::MessageLog;
+    use nimbus_lang::interp::{InterpOptions, NoFields, ShaderInputs, Value, run_shader};
+    use nimbus_lang::ir::Literal;
+    let m = program_with(
+        "string who = \"fog\"",
+        r#"
+        int i = int(P[0] * 3);
+        printf("P = %g, i = %d, who = %s\n", P, i, who);
+        warning("%.3f %5.2e [%s] %%", P[1], time, "const");
+        if (P[2] > 0) error("positive %g %d %x", P[2], i, i);
+        float k[3] = { 1, 2.5, 3 };
+        matrix M = matrix(P[0]);
+        printf("%g | %g | %s\n", k, M, who);
+        f = P[0];
+    "#,
+    );
+    let params = [Some(Literal::String("cloud".into())), None, None];
+    let shaders: Vec<_> = common::LEVELS.iter().map(|l| common::compile(&m, *l)).collect();
+    let mut total = 0;
+    for g in small_grid() {
+        let inputs = ShaderInputs { params: vec![Some(Value::String("cloud".into())), None, None] };
+        let opts = InterpOptions { loop_budget: 10_000, lookup: &NoFields };
+        let want = run_shader(&m, &inputs, &g, &opts).expect("interpreter").stats.messages;
+        assert!(want.len() >= 3);
+        for s in &shaders {
+            let mut log = MessageLog::new(MessageLog::DEFAULT_LIMIT);
+            let r = s.run_logged(&g, &params, 10_000, &mut log).expect("run");
+            assert_eq!(log.messages(), want.as_slice(), "at P = {:?}", g.P);
+            assert_eq!(r.stats.messages, want.len() as u64);
+        }
+        total += want.len();
+    }
+    eprintln!("{total} messages agree");
+}
+
+/// A log keeps the first N messages of each shader and counts the rest;
+/// the quota is per log (per thread), so it stays spent across
+/// evaluations; without a log, messages are only counted.
+#[test]
+fn messages_are_rate_limited_per_shader() {
+    use std::sync::{Arc, Mutex};
+
+    use nimbus_jit::MessageLog;
+    let m = program(r#"for (int i = 0; i < 10; i++) printf("i=%d\n", i); f = 1;"#);
+    for level in common::LEVELS {
+        let s = common::compile(&m, level);
+        let g = ShaderGlobals::default();
+        let seen = Arc::new(Mutex::new(Vec::new()));
+        let sink = {
+            let seen = seen.clone();
+            move |msg: &nimbus_lang::interp::Message| seen.lock().unwrap().push(msg.text.clone())
+        };
+        let mut log = MessageLog::new(3).with_sink(sink);
+        let r = s.run_logged(&g, &[None, None], 1000, &mut log).unwrap();
+        assert_eq!(r.stats.messages, 10);
+        let texts: Vec<&str> = log.messages().iter().map(|m| m.text.as_str()).collect();
+        assert_eq!(texts, ["i=0\n", "i=1\n", "i=2\n"]);
+        assert!(log.messages().iter().all(|m| m.shader == "t"));
+        assert_eq!(log.suppressed("t"), 7);
+        assert_eq!(*seen.lock().unwrap(), ["i=0\n", "i=1\n", "i=2\n"]);
+        let r = s.run_logged(&g, &[None, None], 1000, &mut log).unwrap();
+        assert_eq!(r.stats.messages, 10);
+        assert_eq!(log.messages().len(), 3);
+        assert_eq!(log.suppressed("t"), 17);
+        assert_eq!(log.suppressed_total(), 17);
+        assert_eq!(log.take_messages().len(), 3);
+        let r = s.run(&g, &[None, None], 1000).unwrap();
+        assert_eq!(r.stats.messages, 10);
     }
 }

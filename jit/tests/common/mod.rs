@@ -274,7 +274,13 @@ pub struct Both<'m> {
 
 impl<'m> Both<'m> {
     pub fn new(m: &'m Module) -> Both<'m> {
-        Both { m, shaders: LEVELS.iter().map(|l| compile(m, *l)).collect() }
+        let shaders: Vec<CompiledShader> = LEVELS.iter().map(|l| compile(m, *l)).collect();
+        // Every builtin has a typed shim or inline code now: nothing may
+        // go through the generic, allocating path.
+        for s in &shaders {
+            assert_eq!(s.generic_builtins(), Vec::<&str>::new(), "builtins left on the generic shim");
+        }
+        Both { m, shaders }
     }
 
     /// As [`run_both`] without recompiling.
