@@ -4,7 +4,10 @@
 //! [`lookup`] maps a builtin *name* (from `nimbus_lang::builtins::TABLE`,
 //! which the checker resolves calls against) to a [`How`]: a few operations
 //! are Cranelift instructions (`sqrt`, `floor`, `fabs`, `min`, ...), the
-//! rest call a scalar shim. Triple-valued calls are lowered component by
+//! component-wise rest call a scalar shim. Builtins that are not
+//! component-wise (noise, splines, colour, geometry, matrices, strings)
+//! call the typed shims of [`crate::direct`] (see `lower/direct.rs`);
+//! `printf`/`warning`/`error` call [`crate::log::nimbus_message`]. Triple-valued calls are lowered component by
 //! component; a float argument of a triple call is used for every
 //! component (OSL's `mix(color, color, float)`).
 //!
@@ -486,9 +489,15 @@ fn sanitize(mut c: ClosureValue) -> ClosureValue {
 }
 
 // ---------------------------------------------------------------------------
-// Generic builtins: every pure builtin without an inline lowering or a
-// scalar shim (noise, spline, colour, matrices, ...) is a call of
-// `nimbus_generic` with a `GenericCall` descriptor built at compile time.
+// Generic builtins: the fallback for a pure builtin with neither an inline
+// lowering, a scalar shim, nor a typed shim in `crate::direct`. Today no
+// builtin the interpreter implements takes this path (the tests assert
+// `CompiledShader::generic_builtins` is empty for every library shader and
+// every builtin form); it stays so that a builtin added to the table works
+// in the JIT, slowly, before it gets a typed shim. It allocates `Value`s
+// and dispatches by name on every call: never use it for a hot builtin.
+// A call is `nimbus_generic` with a `GenericCall` descriptor built at
+// compile time.
 // The shim rebuilds the interpreter's argument values and calls
 // `interp::call_pure_builtin`, the interpreter's own dispatch, so the two
 // agree bit for bit by construction (the numerics live in

@@ -47,6 +47,7 @@ use crate::abi::{self, ExecContext, Layout};
 use crate::builtins::{self, How, Inline, ShimTy};
 
 mod direct;
+mod promote;
 
 const PTR: clif::Type = types::I64;
 
@@ -200,6 +201,8 @@ pub(crate) struct Lower<'a, 'b, 'm> {
     func_refs: HashMap<Handle<ir::Function>, clif::FuncRef>,
     /// Source span of the statement being lowered (for messages).
     span: nimbus_lang::span::Span,
+    /// Locals kept in variables instead of their stack slot (`promote`).
+    promoted: Vec<Option<Slot>>,
 }
 
 fn mem() -> MemFlagsData {
@@ -256,18 +259,47 @@ pub(crate) fn lower_function<'m>(
         shim_refs: HashMap::new(),
         func_refs: HashMap::new(),
         span: nimbus_lang::span::Span::DUMMY,
+        promoted: Vec::new(),
     };
     if f.expr_types.len() != f.expressions.len() {
         return Err(JitError::InvalidIr(format!("function {}: expression types missing", f.name)));
     }
     // Locals start at zero so every evaluation is deterministic.
-    for (_, local) in f.locals.iter() {
+    let promotable = promote::promotable_locals(f, |t| {
+        t.array.is_none() && matches!(repr(t), Ok(Repr::Int | Repr::Float | Repr::Triple))
+    });
+    for (i, (_, local)) in f.locals.iter().enumerate() {
         let size = abi::type_size(l.sh.module, local.ty)?;
         let slot =
             l.b.create_sized_stack_slot(StackSlotData::new(StackSlotKind::ExplicitSlot, size.max(4), 2));
-        let addr = l.b.ins().stack_addr(PTR, slot, 0);
-        l.zero(addr, size);
         l.locals.push(slot);
+        if promotable.get(i).copied().unwrap_or(false) {
+            let v = match repr(local.ty)? {
+                Repr::Int => {
+                    let var = l.b.declare_var(types::I32);
+                    let z = l.b.ins().iconst(types::I32, 0);
+                    l.b.def_var(var, z);
+                    Slot::S(var)
+                }
+                Repr::Float => {
+                    let var = l.b.declare_var(types::F32);
+                    let z = l.b.ins().f32const(0.0);
+                    l.b.def_var(var, z);
+                    Slot::S(var)
+                }
+                _ => {
+                    let vars = [(); 3].map(|_| l.b.declare_var(types::F32));
+                    let z = l.b.ins().f32const(0.0);
+                    vars.iter().for_each(|v| l.b.def_var(*v, z));
+                    Slot::T(vars)
+                }
+            };
+            l.promoted.push(Some(v));
+        } else {
+            let addr = l.b.ins().stack_addr(PTR, slot, 0);
+            l.zero(addr, size);
+            l.promoted.push(None);
+        }
     }
     if let Some((params_ptr, out_ptr, layout)) = shader {
         l.shader_prologue(params_ptr, layout)?;
@@ -603,8 +635,19 @@ impl<'m> Lower<'_, '_, 'm> {
                 let v = self.value(*value)?;
                 let vty = self.ty(*value)?;
                 let v = self.coerce(v, vty, ty)?;
-                let addr = self.pointer(*pointer)?;
-                self.store(addr, ty, v)?;
+                match (self.promoted_local(*pointer)?, v) {
+                    (Some(Slot::S(var)), Rv::S(x)) => self.b.def_var(var, x),
+                    (Some(Slot::T(vars)), Rv::T(t)) => {
+                        for (var, x) in vars.into_iter().zip(t) {
+                            self.b.def_var(var, x);
+                        }
+                    }
+                    (Some(_), _) => return Err(JitError::InvalidIr("store of the wrong shape".into())),
+                    (None, v) => {
+                        let addr = self.pointer(*pointer)?;
+                        self.store(addr, ty, v)?;
+                    }
+                }
             }
             Statement::Call { function, arguments, result } => self.call(*function, arguments, *result)?,
             Statement::CallBuiltin { func, arguments, result } => {
@@ -792,6 +835,14 @@ impl<'m> Lower<'_, '_, 'm> {
             Slot::S(v) => Rv::S(self.b.use_var(v)),
             Slot::T(v) => Rv::T(v.map(|v| self.b.use_var(v))),
             Slot::M(s) => Rv::M(self.b.ins().stack_addr(PTR, s, 0)),
+        })
+    }
+
+    /// The variables of `h` if it names a promoted local.
+    fn promoted_local(&self, h: Handle<Expression>) -> Result<Option<Slot>, JitError> {
+        Ok(match self.expr(h)? {
+            Expression::Local(l) => self.promoted.get(l.index()).copied().flatten(),
+            _ => None,
         })
     }
 
@@ -997,6 +1048,13 @@ impl<'m> Lower<'_, '_, 'm> {
         match e {
             Expression::Load { pointer } => {
                 check(*pointer)?;
+                if let Some(slot) = self.promoted_local(*pointer)? {
+                    return Ok(match slot {
+                        Slot::S(v) => Rv::S(self.b.use_var(v)),
+                        Slot::T(v) => Rv::T(v.map(|v| self.b.use_var(v))),
+                        Slot::M(_) => return Err(JitError::InvalidIr("promoted local in memory".into())),
+                    });
+                }
                 let p = self.pointer(*pointer)?;
                 self.load(p, ty, dst)
             }
