@@ -6,6 +6,8 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
+mod jit;
+mod jit_reference;
 mod traversal;
 
 #[derive(clap::Args)]
@@ -28,10 +30,24 @@ enum Which {
         #[arg(long, default_value = "/work/shared/reference/cloud64/density_64.raw")]
         cloud64: PathBuf,
     },
+    /// JIT compile time and ns/sample of the JIT, the interpreter and
+    /// hand-written Rust, for every library shader.
+    Jit {
+        /// Print the rows as JSON.
+        #[arg(long)]
+        json: bool,
+        /// Compilations per shader for the median compile time (at least 9).
+        #[arg(long, default_value_t = 15)]
+        repeats: usize,
+        /// Sample points per pass.
+        #[arg(long, default_value_t = 4096)]
+        points: usize,
+    },
 }
 
 pub fn run(args: Args) -> ExitCode {
     match args.which {
         Which::Traversal { json, rays, cloud64 } => traversal::run(json, rays, &cloud64),
+        Which::Jit { json, repeats, points } => jit::run(json, repeats, points),
     }
 }

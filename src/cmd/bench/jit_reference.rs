@@ -1,0 +1,103 @@
+//! Hand-written Rust versions of library shaders, for `nimbus bench jit`:
+//! the same computation as the `.osl` source with its default parameters,
+//! written as a Rust programmer would, calling `nimbus_lang::library`
+//! directly (the same noise, spline and colour code the JIT calls). rustc
+//! compiles them with full optimisation and inlining, so they are the
+//! practical speed limit for the JIT.
+//!
+//! Each returns the shader's outputs flattened to floats (in declaration
+//! order) followed by its `Ci` (see [`flat_ci`]), which the bench compares
+//! with the JIT's before timing anything.
+
+use nimbus_lang::closure::ClosureValue;
+use nimbus_lang::globals::ShaderGlobals;
+use nimbus_lang::library::{color, math, noise, spline};
+
+/// A reference shader: its library file name and its evaluation.
+pub struct Reference {
+    pub shader: &'static str,
+    pub eval: fn(&ShaderGlobals, &mut Vec<f32>),
+}
+
+pub const REFERENCES: &[Reference] = &[
+    Reference { shader: "fbm_fog", eval: fbm_fog },
+    Reference { shader: "fire_ramp", eval: fire_ramp },
+    Reference { shader: "root_volume", eval: root_volume },
+];
+
+/// Float parameters the bench binds to the sample's `u` global, by shader
+/// (in all three versions).
+pub const VARYING: &[(&str, &str)] = &[("fire_ramp", "heat")];
+
+/// `Ci` as floats: emission, sigma_a, diffuse, then each lobe's sigma_s
+/// and g.
+pub fn flat_ci(ci: &ClosureValue, out: &mut Vec<f32>) {
+    out.extend(ci.emission);
+    out.extend(ci.sigma_a);
+    out.extend(ci.diffuse);
+    let n = (ci.lobe_count as usize).min(ci.lobes.len());
+    for l in &ci.lobes[..n] {
+        out.extend(l.sigma_s);
+        out.push(l.g);
+    }
+}
+
+/// `fbm_fog` with its defaults: frequency 1, 6 octaves, lacunarity 2, gain
+/// 0.5, no velocity, amplitude 1; `transform("object", P)` is the identity
+/// in Nimbus (world = object space for volume shaders), which the JIT
+/// applies as a matrix product and Rust as a copy, a difference that can
+/// only change the sign of a zero.
+fn fbm_fog(g: &ShaderGlobals, out: &mut Vec<f32>) {
+    let (frequency, octaves, lacunarity, gain, amplitude) = (1.0f32, 6, 2.0f32, 0.5f32, 1.0f32);
+    let velocity = [0.0f32; 3];
+    let p: [f32; 3] = std::array::from_fn(|k| g.P[k] * frequency - velocity[k] * g.time);
+    let (mut sum, mut amp, mut norm) = (0.0f32, 1.0f32, 0.0f32);
+    let mut pp = p;
+    for _ in 0..octaves {
+        let n = noise::perlin3(pp);
+        sum += amp * n;
+        norm += amp;
+        amp *= gain;
+        pp = pp.map(|x| x * lacunarity);
+    }
+    let n = if norm > 0.0 { sum / norm } else { 0.0 };
+    out.push(amplitude * math::clamp(0.5 + 0.5 * n, 0.0, 1.0));
+    flat_ci(&ClosureValue::NULL, out);
+}
+
+/// `fire_ramp` with its defaults except `heat`, which the bench binds to
+/// the sample's `u` (in [0, 1]) in every version, so the samples differ
+/// (with the default `heat = 0` they would all be the same).
+fn fire_ramp(g: &ShaderGlobals, out: &mut Vec<f32>) {
+    let (min_kelvin, max_kelvin, intensity) = (800.0f32, 2200.0f32, 4.0f32);
+    let ramp = [0.0f32, 0.0, 0.05, 0.4, 1.0, 1.0];
+    let h = math::clamp(g.u, 0.0, 1.0);
+    let kelvin = math::mix(min_kelvin, max_kelvin, h);
+    let mut c = color::blackbody(kelvin);
+    let lum = color::luminance(c);
+    if lum > 0.0 {
+        c = c.map(|x| x / lum);
+    }
+    let shape = spline::spline(spline::Basis::CatmullRom, h, &ramp);
+    let s = shape.max(0.0);
+    out.extend(c.map(|x| x * s * intensity));
+    flat_ci(&ClosureValue::NULL, out);
+}
+
+/// `root_volume` with its defaults.
+fn root_volume(_g: &ShaderGlobals, out: &mut Vec<f32>) {
+    let density = 1.0f32;
+    let (scattering, absorption, emission) = ([0.8f32; 3], [0.1f32; 3], [0.0f32; 3]);
+    let (emission_scale, anisotropy) = (1.0f32, 0.0f32);
+    let d = density.max(0.0);
+    let sigma_s = scattering.map(|x| x * d);
+    let sigma_a = absorption.map(|x| x * d);
+    let le = emission.map(|x| x * emission_scale);
+    let g = math::clamp(anisotropy, -0.99, 0.99);
+    out.extend([0, 1, 2].map(|k| sigma_s[k] + sigma_a[k]));
+    let ci = ClosureValue::henyey_greenstein(g)
+        .scaled(sigma_s)
+        .added(&ClosureValue::absorption().scaled(sigma_a))
+        .added(&ClosureValue::emission().scaled(le));
+    flat_ci(&ci, out);
+}
