@@ -46,6 +46,9 @@ use crate::JitError;
 use crate::abi::{self, ExecContext, Layout};
 use crate::builtins::{self, How, Inline, ShimTy};
 
+mod direct;
+mod promote;
+
 const PTR: clif::Type = types::I64;
 
 /// Module-wide state shared by the functions being lowered.
@@ -53,8 +56,14 @@ pub(crate) struct Shared<'m> {
     pub module: &'m ir::Module,
     pub jit: &'m mut JITModule,
     pub func_ids: HashMap<Handle<ir::Function>, FuncId>,
-    pub strings: Vec<String>,
+    /// The compiled shader's string table (boxed: code embeds its address).
+    pub strings: Box<crate::StringTable>,
     pub shim_ids: HashMap<&'static str, FuncId>,
+    /// Descriptors of `printf`/`warning`/`error` call sites (see `log`).
+    #[allow(clippy::vec_box)]
+    pub messages: Vec<Box<crate::log::MessageCall>>,
+    /// The name of the shader being compiled (messages name it).
+    pub shader_name: std::sync::Arc<str>,
     /// Descriptors of `nimbus_generic` call sites (see `builtins`), kept
     /// alive by the compiled shader.
     // Boxed on purpose: code embeds each descriptor's address, which must
@@ -65,13 +74,7 @@ pub(crate) struct Shared<'m> {
 
 impl Shared<'_> {
     pub fn intern(&mut self, s: &str) -> i32 {
-        match self.strings.iter().position(|x| x == s) {
-            Some(i) => i as i32,
-            None => {
-                self.strings.push(s.to_owned());
-                self.strings.len() as i32 - 1
-            }
-        }
+        self.strings.intern(s)
     }
 
     fn shim_id(&mut self, name: &'static str) -> Result<FuncId, JitError> {
@@ -101,6 +104,7 @@ impl Shared<'_> {
 fn shim_ty(t: ShimTy) -> clif::Type {
     match t {
         ShimTy::F32 => types::F32,
+        ShimTy::I32 => types::I32,
         ShimTy::Ptr => PTR,
     }
 }
@@ -195,6 +199,10 @@ pub(crate) struct Lower<'a, 'b, 'm> {
     abort: clif::Block,
     shim_refs: HashMap<&'static str, clif::FuncRef>,
     func_refs: HashMap<Handle<ir::Function>, clif::FuncRef>,
+    /// Source span of the statement being lowered (for messages).
+    span: nimbus_lang::span::Span,
+    /// Locals kept in variables instead of their stack slot (`promote`).
+    promoted: Vec<Option<Slot>>,
 }
 
 fn mem() -> MemFlagsData {
@@ -250,18 +258,48 @@ pub(crate) fn lower_function<'m>(
         abort,
         shim_refs: HashMap::new(),
         func_refs: HashMap::new(),
+        span: nimbus_lang::span::Span::DUMMY,
+        promoted: Vec::new(),
     };
     if f.expr_types.len() != f.expressions.len() {
         return Err(JitError::InvalidIr(format!("function {}: expression types missing", f.name)));
     }
     // Locals start at zero so every evaluation is deterministic.
-    for (_, local) in f.locals.iter() {
+    let promotable = promote::promotable_locals(f, |t| {
+        t.array.is_none() && matches!(repr(t), Ok(Repr::Int | Repr::Float | Repr::Triple))
+    });
+    for (i, (_, local)) in f.locals.iter().enumerate() {
         let size = abi::type_size(l.sh.module, local.ty)?;
         let slot =
             l.b.create_sized_stack_slot(StackSlotData::new(StackSlotKind::ExplicitSlot, size.max(4), 2));
-        let addr = l.b.ins().stack_addr(PTR, slot, 0);
-        l.zero(addr, size);
         l.locals.push(slot);
+        if promotable.get(i).copied().unwrap_or(false) {
+            let v = match repr(local.ty)? {
+                Repr::Int => {
+                    let var = l.b.declare_var(types::I32);
+                    let z = l.b.ins().iconst(types::I32, 0);
+                    l.b.def_var(var, z);
+                    Slot::S(var)
+                }
+                Repr::Float => {
+                    let var = l.b.declare_var(types::F32);
+                    let z = l.b.ins().f32const(0.0);
+                    l.b.def_var(var, z);
+                    Slot::S(var)
+                }
+                _ => {
+                    let vars = [(); 3].map(|_| l.b.declare_var(types::F32));
+                    let z = l.b.ins().f32const(0.0);
+                    vars.iter().for_each(|v| l.b.def_var(*v, z));
+                    Slot::T(vars)
+                }
+            };
+            l.promoted.push(Some(v));
+        } else {
+            let addr = l.b.ins().stack_addr(PTR, slot, 0);
+            l.zero(addr, size);
+            l.promoted.push(None);
+        }
     }
     if let Some((params_ptr, out_ptr, layout)) = shader {
         l.shader_prologue(params_ptr, layout)?;
@@ -493,10 +531,11 @@ impl<'m> Lower<'_, '_, 'm> {
     // -- statements --------------------------------------------------------
 
     fn block(&mut self, blk: &'m ir::Block) -> Result<(), JitError> {
-        for stmt in &blk.stmts {
+        for (i, stmt) in blk.stmts.iter().enumerate() {
             if !self.is_open() {
                 self.dead_block();
             }
+            self.span = blk.spans.get(i).copied().unwrap_or(nimbus_lang::span::Span::DUMMY);
             self.statement(stmt)?;
         }
         Ok(())
@@ -596,8 +635,19 @@ impl<'m> Lower<'_, '_, 'm> {
                 let v = self.value(*value)?;
                 let vty = self.ty(*value)?;
                 let v = self.coerce(v, vty, ty)?;
-                let addr = self.pointer(*pointer)?;
-                self.store(addr, ty, v)?;
+                match (self.promoted_local(*pointer)?, v) {
+                    (Some(Slot::S(var)), Rv::S(x)) => self.b.def_var(var, x),
+                    (Some(Slot::T(vars)), Rv::T(t)) => {
+                        for (var, x) in vars.into_iter().zip(t) {
+                            self.b.def_var(var, x);
+                        }
+                    }
+                    (Some(_), _) => return Err(JitError::InvalidIr("store of the wrong shape".into())),
+                    (None, v) => {
+                        let addr = self.pointer(*pointer)?;
+                        self.store(addr, ty, v)?;
+                    }
+                }
             }
             Statement::Call { function, arguments, result } => self.call(*function, arguments, *result)?,
             Statement::CallBuiltin { func, arguments, result } => {
@@ -605,12 +655,18 @@ impl<'m> Lower<'_, '_, 'm> {
                 if let Some(done) = self.output_builtin(name, arguments, *result)? {
                     return Ok(done);
                 }
+                if let (Some(kind), None) = (message_kind(name), result) {
+                    return self.message(kind, name, arguments);
+                }
                 if !self.fast_builtin(name, arguments, result.map(|r| self.ty(r)).transpose()?)? {
                     let Some(r) = result else {
                         return Err(JitError::Unsupported(format!("builtin `{name}` as a statement")));
                     };
                     let rty = self.ty(*r)?;
-                    let v = self.generic_builtin(name, arguments, rty)?;
+                    let v = match self.direct_builtin(name, arguments, rty)? {
+                        Some(v) => v,
+                        None => self.generic_builtin(name, arguments, rty)?,
+                    };
                     self.set_slot(*r, v)?;
                     return Ok(());
                 }
@@ -779,6 +835,14 @@ impl<'m> Lower<'_, '_, 'm> {
             Slot::S(v) => Rv::S(self.b.use_var(v)),
             Slot::T(v) => Rv::T(v.map(|v| self.b.use_var(v))),
             Slot::M(s) => Rv::M(self.b.ins().stack_addr(PTR, s, 0)),
+        })
+    }
+
+    /// The variables of `h` if it names a promoted local.
+    fn promoted_local(&self, h: Handle<Expression>) -> Result<Option<Slot>, JitError> {
+        Ok(match self.expr(h)? {
+            Expression::Local(l) => self.promoted.get(l.index()).copied().flatten(),
+            _ => None,
         })
     }
 
@@ -984,6 +1048,13 @@ impl<'m> Lower<'_, '_, 'm> {
         match e {
             Expression::Load { pointer } => {
                 check(*pointer)?;
+                if let Some(slot) = self.promoted_local(*pointer)? {
+                    return Ok(match slot {
+                        Slot::S(v) => Rv::S(self.b.use_var(v)),
+                        Slot::T(v) => Rv::T(v.map(|v| self.b.use_var(v))),
+                        Slot::M(_) => return Err(JitError::InvalidIr("promoted local in memory".into())),
+                    });
+                }
                 let p = self.pointer(*pointer)?;
                 self.load(p, ty, dst)
             }
@@ -1080,6 +1151,9 @@ impl<'m> Lower<'_, '_, 'm> {
                     check(*a)?;
                 }
                 if !self.fast_builtin(name, args, Some(ty))? {
+                    if let Some(v) = self.direct_builtin(name, args, ty)? {
+                        return Ok(v);
+                    }
                     return self.generic_builtin(name, args, ty);
                 }
                 let mut vals = Vec::with_capacity(args.len());
@@ -1881,6 +1955,16 @@ impl<'m> Lower<'_, '_, 'm> {
         }
         Ok(r)
     }
+}
+
+fn message_kind(name: &str) -> Option<nimbus_lang::interp::MessageKind> {
+    use nimbus_lang::interp::MessageKind;
+    Some(match name {
+        "printf" => MessageKind::Printf,
+        "warning" => MessageKind::Warning,
+        "error" => MessageKind::Error,
+        _ => return None,
+    })
 }
 
 /// The name of a resolved builtin, checked against the table (an index

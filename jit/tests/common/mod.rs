@@ -266,7 +266,35 @@ pub fn run_both(m: &Module, globals: &ShaderGlobals, params: &[Option<Literal>],
     r
 }
 
-fn to_value(l: &Literal) -> Value {
+/// A module compiled once at both levels, for running many points.
+pub struct Both<'m> {
+    pub m: &'m Module,
+    pub shaders: Vec<CompiledShader>,
+}
+
+impl<'m> Both<'m> {
+    pub fn new(m: &'m Module) -> Both<'m> {
+        let shaders: Vec<CompiledShader> = LEVELS.iter().map(|l| compile(m, *l)).collect();
+        // Every builtin has a typed shim or inline code now: nothing may
+        // go through the generic, allocating path.
+        for s in &shaders {
+            assert_eq!(s.generic_builtins(), Vec::<&str>::new(), "builtins left on the generic shim");
+        }
+        Both { m, shaders }
+    }
+
+    /// As [`run_both`] without recompiling.
+    pub fn check(&self, globals: &ShaderGlobals, params: &[Option<Literal>], budget: u64) -> RunResult {
+        let mut results: Vec<RunResult> =
+            self.shaders.iter().map(|s| s.run(globals, params, budget).unwrap()).collect();
+        assert_eq!(bits(&results[0]), bits(&results[1]), "opt levels disagree");
+        let r = results.pop().unwrap();
+        differential(self.m, globals, params, budget, &r);
+        r
+    }
+}
+
+pub fn to_value(l: &Literal) -> Value {
     match l {
         Literal::Int(i) => Value::Int(*i),
         Literal::Float(x) => Value::Float(*x),

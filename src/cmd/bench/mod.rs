@@ -6,6 +6,8 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
+mod jit;
+mod jit_reference;
 mod traversal;
 mod volume;
 
@@ -46,6 +48,19 @@ enum Which {
         #[arg(long)]
         reference_dir: Option<PathBuf>,
     },
+    /// JIT compile time and ns/sample of the JIT, the interpreter and
+    /// hand-written Rust, for every library shader.
+    Jit {
+        /// Print the rows as JSON.
+        #[arg(long)]
+        json: bool,
+        /// Compilations per shader for the median compile time (at least 9).
+        #[arg(long, default_value_t = 15)]
+        repeats: usize,
+        /// Sample points per pass.
+        #[arg(long, default_value_t = 4096)]
+        points: usize,
+    },
 }
 
 pub fn run(args: Args) -> ExitCode {
@@ -54,5 +69,6 @@ pub fn run(args: Args) -> ExitCode {
         Which::Volume { json, quick, scene_dir, reference_dir } => {
             volume::run(json, quick, scene_dir, reference_dir)
         }
+        Which::Jit { json, repeats, points } => jit::run(json, repeats, points),
     }
 }
