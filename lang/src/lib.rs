@@ -9,7 +9,9 @@
 //! functions; [`library`] holds their numeric implementations (noise,
 //! splines, color), shared by the interpreter and the JIT. [`closure`] is the
 //! closure value both execute to. [`span`] and [`diagnostics`] locate and
-//! report problems; [`dump`] prints IR as text.
+//! report problems; [`dump`] prints IR as text. [`group`] links shader
+//! networks (layers, connections, instance values, fields bound by name)
+//! into one shader function.
 
 pub mod ast;
 pub mod builtins;
@@ -18,6 +20,7 @@ pub mod closure;
 pub mod diagnostics;
 pub mod dump;
 pub mod globals;
+pub mod group;
 pub mod interp;
 pub mod ir;
 pub mod lexer;

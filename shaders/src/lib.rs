@@ -19,3 +19,13 @@ pub fn library_dir() -> PathBuf {
 pub fn source(name: &str) -> Option<&'static str> {
     SOURCES.iter().find(|(n, _)| *n == name).map(|(_, s)| *s)
 }
+
+/// The folder that holds the library's shader groups in this source tree.
+pub fn groups_dir() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("groups")
+}
+
+/// The embedded contents of the library group `name` (e.g. `"fire.group"`).
+pub fn group_source(name: &str) -> Option<&'static str> {
+    GROUPS.iter().find(|(n, _)| *n == name).map(|(_, s)| *s)
+}

@@ -22,6 +22,16 @@
 //! aligned table. Execution counters (index clamps, loop-budget stops,
 //! non-finite results) go to stderr when non-zero.
 //!
+//! Shader groups: `FILE.group` is linked into one shader (see
+//! `nimbus_lang::group`) and evaluated exactly like a shader; its outputs
+//! are the root layer's. `--param LAYER.PARAM=VALUE` sets an instance value
+//! (replacing the file's): comma-separated numbers, all the scalars of the
+//! value (a color is `a,b,c`), or a string. `--field NAME=FILE[:GRID]`
+//! opens a volume file (.f3d, .vdb, .raw) and binds its field `GRID`
+//! (default: `NAME`) by name to the group's unconnected parameters called
+//! `NAME`; only fields the group reads are loaded. Each point samples it at
+//! `P` in world space through the field's mapping at `--time`, trilinearly.
+//!
 //! Exit codes: 0 success; 1 shader diagnostics, a JIT limitation or an
 //! evaluation error; 2 bad command-line values (points, params, grid).
 
@@ -32,10 +42,14 @@ use std::process::ExitCode;
 use nimbus_jit::{Jit, JitError, JitOptions};
 use nimbus_lang::closure::ClosureValue;
 use nimbus_lang::globals::ShaderGlobals;
+use nimbus_lang::group::{FieldInput, ParamValue};
 use nimbus_lang::interp::{self, InterpOptions, ShaderInputs, Value};
 use nimbus_lang::ir::{self, Literal};
+use nimbus_lang::span::SourceMap;
 use nimbus_lang::types::{BaseType, Type};
+use nimbus_runtime::field::{Field, Interp};
 use serde_json::json;
+use std::sync::Arc;
 
 /// Largest grid evaluated (pixels); larger requests are refused before
 /// anything is allocated.
@@ -43,7 +57,7 @@ const MAX_GRID_PIXELS: u64 = 1 << 24;
 
 #[derive(clap::Args)]
 pub struct Args {
-    /// The shader source file (.osl).
+    /// The shader source file (.osl) or shader group (.group).
     file: PathBuf,
     /// Evaluate at this point (repeatable).
     #[arg(long = "at", value_name = "X,Y,Z", allow_hyphen_values = true)]
@@ -64,6 +78,10 @@ pub struct Args {
     /// or one float, string, arrays as comma lists.
     #[arg(long = "param", value_name = "NAME=VALUE", allow_hyphen_values = true)]
     params: Vec<String>,
+    /// Groups: bind field GRID (default NAME) of a volume file by name to
+    /// parameters called NAME (repeatable).
+    #[arg(long = "field", value_name = "NAME=FILE[:GRID]")]
+    fields: Vec<String>,
     /// The shutter time of every sample.
     #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
     time: f32,
@@ -375,31 +393,41 @@ pub fn run(args: Args) -> ExitCode {
     let color = std::io::stderr().is_terminal();
     let file = args.file.display().to_string();
 
-    let Some((sm, module)) = crate::cmd::check::compile_file(&args.file, &opts, color) else {
-        return ExitCode::FAILURE;
+    let loaded = if crate::cmd::check::is_group_file(&args.file) {
+        load_group(&args, &opts, color)
+    } else {
+        load_shader(&args, &opts, color)
     };
-    let Some(entry) = module.shader.filter(|h| h.index() < module.functions.len()) else {
-        eprintln!("{file}: no shader to evaluate (declare a `volume`, `shader` or other shader function)");
-        return ExitCode::FAILURE;
-    };
-    let f = &module.functions[entry];
-
-    let prepared = parse_params(f, &args.params).and_then(|p| points(&args).map(|pts| (p, pts)));
-    let (params, (pts, grid)) = match prepared {
-        Ok(x) => x,
+    let (sm, module, params, bound, (pts, grid)) = match loaded {
+        Ok(Some(x)) => x,
+        Ok(None) => return ExitCode::FAILURE,
         Err(UsageError(m)) => {
             eprintln!("nimbus shade: {m}");
             return ExitCode::from(2);
         }
     };
+    // The parameters of one point: the fixed ones plus the bound fields
+    // sampled at the point (field k is argument k of a group function).
+    let params_at = |p: [f32; 3]| -> Vec<Option<Literal>> {
+        let mut out = params.clone();
+        for (k, f) in bound.iter().enumerate() {
+            let v = f.sample_world(
+                glam::DVec3::new(p[0] as f64, p[1] as f64, p[2] as f64),
+                args.time as f64,
+                Interp::Linear,
+            );
+            out[k] = Some(if f.components() == 1 { Literal::Float(v[0]) } else { Literal::Triple(v) });
+        }
+        out
+    };
 
     let mut totals = Totals::default();
     let mut samples = Vec::with_capacity(pts.len());
     if args.interp {
-        let mut inputs = ShaderInputs::defaults();
-        inputs.params = params.iter().map(|p| p.as_ref().map(Value::from_literal)).collect();
         let iopts = InterpOptions::default();
         for &(p, pixel) in &pts {
+            let mut inputs = ShaderInputs::defaults();
+            inputs.params = params_at(p).iter().map(|p| p.as_ref().map(Value::from_literal)).collect();
             match interp::run_shader(&module, &inputs, &globals_at(p, args.time), &iopts) {
                 Ok(r) => {
                     totals.index_clamps += r.stats.index_clamps;
@@ -447,7 +475,7 @@ pub fn run(args: Args) -> ExitCode {
             }
         };
         for &(p, pixel) in &pts {
-            match compiled.run(&globals_at(p, args.time), &params, interp::DEFAULT_LOOP_BUDGET) {
+            match compiled.run(&globals_at(p, args.time), &params_at(p), interp::DEFAULT_LOOP_BUDGET) {
                 Ok(r) => {
                     totals.index_clamps += r.stats.index_clamps;
                     totals.budget_stops += r.stats.budget_stops;
@@ -494,6 +522,125 @@ pub fn run(args: Args) -> ExitCode {
         return ExitCode::FAILURE;
     }
     ExitCode::SUCCESS
+}
+
+/// What evaluation needs: the source map, the module, the fixed parameter
+/// values, the bound fields (group arguments 0..n), and the points.
+type Loaded = (SourceMap, ir::Module, Vec<Option<Literal>>, Vec<Arc<Field>>, (Vec<Point>, Option<GridSize>));
+
+fn load_shader(
+    args: &Args,
+    opts: &nimbus_lang::parser::FrontEndOptions,
+    color: bool,
+) -> Result<Option<Loaded>, UsageError> {
+    if !args.fields.is_empty() {
+        return Err(UsageError(
+            "--field binds fields to shader-group parameters; use it with a .group file (a shader reads fields with texture3d)".into(),
+        ));
+    }
+    let file = args.file.display().to_string();
+    let Some((sm, module)) = crate::cmd::check::compile_file(&args.file, opts, color) else {
+        return Ok(None);
+    };
+    let Some(entry) = module.shader.filter(|h| h.index() < module.functions.len()) else {
+        eprintln!("{file}: no shader to evaluate (declare a `volume`, `shader` or other shader function)");
+        return Ok(None);
+    };
+    let params = parse_params(&module.functions[entry], &args.params)?;
+    let pts = points(args)?;
+    Ok(Some((sm, module, params, Vec::new(), pts)))
+}
+
+/// `--param LAYER.PARAM=VALUE` as an instance value: numbers (ints if all
+/// are integers) or one string.
+fn group_value(text: &str) -> ParamValue {
+    let parts: Vec<&str> = text.split(',').map(str::trim).collect();
+    if let Ok(ints) = parts.iter().map(|p| p.parse::<i32>()).collect::<Result<Vec<_>, _>>() {
+        return ParamValue::Ints(ints);
+    }
+    if let Ok(fs) = parts.iter().map(|p| p.parse::<f32>()).collect::<Result<Vec<_>, _>>() {
+        return ParamValue::Floats(fs);
+    }
+    ParamValue::Strings(vec![text.to_string()])
+}
+
+fn load_group(
+    args: &Args,
+    opts: &nimbus_lang::parser::FrontEndOptions,
+    color: bool,
+) -> Result<Option<Loaded>, UsageError> {
+    let mut values = Vec::new();
+    for p in &args.params {
+        let Some((name, text)) = p.split_once('=') else {
+            return Err(UsageError(format!("--param `{p}`: expected LAYER.PARAM=VALUE")));
+        };
+        let Some((layer, param)) = name.trim().split_once('.') else {
+            return Err(UsageError(format!(
+                "--param `{p}`: on a group, name the layer too: LAYER.PARAM=VALUE"
+            )));
+        };
+        values.push((layer.to_string(), param.to_string(), group_value(text)));
+    }
+    // Open every --field file (directories only: voxels load on demand).
+    let mut offered = Vec::new();
+    let mut sources = Vec::new();
+    for spec in &args.fields {
+        let Some((name, rest)) = spec.split_once('=') else {
+            return Err(UsageError(format!("--field `{spec}`: expected NAME=FILE[:GRID]")));
+        };
+        let name = name.trim();
+        if name.is_empty() || rest.is_empty() {
+            return Err(UsageError(format!("--field `{spec}`: expected NAME=FILE[:GRID]")));
+        }
+        if offered.iter().any(|f: &FieldInput| f.name == name) {
+            return Err(UsageError(format!("--field {name}: given twice")));
+        }
+        let (path, grid) = match rest.rsplit_once(':') {
+            Some((p, g)) if !g.is_empty() && Path::new(p).is_file() => (p, g),
+            _ => (rest, name),
+        };
+        let vf = match nimbus_runtime::io::open(path) {
+            Ok(v) => v,
+            Err(e) => {
+                eprintln!("error: --field {name}: {e}");
+                return Ok(None);
+            }
+        };
+        let index = match vf.find(grid) {
+            Ok(i) => i,
+            Err(e) => {
+                eprintln!("error: --field {name}: {e}");
+                return Ok(None);
+            }
+        };
+        offered.push(FieldInput { name: name.to_string(), components: vf.fields()[index].components as u32 });
+        sources.push((vf, index));
+    }
+    let Some((sm, linked)) = crate::cmd::check::compile_group(&args.file, opts, &values, &offered, color)
+    else {
+        return Ok(None);
+    };
+    let mut bound = Vec::new();
+    for name in &linked.field_params {
+        let k = offered.iter().position(|f| &f.name == name).expect("bound fields were offered");
+        match sources[k].0.load_index(sources[k].1) {
+            Ok(f) => bound.push(f),
+            Err(e) => {
+                eprintln!("error: --field {name}: {e}");
+                return Ok(None);
+            }
+        }
+    }
+    for f in offered.iter().filter(|f| !linked.field_params.contains(&f.name)) {
+        eprintln!("note: --field {}: no parameter of the group reads it; not loaded", f.name);
+    }
+    let n = module_args(&linked.module);
+    let pts = points(args)?;
+    Ok(Some((sm, linked.module, vec![None; n], bound, pts)))
+}
+
+fn module_args(m: &ir::Module) -> usize {
+    m.shader.filter(|h| h.index() < m.functions.len()).map_or(0, |h| m.functions[h].arguments.len())
 }
 
 fn print_json(samples: &[Sample]) -> std::io::Result<()> {

@@ -334,3 +334,116 @@ fn budget_stop_is_reported_on_stderr() {
     // The shader stopped with its output as it stood: positive, finite.
     assert!(f(&lines[0]["outputs"]["o"]) > 0.0);
 }
+
+// --- shader groups -------------------------------------------------------
+
+fn library_group(name: &str) -> String {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("shaders/groups").join(name).to_str().unwrap().to_string()
+}
+
+fn check(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_nimbus")).arg("check").args(args).output().expect("run nimbus")
+}
+
+/// A constant 2x2x2 float32 raw volume over [-1, 1]^3 (trilinear sampling
+/// of a constant is exact).
+fn constant_raw(dir: &TempDir, stem: &str, value: f32) -> String {
+    let bytes: Vec<u8> = (0..8).flat_map(|_| value.to_le_bytes()).collect();
+    std::fs::write(dir.0.join(format!("{stem}.raw")), bytes).unwrap();
+    dir.write(
+        &format!("{stem}.json"),
+        r#"{"dims": [2, 2, 2], "dtype": "float32", "world_bounds_min": [-1, -1, -1], "world_bounds_max": [1, 1, 1]}"#,
+    );
+    dir.0.join(format!("{stem}.raw")).to_str().unwrap().to_string()
+}
+
+#[test]
+fn groups_evaluate_like_shaders_jit_equals_interp() {
+    for g in ["fog_fbm.group", "smoke.group", "fire.group"] {
+        let file = library_group(g);
+        let args = ["--at", "0.3,0.2,0.1", "--at", "-0.7,0.4,0.9", "--json"];
+        let jit = json_lines(&shade(&[&[file.as_str()][..], &args[..]].concat()));
+        let interp = json_lines(&shade(&[&[file.as_str(), "--interp"][..], &args[..]].concat()));
+        assert_eq!(jit, interp, "{g}: JIT and interpreter differ");
+        assert_eq!(jit.len(), 2);
+        assert!(jit[0]["outputs"].get("sigma_t_out").is_some(), "{g}: the root's outputs: {}", jit[0]);
+    }
+}
+
+#[test]
+fn group_params_name_the_layer() {
+    let file = library_group("fog_fbm.group");
+    let base = json_lines(&shade(&[&file, "--at", "0.3,0.2,0.1", "--json"]));
+    assert!(triple(&base[0]["Ci"]["sigma_s"])[0] > 0.0, "{}", base[0]);
+    let dark = json_lines(&shade(&[
+        &file,
+        "--at",
+        "0.3,0.2,0.1",
+        "--json",
+        "--param",
+        "root.scattering_color=0,0,0",
+    ]));
+    assert_eq!(triple(&dark[0]["Ci"]["sigma_s"]), [0.0; 3]);
+    assert_eq!(triple(&dark[0]["Ci"]["sigma_a"]), triple(&base[0]["Ci"]["sigma_a"]), "absorption unchanged");
+    let o = shade(&[&file, "--param", "scattering_color=0,0,0"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("LAYER.PARAM"), "{}", stderr(&o));
+    let o = shade(&[&file, "--param", "root.no_such=1"]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("has no parameter `no_such`"), "{}", stderr(&o));
+}
+
+#[test]
+fn fields_bind_by_name_from_a_volume_file() {
+    let dir = TempDir::new("group-field");
+    let heat = constant_raw(&dir, "heat", 0.5);
+    let file = library_group("fire.group");
+    for engine in [&[][..], &["--interp"][..]] {
+        let at = ["--at", "0.25,-0.5,0.125", "--json"];
+        let field_arg = format!("heat={heat}");
+        let bound =
+            json_lines(&shade(&[&[file.as_str(), "--field", &field_arg][..], &at[..], engine].concat()));
+        let valued = json_lines(&shade(
+            &[&[file.as_str(), "--param", "flame.heat=0.5"][..], &at[..], engine].concat(),
+        ));
+        let cold = json_lines(&shade(&[&[file.as_str()][..], &at[..], engine].concat()));
+        assert_eq!(bound[0]["Ci"], valued[0]["Ci"], "the field's 0.5 acts as heat = 0.5");
+        assert_ne!(bound[0]["Ci"]["emission"], cold[0]["Ci"]["emission"], "heat 0 emits differently");
+    }
+    // An unused field is reported and not loaded; a missing file is an error.
+    let o = shade(&[&file, "--field", &format!("temperature={heat}:heat")]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert!(stderr(&o).contains("no parameter of the group reads it"), "{}", stderr(&o));
+    let o = shade(&[&file, "--field", "heat=/no/such/file.vdb"]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("/no/such/file.vdb"), "{}", stderr(&o));
+}
+
+#[test]
+fn check_links_groups_and_locates_errors() {
+    let o = check(&[
+        &library_group("fog_fbm.group"),
+        &library_group("fire.group"),
+        &library_group("smoke.group"),
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let dir = TempDir::new("group-check");
+    let bad = dir.write(
+        "bad.group",
+        "shader fbm_fog n ;\nshader root_volume root ;\nconnect n.density root.emission ;\n",
+    );
+    let o = check(&[bad.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1));
+    let e = stderr(&o);
+    assert!(e.contains("cannot connect `float n.density` to `color root.emission`"), "{e}");
+    assert!(e.contains("bad.group:3:1"), "{e}");
+    // A layer from a path next to the group file.
+    dir.write("twice.osl", "shader twice(float x = 1.0, output float y = 0.0) { y = 2 * x; }");
+    let ok = dir.write(
+        "ok.group",
+        "param float x 4 ; shader twice.osl t ;\nshader root_volume root ;\nconnect t.y root.density ;\n",
+    );
+    let o = check(&[ok.to_str().unwrap(), "--dump-ir"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert!(stdout(&o).contains("t.x"), "the dump names layer locals: {}", stdout(&o));
+}
