@@ -286,3 +286,27 @@ fn library_groups_link_and_agree() {
         }
     }
 }
+
+#[test]
+fn groups_built_in_code_link_like_text() {
+    let g = group::ShaderGroup::new("coded")
+        .shader("src", "up")
+        .param("x", 10.0)
+        .shader("probe", "root")
+        .param("a", 99.0)
+        .param("b", 5)
+        .connect("up.out", "root.a");
+    let mut sm = SourceMap::new();
+    let mut r = LibraryResolver::new(&mut sm, ".");
+    r.library = library();
+    let l = group::link(&g, &LinkOptions::default(), &mut |req| r.resolve(req)).expect("links");
+    let (o, _) = eval(&l.module, &[], [0.0; 3]);
+    assert_eq!((out_f(&o, "oa"), out_f(&o, "ob"), out_f(&o, "oc")), (20.0, 5.0, 6.0));
+    // A value before any layer, and a connection to a missing layer, are
+    // reported, not dropped.
+    let bad = group::ShaderGroup::new("bad").param("x", 1.0).shader("src", "a").connect("a.out", "b.x");
+    let d = group::link(&bad, &LinkOptions::default(), &mut |req| r.resolve(req)).unwrap_err();
+    let msgs: Vec<&str> = d.iter().map(|d| d.message.as_str()).collect();
+    assert!(msgs.contains(&"layer 1 has no shader or no name"), "{msgs:?}");
+    assert!(msgs.contains(&"no layer named `b`"), "{msgs:?}");
+}

@@ -130,6 +130,9 @@ pub struct LinkedGroup {
 /// The resolver the linker calls for each distinct (shader, lengths).
 pub type Resolver<'r> = dyn FnMut(&ShaderRequest) -> Result<Module, Vec<Diagnostic>> + 'r;
 
+/// A distinct resolver request: the shader and its unsized-array lengths.
+type RequestKey = (String, Vec<(String, u32)>);
+
 /// Where a layer parameter's value comes from.
 #[derive(Clone, Debug, PartialEq)]
 enum Source {
@@ -164,7 +167,7 @@ pub fn link(
     }
     // --- resolve every layer's shader ---
     let mut modules: Vec<Module> = Vec::new();
-    let mut cache: HashMap<(String, Vec<(String, u32)>), usize> = HashMap::new();
+    let mut cache: HashMap<RequestKey, usize> = HashMap::new();
     let mut layer_module: Vec<Option<usize>> = Vec::new();
     for (k, layer) in group.layers.iter().enumerate() {
         let Some(first) = get_module(resolve, &mut modules, &mut cache, layer, Vec::new(), &mut diags) else {
@@ -319,10 +322,7 @@ pub fn link(
         infos.push(LayerInfo { module: layer_module[k], sources, connected });
     }
     for c in &group.connections {
-        let (Some(j), Some(k)) = (group.layer_index(&c.src_layer), group.layer_index(&c.dst_layer)) else {
-            continue;
-        };
-        let _ = k;
+        let Some(j) = group.layer_index(&c.src_layer) else { continue };
         let sf = shader_fn(&modules[layer_module[j]]);
         if let Some(q) = sf.arguments.iter().position(|a| a.name == c.src_param && a.is_output) {
             infos[j].connected[q] |= 2;
@@ -501,7 +501,7 @@ pub fn link(
 fn get_module(
     resolve: &mut Resolver<'_>,
     modules: &mut Vec<Module>,
-    cache: &mut HashMap<(String, Vec<(String, u32)>), usize>,
+    cache: &mut HashMap<RequestKey, usize>,
     layer: &super::Layer,
     lengths: Vec<(String, u32)>,
     diags: &mut Vec<Diagnostic>,
@@ -660,7 +660,8 @@ fn instance_literal(m: &Module, a: &Argument, v: &InstanceValue) -> Result<Liter
         let base_ok = d.base == ty.base || (d.base.is_triple() && ty.base.is_triple());
         let array_ok = match (d.array, ty.array) {
             (None, None) => true,
-            (Some(None), Some(_)) => a.unsized_array || true,
+            // `float[] x` fits any array parameter; the count is checked below.
+            (Some(None), Some(_)) => true,
             (Some(Some(n)), Some(len)) => n == len,
             _ => false,
         };

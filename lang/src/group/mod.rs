@@ -175,9 +175,17 @@ impl ShaderGroup {
 
     /// Sets an instance value on the most recently added layer. (The text
     /// form puts `param` before its `shader`; in code, the layer comes
-    /// first.) Does nothing when there is no layer yet, which [`link`]
-    /// then cannot miss: the value is simply absent.
+    /// first.) Before any layer, the value goes to a placeholder layer with
+    /// no shader, which [`link`] reports.
     pub fn param(mut self, param: impl Into<String>, value: impl Into<ParamValue>) -> ShaderGroup {
+        if self.layers.is_empty() {
+            self.layers.push(Layer {
+                shader: String::new(),
+                name: String::new(),
+                values: Vec::new(),
+                span: Span::DUMMY,
+            });
+        }
         if let Some(layer) = self.layers.last_mut() {
             layer.values.push(InstanceValue {
                 param: param.into(),

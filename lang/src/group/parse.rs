@@ -135,6 +135,13 @@ pub fn check_structure(group: &ShaderGroup) -> Vec<Diagnostic> {
         );
     }
     for (i, layer) in group.layers.iter().enumerate() {
+        if layer.shader.is_empty() || layer.name.is_empty() {
+            diags.push(
+                Diagnostic::error(format!("layer {} has no shader or no name", i + 1), layer.span).with_help(
+                    "every layer needs a shader and a layer name (and instance values follow its layer)",
+                ),
+            );
+        }
         if let Some(first) = group.layers[..i].iter().find(|l| l.name == layer.name) {
             diags.push(
                 Diagnostic::error(format!("duplicate layer name `{}`", layer.name), layer.span)
