@@ -310,3 +310,33 @@ fn groups_built_in_code_link_like_text() {
     assert!(msgs.contains(&"layer 1 has no shader or no name"), "{msgs:?}");
     assert!(msgs.contains(&"no layer named `b`"), "{msgs:?}");
 }
+
+#[test]
+fn the_ir_dump_of_a_folded_group_is_smaller_and_means_the_same() {
+    let text = "param float freq 3 ; param vector offset 0.5 0.25 0 ; shader noisy n ;\n\
+                param float x 2 ; shader src unused ;\n\
+                param color tint 0.5 0.6 0.7 ; shader shade root ;\nconnect n.d root.density ;";
+    let plain = linked(text, &[]);
+    let mut sm = SourceMap::new();
+    let file = sm.add("test.group", text).unwrap();
+    let g = group::parse(&sm, file).0.unwrap();
+    let mut r = LibraryResolver::new(&mut sm, ".");
+    r.library = library();
+    let opts = LinkOptions { fields: Vec::new(), optimize: true };
+    let folded = group::link(&g, &opts, &mut |req| r.resolve(req)).expect("links");
+    nimbus_lang::validate::validate(&folded.module).expect("optimized group is valid IR");
+    let stats = folded.opt_stats.as_ref().expect("optimizer ran");
+    assert!(stats.expressions_after < stats.expressions_before, "{stats:?}");
+    let (a, b) =
+        (nimbus_lang::dump::dump_module(&plain.module), nimbus_lang::dump::dump_module(&folded.module));
+    assert!(b.lines().count() < a.lines().count(), "folded dump is not smaller:\n{b}");
+    // The unused layer's code is gone: nothing reads `unused.out`.
+    assert!(a.contains("unused."), "{a}");
+    assert!(!b.contains("unused."), "the unused layer survived folding:\n{b}");
+    for i in 0..5 {
+        let p = [i as f32 * 0.41 - 1.0, 0.3, i as f32 * 0.17];
+        let (po, pci) = eval(&plain.module, &[], p);
+        let (fo, fci) = eval(&folded.module, &[], p);
+        assert_eq!(format!("{po:?} {pci:?}"), format!("{fo:?} {fci:?}"), "at {p:?}");
+    }
+}

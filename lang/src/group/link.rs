@@ -84,8 +84,9 @@ impl FieldInput {
 pub struct LinkOptions {
     /// Fields that parameters may bind to by name.
     pub fields: Vec<FieldInput>,
-    /// Run the IR optimizer on the result (not available yet in this
-    /// crate: the flag is accepted and the IR is left as linked).
+    /// Run the IR optimizer ([`crate::opt::optimize`]) on the linked
+    /// module: instance values fold into the code, unread parameters,
+    /// unconnected outputs of inner layers and dead code go away.
     pub optimize: bool,
 }
 
@@ -125,6 +126,8 @@ pub struct LinkedGroup {
     pub outputs: Vec<GroupOutput>,
     /// Warnings (e.g. an instance value overridden by a connection).
     pub warnings: Vec<Diagnostic>,
+    /// What the optimizer did, when [`LinkOptions::optimize`] was set.
+    pub opt_stats: Option<crate::opt::OptStats>,
 }
 
 /// The resolver the linker calls for each distinct (shader, lengths).
@@ -488,7 +491,11 @@ pub fn link(
         );
         return Err(diags);
     }
+    // The optimizer keeps the arguments (the ABI) and the meaning, bit for
+    // bit (see `opt`), and its output validates whenever its input does.
+    let opt_stats = opts.optimize.then(|| crate::opt::optimize(&mut out));
     Ok(LinkedGroup {
+        opt_stats,
         module: out,
         field_params: field_params.iter().map(|&fi| opts.fields[fi].name.clone()).collect(),
         outputs,
