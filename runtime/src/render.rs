@@ -49,6 +49,9 @@ pub struct RenderStats {
     pub tiles_total: usize,
     pub interrupted: bool,
     pub threads: usize,
+    /// Shader evaluations of shaded volumes during this render, and their
+    /// safety counters.
+    pub shaders: crate::volume::ShaderStats,
 }
 
 struct Tile {
@@ -147,6 +150,7 @@ pub fn render(scene: &Scene, progress: Progress, cancel: &AtomicBool) -> Result<
     }
     let total = tiles.len();
     let start = Instant::now();
+    let shaders_before = crate::volume::stats_of(&scene.media);
     let done = AtomicU64::new(0);
     let bar = match progress {
         Progress::Auto if std::io::stderr().is_terminal() => {
@@ -200,6 +204,7 @@ pub fn render(scene: &Scene, progress: Progress, cancel: &AtomicBool) -> Result<
         stats.tiles_done += r.done as usize;
     }
     stats.interrupted = stats.tiles_done < total;
+    stats.shaders = crate::volume::stats_of(&scene.media).since(&shaders_before);
     stats.render_time = start.elapsed();
     Ok((film, stats))
 }
@@ -258,6 +263,14 @@ pub fn summary(stats: &RenderStats, phases: &[(&str, Duration)]) -> String {
         c.camera_rays, c.indirect_rays, c.shadow_rays
     );
     let _ = writeln!(s, "  medium evals {}", c.medium_evals);
+    let sh = &stats.shaders;
+    if sh.evals > 0 {
+        let _ = writeln!(
+            s,
+            "  shaders      {} evals, {} guarded coefficients, {} non-finite results, {} budget stops, {} index clamps",
+            sh.evals, sh.guarded, sh.nonfinite_results, sh.budget_stops, sh.index_clamps
+        );
+    }
     let _ = writeln!(s, "  NaN/Inf      {} samples dropped", stats.nan_samples);
     let _ = writeln!(s, "  majorant     {} violations", c.majorant_violations);
     match peak_memory_bytes() {

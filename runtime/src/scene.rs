@@ -58,11 +58,20 @@
 //! emission = 0.0
 //! ```
 //!
-//! Reserved for volume transport (parsed, then rejected with "not supported
-//! yet" until it lands): on `[[volumes]]`, `shader = "file.osl"` or
-//! `group = """..."""` (a shader group), `params = { ... }` (instance
-//! values) and `fields = { file = "smoke.vdb", names = ["density"] }`;
-//! `[render] method = "decoupled"` and its knobs.
+//! Shaded volumes (see [`crate::volume`]):
+//!
+//! ```toml
+//! [[volumes]]                # type = "shaded" (implied by `shader`)
+//! shader = "root_volume"     # library shader name, or a path to a .osl file
+//! file = "smoke.vdb"         # optional; its fields bind to params by name
+//! params = { density_scale = 20.0, anisotropy = 0.5 }   # instance values
+//! majorant_scale = 1.0       # multiplies the majorants
+//! # shape/min/max/center/radius: required without `file`; clip with it
+//! ```
+//!
+//! Reserved (parsed, then rejected with "not supported yet"): on
+//! `[[volumes]]`, `group = "file.group"` (a shader group, wired by the
+//! group linker); `[render] method = "decoupled"` and its knobs.
 
 // `!(x > 0.0)` is deliberate throughout: it rejects NaN as well.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]

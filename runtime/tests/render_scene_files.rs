@@ -189,11 +189,8 @@ fn error_key_not_for_this_type() {
 #[test]
 fn error_reserved_volume_keys_not_supported_yet() {
     let e =
-        err_of(&format!("{GOOD}\n[[volumes]]\nshader = \"smoke.osl\"\nmin = [0, 0, 0]\nmax = [1, 1, 1]\n"));
-    assert_eq!(
-        e,
-        "/scenes/bad.toml:10: key `shader`: shaded and voxel volumes are not supported yet (only homogeneous volumes)"
-    );
+        err_of(&format!("{GOOD}\n[[volumes]]\ngroup = \"smoke.group\"\nmin = [0, 0, 0]\nmax = [1, 1, 1]\n"));
+    assert_eq!(e, "/scenes/bad.toml:10: key `group`: shader groups are not supported yet (use `shader`)");
 }
 
 #[test]

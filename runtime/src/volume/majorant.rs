@@ -32,11 +32,20 @@
 //!   such shaders).
 //!
 //! Either way the segments have `sigma_ctrl = 0` and `residual_maj =
-//! sigma_maj` (plain ratio tracking on the shaded part).
+//! RATIO_TRACKING_FACTOR * sigma_maj`: transmittance is plain ratio
+//! tracking with a majorant twice the free-flight one. Ratio tracking with
+//! majorant `mu` has `E[T^2] = exp(-int (2 sigma - sigma^2 / mu))`, so a
+//! larger `mu` lowers the variance of shadow-ray transmittance (at `mu =
+//! sigma` the estimator is as noisy as a binary one); the factor 2 trades
+//! twice the shadow-ray shader calls for that, as in production renderers
+//! that ratio-track against a loose majorant.
+
+// `!(x > 0.0)` is deliberate: it rejects NaN as well.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 use std::ops::ControlFlow;
 
-use glam::{DVec3, Vec3};
+use glam::Vec3;
 
 use crate::field::{Box3i, Mapping};
 use crate::geometry::Aabb;
@@ -50,6 +59,8 @@ pub const LEVELS: usize = 256;
 pub const GRID_RES: u32 = 16;
 /// Jittered evaluations per cell of the procedural grid (3^3 strata).
 pub const CELL_SAMPLES: u32 = 27;
+/// `residual_maj / sigma_maj` of shaded segments (see the module docs).
+pub const RATIO_TRACKING_FACTOR: f32 = 2.0;
 /// Default safety factor of the procedural grid.
 pub const DEFAULT_SAFETY: f32 = 1.5;
 
@@ -156,11 +167,17 @@ impl GridMajorant {
 
 fn push(out: &mut Vec<MajorantSegment>, t0: f32, t1: f32, maj: f32) {
     if t1 > t0 && maj > 0.0 {
-        out.push(MajorantSegment { t0, t1, sigma_maj: maj, sigma_ctrl: Rgb::ZERO, residual_maj: maj });
+        out.push(MajorantSegment {
+            t0,
+            t1,
+            sigma_maj: maj,
+            sigma_ctrl: Rgb::ZERO,
+            residual_maj: RATIO_TRACKING_FACTOR * maj,
+        });
     }
 }
 
 /// The traversal ray of a renderer ray.
 pub fn traversal_ray(ray: &crate::geometry::Ray) -> traversal::Ray {
-    traversal::Ray::new(DVec3::from(ray.o.as_dvec3()), ray.d.as_dvec3(), f64::from(ray.time))
+    traversal::Ray::new(ray.o.as_dvec3(), ray.d.as_dvec3(), f64::from(ray.time))
 }

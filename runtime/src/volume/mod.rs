@@ -35,6 +35,9 @@
 //! [`ShadedVolume::stats`] sums them. Evaluation results do not depend on
 //! the thread, so renders stay deterministic at any thread count.
 
+// `!(x > 0.0)` is deliberate: it rejects NaN as well.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 pub mod bind;
 pub mod compile;
 pub mod majorant;
@@ -213,12 +216,14 @@ impl ShadedVolume {
             Jit::compile(module, &JitOptions::default()).map_err(|e| format!("{}: {e}", opts.name))?;
         let b = bind::bind(&shader, instance, file).map_err(|e| format!("{}: {e}", opts.name))?;
         let ms = ms_params(&shader, instance).map_err(|e| format!("{}: {e}", opts.name))?;
-        if file.is_some() && b.fields.is_empty() {
-            let names: Vec<String> = file.unwrap().fields().iter().map(|d| d.full_name()).collect();
+        if let Some(file) = file
+            && b.fields.is_empty()
+        {
+            let names: Vec<String> = file.fields().iter().map(|d| d.full_name()).collect();
             return Err(format!(
                 "{}: no field of {} binds to a shader parameter (fields: {})",
                 opts.name,
-                file.unwrap().path().display(),
+                file.path().display(),
                 names.join(", ")
             ));
         }
@@ -361,9 +366,9 @@ impl ShadedVolume {
         let mut out = vec![0u32; (self.shader.layout().out_size as usize).div_ceil(4).max(1)];
         let g = ShaderGlobals { P: p.to_array(), ..ShaderGlobals::default() };
         let ci = self.call(&g, &block, &mut out, &mut ctx);
-        let t = ci.sigma_t();
-        let m = t[0].max(t[1]).max(t[2]);
-        if t.iter().any(|x| x.is_nan()) { f32::NAN } else { m }
+        // The same guard as rendering, so the bound is of what transport
+        // will see (finite, non-negative).
+        self.convert(&ci, &mut 0).sigma_t().max_element()
     }
 
     fn call(&self, g: &ShaderGlobals, block: &[u32], out: &mut [u32], ctx: &mut ExecContext) -> ClosureValue {
@@ -519,7 +524,7 @@ fn ms_params(shader: &CompiledShader, instance: &[(String, Literal)]) -> Result<
     };
     let d = MsParams::default();
     let octaves = get("ms_octaves")?.unwrap_or(d.octaves as f32);
-    if !(octaves >= 1.0 && octaves <= 64.0 && octaves.fract() == 0.0) {
+    if !((1.0..=64.0).contains(&octaves) && octaves.fract() == 0.0) {
         return Err(format!("ms_octaves must be an integer in 1..=64, got {octaves}"));
     }
     let unit = |name: &str, dv: f32| -> Result<f32, String> {
