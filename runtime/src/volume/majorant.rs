@@ -38,7 +38,10 @@
 //! larger `mu` lowers the variance of shadow-ray transmittance (at `mu =
 //! sigma` the estimator is as noisy as a binary one); the factor 2 trades
 //! twice the shadow-ray shader calls for that, as in production renderers
-//! that ratio-track against a loose majorant.
+//! that ratio-track against a loose majorant. Measured once on cloud64
+//! (multiple scattering, 64 spp, one seed): 27.5M shader calls instead of
+//! 16.5M, RMSE 0.0588 instead of 0.0609 (within noise of each other); the
+//! factor is a candidate for tuning with `nimbus bench volume`.
 
 // `!(x > 0.0)` is deliberate: it rejects NaN as well.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
