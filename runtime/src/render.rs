@@ -79,6 +79,9 @@ pub struct RenderStats {
     pub pixels: u64,
     /// Why the render stopped, for the summary.
     pub stop: StopReason,
+    /// Shader evaluations of shaded volumes during this render, and their
+    /// safety counters.
+    pub shaders: crate::volume::ShaderStats,
 }
 
 /// Why a render stopped.
@@ -415,6 +418,7 @@ pub fn render(scene: &Scene, progress: Progress, cancel: &AtomicBool) -> Result<
         }
     }
     let start = Instant::now();
+    let shaders_before = crate::volume::stats_of(&scene.media);
     let npix = st.width as usize * st.height as usize;
     let mut ctx = Ctx {
         scene,
@@ -453,6 +457,7 @@ pub fn render(scene: &Scene, progress: Progress, cancel: &AtomicBool) -> Result<
     stats.spp_min = counts.clone().min().unwrap_or(0);
     stats.spp_max = counts.max().unwrap_or(0);
     stats.rel_rmse = film.relative_rmse();
+    stats.shaders = crate::volume::stats_of(&scene.media).since(&shaders_before);
     stats.render_time = start.elapsed();
     Ok((film, stats))
 }
@@ -677,6 +682,22 @@ pub fn summary(stats: &RenderStats, phases: &[(&str, Duration)]) -> String {
         c.camera_rays, c.indirect_rays, c.shadow_rays
     );
     let _ = writeln!(s, "  medium evals {}", c.medium_evals);
+    let sh = &stats.shaders;
+    if sh.evals > 0 {
+        let _ = writeln!(
+            s,
+            "  shaders      {} evals, {} guarded coefficients, {} non-finite results, {} budget stops, {} index clamps",
+            sh.evals, sh.guarded, sh.nonfinite_results, sh.budget_stops, sh.index_clamps
+        );
+    }
+    let sh = &stats.shaders;
+    if sh.evals > 0 {
+        let _ = writeln!(
+            s,
+            "  shaders      {} evals, {} guarded coefficients, {} non-finite results, {} budget stops, {} index clamps",
+            sh.evals, sh.guarded, sh.nonfinite_results, sh.budget_stops, sh.index_clamps
+        );
+    }
     let _ = writeln!(s, "  NaN/Inf      {} samples dropped", stats.nan_samples);
     let _ = writeln!(s, "  majorant     {} violations", c.majorant_violations);
     match peak_memory_bytes() {

@@ -72,10 +72,19 @@
 //! ms_eccentricity = 0.5
 //! ```
 //!
-//! Reserved for volume transport (parsed, then rejected with "not supported
-//! yet" until it lands): on `[[volumes]]`, `shader = "file.osl"` or
-//! `group = """..."""` (a shader group), `params = { ... }` (instance
-//! values) and `fields = { file = "smoke.vdb", names = ["density"] }`.
+//! Shaded volumes (see [`crate::volume`]):
+//!
+//! ```toml
+//! [[volumes]]                # type = "shaded" (implied by `shader`)
+//! shader = "root_volume"     # library shader name, or a path to a .osl file
+//! file = "smoke.vdb"         # optional; its fields bind to params by name
+//! params = { density_scale = 20.0, anisotropy = 0.5 }   # instance values
+//! majorant_scale = 1.0       # multiplies the majorants
+//! # shape/min/max/center/radius: required without `file`; clip with it
+//! ```
+//!
+//! or, instead of `shader`, `group = "file.group"` (a shader group, see
+//! `nimbus_lang::group`; its fields bind by name the same way).
 
 // `!(x > 0.0)` is deliberate throughout: it rejects NaN as well.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
