@@ -1307,10 +1307,10 @@ pub fn load_obj(path: &Path) -> Result<Vec<[Vec3; 3]>, String> {
 
 fn build_volume(ctx: &Ctx, sv: &S<VolumeDef>) -> Result<Medium, SceneError> {
     let v = sv.get_ref();
-    if let Some(g) = &v.group {
-        return ctx.err(g.span(), "group", "shader groups are not supported yet (use `shader`)");
+    if let (Some(_), Some(g)) = (&v.shader, &v.group) {
+        return ctx.err(g.span(), "group", "give either `shader` or `group`, not both");
     }
-    let shaded = v.shader.is_some();
+    let shaded = v.shader.is_some() || v.group.is_some();
     if let Some(k) = &v.kind {
         let expected = if shaded { "shaded" } else { "homogeneous" };
         if k.get_ref() != expected {
@@ -1437,27 +1437,6 @@ fn build_shaded_volume(
 ) -> Result<std::sync::Arc<crate::volume::ShadedVolume>, SceneError> {
     use crate::volume::{ShadedVolume, VolumeOptions, compile};
     let v = sv.get_ref();
-    let sh = v.shader.as_ref().expect("shaded volumes have a shader");
-    let name = sh.get_ref();
-    let module = if compile::is_library_name(name) {
-        compile::compile_library(name)
-    } else {
-        let path = ctx.path(sh, "shader")?;
-        compile::compile_path(&path)
-    };
-    let module = match module {
-        Ok(m) => m,
-        Err(e) => return ctx.err(sh.span(), "shader", e),
-    };
-    let mut instance = Vec::new();
-    if let Some(p) = &v.params {
-        for (k, val) in p.get_ref() {
-            match toml_literal(val) {
-                Ok(l) => instance.push((k.clone(), l)),
-                Err(e) => return ctx.err(p.span(), "params", format!("`{k}`: {e}")),
-            }
-        }
-    }
     let file = match &v.file {
         Some(f) => {
             let path = ctx.path(f, "file")?;
@@ -1472,7 +1451,39 @@ fn build_shaded_volume(
         Some(m) => positive(ctx, m, "majorant_scale")?,
         None => 1.0,
     };
-    let opts = VolumeOptions { name: name.clone(), region, majorant_scale, ..VolumeOptions::default() };
+    let (sh, name) = match (&v.shader, &v.group) {
+        (Some(sh), _) => (sh, sh.get_ref()),
+        (None, Some(g)) => (g, g.get_ref()),
+        (None, None) => return ctx.err(sv.span(), "shader", "a shaded volume needs `shader` or `group`"),
+    };
+    let mut ms = None;
+    let mut instance = Vec::new();
+    let module = if v.group.is_some() {
+        let fields = file.as_ref().map_or_else(Vec::new, |(_, f)| group_field_inputs(f));
+        let (module, group_ms) = link_group(ctx, sh, v.params.as_ref(), &fields)?;
+        ms = Some(group_ms);
+        module
+    } else {
+        if let Some(p) = &v.params {
+            for (k, val) in p.get_ref() {
+                match toml_literal(val) {
+                    Ok(l) => instance.push((k.clone(), l)),
+                    Err(e) => return ctx.err(p.span(), "params", format!("`{k}`: {e}")),
+                }
+            }
+        }
+        let module = if compile::is_library_name(name) {
+            compile::compile_library(name)
+        } else {
+            let path = ctx.path(sh, "shader")?;
+            compile::compile_path(&path)
+        };
+        match module {
+            Ok(m) => m,
+            Err(e) => return ctx.err(sh.span(), "shader", e),
+        }
+    };
+    let opts = VolumeOptions { name: name.clone(), region, majorant_scale, ms, ..VolumeOptions::default() };
     match ShadedVolume::new(&module, &instance, file.as_ref().map(|(_, f)| f), &opts) {
         Ok(vol) => Ok(std::sync::Arc::new(vol)),
         Err(e) => {
@@ -1482,10 +1493,136 @@ fn build_shaded_volume(
             } else if let Some((f, _)) = &file {
                 (f.span(), "file")
             } else {
-                (sh.span(), "shader")
+                (sh.span(), if v.group.is_some() { "group" } else { "shader" })
             };
             ctx.err(span, key, e)
         }
+    }
+}
+
+/// The fields of a volume file as group inputs, under the names
+/// [`crate::volume::ShadedVolume`] binds by: the attribute, and the field
+/// name when it differs.
+fn group_field_inputs(f: &crate::io::VolumeFile) -> Vec<nimbus_lang::group::FieldInput> {
+    let mut out: Vec<nimbus_lang::group::FieldInput> = Vec::new();
+    for d in f.fields() {
+        for n in [&d.attribute, &d.name] {
+            if !out.iter().any(|x| &x.name == n) {
+                out.push(nimbus_lang::group::FieldInput { name: n.clone(), components: d.components as u32 });
+            }
+        }
+    }
+    out
+}
+
+/// Links the `.group` file `g` (relative to the scene) with the scene's
+/// `params` (keys `layer.param`) as instance values, binding `fields` by
+/// name, optimized. Returns the linked module and the root layer's
+/// multiple-scattering controls (its `ms_*` instance values, else the
+/// seed's defaults: linking folds them, so the renderer reads them here).
+fn link_group(
+    ctx: &Ctx,
+    g: &S<String>,
+    params: Option<&S<toml::Table>>,
+    fields: &[nimbus_lang::group::FieldInput],
+) -> Result<(nimbus_lang::ir::Module, MsParams), SceneError> {
+    use nimbus_lang::group::{self, InstanceValue, LibraryResolver, LinkOptions, ParamValue};
+    let path = ctx.path(g, "group")?;
+    let text = match std::fs::read_to_string(&path) {
+        Ok(t) => t,
+        Err(e) => return ctx.err(g.span(), "group", format!("cannot read {}: {e}", path.display())),
+    };
+    let mut sm = nimbus_lang::span::SourceMap::new();
+    let id = match sm.add(path.display().to_string(), text) {
+        Ok(id) => id,
+        Err(e) => return ctx.err(g.span(), "group", e.to_string()),
+    };
+    let (parsed, diags) = group::parse(&sm, id);
+    let Some(mut grp) = parsed.filter(|_| !diags.iter().any(|d| d.is_error())) else {
+        return ctx.err(g.span(), "group", nimbus_lang::report::render(&diags, &sm, false));
+    };
+    if let Some(p) = params {
+        for (key, val) in p.get_ref() {
+            let Some((layer, param)) = key.split_once('.') else {
+                return ctx.err(p.span(), "params", format!("`{key}`: group params are named `layer.param`"));
+            };
+            let Some(l) = grp.layers.iter_mut().find(|l| l.name == layer) else {
+                return ctx.err(p.span(), "params", format!("`{key}`: the group has no layer `{layer}`"));
+            };
+            let value = match toml_literal(val).map(|lit| literal_scalars(&lit)) {
+                Ok(Some(v)) => v,
+                Ok(None) => {
+                    return ctx.err(p.span(), "params", format!("`{key}`: mixed value types"));
+                }
+                Err(e) => return ctx.err(p.span(), "params", format!("`{key}`: {e}")),
+            };
+            l.values.retain(|v| v.param != param);
+            l.values.push(InstanceValue {
+                param: param.to_string(),
+                declared: None,
+                value,
+                span: nimbus_lang::span::Span::DUMMY,
+            });
+        }
+    }
+    let root_ms = grp.layers.last().map(|root| {
+        let get = |name: &str| -> Result<Option<f32>, String> {
+            Ok(root.values.iter().find(|v| v.param == name).and_then(|v| match &v.value {
+                ParamValue::Floats(x) if x.len() == 1 => Some(x[0]),
+                ParamValue::Ints(x) if x.len() == 1 => Some(x[0] as f32),
+                _ => None,
+            }))
+        };
+        crate::volume::ms_params_from(get)
+    });
+    let ms = match root_ms.unwrap_or(Ok(MsParams::default())) {
+        Ok(ms) => ms,
+        Err(e) => return ctx.err(g.span(), "group", e),
+    };
+    let base = path.parent().map(Path::to_path_buf).unwrap_or_default();
+    let mut resolver = LibraryResolver::new(&mut sm, base);
+    let opts = LinkOptions { fields: fields.to_vec(), optimize: true };
+    match group::link(&grp, &opts, &mut |req| resolver.resolve(req)) {
+        Ok(linked) => Ok((linked.module, ms)),
+        Err(diags) => ctx.err(g.span(), "group", nimbus_lang::report::render(&diags, &sm, false)),
+    }
+}
+
+/// The scalars of a TOML-made literal as a group instance value: strings,
+/// or numbers (integers only if every number is one, since a group's
+/// float param accepts them). `None` when strings and numbers mix.
+fn literal_scalars(l: &nimbus_lang::ir::Literal) -> Option<nimbus_lang::group::ParamValue> {
+    use nimbus_lang::group::ParamValue;
+    use nimbus_lang::ir::Literal;
+    #[derive(Default)]
+    struct Scalars {
+        numbers: Vec<f32>,
+        ints: Vec<i32>,
+        all_int: bool,
+        strings: Vec<String>,
+    }
+    fn walk(l: &Literal, s: &mut Scalars) {
+        match l {
+            Literal::Int(i) => {
+                s.ints.push(*i);
+                s.numbers.push(*i as f32);
+            }
+            Literal::Float(x) => {
+                s.all_int = false;
+                s.numbers.push(*x);
+            }
+            Literal::String(x) => s.strings.push(x.clone()),
+            Literal::Aggregate(items) => items.iter().for_each(|i| walk(i, s)),
+            Literal::Triple(_) | Literal::Matrix(_) | Literal::NullClosure => s.all_int = false,
+        }
+    }
+    let mut s = Scalars { all_int: true, ..Scalars::default() };
+    walk(l, &mut s);
+    match (s.numbers.is_empty(), s.strings.is_empty()) {
+        (false, true) if s.all_int => Some(ParamValue::Ints(s.ints)),
+        (false, true) => Some(ParamValue::Floats(s.numbers)),
+        (true, false) => Some(ParamValue::Strings(s.strings)),
+        _ => None,
     }
 }
 

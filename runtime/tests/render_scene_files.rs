@@ -187,10 +187,10 @@ fn error_key_not_for_this_type() {
 }
 
 #[test]
-fn error_reserved_volume_keys_not_supported_yet() {
+fn error_missing_group_file() {
     let e =
         err_of(&format!("{GOOD}\n[[volumes]]\ngroup = \"smoke.group\"\nmin = [0, 0, 0]\nmax = [1, 1, 1]\n"));
-    assert_eq!(e, "/scenes/bad.toml:10: key `group`: shader groups are not supported yet (use `shader`)");
+    assert_eq!(e, "/scenes/bad.toml:10: key `group`: file not found: /scenes/smoke.group");
 }
 
 #[test]

@@ -74,6 +74,11 @@ pub struct VolumeOptions {
     pub safety: f32,
     /// Loop iterations a shader evaluation may spend.
     pub loop_budget: u64,
+    /// The multiple-scattering controls, when the caller knows them (a
+    /// linked group folds its root layer's `ms_*` params away, so the
+    /// scene reads them from the group). `None`: from the instance values
+    /// or the shader's defaults.
+    pub ms: Option<MsParams>,
 }
 
 impl Default for VolumeOptions {
@@ -84,6 +89,7 @@ impl Default for VolumeOptions {
             majorant_scale: 1.0,
             safety: DEFAULT_SAFETY,
             loop_budget: ExecContext::DEFAULT_LOOP_BUDGET,
+            ms: None,
         }
     }
 }
@@ -215,7 +221,10 @@ impl ShadedVolume {
         let shader =
             Jit::compile(module, &JitOptions::default()).map_err(|e| format!("{}: {e}", opts.name))?;
         let b = bind::bind(&shader, instance, file).map_err(|e| format!("{}: {e}", opts.name))?;
-        let ms = ms_params(&shader, instance).map_err(|e| format!("{}: {e}", opts.name))?;
+        let ms = match opts.ms {
+            Some(ms) => ms,
+            None => ms_params(&shader, instance).map_err(|e| format!("{}: {e}", opts.name))?,
+        };
         if let Some(file) = file
             && b.fields.is_empty()
         {
@@ -516,12 +525,18 @@ fn field_max(f: &crate::field::Field) -> f64 {
 /// constant defaults, else [`MsParams::default`].
 fn ms_params(shader: &CompiledShader, instance: &[(String, Literal)]) -> Result<MsParams, String> {
     let lay = shader.layout();
-    let get = |name: &str| -> Result<Option<f32>, String> {
+    ms_params_from(|name: &str| -> Result<Option<f32>, String> {
         if let Some((_, v)) = instance.iter().find(|(n, _)| n == name) {
             return lit_f32(v).map(Some).ok_or_else(|| format!("parameter `{name}` must be a number"));
         }
         Ok(lay.arg(name).and_then(|(i, _)| shader.default_values().get(i)?.as_ref().and_then(lit_f32)))
-    };
+    })
+}
+
+/// The multiple-scattering controls from `get(name)` (a value, or `None`
+/// for [`MsParams::default`]'s), range-checked: octaves an integer in
+/// 1..=64, the others in [0, 1].
+pub fn ms_params_from(get: impl Fn(&str) -> Result<Option<f32>, String>) -> Result<MsParams, String> {
     let d = MsParams::default();
     let octaves = get("ms_octaves")?.unwrap_or(d.octaves as f32);
     if !((1.0..=64.0).contains(&octaves) && octaves.fract() == 0.0) {
