@@ -208,10 +208,12 @@ fn fixing_fbm_fog_octaves_shrinks_its_ir() {
     let stats = nimbus_lang::opt::optimize(&mut spec);
     validated("fbm_fog", &spec);
     println!("fbm_fog: plain {plain_stats:?}\nspecialized {stats:?}");
-    // Measured: 119 expressions as checked, 98 optimized with the
-    // parameters free (`fbm` inlined, its argument copies forwarded), 89
-    // specialized and optimized: the parameter reads fold and `* frequency`
-    // and `amplitude *` (both 1) are elided. The octave loop stays a loop
+    // Measured (fbm_fog over nimbus_noise.h): 616 expressions as checked
+    // (the header's unused functions included), 116 optimized with the
+    // parameters free (`nimbus_fbm` and its helper inlined, argument copies
+    // forwarded, unused functions removed), 102 specialized and optimized:
+    // the parameter reads fold and `* frequency` and `amplitude *` (both 1)
+    // are elided. The octave loop stays a loop
     // (no unrolling). Asserted: at least 20 fewer than the checked IR and
     // 8 fewer than optimizing without specialization.
     assert!(
@@ -227,7 +229,7 @@ fn fixing_fbm_fog_octaves_shrinks_its_ir() {
         plain_stats.expressions_after
     );
     assert!(stats.aliased >= 2, "{stats:?}");
-    assert_eq!(stats.inlined_calls, 1, "{stats:?}");
+    assert_eq!(stats.inlined_calls, 2, "{stats:?}");
     let inputs = ShaderInputs::defaults().with(&module, "octaves", Value::Int(3)).unwrap();
     for g in grid() {
         assert_same("fbm_fog", &run(&module, &inputs, &g), &run(&spec, &ShaderInputs::defaults(), &g));

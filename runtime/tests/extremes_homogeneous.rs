@@ -219,7 +219,9 @@ fn every_extreme_row_is_finite_and_matches_its_analytic_value() {
     let mut failures = Vec::new();
     for (i, row) in rows().into_iter().enumerate() {
         let name = row.name.clone();
-        let r = std::panic::catch_unwind(move || {
+        // The row is moved in and dropped with the closure: nothing is
+        // observed after a panic.
+        let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(move || {
             let e = estimate(&row.scene, [W as f32 / 2.0, W as f32 / 2.0], row.paths, 11 + i as u64);
             for c in 0..3 {
                 let (m, want) = (e.mean[c], row.want[c]);
@@ -236,7 +238,7 @@ fn every_extreme_row_is_finite_and_matches_its_analytic_value() {
                     row.rel
                 );
             }
-        });
+        }));
         if let Err(p) = r {
             let msg = p.downcast_ref::<String>().cloned().unwrap_or_else(|| "panic".into());
             failures.push(format!("{name}: {msg}"));

@@ -208,21 +208,21 @@ fn triple_and_int_params_parse_by_type() {
 
 #[test]
 fn jit_unsupported_builtin_suggests_interp() {
-    // `strlen` is not implemented by the JIT at this commit; if it gains
-    // it, point this test at another builtin the JIT lacks.
+    // `concat` builds a string at run time, which the JIT rejects; if it
+    // gains it, point this test at another builtin the JIT lacks.
     let dir = TempDir::new("unsupported");
     let file = dir.write(
-        "strlen.osl",
-        "volume uses_strlen(string s = \"abc\", output float len = 0)\n{\n    len = strlen(s);\n}\n",
+        "concat.osl",
+        "volume uses_concat(string s = \"abc\", output float len = 0)\n{\n    len = strlen(concat(s, \"de\"));\n}\n",
     );
     let file = file.to_str().unwrap();
     let o = shade(&[file, "--json"]);
     assert_eq!(o.status.code(), Some(1));
     let e = stderr(&o);
-    assert!(e.contains("strlen") && e.contains("--interp"), "{e}");
+    assert!(e.contains("concat") && e.contains("--interp"), "{e}");
     assert!(stdout(&o).is_empty());
     let lines = json_lines(&shade(&[file, "--json", "--interp"]));
-    assert_eq!(f(&lines[0]["outputs"]["len"]), 3.0);
+    assert_eq!(f(&lines[0]["outputs"]["len"]), 5.0);
 }
 
 #[test]
