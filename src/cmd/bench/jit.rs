@@ -136,6 +136,35 @@ pub fn library_modules() -> Result<Vec<(String, ir::Module)>, String> {
         }
     }
     out.sort_by(|a, b| a.0.cmp(&b.0));
+    out.extend(library_groups()?);
+    Ok(out)
+}
+
+/// Every library group (`shaders/groups/`), linked and optimized with no
+/// fields offered, so every layer runs on its instance values and
+/// defaults (what a TD's procedural volume compiles to). Named
+/// `group:NAME`.
+fn library_groups() -> Result<Vec<(String, ir::Module)>, String> {
+    use nimbus_lang::group::{self, LibraryResolver, LinkOptions};
+    let mut out = Vec::new();
+    for (file, text) in nimbus_shaders::GROUPS {
+        let stem = file.strip_suffix(".group").unwrap_or(file);
+        let mut sm = SourceMap::new();
+        let id = sm.add(file.to_string(), text.to_string()).map_err(|e| format!("{file}: {e}"))?;
+        let (g, diags) = group::parse(&sm, id);
+        let render = |diags: &[nimbus_lang::diagnostics::Diagnostic], sm: &SourceMap| {
+            nimbus_lang::report::render(diags, sm, false)
+        };
+        let g = g.ok_or_else(|| format!("{file}: does not parse:\n{}", render(&diags, &sm)))?;
+        let mut r = LibraryResolver::new(&mut sm, nimbus_shaders::groups_dir());
+        let linked =
+            group::link(&g, &LinkOptions { fields: Vec::new(), optimize: true }, &mut |req| r.resolve(req));
+        match linked {
+            Ok(l) => out.push((format!("group:{stem}"), l.module)),
+            Err(diags) => return Err(format!("{file}: does not link:\n{}", render(&diags, &sm))),
+        }
+    }
+    out.sort_by(|a, b| a.0.cmp(&b.0));
     Ok(out)
 }
 

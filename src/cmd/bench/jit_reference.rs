@@ -43,44 +43,61 @@ pub fn flat_ci(ci: &ClosureValue, out: &mut Vec<f32>) {
 }
 
 /// `fbm_fog` with its defaults: frequency 1, 6 octaves, lacunarity 2, gain
-/// 0.5, no velocity, amplitude 1; `transform("object", P)` is the identity
-/// in Nimbus (world = object space for volume shaders), which the JIT
-/// applies as a matrix product and Rust as a copy, a difference that can
-/// only change the sign of a zero.
+/// 0.5, no velocity, no evolution (4D noise at w = 7.31 i), amplitude 1;
+/// `transform("object", P)` is the identity in Nimbus (world = object
+/// space for volume shaders), which the JIT applies as a matrix product
+/// and Rust as a copy, a difference that can only change the sign of a
+/// zero.
 fn fbm_fog(g: &ShaderGlobals, out: &mut Vec<f32>) {
-    let (frequency, octaves, lacunarity, gain, amplitude) = (1.0f32, 6, 2.0f32, 0.5f32, 1.0f32);
+    let (frequency, octaves, lacunarity, gain, amplitude, evolution) =
+        (1.0f32, 6, 2.0f32, 0.5f32, 1.0f32, 0.0f32);
     let velocity = [0.0f32; 3];
-    let p: [f32; 3] = std::array::from_fn(|k| g.P[k] * frequency - velocity[k] * g.time);
+    let p: [f32; 3] = std::array::from_fn(|k| (g.P[k] - velocity[k] * g.time) * frequency);
+    let t = evolution * g.time;
     let (mut sum, mut amp, mut norm) = (0.0f32, 1.0f32, 0.0f32);
     let mut pp = p;
-    for _ in 0..octaves {
-        let n = noise::perlin3(pp);
+    for i in 0..octaves {
+        let n = noise::perlin4(pp, t + 7.31 * i as f32);
         sum += amp * n;
         norm += amp;
         amp *= gain;
         pp = pp.map(|x| x * lacunarity);
     }
     let n = if norm > 0.0 { sum / norm } else { 0.0 };
-    out.push(amplitude * math::clamp(0.5 + 0.5 * n, 0.0, 1.0));
+    out.push(amplitude.max(0.0) * math::clamp(0.5 + 0.5 * n, 0.0, 1.0));
     flat_ci(&ClosureValue::NULL, out);
 }
 
 /// `fire_ramp` with its defaults except `heat`, which the bench binds to
 /// the sample's `u` (in [0, 1]) in every version, so the samples differ
-/// (with the default `heat = 0` they would all be the same).
+/// (with the default `heat = 0` they would all be the same). Outputs `Le`
+/// and `kelvin`; the defaults make the ramp, tint, saturation, contrast
+/// and density coupling identities, which rustc folds (the JIT folds
+/// only what the optimizer proves).
 fn fire_ramp(g: &ShaderGlobals, out: &mut Vec<f32>) {
-    let (min_kelvin, max_kelvin, intensity) = (800.0f32, 2200.0f32, 4.0f32);
-    let ramp = [0.0f32, 0.0, 0.05, 0.4, 1.0, 1.0];
-    let h = math::clamp(g.u, 0.0, 1.0);
-    let kelvin = math::mix(min_kelvin, max_kelvin, h);
-    let mut c = color::blackbody(kelvin);
-    let lum = color::luminance(c);
-    if lum > 0.0 {
-        c = c.map(|x| x / lum);
-    }
-    let shape = spline::spline(spline::Basis::CatmullRom, h, &ramp);
-    let s = shape.max(0.0);
-    out.extend(c.map(|x| x * s * intensity));
+    let (min_kelvin, max_kelvin, intensity, fuel, fuel_boost) = (800.0f32, 2200.0f32, 4.0f32, 0.0f32, 0.5f32);
+    let ramp = [1.0f32; 4];
+    let k = math::mix(min_kelvin, max_kelvin, math::clamp(g.u + fuel_boost * fuel.max(0.0), 0.0, 1.0));
+    let h = math::clamp((k - min_kelvin) / (max_kelvin - min_kelvin).max(1e-3), 0.0, 1.0);
+    let shape = spline::spline(spline::Basis::Linear, h, &ramp).max(0.0);
+    let coupling = math::mix(1.0, 1.0f32.max(0.0), math::clamp(0.0, 0.0, 1.0));
+    let le = if k > 0.0 {
+        let c = color::blackbody(k);
+        let lum = color::luminance(c);
+        let reference = color::luminance(color::blackbody(max_kelvin.max(1.0)));
+        if lum > 0.0 && reference > 0.0 {
+            let brightness = math::pow(lum / reference, 1.0f32.max(0.0));
+            c.map(|x| {
+                math::mix(1.0, x / lum, math::clamp(1.0, 0.0, 1.0)) * 1.0 * brightness * intensity.max(0.0)
+            })
+        } else {
+            [0.0; 3]
+        }
+    } else {
+        [0.0; 3]
+    };
+    out.extend(le.map(|x| x * shape * coupling));
+    out.push(k);
     flat_ci(&ClosureValue::NULL, out);
 }
 
