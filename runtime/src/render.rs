@@ -690,14 +690,6 @@ pub fn summary(stats: &RenderStats, phases: &[(&str, Duration)]) -> String {
             sh.evals, sh.guarded, sh.nonfinite_results, sh.budget_stops, sh.index_clamps
         );
     }
-    let sh = &stats.shaders;
-    if sh.evals > 0 {
-        let _ = writeln!(
-            s,
-            "  shaders      {} evals, {} guarded coefficients, {} non-finite results, {} budget stops, {} index clamps",
-            sh.evals, sh.guarded, sh.nonfinite_results, sh.budget_stops, sh.index_clamps
-        );
-    }
     let _ = writeln!(s, "  NaN/Inf      {} samples dropped", stats.nan_samples);
     let _ = writeln!(s, "  majorant     {} violations", c.majorant_violations);
     match peak_memory_bytes() {
