@@ -9,14 +9,19 @@
 //! the command line beats the file (`--quality preview` previews a scene
 //! whose file asks for 1024 spp).
 //!
-//! A preset sets samples per pixel and path depth (the brute-force
-//! multiple-scattering end of the trade is many volume bounces with
-//! Russian roulette late). The volume method, marching step and the
-//! multiple-scattering approximation join the table as columns when the
-//! decoupled integrator lands; until then every preset uses unbiased
-//! tracking.
+//! A preset sets samples per pixel, path depth, the volume method and the
+//! multiple-scattering approximation. The fast end replaces
+//! multiple-scattering bounces by the octave approximation on camera
+//! vertices; the accurate end is brute-force bounces (Russian roulette
+//! late). Every preset tracks (unbiased): decoupled marching pays off on
+//! voxel clouds (twice the single-scattering efficiency on cloud64) but
+//! costs a shader call per step on procedural volumes (a 4-spp marched
+//! preview of examples/fog_bank.toml took 2x a tracked 16-spp render), so
+//! it stays an explicit `method = "decoupled"` choice. The column is kept
+//! so a preset can choose it. Under `strategy = "bsdf"`,
+//! which the approximation cannot use, a preset leaves `ms` off.
 
-use crate::scene::RenderSettings;
+use crate::scene::{Method, MsMode, RenderSettings, Strategy};
 
 /// The named presets.
 #[derive(Copy, Clone, Debug, PartialEq, Eq, Hash)]
@@ -36,6 +41,8 @@ pub struct Preset {
     pub max_surface_bounces: u32,
     pub max_volume_bounces: u32,
     pub rr_depth: u32,
+    pub method: Method,
+    pub ms: MsMode,
 }
 
 /// The presets, fastest first. Each step costs roughly 4-8x the one before.
@@ -48,6 +55,8 @@ pub const PRESETS: [Preset; 4] = [
         max_surface_bounces: 1,
         max_volume_bounces: 1,
         rr_depth: 1,
+        method: Method::Tracking,
+        ms: MsMode::Camera,
     },
     // Look development: short paths, visible noise.
     Preset {
@@ -57,6 +66,8 @@ pub const PRESETS: [Preset; 4] = [
         max_surface_bounces: 2,
         max_volume_bounces: 4,
         rr_depth: 2,
+        method: Method::Tracking,
+        ms: MsMode::Camera,
     },
     // Final frames.
     Preset {
@@ -66,6 +77,8 @@ pub const PRESETS: [Preset; 4] = [
         max_surface_bounces: 8,
         max_volume_bounces: 64,
         rr_depth: 3,
+        method: Method::Tracking,
+        ms: MsMode::Off,
     },
     // Ground truth for measuring the others: brute-force multiple
     // scattering (depth bounded only by Russian roulette in practice).
@@ -76,6 +89,8 @@ pub const PRESETS: [Preset; 4] = [
         max_surface_bounces: 64,
         max_volume_bounces: 100000,
         rr_depth: 16,
+        method: Method::Tracking,
+        ms: MsMode::Off,
     },
 ];
 
@@ -106,6 +121,8 @@ impl Quality {
         st.max_surface_bounces = p.max_surface_bounces;
         st.max_volume_bounces = p.max_volume_bounces;
         st.rr_depth = p.rr_depth;
+        st.method = p.method;
+        st.ms = if st.strategy == Strategy::BsdfOnly { MsMode::Off } else { p.ms };
         st.quality = Some(self);
     }
 }
@@ -132,5 +149,14 @@ mod tests {
         let mut st = RenderSettings::default();
         Quality::Draft.apply(&mut st);
         assert_eq!((st.spp, st.max_volume_bounces, st.quality), (16, 4, Some(Quality::Draft)));
+        assert_eq!((st.method, st.ms), (Method::Tracking, MsMode::Camera));
+        Quality::Reference.apply(&mut st);
+        assert_eq!((st.method, st.ms), (Method::Tracking, MsMode::Off));
+        st.method = Method::Decoupled;
+        Quality::Production.apply(&mut st);
+        assert_eq!(st.method, Method::Tracking, "a preset sets the method");
+        let mut bsdf = RenderSettings { strategy: Strategy::BsdfOnly, ..RenderSettings::default() };
+        Quality::Preview.apply(&mut bsdf);
+        assert_eq!(bsdf.ms, MsMode::Off, "the approximation needs light sampling");
     }
 }
