@@ -568,6 +568,30 @@ pub enum Expression {
 }
 
 impl Expression {
+    /// The expressions this one reads, in field order (the DAG edges that
+    /// validation, optimization and tools walk).
+    pub fn operands(&self) -> Vec<Handle<Expression>> {
+        match self {
+            Expression::Literal(_)
+            | Expression::Local(_)
+            | Expression::Argument(_)
+            | Expression::Global(_)
+            | Expression::CallResult => vec![],
+            Expression::Access { base, index } => vec![*base, *index],
+            Expression::AccessIndex { base, .. } => vec![*base],
+            Expression::AccessMatrix { base, row, col } => vec![*base, *row, *col],
+            Expression::Load { pointer } => vec![*pointer],
+            Expression::Unary { operand, .. } => vec![*operand],
+            Expression::Binary { left, right, .. } => vec![*left, *right],
+            Expression::Select { condition, accept, reject } => vec![*condition, *accept, *reject],
+            Expression::Convert { operand, .. } => vec![*operand],
+            Expression::Compose { components } => components.clone(),
+            Expression::Builtin { args, .. } | Expression::Closure { args, .. } => args.clone(),
+            Expression::ClosureMul { closure, weight } => vec![*closure, *weight],
+            Expression::ClosureAdd { left, right } => vec![*left, *right],
+        }
+    }
+
     /// True for expressions that are never inside an `Emit`.
     pub fn needs_no_emit(&self) -> bool {
         matches!(

@@ -655,28 +655,6 @@ impl<'a> FnValidator<'a> {
         }
     }
 
-    fn operands(e: &Expression) -> Vec<Handle<Expression>> {
-        match e {
-            Expression::Literal(_)
-            | Expression::Local(_)
-            | Expression::Argument(_)
-            | Expression::Global(_)
-            | Expression::CallResult => vec![],
-            Expression::Access { base, index } => vec![*base, *index],
-            Expression::AccessIndex { base, .. } => vec![*base],
-            Expression::AccessMatrix { base, row, col } => vec![*base, *row, *col],
-            Expression::Load { pointer } => vec![*pointer],
-            Expression::Unary { operand, .. } => vec![*operand],
-            Expression::Binary { left, right, .. } => vec![*left, *right],
-            Expression::Select { condition, accept, reject } => vec![*condition, *accept, *reject],
-            Expression::Convert { operand, .. } => vec![*operand],
-            Expression::Compose { components } => components.clone(),
-            Expression::Builtin { args, .. } | Expression::Closure { args, .. } => args.clone(),
-            Expression::ClosureMul { closure, weight } => vec![*closure, *weight],
-            Expression::ClosureAdd { left, right } => vec![*left, *right],
-        }
-    }
-
     fn claim_result(&mut self, span: Span, r: Handle<Expression>, expected: Type) {
         let func = self.func;
         if r.index() >= func.expressions.len() || !matches!(func.expressions[r], Expression::CallResult) {
@@ -727,7 +705,7 @@ impl<'a> FnValidator<'a> {
                         self.error(span, format!("emit covers %{}, which needs no evaluation", h.index()));
                         continue;
                     }
-                    for op in Self::operands(e) {
+                    for op in e.operands() {
                         if op < h {
                             self.check_available(span, op);
                         }

@@ -86,28 +86,9 @@ fn assert_well_formed(f: &Function) {
         } else {
             assert_eq!(count[h.index()], 1, "{h:?} {e:?} must be emitted once");
         }
-        for op in operands(e) {
+        for op in e.operands() {
             assert!(op < h, "{h:?} uses later {op:?}");
         }
-    }
-}
-
-fn operands(e: &Expression) -> Vec<ir::Handle<Expression>> {
-    match e {
-        Expression::Access { base, index } => vec![*base, *index],
-        Expression::AccessIndex { base, .. } => vec![*base],
-        Expression::AccessMatrix { base, row, col } => vec![*base, *row, *col],
-        Expression::Load { pointer } => vec![*pointer],
-        Expression::Unary { operand, .. } => vec![*operand],
-        Expression::Binary { left, right, .. } => vec![*left, *right],
-        Expression::Select { condition, accept, reject } => vec![*condition, *accept, *reject],
-        Expression::Convert { operand, .. } => vec![*operand],
-        Expression::Compose { components } => components.clone(),
-        Expression::Builtin { args, .. } => args.clone(),
-        Expression::Closure { args, .. } => args.clone(),
-        Expression::ClosureMul { closure, weight } => vec![*closure, *weight],
-        Expression::ClosureAdd { left, right } => vec![*left, *right],
-        _ => vec![],
     }
 }
 

@@ -20,7 +20,7 @@
 //! library and kept whole).
 
 use super::OptStats;
-use super::walk::{H, operands, pointer_root, remap_all, stmt_uses, visit_function};
+use super::walk::{H, pointer_root, remap_all, stmt_uses, visit_function};
 use crate::ir::{Arena, Block, Expression, Function, Handle, LocalVariable, Module, Range, Statement};
 use crate::validate::is_pointer_expr;
 
@@ -85,7 +85,7 @@ fn live_expressions(func: &Function) -> Vec<bool> {
     });
     for i in (0..n).rev() {
         if live[i] {
-            for op in operands(&func.expressions[Handle::from_index(i)]) {
+            for op in func.expressions[Handle::from_index(i)].operands() {
                 live[op.index()] = true;
             }
         }

@@ -23,9 +23,7 @@
 //! spans that position (a range never covers a call result).
 
 use super::OptStats;
-use super::walk::{
-    H, map_operands, map_stmt_uses, operands, pointer_root, remap_all, sub_blocks, visit_blocks_mut,
-};
+use super::walk::{H, map_operands, map_stmt_uses, pointer_root, remap_all, sub_blocks, visit_blocks_mut};
 use crate::interp::Value;
 use crate::ir::{Block, Expression, Function, Handle, LocalVariable, Module, Range, Statement};
 use crate::span::Span;
@@ -94,7 +92,7 @@ fn collect_mentions(func: &Function, s: &Statement, out: &mut Vec<usize>) {
                     if let Expression::Local(l) = func.expressions[x] {
                         out.push(l.index());
                     }
-                    stack.extend(operands(&func.expressions[x]));
+                    stack.extend(func.expressions[x].operands());
                 }
             }
         }

@@ -6,29 +6,6 @@ use crate::ir::{Block, Expression, Function, Handle, Statement};
 
 pub(super) type H = Handle<Expression>;
 
-/// The operand handles of `e`, in field order.
-pub(super) fn operands(e: &Expression) -> Vec<H> {
-    match e {
-        Expression::Literal(_)
-        | Expression::Local(_)
-        | Expression::Argument(_)
-        | Expression::Global(_)
-        | Expression::CallResult => vec![],
-        Expression::Access { base, index } => vec![*base, *index],
-        Expression::AccessIndex { base, .. } => vec![*base],
-        Expression::AccessMatrix { base, row, col } => vec![*base, *row, *col],
-        Expression::Load { pointer } => vec![*pointer],
-        Expression::Unary { operand, .. } => vec![*operand],
-        Expression::Binary { left, right, .. } => vec![*left, *right],
-        Expression::Select { condition, accept, reject } => vec![*condition, *accept, *reject],
-        Expression::Convert { operand, .. } => vec![*operand],
-        Expression::Compose { components } => components.clone(),
-        Expression::Builtin { args, .. } | Expression::Closure { args, .. } => args.clone(),
-        Expression::ClosureMul { closure, weight } => vec![*closure, *weight],
-        Expression::ClosureAdd { left, right } => vec![*left, *right],
-    }
-}
-
 /// Rewrites every operand handle of `e` through `f`.
 pub(super) fn map_operands(e: &mut Expression, f: &mut impl FnMut(H) -> H) {
     match e {
