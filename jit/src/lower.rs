@@ -760,6 +760,26 @@ impl<'m> Lower<'_, '_, 'm> {
 
     // -- expressions -------------------------------------------------------
 
+    /// Stores argument values into `buf`, value `i` at `i * stride` (a
+    /// scalar, a triple's three scalars, or a pointer to memory): the
+    /// argument block that the generic and message shims read.
+    fn store_args(&mut self, vals: &[Option<Rv>], buf: StackSlot, stride: u32) {
+        for (i, v) in vals.iter().enumerate() {
+            let off = (i as u32 * stride) as i32;
+            match v {
+                None => {}
+                Some(Rv::S(x)) | Some(Rv::M(x)) => {
+                    self.b.ins().stack_store(PTR, *x, buf, off);
+                }
+                Some(Rv::T(t)) => {
+                    for (k, x) in t.iter().enumerate() {
+                        self.b.ins().stack_store(PTR, *x, buf, off + 4 * k as i32);
+                    }
+                }
+            }
+        }
+    }
+
     fn slot_for(&mut self, h: Handle<Expression>) -> Result<Slot, JitError> {
         if let Some(s) = self.slots[h.index()] {
             return Ok(s);
@@ -1689,23 +1709,7 @@ impl<'m> Lower<'_, '_, 'm> {
             (args.len() as u32).max(1) * stride,
             3,
         ));
-        for (i, v) in vals.iter().enumerate() {
-            let off = (i as u32 * stride) as i32;
-            match v {
-                None => {}
-                Some(Rv::S(x)) => {
-                    self.b.ins().stack_store(PTR, *x, buf, off);
-                }
-                Some(Rv::T(t)) => {
-                    for (k, x) in t.iter().enumerate() {
-                        self.b.ins().stack_store(PTR, *x, buf, off + 4 * k as i32);
-                    }
-                }
-                Some(Rv::M(p)) => {
-                    self.b.ins().stack_store(PTR, *p, buf, off);
-                }
-            }
-        }
+        self.store_args(&vals, buf, stride);
         let out = self.b.create_sized_stack_slot(StackSlotData::new(StackSlotKind::ExplicitSlot, size, 2));
         let args_addr = self.b.ins().stack_addr(PTR, buf, 0);
         let out_addr = self.b.ins().stack_addr(PTR, out, 0);

@@ -598,23 +598,7 @@ impl Lower<'_, '_, '_> {
         let desc = self.b.ins().iconst(PTR, &*call as *const MessageCall as i64);
         self.sh.messages.push(call);
         let (buf, buf_addr) = self.slot(args.len() as u32 * MESSAGE_STRIDE);
-        for (i, v) in vals.iter().enumerate() {
-            let off = (i as u32 * MESSAGE_STRIDE) as i32;
-            match v {
-                None => {}
-                Some(Rv::S(x)) => {
-                    self.b.ins().stack_store(PTR, *x, buf, off);
-                }
-                Some(Rv::T(t)) => {
-                    for (k, x) in t.iter().enumerate() {
-                        self.b.ins().stack_store(PTR, *x, buf, off + 4 * k as i32);
-                    }
-                }
-                Some(Rv::M(p)) => {
-                    self.b.ins().stack_store(PTR, *p, buf, off);
-                }
-            }
-        }
+        self.store_args(&vals, buf, MESSAGE_STRIDE);
         let ctx = self.ctx;
         self.call_shim("nimbus_message", &[ctx, desc, buf_addr])?;
         Ok(())
