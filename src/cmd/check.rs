@@ -63,15 +63,23 @@ pub fn compile_file(
         diags.extend(check_diags);
         module = m;
     }
+    if !report(file, &diags, &sm, color) {
+        return None;
+    }
+    module.map(|m| (sm, m))
+}
+
+/// Prints `diags` (if any) and, when there are errors, their count for
+/// `file`; true when there are none.
+fn report(file: &Path, diags: &[nimbus_lang::diagnostics::Diagnostic], sm: &SourceMap, color: bool) -> bool {
     if !diags.is_empty() {
-        eprint!("{}", nimbus_lang::report::render(&diags, &sm, color));
+        eprint!("{}", nimbus_lang::report::render(diags, sm, color));
     }
     let errors = diags.iter().filter(|d| d.is_error()).count();
     if errors > 0 {
         eprintln!("{}: {errors} error{}", file.display(), if errors == 1 { "" } else { "s" });
-        return None;
     }
-    module.map(|m| (sm, m))
+    errors == 0
 }
 
 /// True for a shader-group file (`.group`).
@@ -139,12 +147,7 @@ pub fn compile_group(
             Err(ds) => diags.extend(ds),
         }
     }
-    if !diags.is_empty() {
-        eprint!("{}", nimbus_lang::report::render(&diags, &sm, color));
-    }
-    let errors = diags.iter().filter(|d| d.is_error()).count();
-    if errors > 0 {
-        eprintln!("{}: {errors} error{}", file.display(), if errors == 1 { "" } else { "s" });
+    if !report(file, &diags, &sm, color) {
         return None;
     }
     linked.map(|l| (sm, l))
