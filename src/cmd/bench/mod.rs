@@ -8,6 +8,7 @@ use std::process::ExitCode;
 
 mod jit;
 mod jit_reference;
+mod trade;
 mod traversal;
 mod volume;
 
@@ -48,6 +49,20 @@ enum Which {
         #[arg(long)]
         reference_dir: Option<PathBuf>,
     },
+    /// The speed/accuracy trade knob by knob (spp, presets, marching step,
+    /// MS approximation) on cloud64 and fog_bank: time, RMSE against a
+    /// reference, efficiency; optionally an error-against-time plot.
+    Trade {
+        /// Print the rows as JSON.
+        #[arg(long)]
+        json: bool,
+        /// A short ladder.
+        #[arg(long)]
+        quick: bool,
+        /// Write an error-against-time plot (SVG).
+        #[arg(long, value_name = "OUT.svg")]
+        plot: Option<PathBuf>,
+    },
     /// JIT compile time and ns/sample of the JIT, the interpreter and
     /// hand-written Rust, for every library shader.
     Jit {
@@ -70,5 +85,6 @@ pub fn run(args: Args) -> ExitCode {
             volume::run(json, quick, scene_dir, reference_dir)
         }
         Which::Jit { json, repeats, points } => jit::run(json, repeats, points),
+        Which::Trade { json, quick, plot } => trade::run(json, quick, plot),
     }
 }

@@ -104,7 +104,7 @@ fn ladder(quick: bool) -> Vec<Rung> {
 }
 
 /// The first ancestor of the current directory holding `rel`.
-fn find_up(rel: &str) -> Option<PathBuf> {
+pub(super) fn find_up(rel: &str) -> Option<PathBuf> {
     let mut d = std::env::current_dir().ok()?;
     loop {
         let p = d.join(rel);
@@ -117,7 +117,7 @@ fn find_up(rel: &str) -> Option<PathBuf> {
     }
 }
 
-fn read_rgb(path: &Path) -> Result<(usize, usize, Vec<[f32; 3]>), String> {
+pub(super) fn read_rgb(path: &Path) -> Result<(usize, usize, Vec<[f32; 3]>), String> {
     let (w, h, ch) = read_exr_channels(path)?;
     let get = |n: &str| {
         ch.iter()
@@ -129,7 +129,7 @@ fn read_rgb(path: &Path) -> Result<(usize, usize, Vec<[f32; 3]>), String> {
     Ok((w, h, (0..w * h).map(|i| [r[i], g[i], b[i]]).collect()))
 }
 
-fn rms_diff(a: &[[f32; 3]], b: &[[f32; 3]]) -> f64 {
+pub(super) fn rms_diff(a: &[[f32; 3]], b: &[[f32; 3]]) -> f64 {
     let s: f64 =
         a.iter().zip(b).flat_map(|(x, y)| (0..3).map(move |c| (x[c] as f64 - y[c] as f64).powi(2))).sum();
     (s / (3 * a.len()) as f64).sqrt()
