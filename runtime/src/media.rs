@@ -300,6 +300,14 @@ impl Medium {
 /// segments whose bounds are the sums over the overlapping media.
 pub fn merged_segments(media: &[Medium], ray: &Ray, tmin: f32, tmax: f32, out: &mut Vec<MajorantSegment>) {
     out.clear();
+    if let [m] = media {
+        // One medium (the common case): its segments are already disjoint
+        // and ascending, so they need no merge and no scratch buffer (this
+        // runs for every camera, indirect and shadow ray).
+        m.segments(ray, tmin, tmax, out);
+        out.retain(|s| s.t1 > s.t0);
+        return;
+    }
     if media.is_empty() {
         return;
     }

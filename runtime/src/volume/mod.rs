@@ -407,7 +407,8 @@ impl ShadedVolume {
         STATE.with(|st| {
             let Ok(mut st) = st.try_borrow_mut() else { return };
             let st = &mut *st;
-            let slot = self.slot(&mut st.slots);
+            let slot_index = self.slot(&mut st.slots);
+            let slot = &st.slots[slot_index].1;
             st.block.clear();
             st.block.extend_from_slice(&self.block);
             let out_words = (self.shader.layout().out_size as usize).div_ceil(4).max(1);
@@ -485,16 +486,19 @@ impl ShadedVolume {
         c
     }
 
-    fn slot(&self, slots: &mut Vec<(u64, Arc<Slot>)>) -> Arc<Slot> {
-        if let Some((_, s)) = slots.iter().find(|(id, _)| *id == self.id) {
-            return s.clone();
+    /// The index in `slots` of this thread's counters for this volume,
+    /// registering them on first use (an index, not an `Arc` clone, so the
+    /// per-sample path does no atomic reference counting).
+    fn slot(&self, slots: &mut Vec<(u64, Arc<Slot>)>) -> usize {
+        if let Some(i) = slots.iter().position(|(id, _)| *id == self.id) {
+            return i;
         }
         // Drop the slots of volumes that no longer exist.
         slots.retain(|(_, s)| Arc::strong_count(s) > 1);
         let s = Arc::new(Slot::default());
         self.slots.lock().unwrap_or_else(|e| e.into_inner()).push(s.clone());
-        slots.push((self.id, s.clone()));
-        s
+        slots.push((self.id, s));
+        slots.len() - 1
     }
 
     /// The counters summed over every thread so far.
