@@ -12,26 +12,11 @@ mod common;
 
 use std::path::{Path, PathBuf};
 
-use common::{LEVELS, compile, fbits};
+use common::{LEVELS, compile, fbits, front_end, lib_dir};
 use nimbus_jit::{RunResult, ShaderGlobals};
 use nimbus_lang::interp::{InterpOptions, NoFields, ShaderInputs, Value, run_shader};
 use nimbus_lang::ir::{Literal, Module};
-use nimbus_lang::parser::{FrontEndOptions, parse_str};
-use nimbus_lang::span::SourceMap;
 use nimbus_lang::types::BaseType;
-
-fn lib_dir() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shaders/lib")
-}
-
-fn front_end(name: &str, text: &str) -> Module {
-    let mut sm = SourceMap::default();
-    let opts = FrontEndOptions { include_paths: vec![lib_dir()], ..FrontEndOptions::default() };
-    let (unit, diags) = parse_str(&mut sm, name, text, &opts);
-    let unit = unit.unwrap_or_else(|| panic!("{name}: parse failed: {diags:?}"));
-    let (module, diags) = nimbus_lang::check::check(&unit);
-    module.unwrap_or_else(|| panic!("{name}: check failed: {diags:?}"))
-}
 
 fn grid() -> Vec<ShaderGlobals> {
     let mut out = Vec::new();

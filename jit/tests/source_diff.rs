@@ -9,26 +9,10 @@
 
 mod common;
 
-use std::path::PathBuf;
+use common::{front_end, lib_dir, run_both};
 
-use common::run_both;
 use nimbus_jit::ShaderGlobals;
 use nimbus_lang::ir::Module;
-use nimbus_lang::parser::{FrontEndOptions, parse_str};
-use nimbus_lang::span::SourceMap;
-
-fn lib_dir() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shaders/lib")
-}
-
-fn front_end(name: &str, text: &str) -> Module {
-    let mut sm = SourceMap::default();
-    let opts = FrontEndOptions { include_paths: vec![lib_dir()], ..FrontEndOptions::default() };
-    let (unit, diags) = parse_str(&mut sm, name, text, &opts);
-    let unit = unit.unwrap_or_else(|| panic!("{name}: parse failed: {diags:?}"));
-    let (module, diags) = nimbus_lang::check::check(&unit);
-    module.unwrap_or_else(|| panic!("{name}: check failed: {diags:?}"))
-}
 
 /// Points spread over a few noise periods, including negative coordinates,
 /// lattice points and points between them, at three shutter times.

@@ -395,3 +395,21 @@ pub fn out_t(r: &RunResult, name: &str) -> [f32; 3] {
         l => panic!("{name} is {l:?}"),
     }
 }
+
+/// The shader library's folder (`shaders/lib`), on the include path of
+/// [`front_end`].
+pub fn lib_dir() -> std::path::PathBuf {
+    std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shaders/lib")
+}
+
+/// Parses and checks `text` (named `name`) with the library on the
+/// include path; panics with the diagnostics on error.
+pub fn front_end(name: &str, text: &str) -> Module {
+    use nimbus_lang::parser::{FrontEndOptions, parse_str};
+    let mut sm = nimbus_lang::span::SourceMap::default();
+    let opts = FrontEndOptions { include_paths: vec![lib_dir()], ..FrontEndOptions::default() };
+    let (unit, diags) = parse_str(&mut sm, name, text, &opts);
+    let unit = unit.unwrap_or_else(|| panic!("{name}: parse failed: {diags:?}"));
+    let (module, diags) = nimbus_lang::check::check(&unit);
+    module.unwrap_or_else(|| panic!("{name}: check failed: {diags:?}"))
+}
