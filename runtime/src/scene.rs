@@ -18,6 +18,7 @@
 //! threads = 0                # 0 = all cores
 //! method = "tracking"        # tracking (unbiased) | decoupled (ray marching, biased by step)
 //! march_step = 0.05          # decoupled: step in world units (default: 1/64 of each ray's occupied extent)
+//! march_step_voxels = 0.5    # decoupled: step in voxels of the driver field (finest volume's; not with march_step)
 //! shadow = "march"           # march | ratio (shadow transmittance; default march for decoupled, ratio for tracking)
 //! shadow_step = 0.1          # marched shadow rays: step in world units (default: 1/32 of the occupied extent)
 //! equiangular = true         # equiangular sampling toward point/spot/area lights, MIS with distance sampling
@@ -400,6 +401,7 @@ struct RenderDef {
     threads: Option<S<i64>>,
     method: Option<S<String>>,
     march_step: Option<S<f32>>,
+    march_step_voxels: Option<S<f32>>,
     shadow: Option<S<String>>,
     shadow_step: Option<S<f32>>,
     equiangular: Option<bool>,
@@ -841,6 +843,16 @@ fn build(ctx: &Ctx, def: FileDef, ov: &Overrides) -> Result<Scene, SceneError> {
         if let Some(v) = &r.march_step {
             st.march_step = Some(positive(ctx, v, "march_step")?);
         }
+        if let Some(v) = &r.march_step_voxels {
+            if r.march_step.is_some() {
+                return ctx.err(
+                    v.span(),
+                    "march_step_voxels",
+                    "give march_step (world units) or march_step_voxels (voxels), not both",
+                );
+            }
+            positive(ctx, v, "march_step_voxels")?;
+        }
         if let Some(v) = &r.shadow_step {
             st.shadow_step = Some(positive(ctx, v, "shadow_step")?);
         }
@@ -998,7 +1010,42 @@ fn build(ctx: &Ctx, def: FileDef, ov: &Overrides) -> Result<Scene, SceneError> {
     for v in &def.volumes {
         media.push(build_volume(ctx, v)?);
     }
+    if let Some(k) = def.render.as_ref().and_then(|r| r.march_step_voxels.as_ref()) {
+        // The finest driver voxel governs, so that no volume is marched
+        // coarser than k of its own voxels (one volume: exactly its own).
+        let voxel = media
+            .iter()
+            .filter_map(|m| match m {
+                Medium::Shaded(v) => v.driver().map(|b| voxel_size(&b.field)),
+                _ => None,
+            })
+            .filter(|v| *v > 0.0 && v.is_finite())
+            .min_by(f64::total_cmp);
+        let Some(voxel) = voxel else {
+            return ctx.err(
+                k.span(),
+                "march_step_voxels",
+                "no volume with a field to measure voxels by (use march_step, in world units)",
+            );
+        };
+        st.march_step = Some((f64::from(*k.get_ref()) * voxel) as f32);
+    }
     Ok(Scene::new(st, camera, surfaces, lights, media))
+}
+
+/// World length of a voxel of `field`: the shortest world-space edge of
+/// the voxel at the centre of its data window at time 0 (uniform for
+/// matrix mappings; frustum voxels vary, and the centre's is the
+/// representative one).
+fn voxel_size(field: &crate::field::Field) -> f64 {
+    let dw = field.data_window();
+    let m = field.mapping_at(0.0);
+    let c = glam::DVec3::from_array(std::array::from_fn(|a| 0.5 * f64::from(dw.min[a] + dw.max[a])));
+    let p = m.voxel_to_world(c);
+    [glam::DVec3::X, glam::DVec3::Y, glam::DVec3::Z]
+        .iter()
+        .map(|&e| (m.voxel_to_world(c + e) - p).length())
+        .fold(f64::INFINITY, f64::min)
 }
 
 fn build_light(ctx: &Ctx, sl: &S<LightDef>) -> Result<Light, SceneError> {

@@ -49,20 +49,42 @@ fn cloud64_single_scattering_matches_mitsuba() {
     check("cloud64.toml", "ref_a0.9_d2.exr", 16, 0.10817, 0.020, 1.2);
 }
 
-/// KNOWN GAP: the issue asks for RMSE <= 1.2 x Mitsuba's; the current
-/// tracking integrator (uniform light selection, analog delta tracking)
-/// reaches 0.0588 at 64 spp, 1.23 x Mitsuba's 0.048. This test guards
-/// 1.3 x until the transport work lowers the variance;
-/// `cloud64_multiple_scattering_rmse_spec` is the 1.2 x target.
+/// Multiple scattering: RMSE <= 1.2 x Mitsuba's at 64 spp (the issue's
+/// 256-spp bar, 1.2 x 0.026, scaled by 1/sqrt(spp) to 64 spp is Mitsuba's
+/// own 64-spp 0.048 within its noise; 256 spp is too slow for a dev test).
+/// Measured with the non-analog free flights (tracking.rs): 0.0495 at
+/// seed 7 on every fourth pixel; see the lead's report for three seeds.
 #[test]
 fn cloud64_multiple_scattering_matches_mitsuba() {
-    check("cloud64_ms.toml", "ref_a0.9_d64.exr", 64, 0.17817, 0.048, 1.3);
+    check("cloud64_ms.toml", "ref_a0.9_d64.exr", 64, 0.17817, 0.048, 1.2);
 }
 
+/// Ray marching at a fine step converges to the same image: decoupled
+/// marching (camera and shadow steps 1/256, a quarter voxel) on single
+/// scattering, every fourth pixel in x and y at 32 spp (131072 samples,
+/// standard error of the mean ~2.4e-4 against the 0.5% tolerance 5.4e-4),
+/// has its mean within 0.5% of the reference's and an RMSE within 1.15x of
+/// tracking's on the same pixels, spp and seed (the step bias at 1/256 is
+/// far below the noise; a biased march would show in both).
 #[test]
-#[ignore = "known gap: 1.23 x Mitsuba's RMSE with the current integrator (see above)"]
-fn cloud64_multiple_scattering_rmse_spec() {
-    check("cloud64_ms.toml", "ref_a0.9_d64.exr", 64, 0.17817, 0.048, 1.2);
+fn cloud64_fine_march_converges_to_the_reference() {
+    use nimbus_runtime::scene::Method;
+    let px = lattice(4, 1);
+    let (w, _, r) = reference_image("ref_a0.9_d2.exr");
+    let rsub: Vec<[f32; 3]> = px.iter().map(|&(x, y)| r[y as usize * w + x as usize]).collect();
+    let tracking = load_scene("cloud64.toml", 32, 3);
+    let (img_t, _) = render_pixels(&tracking, &px);
+    let mut march = load_scene("cloud64.toml", 32, 3);
+    march.settings.method = Method::Decoupled;
+    march.settings.march_step = Some(1.0 / 256.0);
+    march.settings.shadow_step = Some(1.0 / 256.0);
+    let (img_m, _) = render_pixels(&march, &px);
+    let mr = mean(&rsub);
+    let (mt, mm) = (mean(&img_t), mean(&img_m));
+    let (et, em) = (rmse(&img_t, &rsub), rmse(&img_m, &rsub));
+    println!("fine march: mean {mm:.5} RMSE {em:.4}; tracking: mean {mt:.5} RMSE {et:.4}; reference {mr:.5}");
+    assert!((mm - mr).abs() <= 0.005 * mr, "march mean {mm} vs reference {mr}");
+    assert!(em <= 1.15 * et, "march RMSE {em} vs tracking's {et}");
 }
 
 /// The scene reads only the field it binds (the .vdb holds one grid, so
@@ -103,7 +125,11 @@ fn probe() {
     let spp: u32 = std::env::var("SPP").ok().and_then(|s| s.parse().ok()).unwrap_or(16);
     let stride: u32 = std::env::var("STRIDE").ok().and_then(|s| s.parse().ok()).unwrap_or(4);
     for (scene, refimg) in [("cloud64.toml", "ref_a0.9_d2.exr"), ("cloud64_ms.toml", "ref_a0.9_d64.exr")] {
-        let s = load_scene(scene, spp, 7);
+        let mut s =
+            load_scene(scene, spp, std::env::var("SEED").ok().and_then(|s| s.parse().ok()).unwrap_or(7));
+        if let Some(d) = std::env::var("RRD").ok().and_then(|s| s.parse().ok()) {
+            s.settings.rr_depth = d;
+        }
         let px = lattice(stride, 0);
         let t = std::time::Instant::now();
         let (img, ctr) = render_pixels(&s, &px);

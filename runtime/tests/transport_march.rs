@@ -92,3 +92,95 @@ fn fine_march_matches_ratio_tracking() {
         assert!((mean - t_ref).abs() <= 4.5 * se + 1e-3, "ratio {mean} (se {se}) vs march {t_ref}");
     }
 }
+
+/// A decoupled scene around cloud64's density (voxel size 1/64, from the
+/// example's .vdb) with `render` lines added to [render] and `volumes`
+/// (more `[[volumes]]` tables) after the cloud's.
+fn cloud_scene(render: &str, volumes: &str) -> Result<Scene, nimbus_runtime::scene::SceneError> {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let vdb = dir.join("../examples/data/cloud64_density.vdb");
+    let text = format!(
+        "[render]\nresolution = [8, 8]\nmethod = \"decoupled\"\n{render}\n\
+         [camera]\nposition = [0, 0, 2.5]\nlook_at = [0, 0, 0]\n\n\
+         [[volumes]]\nshader = \"root_volume\"\nfile = \"{}\"\nparams = {{ density_scale = 20.0 }}\n{volumes}",
+        vdb.display()
+    );
+    nimbus_runtime::scene::parse(&dir.join("march_voxels.toml"), &text, &Overrides::default())
+}
+
+/// Steps and tables of the march of `rays()` with `sc`'s own step.
+fn tables(sc: &Scene) -> Vec<(usize, f32, f32)> {
+    rays()
+        .iter()
+        .map(|r| {
+            let mut segs = Vec::new();
+            merged_segments(&sc.media, r, 0.0, f32::INFINITY, &mut segs);
+            let mut t = MarchTable::default();
+            t.build(sc, r, &segs, sc.settings.march_step, 0.37, &mut Counters::default());
+            (t.steps.len(), average(t.tr_end), t.total)
+        })
+        .collect()
+}
+
+/// `march_step_voxels = k` on a field of voxel size v marches exactly like
+/// `march_step = k v` (1/64 is exact in binary, so the steps are equal
+/// bit for bit and so are the tables), and the knob matters: 4x the
+/// voxels, about a quarter of the steps.
+#[test]
+fn march_step_voxels_is_the_world_step_times_the_voxel_size() {
+    let mut counts = Vec::new();
+    for k in [0.5f32, 2.0] {
+        let v = cloud_scene(&format!("march_step_voxels = {k}"), "").unwrap();
+        let w = cloud_scene(&format!("march_step = {}", k / 64.0), "").unwrap();
+        assert_eq!(v.settings.march_step, Some(k / 64.0));
+        let (tv, tw) = (tables(&v), tables(&w));
+        assert_eq!(tv, tw, "k = {k}");
+        counts.push(tv.iter().map(|t| t.0).sum::<usize>() as f64);
+    }
+    let ratio = counts[0] / counts[1];
+    assert!((3.5..4.5).contains(&ratio), "steps at 0.5 and 2 voxels: {counts:?}");
+}
+
+/// Mixed voxel sizes: the finest driver field governs, whatever the order
+/// of the volumes (float_zip.vdb's `density` has voxel size 0.5; volumes
+/// without fields do not count).
+#[test]
+fn march_step_voxels_takes_the_finest_volume() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let coarse = dir.join("tests/data/vdb/float_zip.vdb");
+    let extra = format!(
+        "[[volumes]]\nshader = \"root_volume\"\nfile = \"{}\"\n\
+         [[volumes]]\nshader = \"root_volume\"\nmin = [-1, -1, -1]\nmax = [1, 1, 1]\n",
+        coarse.display()
+    );
+    let s = cloud_scene("march_step_voxels = 3", &extra).unwrap();
+    assert_eq!(s.media.len(), 3);
+    assert_eq!(s.settings.march_step, Some(3.0 / 64.0));
+    // The coarse field alone: its own voxel size.
+    let text = format!(
+        "[render]\nmethod = \"decoupled\"\nmarch_step_voxels = 3\n[camera]\nposition = [0, 0, 2.5]\nlook_at = [0, 0, 0]\n{extra}"
+    );
+    let s = nimbus_runtime::scene::parse(&dir.join("coarse.toml"), &text, &Overrides::default()).unwrap();
+    assert_eq!(s.settings.march_step, Some(1.5));
+}
+
+/// Both keys, or a voxel step with no voxels to measure by, are errors
+/// naming the file, the line and the keys.
+#[test]
+fn march_step_voxels_errors_name_file_line_and_keys() {
+    let e = cloud_scene("march_step = 0.01\nmarch_step_voxels = 1", "").map(|_| ()).unwrap_err();
+    let msg = e.to_string();
+    assert_eq!(e.key.as_deref(), Some("march_step_voxels"), "{msg}");
+    assert_eq!(e.line, Some(5), "{msg}");
+    assert!(msg.contains("march_voxels.toml") && msg.contains("march_step (world units)"), "{msg}");
+    let e = cloud_scene("march_step_voxels = 0", "").map(|_| ()).unwrap_err();
+    assert!(e.to_string().contains("must be positive"), "{e}");
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let text = "[render]\nmarch_step_voxels = 1\n[camera]\nposition = [0, 0, 2.5]\nlook_at = [0, 0, 0]\n\
+                [[volumes]]\nshader = \"root_volume\"\nmin = [-1, -1, -1]\nmax = [1, 1, 1]\n";
+    let e = nimbus_runtime::scene::parse(&dir.join("nofield.toml"), text, &Overrides::default())
+        .map(|_| ())
+        .unwrap_err();
+    assert_eq!((e.key.as_deref(), e.line), (Some("march_step_voxels"), Some(2)), "{e}");
+    assert!(e.to_string().contains("no volume with a field"), "{e}");
+}

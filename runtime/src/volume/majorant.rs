@@ -40,8 +40,14 @@
 //! twice the shadow-ray shader calls for that, as in production renderers
 //! that ratio-track against a loose majorant. Measured once on cloud64
 //! (multiple scattering, 64 spp, one seed): 27.5M shader calls instead of
-//! 16.5M, RMSE 0.0588 instead of 0.0609 (within noise of each other); the
-//! factor is a candidate for tuning with `nimbus bench volume`.
+//! 16.5M, RMSE 0.0588 instead of 0.0609 (within noise of each other).
+//! Measured again (issue 7; cloud64 multiple scattering, 64 spp, every
+//! fourth pixel, analog free flights): factor 2 gives RMSE 0.0583 for
+//! 6.9M shader calls; factor 4 0.0557 for 12.3M (efficiency 1/(RMSE^2
+//! calls) 0.62x of factor 2's); a majorant floor at the global 20
+//! (Mitsuba's choice) 0.0585 for 7.8M; even averaging 8 shadow estimates
+//! (shadow noise nearly gone) only reaches 0.0542 for 42M. Shadow-ray
+//! noise is a small part of the error, so the factor stays 2.
 
 // `!(x > 0.0)` is deliberate: it rejects NaN as well.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]

@@ -276,7 +276,7 @@ impl ShadedVolume {
                 .map_err(|e| format!("{}: {e}", opts.name))?;
             v.majorants = Majorants::Grid(grid);
         } else {
-            let driver = v.fields.iter().position(|f| f.param == "density").unwrap_or(0);
+            let driver = driver_index(&v.fields);
             let field = v.fields[driver].field.clone();
             let (lo, hi) = field.world_bounds(0.0);
             let fb = Aabb::new(
@@ -329,6 +329,12 @@ impl ShadedVolume {
     /// The bound fields.
     pub fn bound_fields(&self) -> &[BoundField] {
         &self.fields
+    }
+
+    /// The driver field (the one bound to `density`, else the first bound
+    /// field; the majorant walks it), if the volume has fields.
+    pub fn driver(&self) -> Option<&BoundField> {
+        self.fields.get(driver_index(&self.fields))
     }
 
     pub fn majorants(&self) -> &Majorants {
@@ -577,4 +583,10 @@ pub fn stats_of(media: &[crate::media::Medium]) -> ShaderStats {
         }
     }
     s
+}
+
+/// Index of the driver field among `fields`: `density` if bound, else the
+/// first (0 when there are none).
+fn driver_index(fields: &[BoundField]) -> usize {
+    fields.iter().position(|f| f.param == "density").unwrap_or(0)
 }
