@@ -54,8 +54,8 @@ fn cloud64_single_scattering_matches_mitsuba() {
 /// own 64-spp 0.048 within its noise; 256 spp is too slow for a dev test).
 /// Measured with the non-analog free flights (tracking.rs), every second
 /// pixel: RMSE 0.0498 / 0.0485 / 0.0482 at seeds 1 / 2 / 3 (1.04x at
-/// worst; the limit 0.0576 is ~3 standard deviations of the seed spread
-/// away), means within 0.36% / 0.06% / 0.22% of the reference's.
+/// worst; the limit 0.0576 is ten times the seed spread of 0.0016
+/// beyond the worst), means within 0.36% / 0.06% / 0.22% of the reference's.
 #[test]
 fn cloud64_multiple_scattering_matches_mitsuba() {
     check("cloud64_ms.toml", "ref_a0.9_d64.exr", 64, 0.17817, 0.048, 1.2);
