@@ -49,13 +49,15 @@ fn cloud64_single_scattering_matches_mitsuba() {
     check("cloud64.toml", "ref_a0.9_d2.exr", 16, 0.10817, 0.020, 1.2);
 }
 
-/// Multiple scattering: RMSE <= 1.2 x Mitsuba's at 64 spp (the issue's
-/// 256-spp bar, 1.2 x 0.026, scaled by 1/sqrt(spp) to 64 spp is Mitsuba's
-/// own 64-spp 0.048 within its noise; 256 spp is too slow for a dev test).
+/// Multiple scattering: RMSE <= 1.2 x Mitsuba's measured 64-spp 0.048
+/// (the issue asks at 256 spp, too slow for a dev test; its bar 1.2 x
+/// 0.026 scaled by 1/sqrt(spp) to 64 spp would be 0.062, so Mitsuba's own
+/// 64-spp figure is the stricter).
 /// Measured with the non-analog free flights (tracking.rs), every second
 /// pixel: RMSE 0.0498 / 0.0485 / 0.0482 at seeds 1 / 2 / 3 (1.04x at
-/// worst; the limit 0.0576 is ten times the seed spread of 0.0016
-/// beyond the worst), means within 0.36% / 0.06% / 0.22% of the reference's.
+/// worst; the limit 0.0576 is 0.0078 above the worst, about five times
+/// the seed spread of 0.0016), means within 0.36% / 0.06% / 0.22% of the
+/// reference's.
 #[test]
 fn cloud64_multiple_scattering_matches_mitsuba() {
     check("cloud64_ms.toml", "ref_a0.9_d64.exr", 64, 0.17817, 0.048, 1.2);
