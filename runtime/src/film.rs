@@ -23,22 +23,44 @@
 //! it against the spread across seeds).
 //!
 //! The **relative error** of a pixel is `sqrt(var(mean Y) / (Y^2 +
-//! eps^2))` with [`LUMINANCE_FLOOR`] as `eps`: the error relative to the
-//! pixel's brightness, measured in absolute terms for pixels darker than
-//! `eps` (so black pixels do not demand infinite samples). The image's
-//! **relative RMSE** is `sqrt(mean over pixels of var(mean Y) / (Y^2 +
-//! eps^2))`, over pixels with at least two samples (a single sample has no
-//! variance estimate).
+//! eps^2))`: the error relative to the pixel's brightness, measured in
+//! absolute terms for pixels darker than `eps` (so black pixels do not
+//! demand infinite samples). The image's **relative RMSE** is `sqrt(mean
+//! over pixels of var(mean Y) / (Y^2 + eps^2))`, over pixels with at least
+//! two samples (a single sample has no variance estimate).
+//!
+//! For the image's relative RMSE, `eps` is [`RELATIVE_FLOOR`] times the
+//! image's mean luminance (over pixels with a sample): "dark" means dark
+//! *for this image*. An absolute floor would make the number meaningless
+//! away from radiance ~1: a scene at 1e-6 everywhere would report its
+//! noise divided by 1e3 (every pixel under the floor), a scene at 1e6
+//! would be unaffected. With the relative floor, scaling every sample by
+//! any factor leaves the relative RMSE unchanged. An image whose mean is
+//! 0 has no variance either and reports 0.
+//!
+//! The per-pixel [`Pixel::relative_error2`] (used with the absolute
+//! [`LUMINANCE_FLOOR`]) stays per-pixel: adaptive decisions must depend
+//! only on the pixel's own decision samples (see [`crate::adaptive`]).
+//!
+//! While a round renders, the progress estimate is summed tile by tile
+//! ([`ErrorSum::add_tile`]) with the floor of the running mean of the
+//! tiles so far; once the round is in the film, [`Film::relative_rmse`] is
+//! exact. The two agree when the tiles' brightness is similar.
 
 use crate::integrator::PathSample;
 
 /// Channel layout of [`Film::channels`], in EXR order of presentation.
 pub const AOV_NAMES: [&str; 4] = ["surfaces", "volume_direct", "volume_indirect", "emission"];
 
-/// The `eps` of the relative error: radiance below this luminance counts
-/// as this bright. Scenes are exposed for radiance around 1, where 1e-3 is
-/// below an 8-bit display step.
+/// The absolute `eps` of a pixel's own relative error (adaptive
+/// decisions): radiance below this luminance counts as this bright.
+/// Scenes are usually exposed for radiance around 1, where 1e-3 is below
+/// an 8-bit display step.
 pub const LUMINANCE_FLOOR: f64 = 1e-3;
+
+/// The image's `eps` as a fraction of its mean luminance (module docs):
+/// the same 1e-3 as [`LUMINANCE_FLOOR`] for an image of mean 1.
+pub const RELATIVE_FLOOR: f64 = 1e-3;
 
 const N: usize = 16;
 
@@ -119,37 +141,57 @@ impl Pixel {
         [0, 1, 2].map(|c| self.variance_of_mean(c).map_or(0.0, |v| v.sqrt() as f32))
     }
 
-    /// Squared relative error of the mean (see the module docs).
+    /// Squared relative error of the mean with the absolute
+    /// [`LUMINANCE_FLOOR`] (see the module docs).
     pub fn relative_error2(&self) -> Option<f64> {
+        self.relative_error2_floor(LUMINANCE_FLOOR)
+    }
+
+    /// Squared relative error of the mean with floor `eps`; 0 when the
+    /// variance is 0 (whatever `eps`, so a black pixel with `eps` 0 is 0,
+    /// not NaN).
+    pub fn relative_error2_floor(&self, eps: f64) -> Option<f64> {
         let v = self.variance_of_mean(3)?;
+        if v == 0.0 {
+            return Some(0.0);
+        }
         let y = self.luminance();
-        Some(v / (y * y + LUMINANCE_FLOOR * LUMINANCE_FLOOR))
+        Some(v / (y * y + eps * eps))
     }
 }
 
-/// Sum of squared relative errors over pixels that have one, and how many
-/// they are: the parts of the relative RMSE, so that tiles can be summed.
+/// The image floor `eps` for pixels of mean luminance `mean`.
+pub fn image_floor(mean: f64) -> f64 {
+    RELATIVE_FLOOR * mean.max(0.0)
+}
+
+/// The relative RMSE as it accumulates tile by tile during a round (the
+/// progress estimate; module docs): the sum of squared relative errors
+/// over pixels that have one, how many they are, and the luminance of the
+/// pixels seen so far, whose mean sets the floor.
 #[derive(Copy, Clone, Debug, Default, PartialEq)]
 pub struct ErrorSum {
     pub sum: f64,
     pub pixels: u64,
+    pub luminance_sum: f64,
+    pub lit_pixels: u64,
 }
 
 impl ErrorSum {
-    pub fn of(px: &[Pixel]) -> ErrorSum {
-        let mut e = ErrorSum::default();
+    /// Adds a finished tile's pixels, each with the floor of the running
+    /// mean luminance including this tile.
+    pub fn add_tile(&mut self, px: &[Pixel]) {
+        for p in px.iter().filter(|p| p.count > 0) {
+            self.luminance_sum += p.luminance();
+            self.lit_pixels += 1;
+        }
+        let eps = image_floor(self.luminance_sum / self.lit_pixels.max(1) as f64);
         for p in px {
-            if let Some(r) = p.relative_error2() {
-                e.sum += r;
-                e.pixels += 1;
+            if let Some(r) = p.relative_error2_floor(eps) {
+                self.sum += r;
+                self.pixels += 1;
             }
         }
-        e
-    }
-
-    pub fn add(&mut self, o: &ErrorSum) {
-        self.sum += o.sum;
-        self.pixels += o.pixels;
     }
 
     /// The relative RMSE, if any pixel has an estimate.
@@ -214,10 +256,13 @@ impl Film {
         self.pixel(x, y).stderr_rgb()
     }
 
-    /// The image's estimated relative RMSE (module docs), `None` when no
-    /// pixel has two samples.
+    /// The image's estimated relative RMSE, with the floor relative to the
+    /// image's mean luminance (module docs); `None` when no pixel has two
+    /// samples.
     pub fn relative_rmse(&self) -> Option<f64> {
-        ErrorSum::of(&self.pixels).rmse()
+        let mut e = ErrorSum::default();
+        e.add_tile(&self.pixels);
+        e.rmse()
     }
 
     /// All output channels, named as in the EXR: `R G B A`, then
@@ -307,5 +352,77 @@ mod tests {
         assert!((ch[16].1[0] - 1.0).abs() < 1e-6);
         assert_eq!(ch[16].1[1], 0.0);
         assert!((f.relative_rmse().unwrap() - 0.5).abs() < 1e-3);
+    }
+
+    /// A 4x4 film whose pixel i gets the samples k (1 + i/8) (1 -+ 0.3):
+    /// mean k (1 + i/8), standard error of the mean 0.3 k (1 + i/8), so
+    /// every pixel's relative error is 0.3.
+    fn noisy_film(k: f32) -> Film {
+        let mut f = Film::new(4, 4);
+        for i in 0..16u32 {
+            let m = k * (1.0 + i as f32 / 8.0);
+            let p = f.pixel_mut(i % 4, i / 4);
+            p.add(&sample(Rgb::splat(m * 0.7)));
+            p.add(&sample(Rgb::splat(m * 1.3)));
+        }
+        f
+    }
+
+    #[test]
+    fn relative_rmse_is_invariant_to_the_image_brightness() {
+        let base = noisy_film(1.0).relative_rmse().unwrap();
+        // Each pixel: 0.3^2 / (1 + (1e-3 mean / pixel)^2), mean 1.9375.
+        assert!((base - 0.3).abs() < 1e-5, "{base}");
+        for k in [1e-9f32, 1e-6, 1e-3, 1e3, 1e6, 1e9] {
+            let e = noisy_film(k).relative_rmse().unwrap();
+            // f32 rounding of the scaled samples only.
+            assert!((e - base).abs() <= 1e-5 * base, "scale {k:e}: {e} vs {base}");
+        }
+        // The absolute floor would have called the 1e-6 image noiseless:
+        // its per-pixel errors are 3e-4 of the 1e-3 floor.
+        let f = noisy_film(1e-6);
+        let abs: f64 = f.pixels().iter().map(|p| p.relative_error2().unwrap()).sum::<f64>() / 16.0;
+        assert!(abs.sqrt() < 1e-3, "{}", abs.sqrt());
+    }
+
+    #[test]
+    fn dark_pixels_of_a_bright_image_are_floored_and_a_black_image_is_zero() {
+        // 15 pixels of exactly 1 (no variance) and one of samples {0, 2e-4}
+        // (mean 1e-4, variance of the mean 1e-8): that pixel's error is
+        // measured against eps = 1e-3 * the image mean.
+        let mut f = Film::new(4, 4);
+        for i in 0..16u32 {
+            let p = f.pixel_mut(i % 4, i / 4);
+            let (a, b) = if i == 5 { (0.0, 2e-4) } else { (1.0, 1.0) };
+            p.add(&sample(Rgb::splat(a)));
+            p.add(&sample(Rgb::splat(b)));
+        }
+        let mean = (15.0 + 1e-4) / 16.0;
+        let eps = RELATIVE_FLOOR * mean;
+        // Luminance of a grey is the grey (the weights sum to 1).
+        let want = (1e-8 / (1e-8 + eps * eps) / 16.0f64).sqrt();
+        let e = f.relative_rmse().unwrap();
+        assert!((e - want).abs() < 1e-3 * want, "{e} vs {want}");
+        // Unfloored, the dark pixel alone would give sqrt(1 / 16).
+        assert!(e < 0.05, "{e}");
+
+        let mut black = Film::new(2, 2);
+        for i in 0..4 {
+            for _ in 0..3 {
+                black.pixel_mut(i % 2, i / 2).add(&sample(Rgb::ZERO));
+            }
+        }
+        assert_eq!(black.relative_rmse(), Some(0.0));
+    }
+
+    #[test]
+    fn progress_sum_by_tiles_matches_the_film_for_even_tiles() {
+        let f = noisy_film(1e-6);
+        let mut e = ErrorSum::default();
+        for y0 in [0, 2] {
+            e.add_tile(&f.get_tile(0, y0, 4, 2));
+        }
+        let (a, b) = (e.rmse().unwrap(), f.relative_rmse().unwrap());
+        assert!((a - b).abs() < 1e-5 * b, "{a} vs {b}");
     }
 }

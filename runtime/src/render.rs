@@ -82,6 +82,9 @@ pub struct RenderStats {
     /// Shader evaluations of shaded volumes during this render, and their
     /// safety counters.
     pub shaders: crate::volume::ShaderStats,
+    /// The same counters per shaded volume (the summary names the volumes
+    /// whose shaders were guarded, clamped or stopped).
+    pub volumes: Vec<crate::volume::VolumeReport>,
 }
 
 /// Why a render stopped.
@@ -356,7 +359,7 @@ impl Ctx<'_> {
                     let n = done.fetch_add(1, Ordering::Relaxed) + 1;
                     let e = err.lock().ok().and_then(|mut e| {
                         if r.done {
-                            e.add(&ErrorSum::of(&r.pixels));
+                            e.add_tile(&r.pixels);
                         }
                         e.rmse()
                     });
@@ -418,7 +421,7 @@ pub fn render(scene: &Scene, progress: Progress, cancel: &AtomicBool) -> Result<
         }
     }
     let start = Instant::now();
-    let shaders_before = crate::volume::stats_of(&scene.media);
+    let volumes_before = crate::volume::report_of(&scene.media);
     let npix = st.width as usize * st.height as usize;
     let mut ctx = Ctx {
         scene,
@@ -457,7 +460,10 @@ pub fn render(scene: &Scene, progress: Progress, cancel: &AtomicBool) -> Result<
     stats.spp_min = counts.clone().min().unwrap_or(0);
     stats.spp_max = counts.max().unwrap_or(0);
     stats.rel_rmse = film.relative_rmse();
-    stats.shaders = crate::volume::stats_of(&scene.media).since(&shaders_before);
+    stats.volumes = crate::volume::report_of(&scene.media).iter().map(|v| v.since(&volumes_before)).collect();
+    for v in &stats.volumes {
+        stats.shaders.add(&v.stats);
+    }
     stats.render_time = start.elapsed();
     Ok((film, stats))
 }
@@ -688,6 +694,23 @@ pub fn summary(stats: &RenderStats, phases: &[(&str, Duration)]) -> String {
             s,
             "  shaders      {} evals, {} guarded coefficients, {} non-finite results, {} budget stops, {} index clamps",
             sh.evals, sh.guarded, sh.nonfinite_results, sh.budget_stops, sh.index_clamps
+        );
+    }
+    // Name the volumes behind non-zero safety counters, so a TD knows
+    // which shader to fix ("volume N" counts [[volumes]] entries from 1).
+    for v in stats.volumes.iter().filter(|v| v.has_problems()) {
+        let st = &v.stats;
+        let _ = writeln!(
+            s,
+            "  {:<12} \"{}\" (shader {}): {} guarded coefficients (NaN/Inf/negative set to 0), {} non-finite results, {} budget stops, {} index clamps in {} evals",
+            format!("volume {}", v.index + 1),
+            v.name,
+            v.shader,
+            st.guarded,
+            st.nonfinite_results,
+            st.budget_stops,
+            st.index_clamps,
+            st.evals
         );
     }
     let _ = writeln!(s, "  NaN/Inf      {} samples dropped", stats.nan_samples);

@@ -246,3 +246,29 @@ fn every_extreme_row_is_finite_and_matches_its_analytic_value() {
     }
     assert!(failures.is_empty(), "{} rows failed:\n{}", failures.len(), failures.join("\n"));
 }
+
+/// The estimated relative RMSE is a property of the noise, not of the
+/// exposure: the same scattering sphere lit by a sky of 0.7, 0.7e-6 and
+/// 0.7e6 (every path sample scales exactly, up to f32 rounding) reports
+/// the same relative RMSE within 1e-4, and a clearly non-zero one (the
+/// film's floor is relative to the image mean; an absolute 1e-3 floor
+/// would report the 1e-6 image as nearly noiseless).
+#[test]
+fn relative_rmse_is_the_same_at_any_brightness() {
+    let cancel = std::sync::atomic::AtomicBool::new(false);
+    let rmse = |l: f32| {
+        let mut sc = sphere_scene(1.0, Vec3::Z * 4.0, Vec3::ZERO, l, 0.5, 1.0, 0.3);
+        sc.settings.spp = 16;
+        let (film, stats) =
+            nimbus_runtime::render::render(&sc, nimbus_runtime::render::Progress::Quiet, &cancel).unwrap();
+        assert!(film.channels().iter().all(|(_, c)| c.iter().all(|v| v.is_finite())));
+        assert_eq!(stats.rel_rmse, film.relative_rmse());
+        stats.rel_rmse.unwrap()
+    };
+    let base = rmse(0.7);
+    assert!(base > 0.01, "the scattering sphere is noisy at 16 spp: {base}");
+    for l in [0.7e-6f32, 0.7e6] {
+        let e = rmse(l);
+        assert!((e - base).abs() <= 1e-4 * base, "sky {l:e}: relative RMSE {e} vs {base}");
+    }
+}

@@ -25,7 +25,10 @@
 //!
 //! **Guard**: a NaN, infinite or negative coefficient component (sigma_a,
 //! sigma_s, emission) or a NaN `g` is set to 0 and counted
-//! ([`ShaderStats::guarded`]), so transport never sees a bad value.
+//! ([`ShaderStats::guarded`]), so transport never sees a bad value. The
+//! counts are kept per volume, and [`report_of`] names each volume (its
+//! place in the scene, its name and its shader's name) so the render
+//! summary can say which shader misbehaved, not only that one did.
 //!
 //! # Threads and counters
 //!
@@ -167,7 +170,10 @@ pub enum Majorants {
 /// A shaded heterogeneous volume (see the module docs).
 pub struct ShadedVolume {
     id: u64,
+    /// The volume's name for messages ([`VolumeOptions::name`]).
     pub name: String,
+    /// The name of the compiled shader function (a linked group's root).
+    pub shader_name: String,
     shader: CompiledShader,
     block: Vec<u32>,
     fields: Vec<BoundField>,
@@ -186,6 +192,7 @@ impl std::fmt::Debug for ShadedVolume {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("ShadedVolume")
             .field("name", &self.name)
+            .field("shader", &self.shader_name)
             .field("fields", &self.fields.iter().map(|b| b.param.as_str()).collect::<Vec<_>>())
             .field("region", &self.region)
             .field("bounds", &self.bounds)
@@ -236,9 +243,12 @@ impl ShadedVolume {
                 names.join(", ")
             ));
         }
+        let shader_name =
+            module.shader.map_or_else(|| opts.name.clone(), |h| module.functions[h].name.clone());
         let mut v = ShadedVolume {
             id: NEXT_ID.fetch_add(1, Ordering::Relaxed),
             name: opts.name.clone(),
+            shader_name,
             shader,
             block: b.block,
             fields: b.fields,
@@ -571,10 +581,54 @@ impl PartialEq for ShadedVolume {
 /// The shader counters of every shaded volume in `media`, summed.
 pub fn stats_of(media: &[crate::media::Medium]) -> ShaderStats {
     let mut s = ShaderStats::default();
-    for m in media {
-        if let crate::media::Medium::Shaded(v) = m {
-            s.add(&v.stats());
-        }
+    for r in report_of(media) {
+        s.add(&r.stats);
     }
     s
+}
+
+/// One shaded volume's counters, with what names it in messages.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct VolumeReport {
+    /// Index of the volume in the scene's media (the `[[volumes]]` entry,
+    /// from 0, in scene-file order).
+    pub index: usize,
+    pub name: String,
+    pub shader: String,
+    pub stats: ShaderStats,
+}
+
+impl VolumeReport {
+    /// Whether a safety counter is non-zero (a guard, a non-finite
+    /// result, a budget stop or an index clamp): worth naming to the user.
+    pub fn has_problems(&self) -> bool {
+        let s = &self.stats;
+        s.guarded + s.nonfinite_results + s.budget_stops + s.index_clamps > 0
+    }
+
+    /// `self - earlier` for the same volume (counters only grow).
+    pub fn since(&self, earlier: &[VolumeReport]) -> VolumeReport {
+        let mut r = self.clone();
+        if let Some(e) = earlier.iter().find(|e| e.index == self.index) {
+            r.stats = self.stats.since(&e.stats);
+        }
+        r
+    }
+}
+
+/// The counters of each shaded volume in `media`, in media order.
+pub fn report_of(media: &[crate::media::Medium]) -> Vec<VolumeReport> {
+    media
+        .iter()
+        .enumerate()
+        .filter_map(|(index, m)| match m {
+            crate::media::Medium::Shaded(v) => Some(VolumeReport {
+                index,
+                name: v.name.clone(),
+                shader: v.shader_name.clone(),
+                stats: v.stats(),
+            }),
+            _ => None,
+        })
+        .collect()
 }
