@@ -281,6 +281,12 @@ pub struct Scene {
     /// Per light, the primitive that is its surface (area lights).
     pub light_prims: Vec<Option<u32>>,
     pub media: Vec<Medium>,
+    /// Some light is local (point, spot, area): the ray estimator of
+    /// equiangular sampling has work to do. Computed at load.
+    pub has_local_lights: bool,
+    /// The multiple-scattering octave tables of the media, one per distinct
+    /// [`MsParams`] (prepared at load; [`crate::integrator::ms`]).
+    pub ms_octaves: Vec<crate::integrator::ms::Octaves>,
 }
 
 impl Scene {
@@ -322,7 +328,21 @@ impl Scene {
             }
         }
         let bvh = Bvh::build(&shapes);
-        Scene { settings, camera, shapes, prims, bvh, lights, infinite_lights, light_prims, media }
+        let has_local_lights = lights.iter().any(|l| l.is_local());
+        let ms_octaves = crate::integrator::ms::prepare(&media);
+        Scene {
+            settings,
+            camera,
+            shapes,
+            prims,
+            bvh,
+            lights,
+            infinite_lights,
+            light_prims,
+            media,
+            has_local_lights,
+            ms_octaves,
+        }
     }
 
     pub fn intersect(&self, ray: &Ray, tmin: f32, tmax: f32) -> Option<Hit> {

@@ -1,18 +1,37 @@
-//! The multiple-scattering approximation: with one octave it is exactly
-//! single scattering (same seed: bit-identical samples); with the
-//! defaults (a = b = c = 1/2) it stays below the brute-force multiple
-//! scattering it imitates on a homogeneous slab, and its error against
-//! brute force is reported.
+//! The multiple-scattering approximation (module docs of
+//! `nimbus_runtime::integrator::ms`):
+//! - with one octave it is exactly single scattering (same seed:
+//!   bit-identical samples);
+//! - with the defaults it is energy-bounded: never brighter than the
+//!   brute-force multiple scattering it imitates (thin, thick, absorbing
+//!   and conservative slabs; cloud64 against Mitsuba's brute force), and
+//!   never darker than single scattering;
+//! - it stays finite at the numerical extremes;
+//! - the multi-octave ratio tracking is unbiased for every octave, and its
+//!   single-octave path is the plain transmittance estimator bit for bit.
+//!
+//! Confidence: the energy bound is one-sided at 3 combined standard errors
+//! (a correct approximation that sat exactly at brute force would fail
+//! with probability 0.13% per channel; the measured ones sit well below).
+//! Seeds are fixed, so every test is deterministic.
 
+mod cloud64_common;
 mod transport_common;
 use transport_common::*;
 
+use std::sync::Arc;
+
 use glam::Vec3;
+use nimbus_lang::ir::Literal;
 use nimbus_runtime::geometry::{Aabb, Ray};
+use nimbus_runtime::integrator::ms::{MAX_OCTAVES, Octaves, transmittance_octaves};
+use nimbus_runtime::integrator::{Counters, transmittance};
 use nimbus_runtime::lights::Light;
 use nimbus_runtime::math::Rgb;
 use nimbus_runtime::media::{HomogeneousMedium, Medium, MediumRegion, MsParams};
-use nimbus_runtime::scene::{Method, MsMode, RenderSettings, Strategy};
+use nimbus_runtime::sampler::Sampler;
+use nimbus_runtime::scene::{Method, MsMode, RenderSettings, Scene, Strategy};
+use nimbus_runtime::volume::{ShadedVolume, VolumeOptions, compile};
 
 /// A slab of thickness `d` under the sun, seen from above at an angle.
 fn slab(sigma_t: f32, albedo: Rgb, g: f32, d: f32, ms: MsParams) -> Medium {
@@ -37,6 +56,19 @@ fn view() -> Ray {
     Ray::new(Vec3::new(0.0, 2.0, 2.0), Vec3::new(0.0, -1.0, -1.0).normalize(), 0.0)
 }
 
+/// Single scattering: one volume bounce, light sampling only.
+fn single_settings(method: Method) -> RenderSettings {
+    RenderSettings { max_volume_bounces: 1, strategy: Strategy::LightOnly, ..settings(method) }
+}
+
+fn brute_settings(method: Method) -> RenderSettings {
+    RenderSettings { max_volume_bounces: 1000, rr_depth: 8, ..settings(method) }
+}
+
+fn approx_settings(method: Method) -> RenderSettings {
+    RenderSettings { ms: MsMode::Camera, ..settings(method) }
+}
+
 /// ms = camera with N = 1 against plain single scattering (one volume
 /// bounce, light sampling only): identical samples, bit for bit, for
 /// tracking and marching, with equiangular sampling on and off.
@@ -45,17 +77,9 @@ fn one_octave_is_single_scattering() {
     let ms = MsParams { octaves: 1, ..Default::default() };
     for method in [Method::Tracking, Method::Decoupled] {
         for equiangular in [true, false] {
-            let base = RenderSettings { equiangular, ..settings(method) };
-            let approx = scene(
-                RenderSettings { ms: MsMode::Camera, ..base.clone() },
-                lights(),
-                vec![slab(2.0, Rgb::new(0.9, 0.8, 0.7), 0.6, 1.0, ms)],
-            );
-            let single = scene(
-                RenderSettings { max_volume_bounces: 1, strategy: Strategy::LightOnly, ..base },
-                lights(),
-                vec![slab(2.0, Rgb::new(0.9, 0.8, 0.7), 0.6, 1.0, ms)],
-            );
+            let m = || vec![slab(2.0, Rgb::new(0.9, 0.8, 0.7), 0.6, 1.0, ms)];
+            let approx = scene(RenderSettings { equiangular, ..approx_settings(method) }, lights(), m());
+            let single = scene(RenderSettings { equiangular, ..single_settings(method) }, lights(), m());
             let a = samples(&approx, view(), 512, 4);
             let b = samples(&single, view(), 512, 4);
             assert!(a.iter().any(|s| s.l.max_element() > 0.0));
@@ -66,76 +90,258 @@ fn one_octave_is_single_scattering() {
     }
 }
 
-/// Defaults (N = 8, a = b = c = 1/2) on thick slabs (optical depth 10 and
-/// 40, albedo 0.9 and 0.99, g 0 and 0.7): the approximation is never
-/// brighter than brute-force multiple scattering (one-sided test at 4.5
-/// standard errors) and adds energy over single scattering. The relative
-/// error against brute force is printed (run with --nocapture).
+/// Defaults (N = 8, a = b = c = 1/2) on slabs from optically thin (tau
+/// 0.02) to thick (tau 100), absorbing (albedo 0.5) to conservative
+/// (albedo 1), isotropic and forward scattering: single scattering <=
+/// approximation <= brute force, each one-sided at 3 combined standard
+/// errors, per channel. The figures (and the seed's deterministic form,
+/// for comparison) are printed with --nocapture.
 #[test]
-fn defaults_are_energy_bounded_on_thick_slabs() {
-    for (tau, albedo, g) in [(10.0, 0.9, 0.0), (40.0, 0.99, 0.7), (10.0, 0.99, 0.7)] {
+fn defaults_are_energy_bounded_on_slabs() {
+    let cases: [(f32, f32, f32, u32); 8] = [
+        (0.02, 0.9, 0.0, 4096),
+        (10.0, 0.2, 0.0, 4096),
+        (0.1, 1.0, 0.5, 4096),
+        (1.0, 0.5, 0.3, 4096),
+        (10.0, 0.5, 0.0, 4096),
+        (10.0, 0.9, 0.0, 4096),
+        (10.0, 1.0, 0.7, 2048),
+        (100.0, 0.9, 0.3, 2048),
+    ];
+    for (k, &(tau, albedo, g, n)) in cases.iter().enumerate() {
         let m = || vec![slab(tau, Rgb::splat(albedo), g, 1.0, MsParams::default())];
-        let brute = scene(
-            RenderSettings { max_volume_bounces: 1000, rr_depth: 8, ..settings(Method::Tracking) },
-            lights(),
-            m(),
-        );
-        let approx =
-            scene(RenderSettings { ms: MsMode::Camera, ..settings(Method::Tracking) }, lights(), m());
-        let single = scene(
-            RenderSettings {
-                max_volume_bounces: 1,
-                strategy: Strategy::LightOnly,
-                ..settings(Method::Tracking)
-            },
-            lights(),
-            m(),
-        );
-        let b = ray_stats(&brute, view(), 8192, 5);
-        let a = ray_stats(&approx, view(), 8192, 6);
-        let s = ray_stats(&single, view(), 8192, 7);
+        let seed = 100 + 3 * k as u64;
+        let b = ray_stats(&scene(brute_settings(Method::Tracking), lights(), m()), view(), n, seed);
+        let a = ray_stats(&scene(approx_settings(Method::Tracking), lights(), m()), view(), n, seed + 1);
+        let s = ray_stats(&scene(single_settings(Method::Tracking), lights(), m()), view(), n, seed + 2);
         for c in 0..3 {
             let se = (a.stderr[c].powi(2) + b.stderr[c].powi(2)).sqrt();
             assert!(
-                a.mean[c] <= b.mean[c] + 4.5 * se,
-                "tau {tau} albedo {albedo} g {g}: approximation {} brighter than brute force {}",
+                a.mean[c] - 3.0 * se <= b.mean[c],
+                "tau {tau} albedo {albedo} g {g}: approximation {} brighter than brute force {} (se {se})",
                 a.mean[c],
                 b.mean[c]
             );
+            let se = (a.stderr[c].powi(2) + s.stderr[c].powi(2)).sqrt();
             assert!(
-                a.mean[c] > s.mean[c],
-                "approximation {} not above single scattering {}",
+                a.mean[c] + 3.0 * se >= s.mean[c],
+                "tau {tau} albedo {albedo} g {g}: approximation {} below single scattering {} (se {se})",
                 a.mean[c],
                 s.mean[c]
             );
         }
         println!(
-            "tau {tau} albedo {albedo} g {g}: single {:.5} approx {:.5} brute {:.5} (approx error {:+.1}%)",
+            "tau {tau} albedo {albedo} g {g}: single {:.5} approx {:.5} (se {:.5}) brute {:.5} (se {:.5}): \
+             approx captures {:.0}% of the light beyond single scattering",
             s.mean.x,
             a.mean.x,
+            a.stderr.x,
             b.mean.x,
-            100.0 * (a.mean.x / b.mean.x - 1.0)
+            b.stderr.x,
+            100.0 * (a.mean.x - s.mean.x) / (b.mean.x - s.mean.x)
         );
     }
 }
 
+/// In an optically thin slab the approximation converges to single
+/// scattering (the seed's sum tended to 2x): at tau = 1e-3 it is within
+/// 0.5% of it (the light scattered more than once is O(tau log tau)).
+#[test]
+fn thin_medium_converges_to_single_scattering() {
+    let m = || vec![slab(1e-3, Rgb::splat(0.9), 0.3, 1.0, MsParams::default())];
+    for method in [Method::Tracking, Method::Decoupled] {
+        let a = ray_stats(&scene(approx_settings(method), lights(), m()), view(), 1024, 31);
+        let s = ray_stats(&scene(single_settings(method), lights(), m()), view(), 1024, 31);
+        for c in 0..3 {
+            assert!(a.mean[c] >= s.mean[c] && a.mean[c] <= 1.005 * s.mean[c], "{method:?}: {a:?} vs {s:?}");
+        }
+    }
+}
+
 /// camera_indirect adds the second vertex's approximated direct light: it
-/// is brighter than camera alone. (It can exceed brute force: both
-/// vertices' octaves stand for all higher orders, so orders beyond the
-/// second count twice; the figures are printed.)
+/// is brighter than camera alone. The brute-force figure is printed.
 #[test]
 fn camera_indirect_adds_a_bounce() {
     let m = || vec![slab(10.0, Rgb::splat(0.9), 0.3, 1.0, MsParams::default())];
     let mk = |ms| scene(RenderSettings { ms, ..settings(Method::Tracking) }, lights(), m());
-    let cam = ray_stats(&mk(MsMode::Camera), view(), 8192, 8);
-    let ind = ray_stats(&mk(MsMode::CameraIndirect), view(), 8192, 9);
-    let brute = ray_stats(
-        &scene(RenderSettings { max_volume_bounces: 1000, ..settings(Method::Tracking) }, lights(), m()),
-        view(),
-        8192,
-        10,
-    );
+    let cam = ray_stats(&mk(MsMode::Camera), view(), 4096, 8);
+    let ind = ray_stats(&mk(MsMode::CameraIndirect), view(), 4096, 9);
+    let brute = ray_stats(&scene(brute_settings(Method::Tracking), lights(), m()), view(), 4096, 10);
     let se = (cam.stderr.x.powi(2) + ind.stderr.x.powi(2)).sqrt();
     assert!(ind.mean.x > cam.mean.x + 3.0 * se, "{} vs {}", ind.mean.x, cam.mean.x);
     println!("camera {:.5} camera_indirect {:.5} brute force {:.5}", cam.mean.x, ind.mean.x, brute.mean.x);
+}
+
+/// cloud64 (albedo 0.9, g 0.5, sun and sky), every 8th pixel in x and y at
+/// 32 spp, `ms = "camera"` with the root shader's defaults: the mean is at
+/// most Mitsuba's brute-force mean over the same pixels (2048 spp; its
+/// noise is negligible), one-sided at 3 standard errors of our mean (from
+/// the per-pixel sample variances), and above single scattering
+/// (Mitsuba's d2 reference) by more than 3 standard errors.
+#[test]
+fn cloud64_is_energy_bounded_against_brute_force() {
+    use cloud64_common::*;
+    use nimbus_runtime::film::Film;
+    use nimbus_runtime::integrator::Scratch;
+    use nimbus_runtime::render::render_pixel;
+    let mut s = load_scene("cloud64_ms.toml", 32, 3);
+    s.settings.ms = MsMode::Camera;
+    let px = lattice(8, 3);
+    let mut film = Film::new(s.settings.width, s.settings.height);
+    let (mut scratch, mut ctr) = (Scratch::default(), Counters::default());
+    let (mut sum, mut var) = (0.0f64, 0.0f64);
+    for &(x, y) in &px {
+        assert_eq!(render_pixel(&s, x, y, film.pixel_mut(x, y), &mut scratch, &mut ctr), 0);
+        let p = film.pixel(x, y);
+        for c in 0..3 {
+            sum += film.rgb(x, y)[c] as f64;
+            var += p.variance_of_mean(c).unwrap();
+        }
+    }
+    let k = (3 * px.len()) as f64;
+    let (m, se) = (sum / k, var.sqrt() / k);
+    let sub = |file: &str| {
+        let (w, _, r) = reference_image(file);
+        let v: Vec<[f32; 3]> = px.iter().map(|&(x, y)| r[y as usize * w + x as usize]).collect();
+        mean(&v)
+    };
+    let (brute, single) = (sub("ref_a0.9_d64.exr"), sub("ref_a0.9_d2.exr"));
+    println!(
+        "cloud64 ms=camera: mean {m:.5} (se {se:.5}), brute force {brute:.5} ({:+.1}%), single {single:.5}",
+        100.0 * (m / brute - 1.0)
+    );
+    assert!(m - 3.0 * se <= brute, "approximation {m} brighter than brute force {brute} (se {se})");
+    assert!(m - 3.0 * se > single, "approximation {m} not above single scattering {single} (se {se})");
+    assert_eq!(ctr.majorant_violations, 0);
+}
+
+/// The approximation adds little noise and time over single scattering on
+/// cloud64 (the seed's random octave choice with weight 2 made it 5x as
+/// noisy): the mean per-pixel standard error at 16 spp over every 16th
+/// pixel is at most 1.5x that of single scattering (cloud64.toml) with
+/// the same spp and seed. Cost per sample (medium evaluations) is printed.
+#[test]
+fn cloud64_noise_is_close_to_single_scattering() {
+    use cloud64_common::*;
+    use nimbus_runtime::film::Film;
+    use nimbus_runtime::integrator::Scratch;
+    use nimbus_runtime::render::render_pixel;
+    let run = |scene: &Scene| {
+        let px = lattice(16, 5);
+        let mut film = Film::new(scene.settings.width, scene.settings.height);
+        let (mut scratch, mut ctr) = (Scratch::default(), Counters::default());
+        let t = std::time::Instant::now();
+        let mut se = 0.0f64;
+        for &(x, y) in &px {
+            assert_eq!(render_pixel(scene, x, y, film.pixel_mut(x, y), &mut scratch, &mut ctr), 0);
+            se += (0..3).map(|c| film.pixel(x, y).variance_of_mean(c).unwrap().sqrt()).sum::<f64>();
+        }
+        let samples = (px.len() as u32 * scene.settings.spp) as f64;
+        (se / (3 * px.len()) as f64, ctr.medium_evals as f64 / samples, t.elapsed().as_secs_f64())
+    };
+    let mut approx = load_scene("cloud64_ms.toml", 16, 7);
+    approx.settings.ms = MsMode::Camera;
+    let (se_a, ev_a, t_a) = run(&approx);
+    let (se_s, ev_s, t_s) = run(&load_scene("cloud64.toml", 16, 7));
+    println!(
+        "cloud64 16 spp: approximation pixel se {se_a:.5}, {ev_a:.1} evals/sample, {t_a:.2} s; \
+         single scattering pixel se {se_s:.5}, {ev_s:.1} evals/sample, {t_s:.2} s"
+    );
+    assert!(se_a <= 1.5 * se_s, "approximation noise {se_a} against single scattering {se_s}");
+}
+
+/// No NaN or Inf, and single scattering <= approximation, at g = +-0.99 and
+/// sigma_t = 1e-4 and 1e5, chromatic, with tracking and marching.
+#[test]
+fn extremes_are_finite() {
+    for method in [Method::Tracking, Method::Decoupled] {
+        for (sigma_t, g) in
+            [(1e-4, 0.99), (1e-4, -0.99), (1e5, 0.99), (1e5, -0.99), (3.0, 0.99), (3.0, -0.99)]
+        {
+            let m = || vec![slab(sigma_t, Rgb::new(1.0, 0.9, 0.5), g, 1.0, MsParams::default())];
+            // `stats` asserts every sample finite.
+            let a = ray_stats(&scene(approx_settings(method), lights(), m()), view(), 256, 41);
+            let s = ray_stats(&scene(single_settings(method), lights(), m()), view(), 256, 41);
+            for c in 0..3 {
+                let se = (a.stderr[c].powi(2) + s.stderr[c].powi(2)).sqrt();
+                assert!(a.mean[c] + 3.0 * se >= s.mean[c], "{method:?} {sigma_t} {g}: {a:?} vs {s:?}");
+            }
+        }
+    }
+}
+
+/// A shaded fog of constant chromatic extinction in [-1, 1]^3: its
+/// procedural majorant has `sigma_ctrl = 0` and a residual majorant of
+/// twice `sigma_maj`, so shadow rays really ratio-track (unlike the
+/// built-in homogeneous medium, whose transmittance is exact).
+fn shaded_fog(sigma_t: Rgb) -> Scene {
+    let src = "volume fog(color st = 0) { Ci = absorption() * st; }";
+    let m = compile::compile_source("fog.osl", src).unwrap();
+    let inst = vec![("st".to_string(), Literal::Triple(sigma_t.to_array()))];
+    let region = MediumRegion::Box(Aabb::new(Vec3::splat(-1.0), Vec3::splat(1.0)));
+    let v = ShadedVolume::new(&m, &inst, None, &VolumeOptions { region: Some(region), ..Default::default() })
+        .unwrap();
+    scene(settings(Method::Tracking), vec![], vec![Medium::Shaded(Arc::new(v))])
+}
+
+/// Every octave's ratio-tracked transmittance through the fog (optical
+/// depth tau = 2 sigma_t per channel) matches exp(-a^i tau) within 4.5
+/// standard errors (8 octaves x 3 channels from one run; a false alarm
+/// has probability ~1e-4 in all), and its variance is below that of a
+/// binary estimator.
+#[test]
+fn octave_ratio_tracking_matches_exp_for_every_octave() {
+    let st = Rgb::new(0.4, 1.0, 2.0);
+    let sc = shaded_fog(st);
+    let oct = Octaves::new(&MsParams { octaves: 8, attenuation: 0.5, contribution: 0.5, eccentricity: 0.5 });
+    let ray = Ray::new(Vec3::new(0.0, 0.0, -3.0), Vec3::Z, 0.0);
+    let n = 4000;
+    let (mut sum, mut sum2) = ([[0.0f64; 3]; 8], [[0.0f64; 3]; 8]);
+    let (mut segs, mut ctr) = (Vec::new(), Counters::default());
+    let mut tr = [Rgb::ZERO; MAX_OCTAVES];
+    for k in 0..n {
+        let mut smp = Sampler::new(5, 0, 0, k);
+        transmittance_octaves(&sc, &ray, 10.0, &oct, &mut smp, &mut segs, &mut ctr, &mut tr);
+        for i in 0..8 {
+            for c in 0..3 {
+                sum[i][c] += tr[i][c] as f64;
+                sum2[i][c] += (tr[i][c] as f64).powi(2);
+            }
+        }
+    }
+    assert!(ctr.medium_evals > n as u64, "the fog was not ratio-tracked");
+    assert_eq!(ctr.majorant_violations, 0);
+    for i in 0..8 {
+        for c in 0..3 {
+            let want = (-(0.5f64.powi(i as i32)) * 2.0 * st[c] as f64).exp();
+            let m = sum[i][c] / n as f64;
+            let var = sum2[i][c] / n as f64 - m * m;
+            let se = (var / n as f64).sqrt();
+            assert!((m - want).abs() <= 4.5 * se + 1e-6, "octave {i} channel {c}: {m} vs {want} (se {se})");
+            assert!(var < want * (1.0 - want) + 1e-9, "octave {i} channel {c}: variance {var}");
+        }
+    }
+}
+
+/// With one octave, the multi-octave estimator is the plain transmittance
+/// estimator: the same value, bit for bit, on the same random numbers.
+#[test]
+fn one_octave_ratio_tracking_is_the_transmittance_estimator() {
+    let sc = shaded_fog(Rgb::new(0.4, 1.0, 2.0));
+    let one = Octaves::new(&MsParams { octaves: 1, ..Default::default() });
+    let (mut segs, mut ctr) = (Vec::new(), Counters::default());
+    let mut tr = [Rgb::ZERO; MAX_OCTAVES];
+    let mut distinct = std::collections::HashSet::new();
+    for k in 0..500 {
+        let ray =
+            Ray::new(Vec3::new(0.0, 0.0, -3.0), Vec3::new(0.1 * (k % 7) as f32, 0.05, 1.0).normalize(), 0.0);
+        let mut a = Sampler::new(9, 1, 2, k);
+        let mut b = a.clone();
+        transmittance_octaves(&sc, &ray, 10.0, &one, &mut a, &mut segs, &mut ctr, &mut tr);
+        let want = transmittance(&sc, &ray, 10.0, &mut b, &mut segs, &mut ctr);
+        assert_eq!(tr[0].to_array().map(f32::to_bits), want.to_array().map(f32::to_bits), "ray {k}");
+        assert_eq!(a.get1().to_bits(), b.get1().to_bits(), "ray {k}: different random streams");
+        distinct.insert(want.x.to_bits());
+    }
+    assert!(distinct.len() > 10, "the estimates do not vary: the test checks nothing");
 }

@@ -228,15 +228,27 @@ impl MarchTable {
     }
 }
 
-/// Marched transmittance of `ray` on `[0, tmax]` with every extinction
-/// times `scale`: `exp(-scale sum sigma_t(mid_k) dt_k)` over the occupied
-/// segments, jitter `u`.
-#[allow(clippy::too_many_arguments)]
+/// Marched transmittance of `ray` on `[0, tmax]`: `exp(-tau)` with `tau`
+/// from [`marched_depth`].
 pub(super) fn marched_transmittance(
     scene: &Scene,
     ray: &Ray,
     tmax: f32,
-    scale: f32,
+    step: Option<f32>,
+    u: f32,
+    segs: &mut Vec<MajorantSegment>,
+    ctr: &mut Counters,
+) -> Rgb {
+    (-marched_depth(scene, ray, tmax, step, u, segs, ctr)).exp()
+}
+
+/// Marched optical depth of `ray` on `[0, tmax]`, per channel: `sum
+/// sigma_t(mid_k) dt_k` over the occupied segments, jitter `u`. One march
+/// serves every multiple-scattering octave (`T_i = exp(-a^i tau)`).
+pub(super) fn marched_depth(
+    scene: &Scene,
+    ray: &Ray,
+    tmax: f32,
     step: Option<f32>,
     u: f32,
     segs: &mut Vec<MajorantSegment>,
@@ -244,7 +256,7 @@ pub(super) fn marched_transmittance(
 ) -> Rgb {
     merged_segments(&scene.media, ray, 0.0, tmax, segs);
     let Some(h) = choose_step(segs, step, AUTO_SHADOW_STEPS) else {
-        return Rgb::ONE;
+        return Rgb::ZERO;
     };
     let mut tau = Rgb::ZERO;
     for seg in segs.iter().filter(|s| s.sigma_maj > 0.0) {
@@ -254,7 +266,7 @@ pub(super) fn marched_transmittance(
             tau += c.sigma_t() * (b - a);
         });
     }
-    (-tau * scale).exp()
+    tau
 }
 
 #[cfg(test)]

@@ -61,12 +61,12 @@ use glam::Vec3;
 use crate::geometry::{Ray, offset_origin};
 use crate::lights::LightSample;
 use crate::math::{INV_PI, Rgb, average, from_local, power_heuristic, sample_cosine_hemisphere};
-use crate::media::{MajorantSegment, coefficients_dir, merged_segments};
+use crate::media::{MajorantSegment, MediumCoefficients, coefficients_dir, merged_segments};
 use crate::sampler::Sampler;
 use crate::scene::{Material, Method, Scene, ShadowMethod, Strategy};
 use equiangular::Equiangular;
 use march::MarchTable;
-use ms::Octave;
+use ms::{MAX_OCTAVES, Octaves};
 use tracking::{ExpDistance, Flight};
 
 /// The result of one camera path.
@@ -183,7 +183,7 @@ pub fn trace_path(
     let s = &scene.settings;
     let nee = s.strategy != Strategy::BsdfOnly;
     let ms_depth = s.ms.depth();
-    let has_local = s.equiangular && scene.lights.iter().any(|l| l.is_local());
+    let has_local = s.equiangular && scene.has_local_lights;
     let mut acc = Accum { out: PathSample::default(), first: FirstEvent::None, vertex: 0 };
     let mut beta = Rgb::ONE;
     let mut ray = ray;
@@ -255,28 +255,45 @@ pub fn trace_path(
                 if let Some((ls, sel_pdf, li)) = pick_light(scene, p, sampler).filter(|_| nee)
                     && !(ray_nee && scene.lights[li as usize].is_local())
                 {
-                    let oct = if ms_vertex { Octave::choose(&c.ms, sampler) } else { Octave::SINGLE };
-                    let (f, pdf_phase) = oct.phase_coefficients(&c).phase_eval(ray.d, ls.wi);
-                    if f.max_element() > 0.0 && ls.li.max_element() > 0.0 {
-                        let shadow = Ray::new(p, ls.wi, ray.time);
-                        let tr = shadow_transmittance(
-                            scene,
-                            &shadow,
-                            ls.dist,
-                            li,
-                            oct.sigma_scale,
-                            sampler,
-                            &mut scratch.shadow_segs,
-                            ctr,
-                        );
-                        if tr.max_element() > 0.0 {
-                            let light_pdf = ls.pdf * sel_pdf;
-                            let w = if ms_vertex {
-                                1.0
-                            } else {
-                                nee_weight(s.strategy, ls.is_delta, light_pdf, pdf_phase)
-                            };
-                            acc.add(beta * f * ls.li * tr * (w * oct.weight / light_pdf));
+                    let light_pdf = ls.pdf * sel_pdf;
+                    let shadow = Ray::new(p, ls.wi, ray.time);
+                    let octaves = if ms_vertex { ms::octaves_for(scene, &c.ms) } else { None };
+                    if let Some(oct) = octaves {
+                        if ls.li.max_element() > 0.0 {
+                            let k = ms_shadow(
+                                scene,
+                                &shadow,
+                                ls.dist,
+                                li,
+                                &oct,
+                                &c,
+                                ray.d,
+                                sampler,
+                                &mut scratch.shadow_segs,
+                                ctr,
+                            );
+                            acc.add(beta * k * ls.li / light_pdf);
+                        }
+                    } else {
+                        let (f, pdf_phase) = c.phase_eval(ray.d, ls.wi);
+                        if f.max_element() > 0.0 && ls.li.max_element() > 0.0 {
+                            let tr = shadow_transmittance(
+                                scene,
+                                &shadow,
+                                ls.dist,
+                                li,
+                                sampler,
+                                &mut scratch.shadow_segs,
+                                ctr,
+                            );
+                            if tr.max_element() > 0.0 {
+                                let w = if ms_vertex {
+                                    1.0
+                                } else {
+                                    nee_weight(s.strategy, ls.is_delta, light_pdf, pdf_phase)
+                                };
+                                acc.add(beta * f * ls.li * tr * (w / light_pdf));
+                            }
                         }
                     }
                 } else {
@@ -356,7 +373,6 @@ pub fn trace_path(
                                     &shadow,
                                     ls.dist,
                                     li,
-                                    1.0,
                                     sampler,
                                     &mut scratch.shadow_segs,
                                     ctr,
@@ -543,28 +559,34 @@ fn ray_direct(
     if !(ls.li.max_element() > 0.0) {
         return;
     }
-    let oct = if ms_here { Octave::choose(&c.ms, sampler) } else { Octave::SINGLE };
-    let (f, pdf_phase) = oct.phase_coefficients(&c).phase_eval(ray.d, ls.wi);
+    let light_pdf = ls.pdf / n as f32;
+    let shadow = Ray::new(p, ls.wi, ray.time);
+    if let Some(oct) = if ms_here { ms::octaves_for(scene, &c.ms) } else { None } {
+        let k = ms_shadow(
+            scene,
+            &shadow,
+            ls.dist,
+            li as u32,
+            &oct,
+            &c,
+            ray.d,
+            sampler,
+            &mut scratch.shadow_segs,
+            ctr,
+        );
+        acc.add_medium(beta * tr_cam * sigma_s * k * ls.li / (light_pdf * pdf_t));
+        return;
+    }
+    let (f, pdf_phase) = c.phase_eval(ray.d, ls.wi);
     if !(f.max_element() > 0.0) {
         return;
     }
-    let shadow = Ray::new(p, ls.wi, ray.time);
-    let tr = shadow_transmittance(
-        scene,
-        &shadow,
-        ls.dist,
-        li as u32,
-        oct.sigma_scale,
-        sampler,
-        &mut scratch.shadow_segs,
-        ctr,
-    );
+    let tr = shadow_transmittance(scene, &shadow, ls.dist, li as u32, sampler, &mut scratch.shadow_segs, ctr);
     if !(tr.max_element() > 0.0) {
         return;
     }
-    let light_pdf = ls.pdf / n as f32;
     let w = if ms_here { 1.0 } else { nee_weight(s.strategy, ls.is_delta, light_pdf, pdf_phase) };
-    acc.add_medium(beta * tr_cam * sigma_s * f * ls.li * tr * (w * oct.weight / (light_pdf * pdf_t)));
+    acc.add_medium(beta * tr_cam * sigma_s * f * ls.li * tr * (w / (light_pdf * pdf_t)));
 }
 
 /// The strategy whose weights apply to emitters hit from vertex `pv`.
@@ -613,40 +635,86 @@ fn pick_light(scene: &Scene, p: Vec3, sampler: &mut Sampler) -> Option<(LightSam
 }
 
 /// Visibility times media transmittance from `ray.o` to distance `dist`
-/// (infinite for distant lights and the sky), with the media's extinction
-/// times `scale` (the multiple-scattering octave; 1 otherwise), by the
-/// scene's shadow method. The light's own surface never occludes (area
-/// lights are convex: the sampled point is the first point of the light
-/// along the ray); relying on a distance epsilon instead fails for grazing
-/// samples, whose sampled distance carries f32 error.
-#[allow(clippy::too_many_arguments)]
+/// (infinite for distant lights and the sky), by the scene's shadow
+/// method. The light's own surface never occludes (area lights are convex:
+/// the sampled point is the first point of the light along the ray);
+/// relying on a distance epsilon instead fails for grazing samples, whose
+/// sampled distance carries f32 error.
 fn shadow_transmittance(
     scene: &Scene,
     ray: &Ray,
     dist: f32,
     light: u32,
-    scale: f32,
     sampler: &mut Sampler,
     segs: &mut Vec<MajorantSegment>,
     ctr: &mut Counters,
 ) -> Rgb {
+    let Some((tmax, method)) = shadow_setup(scene, ray, dist, light, ctr) else {
+        return Rgb::ZERO;
+    };
+    match method {
+        ShadowMethod::Ratio => transmittance(scene, ray, tmax, sampler, segs, ctr),
+        ShadowMethod::March => {
+            let u = sampler.get1();
+            march::marched_transmittance(scene, ray, tmax, scene.settings.shadow_step, u, segs, ctr)
+        }
+    }
+}
+
+/// The multiple-scattering approximation through one shadow ray (module
+/// docs of [`ms`]): every octave's transmittance from the same ray, combined
+/// with the octaves' phase functions for coefficients `c` at `ray.o`
+/// (incoming direction `d`). Zero when the light is occluded.
+#[allow(clippy::too_many_arguments)]
+fn ms_shadow(
+    scene: &Scene,
+    ray: &Ray,
+    dist: f32,
+    light: u32,
+    oct: &Octaves,
+    c: &MediumCoefficients,
+    d: Vec3,
+    sampler: &mut Sampler,
+    segs: &mut Vec<MajorantSegment>,
+    ctr: &mut Counters,
+) -> Rgb {
+    let Some((tmax, method)) = shadow_setup(scene, ray, dist, light, ctr) else {
+        return Rgb::ZERO;
+    };
+    let mut tr = [Rgb::ZERO; MAX_OCTAVES];
+    match method {
+        ShadowMethod::Ratio => ms::transmittance_octaves(scene, ray, tmax, oct, sampler, segs, ctr, &mut tr),
+        ShadowMethod::March => {
+            let u = sampler.get1();
+            let tau = march::marched_depth(scene, ray, tmax, scene.settings.shadow_step, u, segs, ctr);
+            for i in 0..oct.n {
+                tr[i] = (-tau * oct.sigma_scale[i]).exp();
+            }
+        }
+    }
+    oct.combine(c, d, ray.d, &tr[..oct.n])
+}
+
+/// Counts a shadow ray and tests visibility: `(tmax, method)` for the
+/// media's transmittance, or `None` when occluded.
+fn shadow_setup(
+    scene: &Scene,
+    ray: &Ray,
+    dist: f32,
+    light: u32,
+    ctr: &mut Counters,
+) -> Option<(f32, ShadowMethod)> {
     ctr.shadow_rays += 1;
     let tmax = if dist.is_finite() { dist * (1.0 - 1e-4) } else { f32::INFINITY };
     if scene.occluded(ray, 0.0, tmax, scene.light_prims[light as usize]) {
-        return Rgb::ZERO;
+        return None;
     }
     let st = &scene.settings;
     let method = st.shadow.unwrap_or(match st.method {
         Method::Tracking => ShadowMethod::Ratio,
         Method::Decoupled => ShadowMethod::March,
     });
-    match method {
-        ShadowMethod::Ratio => tracking::transmittance_scaled(scene, ray, tmax, scale, sampler, segs, ctr),
-        ShadowMethod::March => {
-            let u = sampler.get1();
-            march::marched_transmittance(scene, ray, tmax, scale, st.shadow_step, u, segs, ctr)
-        }
-    }
+    Some((tmax, method))
 }
 
 /// The light list's selection probability per light (uniform).

@@ -1,70 +1,240 @@
 //! The multiple-scattering approximation (DESIGN §7 and appendix; Wrenninge,
-//! Kulla, Lundqvist 2013).
+//! Kulla, Lundqvist 2013), in an energy-bounded, deterministic form.
 //!
-//! `L_ms = sum_{i<N} b^i L_1(sigma_t -> a^i sigma_t on the shadow ray,
-//! g -> c^i g)`. Stochastic form: each shadow ray from a scattering point
-//! picks one octave `i` with `P(i) = b^i / S`, `S = sum_j b^j`, and weighs
-//! its single-scattering estimate by `S`. The camera ray's transmittance is
-//! unchanged. With `N = 1` (or `b = 0`) the only octave is 0 with weight 1
-//! and no random number is drawn, so the estimate is bit-identical to
-//! single scattering.
+//! Octave `i < N` of a medium sees the shadow ray's extinction scaled by
+//! `a^i` and every lobe's anisotropy scaled by `c^i`, and contributes with
+//! weight `b^i`. At a scattering point `x` with albedo `alpha = sigma_s /
+//! sigma_t` (per channel), for one light sample of radiance `E` along
+//! `wi`, the estimate is
+//!
+//! ```text
+//! L = sigma_s E [ p_0 T_0 + sum_{i=1}^{N-1} b^i alpha^i p_i (T_i - T_0) ]
+//! ```
+//!
+//! with `p_i` the phase function with `g c^i` and `T_i` the shadow-ray
+//! transmittance with `a^i sigma_t`. Every `T_i` comes from the *same*
+//! shadow ray (same light sample, same tentative points of ratio tracking,
+//! or the same marched optical depth: `T_i = exp(-a^i tau)`), and the sum
+//! over octaves is deterministic, so the noise over single scattering is
+//! that of one shadow ray.
+//!
+//! Deliberate departure from the seed's formula `sum_i b^i p_i T_i` (picked
+//! stochastically with `P(i) = b^i / S`, weight `S = sum_j b^j`), for two
+//! reasons:
+//! - *Energy.* In a thin medium every `T_i -> 1`, so the seed's sum tends
+//!   to `S` times single scattering (`S` -> 2 for the defaults) while true
+//!   multiple scattering tends to single scattering. Here octave 0 is single
+//!   scattering and octave `i >= 1` adds only `T_i - T_0 >= 0` (for `a <= 1`),
+//!   the light its thinner medium lets through beyond the direct beam: it
+//!   vanishes as the medium thins and is bounded by the light the beam
+//!   lost, `1 - T_0`. `alpha^i` is the energy kept after `i` further
+//!   scattering events (each loses `1 - alpha`). With `b <= 1/2`,
+//!   `sum_{i>=1} b^i alpha^i < 1`, so the added light never exceeds the
+//!   light removed from the beam. Measured against brute-force transport
+//!   (runtime/tests/transport_ms.rs; the cloud64 figures in the report of
+//!   the change): below brute force on thin, thick, absorbing and
+//!   conservative slabs and on cloud64, where the seed's form was 10%
+//!   brighter.
+//! - *Noise.* A random octave with weight `S` multiplies the shadow ray's
+//!   variance; the deterministic sum adds none.
+//!
+//! With `N = 1` (or `b = 0`) only octave 0 remains and the integrator takes
+//! the plain single-scattering path, bit for bit.
+//!
+//! Invariants: [`Octaves`] tables are built once per distinct [`MsParams`]
+//! at scene load ([`prepare`]); `n <= MAX_OCTAVES`; per-ray buffers are
+//! fixed-size arrays (no allocation per ray).
 
-use crate::media::{MediumCoefficients, MsParams};
+// `!(x > 0.0)` is deliberate throughout: it rejects NaN as well.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
+use std::borrow::Cow;
+
+use glam::Vec3;
+
+use super::Counters;
+use crate::geometry::Ray;
+use crate::math::Rgb;
+use crate::media::{
+    MajorantSegment, Medium, MediumCoefficients, MsParams, coefficients_dir, merged_segments,
+};
 use crate::sampler::Sampler;
+use crate::scene::Scene;
 
-/// The octave chosen for one shadow ray.
-#[derive(Copy, Clone, Debug, PartialEq)]
-pub struct Octave {
-    /// Factor on the shadow ray's extinction: `a^i`.
-    pub sigma_scale: f32,
-    /// Factor on every lobe's anisotropy: `c^i`.
-    pub g_scale: f32,
-    /// Estimator weight `S = sum_j b^j`.
-    pub weight: f32,
+/// Most octaves (`ms_octaves` is range-checked to 1..=64 at load).
+pub const MAX_OCTAVES: usize = 64;
+
+/// Relative slack before a sample counts as above its majorant (as in
+/// [`super::tracking`]: f32 rounding of sums of coefficients).
+const VIOLATION_SLACK: f32 = 1e-5;
+
+/// The per-volume octave table, prepared at scene load.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Octaves {
+    pub params: MsParams,
+    /// Octaves in use: `min(N, MAX_OCTAVES)`, and 1 when `b = 0`.
+    pub n: usize,
+    /// `a^i`: factor on the shadow ray's extinction.
+    pub sigma_scale: [f32; MAX_OCTAVES],
+    /// `c^i`: factor on every lobe's anisotropy.
+    pub g_scale: [f32; MAX_OCTAVES],
+    /// `b^i`: the octave's weight.
+    pub weight: [f32; MAX_OCTAVES],
 }
 
-impl Octave {
-    /// Plain single scattering (octave 0 of one).
-    pub const SINGLE: Octave = Octave { sigma_scale: 1.0, g_scale: 1.0, weight: 1.0 };
-
-    /// Picks an octave for `ms` (one sampler dimension when more than one
-    /// octave has a non-zero probability).
-    pub fn choose(ms: &MsParams, sampler: &mut Sampler) -> Octave {
-        let n = ms.octaves.max(1);
+impl Octaves {
+    pub fn new(ms: &MsParams) -> Octaves {
         let b = ms.contribution.clamp(0.0, 1.0);
-        if n == 1 || b == 0.0 {
-            return Octave::SINGLE;
+        let n = if b == 0.0 { 1 } else { (ms.octaves.max(1) as usize).min(MAX_OCTAVES) };
+        let mut o = Octaves {
+            params: *ms,
+            n,
+            sigma_scale: [0.0; MAX_OCTAVES],
+            g_scale: [0.0; MAX_OCTAVES],
+            weight: [0.0; MAX_OCTAVES],
+        };
+        for i in 0..n {
+            o.sigma_scale[i] = ms.attenuation.powi(i as i32);
+            o.g_scale[i] = ms.eccentricity.powi(i as i32);
+            o.weight[i] = b.powi(i as i32);
         }
-        // S and the inverse CDF by summation: N <= 64 terms, and the
-        // closed form (1 - b^N) / (1 - b) loses digits as b -> 1.
-        let s: f32 = (0..n).map(|i| b.powi(i as i32)).sum();
-        let target = sampler.get1() * s;
-        let mut acc = 0.0;
-        let mut i = n - 1;
-        for k in 0..n {
-            acc += b.powi(k as i32);
-            if target < acc {
-                i = k;
-                break;
-            }
-        }
-        Octave {
-            sigma_scale: ms.attenuation.powi(i as i32),
-            g_scale: ms.eccentricity.powi(i as i32),
-            weight: s,
-        }
+        o
     }
 
-    /// The coefficients with every lobe's `g` scaled (the phase function of
-    /// this octave).
-    pub fn phase_coefficients(&self, c: &MediumCoefficients) -> MediumCoefficients {
+    /// Single scattering only (the integrator's plain path).
+    pub fn is_single(&self) -> bool {
+        self.n == 1
+    }
+
+    /// The coefficients with every lobe's `g` scaled by octave `i`'s `c^i`.
+    pub fn phase_coefficients(&self, i: usize, c: &MediumCoefficients) -> MediumCoefficients {
         let mut o = *c;
-        if self.g_scale != 1.0 {
+        if self.g_scale[i] != 1.0 {
             for l in &mut o.lobes[..o.lobe_count] {
-                l.g *= self.g_scale;
+                l.g *= self.g_scale[i];
             }
         }
         o
+    }
+
+    /// The bracket of the module docs, `p_0 T_0 + sum_{i>=1} b^i alpha^i
+    /// p_i (T_i - T_0)`, per channel, for coefficients `c` at the point,
+    /// incoming direction `d`, light direction `wi` and the octaves'
+    /// transmittances `tr[..n]`.
+    pub fn combine(&self, c: &MediumCoefficients, d: Vec3, wi: Vec3, tr: &[Rgb]) -> Rgb {
+        let sigma_s = c.sigma_s();
+        let sigma_t = c.sigma_a + sigma_s;
+        let alpha = Rgb::new(
+            if sigma_t.x > 0.0 { (sigma_s.x / sigma_t.x).clamp(0.0, 1.0) } else { 0.0 },
+            if sigma_t.y > 0.0 { (sigma_s.y / sigma_t.y).clamp(0.0, 1.0) } else { 0.0 },
+            if sigma_t.z > 0.0 { (sigma_s.z / sigma_t.z).clamp(0.0, 1.0) } else { 0.0 },
+        );
+        let t0 = tr[0];
+        let mut sum = c.phase_eval(d, wi).0 * t0;
+        let mut keep = Rgb::ONE;
+        for i in 1..self.n {
+            keep *= alpha;
+            let f = self.phase_coefficients(i, c).phase_eval(d, wi).0;
+            sum += f * (tr[i] - t0) * keep * self.weight[i];
+        }
+        sum
+    }
+}
+
+/// The octave tables of every distinct [`MsParams`] in `media` (the
+/// scene's [`Scene::ms_octaves`]).
+pub fn prepare(media: &[Medium]) -> Vec<Octaves> {
+    let mut v: Vec<Octaves> = Vec::new();
+    for m in media {
+        let ms = match m {
+            Medium::Homogeneous(h) => h.ms,
+            Medium::Shaded(s) => s.ms(),
+        };
+        if !v.iter().any(|o| o.params == ms) {
+            v.push(Octaves::new(&ms));
+        }
+    }
+    v
+}
+
+/// The prepared table for `ms` (from [`Scene::ms_octaves`]; built here when
+/// the scene was assembled without it), or `None` for single scattering.
+pub fn octaves_for<'a>(scene: &'a Scene, ms: &MsParams) -> Option<Cow<'a, Octaves>> {
+    let o = match scene.ms_octaves.iter().find(|o| o.params == *ms) {
+        Some(o) => Cow::Borrowed(o),
+        None => Cow::Owned(Octaves::new(ms)),
+    };
+    if o.is_single() { None } else { Some(o) }
+}
+
+/// Residual ratio tracking of every octave at once along `ray` on `[0,
+/// tmax]`, into `out[..oct.n]`: octave 0's tentative points (rate
+/// `residual_maj`) serve every octave, since octave `i`'s residual
+/// `a^i (sigma_t - sigma_ctrl)` is bounded by the same majorant, and its
+/// control part is `exp(-a^i sigma_ctrl len)` in closed form. Each estimate
+/// is unbiased. Russian roulette (one decision for all octaves, on the
+/// largest estimate) keeps the estimates unbiased. With `n = 1` this is
+/// [`super::tracking::transmittance`] operation for operation, so bit for
+/// bit.
+#[allow(clippy::too_many_arguments)]
+pub fn transmittance_octaves(
+    scene: &Scene,
+    ray: &Ray,
+    tmax: f32,
+    oct: &Octaves,
+    sampler: &mut Sampler,
+    segs: &mut Vec<MajorantSegment>,
+    ctr: &mut Counters,
+    out: &mut [Rgb],
+) {
+    let n = oct.n;
+    let out = &mut out[..n];
+    out.fill(Rgb::ONE);
+    merged_segments(&scene.media, ray, 0.0, tmax, segs);
+    let mut ctrl = [Rgb::ZERO; MAX_OCTAVES];
+    for seg in segs.iter() {
+        for i in 0..n {
+            ctrl[i] = seg.sigma_ctrl * oct.sigma_scale[i];
+            out[i] *= (-ctrl[i] * (seg.t1 - seg.t0)).exp();
+        }
+        let mu = seg.residual_maj;
+        if mu > 0.0 {
+            let mut t = seg.t0;
+            loop {
+                t -= (1.0 - sampler.get1()).ln() / mu;
+                if !(t < seg.t1) {
+                    break;
+                }
+                let c = coefficients_dir(&scene.media, ray.at(t), ray.d, ray.time);
+                ctr.medium_evals += 1;
+                let sigma_t = c.sigma_t();
+                let residual0 = sigma_t - ctrl[0];
+                if residual0.abs().max_element() > mu * (1.0 + VIOLATION_SLACK) {
+                    ctr.majorant_violations += 1;
+                }
+                out[0] *= Rgb::ONE - residual0 / mu;
+                let mut m = out[0].max_element();
+                for i in 1..n {
+                    let residual = sigma_t * oct.sigma_scale[i] - ctrl[i];
+                    out[i] *= Rgb::ONE - residual / mu;
+                    m = m.max(out[i].max_element());
+                }
+                if m < 0.1 {
+                    let q = 1.0 - m.max(0.0) / 0.1;
+                    if sampler.get1() < q {
+                        out.fill(Rgb::ZERO);
+                        return;
+                    }
+                    for x in out.iter_mut() {
+                        *x /= 1.0 - q;
+                    }
+                }
+            }
+        }
+        if out.iter().all(|x| x.max_element() <= 0.0) {
+            out.fill(Rgb::ZERO);
+            return;
+        }
     }
 }
 
@@ -72,36 +242,39 @@ impl Octave {
 mod tests {
     use super::*;
 
-    /// The octave frequencies over 20000 draws match P(i) = b^i / S within
-    /// 5 binomial standard deviations, and the weight is S.
     #[test]
-    fn octave_probabilities() {
+    fn tables_hold_the_powers() {
         let ms = MsParams { octaves: 4, attenuation: 0.25, contribution: 0.5, eccentricity: 0.8 };
-        let s = 1.0 + 0.5 + 0.25 + 0.125;
-        let n = 20000;
-        let mut counts = [0u32; 4];
-        for k in 0..n {
-            let mut smp = Sampler::new(1, 2, 3, k);
-            smp.start_vertex(0);
-            let o = Octave::choose(&ms, &mut smp);
-            assert!((o.weight - s).abs() < 1e-6);
-            let i = (o.sigma_scale.ln() / 0.25f32.ln()).round() as usize;
-            assert!((o.g_scale - 0.8f32.powi(i as i32)).abs() < 1e-6);
-            counts[i] += 1;
+        let o = Octaves::new(&ms);
+        assert_eq!(o.n, 4);
+        for i in 0..4 {
+            assert_eq!(o.sigma_scale[i], 0.25f32.powi(i as i32));
+            assert_eq!(o.g_scale[i], 0.8f32.powi(i as i32));
+            assert_eq!(o.weight[i], 0.5f32.powi(i as i32));
         }
-        for (i, &c) in counts.iter().enumerate() {
-            let p = 0.5f64.powi(i as i32) / s as f64;
-            let sd = (n as f64 * p * (1.0 - p)).sqrt();
-            assert!((c as f64 - n as f64 * p).abs() < 5.0 * sd, "octave {i}: {c}");
-        }
+        assert!(Octaves::new(&MsParams { octaves: 1, ..ms }).is_single());
+        assert!(Octaves::new(&MsParams { contribution: 0.0, ..ms }).is_single());
+        assert_eq!(Octaves::new(&MsParams { octaves: 200, ..ms }).n, MAX_OCTAVES);
     }
 
+    /// The bracket: `T_i = T_0` gives single scattering exactly; in a
+    /// thick medium (`T_0 = 0`) the octaves add `b^i alpha^i p_i T_i`.
     #[test]
-    fn one_octave_is_single_scattering_and_draws_nothing() {
-        let ms = MsParams { octaves: 1, ..Default::default() };
-        let mut a = Sampler::new(0, 0, 0, 0);
-        let mut b = a.clone();
-        assert_eq!(Octave::choose(&ms, &mut a), Octave::SINGLE);
-        assert_eq!(a.get1().to_bits(), b.get1().to_bits());
+    fn combine_reduces_to_single_scattering_when_octaves_add_nothing() {
+        let ms = MsParams { octaves: 3, attenuation: 0.5, contribution: 0.5, eccentricity: 0.5 };
+        let o = Octaves::new(&ms);
+        let mut c = MediumCoefficients { sigma_a: Rgb::splat(1.0), lobe_count: 1, ..Default::default() };
+        c.lobes[0].sigma_s = Rgb::splat(3.0);
+        c.lobes[0].g = 0.6;
+        let (d, wi) = (Vec3::Z, Vec3::new(0.0, 0.6, 0.8));
+        let p0 = c.phase_eval(d, wi).0;
+        let same = [Rgb::splat(0.3); 3];
+        assert_eq!(o.combine(&c, d, wi, &same), p0 * 0.3);
+        let thick = [Rgb::ZERO, Rgb::splat(0.5), Rgb::splat(0.25)];
+        let p1 = crate::media::hg_eval(0.3, d.dot(wi));
+        let p2 = crate::media::hg_eval(0.15, d.dot(wi));
+        let want = 0.5 * 0.75 * p1 * 0.5 + 0.25 * 0.75f32.powi(2) * p2 * 0.25;
+        let got = o.combine(&c, d, wi, &thick);
+        assert!((got.x - want).abs() < 1e-6 * want, "{got:?} vs {want}");
     }
 }
