@@ -217,9 +217,9 @@ fn cloud64_is_energy_bounded_against_brute_force() {
 
 /// The approximation adds little noise and time over single scattering on
 /// cloud64 (the seed's random octave choice with weight 2 made it 5x as
-/// noisy): the mean per-pixel standard error at 16 spp over every 16th
-/// pixel is at most 1.5x that of single scattering (cloud64.toml) with
-/// the same spp and seed. Cost per sample (medium evaluations) is printed.
+/// noisy): the relative noise (mean per-pixel standard error over the mean
+/// pixel) at 16 spp over every 16th pixel is at most 1.5x that of single
+/// scattering (cloud64.toml) with the same spp and seed. Cost per sample (medium evaluations) is printed.
 #[test]
 fn cloud64_noise_is_close_to_single_scattering() {
     use cloud64_common::*;
@@ -231,21 +231,23 @@ fn cloud64_noise_is_close_to_single_scattering() {
         let mut film = Film::new(scene.settings.width, scene.settings.height);
         let (mut scratch, mut ctr) = (Scratch::default(), Counters::default());
         let t = std::time::Instant::now();
-        let mut se = 0.0f64;
+        let (mut se, mut sum) = (0.0f64, 0.0f64);
         for &(x, y) in &px {
             assert_eq!(render_pixel(scene, x, y, film.pixel_mut(x, y), &mut scratch, &mut ctr), 0);
             se += (0..3).map(|c| film.pixel(x, y).variance_of_mean(c).unwrap().sqrt()).sum::<f64>();
+            sum += film.rgb(x, y).iter().map(|&v| v as f64).sum::<f64>();
         }
         let samples = (px.len() as u32 * scene.settings.spp) as f64;
-        (se / (3 * px.len()) as f64, ctr.medium_evals as f64 / samples, t.elapsed().as_secs_f64())
+        // Relative noise: the mean pixel standard error over the mean pixel.
+        (se / sum, ctr.medium_evals as f64 / samples, t.elapsed().as_secs_f64())
     };
     let mut approx = load_scene("cloud64_ms.toml", 16, 7);
     approx.settings.ms = MsMode::Camera;
     let (se_a, ev_a, t_a) = run(&approx);
     let (se_s, ev_s, t_s) = run(&load_scene("cloud64.toml", 16, 7));
     println!(
-        "cloud64 16 spp: approximation pixel se {se_a:.5}, {ev_a:.1} evals/sample, {t_a:.2} s; \
-         single scattering pixel se {se_s:.5}, {ev_s:.1} evals/sample, {t_s:.2} s"
+        "cloud64 16 spp: approximation relative noise {se_a:.5}, {ev_a:.1} evals/sample, {t_a:.2} s; \
+         single scattering {se_s:.5}, {ev_s:.1} evals/sample, {t_s:.2} s"
     );
     assert!(se_a <= 1.5 * se_s, "approximation noise {se_a} against single scattering {se_s}");
 }

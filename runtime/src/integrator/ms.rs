@@ -8,7 +8,7 @@
 //! `wi`, the estimate is
 //!
 //! ```text
-//! L = sigma_s E [ p_0 T_0 + sum_{i=1}^{N-1} b^i alpha^i p_i (T_i - T_0) ]
+//! L = sigma_s E [ p_0 T_0 + sum_{i=1}^{N-1} b^i alpha^i p_i (T_i - T_0) / (1 - a^i) ]
 //! ```
 //!
 //! with `p_i` the phase function with `g c^i` and `T_i` the shadow-ray
@@ -26,11 +26,18 @@
 //!   multiple scattering tends to single scattering. Here octave 0 is single
 //!   scattering and octave `i >= 1` adds only `T_i - T_0 >= 0` (for `a <= 1`),
 //!   the light its thinner medium lets through beyond the direct beam: it
-//!   vanishes as the medium thins and is bounded by the light the beam
-//!   lost, `1 - T_0`. `alpha^i` is the energy kept after `i` further
-//!   scattering events (each loses `1 - alpha`). With `b <= 1/2`,
-//!   `sum_{i>=1} b^i alpha^i < 1`, so the added light never exceeds the
-//!   light removed from the beam. Measured against brute-force transport
+//!   vanishes as the medium thins. Normalised by `1 - a^i` it is still
+//!   bounded by the light the beam lost: by convexity of `exp`,
+//!   `exp(-a^i tau) <= a^i exp(-tau) + (1 - a^i)`, so `(T_i - T_0) / (1 -
+//!   a^i) <= 1 - T_0` (equality in the thin limit, where every octave then
+//!   counts the beam's loss `tau` once). `alpha^i` is the energy kept after
+//!   `i` further scattering events (each loses `1 - alpha`). With `b <=
+//!   1/2`, `sum_{i>=1} b^i alpha^i < 1`, so the added light never exceeds
+//!   the light removed from the beam. An octave with `a^i = 1` adds
+//!   nothing (`T_i = T_0`). The normalisation and the albedo factor were
+//!   chosen by measurement: without `1 / (1 - a^i)` the form is further
+//!   below brute force (cloud64 -23% instead of -16.5%); without
+//!   `alpha^i` it can exceed brute force in absorbing media. Measured against brute-force transport
 //!   (runtime/tests/transport_ms.rs; the cloud64 figures in the report of
 //!   the change): below brute force on thin, thick, absorbing and
 //!   conservative slabs and on cloud64, where the seed's form was 10%
@@ -78,7 +85,8 @@ pub struct Octaves {
     pub sigma_scale: [f32; MAX_OCTAVES],
     /// `c^i`: factor on every lobe's anisotropy.
     pub g_scale: [f32; MAX_OCTAVES],
-    /// `b^i`: the octave's weight.
+    /// The octave's weight `b^i / (1 - a^i)` (octave 0: 1; 0 where `a^i
+    /// = 1`).
     pub weight: [f32; MAX_OCTAVES],
 }
 
@@ -96,7 +104,14 @@ impl Octaves {
         for i in 0..n {
             o.sigma_scale[i] = ms.attenuation.powi(i as i32);
             o.g_scale[i] = ms.eccentricity.powi(i as i32);
-            o.weight[i] = b.powi(i as i32);
+            let gap = 1.0 - o.sigma_scale[i];
+            o.weight[i] = if i == 0 {
+                1.0
+            } else if gap > 0.0 {
+                b.powi(i as i32) / gap
+            } else {
+                0.0
+            };
         }
         o
     }
@@ -118,7 +133,7 @@ impl Octaves {
     }
 
     /// The bracket of the module docs, `p_0 T_0 + sum_{i>=1} b^i alpha^i
-    /// p_i (T_i - T_0)`, per channel, for coefficients `c` at the point,
+    /// p_i (T_i - T_0) / (1 - a^i)`, per channel, for coefficients `c` at the point,
     /// incoming direction `d`, light direction `wi` and the octaves'
     /// transmittances `tr[..n]`.
     pub fn combine(&self, c: &MediumCoefficients, d: Vec3, wi: Vec3, tr: &[Rgb]) -> Rgb {
@@ -250,7 +265,8 @@ mod tests {
         for i in 0..4 {
             assert_eq!(o.sigma_scale[i], 0.25f32.powi(i as i32));
             assert_eq!(o.g_scale[i], 0.8f32.powi(i as i32));
-            assert_eq!(o.weight[i], 0.5f32.powi(i as i32));
+            let want = if i == 0 { 1.0 } else { 0.5f32.powi(i as i32) / (1.0 - 0.25f32.powi(i as i32)) };
+            assert_eq!(o.weight[i], want);
         }
         assert!(Octaves::new(&MsParams { octaves: 1, ..ms }).is_single());
         assert!(Octaves::new(&MsParams { contribution: 0.0, ..ms }).is_single());
@@ -258,7 +274,8 @@ mod tests {
     }
 
     /// The bracket: `T_i = T_0` gives single scattering exactly; in a
-    /// thick medium (`T_0 = 0`) the octaves add `b^i alpha^i p_i T_i`.
+    /// thick medium (`T_0 = 0`) the octaves add `b^i alpha^i p_i T_i / (1 -
+    /// a^i)`.
     #[test]
     fn combine_reduces_to_single_scattering_when_octaves_add_nothing() {
         let ms = MsParams { octaves: 3, attenuation: 0.5, contribution: 0.5, eccentricity: 0.5 };
@@ -273,7 +290,7 @@ mod tests {
         let thick = [Rgb::ZERO, Rgb::splat(0.5), Rgb::splat(0.25)];
         let p1 = crate::media::hg_eval(0.3, d.dot(wi));
         let p2 = crate::media::hg_eval(0.15, d.dot(wi));
-        let want = 0.5 * 0.75 * p1 * 0.5 + 0.25 * 0.75f32.powi(2) * p2 * 0.25;
+        let want = 0.5 * 0.75 * p1 * 0.5 / 0.5 + 0.25 * 0.75f32.powi(2) * p2 * 0.25 / 0.75;
         let got = o.combine(&c, d, wi, &thick);
         assert!((got.x - want).abs() < 1e-6 * want, "{got:?} vs {want}");
     }
