@@ -687,8 +687,8 @@ fn ms_shadow(
         ShadowMethod::March => {
             let u = sampler.get1();
             let tau = march::marched_depth(scene, ray, tmax, scene.settings.shadow_step, u, segs, ctr);
-            for i in 0..oct.n {
-                tr[i] = (-tau * oct.sigma_scale[i]).exp();
+            for (t, &scale) in tr.iter_mut().zip(&oct.sigma_scale[..oct.n]) {
+                *t = (-tau * scale).exp();
             }
         }
     }

@@ -147,10 +147,10 @@ impl Octaves {
         let t0 = tr[0];
         let mut sum = c.phase_eval(d, wi).0 * t0;
         let mut keep = Rgb::ONE;
-        for i in 1..self.n {
+        for (i, &ti) in tr.iter().enumerate().take(self.n).skip(1) {
             keep *= alpha;
             let f = self.phase_coefficients(i, c).phase_eval(d, wi).0;
-            sum += f * (tr[i] - t0) * keep * self.weight[i];
+            sum += f * (ti - t0) * keep * self.weight[i];
         }
         sum
     }
