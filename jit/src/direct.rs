@@ -331,16 +331,16 @@ pub extern "C" fn nimbus_hash_i(x: i32) -> i32 {
     n::hash_int(x)
 }
 pub extern "C" fn nimbus_hash1(x: f32) -> i32 {
-    n::hash_int1(x)
+    n::hash_int_f([x])
 }
 pub extern "C" fn nimbus_hash2(x: f32, y: f32) -> i32 {
-    n::hash_int2(x, y)
+    n::hash_int_f([x, y])
 }
 pub extern "C" fn nimbus_hash3(x: f32, y: f32, z: f32) -> i32 {
-    n::hash_int3([x, y, z])
+    n::hash_int_f([x, y, z])
 }
 pub extern "C" fn nimbus_hash4(x: f32, y: f32, z: f32, t: f32) -> i32 {
-    n::hash_int4([x, y, z], t)
+    n::hash_int_f(n::xyzt([x, y, z], t))
 }
 
 // ---------------------------------------------------------------------------

@@ -3,46 +3,19 @@
 //! same result twice, at a grid of sample points. The root volume shader is
 //! also checked against its analytic coefficients.
 
+mod library_support;
+
+use library_support::{compile_file, lib_dir, library_paths, literal_f32, meta, meta_f32, sample_grid};
 use nimbus_lang::globals::ShaderGlobals;
 use nimbus_lang::interp::{self, InterpOptions, ShaderInputs, Value};
-use nimbus_lang::ir::{Literal, Module};
-use nimbus_lang::parser::{FrontEndOptions, parse_str};
-use nimbus_lang::span::SourceMap;
-use std::path::PathBuf;
-
-fn lib_dir() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shaders/lib")
-}
-
-fn compile_file(path: &std::path::Path) -> Module {
-    let text = std::fs::read_to_string(path).unwrap();
-    let opts = FrontEndOptions { include_paths: vec![lib_dir()], ..FrontEndOptions::default() };
-    let mut sm = SourceMap::new();
-    let name = path.display().to_string();
-    let (unit, diags) = parse_str(&mut sm, &name, &text, &opts);
-    let unit = unit.unwrap_or_else(|| panic!("{name}: parse failed: {diags:#?}"));
-    let (module, diags) = nimbus_lang::check::check(&unit);
-    assert!(diags.iter().all(|d| !d.is_error()), "{name}: {diags:#?}");
-    let module = module.unwrap_or_else(|| panic!("{name}: no module"));
-    nimbus_lang::validate::validate(&module).unwrap_or_else(|e| panic!("{name}: invalid IR {e:#?}"));
-    module
-}
+use nimbus_lang::ir::Literal;
 
 #[test]
 fn every_library_shader_runs_cleanly_and_deterministically() {
-    let mut paths: Vec<PathBuf> = std::fs::read_dir(lib_dir())
-        .unwrap()
-        .map(|e| e.unwrap().path())
-        .filter(|p| p.extension().is_some_and(|e| e == "osl"))
-        .collect();
-    paths.sort();
-    assert!(paths.len() >= 10, "expected the shipped library, found {paths:?}");
-    for path in &paths {
+    for path in &library_paths() {
         let module = compile_file(path);
-        for i in 0..27 {
-            let p =
-                [(i % 3) as f32 * 1.37 - 1.1, ((i / 3) % 3) as f32 * 0.91 - 0.4, (i / 9) as f32 * 2.3 - 2.0];
-            let globals = ShaderGlobals { P: p, time: 0.25 * (i % 4) as f32, ..Default::default() };
+        for globals in sample_grid(27) {
+            let p = globals.P;
             let run = || {
                 interp::run_shader(&module, &ShaderInputs::defaults(), &globals, &InterpOptions::default())
                     .unwrap_or_else(|e| panic!("{}: {e}", path.display()))
@@ -83,34 +56,12 @@ fn root_volume_gives_the_documented_coefficients() {
     assert!(close(*st, [1.8; 3]));
 }
 
-fn library_shaders() -> Vec<PathBuf> {
-    let mut paths: Vec<PathBuf> = std::fs::read_dir(lib_dir())
-        .unwrap()
-        .map(|e| e.unwrap().path())
-        .filter(|p| p.extension().is_some_and(|e| e == "osl"))
-        .collect();
-    paths.sort();
-    paths
-}
-
-fn meta<'a>(m: &'a [nimbus_lang::ir::Metadata], name: &str) -> Option<&'a Literal> {
-    m.iter().find(|x| x.name == name).map(|x| &x.value)
-}
-
-fn as_f32(l: &Literal) -> Option<f32> {
-    match l {
-        Literal::Int(i) => Some(*i as f32),
-        Literal::Float(f) => Some(*f),
-        _ => None,
-    }
-}
-
 /// Every library shader documents itself: a non-empty `help` on the shader
 /// and on every parameter; `min <= max` where both are given; and a
 /// constant numeric default within the declared range.
 #[test]
 fn every_library_shader_and_parameter_has_help_and_a_consistent_range() {
-    for path in library_shaders() {
+    for path in library_paths() {
         let module = compile_file(&path);
         let f = &module.functions[module.shader.unwrap()];
         let name = path.display();
@@ -118,12 +69,12 @@ fn every_library_shader_and_parameter_has_help_and_a_consistent_range() {
         assert!(help(&f.metadata), "{name}: the shader has no help");
         for a in &f.arguments {
             assert!(help(&a.metadata), "{name}: parameter `{}` has no help", a.name);
-            let lo = meta(&a.metadata, "min").and_then(as_f32);
-            let hi = meta(&a.metadata, "max").and_then(as_f32);
+            let lo = meta_f32(&a.metadata, "min");
+            let hi = meta_f32(&a.metadata, "max");
             if let (Some(lo), Some(hi)) = (lo, hi) {
                 assert!(lo <= hi, "{name}: `{}` has min {lo} > max {hi}", a.name);
             }
-            if let Some(d) = a.default_value.as_ref().and_then(as_f32) {
+            if let Some(d) = a.default_value.as_ref().and_then(literal_f32) {
                 assert!(lo.is_none_or(|lo| d >= lo), "{name}: `{}` default {d} below its min", a.name);
                 assert!(hi.is_none_or(|hi| d <= hi), "{name}: `{}` default {d} above its max", a.name);
             }

@@ -2,6 +2,7 @@
 //! `tests/ir_dump/<name>.txt`; run with `NIMBUS_BLESS=1` to rewrite them,
 //! then review the diff.
 
+mod golden;
 mod interp_support;
 
 use interp_support::*;
@@ -15,20 +16,7 @@ fn check_golden(name: &str, module: &Module) {
     let text = nimbus_lang::dump::dump_module(module);
     // The dump is a pure function of the module.
     assert_eq!(text, nimbus_lang::dump::dump_module(&module.clone()));
-    let path =
-        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/ir_dump").join(format!("{name}.txt"));
-    if std::env::var_os("NIMBUS_BLESS").is_some() {
-        std::fs::write(&path, &text).unwrap();
-        return;
-    }
-    let expected = std::fs::read_to_string(&path)
-        .unwrap_or_else(|e| panic!("{}: {e} (run with NIMBUS_BLESS=1 to create it)", path.display()));
-    if text != expected {
-        panic!(
-            "dump of `{name}` differs from {}:\n--- expected\n{expected}\n--- got\n{text}",
-            path.display()
-        );
-    }
+    golden::assert_golden(&format!("tests/ir_dump/{name}.txt"), &text);
 }
 
 #[test]

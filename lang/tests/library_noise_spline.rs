@@ -197,10 +197,10 @@ fn cell_noise_is_constant_per_cell() {
     for _ in 0..2000 {
         let p = rng.point(100.0);
         let c = p.map(|x| x.floor() + 0.5);
-        assert_eq!(noise::cell3(p), noise::cell3(c));
-        assert_eq!(noise::vcell3(p), noise::vcell3(c));
-        assert_eq!(noise::cell1(p[0]), noise::cell1(c[0]));
-        hash_changes += (noise::hash3(p) != noise::hash3(c)) as usize;
+        assert_eq!(noise::cell(p), noise::cell(c));
+        assert_eq!(noise::vcell(p), noise::vcell(c));
+        assert_eq!(noise::cell([p[0]]), noise::cell([c[0]]));
+        hash_changes += (noise::hash(p) != noise::hash(c)) as usize;
     }
     assert!(hash_changes > 1990);
 }
@@ -320,13 +320,16 @@ fn int_hash_agrees_with_hashnoise() {
     for _ in 0..1000 {
         let p = rng.point(100.0);
         let t = rng.next_f32(-9.0, 9.0);
-        assert_eq!(noise::hash_int1(p[0]) as u32 as f32 * scale, noise::hash1(p[0]));
-        assert_eq!(noise::hash_int2(p[0], p[1]) as u32 as f32 * scale, noise::hash2(p[0], p[1]));
-        assert_eq!(noise::hash_int3(p) as u32 as f32 * scale, noise::hash3(p));
-        assert_eq!(noise::hash_int4(p, t) as u32 as f32 * scale, noise::hash4(p, t));
+        assert_eq!(noise::hash_int_f([p[0]]) as u32 as f32 * scale, noise::hash([p[0]]));
+        assert_eq!(noise::hash_int_f([p[0], p[1]]) as u32 as f32 * scale, noise::hash([p[0], p[1]]));
+        assert_eq!(noise::hash_int_f(p) as u32 as f32 * scale, noise::hash(p));
+        assert_eq!(
+            noise::hash_int_f(noise::xyzt(p, t)) as u32 as f32 * scale,
+            noise::hash(noise::xyzt(p, t))
+        );
         // hash(int) hashes the int's own bits, like cellnoise of that cell.
         let i = p[0].floor() as i32;
-        assert_eq!(noise::hash_int(i) as u32 as f32 * scale, noise::cell1(p[0]));
+        assert_eq!(noise::hash_int(i) as u32 as f32 * scale, noise::cell([p[0]]));
     }
 }
 

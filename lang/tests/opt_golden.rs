@@ -5,6 +5,7 @@
 //! Also: specialization's error cases and output parameters, and a shader
 //! that loops forever still reports its budget stop after optimization.
 
+mod golden;
 mod interp_support;
 
 use interp_support::{FnBuilder, module_of};
@@ -53,19 +54,7 @@ fn golden(name: &str, before: &Module) -> OptStats {
         stats.statements_before,
         stats.statements_after,
     );
-    let path =
-        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/opt_data").join(format!("{name}.txt"));
-    if std::env::var_os("NIMBUS_BLESS").is_some() {
-        std::fs::write(&path, &text).unwrap();
-    } else {
-        let expected = std::fs::read_to_string(&path)
-            .unwrap_or_else(|e| panic!("{}: {e} (run with NIMBUS_BLESS=1 to create it)", path.display()));
-        assert!(
-            text == expected,
-            "{name} differs from {}:\n--- expected\n{expected}\n--- got\n{text}",
-            path.display()
-        );
-    }
+    golden::assert_golden(&format!("tests/opt_data/{name}.txt"), &text);
     for g in globals() {
         let (a, b) = (run(before, &g, 1000), run(&after, &g, 1000));
         assert_eq!(format!("{:?}", a.outputs), format!("{:?}", b.outputs), "{name}");

@@ -13,54 +13,24 @@
 //! - the per-shader expression and statement counts are printed (run with
 //!   `--nocapture`).
 
-use std::path::{Path, PathBuf};
+mod library_support;
 
+use library_support::{compile_file, lib_dir, library_paths, meta_f32, sample_grid};
 use nimbus_lang::globals::ShaderGlobals;
 use nimbus_lang::interp::{self, InterpOptions, ShaderInputs, ShaderResult, Value};
 use nimbus_lang::ir::{Literal, Module};
-use nimbus_lang::parser::{FrontEndOptions, parse_str};
-use nimbus_lang::span::SourceMap;
 use nimbus_lang::types::BaseType;
 
-fn lib_dir() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shaders/lib")
-}
-
-fn compile_file(path: &Path) -> Module {
-    let text = std::fs::read_to_string(path).unwrap();
-    let opts = FrontEndOptions { include_paths: vec![lib_dir()], ..FrontEndOptions::default() };
-    let mut sm = SourceMap::new();
-    let name = path.display().to_string();
-    let (unit, diags) = parse_str(&mut sm, &name, &text, &opts);
-    let unit = unit.unwrap_or_else(|| panic!("{name}: parse failed: {diags:#?}"));
-    let (module, diags) = nimbus_lang::check::check(&unit);
-    assert!(diags.iter().all(|d| !d.is_error()), "{name}: {diags:#?}");
-    module.unwrap_or_else(|| panic!("{name}: no module"))
-}
-
 fn library() -> Vec<(String, Module)> {
-    let mut paths: Vec<PathBuf> = std::fs::read_dir(lib_dir())
-        .unwrap()
-        .map(|e| e.unwrap().path())
-        .filter(|p| p.extension().is_some_and(|e| e == "osl"))
-        .collect();
-    paths.sort();
-    assert!(paths.len() >= 10, "expected the shipped library, found {paths:?}");
-    paths.iter().map(|p| (p.file_name().unwrap().to_string_lossy().into_owned(), compile_file(p))).collect()
+    library_paths()
+        .iter()
+        .map(|p| (p.file_name().unwrap().to_string_lossy().into_owned(), compile_file(p)))
+        .collect()
 }
 
+/// The points every comparison runs at.
 fn grid() -> Vec<ShaderGlobals> {
-    let mut out = Vec::new();
-    for i in 0..12 {
-        let p = [(i % 3) as f32 * 1.37 - 1.1, ((i / 3) % 2) as f32 * 0.91 - 0.4, (i / 6) as f32 * 2.3 - 2.0];
-        out.push(ShaderGlobals {
-            P: p,
-            I: [0.0, 0.0, 1.0],
-            time: 0.25 * (i % 4) as f32,
-            ..Default::default()
-        });
-    }
-    out
+    sample_grid(12)
 }
 
 fn run(m: &Module, inputs: &ShaderInputs, g: &ShaderGlobals) -> ShaderResult {
@@ -90,20 +60,12 @@ impl Lcg {
     }
 }
 
-fn meta_f(meta: &[nimbus_lang::ir::Metadata], name: &str) -> Option<f32> {
-    meta.iter().find(|m| m.name == name).and_then(|m| match m.value {
-        Literal::Float(f) => Some(f),
-        Literal::Int(i) => Some(i as f32),
-        _ => None,
-    })
-}
-
 /// A random value for a parameter inside its `[[min, max]]` metadata (a
 /// stated range where metadata gives only one bound or none), or `None`
 /// for parameters this test leaves at their default (strings, matrices,
 /// closures, arrays and structs).
 fn random_value(arg: &nimbus_lang::ir::Argument, rng: &mut Lcg) -> Option<Literal> {
-    let (lo, hi) = match (meta_f(&arg.metadata, "min"), meta_f(&arg.metadata, "max")) {
+    let (lo, hi) = match (meta_f32(&arg.metadata, "min"), meta_f32(&arg.metadata, "max")) {
         (Some(lo), Some(hi)) => (lo, hi),
         (Some(lo), None) => (lo, lo + 4.0),
         (None, Some(hi)) => (hi - 4.0, hi),

@@ -231,10 +231,10 @@ pub fn call_pure_builtin(name: &str, args: &[Value], result: Type) -> Result<Val
             use crate::library::noise as n;
             Value::Int(match args {
                 [Value::Int(i)] => n::hash_int(*i),
-                [Value::Float(x)] => n::hash_int1(*x),
-                [Value::Triple(p)] => n::hash_int3(*p),
-                [Value::Float(x), Value::Float(y)] => n::hash_int2(*x, *y),
-                [Value::Triple(p), Value::Float(t)] => n::hash_int4(*p, *t),
+                [Value::Float(x)] => n::hash_int_f([*x]),
+                [Value::Triple(p)] => n::hash_int_f(*p),
+                [Value::Float(x), Value::Float(y)] => n::hash_int_f([*x, *y]),
+                [Value::Triple(p), Value::Float(t)] => n::hash_int_f(n::xyzt(*p, *t)),
                 [Value::String(_)] => return Err(needs_library("hash(string)")),
                 _ => return Err(bad_args()),
             })

@@ -12,11 +12,12 @@
 //! Modules:
 //! - [`noise`]: `noise/snoise/pnoise/psnoise/cellnoise/hashnoise` and
 //!   `noise(name, ...)` in 1-4 D with float and triple results. Either call
-//!   the per-kind functions (`perlin3`, `vuperlin4`, `pperlin3`, `cell1`,
-//!   `simplex2`, ...; what a JIT binds once the kind string is constant) or
-//!   dispatch with a [`noise::NoiseKind`] (`noise3(kind, p)`,
-//!   `vpnoise4(kind, p, t, pp, pt)`, ...). `hash_int*` are OSL's
-//!   `int hash(...)`.
+//!   the per-kind functions (`perlin3`, `vuperlin4`, `pperlin3`,
+//!   `simplex2`, ...; what a JIT binds once the kind string is constant;
+//!   cell and hash noise take their 1-4 coordinates as one array, `cell(p)`,
+//!   `vhash(xyzt(p, t))`) or dispatch with a [`noise::NoiseKind`]
+//!   (`noise3(kind, p)`, `vpnoise4(kind, p, t, pp, pt)`, ...). `hash_int`
+//!   and `hash_int_f` are OSL's `int hash(...)`.
 //! - [`spline`]: `spline`/`splineinverse` for every OSL basis, float
 //!   (`spline`) and triple (`spline3`) knots; [`spline::knots_prefix`]
 //!   implements the explicit-count form.

@@ -116,35 +116,30 @@ const fn start(len: u32) -> u32 {
     0xdead_beef_u32.wrapping_add(len << 2).wrapping_add(13)
 }
 
-// oslnoise.h `inthash` for 1..5 keys (hand-unrolled lookup3 `hashword`).
-#[inline]
-fn inthash1(k0: u32) -> u32 {
-    let s = start(1);
-    bjfinal(s.wrapping_add(k0), s, s)
-}
-#[inline]
-fn inthash2(k0: u32, k1: u32) -> u32 {
-    let s = start(2);
-    bjfinal(s.wrapping_add(k0), s.wrapping_add(k1), s)
-}
-#[inline]
-fn inthash3(k0: u32, k1: u32, k2: u32) -> u32 {
-    let s = start(3);
-    bjfinal(s.wrapping_add(k0), s.wrapping_add(k1), s.wrapping_add(k2))
-}
-#[inline]
-fn inthash4(k0: u32, k1: u32, k2: u32, k3: u32) -> u32 {
-    let s = start(4);
-    let (mut a, mut b, mut c) = (s.wrapping_add(k0), s.wrapping_add(k1), s.wrapping_add(k2));
-    bjmix(&mut a, &mut b, &mut c);
-    bjfinal(a.wrapping_add(k3), b, c)
-}
-#[inline]
-fn inthash5(k0: u32, k1: u32, k2: u32, k3: u32, k4: u32) -> u32 {
-    let s = start(5);
-    let (mut a, mut b, mut c) = (s.wrapping_add(k0), s.wrapping_add(k1), s.wrapping_add(k2));
-    bjmix(&mut a, &mut b, &mut c);
-    bjfinal(a.wrapping_add(k3), b.wrapping_add(k4), c)
+/// oslnoise.h `inthash` of 1 to 5 keys: lookup3 `hashword`. Keys go in
+/// three at a time, with a `bjmix` between groups; the last 1-3 keys are
+/// added to `c`, `b`, `a` (lookup3's fall-through switch) before `bjfinal`.
+/// Inlined with a constant key count, the loop unrolls to OSL's
+/// hand-unrolled sequence.
+#[inline(always)]
+fn inthash(keys: &[u32]) -> u32 {
+    let s = start(keys.len() as u32);
+    let (mut a, mut b, mut c) = (s, s, s);
+    let mut rest = keys;
+    while rest.len() > 3 {
+        a = a.wrapping_add(rest[0]);
+        b = b.wrapping_add(rest[1]);
+        c = c.wrapping_add(rest[2]);
+        bjmix(&mut a, &mut b, &mut c);
+        rest = &rest[3..];
+    }
+    if let Some(&k) = rest.get(2) {
+        c = c.wrapping_add(k);
+    }
+    if let Some(&k) = rest.get(1) {
+        b = b.wrapping_add(k);
+    }
+    bjfinal(a.wrapping_add(rest[0]), b, c)
 }
 
 /// oslnoise.h `bits_to_01`: the u32 is first rounded to float, then scaled
@@ -181,132 +176,58 @@ fn hash_key(x: f32) -> u32 {
     x.to_bits()
 }
 
-/// oslnoise.h `inthashVec` for 1 key: hash (k0, seed) for seeds 0, 1, 2.
-#[inline]
-fn hashvec1(k0: u32) -> [f32; 3] {
-    [0, 1, 2].map(|s| bits_to_01(inthash2(k0, s)))
-}
-#[inline]
-fn hashvec2(k0: u32, k1: u32) -> [f32; 3] {
-    [0, 1, 2].map(|s| bits_to_01(inthash3(k0, k1, s)))
-}
-/// The 3-key case is unrolled in OSL (one `bjmix`, three `bjfinal`s with
-/// the seed added to `a`); it equals `inthash4(k0, k1, k2, seed)`.
-#[inline]
-fn hashvec3(k0: u32, k1: u32, k2: u32) -> [f32; 3] {
-    [0, 1, 2].map(|s| bits_to_01(inthash4(k0, k1, k2, s)))
-}
-#[inline]
-fn hashvec4(k0: u32, k1: u32, k2: u32, k3: u32) -> [f32; 3] {
-    [0, 1, 2].map(|s| bits_to_01(inthash5(k0, k1, k2, k3, s)))
+/// oslnoise.h `inthashVec`: the keys hashed with one more key, the seed
+/// 0, 1 or 2, per channel. (OSL unrolls the 3-key case as one `bjmix` and
+/// three `bjfinal`s with the seed added to `a`; that equals this.)
+#[inline(always)]
+fn hashvec(keys: &[u32]) -> [f32; 3] {
+    let mut seeded = [0u32; 5];
+    seeded[..keys.len()].copy_from_slice(keys);
+    [0, 1, 2].map(|s| {
+        seeded[keys.len()] = s;
+        bits_to_01(inthash(&seeded[..=keys.len()]))
+    })
 }
 
-/// `cellnoise(x)`: constant on each unit interval, in [0, 1].
-#[inline]
-pub fn cell1(x: f32) -> f32 {
-    bits_to_01(inthash1(cell_key(x)))
-}
-/// `cellnoise(x, y)`.
-#[inline]
-pub fn cell2(x: f32, y: f32) -> f32 {
-    bits_to_01(inthash2(cell_key(x), cell_key(y)))
-}
-/// `cellnoise(p)`.
-#[inline]
-pub fn cell3(p: [f32; 3]) -> f32 {
-    bits_to_01(inthash3(cell_key(p[0]), cell_key(p[1]), cell_key(p[2])))
-}
-/// `cellnoise(p, t)`.
-#[inline]
-pub fn cell4(p: [f32; 3], t: f32) -> f32 {
-    bits_to_01(inthash4(cell_key(p[0]), cell_key(p[1]), cell_key(p[2]), cell_key(t)))
-}
-/// Triple-valued `cellnoise(x)`.
-#[inline]
-pub fn vcell1(x: f32) -> [f32; 3] {
-    hashvec1(cell_key(x))
-}
-/// Triple-valued `cellnoise(x, y)`.
-#[inline]
-pub fn vcell2(x: f32, y: f32) -> [f32; 3] {
-    hashvec2(cell_key(x), cell_key(y))
-}
-/// Triple-valued `cellnoise(p)`.
-#[inline]
-pub fn vcell3(p: [f32; 3]) -> [f32; 3] {
-    hashvec3(cell_key(p[0]), cell_key(p[1]), cell_key(p[2]))
-}
-/// Triple-valued `cellnoise(p, t)`.
-#[inline]
-pub fn vcell4(p: [f32; 3], t: f32) -> [f32; 3] {
-    hashvec4(cell_key(p[0]), cell_key(p[1]), cell_key(p[2]), cell_key(t))
+/// `(p, t)` as the four coordinates of 4-D cell and hash noise.
+#[inline(always)]
+pub fn xyzt(p: [f32; 3], t: f32) -> [f32; 4] {
+    [p[0], p[1], p[2], t]
 }
 
-/// `hashnoise(x)`: an uncorrelated hash of the float's bits, in [0, 1].
+/// `cellnoise` of 1 to 4 coordinates (`x`; `x, y`; `p`; `p, t` as
+/// [`xyzt`] orders them): constant on each unit cell, in [0, 1].
 #[inline]
-pub fn hash1(x: f32) -> f32 {
-    bits_to_01(inthash1(hash_key(x)))
+pub fn cell<const N: usize>(x: [f32; N]) -> f32 {
+    bits_to_01(inthash(&x.map(cell_key)))
 }
-/// `hashnoise(x, y)`.
+/// Triple-valued `cellnoise` of 1 to 4 coordinates.
 #[inline]
-pub fn hash2(x: f32, y: f32) -> f32 {
-    bits_to_01(inthash2(hash_key(x), hash_key(y)))
+pub fn vcell<const N: usize>(x: [f32; N]) -> [f32; 3] {
+    hashvec(&x.map(cell_key))
 }
-/// `hashnoise(p)`.
+/// `hashnoise` of 1 to 4 coordinates: an uncorrelated hash of the floats'
+/// bits, in [0, 1].
 #[inline]
-pub fn hash3(p: [f32; 3]) -> f32 {
-    bits_to_01(inthash3(hash_key(p[0]), hash_key(p[1]), hash_key(p[2])))
+pub fn hash<const N: usize>(x: [f32; N]) -> f32 {
+    bits_to_01(inthash(&x.map(hash_key)))
 }
-/// `hashnoise(p, t)`.
+/// Triple-valued `hashnoise` of 1 to 4 coordinates.
 #[inline]
-pub fn hash4(p: [f32; 3], t: f32) -> f32 {
-    bits_to_01(inthash4(hash_key(p[0]), hash_key(p[1]), hash_key(p[2]), hash_key(t)))
-}
-/// Triple-valued `hashnoise(x)`.
-#[inline]
-pub fn vhash1(x: f32) -> [f32; 3] {
-    hashvec1(hash_key(x))
-}
-/// Triple-valued `hashnoise(x, y)`.
-#[inline]
-pub fn vhash2(x: f32, y: f32) -> [f32; 3] {
-    hashvec2(hash_key(x), hash_key(y))
-}
-/// Triple-valued `hashnoise(p)`.
-#[inline]
-pub fn vhash3(p: [f32; 3]) -> [f32; 3] {
-    hashvec3(hash_key(p[0]), hash_key(p[1]), hash_key(p[2]))
-}
-/// Triple-valued `hashnoise(p, t)`.
-#[inline]
-pub fn vhash4(p: [f32; 3], t: f32) -> [f32; 3] {
-    hashvec4(hash_key(p[0]), hash_key(p[1]), hash_key(p[2]), hash_key(t))
+pub fn vhash<const N: usize>(x: [f32; N]) -> [f32; 3] {
+    hashvec(&x.map(hash_key))
 }
 
 /// OSL `int hash(int)` (oslnoise.h `inthashi`): lookup3 of the int's bits.
 #[inline]
 pub fn hash_int(x: i32) -> i32 {
-    inthash1(x as u32) as i32
+    inthash(&[x as u32]) as i32
 }
-/// OSL `int hash(float)` (`inthashf`): lookup3 of the float's bits.
+/// OSL `int hash(...)` of 1 to 4 float coordinates (`inthashf`): lookup3
+/// of the floats' bits.
 #[inline]
-pub fn hash_int1(x: f32) -> i32 {
-    inthash1(hash_key(x)) as i32
-}
-/// OSL `int hash(float, float)`.
-#[inline]
-pub fn hash_int2(x: f32, y: f32) -> i32 {
-    inthash2(hash_key(x), hash_key(y)) as i32
-}
-/// OSL `int hash(point)`.
-#[inline]
-pub fn hash_int3(p: [f32; 3]) -> i32 {
-    inthash3(hash_key(p[0]), hash_key(p[1]), hash_key(p[2])) as i32
-}
-/// OSL `int hash(point, float)`.
-#[inline]
-pub fn hash_int4(p: [f32; 3], t: f32) -> i32 {
-    inthash4(hash_key(p[0]), hash_key(p[1]), hash_key(p[2]), hash_key(t)) as i32
+pub fn hash_int_f<const N: usize>(x: [f32; N]) -> i32 {
+    inthash(&x.map(hash_key)) as i32
 }
 
 /// oslnoise.h `PeriodicAdaptionOf::wrap`: `s - p*floor(s/p)` with
@@ -322,9 +243,10 @@ fn wrap(s: f32, period: f32) -> f32 {
     s - p * (s / p).floor()
 }
 
+/// [`wrap`] per coordinate.
 #[inline(always)]
-fn wrap3(p: [f32; 3], pp: [f32; 3]) -> [f32; 3] {
-    [wrap(p[0], pp[0]), wrap(p[1], pp[1]), wrap(p[2], pp[2])]
+fn wrap_each<const N: usize>(s: [f32; N], periods: [f32; N]) -> [f32; N] {
+    std::array::from_fn(|i| wrap(s[i], periods[i]))
 }
 
 // ---------------------------------------------------------------------------
@@ -333,30 +255,16 @@ fn wrap3(p: [f32; 3], pp: [f32; 3]) -> [f32; 3] {
 /// Lattice hash of integer corner coordinates. `Periodic` wraps each
 /// coordinate with `imod` first (oslnoise.h `HashScalarPeriodic`).
 trait Lattice {
-    fn h1(&self, x: i32) -> u32;
-    fn h2(&self, x: i32, y: i32) -> u32;
-    fn h3(&self, x: i32, y: i32, z: i32) -> u32;
-    fn h4(&self, x: i32, y: i32, z: i32, w: i32) -> u32;
+    /// The hash of corner `c` (1 to 4 coordinates).
+    fn h<const N: usize>(&self, c: [i32; N]) -> u32;
 }
 
 struct Plain;
 
 impl Lattice for Plain {
     #[inline(always)]
-    fn h1(&self, x: i32) -> u32 {
-        inthash1(x as u32)
-    }
-    #[inline(always)]
-    fn h2(&self, x: i32, y: i32) -> u32 {
-        inthash2(x as u32, y as u32)
-    }
-    #[inline(always)]
-    fn h3(&self, x: i32, y: i32, z: i32) -> u32 {
-        inthash3(x as u32, y as u32, z as u32)
-    }
-    #[inline(always)]
-    fn h4(&self, x: i32, y: i32, z: i32, w: i32) -> u32 {
-        inthash4(x as u32, y as u32, z as u32, w as u32)
+    fn h<const N: usize>(&self, c: [i32; N]) -> u32 {
+        inthash(&c.map(|x| x as u32))
     }
 }
 
@@ -379,20 +287,8 @@ fn imod(a: i32, b: i32) -> u32 {
 
 impl Lattice for Periodic {
     #[inline(always)]
-    fn h1(&self, x: i32) -> u32 {
-        inthash1(imod(x, self.0[0]))
-    }
-    #[inline(always)]
-    fn h2(&self, x: i32, y: i32) -> u32 {
-        inthash2(imod(x, self.0[0]), imod(y, self.0[1]))
-    }
-    #[inline(always)]
-    fn h3(&self, x: i32, y: i32, z: i32) -> u32 {
-        inthash3(imod(x, self.0[0]), imod(y, self.0[1]), imod(z, self.0[2]))
-    }
-    #[inline(always)]
-    fn h4(&self, x: i32, y: i32, z: i32, w: i32) -> u32 {
-        inthash4(imod(x, self.0[0]), imod(y, self.0[1]), imod(z, self.0[2]), imod(w, self.0[3]))
+    fn h<const N: usize>(&self, c: [i32; N]) -> u32 {
+        inthash(&std::array::from_fn::<u32, N, _>(|i| imod(c[i], self.0[i])))
     }
 }
 
@@ -468,7 +364,7 @@ fn byte(h: u32, channel: u32) -> u32 {
 fn perlin1_ch<L: Lattice>(l: &L, x: f32, ch: u32) -> f32 {
     let (xi, fx) = floorfrac(x);
     let u = fade(fx);
-    let r = lerp(grad1(byte(l.h1(xi), ch), fx), grad1(byte(l.h1(xi.wrapping_add(1)), ch), fx - 1.0), u);
+    let r = lerp(grad1(byte(l.h([xi]), ch), fx), grad1(byte(l.h([xi.wrapping_add(1)]), ch), fx - 1.0), u);
     SCALE1 * r
 }
 
@@ -479,10 +375,10 @@ fn perlin2_ch<L: Lattice>(l: &L, x: f32, y: f32, ch: u32) -> f32 {
     let (u, v) = (fade(fx), fade(fy));
     let x1 = xi.wrapping_add(1);
     let y1 = yi.wrapping_add(1);
-    let g00 = grad2(byte(l.h2(xi, yi), ch), fx, fy);
-    let g10 = grad2(byte(l.h2(x1, yi), ch), fx - 1.0, fy);
-    let g01 = grad2(byte(l.h2(xi, y1), ch), fx, fy - 1.0);
-    let g11 = grad2(byte(l.h2(x1, y1), ch), fx - 1.0, fy - 1.0);
+    let g00 = grad2(byte(l.h([xi, yi]), ch), fx, fy);
+    let g10 = grad2(byte(l.h([x1, yi]), ch), fx - 1.0, fy);
+    let g01 = grad2(byte(l.h([xi, y1]), ch), fx, fy - 1.0);
+    let g11 = grad2(byte(l.h([x1, y1]), ch), fx - 1.0, fy - 1.0);
     SCALE2 * lerp(lerp(g00, g10, u), lerp(g01, g11, u), v)
 }
 
@@ -500,8 +396,8 @@ fn corners3<L: Lattice>(l: &L, xi: i32, yi: i32, zi: i32, f: [f32; 3], ch: u32) 
     let mut g0 = [0.0; 4];
     let mut g1 = [0.0; 4];
     for i in 0..4 {
-        g0[i] = grad3(byte(l.h3(cx[i], cy[i], zi), ch), rx[i], ry[i], f[2]);
-        g1[i] = grad3(byte(l.h3(cx[i], cy[i], z1), ch), rx[i], ry[i], f[2] - 1.0);
+        g0[i] = grad3(byte(l.h([cx[i], cy[i], zi]), ch), rx[i], ry[i], f[2]);
+        g1[i] = grad3(byte(l.h([cx[i], cy[i], z1]), ch), rx[i], ry[i], f[2] - 1.0);
     }
     (g0, g1)
 }
@@ -542,10 +438,10 @@ fn perlin4_ch<L: Lattice>(l: &L, p: [f32; 3], t: f32, ch: u32) -> f32 {
     let mut g = [[0.0f32; 4]; 4];
     for i in 0..4 {
         let (x, y) = (cx[i], cy[i]);
-        g[0][i] = grad4(byte(l.h4(x, y, zi, wi), ch), rx[i], ry[i], fz, fw);
-        g[1][i] = grad4(byte(l.h4(x, y, z1, wi), ch), rx[i], ry[i], fz - 1.0, fw);
-        g[2][i] = grad4(byte(l.h4(x, y, zi, w1), ch), rx[i], ry[i], fz, fw - 1.0);
-        g[3][i] = grad4(byte(l.h4(x, y, z1, w1), ch), rx[i], ry[i], fz - 1.0, fw - 1.0);
+        g[0][i] = grad4(byte(l.h([x, y, zi, wi]), ch), rx[i], ry[i], fz, fw);
+        g[1][i] = grad4(byte(l.h([x, y, z1, wi]), ch), rx[i], ry[i], fz - 1.0, fw);
+        g[2][i] = grad4(byte(l.h([x, y, zi, w1]), ch), rx[i], ry[i], fz, fw - 1.0);
+        g[3][i] = grad4(byte(l.h([x, y, z1, w1]), ch), rx[i], ry[i], fz - 1.0, fw - 1.0);
     }
     let a = trilerp_simd(g[0], g[1], u, v, s);
     let b = trilerp_simd(g[2], g[3], u, v, s);
@@ -1051,8 +947,8 @@ pub fn noise1(kind: NoiseKind, x: f32) -> f32 {
         NoiseKind::UPerlin => uperlin1(x),
         NoiseKind::Simplex => simplex1(x),
         NoiseKind::USimplex => unsigned(simplex1(x)),
-        NoiseKind::Cell => cell1(x),
-        NoiseKind::Hash => hash1(x),
+        NoiseKind::Cell => cell([x]),
+        NoiseKind::Hash => hash([x]),
     }
 }
 /// Float-valued `noise(kind, x, y)`.
@@ -1062,8 +958,8 @@ pub fn noise2(kind: NoiseKind, x: f32, y: f32) -> f32 {
         NoiseKind::UPerlin => uperlin2(x, y),
         NoiseKind::Simplex => simplex2(x, y),
         NoiseKind::USimplex => unsigned(simplex2(x, y)),
-        NoiseKind::Cell => cell2(x, y),
-        NoiseKind::Hash => hash2(x, y),
+        NoiseKind::Cell => cell([x, y]),
+        NoiseKind::Hash => hash([x, y]),
     }
 }
 /// Float-valued `noise(kind, p)`.
@@ -1073,8 +969,8 @@ pub fn noise3(kind: NoiseKind, p: [f32; 3]) -> f32 {
         NoiseKind::UPerlin => uperlin3(p),
         NoiseKind::Simplex => simplex3(p),
         NoiseKind::USimplex => unsigned(simplex3(p)),
-        NoiseKind::Cell => cell3(p),
-        NoiseKind::Hash => hash3(p),
+        NoiseKind::Cell => cell(p),
+        NoiseKind::Hash => hash(p),
     }
 }
 /// Float-valued `noise(kind, p, t)`.
@@ -1084,8 +980,8 @@ pub fn noise4(kind: NoiseKind, p: [f32; 3], t: f32) -> f32 {
         NoiseKind::UPerlin => uperlin4(p, t),
         NoiseKind::Simplex => simplex4(p, t),
         NoiseKind::USimplex => unsigned(simplex4(p, t)),
-        NoiseKind::Cell => cell4(p, t),
-        NoiseKind::Hash => hash4(p, t),
+        NoiseKind::Cell => cell(xyzt(p, t)),
+        NoiseKind::Hash => hash(xyzt(p, t)),
     }
 }
 /// Triple-valued `noise(kind, x)`.
@@ -1095,8 +991,8 @@ pub fn vnoise1(kind: NoiseKind, x: f32) -> [f32; 3] {
         NoiseKind::UPerlin => vuperlin1(x),
         NoiseKind::Simplex => vsimplex1(x),
         NoiseKind::USimplex => vsimplex1(x).map(unsigned),
-        NoiseKind::Cell => vcell1(x),
-        NoiseKind::Hash => vhash1(x),
+        NoiseKind::Cell => vcell([x]),
+        NoiseKind::Hash => vhash([x]),
     }
 }
 /// Triple-valued `noise(kind, x, y)`.
@@ -1106,8 +1002,8 @@ pub fn vnoise2(kind: NoiseKind, x: f32, y: f32) -> [f32; 3] {
         NoiseKind::UPerlin => vuperlin2(x, y),
         NoiseKind::Simplex => vsimplex2(x, y),
         NoiseKind::USimplex => vsimplex2(x, y).map(unsigned),
-        NoiseKind::Cell => vcell2(x, y),
-        NoiseKind::Hash => vhash2(x, y),
+        NoiseKind::Cell => vcell([x, y]),
+        NoiseKind::Hash => vhash([x, y]),
     }
 }
 /// Triple-valued `noise(kind, p)`.
@@ -1117,8 +1013,8 @@ pub fn vnoise3(kind: NoiseKind, p: [f32; 3]) -> [f32; 3] {
         NoiseKind::UPerlin => vuperlin3(p),
         NoiseKind::Simplex => vsimplex3(p),
         NoiseKind::USimplex => vsimplex3(p).map(unsigned),
-        NoiseKind::Cell => vcell3(p),
-        NoiseKind::Hash => vhash3(p),
+        NoiseKind::Cell => vcell(p),
+        NoiseKind::Hash => vhash(p),
     }
 }
 /// Triple-valued `noise(kind, p, t)`.
@@ -1128,8 +1024,8 @@ pub fn vnoise4(kind: NoiseKind, p: [f32; 3], t: f32) -> [f32; 3] {
         NoiseKind::UPerlin => vuperlin4(p, t),
         NoiseKind::Simplex => vsimplex4(p, t),
         NoiseKind::USimplex => vsimplex4(p, t).map(unsigned),
-        NoiseKind::Cell => vcell4(p, t),
-        NoiseKind::Hash => vhash4(p, t),
+        NoiseKind::Cell => vcell(xyzt(p, t)),
+        NoiseKind::Hash => vhash(xyzt(p, t)),
     }
 }
 
@@ -1140,8 +1036,8 @@ pub fn pnoise1(kind: NoiseKind, x: f32, px: f32) -> f32 {
     match kind {
         NoiseKind::Perlin => pperlin1(x, px),
         NoiseKind::UPerlin => unsigned(pperlin1(x, px)),
-        NoiseKind::Cell => cell1(wrap(x, px)),
-        NoiseKind::Hash => hash1(wrap(x, px)),
+        NoiseKind::Cell => cell([wrap(x, px)]),
+        NoiseKind::Hash => hash([wrap(x, px)]),
         NoiseKind::Simplex | NoiseKind::USimplex => noise1(kind, x),
     }
 }
@@ -1150,8 +1046,8 @@ pub fn pnoise2(kind: NoiseKind, x: f32, y: f32, px: f32, py: f32) -> f32 {
     match kind {
         NoiseKind::Perlin => pperlin2(x, y, px, py),
         NoiseKind::UPerlin => unsigned(pperlin2(x, y, px, py)),
-        NoiseKind::Cell => cell2(wrap(x, px), wrap(y, py)),
-        NoiseKind::Hash => hash2(wrap(x, px), wrap(y, py)),
+        NoiseKind::Cell => cell([wrap(x, px), wrap(y, py)]),
+        NoiseKind::Hash => hash([wrap(x, px), wrap(y, py)]),
         NoiseKind::Simplex | NoiseKind::USimplex => noise2(kind, x, y),
     }
 }
@@ -1160,8 +1056,8 @@ pub fn pnoise3(kind: NoiseKind, p: [f32; 3], pp: [f32; 3]) -> f32 {
     match kind {
         NoiseKind::Perlin => pperlin3(p, pp),
         NoiseKind::UPerlin => unsigned(pperlin3(p, pp)),
-        NoiseKind::Cell => cell3(wrap3(p, pp)),
-        NoiseKind::Hash => hash3(wrap3(p, pp)),
+        NoiseKind::Cell => cell(wrap_each(p, pp)),
+        NoiseKind::Hash => hash(wrap_each(p, pp)),
         NoiseKind::Simplex | NoiseKind::USimplex => noise3(kind, p),
     }
 }
@@ -1170,8 +1066,8 @@ pub fn pnoise4(kind: NoiseKind, p: [f32; 3], t: f32, pp: [f32; 3], pt: f32) -> f
     match kind {
         NoiseKind::Perlin => pperlin4(p, t, pp, pt),
         NoiseKind::UPerlin => unsigned(pperlin4(p, t, pp, pt)),
-        NoiseKind::Cell => cell4(wrap3(p, pp), wrap(t, pt)),
-        NoiseKind::Hash => hash4(wrap3(p, pp), wrap(t, pt)),
+        NoiseKind::Cell => cell(wrap_each(xyzt(p, t), xyzt(pp, pt))),
+        NoiseKind::Hash => hash(wrap_each(xyzt(p, t), xyzt(pp, pt))),
         NoiseKind::Simplex | NoiseKind::USimplex => noise4(kind, p, t),
     }
 }
@@ -1180,8 +1076,8 @@ pub fn vpnoise1(kind: NoiseKind, x: f32, px: f32) -> [f32; 3] {
     match kind {
         NoiseKind::Perlin => vpperlin1(x, px),
         NoiseKind::UPerlin => vpperlin1(x, px).map(unsigned),
-        NoiseKind::Cell => vcell1(wrap(x, px)),
-        NoiseKind::Hash => vhash1(wrap(x, px)),
+        NoiseKind::Cell => vcell([wrap(x, px)]),
+        NoiseKind::Hash => vhash([wrap(x, px)]),
         NoiseKind::Simplex | NoiseKind::USimplex => vnoise1(kind, x),
     }
 }
@@ -1190,8 +1086,8 @@ pub fn vpnoise2(kind: NoiseKind, x: f32, y: f32, px: f32, py: f32) -> [f32; 3] {
     match kind {
         NoiseKind::Perlin => vpperlin2(x, y, px, py),
         NoiseKind::UPerlin => vpperlin2(x, y, px, py).map(unsigned),
-        NoiseKind::Cell => vcell2(wrap(x, px), wrap(y, py)),
-        NoiseKind::Hash => vhash2(wrap(x, px), wrap(y, py)),
+        NoiseKind::Cell => vcell([wrap(x, px), wrap(y, py)]),
+        NoiseKind::Hash => vhash([wrap(x, px), wrap(y, py)]),
         NoiseKind::Simplex | NoiseKind::USimplex => vnoise2(kind, x, y),
     }
 }
@@ -1200,8 +1096,8 @@ pub fn vpnoise3(kind: NoiseKind, p: [f32; 3], pp: [f32; 3]) -> [f32; 3] {
     match kind {
         NoiseKind::Perlin => vpperlin3(p, pp),
         NoiseKind::UPerlin => vpperlin3(p, pp).map(unsigned),
-        NoiseKind::Cell => vcell3(wrap3(p, pp)),
-        NoiseKind::Hash => vhash3(wrap3(p, pp)),
+        NoiseKind::Cell => vcell(wrap_each(p, pp)),
+        NoiseKind::Hash => vhash(wrap_each(p, pp)),
         NoiseKind::Simplex | NoiseKind::USimplex => vnoise3(kind, p),
     }
 }
@@ -1210,8 +1106,8 @@ pub fn vpnoise4(kind: NoiseKind, p: [f32; 3], t: f32, pp: [f32; 3], pt: f32) -> 
     match kind {
         NoiseKind::Perlin => vpperlin4(p, t, pp, pt),
         NoiseKind::UPerlin => vpperlin4(p, t, pp, pt).map(unsigned),
-        NoiseKind::Cell => vcell4(wrap3(p, pp), wrap(t, pt)),
-        NoiseKind::Hash => vhash4(wrap3(p, pp), wrap(t, pt)),
+        NoiseKind::Cell => vcell(wrap_each(xyzt(p, t), xyzt(pp, pt))),
+        NoiseKind::Hash => vhash(wrap_each(xyzt(p, t), xyzt(pp, pt))),
         NoiseKind::Simplex | NoiseKind::USimplex => vnoise4(kind, p, t),
     }
 }
