@@ -197,6 +197,13 @@ pub struct Layout {
 /// generated code (each value lives in a stack slot).
 pub const MAX_VALUE_SIZE: u32 = 1 << 20;
 
+/// Bytes per argument in the argument block a call of the generic builtin
+/// shim (`builtins::nimbus_generic`) or the message shim
+/// (`log::nimbus_message`) reads: argument `i` at `i * ARG_STRIDE`, a
+/// scalar or a triple inline at the start of its entry, a matrix or an
+/// array as the address of its storage (an 8-byte pointer).
+pub const ARG_STRIDE: u32 = 16;
+
 impl Layout {
     /// Computes the layout of the entry function `f` of `module`.
     pub fn of(module: &ir::Module, f: &ir::Function) -> Result<Layout, JitError> {

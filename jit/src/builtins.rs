@@ -7,11 +7,14 @@
 //! component-wise rest call a scalar shim. Builtins that are not
 //! component-wise (noise, splines, colour, geometry, matrices, strings)
 //! call the typed shims of [`crate::direct`] (see `lower/direct.rs`);
-//! `printf`/`warning`/`error` call [`crate::log::nimbus_message`]. Triple-valued calls are lowered component by
+//! `printf`/`warning`/`error` call [`crate::log::nimbus_message`]. A pure
+//! builtin with none of these would call the slow generic shim
+//! [`nimbus_generic`] (no library shader does; see the section comment
+//! above [`GenericCall`]). Triple-valued calls are lowered component by
 //! component; a float argument of a triple call is used for every
 //! component (OSL's `mix(color, color, float)`).
 //!
-//! [`SHIMS`] is the one symbol table: the JIT registers every entry with the
+//! [`shims`] is the one symbol table: the JIT registers every entry with the
 //! `JITBuilder`, and the lowering refuses to import a symbol that is not in
 //! it. That matters because cranelift-jit *panics* inside
 //! `finalize_definitions` on an unknown import; checking first turns that
@@ -150,6 +153,7 @@ pub struct Shim {
     pub ret: Option<ShimTy>,
 }
 
+use crate::abi::ARG_STRIDE;
 #[allow(clippy::wildcard_imports)]
 use crate::direct::*;
 use crate::log::nimbus_message;
@@ -504,11 +508,6 @@ fn sanitize(mut c: ClosureValue) -> ClosureValue {
 // `nimbus_lang::library`). Constant string arguments (noise kinds, spline
 // bases, space names) are resolved at compile time into the descriptor.
 
-/// Bytes per argument in the argument buffer of `nimbus_generic`: a scalar
-/// or a triple is stored inline at the start of its entry, a matrix or an
-/// array as the address of its storage (an 8-byte pointer).
-pub const GENERIC_STRIDE: u32 = 16;
-
 /// One argument of a generic builtin call.
 #[derive(Clone, Debug, PartialEq)]
 pub enum ArgSpec {
@@ -634,7 +633,7 @@ impl GenericCall {
         )
     }
 
-    /// The argument values stored in `buf` (see [`GENERIC_STRIDE`]).
+    /// The argument values stored in `buf` (see [`ARG_STRIDE`]).
     ///
     /// # Safety
     /// `buf` holds one entry per argument as the lowering writes them, and
@@ -644,7 +643,7 @@ impl GenericCall {
         for (i, a) in self.args.iter().enumerate() {
             // SAFETY: see the function docs.
             unsafe {
-                let entry = buf.add(i * GENERIC_STRIDE as usize);
+                let entry = buf.add(i * ARG_STRIDE as usize);
                 let v = match a {
                     ArgSpec::Int | ArgSpec::Float | ArgSpec::Triple | ArgSpec::Str(_) => a.read_elem(entry),
                     ArgSpec::Matrix => a.read_elem((entry as *const *const u8).read_unaligned()),

@@ -23,7 +23,7 @@ use nimbus_lang::interp::{Message, MessageKind, Value, format_osl};
 use nimbus_lang::span::Span;
 
 use crate::StringTable;
-use crate::abi::ExecContext;
+use crate::abi::{ARG_STRIDE, ExecContext};
 
 /// Where a message goes besides the log's own list (e.g. stderr).
 pub trait LogSink: Send {
@@ -118,9 +118,6 @@ impl MessageLog {
     }
 }
 
-/// Bytes per argument in a message's argument buffer (as `nimbus_generic`).
-pub const MESSAGE_STRIDE: u32 = 16;
-
 /// How one argument of a message is stored in the argument buffer.
 #[derive(Clone, Debug, PartialEq)]
 pub enum MsgArg {
@@ -192,7 +189,7 @@ impl MessageCall {
         for (i, a) in self.args.iter().enumerate() {
             // SAFETY: see the function docs.
             unsafe {
-                let entry = buf.add(i * MESSAGE_STRIDE as usize);
+                let entry = buf.add(i * ARG_STRIDE as usize);
                 out.push(match a {
                     MsgArg::Matrix => a.read((entry as *const *const u8).read_unaligned(), table),
                     MsgArg::Array(e, n) => {

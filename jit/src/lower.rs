@@ -43,7 +43,7 @@ use nimbus_lang::ir::{self, BinaryOp, ClosureKind, Expression, Handle, Literal, 
 use nimbus_lang::types::{BaseType, Type};
 
 use crate::JitError;
-use crate::abi::{self, ExecContext, Layout};
+use crate::abi::{self, ARG_STRIDE, ExecContext, Layout};
 use crate::builtins::{self, How, Inline, ShimTy};
 
 mod direct;
@@ -760,12 +760,12 @@ impl<'m> Lower<'_, '_, 'm> {
 
     // -- expressions -------------------------------------------------------
 
-    /// Stores argument values into `buf`, value `i` at `i * stride` (a
+    /// Stores argument values into `buf`, value `i` at `i * ARG_STRIDE` (a
     /// scalar, a triple's three scalars, or a pointer to memory): the
     /// argument block that the generic and message shims read.
-    fn store_args(&mut self, vals: &[Option<Rv>], buf: StackSlot, stride: u32) {
+    fn store_args(&mut self, vals: &[Option<Rv>], buf: StackSlot) {
         for (i, v) in vals.iter().enumerate() {
-            let off = (i as u32 * stride) as i32;
+            let off = (i as u32 * ARG_STRIDE) as i32;
             match v {
                 None => {}
                 Some(Rv::S(x)) | Some(Rv::M(x)) => {
@@ -1703,13 +1703,12 @@ impl<'m> Lower<'_, '_, 'm> {
         let call = Box::new(call);
         let desc = self.b.ins().iconst(PTR, &*call as *const builtins::GenericCall as i64);
         self.sh.generic_calls.push(call);
-        let stride = builtins::GENERIC_STRIDE;
         let buf = self.b.create_sized_stack_slot(StackSlotData::new(
             StackSlotKind::ExplicitSlot,
-            (args.len() as u32).max(1) * stride,
+            (args.len() as u32).max(1) * ARG_STRIDE,
             3,
         ));
-        self.store_args(&vals, buf, stride);
+        self.store_args(&vals, buf);
         let out = self.b.create_sized_stack_slot(StackSlotData::new(StackSlotKind::ExplicitSlot, size, 2));
         let args_addr = self.b.ins().stack_addr(PTR, buf, 0);
         let out_addr = self.b.ins().stack_addr(PTR, out, 0);

@@ -10,9 +10,7 @@
 
 mod common;
 
-use std::path::{Path, PathBuf};
-
-use common::{LEVELS, compile, fbits, front_end, lib_dir};
+use common::{LEVELS, compile, fbits, front_end, library_modules};
 use nimbus_jit::{RunResult, ShaderGlobals};
 use nimbus_lang::interp::{InterpOptions, NoFields, ShaderInputs, Value, run_shader};
 use nimbus_lang::ir::{Literal, Module};
@@ -131,30 +129,11 @@ fn interp_observable(m: &Module, g: &ShaderGlobals, budget: u64) -> (String, Str
     observable(&fake)
 }
 
-fn library() -> Vec<(String, Module)> {
-    let mut paths: Vec<PathBuf> = std::fs::read_dir(lib_dir())
-        .unwrap()
-        .map(|e| e.unwrap().path())
-        .filter(|p| p.extension().is_some_and(|e| e == "osl"))
-        .collect();
-    paths.sort();
-    assert!(paths.len() >= 10, "expected the shipped library, found {paths:?}");
-    paths
-        .iter()
-        .map(|p: &PathBuf| {
-            let name = p.file_name().unwrap().to_string_lossy().into_owned();
-            let text = std::fs::read_to_string(Path::new(p)).unwrap();
-            let m = front_end(&name, &text);
-            (name, m)
-        })
-        .collect()
-}
-
 #[test]
 fn specialized_and_optimized_library_shaders_agree_under_the_jit() {
     let mut rng = Lcg(0x0971_5eed_0f09_7100);
     let budget = 1 << 20;
-    for (name, module) in library() {
+    for (name, module) in library_modules() {
         let args = module.functions[module.shader.unwrap()].arguments.clone();
         for trial in 0..2 {
             let mut params: Vec<Option<Literal>> = vec![None; args.len()];

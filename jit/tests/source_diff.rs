@@ -9,7 +9,7 @@
 
 mod common;
 
-use common::{front_end, lib_dir, run_both};
+use common::{front_end, library_modules, run_both};
 
 use nimbus_jit::ShaderGlobals;
 use nimbus_lang::ir::Module;
@@ -44,21 +44,9 @@ fn agree_on_grid(name: &str, m: &Module) {
 
 #[test]
 fn every_library_shader_agrees() {
-    let mut n = 0;
-    let mut entries: Vec<_> = std::fs::read_dir(lib_dir()).expect("shaders/lib").flatten().collect();
-    entries.sort_by_key(|e| e.path());
-    for e in entries {
-        let path = e.path();
-        if path.extension().and_then(|x| x.to_str()) != Some("osl") {
-            continue;
-        }
-        let text = std::fs::read_to_string(&path).expect("read shader");
-        let name = path.file_name().and_then(|x| x.to_str()).unwrap_or("?").to_owned();
-        let m = front_end(&name, &text);
+    for (name, m) in library_modules() {
         agree_on_grid(&name, &m);
-        n += 1;
     }
-    assert!(n >= 10, "only {n} library shaders found");
 }
 
 fn program(body: &str) -> Module {

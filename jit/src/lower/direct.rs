@@ -25,8 +25,9 @@ use nimbus_lang::types::{BaseType, Type};
 
 use super::{Lower, PTR, Repr, Rv, mem, repr};
 use crate::JitError;
+use crate::abi::ARG_STRIDE;
 use crate::direct::{basis_code, noise_code, space_code};
-use crate::log::{MESSAGE_STRIDE, MessageCall, MsgArg};
+use crate::log::{MessageCall, MsgArg};
 
 fn unsupported(m: impl Into<String>) -> JitError {
     JitError::Unsupported(m.into())
@@ -597,8 +598,8 @@ impl Lower<'_, '_, '_> {
         });
         let desc = self.b.ins().iconst(PTR, &*call as *const MessageCall as i64);
         self.sh.messages.push(call);
-        let (buf, buf_addr) = self.slot(args.len() as u32 * MESSAGE_STRIDE);
-        self.store_args(&vals, buf, MESSAGE_STRIDE);
+        let (buf, buf_addr) = self.slot(args.len() as u32 * ARG_STRIDE);
+        self.store_args(&vals, buf);
         let ctx = self.ctx;
         self.call_shim("nimbus_message", &[ctx, desc, buf_addr])?;
         Ok(())

@@ -402,6 +402,26 @@ pub fn lib_dir() -> std::path::PathBuf {
     std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shaders/lib")
 }
 
+/// Every shader of the library, checked, by file name in name order. At
+/// least 10, so a wrong folder cannot make a library test pass over nothing.
+pub fn library_modules() -> Vec<(String, Module)> {
+    let mut paths: Vec<std::path::PathBuf> = std::fs::read_dir(lib_dir())
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "osl"))
+        .collect();
+    paths.sort();
+    assert!(paths.len() >= 10, "expected the shipped library, found {paths:?}");
+    paths
+        .iter()
+        .map(|p| {
+            let name = p.file_name().unwrap().to_string_lossy().into_owned();
+            let m = front_end(&name, &std::fs::read_to_string(p).unwrap());
+            (name, m)
+        })
+        .collect()
+}
+
 /// Parses and checks `text` (named `name`) with the library on the
 /// include path; panics with the diagnostics on error.
 pub fn front_end(name: &str, text: &str) -> Module {

@@ -1,6 +1,7 @@
-//! Traversal helpers shared by the passes: the operands of an expression,
-//! the expression uses of a statement, and visitors over every block of a
-//! function (its body and the parameter default blocks).
+//! Traversal helpers shared by the passes: rewriting the operands of an
+//! expression (reading them is [`Expression::operands`], shared with the
+//! validator), the expression uses of a statement, and visitors over every
+//! block of a function (its body and the parameter default blocks).
 
 use crate::ir::{Block, Expression, Function, Handle, Statement};
 
