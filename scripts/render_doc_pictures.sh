@@ -7,9 +7,13 @@
 #   scripts/render_doc_pictures.sh            # every picture
 #   scripts/render_doc_pictures.sh fire_ramp  # only the named ones
 #
-# Environment: NIMBUS=path/to/nimbus uses that binary instead of
-# `cargo build --release`; JOBS=N renders N scenes at once (default 1; each
-# render already uses every core).
+# Environment:
+#   NIMBUS=path/to/nimbus  use that binary instead of `cargo build --release`
+#   JOBS=N                 render N scenes at once (default 1; each render
+#                          already uses every core)
+#   SPP=N                  override every scene's spp (the committed pictures
+#                          use the scenes' own, 16 or 32: on an idle machine,
+#                          SPP=256 gives clean final-quality pictures)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -31,7 +35,7 @@ fi
 render() {
     local scene=$1 log
     log=$(mktemp)
-    if "$NIMBUS" render "$scene" >"$log" 2>&1; then
+    if "$NIMBUS" render "$scene" ${SPP:+--spp "$SPP"} >"$log" 2>&1; then
         echo "ok   $scene ($(grep -m1 -E '^ +render ' "$log" | xargs || true))"
         rm -f "$log"
     else
@@ -42,6 +46,6 @@ render() {
     fi
 }
 export -f render
-export NIMBUS
+export NIMBUS SPP
 printf '%s\n' "${scenes[@]}" | xargs -P "${JOBS:-1}" -I{} bash -c 'render "$@"' _ {}
 du -ch docs/images/*.png | tail -1
