@@ -96,13 +96,20 @@ fn every_picture_scene_loads_renders_tiny_and_is_linked() {
         // The script relies on each scene writing its own picture.
         let png = sc.settings.png.take().unwrap_or_else(|| panic!("{name}.toml: no [output] png"));
         assert_eq!(png.file_name().unwrap(), format!("{name}.png").as_str(), "{name}.toml: [output] png");
-        assert_eq!(png.parent().unwrap().canonicalize().unwrap(), images, "{name}.toml: png outside docs/images/");
+        assert_eq!(
+            png.parent().unwrap().canonicalize().unwrap(),
+            images,
+            "{name}.toml: png outside docs/images/"
+        );
         assert!(sc.settings.exr.is_none(), "{name}.toml: the docs need only the PNG");
         let (film, stats) = render(&sc, Progress::Quiet, &AtomicBool::new(false)).unwrap();
         assert_eq!(stats.nan_samples, 0, "{name}: NaN/Inf samples");
         let m = film.mean_rgb();
         assert!(m.iter().all(|c| c.is_finite() && *c >= 0.0), "{name}: mean {m:?}");
-        assert!(linked.contains(&name), "docs/images/{name}.png is rendered but docs/shaders.md never shows it");
+        assert!(
+            linked.contains(&name),
+            "docs/images/{name}.png is rendered but docs/shaders.md never shows it"
+        );
     }
 }
 
@@ -118,7 +125,8 @@ fn shader_kind(src: &str) -> Option<&'static str> {
 #[test]
 fn every_library_volume_and_pattern_shader_has_a_picture() {
     let linked = linked_images();
-    let scenes: BTreeSet<String> = files_with_ext(&repo().join("docs/pictures"), "toml").iter().map(|p| stem(p)).collect();
+    let scenes: BTreeSet<String> =
+        files_with_ext(&repo().join("docs/pictures"), "toml").iter().map(|p| stem(p)).collect();
     let mut shown = 0;
     for osl in files_with_ext(&repo().join("shaders/lib"), "osl") {
         let src = std::fs::read_to_string(&osl).unwrap();
@@ -126,7 +134,10 @@ fn every_library_volume_and_pattern_shader_has_a_picture() {
         match shader_kind(&src) {
             Some("volume" | "shader") => {
                 assert!(scenes.contains(&name), "library shader {name} has no docs/pictures/{name}.toml");
-                assert!(linked.contains(&name), "library shader {name}: docs/shaders.md shows no images/{name}.png");
+                assert!(
+                    linked.contains(&name),
+                    "library shader {name}: docs/shaders.md shows no images/{name}.png"
+                );
                 shown += 1;
             }
             Some(_) => {}
@@ -146,8 +157,11 @@ fn every_library_volume_and_pattern_shader_has_a_picture() {
 #[test]
 fn image_links_are_found_with_their_alt_text() {
     let links = image_links("a ![one alt](images/a.png) b\n![](x.png) ![t](images/c.png)");
-    let want: Vec<(String, String)> =
-        vec![("one alt".into(), "images/a.png".into()), ("".into(), "x.png".into()), ("t".into(), "images/c.png".into())];
+    let want: Vec<(String, String)> = vec![
+        ("one alt".into(), "images/a.png".into()),
+        ("".into(), "x.png".into()),
+        ("t".into(), "images/c.png".into()),
+    ];
     assert_eq!(links, want);
     assert_eq!(shader_kind("// volume x\nshader billow\n"), Some("shader"));
     assert_eq!(shader_kind("#include \"a.h\"\nvolume\nroot_volume(\n"), Some("volume"));
