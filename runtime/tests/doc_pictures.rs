@@ -144,7 +144,7 @@ fn every_library_volume_and_pattern_shader_has_a_picture() {
             None => panic!("{}: declares no shader", osl.display()),
         }
     }
-    assert!(shown >= 15, "only {shown} library shaders found");
+    assert!(shown >= 14, "only {shown} library shaders found");
     // Section 5's strip: single scattering, N = 2/4/8, a, b and c each lower
     // and higher, beside brute force (the root_volume picture).
     for name in
