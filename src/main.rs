@@ -33,6 +33,8 @@ enum Command {
     TestShaders(cmd::test_shaders::Args),
     /// Write a geometric proxy (OBJ boxes) of a volume file's field.
     Proxy(cmd::proxy::Args),
+    /// Write the example scenes' generated fields (examples/data/*.f3d).
+    MakeExampleFields(cmd::example_fields::Args),
 }
 
 fn main() -> ExitCode {
@@ -45,5 +47,6 @@ fn main() -> ExitCode {
         Command::Bench(a) => cmd::bench::run(a),
         Command::TestShaders(a) => cmd::test_shaders::run(a),
         Command::Proxy(a) => cmd::proxy::run(a),
+        Command::MakeExampleFields(a) => cmd::example_fields::run(a),
     }
 }

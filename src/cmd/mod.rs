@@ -2,6 +2,7 @@
 
 pub mod bench;
 pub mod check;
+pub mod example_fields;
 pub mod info;
 pub mod proxy;
 pub mod render;
