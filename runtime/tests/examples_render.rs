@@ -48,7 +48,8 @@ fn every_example_renders_and_matches_its_expected_mean() {
     let mut lines = Vec::new();
     let mut failures = Vec::new();
     let scenes = examples();
-    assert!(scenes.len() >= 4, "{scenes:?}");
+    // fog_box, cloud64, cloud64_ms, fog_bank and one per effect (fire, smoke, explosion, ash_cloud).
+    assert!(scenes.len() >= 8, "{scenes:?}");
     for scene in &scenes {
         let name = scene.file_name().unwrap().to_str().unwrap().to_string();
         let m = mean_of(scene, 2);

@@ -196,11 +196,8 @@ fn the_fields_have_the_structure_the_examples_rely_on() {
     // Ash cloud: a wide, flat plume (the mass spreads far more across than
     // up), most of it aloft in the drifting layer rather than the column.
     let ash = layer(ex("ash_cloud.f3d"), "density");
-    let mean = DVec3::new(
-        weighted_mean(ash, |p| p.x),
-        weighted_mean(ash, |p| p.y),
-        weighted_mean(ash, |p| p.z),
-    );
+    let mean =
+        DVec3::new(weighted_mean(ash, |p| p.x), weighted_mean(ash, |p| p.y), weighted_mean(ash, |p| p.z));
     let spread = DVec3::new(
         weighted_mean(ash, |p| (p.x - mean.x).powi(2)),
         weighted_mean(ash, |p| (p.y - mean.y).powi(2)),
