@@ -283,6 +283,13 @@ fn billows(p: V3, freq: f32, amount: f32) -> f32 {
     amount * (billow(mul(p, freq), 3) - 0.25) + 0.5 * amount * (billow(mul(p, 2.7 * freq), 2) - 0.25)
 }
 
+/// `density`, raised where needed so that it is at least `min(heat, 0.05)`
+/// and `min(fuel, 0.05)`: positive wherever they are, even after rounding
+/// to half (rounding is monotone).
+fn cover(density: f32, heat: f32, fuel: f32) -> f32 {
+    density.max(heat.max(fuel).min(0.05))
+}
+
 /// A rising fire plume: a flame core at the base (heat falling with height,
 /// tongues of varying height, fuel at the burner), cooling into a leaning,
 /// widening smoke column above.
@@ -314,10 +321,10 @@ fn fire(q: V3) -> [f32; 3] {
     let s = 1.0 - rsm / rs + billows([x, y - 0.3, z], 3.5, 0.7);
     let body = 0.55 + 0.45 * billow([x * 5.0 + 4.0, y * 3.0, z * 5.0], 3);
     let smoke = smoothstep(0.0, 0.35, s) * smoothstep(0.3, 1.0, y) * (1.0 - smoothstep(1.6, 2.1, y)) * body;
+    let fuel = fuel.clamp(0.0, 1.0);
     // A little soot in the flame itself, so the flame lies inside the
     // density field's support.
-    let density = smoke.max(0.25 * core);
-    [density, heat, fuel.clamp(0.0, 1.0)]
+    [cover(smoke.max(0.25 * core.max(fuel)), heat, fuel), heat, fuel]
 }
 
 /// A smoke column from a source on the ground, leaning downwind and
@@ -360,7 +367,8 @@ fn explosion(q: V3) -> [f32; 3] {
         * smoothstep(0.0, 0.05, density);
     let blobs = 0.5 + 0.5 * perlin3([x * 4.0 + 2.5, y * 4.0, z * 4.0 - 1.5]);
     let fuel = smoothstep(0.3, 0.75, s_ball) * smoothstep(0.5, 0.75, blobs);
-    [density, heat.clamp(0.0, 1.0), fuel.clamp(0.0, 1.0)]
+    let (heat, fuel) = (heat.clamp(0.0, 1.0), fuel.clamp(0.0, 1.0));
+    [cover(density, heat, fuel), heat, fuel]
 }
 
 /// A volcanic ash cloud: a column from a vent at the upwind end (x = -3)
