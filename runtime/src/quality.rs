@@ -115,14 +115,28 @@ impl Quality {
     }
 
     /// Sets the preset's columns in `st` and records the choice.
+    ///
+    /// A scene that asks for single scattering (`max_volume_bounces <= 1`
+    /// when the preset is applied, e.g. examples/cloud64.toml under
+    /// `--quality` or `--preview`) keeps its bounce count and `ms` mode: a
+    /// preset trades noise and depth for time but must not add scattering
+    /// orders the scene's own render does not have (the approximation made
+    /// a preview of cloud64 1.8x as bright as its render).
     pub fn apply(self, st: &mut RenderSettings) {
         let p = self.preset();
+        let single = st.max_volume_bounces <= 1;
         st.spp = p.spp;
         st.max_surface_bounces = p.max_surface_bounces;
-        st.max_volume_bounces = p.max_volume_bounces;
         st.rr_depth = p.rr_depth;
         st.method = p.method;
-        st.ms = if st.strategy == Strategy::BsdfOnly { MsMode::Off } else { p.ms };
+        if st.strategy == Strategy::BsdfOnly {
+            st.ms = MsMode::Off;
+        } else if !single {
+            st.ms = p.ms;
+        }
+        if !single {
+            st.max_volume_bounces = p.max_volume_bounces;
+        }
         st.quality = Some(self);
     }
 }
@@ -158,5 +172,11 @@ mod tests {
         let mut bsdf = RenderSettings { strategy: Strategy::BsdfOnly, ..RenderSettings::default() };
         Quality::Preview.apply(&mut bsdf);
         assert_eq!(bsdf.ms, MsMode::Off, "the approximation needs light sampling");
+        let mut single = RenderSettings { max_volume_bounces: 1, ..RenderSettings::default() };
+        Quality::Preview.apply(&mut single);
+        assert_eq!((single.spp, single.max_volume_bounces, single.ms), (4, 1, MsMode::Off), "stays single");
+        let mut none = RenderSettings { max_volume_bounces: 0, ..RenderSettings::default() };
+        Quality::Reference.apply(&mut none);
+        assert_eq!((none.max_volume_bounces, none.ms), (0, MsMode::Off), "no volume bounce stays none");
     }
 }

@@ -532,6 +532,13 @@ pub struct Overrides {
     pub min_spp: Option<u32>,
     pub max_spp: Option<u32>,
     pub time_limit: Option<f32>,
+    /// Load every volume file's fields at a coarse level
+    /// (`crate::field::coarse`): a fixed level, or per field the level
+    /// whose voxels are about a pixel. `None`: as stored.
+    pub field_level: Option<crate::field::coarse::LevelChoice>,
+    /// Without `resolution`: scale the file's resolution down (keeping the
+    /// aspect) so that its longer side is at most this.
+    pub max_side: Option<u32>,
 }
 
 impl Overrides {
@@ -557,6 +564,8 @@ struct Ctx<'a> {
     dir: PathBuf,
     /// Spans refer to re-serialised text after `--set`: no line numbers.
     overridden: bool,
+    /// The field level policy, set once the camera is known.
+    levels: std::cell::Cell<Option<crate::field::coarse::LevelPolicy>>,
 }
 
 impl Ctx<'_> {
@@ -604,7 +613,7 @@ pub fn load(path: &Path, ov: &Overrides) -> Result<Scene, SceneError> {
 /// Parses scene text as if read from `path` (paths resolve next to it).
 pub fn parse(path: &Path, text: &str, ov: &Overrides) -> Result<Scene, SceneError> {
     let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
-    let mut ctx = Ctx { file: path, text, dir, overridden: false };
+    let mut ctx = Ctx { file: path, text, dir, overridden: false, levels: Default::default() };
     let def: FileDef = toml::from_str(text).map_err(|e| toml_error(&ctx, &e))?;
     if ov.set.is_empty() {
         return build(&ctx, def, ov);
@@ -927,6 +936,10 @@ fn build(ctx: &Ctx, def: FileDef, ov: &Overrides) -> Result<Scene, SceneError> {
     }
     if let Some((w, h)) = ov.resolution {
         (st.width, st.height) = (w.max(1), h.max(1));
+    } else if let Some(m) = ov.max_side.filter(|&m| m > 0 && st.width.max(st.height) > m) {
+        let scale = f64::from(m) / f64::from(st.width.max(st.height));
+        let fit = |n: u32| ((f64::from(n) * scale).round() as u32).clamp(1, m);
+        (st.width, st.height) = (fit(st.width), fit(st.height));
     }
     if let Some(v) = ov.seed {
         st.seed = v;
@@ -994,6 +1007,12 @@ fn build(ctx: &Ctx, def: FileDef, ov: &Overrides) -> Result<Scene, SceneError> {
     for s in &def.surfaces {
         build_surface(ctx, s, &mut surfaces)?;
     }
+    let fov = c.fov.as_ref().map_or(40.0, |v| *v.get_ref());
+    ctx.levels.set(ov.field_level.map(|choice| crate::field::coarse::LevelPolicy {
+        choice,
+        eye: position.as_dvec3(),
+        pixel_tan: 2.0 * (f64::from(fov).to_radians() * 0.5).tan() / f64::from(st.width),
+    }));
     let mut media = Vec::new();
     for v in &def.volumes {
         media.push(build_volume(ctx, v)?);
@@ -1440,7 +1459,11 @@ fn build_shaded_volume(
     let file = match &v.file {
         Some(f) => {
             let path = ctx.path(f, "file")?;
-            match crate::io::open(&path) {
+            let opened = crate::io::open(&path).and_then(|vf| match ctx.levels.get() {
+                Some(levels) => crate::field::coarse::coarse_file(vf, |d| levels.level(d)),
+                None => Ok(vf),
+            });
+            match opened {
                 Ok(vf) => Some((f, vf)),
                 Err(e) => return ctx.err(f.span(), "file", e.to_string()),
             }

@@ -3,12 +3,24 @@
 //!
 //! Exit status: 0 on success, 1 on a scene or output error, 130 when
 //! interrupted by Ctrl-C (after writing what was done).
+//!
+//! `--preview` is a quick look: the `preview` quality preset (4 spp, one
+//! volume bounce with the multiple-scattering approximation on camera
+//! vertices, or the scene's own single scattering), the longer image side
+//! scaled down to [`PREVIEW_MAX_SIDE`], every bound field loaded at the
+//! coarse level whose voxels are about a pixel (`field::coarse`), and
+//! outputs renamed `NAME.preview.EXT` so the full render's files are never
+//! overwritten. Explicit options (`--quality`, `--spp`, `--res`,
+//! `--field-level`, `-o`) win over what preview picks; the summary says
+//! what it picked.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::sync::atomic::Ordering;
 use std::time::Instant;
 
+use nimbus_runtime::field::coarse::{self, LevelChoice};
+use nimbus_runtime::media::Medium;
 use nimbus_runtime::quality::Quality;
 use nimbus_runtime::render::{Progress, install_ctrlc, render, summary};
 use nimbus_runtime::scene::{Overrides, load};
@@ -55,12 +67,55 @@ pub struct Args {
     /// last complete one (the first pass always completes).
     #[arg(long, value_name = "SECONDS", value_parser = parse_positive)]
     pub time_limit: Option<f32>,
+    /// Quick look: preview preset, longer side at most 256, coarse fields,
+    /// output NAME.preview.exr/png (explicit options still win).
+    #[arg(long)]
+    pub preview: bool,
+    /// Load every field at this coarse level (voxels 2^K times as large;
+    /// default: as stored, or with --preview about a pixel per voxel).
+    #[arg(long, value_name = "K", value_parser = clap::value_parser!(u32).range(0..=coarse::MAX_LEVEL as i64))]
+    pub field_level: Option<u32>,
     /// Progress as plain lines even on a terminal.
     #[arg(long)]
     pub plain: bool,
     /// No progress output.
     #[arg(long, short)]
     pub quiet: bool,
+}
+
+/// `--preview`'s longest image side.
+pub const PREVIEW_MAX_SIDE: u32 = 256;
+
+/// `dir/name.ext` -> `dir/name.preview.ext`.
+fn preview_name(p: &std::path::Path) -> PathBuf {
+    let stem = p.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+    let name = match p.extension() {
+        Some(e) => format!("{stem}.preview.{}", e.to_string_lossy()),
+        None => format!("{stem}.preview"),
+    };
+    p.with_file_name(name)
+}
+
+/// The level and size of every bound field, e.g. `density level 1
+/// (32x32x32)`.
+fn field_levels(media: &[Medium]) -> Vec<String> {
+    let mut out = Vec::new();
+    for m in media {
+        if let Medium::Shaded(v) = m {
+            for b in v.bound_fields() {
+                let n = b.field.data_window().size().unwrap_or([0; 3]);
+                out.push(format!(
+                    "{} level {} ({}x{}x{})",
+                    b.param,
+                    coarse::level_of(&b.field),
+                    n[0],
+                    n[1],
+                    n[2]
+                ));
+            }
+        }
+    }
+    out
 }
 
 fn parse_quality(s: &str) -> Result<Quality, String> {
@@ -88,7 +143,7 @@ fn parse_res(s: &str) -> Result<(u32, u32), String> {
 
 pub fn run(args: Args) -> ExitCode {
     let t0 = Instant::now();
-    let ov = Overrides {
+    let mut ov = Overrides {
         spp: args.spp,
         resolution: args.res,
         seed: args.seed,
@@ -100,8 +155,17 @@ pub fn run(args: Args) -> ExitCode {
         min_spp: args.min_spp,
         max_spp: args.max_spp,
         time_limit: args.time_limit,
+        field_level: match (args.field_level, args.preview) {
+            (Some(k), _) => Some(LevelChoice::Fixed(k)),
+            (None, true) => Some(LevelChoice::Auto),
+            (None, false) => None,
+        },
+        max_side: args.preview.then_some(PREVIEW_MAX_SIDE),
     };
-    let scene = match load(&args.scene, &ov) {
+    if args.preview && ov.quality.is_none() {
+        ov.quality = Some(Quality::Preview);
+    }
+    let mut scene = match load(&args.scene, &ov) {
         Ok(s) => s,
         Err(e) => {
             eprintln!("error: {e}");
@@ -109,6 +173,19 @@ pub fn run(args: Args) -> ExitCode {
         }
     };
     let t_load = t0.elapsed();
+    if args.preview {
+        // Rename the outputs `-o` did not name (it replaces one of them).
+        let explicit_png =
+            args.output.as_ref().map(|p| p.extension().is_some_and(|e| e.eq_ignore_ascii_case("png")));
+        let st = &mut scene.settings;
+        if explicit_png != Some(false) {
+            st.exr = st.exr.as_deref().map(preview_name);
+        }
+        if explicit_png != Some(true) {
+            st.png = st.png.as_deref().map(preview_name);
+        }
+    }
+    let scene = scene;
     let st = &scene.settings;
     if st.exr.is_none() && st.png.is_none() {
         eprintln!(
@@ -185,6 +262,17 @@ pub fn run(args: Args) -> ExitCode {
         "{}",
         summary(&stats, &[("load+build", t_load), ("render", stats.render_time), ("write", t_write)])
     );
+    if args.preview || args.field_level.is_some() {
+        let levels = field_levels(&scene.media);
+        eprintln!(
+            "{}: {}x{}, {} spp, fields: {}",
+            if args.preview { "preview" } else { "field levels" },
+            st.width,
+            st.height,
+            st.spp,
+            if levels.is_empty() { "none (procedural)".to_string() } else { levels.join(", ") }
+        );
+    }
     if failed {
         ExitCode::FAILURE
     } else if stats.interrupted || cancel.load(Ordering::Relaxed) {

@@ -32,6 +32,7 @@
 // Index loops over the three axes read better than iterator chains here.
 #![allow(clippy::needless_range_loop)]
 
+pub mod coarse;
 pub mod dense;
 pub mod mac;
 pub mod mapping;
