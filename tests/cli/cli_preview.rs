@@ -54,7 +54,7 @@ fn preview_writes_preview_named_outputs_and_says_what_it_chose() {
     assert!(o.status.success(), "{}", text(&o.stderr));
     let err = text(&o.stderr);
     // 96 px at 2.5 units: 0.0035 per pixel against 1/64 voxels: level 0.
-    assert!(err.contains("preview: 96x64, 4 spp, fields: density level 0 (64x64x64)"), "{err}");
+    assert!(err.contains("preview: 96x64, 4 spp, fields: density level 0 (80x72x72)"), "{err}");
     assert_eq!(files(dir), ["cloud64.preview.exr", "cloud64.preview.png", "cloud64.toml", "data"], "{err}");
     let (w, h, _) = read_exr_channels(&dir.join("cloud64.preview.exr")).unwrap();
     assert_eq!((w, h), (96, 64));
@@ -76,7 +76,7 @@ fn preview_writes_preview_named_outputs_and_says_what_it_chose() {
     ]);
     assert!(o.status.success(), "{}", text(&o.stderr));
     assert!(
-        text(&o.stderr).contains("preview: 32x32, 2 spp, fields: density level 2 (16x16x16)"),
+        text(&o.stderr).contains("preview: 32x32, 2 spp, fields: density level 2 (20x18x18)"),
         "{}",
         text(&o.stderr)
     );
@@ -118,7 +118,7 @@ fn a_coarse_preview_keeps_the_image_mean() {
         .concat(),
     );
     assert!(o.status.success(), "{}", text(&o.stderr));
-    assert!(text(&o.stderr).contains("density level 1 (32x32x32)"), "{}", text(&o.stderr));
+    assert!(text(&o.stderr).contains("density level 1 (40x36x36)"), "{}", text(&o.stderr));
     let (a, b) = (mean_rgb(&full), mean_rgb(&prev));
     for c in 0..3 {
         let rel = (b[c] - a[c]).abs() / a[c];
