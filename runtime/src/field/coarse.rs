@@ -498,7 +498,7 @@ pub fn auto_level(desc: &FieldDesc, eye: DVec3, pixel_tan: f64) -> u32 {
     let (lo, hi) = (DVec3::from(lo), DVec3::from(hi));
     let voxel = (0..3).map(|a| (hi[a] - lo[a]) / n[a] as f64).fold(f64::INFINITY, f64::min);
     let footprint = pixel_tan * (0.5 * (lo + hi) - eye).length();
-    if !(voxel > 0.0 && footprint > voxel) || !footprint.is_finite() {
+    if !(voxel > 0.0 && footprint > voxel && footprint.is_finite()) {
         return 0;
     }
     let want = (footprint / voxel).log2().round() as u32;
