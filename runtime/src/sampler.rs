@@ -23,13 +23,19 @@
 //! | 0, 1 | position inside the pixel (box filter) |
 //! | 2, 3 | lens position (thin lens) |
 //! | 4 | time in the shutter interval |
-//! | 6 + 12 k .. 6 + 12 (k+1) | path vertex k: free flight and event choice, light selection, light sample (pair), phase/BSDF sample (pair), Russian roulette |
+//! | 6 + 20 k .. 6 + 20 k + 10 | the event at path vertex k (k >= 1): light selection, light sample (pair), lobe choice, phase/BSDF sample (pair), Russian roulette |
+//! | 6 + 20 k + 10 .. 6 + 20 (k+1) | the ray leaving vertex k: march jitter, the ray estimator of local lights, free flight (tentative collisions) |
 //!
-//! The integrator calls [`Sampler::start_vertex`] at every path vertex so a
-//! vertex's dimensions do not shift with how many numbers the previous vertex
-//! consumed (e.g. the number of tentative collisions). Past a vertex's
-//! budget, and from [`AUX_BASE`] on, values come from a counter-based hash
-//! (still a pure function of the same inputs).
+//! The integrator calls [`Sampler::start_vertex`] before tracing the ray
+//! leaving vertex k and [`Sampler::start_event`] at the event that ends it,
+//! so an event's dimensions do not shift with how many numbers the ray
+//! before it consumed (the number of tentative collisions varies from
+//! sample to sample; a shifting light sample loses its stratification,
+//! which showed as a noisy ground behind every voxel volume). Past a
+//! part's budget, and from [`AUX_BASE`] on, values come from a counter-based hash
+//! of (seed, pixel, sample index, dimension, vertex): still a pure function
+//! of the same inputs, and distinct per vertex, so a vertex that overruns
+//! its budget never replays the numbers of the next vertex's overrun.
 //!
 //! Sobol supports 2^16 samples per pixel; scenes are validated against
 //! [`MAX_SPP`].
@@ -40,8 +46,10 @@ use crate::math::mix64;
 pub const MAX_SPP: u32 = 1 << 16;
 /// First dimension of path vertex 0.
 pub const VERTEX_BASE: u32 = 6;
-/// Dimensions reserved per path vertex.
-pub const VERTEX_DIMS: u32 = 12;
+/// Dimensions reserved per path vertex (its event, then its ray).
+pub const VERTEX_DIMS: u32 = 20;
+/// Of those, the event's.
+pub const EVENT_DIMS: u32 = 10;
 /// Dimensions from here on are hashed (auxiliary estimates such as the
 /// camera ray's transmittance for alpha).
 pub const AUX_BASE: u32 = 1 << 30;
@@ -62,10 +70,18 @@ impl Sampler {
         Sampler { seed: h as u32, hash_seed: mix64(h), index, dim: 0, vertex_end: VERTEX_BASE }
     }
 
-    /// Jump to the dimensions of path vertex `k`.
+    /// Jump to the dimensions of the ray leaving path vertex `k` (vertex 0
+    /// is the camera).
     pub fn start_vertex(&mut self, k: u32) {
+        let base = VERTEX_BASE.saturating_add(k.saturating_mul(VERTEX_DIMS));
+        self.dim = base.saturating_add(EVENT_DIMS);
+        self.vertex_end = base.saturating_add(VERTEX_DIMS);
+    }
+
+    /// Jump to the dimensions of the scattering event at path vertex `k`.
+    pub fn start_event(&mut self, k: u32) {
         self.dim = VERTEX_BASE.saturating_add(k.saturating_mul(VERTEX_DIMS));
-        self.vertex_end = self.dim.saturating_add(VERTEX_DIMS);
+        self.vertex_end = self.dim.saturating_add(EVENT_DIMS);
     }
 
     /// Set the next dimension explicitly (camera dims 0..5).
@@ -82,7 +98,16 @@ impl Sampler {
             let pair_seed = mix64(self.hash_seed ^ (d as u64 >> 1).wrapping_mul(0x9e3779b97f4a7c15)) as u32;
             sobol_burley::sample(self.index, d & 1, pair_seed ^ self.seed)
         } else {
-            let h = mix64(self.hash_seed ^ mix64((self.index as u64) << 32 | d as u64));
+            // The vertex (by its end) is hashed in too: a vertex that runs
+            // past its budget (many tentative collisions) must not reuse
+            // the values the next vertex draws past its own budget, or the
+            // two vertices' decisions become correlated and the estimate
+            // biased (seen as a too-bright dense white furnace).
+            let h = mix64(
+                self.hash_seed
+                    ^ mix64((self.index as u64) << 32 | d as u64)
+                    ^ (self.vertex_end as u64).wrapping_mul(0x9e3779b97f4a7c15),
+            );
             // 24 high bits -> exactly representable float in [0, 1).
             (h >> 40) as f32 * (1.0 / (1u64 << 24) as f32)
         }
@@ -109,6 +134,30 @@ mod tests {
             assert_eq!(x.to_bits(), y.to_bits());
             assert!((0.0..1.0).contains(&x));
         }
+    }
+
+    /// Two consecutive vertices that both overrun their budget draw
+    /// different numbers at the same dimension (they once shared them,
+    /// which correlated a dense medium's shadow rays with the next free
+    /// flight and biased a white furnace bright).
+    #[test]
+    fn overrun_values_differ_between_vertices() {
+        let mut s = Sampler::new(3, 1, 2, 5);
+        s.start_vertex(0);
+        let first: Vec<u32> = (0..64).map(|_| s.get1().to_bits()).collect();
+        s.start_vertex(1);
+        let second: Vec<u32> = (0..64).map(|_| s.get1().to_bits()).collect();
+        // Vertex 0's ray draws dimensions 16, 17, ... (from 26 on an
+        // overrun); vertex 1's ray draws 36, 37, ... (from 46 on an
+        // overrun). Where both overrun at one dimension they must differ.
+        let shared = (30..64).filter(|&k| first[k] == second[k - 20]).count();
+        assert_eq!(shared, 0);
+        // And an event's overrun is not its ray's.
+        s.start_event(1);
+        let event: Vec<u32> = (0..64).map(|_| s.get1().to_bits()).collect();
+        // (Event 1 draws 26, 27, ..., from 36 on an overrun.)
+        let shared = (20..64).filter(|&k| event[k] == second[k - 10]).count();
+        assert_eq!(shared, 0);
     }
 
     /// The first two dimensions over 256 samples are stratified: each of the

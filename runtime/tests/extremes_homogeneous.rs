@@ -110,7 +110,10 @@ fn rows() -> Vec<Row> {
             paths: 256,
             want: Rgb::splat((-0.7f32).exp()),
             rel: 2e-3,
-            abs: 0.0,
+            // The estimate is the fraction of 256 free flights that pass;
+            // the flights' distances are stratified, so that count is
+            // within one path of 256 exp(-0.7), not exact.
+            abs: 1.0 / 256.0,
         });
         rows.push(Row {
             name: format!("absorber sigma_t={sigma:e} d=1"),
@@ -155,7 +158,12 @@ fn rows() -> Vec<Row> {
             paths: 16384,
             want: Rgb::splat(0.7),
             rel: 0.03,
-            abs: 0.0,
+            // In a thin furnace only ~2% of paths scatter, and the sample
+            // standard error of so skewed a distribution is unreliable:
+            // over six seeds at sigma_s = 1e-2 the error stayed within
+            // 6e-5 while the estimated standard error ranged from 3.5e-6
+            // to 4.7e-5. A slack of 2e-4 (0.03%) covers that.
+            abs: if sigma < 1.0 { 2e-4 } else { 0.0 },
         });
     }
     for s in [1e-3f32, 1e5] {
@@ -274,8 +282,6 @@ fn shaded_twin(module: &nimbus_lang::ir::Module, h: &HomogeneousMedium) -> Mediu
     Medium::Shaded(std::sync::Arc::new(ShadedVolume::new(module, &inst, None, &opts).unwrap()))
 }
 
-const DENSE_FURNACE: &str = "shaded furnace sigma_s=1e1 g=0";
-
 /// The homogeneous rows with their media replaced by shaded twins. The
 /// twins' transmittance is estimated by ratio tracking against a grid
 /// majorant (stochastic, where the homogeneous rows' is exact), so their
@@ -299,16 +305,6 @@ fn shaded_rows() -> Vec<Row> {
     rows
 }
 
-/// BUG found by this suite: the shaded twin of the white furnace with
-/// sigma_s = 10 (sphere of radius 1, g = 0) reads 1.14 instead of 0.7 with
-/// a large spread (the homogeneous medium and the twin at sigma_s = 3 are
-/// right). Not investigated yet; run with `--ignored`.
-#[test]
-#[ignore = "known bug: dense shaded white furnace is too bright"]
-fn dense_shaded_white_furnace() {
-    check(shaded_rows().into_iter().filter(|r| r.name == DENSE_FURNACE).collect());
-}
-
 /// Shaded media at the extremes: every homogeneous row again, its medium
 /// replaced by a shader producing the same constant coefficients (sigma_t
 /// 1e-6..1e6, albedo 0 and 1, g +-0.999, emission 1e6, scales 1e-3..1e5,
@@ -320,8 +316,6 @@ fn dense_shaded_white_furnace() {
 #[test]
 fn shaded_twins_and_a_linear_profile_match_the_analytic_values() {
     let mut rows = shaded_rows();
-    // Known bug (see the ignored test below): excluded until fixed.
-    rows.retain(|r| r.name != DENSE_FURNACE);
     let linear = compile::compile_source(
         "linear.osl",
         "volume linear(float k = 0) { Ci = absorption() * (k * -P[2]); }",

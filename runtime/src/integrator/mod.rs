@@ -42,9 +42,12 @@
 //! hit by the next ray) and `volume_indirect` (first event in a medium,
 //! later events). Their sum is the beauty.
 //!
-//! Sampler dimensions per vertex (after [`Sampler::start_vertex`]): the
-//! march jitter (decoupled), the ray estimator of local lights, then the
-//! free flight, light sampling, phase/BSDF sampling and Russian roulette.
+//! Sampler dimensions per vertex: the ray leaving it (after
+//! [`Sampler::start_vertex`]) draws the march jitter (decoupled), the ray
+//! estimator of local lights, then the free flight; the event ending that
+//! ray (after [`Sampler::start_event`]) draws light sampling, phase/BSDF
+//! sampling and Russian roulette from its own dimensions, so their
+//! stratification does not depend on how many collisions came before.
 
 // `!(x > 0.0)` is deliberate throughout: it rejects NaN as well.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
@@ -250,6 +253,7 @@ pub fn trace_path(
                     acc.first = FirstEvent::Volume;
                 }
                 acc.vertex += 1;
+                sampler.start_event(acc.vertex);
                 let ms_vertex = volume_bounces <= ms_depth;
                 // Next-event estimation with the phase function.
                 if let Some((ls, sel_pdf, li)) = pick_light(scene, p, sampler).filter(|_| nee)
@@ -363,6 +367,7 @@ pub fn trace_path(
                             acc.first = FirstEvent::Surface;
                         }
                         acc.vertex += 1;
+                        sampler.start_event(acc.vertex);
                         let n = if h.n.dot(wo) >= 0.0 { h.n } else { -h.n };
                         if let Some((ls, sel_pdf, li)) = pick_light(scene, h.p, sampler).filter(|_| nee) {
                             let cos = n.dot(ls.wi);
