@@ -98,17 +98,31 @@ impl Decision {
 
     /// Estimated relative error of a mean of `n` image samples: the
     /// decision stream's sample variance over `n`, relative to its mean
-    /// luminance with the film's floor. `None` below two decision samples.
-    pub fn relative_error(&self, n: u32) -> Option<f64> {
+    /// luminance with the dark-pixel floor `eps` ([`decision_floor`]).
+    /// `None` below two decision samples.
+    pub fn relative_error(&self, n: u32, eps: f64) -> Option<f64> {
         if self.count < 2 || n == 0 {
             return None;
         }
         let c = self.count as f64;
         let mean = self.sum / c;
         let s2 = ((self.sum2 - c * mean * mean) / (c - 1.0)).max(0.0);
-        let eps = crate::film::LUMINANCE_FLOOR;
         Some((s2 / n as f64 / (mean * mean + eps * eps)).sqrt())
     }
+}
+
+/// The dark-pixel floor of the stopping rule: the film's
+/// [`crate::film::RELATIVE_FLOOR`] times the mean luminance of every
+/// pixel's decision stream, so "dark" means dark for this image at any
+/// exposure (an absolute floor stopped every pixel of a scene at radiance
+/// 1e-6 at once). It reads the decision streams only, never the image
+/// samples, so the stopping rule stays free of bias (module docs).
+pub fn decision_floor(decisions: &[Decision]) -> f64 {
+    let (sum, n) = decisions
+        .iter()
+        .filter(|d| d.count > 0)
+        .fold((0.0, 0u64), |(s, n), d| (s + d.sum / d.count as f64, n + 1));
+    if n == 0 { 0.0 } else { crate::film::image_floor(sum / n as f64) }
 }
 
 #[cfg(test)]
@@ -132,12 +146,41 @@ mod tests {
     #[test]
     fn relative_error_of_known_samples() {
         let mut d = Decision::default();
-        assert_eq!(d.relative_error(4), None);
+        assert_eq!(d.relative_error(4, 1e-3), None);
         for y in [1.0, 3.0] {
             d.add(y);
         }
         // mean 2, s^2 = 2; for 8 image samples: sqrt(2 / 8 / (4 + 1e-6)).
-        let e = d.relative_error(8).unwrap();
+        let e = d.relative_error(8, 1e-3).unwrap();
         assert!((e - (2.0f64 / 8.0 / (4.0 + 1e-6)).sqrt()).abs() < 1e-12);
+    }
+
+    /// The floor scales with the decision streams' mean, so scaling every
+    /// sample by any factor leaves every pixel's decision unchanged; with
+    /// the old absolute floor a pixel at 1e-6 read as converged at once.
+    #[test]
+    fn stopping_rule_is_scale_free() {
+        let samples = [[1.0, 3.0, 2.5, 1.5], [0.0, 0.0, 0.0, 0.002], [10.0, 11.0, 9.0, 10.5]];
+        let errors = |scale: f64| -> Vec<f64> {
+            let ds: Vec<Decision> = samples
+                .iter()
+                .map(|px| {
+                    let mut d = Decision::default();
+                    px.iter().for_each(|&y| d.add(y * scale));
+                    d
+                })
+                .collect();
+            let eps = decision_floor(&ds);
+            ds.iter().map(|d| d.relative_error(16, eps).unwrap()).collect()
+        };
+        let one = errors(1.0);
+        for scale in [1e-9, 1e-6, 1e3, 1e9] {
+            for (a, b) in one.iter().zip(errors(scale)) {
+                assert!((a - b).abs() <= 1e-9 * a.abs().max(1.0), "scale {scale}: {a} vs {b}");
+            }
+        }
+        // A 1e-6 pixel with a 25% spread is not converged at 10%.
+        assert!(errors(1e-6)[0] > 0.1);
+        assert_eq!(decision_floor(&[]), 0.0);
     }
 }

@@ -38,9 +38,11 @@
 //! any factor leaves the relative RMSE unchanged. An image whose mean is
 //! 0 has no variance either and reports 0.
 //!
-//! The per-pixel [`Pixel::relative_error2`] (used with the absolute
-//! [`LUMINANCE_FLOOR`]) stays per-pixel: adaptive decisions must depend
-//! only on the pixel's own decision samples (see [`crate::adaptive`]).
+//! The per-pixel [`Pixel::relative_error2`] (the error AOV) uses the
+//! absolute [`LUMINANCE_FLOOR`]. Adaptive decisions use the same relative
+//! floor as the image, taken from the decision streams' mean luminance
+//! rather than the image's, so they never read the image samples (see
+//! [`crate::adaptive::decision_floor`]).
 //!
 //! While a round renders, the progress estimate is summed tile by tile
 //! ([`ErrorSum::add_tile`]) with the floor of the running mean of the

@@ -573,14 +573,16 @@ fn adaptive(ctx: &mut Ctx, film: &mut Film, cancel: &AtomicBool, deadline: Optio
                 taken[i] = goal[i];
             }
         }
-        // Decide, from the decision streams only.
+        // Decide, from the decision streams only (the dark-pixel floor
+        // too: it scales with the decision streams' mean luminance).
+        let eps = crate::adaptive::decision_floor(&decisions);
         let mut active = 0u64;
         for i in 0..npix {
             let d = &mut decisions[i];
             if d.done {
                 continue;
             }
-            let ok = d.relative_error(goal[i]).is_some_and(|e| e <= target);
+            let ok = d.relative_error(goal[i], eps).is_some_and(|e| e <= target);
             if ok || goal[i] >= max {
                 d.done = true;
                 ctx.stats.converged_pixels += ok as u64;
