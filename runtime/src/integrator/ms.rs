@@ -60,6 +60,7 @@ use std::borrow::Cow;
 use glam::Vec3;
 
 use super::Counters;
+use super::tracking::VIOLATION_SLACK;
 use crate::geometry::Ray;
 use crate::math::Rgb;
 use crate::media::{
@@ -70,10 +71,6 @@ use crate::scene::Scene;
 
 /// Most octaves (`ms_octaves` is range-checked to 1..=64 at load).
 pub const MAX_OCTAVES: usize = 64;
-
-/// Relative slack before a sample counts as above its majorant (as in
-/// [`super::tracking`]: f32 rounding of sums of coefficients).
-const VIOLATION_SLACK: f32 = 1e-5;
 
 /// The per-volume octave table, prepared at scene load.
 #[derive(Clone, Debug, PartialEq)]

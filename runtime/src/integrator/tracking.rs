@@ -42,7 +42,7 @@ use crate::scene::Scene;
 
 /// Relative slack before a sample counts as above its majorant (f32
 /// rounding of sums of coefficients).
-const VIOLATION_SLACK: f32 = 1e-5;
+pub(super) const VIOLATION_SLACK: f32 = 1e-5;
 
 /// How a free flight ended.
 pub(super) enum Flight {
@@ -121,27 +121,12 @@ pub fn transmittance(
     segs: &mut Vec<MajorantSegment>,
     ctr: &mut Counters,
 ) -> Rgb {
-    transmittance_scaled(scene, ray, tmax, 1.0, sampler, segs, ctr)
-}
-
-/// [`transmittance`] of the media with every extinction multiplied by
-/// `scale` (the multiple-scattering approximation's `a^i`; 1 is exact
-/// transmittance, and multiplying by 1.0 is exact in floating point).
-pub(super) fn transmittance_scaled(
-    scene: &Scene,
-    ray: &Ray,
-    tmax: f32,
-    scale: f32,
-    sampler: &mut Sampler,
-    segs: &mut Vec<MajorantSegment>,
-    ctr: &mut Counters,
-) -> Rgb {
     merged_segments(&scene.media, ray, 0.0, tmax, segs);
     let mut tr = Rgb::ONE;
     for seg in segs.iter() {
-        let ctrl = seg.sigma_ctrl * scale;
+        let ctrl = seg.sigma_ctrl;
         tr *= (-ctrl * (seg.t1 - seg.t0)).exp();
-        let mu = seg.residual_maj * scale;
+        let mu = seg.residual_maj;
         if mu > 0.0 {
             let mut t = seg.t0;
             loop {
@@ -151,7 +136,7 @@ pub(super) fn transmittance_scaled(
                 }
                 let c = coefficients_dir(&scene.media, ray.at(t), ray.d, ray.time);
                 ctr.medium_evals += 1;
-                let residual = c.sigma_t() * scale - ctrl;
+                let residual = c.sigma_t() - ctrl;
                 if residual.abs().max_element() > mu * (1.0 + VIOLATION_SLACK) {
                     ctr.majorant_violations += 1;
                 }
