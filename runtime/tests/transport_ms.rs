@@ -65,8 +65,8 @@ fn brute_settings(method: Method) -> RenderSettings {
     RenderSettings { max_volume_bounces: 1000, rr_depth: 8, ..settings(method) }
 }
 
-fn approx_settings(method: Method) -> RenderSettings {
-    RenderSettings { ms: MsMode::Camera, ..settings(method) }
+fn approx_settings(method: Method, ms: MsMode) -> RenderSettings {
+    RenderSettings { ms, ..settings(method) }
 }
 
 /// ms = camera with N = 1 against plain single scattering (one volume
@@ -78,7 +78,11 @@ fn one_octave_is_single_scattering() {
     for method in [Method::Tracking, Method::Decoupled] {
         for equiangular in [true, false] {
             let m = || vec![slab(2.0, Rgb::new(0.9, 0.8, 0.7), 0.6, 1.0, ms)];
-            let approx = scene(RenderSettings { equiangular, ..approx_settings(method) }, lights(), m());
+            let approx = scene(
+                RenderSettings { equiangular, ..approx_settings(method, MsMode::Camera) },
+                lights(),
+                m(),
+            );
             let single = scene(RenderSettings { equiangular, ..single_settings(method) }, lights(), m());
             let a = samples(&approx, view(), 512, 4);
             let b = samples(&single, view(), 512, 4);
@@ -94,14 +98,14 @@ fn one_octave_is_single_scattering() {
 /// 0.02) to thick (tau 100), absorbing (albedo 0.5) to conservative
 /// (albedo 1), isotropic and forward scattering: single scattering <=
 /// approximation <= brute force, each one-sided at 3 combined standard
-/// errors, per channel. The figures (and the seed's deterministic form,
-/// for comparison) are printed with --nocapture.
+/// errors, per channel, for `ms = "camera"` and `"camera_indirect"`. The
+/// figures are printed with --nocapture.
 #[test]
 fn defaults_are_energy_bounded_on_slabs() {
     let cases: [(f32, f32, f32, u32); 8] = [
-        (0.02, 0.9, 0.0, 4096),
+        (0.02, 0.9, 0.0, 65536),
         (10.0, 0.2, 0.0, 4096),
-        (0.1, 1.0, 0.5, 4096),
+        (0.1, 1.0, 0.5, 65536),
         (1.0, 0.5, 0.3, 4096),
         (10.0, 0.5, 0.0, 4096),
         (10.0, 0.9, 0.0, 4096),
@@ -110,36 +114,43 @@ fn defaults_are_energy_bounded_on_slabs() {
     ];
     for (k, &(tau, albedo, g, n)) in cases.iter().enumerate() {
         let m = || vec![slab(tau, Rgb::splat(albedo), g, 1.0, MsParams::default())];
-        let seed = 100 + 3 * k as u64;
+        let seed = 100 + 4 * k as u64;
         let b = ray_stats(&scene(brute_settings(Method::Tracking), lights(), m()), view(), n, seed);
-        let a = ray_stats(&scene(approx_settings(Method::Tracking), lights(), m()), view(), n, seed + 1);
-        let s = ray_stats(&scene(single_settings(Method::Tracking), lights(), m()), view(), n, seed + 2);
-        for c in 0..3 {
-            let se = (a.stderr[c].powi(2) + b.stderr[c].powi(2)).sqrt();
-            assert!(
-                a.mean[c] - 3.0 * se <= b.mean[c],
-                "tau {tau} albedo {albedo} g {g}: approximation {} brighter than brute force {} (se {se})",
-                a.mean[c],
-                b.mean[c]
+        let s = ray_stats(&scene(single_settings(Method::Tracking), lights(), m()), view(), n, seed + 1);
+        for (j, mode) in [MsMode::Camera, MsMode::CameraIndirect].into_iter().enumerate() {
+            let a = ray_stats(
+                &scene(approx_settings(Method::Tracking, mode), lights(), m()),
+                view(),
+                n,
+                seed + 2 + j as u64,
             );
-            let se = (a.stderr[c].powi(2) + s.stderr[c].powi(2)).sqrt();
-            assert!(
-                a.mean[c] + 3.0 * se >= s.mean[c],
-                "tau {tau} albedo {albedo} g {g}: approximation {} below single scattering {} (se {se})",
-                a.mean[c],
-                s.mean[c]
+            for c in 0..3 {
+                let se = (a.stderr[c].powi(2) + b.stderr[c].powi(2)).sqrt();
+                assert!(
+                    a.mean[c] - 3.0 * se <= b.mean[c],
+                    "{mode:?} tau {tau} albedo {albedo} g {g}: approximation {} brighter than brute force {} (se {se})",
+                    a.mean[c],
+                    b.mean[c]
+                );
+                let se = (a.stderr[c].powi(2) + s.stderr[c].powi(2)).sqrt();
+                assert!(
+                    a.mean[c] + 3.0 * se >= s.mean[c],
+                    "{mode:?} tau {tau} albedo {albedo} g {g}: approximation {} below single scattering {} (se {se})",
+                    a.mean[c],
+                    s.mean[c]
+                );
+            }
+            println!(
+                "{mode:?} tau {tau} albedo {albedo} g {g}: single {:.5} approx {:.5} (se {:.5}) brute {:.5} (se {:.5}): \
+                 approx captures {:.0}% of the light beyond single scattering",
+                s.mean.x,
+                a.mean.x,
+                a.stderr.x,
+                b.mean.x,
+                b.stderr.x,
+                100.0 * (a.mean.x - s.mean.x) / (b.mean.x - s.mean.x)
             );
         }
-        println!(
-            "tau {tau} albedo {albedo} g {g}: single {:.5} approx {:.5} (se {:.5}) brute {:.5} (se {:.5}): \
-             approx captures {:.0}% of the light beyond single scattering",
-            s.mean.x,
-            a.mean.x,
-            a.stderr.x,
-            b.mean.x,
-            b.stderr.x,
-            100.0 * (a.mean.x - s.mean.x) / (b.mean.x - s.mean.x)
-        );
     }
 }
 
@@ -150,7 +161,7 @@ fn defaults_are_energy_bounded_on_slabs() {
 fn thin_medium_converges_to_single_scattering() {
     let m = || vec![slab(1e-3, Rgb::splat(0.9), 0.3, 1.0, MsParams::default())];
     for method in [Method::Tracking, Method::Decoupled] {
-        let a = ray_stats(&scene(approx_settings(method), lights(), m()), view(), 1024, 31);
+        let a = ray_stats(&scene(approx_settings(method, MsMode::Camera), lights(), m()), view(), 1024, 31);
         let s = ray_stats(&scene(single_settings(method), lights(), m()), view(), 1024, 31);
         for c in 0..3 {
             assert!(a.mean[c] >= s.mean[c] && a.mean[c] <= 1.005 * s.mean[c], "{method:?}: {a:?} vs {s:?}");
@@ -159,7 +170,9 @@ fn thin_medium_converges_to_single_scattering() {
 }
 
 /// camera_indirect adds the second vertex's approximated direct light: it
-/// is brighter than camera alone. The brute-force figure is printed.
+/// is brighter than camera alone (by more than 3 combined standard errors)
+/// and, since only its last vertex sums the octaves, still no brighter
+/// than brute force (one-sided, 3 standard errors).
 #[test]
 fn camera_indirect_adds_a_bounce() {
     let m = || vec![slab(10.0, Rgb::splat(0.9), 0.3, 1.0, MsParams::default())];
@@ -169,23 +182,24 @@ fn camera_indirect_adds_a_bounce() {
     let brute = ray_stats(&scene(brute_settings(Method::Tracking), lights(), m()), view(), 4096, 10);
     let se = (cam.stderr.x.powi(2) + ind.stderr.x.powi(2)).sqrt();
     assert!(ind.mean.x > cam.mean.x + 3.0 * se, "{} vs {}", ind.mean.x, cam.mean.x);
+    let se = (brute.stderr.x.powi(2) + ind.stderr.x.powi(2)).sqrt();
+    assert!(ind.mean.x - 3.0 * se <= brute.mean.x, "{} vs brute force {}", ind.mean.x, brute.mean.x);
     println!("camera {:.5} camera_indirect {:.5} brute force {:.5}", cam.mean.x, ind.mean.x, brute.mean.x);
 }
 
-/// cloud64 (albedo 0.9, g 0.5, sun and sky), every 8th pixel in x and y at
-/// 32 spp, `ms = "camera"` with the root shader's defaults: the mean is at
-/// most Mitsuba's brute-force mean over the same pixels (2048 spp; its
-/// noise is negligible), one-sided at 3 standard errors of our mean (from
-/// the per-pixel sample variances), and above single scattering
-/// (Mitsuba's d2 reference) by more than 3 standard errors.
-#[test]
-fn cloud64_is_energy_bounded_against_brute_force() {
+/// cloud64 (albedo 0.9, g 0.5, sun and sky), every 8th pixel in x and y,
+/// with the root shader's defaults: the mean is at most Mitsuba's
+/// brute-force mean over the same pixels (2048 spp; its noise is
+/// negligible), one-sided at 3 standard errors of our mean (from the
+/// per-pixel sample variances), and above single scattering (Mitsuba's d2
+/// reference) by more than 3 standard errors.
+fn cloud64_bound(mode: MsMode, spp: u32) {
     use cloud64_common::*;
     use nimbus_runtime::film::Film;
     use nimbus_runtime::integrator::Scratch;
     use nimbus_runtime::render::render_pixel;
-    let mut s = load_scene("cloud64_ms.toml", 32, 3);
-    s.settings.ms = MsMode::Camera;
+    let mut s = load_scene("cloud64_ms.toml", spp, 3);
+    s.settings.ms = mode;
     let px = lattice(8, 3);
     let mut film = Film::new(s.settings.width, s.settings.height);
     let (mut scratch, mut ctr) = (Scratch::default(), Counters::default());
@@ -207,12 +221,27 @@ fn cloud64_is_energy_bounded_against_brute_force() {
     };
     let (brute, single) = (sub("ref_a0.9_d64.exr"), sub("ref_a0.9_d2.exr"));
     println!(
-        "cloud64 ms=camera: mean {m:.5} (se {se:.5}), brute force {brute:.5} ({:+.1}%), single {single:.5}",
+        "cloud64 {mode:?} {spp} spp: mean {m:.5} (se {se:.5}), brute force {brute:.5} ({:+.1}%), single {single:.5}",
         100.0 * (m / brute - 1.0)
     );
-    assert!(m - 3.0 * se <= brute, "approximation {m} brighter than brute force {brute} (se {se})");
-    assert!(m - 3.0 * se > single, "approximation {m} not above single scattering {single} (se {se})");
+    assert!(m - 3.0 * se <= brute, "{mode:?}: approximation {m} brighter than brute force {brute} (se {se})");
+    assert!(
+        m - 3.0 * se > single,
+        "{mode:?}: approximation {m} not above single scattering {single} (se {se})"
+    );
     assert_eq!(ctr.majorant_violations, 0);
+}
+
+#[test]
+fn cloud64_camera_is_energy_bounded_against_brute_force() {
+    cloud64_bound(MsMode::Camera, 32);
+}
+
+/// The second vertex's octaves only (module docs of the integrator): the
+/// first vertex's higher orders are the path's continuation.
+#[test]
+fn cloud64_camera_indirect_is_energy_bounded_against_brute_force() {
+    cloud64_bound(MsMode::CameraIndirect, 16);
 }
 
 /// The approximation adds little noise and time over single scattering on
@@ -262,7 +291,8 @@ fn extremes_are_finite() {
         {
             let m = || vec![slab(sigma_t, Rgb::new(1.0, 0.9, 0.5), g, 1.0, MsParams::default())];
             // `stats` asserts every sample finite.
-            let a = ray_stats(&scene(approx_settings(method), lights(), m()), view(), 256, 41);
+            let a =
+                ray_stats(&scene(approx_settings(method, MsMode::Camera), lights(), m()), view(), 256, 41);
             let s = ray_stats(&scene(single_settings(method), lights(), m()), view(), 256, 41);
             for c in 0..3 {
                 let se = (a.stderr[c].powi(2) + s.stderr[c].powi(2)).sqrt();

@@ -18,10 +18,13 @@
 //! through media is estimated by [`equiangular`] sampling combined with
 //! distance sampling (one-sample MIS) when `equiangular` is on; free-flight
 //! vertices then sample only distant lights and the sky. The
-//! multiple-scattering approximation ([`ms`]) replaces the shadow rays of
-//! the first one or two medium scattering vertices ([`crate::scene::MsMode`]),
-//! with light sampling alone (weight 1) and the path ending at the last
-//! such vertex.
+//! multiple-scattering approximation ([`ms`]) applies to the first one or
+//! two medium scattering vertices ([`crate::scene::MsMode`], [`MsRole`]):
+//! they use light sampling alone (weight 1), the path ends at the last of
+//! them, and only that last vertex sums the octaves. An earlier vertex
+//! (`camera_indirect`'s first) takes plain single scattering, since the
+//! path's continuation already carries its higher orders; summing octaves
+//! there too counted them twice (cloud64 was 12% above brute force).
 //!
 //! MIS weights use directional pdfs only; a BSDF/phase-sampled ray that
 //! reaches a light carries the media's transmittance in its throughput, a
@@ -164,6 +167,32 @@ impl Accum {
     }
 }
 
+/// What the multiple-scattering approximation does at a medium scattering
+/// vertex (module docs).
+#[derive(Copy, Clone, Debug, PartialEq, Eq)]
+enum MsRole {
+    /// Plain transport: MIS between light and phase sampling.
+    None,
+    /// Before the last approximated vertex: single scattering by light
+    /// sampling alone; the path goes on.
+    LightOnly,
+    /// The last approximated vertex: every octave from one shadow ray; the
+    /// path ends here.
+    Octaves,
+}
+
+impl MsRole {
+    /// The role of the `bounce`-th medium scattering vertex (from 1) when
+    /// the approximation covers the first `ms_depth` of them.
+    fn of(bounce: u32, ms_depth: u32) -> MsRole {
+        match bounce {
+            b if b > ms_depth => MsRole::None,
+            b if b == ms_depth => MsRole::Octaves,
+            _ => MsRole::LightOnly,
+        }
+    }
+}
+
 /// The previous scattering vertex, for MIS on emitters hit by its ray.
 #[derive(Copy, Clone)]
 struct Prev {
@@ -226,7 +255,7 @@ pub fn trace_path(
                 scene,
                 &ray,
                 beta,
-                volume_bounces < ms_depth,
+                MsRole::of(volume_bounces + 1, ms_depth),
                 decoupled,
                 sampler,
                 scratch,
@@ -254,14 +283,14 @@ pub fn trace_path(
                 }
                 acc.vertex += 1;
                 sampler.start_event(acc.vertex);
-                let ms_vertex = volume_bounces <= ms_depth;
+                let role = MsRole::of(volume_bounces, ms_depth);
                 // Next-event estimation with the phase function.
                 if let Some((ls, sel_pdf, li)) = pick_light(scene, p, sampler).filter(|_| nee)
                     && !(ray_nee && scene.lights[li as usize].is_local())
                 {
                     let light_pdf = ls.pdf * sel_pdf;
                     let shadow = Ray::new(p, ls.wi, ray.time);
-                    let octaves = if ms_vertex { ms::octaves_for(scene, &c.ms) } else { None };
+                    let octaves = if role == MsRole::Octaves { ms::octaves_for(scene, &c.ms) } else { None };
                     if let Some(oct) = octaves {
                         if ls.li.max_element() > 0.0 {
                             let k = ms_shadow(
@@ -291,7 +320,7 @@ pub fn trace_path(
                                 ctr,
                             );
                             if tr.max_element() > 0.0 {
-                                let w = if ms_vertex {
+                                let w = if role != MsRole::None {
                                     1.0
                                 } else {
                                     nee_weight(s.strategy, ls.is_delta, light_pdf, pdf_phase)
@@ -303,7 +332,7 @@ pub fn trace_path(
                 } else {
                     sampler.get2();
                 }
-                if ms_vertex && volume_bounces >= ms_depth {
+                if role == MsRole::Octaves {
                     return acc.out;
                 }
                 let u_lobe = sampler.get1();
@@ -311,7 +340,7 @@ pub fn trace_path(
                     return acc.out;
                 };
                 beta *= f / pdf;
-                prev = Some(Prev { p, pdf, light_only: ms_vertex });
+                prev = Some(Prev { p, pdf, light_only: role != MsRole::None });
                 ray = Ray::new(p, w, ray.time);
             }
             Flight::Through => {
@@ -491,14 +520,14 @@ impl Distance<'_> {
 
 /// Single scattering of one uniformly chosen local light along `ray`
 /// (module docs of [`equiangular`]), added into `acc` with throughput
-/// `beta`. `ms_here`: the ray's scattering points use the
-/// multiple-scattering approximation.
+/// `beta`. `role`: what the multiple-scattering approximation does at the
+/// ray's scattering points.
 #[allow(clippy::too_many_arguments)]
 fn ray_direct(
     scene: &Scene,
     ray: &Ray,
     beta: Rgb,
-    ms_here: bool,
+    role: MsRole,
     decoupled: bool,
     sampler: &mut Sampler,
     scratch: &mut Scratch,
@@ -566,7 +595,7 @@ fn ray_direct(
     }
     let light_pdf = ls.pdf / n as f32;
     let shadow = Ray::new(p, ls.wi, ray.time);
-    if let Some(oct) = if ms_here { ms::octaves_for(scene, &c.ms) } else { None } {
+    if let Some(oct) = if role == MsRole::Octaves { ms::octaves_for(scene, &c.ms) } else { None } {
         let k = ms_shadow(
             scene,
             &shadow,
@@ -590,7 +619,8 @@ fn ray_direct(
     if !(tr.max_element() > 0.0) {
         return;
     }
-    let w = if ms_here { 1.0 } else { nee_weight(s.strategy, ls.is_delta, light_pdf, pdf_phase) };
+    let w =
+        if role != MsRole::None { 1.0 } else { nee_weight(s.strategy, ls.is_delta, light_pdf, pdf_phase) };
     acc.add_medium(beta * tr_cam * sigma_s * f * ls.li * tr * (w / (light_pdf * pdf_t)));
 }
 
