@@ -9,8 +9,11 @@
 //! the command line beats the file (`--quality preview` previews a scene
 //! whose file asks for 1024 spp).
 //!
-//! A preset sets samples per pixel, path depth, the volume method and the
-//! multiple-scattering approximation. The fast end replaces
+//! A preset sets samples per pixel, path depth, the volume method, the
+//! multiple-scattering approximation and the alpha estimator (`preview`
+//! takes alpha from the camera path: the ratio-tracked alpha walks every
+//! camera ray to its end, more than half the shader calls of a dense
+//! cloud's preview). The fast end replaces
 //! multiple-scattering bounces by the octave approximation on camera
 //! vertices; the accurate end is brute-force bounces (Russian roulette
 //! late). Every preset tracks (unbiased): decoupled marching pays off on
@@ -21,7 +24,7 @@
 //! so a preset can choose it. Under `strategy = "bsdf"`,
 //! which the approximation cannot use, a preset leaves `ms` off.
 
-use crate::scene::{Method, MsMode, RenderSettings, Strategy};
+use crate::scene::{AlphaMethod, Method, MsMode, RenderSettings, Strategy};
 
 /// The named presets.
 #[derive(Copy, Clone, Debug, PartialEq, Eq, Hash)]
@@ -43,6 +46,7 @@ pub struct Preset {
     pub rr_depth: u32,
     pub method: Method,
     pub ms: MsMode,
+    pub alpha: AlphaMethod,
 }
 
 /// The presets, fastest first. Each step costs roughly 4-8x the one before.
@@ -57,6 +61,7 @@ pub const PRESETS: [Preset; 4] = [
         rr_depth: 1,
         method: Method::Tracking,
         ms: MsMode::Camera,
+        alpha: AlphaMethod::Path,
     },
     // Look development: short paths, visible noise.
     Preset {
@@ -68,6 +73,7 @@ pub const PRESETS: [Preset; 4] = [
         rr_depth: 2,
         method: Method::Tracking,
         ms: MsMode::Camera,
+        alpha: AlphaMethod::Ratio,
     },
     // Final frames.
     Preset {
@@ -79,6 +85,7 @@ pub const PRESETS: [Preset; 4] = [
         rr_depth: 3,
         method: Method::Tracking,
         ms: MsMode::Off,
+        alpha: AlphaMethod::Ratio,
     },
     // Ground truth for measuring the others: brute-force multiple
     // scattering (depth bounded only by Russian roulette in practice).
@@ -91,6 +98,7 @@ pub const PRESETS: [Preset; 4] = [
         rr_depth: 16,
         method: Method::Tracking,
         ms: MsMode::Off,
+        alpha: AlphaMethod::Ratio,
     },
 ];
 
@@ -129,6 +137,7 @@ impl Quality {
         st.max_surface_bounces = p.max_surface_bounces;
         st.rr_depth = p.rr_depth;
         st.method = p.method;
+        st.alpha = p.alpha;
         if st.strategy == Strategy::BsdfOnly {
             st.ms = MsMode::Off;
         } else if !single {

@@ -23,6 +23,7 @@
 //! shadow_step = 0.1          # marched shadow rays: step in world units (default: 1/32 of the occupied extent)
 //! equiangular = true         # equiangular sampling toward point/spot/area lights, MIS with distance sampling
 //! ms = "off"                 # off | camera | camera_indirect (multiple-scattering approximation)
+//! alpha = "ratio"            # ratio (smooth: a transmittance estimate per camera ray) | path (free: from the camera path)
 //! strategy = "mis"           # mis | light | bsdf (direct-lighting estimators)
 //! max_surface_bounces = 8
 //! max_volume_bounces = 64
@@ -143,6 +144,20 @@ pub enum Method {
     Decoupled,
 }
 
+/// How camera rays that see no surface estimate their alpha, `1 -
+/// transmittance` (decoupled marching always reads it from its table).
+#[derive(Copy, Clone, Debug, PartialEq, Eq)]
+pub enum AlphaMethod {
+    /// A ratio-tracking transmittance estimate of the whole camera ray:
+    /// smooth, but it walks the ray to its end (in dense media more shader
+    /// calls than the rest of the path: 58% of cloud64_ms's preview).
+    Ratio,
+    /// The camera path's own free flight: its weight where it escapes, 0
+    /// where it collides. Unbiased and free, but one binary estimate per
+    /// sample in grey media, so noisy at few samples.
+    Path,
+}
+
 /// How shadow rays estimate media transmittance.
 #[derive(Copy, Clone, Debug, PartialEq, Eq)]
 pub enum ShadowMethod {
@@ -211,6 +226,7 @@ pub struct RenderSettings {
     /// lights).
     pub equiangular: bool,
     pub ms: MsMode,
+    pub alpha: AlphaMethod,
     pub strategy: Strategy,
     pub max_surface_bounces: u32,
     pub max_volume_bounces: u32,
@@ -239,6 +255,7 @@ impl Default for RenderSettings {
             shadow_step: None,
             equiangular: true,
             ms: MsMode::Off,
+            alpha: AlphaMethod::Ratio,
             strategy: Strategy::Mis,
             max_surface_bounces: 8,
             max_volume_bounces: 64,
@@ -426,6 +443,7 @@ struct RenderDef {
     shadow_step: Option<S<f32>>,
     equiangular: Option<bool>,
     ms: Option<S<String>>,
+    alpha: Option<S<String>>,
     strategy: Option<S<String>>,
     max_surface_bounces: Option<S<i64>>,
     max_volume_bounces: Option<S<i64>>,
@@ -911,6 +929,19 @@ fn build(ctx: &Ctx, def: FileDef, ov: &Overrides) -> Result<Scene, SceneError> {
                         m.span(),
                         "ms",
                         format!("unknown ms mode `{other}` (expected off, camera or camera_indirect)"),
+                    );
+                }
+            };
+        }
+        if let Some(m) = &r.alpha {
+            st.alpha = match m.get_ref().as_str() {
+                "ratio" => AlphaMethod::Ratio,
+                "path" => AlphaMethod::Path,
+                other => {
+                    return ctx.err(
+                        m.span(),
+                        "alpha",
+                        format!("unknown alpha method `{other}` (expected ratio or path)"),
                     );
                 }
             };

@@ -67,7 +67,7 @@ pub struct Args {
     /// last complete one (the first pass always completes).
     #[arg(long, value_name = "SECONDS", value_parser = parse_positive)]
     pub time_limit: Option<f32>,
-    /// Quick look: preview preset, longer side at most 256, coarse fields,
+    /// Quick look: preview preset, longer side at most 160, coarse fields,
     /// output NAME.preview.exr/png (explicit options still win).
     #[arg(long)]
     pub preview: bool,
@@ -84,7 +84,7 @@ pub struct Args {
 }
 
 /// `--preview`'s longest image side.
-pub const PREVIEW_MAX_SIDE: u32 = 256;
+pub const PREVIEW_MAX_SIDE: u32 = 160;
 
 /// `dir/name.ext` -> `dir/name.preview.ext`.
 fn preview_name(p: &std::path::Path) -> PathBuf {

@@ -49,7 +49,7 @@ fn mean_rgb(path: &Path) -> [f64; 3] {
 fn preview_writes_preview_named_outputs_and_says_what_it_chose() {
     let scene = cloud64_copy("names");
     let dir = scene.parent().unwrap();
-    // 256x256 in the file: within the preview's 256 longest side.
+    // --res wins over the preview's own size (the file's 256x256 scaled to 160).
     let o = nimbus(&["render", scene.to_str().unwrap(), "--preview", "--res", "96x64", "-q"]);
     assert!(o.status.success(), "{}", text(&o.stderr));
     let err = text(&o.stderr);

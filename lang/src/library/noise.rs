@@ -142,6 +142,32 @@ fn inthash(keys: &[u32]) -> u32 {
     bjfinal(a.wrapping_add(rest[0]), b, c)
 }
 
+/// `inthash(keys ++ [l])` for every `l` of `lasts`, mixing the shared
+/// groups once: the last key always falls in lookup3's final group (1 to 3
+/// keys), so every full group before it is common to all of them.
+#[inline(always)]
+fn inthash_last<const M: usize>(keys: &[u32], lasts: [u32; M]) -> [u32; M] {
+    let s = start(keys.len() as u32 + 1);
+    let (mut a, mut b, mut c) = (s, s, s);
+    let mut rest = keys;
+    while rest.len() >= 3 {
+        a = a.wrapping_add(rest[0]);
+        b = b.wrapping_add(rest[1]);
+        c = c.wrapping_add(rest[2]);
+        bjmix(&mut a, &mut b, &mut c);
+        rest = &rest[3..];
+    }
+    lasts.map(|l| {
+        let mut g = [0u32; 3];
+        g[..rest.len()].copy_from_slice(rest);
+        g[rest.len()] = l;
+        let n = rest.len() + 1;
+        let cc = if n == 3 { c.wrapping_add(g[2]) } else { c };
+        let bb = if n >= 2 { b.wrapping_add(g[1]) } else { b };
+        bjfinal(a.wrapping_add(g[0]), bb, cc)
+    })
+}
+
 /// oslnoise.h `bits_to_01`: the u32 is first rounded to float, then scaled
 /// by the float nearest 1/(2^32-1), so the result is in [0, 1].
 #[inline(always)]
@@ -152,9 +178,14 @@ fn bits_to_01(bits: u32) -> f32 {
 
 /// OpenImageIO `ifloor`: `(int)floorf(x)`. Rust's saturating cast makes
 /// out-of-range and NaN inputs well defined (C leaves them undefined).
+/// Computed from the truncating cast, not `f32::floor`: on baseline x86-64
+/// (no SSE4.1) `floor` is a library call, 7% of a noise-heavy shader's
+/// time. Equal to `x.floor() as i32` for every input, NaN and the
+/// saturated ends included (a test sweeps them).
 #[inline(always)]
 fn ifloor(x: f32) -> i32 {
-    x.floor() as i32
+    let i = x as i32;
+    if (i as f32) > x { i.saturating_sub(1) } else { i }
 }
 
 #[inline(always)]
@@ -181,12 +212,7 @@ fn hash_key(x: f32) -> u32 {
 /// three `bjfinal`s with the seed added to `a`; that equals this.)
 #[inline(always)]
 fn hashvec(keys: &[u32]) -> [f32; 3] {
-    let mut seeded = [0u32; 5];
-    seeded[..keys.len()].copy_from_slice(keys);
-    [0, 1, 2].map(|s| {
-        seeded[keys.len()] = s;
-        bits_to_01(inthash(&seeded[..=keys.len()]))
-    })
+    inthash_last(keys, [0, 1, 2]).map(bits_to_01)
 }
 
 /// `(p, t)` as the four coordinates of 4-D cell and hash noise.
@@ -257,6 +283,8 @@ fn wrap_each<const N: usize>(s: [f32; N], periods: [f32; N]) -> [f32; N] {
 trait Lattice {
     /// The hash of corner `c` (1 to 4 coordinates).
     fn h<const N: usize>(&self, c: [i32; N]) -> u32;
+    /// The hashes of the 4-D corners `(c, w[0])` and `(c, w[1])`.
+    fn h_w(&self, c: [i32; 3], w: [i32; 2]) -> [u32; 2];
 }
 
 struct Plain;
@@ -265,6 +293,10 @@ impl Lattice for Plain {
     #[inline(always)]
     fn h<const N: usize>(&self, c: [i32; N]) -> u32 {
         inthash(&c.map(|x| x as u32))
+    }
+    #[inline(always)]
+    fn h_w(&self, c: [i32; 3], w: [i32; 2]) -> [u32; 2] {
+        inthash_last(&c.map(|x| x as u32), w.map(|x| x as u32))
     }
 }
 
@@ -289,6 +321,11 @@ impl Lattice for Periodic {
     #[inline(always)]
     fn h<const N: usize>(&self, c: [i32; N]) -> u32 {
         inthash(&std::array::from_fn::<u32, N, _>(|i| imod(c[i], self.0[i])))
+    }
+    #[inline(always)]
+    fn h_w(&self, c: [i32; 3], w: [i32; 2]) -> [u32; 2] {
+        let keys: [u32; 3] = std::array::from_fn(|i| imod(c[i], self.0[i]));
+        inthash_last(&keys, w.map(|x| imod(x, self.0[3])))
     }
 }
 
@@ -438,10 +475,13 @@ fn perlin4_ch<L: Lattice>(l: &L, p: [f32; 3], t: f32, ch: u32) -> f32 {
     let mut g = [[0.0f32; 4]; 4];
     for i in 0..4 {
         let (x, y) = (cx[i], cy[i]);
-        g[0][i] = grad4(byte(l.h([x, y, zi, wi]), ch), rx[i], ry[i], fz, fw);
-        g[1][i] = grad4(byte(l.h([x, y, z1, wi]), ch), rx[i], ry[i], fz - 1.0, fw);
-        g[2][i] = grad4(byte(l.h([x, y, zi, w1]), ch), rx[i], ry[i], fz, fw - 1.0);
-        g[3][i] = grad4(byte(l.h([x, y, z1, w1]), ch), rx[i], ry[i], fz - 1.0, fw - 1.0);
+        // The two w corners of each (x, y, z) share their hash's mixing.
+        let [h00, h01] = l.h_w([x, y, zi], [wi, w1]);
+        let [h10, h11] = l.h_w([x, y, z1], [wi, w1]);
+        g[0][i] = grad4(byte(h00, ch), rx[i], ry[i], fz, fw);
+        g[1][i] = grad4(byte(h10, ch), rx[i], ry[i], fz - 1.0, fw);
+        g[2][i] = grad4(byte(h01, ch), rx[i], ry[i], fz, fw - 1.0);
+        g[3][i] = grad4(byte(h11, ch), rx[i], ry[i], fz - 1.0, fw - 1.0);
     }
     let a = trilerp_simd(g[0], g[1], u, v, s);
     let b = trilerp_simd(g[2], g[3], u, v, s);
@@ -1115,6 +1155,33 @@ pub fn vpnoise4(kind: NoiseKind, p: [f32; 3], t: f32, pp: [f32; 3], pt: f32) -> 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn inthash_last_is_inthash_of_the_extended_keys() {
+        let keys = [0x1234_5678u32, 0xdead_beef, 7, u32::MAX, 0];
+        for n in 0..5 {
+            let lasts = [0u32, 1, 2, 0x8000_0000, u32::MAX];
+            let got = inthash_last(&keys[..n], lasts);
+            for (l, g) in lasts.iter().zip(got) {
+                let mut all = keys[..n].to_vec();
+                all.push(*l);
+                assert_eq!(g, inthash(&all), "{n} keys, last {l}");
+            }
+        }
+    }
+
+    #[test]
+    fn ifloor_is_floor_then_saturating_cast() {
+        let mut xs =
+            vec![0.0f32, -0.0, 0.5, -0.5, 1.0, -1.0, 2.5, -2.5, 1e-30, -1e-30, 8388607.5, -8388607.5];
+        xs.extend([16777217.0, -16777217.0, 2147483520.0, -2147483648.0, -2147483904.0, 3e9, -3e9]);
+        xs.extend([f32::MAX, f32::MIN, f32::INFINITY, f32::NEG_INFINITY, f32::NAN, f32::EPSILON]);
+        // And a sweep of every 4099th bit pattern (all signs and exponents).
+        xs.extend((0..=u32::MAX).step_by(4099).map(f32::from_bits));
+        for x in xs {
+            assert_eq!(ifloor(x), x.floor() as i32, "{x:e} ({:#x})", x.to_bits());
+        }
+    }
 
     #[test]
     fn grad4_table_matches_osl_rows() {

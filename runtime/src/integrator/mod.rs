@@ -69,7 +69,7 @@ use crate::lights::LightSample;
 use crate::math::{INV_PI, Rgb, average, from_local, power_heuristic, sample_cosine_hemisphere};
 use crate::media::{MajorantSegment, MediumCoefficients, coefficients_dir, merged_segments};
 use crate::sampler::Sampler;
-use crate::scene::{Material, Method, Scene, ShadowMethod, Strategy};
+use crate::scene::{AlphaMethod, Material, Method, Scene, ShadowMethod, Strategy};
 use equiangular::Equiangular;
 use march::MarchTable;
 use ms::{MAX_OCTAVES, Octaves};
@@ -228,7 +228,11 @@ pub fn trace_path(
         let t_end = hit.map_or(f32::INFINITY, |h| h.t);
         merged_segments(&scene.media, &ray, 0.0, t_end, &mut scratch.segs);
         let decoupled = s.method == Method::Decoupled && !scratch.segs.is_empty();
-        if acc.vertex == 0 && !decoupled {
+        let path_alpha = acc.vertex == 0 && !decoupled && s.alpha == AlphaMethod::Path;
+        if path_alpha {
+            // Until the flight below escapes.
+            acc.out.alpha = 1.0;
+        } else if acc.vertex == 0 && !decoupled {
             acc.out.alpha = if hit.is_some() {
                 1.0
             } else {
@@ -345,6 +349,10 @@ pub fn trace_path(
             }
             Flight::Through => {
                 let Some(h) = hit else {
+                    if path_alpha {
+                        // The flight's weight estimates the transmittance.
+                        acc.out.alpha = 1.0 - average(beta);
+                    }
                     // Escaped: infinite lights.
                     for &li in &scene.infinite_lights {
                         let light = &scene.lights[li as usize];

@@ -10,13 +10,17 @@
 //!   field. The field bound becomes an extinction bound through a table
 //!   `f(m)`, made by evaluating the shader with the driver field's value at
 //!   levels `m_k = k M / K` (`M` the field's global bound, `K` =
-//!   [`LEVELS`]) and every other bound field at its global bound, at the
-//!   centre of the volume. **Assumption** (documented for TDs): the
-//!   extinction is non-decreasing in the bound field values and does not
-//!   grow with position beyond what the centre shows; the driver field's
-//!   support contains the extinction's support. A shader that breaks this
-//!   (e.g. multiplies density by a noise above 1) has samples above their
-//!   majorant, which the integrator counts and reports; the user knob
+//!   [`LEVELS`]) and every other bound field at its global bound, taking
+//!   the largest result over [`probe_points`] (the centre of the volume
+//!   and `CELL_SAMPLES` stratified jittered points over it), so a shader whose
+//!   extinction varies with position (noise breakup) is bounded by what
+//!   those points show rather than by one point's luck. **Assumption**
+//!   (documented for TDs): the extinction is non-decreasing in the bound
+//!   field values and does not grow with position beyond what the probe
+//!   points show; the driver field's support contains the extinction's
+//!   support. A shader that breaks this (e.g. multiplies density by a
+//!   noise whose peaks the probes miss) has samples above their majorant,
+//!   which the integrator counts and reports; the user knob
 //!   `majorant_scale` (default 1) multiplies every majorant to fix it.
 //!   The table is a running maximum over the levels (so it is monotone even
 //!   where the shader is not), and a segment uses the level at or above its
@@ -66,12 +70,38 @@ use crate::traversal::{self, BlockGrid, GridTraversal, Traversal, TraversalOptio
 pub const LEVELS: usize = 256;
 /// Cells per axis of a procedural volume's majorant grid.
 pub const GRID_RES: u32 = 16;
-/// Jittered evaluations per cell of the procedural grid (3^3 strata).
-pub const CELL_SAMPLES: u32 = 27;
+/// Jittered evaluations per cell of the procedural grid (3^3 strata), and
+/// probe points of the field-driven table besides the centre.
+pub const CELL_SAMPLES: u32 = STRATA * STRATA * STRATA;
 /// `residual_maj / sigma_maj` of shaded segments (see the module docs).
 pub const RATIO_TRACKING_FACTOR: f32 = 2.0;
 /// Default safety factor of the procedural grid.
 pub const DEFAULT_SAFETY: f32 = 1.5;
+/// Strata per axis of every jittered point set here (`CELL_SAMPLES` =
+/// `STRATA`^3).
+const STRATA: u32 = 3;
+
+/// Point `s` (< `CELL_SAMPLES`) of cell `cell` of a `cells`^3 grid over
+/// `bounds`: jittered within the `s`-th of the cell's `STRATA`^3 strata by
+/// the hash `h` (16 bits an axis).
+fn stratum_point(bounds: Aabb, cells: u32, cell: [u32; 3], s: u32, h: u64) -> Vec3 {
+    let st = [s % STRATA, (s / STRATA) % STRATA, s / (STRATA * STRATA)];
+    let size = bounds.max - bounds.min;
+    Vec3::from_array(std::array::from_fn(|a| {
+        let jit = ((h >> (16 * a)) & 0xffff) as f32 / 65536.0;
+        let f = (cell[a] as f32 + (st[a] as f32 + jit) / STRATA as f32) / cells as f32;
+        bounds.min[a] + size[a] * f
+    }))
+}
+
+/// Where the field-driven table evaluates the shader: the centre of
+/// `bounds`, then `CELL_SAMPLES` stratified jittered points over it (a
+/// fixed hash, so loading is deterministic).
+pub fn probe_points(bounds: Aabb) -> Vec<Vec3> {
+    let mut out = vec![bounds.centroid()];
+    out.extend((0..CELL_SAMPLES).map(|s| stratum_point(bounds, 1, [0; 3], s, mix64(0x9e37 + u64::from(s)))));
+    out
+}
 
 /// A field traversal and its bound-to-extinction table.
 #[derive(Debug, Clone)]
@@ -129,23 +159,14 @@ impl GridMajorant {
         mut sigma_t_max: impl FnMut(Vec3) -> f32,
     ) -> Result<GridMajorant, String> {
         let n = GRID_RES;
-        let size = bounds.max - bounds.min;
         let mut majorant = Vec::with_capacity((n * n * n) as usize);
-        let strata = 3u32;
         for k in 0..n {
             for j in 0..n {
                 for i in 0..n {
-                    let cell = [i, j, k];
                     let mut m = 0.0f32;
                     for s in 0..CELL_SAMPLES {
-                        let st = [s % strata, (s / strata) % strata, s / (strata * strata)];
                         let h = mix64(((k * n + j) * n + i) as u64 * 64 + s as u64);
-                        let p = Vec3::from_array(std::array::from_fn(|a| {
-                            let jit = ((h >> (16 * a)) & 0xffff) as f32 / 65536.0;
-                            let f = (cell[a] as f32 + (st[a] as f32 + jit) / strata as f32) / n as f32;
-                            bounds.min[a] + size[a] * f
-                        }));
-                        let v = sigma_t_max(p);
+                        let v = sigma_t_max(stratum_point(bounds, n, [i, j, k], s, h));
                         m = if v.is_nan() { f32::INFINITY } else { m.max(v) };
                     }
                     majorant.push(if m > 0.0 { f64::from(m) * f64::from(safety) } else { 0.0 });

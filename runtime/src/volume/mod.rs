@@ -305,7 +305,7 @@ impl ShadedVolume {
             if !field_max.is_finite() {
                 return Err(format!("{}: field '{}' holds NaN or infinite values", opts.name, field.name));
             }
-            let center = v.bounds.centroid();
+            let probes = majorant::probe_points(v.bounds);
             let mut table = Vec::with_capacity(majorant::LEVELS + 1);
             let mut run = 0.0f32;
             for k in 0..=majorant::LEVELS {
@@ -315,7 +315,10 @@ impl ShadedVolume {
                     .enumerate()
                     .map(|(i, &m)| if i == driver { level as f32 } else { m as f32 })
                     .collect();
-                let s = v.setup_sigma_t_max(center, Some(&values));
+                let s = probes.iter().map(|&p| v.setup_sigma_t_max(p, Some(&values))).fold(0.0f32, |a, s| {
+                    // NaN wins, so the check below sees it.
+                    if s.is_nan() || a.is_nan() { f32::NAN } else { a.max(s) }
+                });
                 if !s.is_finite() {
                     return Err(format!(
                         "{}: the extinction is not finite at field value {level}",

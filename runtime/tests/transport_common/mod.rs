@@ -49,13 +49,17 @@ pub fn cube(h: f32) -> MediumRegion {
 /// Traces `n` paths along the fixed `ray` (sample indices 0..n of pixel
 /// (0, 0) with `seed`), returning every sample.
 pub fn samples(scene: &Scene, ray: Ray, n: u32, seed: u64) -> Vec<PathSample> {
+    samples_counted(scene, ray, n, seed, &mut Counters::default())
+}
+
+/// [`samples`], adding the work done into `ctr`.
+pub fn samples_counted(scene: &Scene, ray: Ray, n: u32, seed: u64, ctr: &mut Counters) -> Vec<PathSample> {
     let mut scratch = Scratch::default();
-    let mut ctr = Counters::default();
     (0..n)
         .map(|i| {
             let mut s = Sampler::new(seed, 0, 0, i);
             s.set_dimension(6);
-            trace_path(scene, ray, &mut s, &mut scratch, &mut ctr)
+            trace_path(scene, ray, &mut s, &mut scratch, ctr)
         })
         .collect()
 }
