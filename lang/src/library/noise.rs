@@ -157,15 +157,27 @@ fn inthash_last<const M: usize>(keys: &[u32], lasts: [u32; M]) -> [u32; M] {
         bjmix(&mut a, &mut b, &mut c);
         rest = &rest[3..];
     }
-    lasts.map(|l| {
-        let mut g = [0u32; 3];
-        g[..rest.len()].copy_from_slice(rest);
-        g[rest.len()] = l;
-        let n = rest.len() + 1;
-        let cc = if n == 3 { c.wrapping_add(g[2]) } else { c };
-        let bb = if n >= 2 { b.wrapping_add(g[1]) } else { b };
-        bjfinal(a.wrapping_add(g[0]), bb, cc)
+    // The final group: the rest (0 to 2 keys), then `l`.
+    let n = rest.len();
+    let (r0, r1) = (rest.first().copied().unwrap_or(0), rest.get(1).copied().unwrap_or(0));
+    each(lasts, |l| match n {
+        0 => bjfinal(a.wrapping_add(l), b, c),
+        1 => bjfinal(a.wrapping_add(r0), b.wrapping_add(l), c),
+        _ => bjfinal(a.wrapping_add(r0), b.wrapping_add(r1), c.wrapping_add(l)),
     })
+}
+
+/// `a.map(f)` as a plain loop. `[T; N]::map` goes through core's
+/// `try_map`, which LLVM did not inline around the closures here once
+/// hashing made them large (profiled: a third of `perlin4`'s time in
+/// non-inlined `try_map` calls, and a `memmove` per hash).
+#[inline(always)]
+fn each<const N: usize, T: Copy, U: Copy + Default>(a: [T; N], f: impl Fn(T) -> U) -> [U; N] {
+    let mut out = [U::default(); N];
+    for i in 0..N {
+        out[i] = f(a[i]);
+    }
+    out
 }
 
 /// oslnoise.h `bits_to_01`: the u32 is first rounded to float, then scaled
@@ -212,7 +224,7 @@ fn hash_key(x: f32) -> u32 {
 /// three `bjfinal`s with the seed added to `a`; that equals this.)
 #[inline(always)]
 fn hashvec(keys: &[u32]) -> [f32; 3] {
-    inthash_last(keys, [0, 1, 2]).map(bits_to_01)
+    each(inthash_last(keys, [0, 1, 2]), bits_to_01)
 }
 
 /// `(p, t)` as the four coordinates of 4-D cell and hash noise.
@@ -225,23 +237,23 @@ pub fn xyzt(p: [f32; 3], t: f32) -> [f32; 4] {
 /// [`xyzt`] orders them): constant on each unit cell, in [0, 1].
 #[inline]
 pub fn cell<const N: usize>(x: [f32; N]) -> f32 {
-    bits_to_01(inthash(&x.map(cell_key)))
+    bits_to_01(inthash(&each(x, cell_key)))
 }
 /// Triple-valued `cellnoise` of 1 to 4 coordinates.
 #[inline]
 pub fn vcell<const N: usize>(x: [f32; N]) -> [f32; 3] {
-    hashvec(&x.map(cell_key))
+    hashvec(&each(x, cell_key))
 }
 /// `hashnoise` of 1 to 4 coordinates: an uncorrelated hash of the floats'
 /// bits, in [0, 1].
 #[inline]
 pub fn hash<const N: usize>(x: [f32; N]) -> f32 {
-    bits_to_01(inthash(&x.map(hash_key)))
+    bits_to_01(inthash(&each(x, hash_key)))
 }
 /// Triple-valued `hashnoise` of 1 to 4 coordinates.
 #[inline]
 pub fn vhash<const N: usize>(x: [f32; N]) -> [f32; 3] {
-    hashvec(&x.map(hash_key))
+    hashvec(&each(x, hash_key))
 }
 
 /// OSL `int hash(int)` (oslnoise.h `inthashi`): lookup3 of the int's bits.
@@ -253,7 +265,7 @@ pub fn hash_int(x: i32) -> i32 {
 /// of the floats' bits.
 #[inline]
 pub fn hash_int_f<const N: usize>(x: [f32; N]) -> i32 {
-    inthash(&x.map(hash_key)) as i32
+    inthash(&each(x, hash_key)) as i32
 }
 
 /// oslnoise.h `PeriodicAdaptionOf::wrap`: `s - p*floor(s/p)` with
@@ -292,11 +304,11 @@ struct Plain;
 impl Lattice for Plain {
     #[inline(always)]
     fn h<const N: usize>(&self, c: [i32; N]) -> u32 {
-        inthash(&c.map(|x| x as u32))
+        inthash(&each(c, |x| x as u32))
     }
     #[inline(always)]
     fn h_w(&self, c: [i32; 3], w: [i32; 2]) -> [u32; 2] {
-        inthash_last(&c.map(|x| x as u32), w.map(|x| x as u32))
+        inthash_last(&each(c, |x| x as u32), each(w, |x| x as u32))
     }
 }
 
@@ -305,7 +317,7 @@ struct Periodic([i32; 4]);
 impl Periodic {
     /// oslnoise.h: `m_px = ifloor(px); if (m_px < 1) m_px = 1;`
     fn new(periods: [f32; 4]) -> Periodic {
-        Periodic(periods.map(|p| ifloor(p).max(1)))
+        Periodic(each(periods, |p| ifloor(p).max(1)))
     }
 }
 
@@ -320,12 +332,12 @@ fn imod(a: i32, b: i32) -> u32 {
 impl Lattice for Periodic {
     #[inline(always)]
     fn h<const N: usize>(&self, c: [i32; N]) -> u32 {
-        inthash(&std::array::from_fn::<u32, N, _>(|i| imod(c[i], self.0[i])))
+        inthash(&each(std::array::from_fn::<usize, N, _>(|i| i), |i| imod(c[i], self.0[i])))
     }
     #[inline(always)]
     fn h_w(&self, c: [i32; 3], w: [i32; 2]) -> [u32; 2] {
         let keys: [u32; 3] = std::array::from_fn(|i| imod(c[i], self.0[i]));
-        inthash_last(&keys, w.map(|x| imod(x, self.0[3])))
+        inthash_last(&keys, each(w, |x| imod(x, self.0[3])))
     }
 }
 
@@ -442,7 +454,7 @@ fn corners3<L: Lattice>(l: &L, xi: i32, yi: i32, zi: i32, f: [f32; 3], ch: u32) 
 /// OSL's SIMD `trilerp(abcd, efgh, uvw)`: blend along z, then x, then y.
 #[inline(always)]
 fn trilerp_simd(g0: [f32; 4], g1: [f32; 4], u: f32, v: f32, w: f32) -> f32 {
-    let xy = [0, 1, 2, 3].map(|i| lerp(g0[i], g1[i], w));
+    let xy = each([0, 1, 2, 3], |i| lerp(g0[i], g1[i], w));
     let xx0 = lerp(xy[0], xy[1], u);
     let xx2 = lerp(xy[2], xy[3], u);
     lerp(xx0, xx2, v)
@@ -514,22 +526,22 @@ pub fn perlin4(p: [f32; 3], t: f32) -> f32 {
 /// Triple-valued signed Perlin noise of `x`.
 #[inline]
 pub fn vperlin1(x: f32) -> [f32; 3] {
-    [0, 1, 2].map(|c| perlin1_ch(&Plain, x, c))
+    each([0, 1, 2], |c| perlin1_ch(&Plain, x, c))
 }
 /// Triple-valued signed Perlin noise of `(x, y)`.
 #[inline]
 pub fn vperlin2(x: f32, y: f32) -> [f32; 3] {
-    [0, 1, 2].map(|c| perlin2_ch(&Plain, x, y, c))
+    each([0, 1, 2], |c| perlin2_ch(&Plain, x, y, c))
 }
 /// Triple-valued signed Perlin noise of `p`.
 #[inline]
 pub fn vperlin3(p: [f32; 3]) -> [f32; 3] {
-    [0, 1, 2].map(|c| perlin3_ch(&Plain, p, c))
+    each([0, 1, 2], |c| perlin3_ch(&Plain, p, c))
 }
 /// Triple-valued signed Perlin noise of `(p, t)`.
 #[inline]
 pub fn vperlin4(p: [f32; 3], t: f32) -> [f32; 3] {
-    [0, 1, 2].map(|c| perlin4_ch(&Plain, p, t, c))
+    each([0, 1, 2], |c| perlin4_ch(&Plain, p, t, c))
 }
 
 /// OSL's unsigned mapping `0.5 * (n + 1)`.
@@ -561,22 +573,22 @@ pub fn uperlin4(p: [f32; 3], t: f32) -> f32 {
 /// Triple-valued unsigned Perlin noise of `x`.
 #[inline]
 pub fn vuperlin1(x: f32) -> [f32; 3] {
-    vperlin1(x).map(unsigned)
+    each(vperlin1(x), unsigned)
 }
 /// Triple-valued unsigned Perlin noise of `(x, y)`.
 #[inline]
 pub fn vuperlin2(x: f32, y: f32) -> [f32; 3] {
-    vperlin2(x, y).map(unsigned)
+    each(vperlin2(x, y), unsigned)
 }
 /// Triple-valued unsigned Perlin noise of `p`.
 #[inline]
 pub fn vuperlin3(p: [f32; 3]) -> [f32; 3] {
-    vperlin3(p).map(unsigned)
+    each(vperlin3(p), unsigned)
 }
 /// Triple-valued unsigned Perlin noise of `(p, t)`.
 #[inline]
 pub fn vuperlin4(p: [f32; 3], t: f32) -> [f32; 3] {
-    vperlin4(p, t).map(unsigned)
+    each(vperlin4(p, t), unsigned)
 }
 
 /// Periodic signed Perlin noise `psnoise(x, px)`.
@@ -603,25 +615,25 @@ pub fn pperlin4(p: [f32; 3], t: f32, pp: [f32; 3], pt: f32) -> f32 {
 #[inline]
 pub fn vpperlin1(x: f32, px: f32) -> [f32; 3] {
     let l = Periodic::new([px, 1.0, 1.0, 1.0]);
-    [0, 1, 2].map(|c| perlin1_ch(&l, x, c))
+    each([0, 1, 2], |c| perlin1_ch(&l, x, c))
 }
 /// Triple-valued periodic signed Perlin noise of `(x, y)`.
 #[inline]
 pub fn vpperlin2(x: f32, y: f32, px: f32, py: f32) -> [f32; 3] {
     let l = Periodic::new([px, py, 1.0, 1.0]);
-    [0, 1, 2].map(|c| perlin2_ch(&l, x, y, c))
+    each([0, 1, 2], |c| perlin2_ch(&l, x, y, c))
 }
 /// Triple-valued periodic signed Perlin noise of `p`.
 #[inline]
 pub fn vpperlin3(p: [f32; 3], pp: [f32; 3]) -> [f32; 3] {
     let l = Periodic::new([pp[0], pp[1], pp[2], 1.0]);
-    [0, 1, 2].map(|c| perlin3_ch(&l, p, c))
+    each([0, 1, 2], |c| perlin3_ch(&l, p, c))
 }
 /// Triple-valued periodic signed Perlin noise of `(p, t)`.
 #[inline]
 pub fn vpperlin4(p: [f32; 3], t: f32, pp: [f32; 3], pt: f32) -> [f32; 3] {
     let l = Periodic::new([pp[0], pp[1], pp[2], pt]);
-    [0, 1, 2].map(|c| perlin4_ch(&l, p, t, c))
+    each([0, 1, 2], |c| perlin4_ch(&l, p, t, c))
 }
 
 // ---------------------------------------------------------------------------
@@ -860,9 +872,9 @@ pub fn simplex3_seed(p: [f32; 3], seed: u32) -> f32 {
     };
 
     let d0 = [x0, y0, z0];
-    let d1 = [0, 1, 2].map(|a| d0[a] - o1[a] as f32 + G3);
-    let d2 = [0, 1, 2].map(|a| d0[a] - o2[a] as f32 + 2.0 * G3);
-    let d3 = [0, 1, 2].map(|a| d0[a] - 1.0 + 3.0 * G3);
+    let d1 = each([0, 1, 2], |a| d0[a] - o1[a] as f32 + G3);
+    let d2 = each([0, 1, 2], |a| d0[a] - o2[a] as f32 + 2.0 * G3);
+    let d3 = each([0, 1, 2], |a| d0[a] - 1.0 + 3.0 * G3);
 
     let corner = |d: [f32; 3], o: [i32; 3]| {
         let t = 0.5 - d[0] * d[0] - d[1] * d[1] - d[2] * d[2];
@@ -903,13 +915,13 @@ pub fn simplex4_seed(p: [f32; 3], w: f32, seed: u32) -> f32 {
         | ((y0 > w0) as usize) << 1
         | (z0 > w0) as usize;
     let sc = SIMPLEX4[c];
-    let o1 = sc.map(|v| (v >= 3) as i32);
-    let o2 = sc.map(|v| (v >= 2) as i32);
-    let o3 = sc.map(|v| (v >= 1) as i32);
-    let d1 = [0, 1, 2, 3].map(|a| d0[a] - o1[a] as f32 + G4);
-    let d2 = [0, 1, 2, 3].map(|a| d0[a] - o2[a] as f32 + 2.0 * G4);
-    let d3 = [0, 1, 2, 3].map(|a| d0[a] - o3[a] as f32 + 3.0 * G4);
-    let d4 = [0, 1, 2, 3].map(|a| d0[a] - 1.0 + 4.0 * G4);
+    let o1 = each(sc, |v| (v >= 3) as i32);
+    let o2 = each(sc, |v| (v >= 2) as i32);
+    let o3 = each(sc, |v| (v >= 1) as i32);
+    let d1 = each([0, 1, 2, 3], |a| d0[a] - o1[a] as f32 + G4);
+    let d2 = each([0, 1, 2, 3], |a| d0[a] - o2[a] as f32 + 2.0 * G4);
+    let d3 = each([0, 1, 2, 3], |a| d0[a] - o3[a] as f32 + 3.0 * G4);
+    let d4 = each([0, 1, 2, 3], |a| d0[a] - 1.0 + 4.0 * G4);
 
     let corner = |d: [f32; 4], o: [i32; 4]| {
         let t = 0.5 - d[0] * d[0] - d[1] * d[1] - d[2] * d[2] - d[3] * d[3];
@@ -959,22 +971,22 @@ pub fn simplex4(p: [f32; 3], t: f32) -> f32 {
 /// Triple-valued signed simplex noise of `x` (seeds 0, 1, 2).
 #[inline]
 pub fn vsimplex1(x: f32) -> [f32; 3] {
-    [0, 1, 2].map(|s| simplex1_seed(x, s))
+    each([0, 1, 2], |s| simplex1_seed(x, s))
 }
 /// Triple-valued signed simplex noise of `(x, y)`.
 #[inline]
 pub fn vsimplex2(x: f32, y: f32) -> [f32; 3] {
-    [0, 1, 2].map(|s| simplex2_seed(x, y, s))
+    each([0, 1, 2], |s| simplex2_seed(x, y, s))
 }
 /// Triple-valued signed simplex noise of `p`.
 #[inline]
 pub fn vsimplex3(p: [f32; 3]) -> [f32; 3] {
-    [0, 1, 2].map(|s| simplex3_seed(p, s))
+    each([0, 1, 2], |s| simplex3_seed(p, s))
 }
 /// Triple-valued signed simplex noise of `(p, t)`.
 #[inline]
 pub fn vsimplex4(p: [f32; 3], t: f32) -> [f32; 3] {
-    [0, 1, 2].map(|s| simplex4_seed(p, t, s))
+    each([0, 1, 2], |s| simplex4_seed(p, t, s))
 }
 
 // ---------------------------------------------------------------------------
@@ -1030,7 +1042,7 @@ pub fn vnoise1(kind: NoiseKind, x: f32) -> [f32; 3] {
         NoiseKind::Perlin => vperlin1(x),
         NoiseKind::UPerlin => vuperlin1(x),
         NoiseKind::Simplex => vsimplex1(x),
-        NoiseKind::USimplex => vsimplex1(x).map(unsigned),
+        NoiseKind::USimplex => each(vsimplex1(x), unsigned),
         NoiseKind::Cell => vcell([x]),
         NoiseKind::Hash => vhash([x]),
     }
@@ -1041,7 +1053,7 @@ pub fn vnoise2(kind: NoiseKind, x: f32, y: f32) -> [f32; 3] {
         NoiseKind::Perlin => vperlin2(x, y),
         NoiseKind::UPerlin => vuperlin2(x, y),
         NoiseKind::Simplex => vsimplex2(x, y),
-        NoiseKind::USimplex => vsimplex2(x, y).map(unsigned),
+        NoiseKind::USimplex => each(vsimplex2(x, y), unsigned),
         NoiseKind::Cell => vcell([x, y]),
         NoiseKind::Hash => vhash([x, y]),
     }
@@ -1052,7 +1064,7 @@ pub fn vnoise3(kind: NoiseKind, p: [f32; 3]) -> [f32; 3] {
         NoiseKind::Perlin => vperlin3(p),
         NoiseKind::UPerlin => vuperlin3(p),
         NoiseKind::Simplex => vsimplex3(p),
-        NoiseKind::USimplex => vsimplex3(p).map(unsigned),
+        NoiseKind::USimplex => each(vsimplex3(p), unsigned),
         NoiseKind::Cell => vcell(p),
         NoiseKind::Hash => vhash(p),
     }
@@ -1063,7 +1075,7 @@ pub fn vnoise4(kind: NoiseKind, p: [f32; 3], t: f32) -> [f32; 3] {
         NoiseKind::Perlin => vperlin4(p, t),
         NoiseKind::UPerlin => vuperlin4(p, t),
         NoiseKind::Simplex => vsimplex4(p, t),
-        NoiseKind::USimplex => vsimplex4(p, t).map(unsigned),
+        NoiseKind::USimplex => each(vsimplex4(p, t), unsigned),
         NoiseKind::Cell => vcell(xyzt(p, t)),
         NoiseKind::Hash => vhash(xyzt(p, t)),
     }
@@ -1115,7 +1127,7 @@ pub fn pnoise4(kind: NoiseKind, p: [f32; 3], t: f32, pp: [f32; 3], pt: f32) -> f
 pub fn vpnoise1(kind: NoiseKind, x: f32, px: f32) -> [f32; 3] {
     match kind {
         NoiseKind::Perlin => vpperlin1(x, px),
-        NoiseKind::UPerlin => vpperlin1(x, px).map(unsigned),
+        NoiseKind::UPerlin => each(vpperlin1(x, px), unsigned),
         NoiseKind::Cell => vcell([wrap(x, px)]),
         NoiseKind::Hash => vhash([wrap(x, px)]),
         NoiseKind::Simplex | NoiseKind::USimplex => vnoise1(kind, x),
@@ -1125,7 +1137,7 @@ pub fn vpnoise1(kind: NoiseKind, x: f32, px: f32) -> [f32; 3] {
 pub fn vpnoise2(kind: NoiseKind, x: f32, y: f32, px: f32, py: f32) -> [f32; 3] {
     match kind {
         NoiseKind::Perlin => vpperlin2(x, y, px, py),
-        NoiseKind::UPerlin => vpperlin2(x, y, px, py).map(unsigned),
+        NoiseKind::UPerlin => each(vpperlin2(x, y, px, py), unsigned),
         NoiseKind::Cell => vcell([wrap(x, px), wrap(y, py)]),
         NoiseKind::Hash => vhash([wrap(x, px), wrap(y, py)]),
         NoiseKind::Simplex | NoiseKind::USimplex => vnoise2(kind, x, y),
@@ -1135,7 +1147,7 @@ pub fn vpnoise2(kind: NoiseKind, x: f32, y: f32, px: f32, py: f32) -> [f32; 3] {
 pub fn vpnoise3(kind: NoiseKind, p: [f32; 3], pp: [f32; 3]) -> [f32; 3] {
     match kind {
         NoiseKind::Perlin => vpperlin3(p, pp),
-        NoiseKind::UPerlin => vpperlin3(p, pp).map(unsigned),
+        NoiseKind::UPerlin => each(vpperlin3(p, pp), unsigned),
         NoiseKind::Cell => vcell(wrap_each(p, pp)),
         NoiseKind::Hash => vhash(wrap_each(p, pp)),
         NoiseKind::Simplex | NoiseKind::USimplex => vnoise3(kind, p),
@@ -1145,7 +1157,7 @@ pub fn vpnoise3(kind: NoiseKind, p: [f32; 3], pp: [f32; 3]) -> [f32; 3] {
 pub fn vpnoise4(kind: NoiseKind, p: [f32; 3], t: f32, pp: [f32; 3], pt: f32) -> [f32; 3] {
     match kind {
         NoiseKind::Perlin => vpperlin4(p, t, pp, pt),
-        NoiseKind::UPerlin => vpperlin4(p, t, pp, pt).map(unsigned),
+        NoiseKind::UPerlin => each(vpperlin4(p, t, pp, pt), unsigned),
         NoiseKind::Cell => vcell(wrap_each(xyzt(p, t), xyzt(pp, pt))),
         NoiseKind::Hash => vhash(wrap_each(xyzt(p, t), xyzt(pp, pt))),
         NoiseKind::Simplex | NoiseKind::USimplex => vnoise4(kind, p, t),
