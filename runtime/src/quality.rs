@@ -10,19 +10,20 @@
 //! whose file asks for 1024 spp).
 //!
 //! A preset sets samples per pixel, path depth, the volume method, the
-//! multiple-scattering approximation and the alpha estimator (`preview`
-//! takes alpha from the camera path: the ratio-tracked alpha walks every
-//! camera ray to its end, more than half the shader calls of a dense
-//! cloud's preview). The fast end replaces
-//! multiple-scattering bounces by the octave approximation on camera
-//! vertices; the accurate end is brute-force bounces (Russian roulette
-//! late). Every preset tracks (unbiased): decoupled marching pays off on
-//! voxel clouds (twice the single-scattering efficiency on cloud64) but
-//! costs a shader call per step on procedural volumes (a 4-spp marched
+//! multiple-scattering approximation and the alpha estimator: `preview` and
+//! `draft` take alpha from the camera path, since the ratio-tracked alpha
+//! walks every camera ray to its end (cloud64 at 4 spp: 4.00 s with it,
+//! 1.86 s without, the beauty's RMSE unchanged at 0.0288); production and
+//! reference keep the smooth ratio-tracked alpha for compositing. The fast
+//! end replaces multiple-scattering bounces by the octave approximation on
+//! camera vertices; the accurate end is brute-force bounces (Russian
+//! roulette late). Every preset tracks (unbiased): decoupled marching pays
+//! off on voxel clouds (twice the single-scattering efficiency on cloud64)
+//! but costs a shader call per step on procedural volumes (a 4-spp marched
 //! preview of examples/fog_bank.toml took 2x a tracked 16-spp render), so
 //! it stays an explicit `method = "decoupled"` choice. The column is kept
-//! so a preset can choose it. Under `strategy = "bsdf"`,
-//! which the approximation cannot use, a preset leaves `ms` off.
+//! so a preset can choose it. Under `strategy = "bsdf"`, which the
+//! approximation cannot use, a preset leaves `ms` off.
 
 use crate::scene::{AlphaMethod, Method, MsMode, RenderSettings, Strategy};
 
@@ -73,7 +74,7 @@ pub const PRESETS: [Preset; 4] = [
         rr_depth: 2,
         method: Method::Tracking,
         ms: MsMode::Camera,
-        alpha: AlphaMethod::Ratio,
+        alpha: AlphaMethod::Path,
     },
     // Final frames.
     Preset {
@@ -172,9 +173,9 @@ mod tests {
         let mut st = RenderSettings::default();
         Quality::Draft.apply(&mut st);
         assert_eq!((st.spp, st.max_volume_bounces, st.quality), (16, 4, Some(Quality::Draft)));
-        assert_eq!((st.method, st.ms), (Method::Tracking, MsMode::Camera));
+        assert_eq!((st.method, st.ms, st.alpha), (Method::Tracking, MsMode::Camera, AlphaMethod::Path));
         Quality::Reference.apply(&mut st);
-        assert_eq!((st.method, st.ms), (Method::Tracking, MsMode::Off));
+        assert_eq!((st.method, st.ms, st.alpha), (Method::Tracking, MsMode::Off, AlphaMethod::Ratio));
         st.method = Method::Decoupled;
         Quality::Production.apply(&mut st);
         assert_eq!(st.method, Method::Tracking, "a preset sets the method");
