@@ -12,8 +12,9 @@
 #   JOBS=N                 render N scenes at once (default 1; each render
 #                          already uses every core)
 #   SPP=N                  override every scene's spp (the committed pictures
-#                          use the scenes' own, 16 or 32: on an idle machine,
-#                          SPP=256 gives clean final-quality pictures)
+#                          use the scenes' own: 256 for the noise banks, which
+#                          take 0.5-2 min each in a release build, 16 or 32
+#                          for the rest)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 

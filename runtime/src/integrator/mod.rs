@@ -79,7 +79,9 @@ use tracking::{ExpDistance, Flight};
 #[derive(Copy, Clone, Debug, Default, PartialEq)]
 pub struct PathSample {
     pub l: Rgb,
-    /// 1 - camera transmittance (1 when a surface is hit).
+    /// An unbiased estimate of 1 - camera transmittance (1 when a surface
+    /// is hit), by [`crate::scene::AlphaMethod`]; decoupled marching reads
+    /// it from its table.
     pub alpha: f32,
     pub surfaces: Rgb,
     pub volume_direct: Rgb,
