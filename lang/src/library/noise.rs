@@ -160,11 +160,17 @@ fn inthash_last<const M: usize>(keys: &[u32], lasts: [u32; M]) -> [u32; M] {
     // The final group: the rest (0 to 2 keys), then `l`.
     let n = rest.len();
     let (r0, r1) = (rest.first().copied().unwrap_or(0), rest.get(1).copied().unwrap_or(0));
-    each(lasts, |l| match n {
-        0 => bjfinal(a.wrapping_add(l), b, c),
-        1 => bjfinal(a.wrapping_add(r0), b.wrapping_add(l), c),
-        _ => bjfinal(a.wrapping_add(r0), b.wrapping_add(r1), c.wrapping_add(l)),
-    })
+    // A loop rather than `each`: LLVM kept a closure holding `bjfinal` out
+    // of line (15% of a Worley-heavy shader's time).
+    let mut out = [0u32; M];
+    for (o, &l) in out.iter_mut().zip(&lasts) {
+        *o = match n {
+            0 => bjfinal(a.wrapping_add(l), b, c),
+            1 => bjfinal(a.wrapping_add(r0), b.wrapping_add(l), c),
+            _ => bjfinal(a.wrapping_add(r0), b.wrapping_add(r1), c.wrapping_add(l)),
+        };
+    }
+    out
 }
 
 /// `a.map(f)` as a plain loop. `[T; N]::map` goes through core's
