@@ -750,6 +750,28 @@ fn apply_set(doc: &mut toml::Table, s: &str) -> Result<(), String> {
     }
 }
 
+/// The value named by string key `key`, one of `options`; otherwise an
+/// error `unknown WHAT `x` (expected a, b or c)`.
+fn one_of<T: Copy>(
+    ctx: &Ctx,
+    v: &S<String>,
+    key: &str,
+    what: &str,
+    options: &[(&str, T)],
+) -> Result<T, SceneError> {
+    let name = v.get_ref().as_str();
+    if let Some(&(_, t)) = options.iter().find(|(n, _)| *n == name) {
+        return Ok(t);
+    }
+    let names: Vec<&str> = options.iter().map(|(n, _)| *n).collect();
+    let expected = match names.split_last() {
+        Some((last, [])) => last.to_string(),
+        Some((last, rest)) => format!("{} or {last}", rest.join(", ")),
+        None => String::new(),
+    };
+    ctx.err(v.span(), key, format!("unknown {what} `{name}` (expected {expected})"))
+}
+
 fn int_in(ctx: &Ctx, v: &S<i64>, key: &str, lo: i64, hi: i64) -> Result<i64, SceneError> {
     let x = *v.get_ref();
     if x < lo || x > hi {
@@ -875,17 +897,13 @@ fn build(ctx: &Ctx, def: FileDef, ov: &Overrides) -> Result<Scene, SceneError> {
             st.threads = int_in(ctx, v, "threads", 0, 4096)? as usize;
         }
         if let Some(m) = &r.method {
-            st.method = match m.get_ref().as_str() {
-                "tracking" => Method::Tracking,
-                "decoupled" => Method::Decoupled,
-                other => {
-                    return ctx.err(
-                        m.span(),
-                        "method",
-                        format!("unknown method `{other}` (expected tracking or decoupled)"),
-                    );
-                }
-            };
+            st.method = one_of(
+                ctx,
+                m,
+                "method",
+                "method",
+                &[("tracking", Method::Tracking), ("decoupled", Method::Decoupled)],
+            )?;
         }
         if let Some(v) = &r.march_step {
             st.march_step = Some(positive(ctx, v, "march_step")?);
@@ -904,61 +922,47 @@ fn build(ctx: &Ctx, def: FileDef, ov: &Overrides) -> Result<Scene, SceneError> {
             st.shadow_step = Some(positive(ctx, v, "shadow_step")?);
         }
         if let Some(m) = &r.shadow {
-            st.shadow = Some(match m.get_ref().as_str() {
-                "ratio" => ShadowMethod::Ratio,
-                "march" => ShadowMethod::March,
-                other => {
-                    return ctx.err(
-                        m.span(),
-                        "shadow",
-                        format!("unknown shadow method `{other}` (expected ratio or march)"),
-                    );
-                }
-            });
+            st.shadow = Some(one_of(
+                ctx,
+                m,
+                "shadow",
+                "shadow method",
+                &[("ratio", ShadowMethod::Ratio), ("march", ShadowMethod::March)],
+            )?);
         }
         if let Some(v) = r.equiangular {
             st.equiangular = v;
         }
         if let Some(m) = &r.ms {
-            st.ms = match m.get_ref().as_str() {
-                "off" => MsMode::Off,
-                "camera" => MsMode::Camera,
-                "camera_indirect" => MsMode::CameraIndirect,
-                other => {
-                    return ctx.err(
-                        m.span(),
-                        "ms",
-                        format!("unknown ms mode `{other}` (expected off, camera or camera_indirect)"),
-                    );
-                }
-            };
+            st.ms = one_of(
+                ctx,
+                m,
+                "ms",
+                "ms mode",
+                &[
+                    ("off", MsMode::Off),
+                    ("camera", MsMode::Camera),
+                    ("camera_indirect", MsMode::CameraIndirect),
+                ],
+            )?;
         }
         if let Some(m) = &r.alpha {
-            st.alpha = match m.get_ref().as_str() {
-                "ratio" => AlphaMethod::Ratio,
-                "path" => AlphaMethod::Path,
-                other => {
-                    return ctx.err(
-                        m.span(),
-                        "alpha",
-                        format!("unknown alpha method `{other}` (expected ratio or path)"),
-                    );
-                }
-            };
+            st.alpha = one_of(
+                ctx,
+                m,
+                "alpha",
+                "alpha method",
+                &[("ratio", AlphaMethod::Ratio), ("path", AlphaMethod::Path)],
+            )?;
         }
         if let Some(m) = &r.strategy {
-            st.strategy = match m.get_ref().as_str() {
-                "mis" => Strategy::Mis,
-                "light" => Strategy::LightOnly,
-                "bsdf" => Strategy::BsdfOnly,
-                other => {
-                    return ctx.err(
-                        m.span(),
-                        "strategy",
-                        format!("unknown strategy `{other}` (expected mis, light or bsdf)"),
-                    );
-                }
-            };
+            st.strategy = one_of(
+                ctx,
+                m,
+                "strategy",
+                "strategy",
+                &[("mis", Strategy::Mis), ("light", Strategy::LightOnly), ("bsdf", Strategy::BsdfOnly)],
+            )?;
         }
         if st.ms != MsMode::Off
             && st.strategy == Strategy::BsdfOnly

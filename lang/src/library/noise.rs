@@ -325,6 +325,16 @@ impl Periodic {
     fn new(periods: [f32; 4]) -> Periodic {
         Periodic(each(periods, |p| ifloor(p).max(1)))
     }
+
+    /// Corner `c` wrapped into the periods: the lattice's hash keys.
+    #[inline(always)]
+    fn keys<const N: usize>(&self, c: [i32; N]) -> [u32; N] {
+        let mut k = [0u32; N];
+        for (i, k) in k.iter_mut().enumerate() {
+            *k = imod(c[i], self.0[i]);
+        }
+        k
+    }
 }
 
 /// oslnoise.h `imod`: the remainder in [0, b) even for negative a.
@@ -338,12 +348,11 @@ fn imod(a: i32, b: i32) -> u32 {
 impl Lattice for Periodic {
     #[inline(always)]
     fn h<const N: usize>(&self, c: [i32; N]) -> u32 {
-        inthash(&each(std::array::from_fn::<usize, N, _>(|i| i), |i| imod(c[i], self.0[i])))
+        inthash(&self.keys(c))
     }
     #[inline(always)]
     fn h_w(&self, c: [i32; 3], w: [i32; 2]) -> [u32; 2] {
-        let keys: [u32; 3] = std::array::from_fn(|i| imod(c[i], self.0[i]));
-        inthash_last(&keys, each(w, |x| imod(x, self.0[3])))
+        inthash_last(&self.keys(c), each(w, |x| imod(x, self.0[3])))
     }
 }
 
