@@ -17,6 +17,7 @@ pub mod geometry;
 pub mod info;
 pub mod integrator;
 pub mod io;
+pub mod light_select;
 pub mod lights;
 pub mod math;
 pub mod media;

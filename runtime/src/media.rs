@@ -277,21 +277,39 @@ impl Medium {
     /// Adds this medium's coefficients at `p`, seen along unit direction
     /// `dir` (a shader's `I`) at time `time`, into `acc`.
     pub fn add_coefficients_dir(&self, p: Vec3, dir: Vec3, time: f32, acc: &mut MediumCoefficients) {
+        if let Some(c) = self.coefficients_dir(p, dir, time) {
+            acc.add(&c);
+        }
+    }
+
+    /// This medium's coefficients at `p`, seen along unit direction `dir`
+    /// at time `time`; `None` outside it.
+    #[inline]
+    pub fn coefficients_dir(&self, p: Vec3, dir: Vec3, time: f32) -> Option<MediumCoefficients> {
         match self {
-            Medium::Shaded(v) => v.add_coefficients(p, dir, time, acc),
-            Medium::Homogeneous(m) => {
-                if m.region.contains(p) {
-                    let mut c = MediumCoefficients {
-                        sigma_a: m.sigma_a,
-                        emission: m.emission,
-                        ms: m.ms,
-                        ..Default::default()
-                    };
-                    c.lobes[0] = Lobe { sigma_s: m.sigma_s, g: m.g };
-                    c.lobe_count = 1;
-                    acc.add(&c);
-                }
-            }
+            Medium::Shaded(v) => v.coefficients(p, dir, time),
+            Medium::Homogeneous(m) => m.region.contains(p).then(|| {
+                let mut c = MediumCoefficients {
+                    sigma_a: m.sigma_a,
+                    emission: m.emission,
+                    ms: m.ms,
+                    ..Default::default()
+                };
+                c.lobes[0] = Lobe { sigma_s: m.sigma_s, g: m.g };
+                c.lobe_count = 1;
+                c
+            }),
+        }
+    }
+
+    /// The extinction at `p` (zero outside), equal to the `sigma_t()` of
+    /// [`Self::coefficients_dir`] without building the coefficients.
+    #[inline]
+    pub fn sigma_t_dir(&self, p: Vec3, dir: Vec3, time: f32) -> Rgb {
+        match self {
+            Medium::Shaded(v) => v.sigma_t(p, dir, time),
+            Medium::Homogeneous(m) if m.region.contains(p) => m.sigma_a + (Rgb::ZERO + m.sigma_s),
+            Medium::Homogeneous(_) => Rgb::ZERO,
         }
     }
 }
@@ -349,12 +367,29 @@ pub fn coefficients_at(media: &[Medium], p: Vec3, time: f32) -> MediumCoefficien
 
 /// Sum of the coefficients of every medium at `p` seen along unit
 /// direction `dir` (the ray's direction: a shader's `I`).
+#[inline]
 pub fn coefficients_dir(media: &[Medium], p: Vec3, dir: Vec3, time: f32) -> MediumCoefficients {
+    if let [m] = media {
+        // One medium (the common case): its coefficients as they are.
+        return m.coefficients_dir(p, dir, time).unwrap_or_default();
+    }
     let mut c = MediumCoefficients::default();
     for m in media {
         m.add_coefficients_dir(p, dir, time, &mut c);
     }
     c
+}
+
+/// Sum of the extinctions of every medium at `p` seen along unit direction
+/// `dir`: what tentative collisions and transmittance need, without
+/// building coefficients. With one medium it equals
+/// `coefficients_dir(..).sigma_t()` bit for bit.
+#[inline]
+pub fn sigma_t_dir(media: &[Medium], p: Vec3, dir: Vec3, time: f32) -> Rgb {
+    if let [m] = media {
+        return m.sigma_t_dir(p, dir, time);
+    }
+    media.iter().fold(Rgb::ZERO, |a, m| a + m.sigma_t_dir(p, dir, time))
 }
 
 #[cfg(test)]

@@ -10,11 +10,13 @@
 //! whose file asks for 1024 spp).
 //!
 //! A preset sets samples per pixel, path depth, the volume method, the
-//! multiple-scattering approximation and the alpha estimator: `preview` and
-//! `draft` take alpha from the camera path, since the ratio-tracked alpha
-//! walks every camera ray to its end (cloud64 at 4 spp: 4.00 s with it,
-//! 1.86 s without, the beauty's RMSE unchanged at 0.0288); production and
-//! reference keep the smooth ratio-tracked alpha for compositing. The fast
+//! multiple-scattering approximation and the alpha estimator: all but
+//! `reference` take alpha from the camera path (the default), since the
+//! ratio-tracked alpha walks every camera ray to its end (cloud64 at 4
+//! spp: 4.00 s with it, 1.86 s without, the beauty's RMSE unchanged at
+//! 0.0288); at production sample counts the path alpha is about as
+//! converged as the beauty. `reference` keeps the smooth ratio-tracked
+//! alpha; any preset takes `alpha = "ratio"` for compositing. The fast
 //! end replaces multiple-scattering bounces by the octave approximation on
 //! camera vertices; the accurate end is brute-force bounces (Russian
 //! roulette late). Every preset tracks (unbiased): decoupled marching pays
@@ -86,7 +88,7 @@ pub const PRESETS: [Preset; 4] = [
         rr_depth: 3,
         method: Method::Tracking,
         ms: MsMode::Off,
-        alpha: AlphaMethod::Ratio,
+        alpha: AlphaMethod::Path,
     },
     // Ground truth for measuring the others: brute-force multiple
     // scattering (depth bounded only by Russian roulette in practice).

@@ -37,6 +37,19 @@
 //! of the same inputs, and distinct per vertex, so a vertex that overruns
 //! its budget never replays the numbers of the next vertex's overrun.
 //!
+//! Within an event the dimensions are fixed ([`EV_LIGHT_SELECT`] ..
+//! [`EV_RR`]): the integrator jumps to each with [`Sampler::at_event`], so
+//! a shadow ray's transmittance estimate, which draws from the hashed
+//! stream ([`Sampler::hashed`]) in between, never shifts the phase
+//! sample's dimensions.
+//!
+//! [`Sampler::hashed`] is the cheap stream for numbers whose
+//! stratification buys nothing: tentative collisions after a ray's first
+//! and transmittance estimators. One SplitMix64 step of a key made once
+//! per part (vertex ray or event), about a tenth of a scrambled Sobol
+//! value's cost; still a pure function of (seed, pixel, sample index,
+//! part, draw).
+//!
 //! Sobol supports 2^16 samples per pixel; scenes are validated against
 //! [`MAX_SPP`].
 
@@ -54,20 +67,61 @@ pub const EVENT_DIMS: u32 = 10;
 /// camera ray's transmittance for alpha).
 pub const AUX_BASE: u32 = 1 << 30;
 
+/// The event's dimensions, as offsets from its first (see the module
+/// docs): light selection, the light sample (a pair), the lobe choice,
+/// the phase or BSDF sample (a pair), Russian roulette.
+pub const EV_LIGHT_SELECT: u32 = 0;
+pub const EV_LIGHT: u32 = 2;
+pub const EV_LOBE: u32 = 4;
+pub const EV_PHASE: u32 = 6;
+pub const EV_RR: u32 = 8;
+
+const GOLDEN: u64 = 0x9e3779b97f4a7c15;
+
 #[derive(Clone, Debug)]
 pub struct Sampler {
     seed: u32,
     hash_seed: u64,
     index: u32,
     dim: u32,
+    /// First dimension of the current part (event or vertex ray).
+    part_start: u32,
     vertex_end: u32,
+    /// Hash key of the current part: the base of its hashed values.
+    part_key: u64,
+    /// Draws from the hashed stream in the current part.
+    hashed_draws: u64,
 }
 
 impl Sampler {
     /// The sampler for sample `index` of pixel (`x`, `y`) under scene `seed`.
     pub fn new(seed: u64, x: u32, y: u32, index: u32) -> Sampler {
         let h = mix64(seed ^ mix64(((x as u64) << 32 | y as u64) ^ 0x5bd1e995));
-        Sampler { seed: h as u32, hash_seed: mix64(h), index, dim: 0, vertex_end: VERTEX_BASE }
+        let mut s = Sampler {
+            seed: h as u32,
+            hash_seed: mix64(h),
+            index,
+            dim: 0,
+            part_start: 0,
+            vertex_end: VERTEX_BASE,
+            part_key: 0,
+            hashed_draws: 0,
+        };
+        s.rekey();
+        s
+    }
+
+    /// The part changed: a new hash key (distinct per vertex, so a vertex
+    /// that overruns its budget never replays the numbers of the next
+    /// vertex's overrun; that once correlated a dense medium's shadow
+    /// rays with the next free flight and biased a white furnace bright).
+    fn rekey(&mut self) {
+        self.part_key = mix64(
+            self.hash_seed
+                ^ mix64((self.index as u64) << 32 | self.part_start as u64)
+                ^ (self.vertex_end as u64).wrapping_mul(GOLDEN),
+        );
+        self.hashed_draws = 0;
     }
 
     /// Jump to the dimensions of the ray leaving path vertex `k` (vertex 0
@@ -75,18 +129,31 @@ impl Sampler {
     pub fn start_vertex(&mut self, k: u32) {
         let base = VERTEX_BASE.saturating_add(k.saturating_mul(VERTEX_DIMS));
         self.dim = base.saturating_add(EVENT_DIMS);
+        self.part_start = self.dim;
         self.vertex_end = base.saturating_add(VERTEX_DIMS);
+        self.rekey();
     }
 
     /// Jump to the dimensions of the scattering event at path vertex `k`.
     pub fn start_event(&mut self, k: u32) {
         self.dim = VERTEX_BASE.saturating_add(k.saturating_mul(VERTEX_DIMS));
+        self.part_start = self.dim;
         self.vertex_end = self.dim.saturating_add(EVENT_DIMS);
+        self.rekey();
     }
 
-    /// Set the next dimension explicitly (camera dims 0..5).
+    /// Jump to dimension `offset` of the current event (`EV_*`).
+    pub fn at_event(&mut self, offset: u32) {
+        self.dim = self.part_start.saturating_add(offset);
+    }
+
+    /// Set the next dimension explicitly (camera dims 0..5, or
+    /// [`AUX_BASE`] and beyond for auxiliary estimates, which are hashed
+    /// with a key of their own).
     pub fn set_dimension(&mut self, d: u32) {
         self.dim = d;
+        self.part_start = d;
+        self.rekey();
     }
 
     /// Next value in [0, 1).
@@ -95,22 +162,21 @@ impl Sampler {
         self.dim = self.dim.wrapping_add(1);
         let in_budget = d < VERTEX_BASE || d < self.vertex_end;
         if in_budget && self.index < MAX_SPP {
-            let pair_seed = mix64(self.hash_seed ^ (d as u64 >> 1).wrapping_mul(0x9e3779b97f4a7c15)) as u32;
+            let pair_seed = mix64(self.hash_seed ^ (d as u64 >> 1).wrapping_mul(GOLDEN)) as u32;
             sobol_burley::sample(self.index, d & 1, pair_seed ^ self.seed)
         } else {
-            // The vertex (by its end) is hashed in too: a vertex that runs
-            // past its budget (many tentative collisions) must not reuse
-            // the values the next vertex draws past its own budget, or the
-            // two vertices' decisions become correlated and the estimate
-            // biased (seen as a too-bright dense white furnace).
-            let h = mix64(
-                self.hash_seed
-                    ^ mix64((self.index as u64) << 32 | d as u64)
-                    ^ (self.vertex_end as u64).wrapping_mul(0x9e3779b97f4a7c15),
-            );
-            // 24 high bits -> exactly representable float in [0, 1).
-            (h >> 40) as f32 * (1.0 / (1u64 << 24) as f32)
+            self.hashed()
         }
+    }
+
+    /// Next value in [0, 1) of the current part's hashed stream (module
+    /// docs): no stratification, no dimension consumed.
+    #[inline]
+    pub fn hashed(&mut self) -> f32 {
+        self.hashed_draws += 1;
+        let h = mix64(self.part_key.wrapping_add(self.hashed_draws.wrapping_mul(GOLDEN)));
+        // 24 high bits -> exactly representable float in [0, 1).
+        (h >> 40) as f32 * (1.0 / (1u64 << 24) as f32)
     }
 
     /// Two values forming one stratified pair (aligns to an even

@@ -23,7 +23,7 @@
 //! shadow_step = 0.1          # marched shadow rays: step in world units (default: 1/32 of the occupied extent)
 //! equiangular = true         # equiangular sampling toward point/spot/area lights, MIS with distance sampling
 //! ms = "off"                 # off | camera | camera_indirect (multiple-scattering approximation)
-//! alpha = "ratio"            # ratio (smooth: a transmittance estimate per camera ray) | path (free: from the camera path)
+//! alpha = "path"             # path (default; free: from the camera path) | ratio (smooth: a transmittance estimate per camera ray)
 //! strategy = "mis"           # mis | light | bsdf (direct-lighting estimators)
 //! max_surface_bounces = 8
 //! max_volume_bounces = 64
@@ -99,7 +99,8 @@ use toml::Spanned;
 
 use crate::bvh::Bvh;
 use crate::camera::Camera;
-use crate::geometry::Ray;
+use crate::geometry::{Aabb, Ray};
+use crate::light_select::LightSelect;
 use crate::lights::Light;
 use crate::math::Rgb;
 use crate::media::{HomogeneousMedium, Medium, MediumRegion, MsParams};
@@ -255,7 +256,10 @@ impl Default for RenderSettings {
             shadow_step: None,
             equiangular: true,
             ms: MsMode::Off,
-            alpha: AlphaMethod::Ratio,
+            // The beauty does not need the ratio-tracked alpha, which
+            // walks every camera ray to its end (41% of a dense scene's
+            // render time); compositing can ask for it.
+            alpha: AlphaMethod::Path,
             strategy: Strategy::Mis,
             max_surface_bounces: 8,
             max_volume_bounces: 64,
@@ -305,6 +309,12 @@ pub struct Scene {
     /// The multiple-scattering octave tables of the media, one per distinct
     /// [`MsParams`] (prepared at load; [`crate::integrator::ms`]).
     pub ms_octaves: Vec<crate::integrator::ms::Octaves>,
+    /// Light selection by power ([`crate::light_select`]): over every
+    /// light, over the local lights (the ray estimator) and over the
+    /// others.
+    pub select_all: LightSelect,
+    pub select_local: LightSelect,
+    pub select_other: LightSelect,
 }
 
 impl Scene {
@@ -348,6 +358,11 @@ impl Scene {
         let bvh = Bvh::build(&shapes);
         let has_local_lights = lights.iter().any(|l| l.is_local());
         let ms_octaves = crate::integrator::ms::prepare(&media);
+        let radius = scene_radius(&shapes, &media);
+        let power: Vec<f32> = lights.iter().map(|l| crate::light_select::light_power(l, radius)).collect();
+        let select_all = LightSelect::new(&power, |_| true);
+        let select_local = LightSelect::new(&power, |i| lights[i].is_local());
+        let select_other = LightSelect::new(&power, |i| !lights[i].is_local());
         Scene {
             settings,
             camera,
@@ -360,6 +375,9 @@ impl Scene {
             media,
             has_local_lights,
             ms_octaves,
+            select_all,
+            select_local,
+            select_other,
         }
     }
 
@@ -372,6 +390,32 @@ impl Scene {
     pub fn occluded(&self, ray: &Ray, tmin: f32, tmax: f32, skip: Option<u32>) -> bool {
         self.bvh.occluded(&self.shapes, ray, tmin, tmax, skip)
     }
+}
+
+/// Radius of the bounding sphere of the scene's media and bounded
+/// surfaces (1 for a scene with neither): the disk over which lights at
+/// infinity are given a power.
+fn scene_radius(shapes: &[Shape], media: &[Medium]) -> f32 {
+    let mut b = Aabb::EMPTY;
+    for s in shapes {
+        if let Some(sb) = s.bounds() {
+            b = b.union(&sb);
+        }
+    }
+    for m in media {
+        let mb = match m {
+            Medium::Homogeneous(h) => match h.region {
+                MediumRegion::Box(bx) => bx,
+                MediumRegion::Sphere { center, radius } => {
+                    Aabb::new(center - Vec3::splat(radius), center + Vec3::splat(radius))
+                }
+            },
+            Medium::Shaded(v) => v.bounds(),
+        };
+        b = b.union(&mb);
+    }
+    let r = 0.5 * (b.max - b.min).length();
+    if r.is_finite() && r > 0.0 { r } else { 1.0 }
 }
 
 // ---------------------------------------------------------------- file types

@@ -221,6 +221,22 @@ impl Sky {
         }
     }
 
+    /// The radiance averaged over the sphere of directions (texels
+    /// weighted by their solid angle, `sin theta` per lat-long row).
+    pub fn mean_radiance(&self) -> Rgb {
+        let base = self.radiance * self.intensity;
+        let Some(t) = &self.texture else { return base };
+        let (mut sum, mut wsum) = (Rgb::ZERO, 0.0f32);
+        for r in 0..t.height {
+            let w = (PI * (r as f32 + 0.5) / t.height as f32).sin();
+            for c in 0..t.width {
+                sum += t.texels[r * t.width + c] * w;
+            }
+            wsum += w * t.width as f32;
+        }
+        if wsum > 0.0 { base * sum / wsum } else { Rgb::ZERO }
+    }
+
     /// Samples a direction: `(w, solid-angle pdf)`.
     pub fn sample(&self, u: [f32; 2]) -> Option<(Vec3, f32)> {
         match &self.texture {

@@ -78,7 +78,12 @@ fn every_estimator_matches_the_closed_form() {
                 };
                 let a = alpha_stats(&samples(&scene(st, lights(), vec![m]), view(), 4096, 17));
                 let what = format!("{name} {method:?} {alpha:?} shaded={shaded}");
-                let tol = extra * want + 4.5 * a.stderr.x + 1e-6;
+                // The sample standard error is unreliable for rare
+                // events (the path estimator in the dense box escapes
+                // about once in 3,000 samples, and 4096 samples can have
+                // none): floor it at a binary estimator's, sqrt(p (1 - p) / n).
+                let binary = (want * (1.0 - want) / 4096.0).sqrt();
+                let tol = extra * want + 4.5 * a.stderr.x.max(binary) + 1e-6;
                 assert!(
                     (a.mean.x - want).abs() <= tol,
                     "{what}: alpha {} vs {want} (stderr {})",

@@ -591,8 +591,7 @@ pub(crate) fn reconstruct<const N: usize>(
             let mut f = [0.0f32; 3];
             for a in 0..3 {
                 let q = p[a] - offset[a];
-                let fl = q.floor();
-                let base = float_to_i64(fl);
+                let (fl, base) = floor_i64(q);
                 f[a] = if q.is_finite() { q - fl } else { 0.0 };
                 i0[a] = clampi(base, lo[a], hi[a]);
                 i1[a] = clampi(base.saturating_add(1), lo[a], hi[a]);
@@ -617,6 +616,24 @@ pub(crate) fn reconstruct<const N: usize>(
         }
     }
     out
+}
+
+/// `(floor(q), floor(q) as i64)` without a libm `floorf` call (the
+/// baseline x86-64 target has no rounding instruction): exact truncation
+/// below 2^23, where floats still have a fraction; NaN, infinities and
+/// larger values take `floor` itself, so the result equals
+/// `(q.floor(), float_to_i64(q.floor()))` (`-0.0` floors to `+0.0`, an
+/// equal value).
+#[inline]
+pub(crate) fn floor_i64(q: f32) -> (f32, i64) {
+    if q.abs() < 8_388_608.0 {
+        let t = q as i32;
+        let t = t - i32::from(t as f32 > q);
+        (t as f32, i64::from(t))
+    } else {
+        let fl = q.floor();
+        (fl, float_to_i64(fl))
+    }
 }
 
 /// Saturating float-to-int conversion (NaN maps to 0), so that wild sample

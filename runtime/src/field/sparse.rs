@@ -335,6 +335,9 @@ impl SparseField {
         let dw = &self.data_window;
         let nc = self.components;
         if nc == 1 {
+            if interp == Interp::Linear {
+                return [self.linear_scalar(s, p); 3];
+            }
             let r = reconstruct::<1>(p, [0.5; 3], dw.min, dw.max, interp, |i, j, k, out| {
                 let (b, v) = self.locate([i, j, k]);
                 out[0] = match &s.blocks[b] {
@@ -355,5 +358,59 @@ impl SparseField {
                 out[2] = src[base + 2].to_f32();
             })
         }
+    }
+
+    /// The trilinear value of a scalar field at voxel-space `p`: the
+    /// eight voxels' block and in-block offsets from two per axis, then
+    /// eight direct reads (no per-corner `locate`). Bit-identical to
+    /// [`reconstruct`] (same clamping, corner weights and summation
+    /// order).
+    #[inline]
+    fn linear_scalar<T: Scalar>(&self, s: &SparseBlocks<T>, p: Vec3) -> f32 {
+        let dw = &self.data_window;
+        let o = self.order;
+        let mask = (1u32 << o) - 1;
+        let (rx, ry) = (self.block_res[0] as usize, self.block_res[1] as usize);
+        // Per axis and voxel (0, 1): the block coordinate times the
+        // axis's block stride, the in-block offset times the axis's voxel
+        // stride; and the fraction between the voxels.
+        let axis = |q: f32, lo: i32, hi: i32, bstride: usize, vshift: u32| -> ([usize; 2], [usize; 2], f32) {
+            let (fl, base) = super::floor_i64(q);
+            let f = if q.is_finite() { q - fl } else { 0.0 };
+            let r0 = (super::clampi(base, lo, hi) - lo) as u32;
+            let r1 = (super::clampi(base.saturating_add(1), lo, hi) - lo) as u32;
+            (
+                [(r0 >> o) as usize * bstride, (r1 >> o) as usize * bstride],
+                [((r0 & mask) as usize) << vshift, ((r1 & mask) as usize) << vshift],
+                f,
+            )
+        };
+        let (bx, vx, fx) = axis(p.x - 0.5, dw.min[0], dw.max[0], 1, 0);
+        let (by, vy, fy) = axis(p.y - 0.5, dw.min[1], dw.max[1], rx, o);
+        let (bz, vz, fz) = axis(p.z - 0.5, dw.min[2], dw.max[2], rx * ry, 2 * o);
+        let (gx, gy, gz) = ([1.0 - fx, fx], [1.0 - fy, fy], [1.0 - fz, fz]);
+        let mut out = 0.0f32;
+        // Corners in reconstruct's order (x fastest), unrolled so every
+        // index below is a constant.
+        let mut corner = |i: usize, j: usize, k: usize| {
+            let w = gx[i] * gy[j] * gz[k];
+            if w != 0.0 {
+                let b = bz[k] + by[j] + bx[i];
+                let v = match s.blocks.get(b) {
+                    Some(Some(block)) => block.get(vz[k] + vy[j] + vx[i]).map_or(0.0, |v| v.to_f32()),
+                    _ => s.empty.get(b).map_or(0.0, |v| v.to_f32()),
+                };
+                out += w * v;
+            }
+        };
+        corner(0, 0, 0);
+        corner(1, 0, 0);
+        corner(0, 1, 0);
+        corner(1, 1, 0);
+        corner(0, 0, 1);
+        corner(1, 0, 1);
+        corner(0, 1, 1);
+        corner(1, 1, 1);
+        out
     }
 }

@@ -34,7 +34,7 @@
 use super::Counters;
 use crate::geometry::Ray;
 use crate::math::{Rgb, average};
-use crate::media::{MajorantSegment, MediumCoefficients, coefficients_dir, merged_segments};
+use crate::media::{MajorantSegment, MediumCoefficients, coefficients_dir, merged_segments, sigma_t_dir};
 use crate::scene::Scene;
 
 /// Most steps one marched ray takes.
@@ -261,9 +261,9 @@ pub(super) fn marched_depth(
     let mut tau = Rgb::ZERO;
     for seg in segs.iter().filter(|s| s.sigma_maj > 0.0) {
         for_steps(seg, h, u, |a, b| {
-            let c = coefficients_dir(&scene.media, ray.at(0.5 * (a + b)), ray.d, ray.time);
+            let sigma_t = sigma_t_dir(&scene.media, ray.at(0.5 * (a + b)), ray.d, ray.time);
             ctr.medium_evals += 1;
-            tau += c.sigma_t() * (b - a);
+            tau += sigma_t * (b - a);
         });
     }
     tau

@@ -34,7 +34,9 @@
 //! [`Strategy`] selects MIS (the default) or one strategy alone; the single
 //! strategies exist so tests can check each estimator against the others.
 //!
-//! Light selection is uniform over the scene's lights. Emissive surfaces
+//! Light selection goes by power ([`crate::light_select`]): the ray
+//! estimator picks among the local lights, a medium vertex behind it among
+//! the others, every other vertex among all lights. Emissive surfaces
 //! that are not lights are found by BSDF sampling only; surfaces of area
 //! lights are black (they do not reflect).
 //!
@@ -65,10 +67,11 @@ pub use tracking::transmittance;
 use glam::Vec3;
 
 use crate::geometry::{Ray, offset_origin};
+use crate::light_select::LightSelect;
 use crate::lights::LightSample;
 use crate::math::{INV_PI, Rgb, average, from_local, power_heuristic, sample_cosine_hemisphere};
 use crate::media::{MajorantSegment, MediumCoefficients, coefficients_dir, merged_segments};
-use crate::sampler::Sampler;
+use crate::sampler::{EV_LOBE, EV_PHASE, EV_RR, Sampler};
 use crate::scene::{AlphaMethod, Material, Method, Scene, ShadowMethod, Strategy};
 use equiangular::Equiangular;
 use march::MarchTable;
@@ -204,6 +207,10 @@ struct Prev {
     /// approximation): emitters its next ray hits get the light-only
     /// weight.
     light_only: bool,
+    /// A medium vertex whose incoming ray ran the ray estimator: its
+    /// local lights were sampled from [`Scene::select_local`], the others
+    /// from [`Scene::select_other`] (else from [`Scene::select_all`]).
+    ray_nee: bool,
 }
 
 /// Estimates the radiance along camera ray `ray`.
@@ -291,9 +298,9 @@ pub fn trace_path(
                 sampler.start_event(acc.vertex);
                 let role = MsRole::of(volume_bounces, ms_depth);
                 // Next-event estimation with the phase function.
-                if let Some((ls, sel_pdf, li)) = pick_light(scene, p, sampler).filter(|_| nee)
-                    && !(ray_nee && scene.lights[li as usize].is_local())
-                {
+                // The ray estimator has covered the local lights.
+                let table = if ray_nee { &scene.select_other } else { &scene.select_all };
+                if let Some((ls, sel_pdf, li)) = pick_light(scene, table, p, sampler).filter(|_| nee) {
                     let light_pdf = ls.pdf * sel_pdf;
                     let shadow = Ray::new(p, ls.wi, ray.time);
                     let octaves = if role == MsRole::Octaves { ms::octaves_for(scene, &c.ms) } else { None };
@@ -335,18 +342,18 @@ pub fn trace_path(
                             }
                         }
                     }
-                } else {
-                    sampler.get2();
                 }
                 if role == MsRole::Octaves {
                     return acc.out;
                 }
+                sampler.at_event(EV_LOBE);
                 let u_lobe = sampler.get1();
+                sampler.at_event(EV_PHASE);
                 let Some((w, f, pdf)) = c.sample_phase(ray.d, u_lobe, sampler.get2()) else {
                     return acc.out;
                 };
                 beta *= f / pdf;
-                prev = Some(Prev { p, pdf, light_only: role != MsRole::None });
+                prev = Some(Prev { p, pdf, light_only: role != MsRole::None, ray_nee });
                 ray = Ray::new(p, w, ray.time);
             }
             Flight::Through => {
@@ -366,7 +373,7 @@ pub fn trace_path(
                                     prev_strategy(s.strategy, &pv),
                                     pv.pdf,
                                     light.pdf_li(pv.p, ray.d, Vec3::ZERO, Vec3::ZERO)
-                                        * scene.light_select_pdf(),
+                                        * scene.select_pdf(li, pv.ray_nee),
                                 ),
                             };
                             acc.add(beta * le * w);
@@ -389,7 +396,7 @@ pub fn trace_path(
                                     prev_strategy(s.strategy, &pv),
                                     pv.pdf,
                                     scene.lights[l as usize].pdf_li(pv.p, ray.d, h.p, h.n)
-                                        * scene.light_select_pdf(),
+                                        * scene.select_pdf(l, pv.ray_nee),
                                 ),
                                 _ => 1.0,
                             };
@@ -408,7 +415,9 @@ pub fn trace_path(
                         acc.vertex += 1;
                         sampler.start_event(acc.vertex);
                         let n = if h.n.dot(wo) >= 0.0 { h.n } else { -h.n };
-                        if let Some((ls, sel_pdf, li)) = pick_light(scene, h.p, sampler).filter(|_| nee) {
+                        if let Some((ls, sel_pdf, li)) =
+                            pick_light(scene, &scene.select_all, h.p, sampler).filter(|_| nee)
+                        {
                             let cos = n.dot(ls.wi);
                             if cos > 0.0 && ls.li.max_element() > 0.0 {
                                 let shadow = Ray::new(offset_origin(h.p, n, ls.wi), ls.wi, ray.time);
@@ -428,10 +437,8 @@ pub fn trace_path(
                                     acc.add(beta * albedo * INV_PI * cos * ls.li * tr * (w / light_pdf));
                                 }
                             }
-                        } else {
-                            sampler.get2();
                         }
-                        sampler.get1();
+                        sampler.at_event(EV_PHASE);
                         let local = sample_cosine_hemisphere(sampler.get2());
                         let w = from_local(n, local).normalize();
                         let cos = n.dot(w);
@@ -440,7 +447,7 @@ pub fn trace_path(
                         }
                         // f cos / pdf = (albedo / pi) cos / (cos / pi) = albedo.
                         beta *= albedo;
-                        prev = Some(Prev { p: h.p, pdf: cos * INV_PI, light_only: false });
+                        prev = Some(Prev { p: h.p, pdf: cos * INV_PI, light_only: false, ray_nee: false });
                         ray = Ray::new(offset_origin(h.p, n, w), w, ray.time);
                     }
                 }
@@ -451,6 +458,7 @@ pub fn trace_path(
         // Russian roulette on the throughput, after a few events.
         if acc.vertex >= s.rr_depth {
             let q = (1.0 - beta.max_element()).max(0.05);
+            sampler.at_event(EV_RR);
             if sampler.get1() < q {
                 return acc.out;
             }
@@ -545,15 +553,13 @@ fn ray_direct(
     acc: &mut Accum,
 ) {
     let s = &scene.settings;
-    let n = scene.lights.len();
     let u_light = sampler.get1();
     let u_aim = sampler.get2();
     let (u_sel, u_t, u_t2) = (sampler.get1(), sampler.get1(), sampler.get1());
     let u_li = sampler.get2();
-    if n == 0 {
+    let Some((li, sel_pdf)) = scene.select_local.sample(u_light) else {
         return;
-    }
-    let li = ((u_light * n as f32) as usize).min(n - 1);
+    };
     let light = &scene.lights[li];
     let Some(aim) = light.aim_point(u_aim) else {
         return;
@@ -603,7 +609,7 @@ fn ray_direct(
     if !(ls.li.max_element() > 0.0) {
         return;
     }
-    let light_pdf = ls.pdf / n as f32;
+    let light_pdf = ls.pdf * sel_pdf;
     let shadow = Ray::new(p, ls.wi, ray.time);
     if let Some(oct) = if role == MsRole::Octaves { ms::octaves_for(scene, &c.ms) } else { None } {
         let k = ms_shadow(
@@ -666,17 +672,19 @@ fn hit_weight(strategy: Strategy, pb: f32, pl: f32) -> f32 {
     }
 }
 
-/// Chooses a light uniformly and samples it: `(sample, selection pdf,
-/// light index)`.
-fn pick_light(scene: &Scene, p: Vec3, sampler: &mut Sampler) -> Option<(LightSample, f32, u32)> {
-    let n = scene.lights.len();
+/// Chooses a light from `table` ([`crate::light_select`]) and samples it:
+/// `(sample, selection pdf, light index)`.
+fn pick_light(
+    scene: &Scene,
+    table: &LightSelect,
+    p: Vec3,
+    sampler: &mut Sampler,
+) -> Option<(LightSample, f32, u32)> {
     let u = sampler.get1();
-    if n == 0 {
-        return None;
-    }
-    let i = ((u * n as f32) as usize).min(n - 1);
-    let ls = scene.lights[i].sample_li(p, sampler.get2())?;
-    Some((ls, 1.0 / n as f32, i as u32))
+    let u2 = sampler.get2();
+    let (i, sel) = table.sample(u)?;
+    let ls = scene.lights[i].sample_li(p, u2)?;
+    Some((ls, sel, i as u32))
 }
 
 /// Visibility times media transmittance from `ray.o` to distance `dist`
@@ -700,7 +708,7 @@ fn shadow_transmittance(
     match method {
         ShadowMethod::Ratio => transmittance(scene, ray, tmax, sampler, segs, ctr),
         ShadowMethod::March => {
-            let u = sampler.get1();
+            let u = sampler.hashed();
             march::marched_transmittance(scene, ray, tmax, scene.settings.shadow_step, u, segs, ctr)
         }
     }
@@ -730,7 +738,7 @@ fn ms_shadow(
     match method {
         ShadowMethod::Ratio => ms::transmittance_octaves(scene, ray, tmax, oct, sampler, segs, ctr, &mut tr),
         ShadowMethod::March => {
-            let u = sampler.get1();
+            let u = sampler.hashed();
             let tau = march::marched_depth(scene, ray, tmax, scene.settings.shadow_step, u, segs, ctr);
             for (t, &scale) in tr.iter_mut().zip(&oct.sigma_scale[..oct.n]) {
                 *t = (-tau * scale).exp();
@@ -762,9 +770,15 @@ fn shadow_setup(
     Some((tmax, method))
 }
 
-/// The light list's selection probability per light (uniform).
 impl Scene {
-    pub fn light_select_pdf(&self) -> f32 {
-        if self.lights.is_empty() { 0.0 } else { 1.0 / self.lights.len() as f32 }
+    /// The probability that light sampling at a vertex picked light
+    /// `light` (see [`Prev::ray_nee`]).
+    pub fn select_pdf(&self, light: u32, ray_nee: bool) -> f32 {
+        let i = light as usize;
+        match ray_nee {
+            false => self.select_all.pdf(i),
+            true if self.lights.get(i).is_some_and(|l| l.is_local()) => self.select_local.pdf(i),
+            true => self.select_other.pdf(i),
+        }
     }
 }

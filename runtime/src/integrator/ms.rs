@@ -63,9 +63,7 @@ use super::Counters;
 use super::tracking::VIOLATION_SLACK;
 use crate::geometry::Ray;
 use crate::math::Rgb;
-use crate::media::{
-    MajorantSegment, Medium, MediumCoefficients, MsParams, coefficients_dir, merged_segments,
-};
+use crate::media::{MajorantSegment, Medium, MediumCoefficients, MsParams, merged_segments, sigma_t_dir};
 use crate::sampler::Sampler;
 use crate::scene::Scene;
 
@@ -213,13 +211,12 @@ pub fn transmittance_octaves(
         if mu > 0.0 {
             let mut t = seg.t0;
             loop {
-                t -= (1.0 - sampler.get1()).ln() / mu;
+                t -= (1.0 - sampler.hashed()).ln() / mu;
                 if !(t < seg.t1) {
                     break;
                 }
-                let c = coefficients_dir(&scene.media, ray.at(t), ray.d, ray.time);
+                let sigma_t = sigma_t_dir(&scene.media, ray.at(t), ray.d, ray.time);
                 ctr.medium_evals += 1;
-                let sigma_t = c.sigma_t();
                 let residual0 = sigma_t - ctrl[0];
                 if residual0.abs().max_element() > mu * (1.0 + VIOLATION_SLACK) {
                     ctr.majorant_violations += 1;
@@ -233,7 +230,7 @@ pub fn transmittance_octaves(
                 }
                 if m < 0.1 {
                     let q = 1.0 - m.max(0.0) / 0.1;
-                    if sampler.get1() < q {
+                    if sampler.hashed() < q {
                         out.fill(Rgb::ZERO);
                         return;
                     }

@@ -36,7 +36,7 @@ use glam::Vec3;
 use super::{Accum, Counters};
 use crate::geometry::Ray;
 use crate::math::{Rgb, average};
-use crate::media::{MajorantSegment, MediumCoefficients, coefficients_dir, merged_segments};
+use crate::media::{MajorantSegment, MediumCoefficients, coefficients_dir, merged_segments, sigma_t_dir};
 use crate::sampler::Sampler;
 use crate::scene::Scene;
 
@@ -65,6 +65,11 @@ pub(super) fn free_flight(
     acc: &mut Accum,
     ctr: &mut Counters,
 ) -> Flight {
+    // The first tentative collision's two numbers come from the sequence
+    // (stratified where it matters: is the first thing along the ray hit
+    // or not); later ones from the cheap hashed stream.
+    let mut first = true;
+    let next = |sampler: &mut Sampler, first: bool| if first { sampler.get1() } else { sampler.hashed() };
     for seg in segs {
         let mu = seg.sigma_maj;
         if !(mu > 0.0) {
@@ -72,7 +77,7 @@ pub(super) fn free_flight(
         }
         let mut t = seg.t0;
         loop {
-            t -= (1.0 - sampler.get1()).ln() / mu;
+            t -= (1.0 - next(sampler, first)).ln() / mu;
             if !(t < seg.t1) {
                 break;
             }
@@ -91,7 +96,9 @@ pub(super) fn free_flight(
             // the albedo in the weight (absorption is left to Russian
             // roulette in the path loop).
             let p_real = (average(sigma_t) / mu).clamp(0.0, 1.0);
-            if sampler.get1() < p_real {
+            let u_real = next(sampler, first);
+            first = false;
+            if u_real < p_real {
                 *beta *= sigma_s / (mu * p_real);
                 if !(beta.max_element() > 0.0) {
                     return Flight::Absorbed;
@@ -130,13 +137,13 @@ pub fn transmittance(
         if mu > 0.0 {
             let mut t = seg.t0;
             loop {
-                t -= (1.0 - sampler.get1()).ln() / mu;
+                t -= (1.0 - sampler.hashed()).ln() / mu;
                 if !(t < seg.t1) {
                     break;
                 }
-                let c = coefficients_dir(&scene.media, ray.at(t), ray.d, ray.time);
+                let sigma_t = sigma_t_dir(&scene.media, ray.at(t), ray.d, ray.time);
                 ctr.medium_evals += 1;
-                let residual = c.sigma_t() - ctrl;
+                let residual = sigma_t - ctrl;
                 if residual.abs().max_element() > mu * (1.0 + VIOLATION_SLACK) {
                     ctr.majorant_violations += 1;
                 }
@@ -146,7 +153,7 @@ pub fn transmittance(
                 let m = tr.max_element();
                 if m < 0.1 {
                     let q = 1.0 - m.max(0.0) / 0.1;
-                    if sampler.get1() < q {
+                    if sampler.hashed() < q {
                         return Rgb::ZERO;
                     }
                     tr /= 1.0 - q;

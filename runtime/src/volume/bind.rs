@@ -25,7 +25,7 @@
 use std::sync::Arc;
 
 use nimbus_jit::CompiledShader;
-use nimbus_lang::ir::Literal;
+use nimbus_lang::ir::{self, Literal};
 use nimbus_lang::types::{BaseType, Type};
 
 use crate::field::{Field, MappingAt};
@@ -45,8 +45,51 @@ pub struct BoundField {
     pub offset: usize,
     /// The parameter is a triple (3 floats) rather than a float.
     pub triple: bool,
-    /// The field's mapping resolved once, when it is static.
-    pub static_mapping: Option<MappingAt>,
+    /// The field's world-to-voxel map resolved once, when it is static
+    /// (no motion samples).
+    pub static_map: Option<VoxelMap>,
+}
+
+/// A field's world-to-voxel map resolved at one time.
+// Held once per bound field and read by reference: boxing the frustum
+// variant would add a pointer chase per lookup.
+#[allow(clippy::large_enum_variant)]
+#[derive(Debug, Clone, Copy)]
+pub enum VoxelMap {
+    /// Null and matrix mappings: one affine transform in f32, no matrix
+    /// work per lookup. f32 is enough: every sampler takes voxel
+    /// coordinates in f32.
+    Affine(glam::Affine3A),
+    /// Frustum mappings (projective, or with a uniform z distribution).
+    General(MappingAt),
+}
+
+impl VoxelMap {
+    pub fn new(m: MappingAt) -> VoxelMap {
+        match m.world_to_voxel_matrix().and_then(affine_world_to_voxel) {
+            Some(a) => VoxelMap::Affine(a),
+            None => VoxelMap::General(m),
+        }
+    }
+
+    #[inline]
+    pub fn apply(&self, p: glam::Vec3) -> glam::Vec3 {
+        match self {
+            VoxelMap::Affine(a) => a.transform_point3(p),
+            VoxelMap::General(m) => m.world_to_voxel(p.as_dvec3()).as_vec3(),
+        }
+    }
+}
+
+/// The affine f32 form of a world-to-voxel matrix, if it is affine and
+/// finite. f32 is enough: voxel coordinates are used in f32 by every
+/// sampler, and the f64 product is rounded once per coefficient here.
+pub fn affine_world_to_voxel(m: glam::DMat4) -> Option<glam::Affine3A> {
+    let r = m.row(3);
+    if r != glam::DVec4::new(0.0, 0.0, 0.0, 1.0) || !m.is_finite() {
+        return None;
+    }
+    Some(glam::Affine3A::from_mat4(m.as_mat4()))
 }
 
 /// The parameter block prepared once, and the fields to sample per call.
@@ -120,6 +163,45 @@ fn field_for(file: &VolumeFile, param: &str) -> Result<Option<usize>, String> {
     Ok(None)
 }
 
+/// Folds the instance values of the parameters no field of `file` binds
+/// into `module` as constants (`nimbus_lang::opt::specialize`), then
+/// optimizes it, so the compiled shader computes with literals instead of
+/// reading its parameter block (a shader group's instance values are
+/// folded the same way when it is linked). Returns the specialized module
+/// and the instance values left for [`bind`]: those of field-bound
+/// parameters, which the field overrides per sample. Unknown names and
+/// values of the wrong type are errors, as in [`bind`].
+pub fn specialize_instance(
+    module: &ir::Module,
+    instance: &[(String, Literal)],
+    file: Option<&VolumeFile>,
+) -> Result<(ir::Module, Vec<(String, Literal)>), String> {
+    let Some(sh) = module.shader else {
+        return Err("the module has no shader".into());
+    };
+    let args = &module.functions[sh].arguments;
+    let mut fold = Vec::new();
+    let mut left = Vec::new();
+    for (name, value) in instance {
+        let Some(a) = args.iter().find(|a| &a.name == name) else {
+            let names: Vec<&str> = args.iter().filter(|a| !a.is_output).map(|a| a.name.as_str()).collect();
+            return Err(format!("the shader has no parameter `{name}` (it has: {})", names.join(", ")));
+        };
+        let lit = literal_for(a.ty, value).map_err(|e| format!("parameter `{name}`: {e}"))?;
+        let bound = match file {
+            Some(f) if !a.is_output => field_for(f, name)?.is_some(),
+            _ => false,
+        };
+        if bound { left.push((name.clone(), value.clone())) } else { fold.push((name.clone(), lit)) }
+    }
+    let mut m = module.clone();
+    if !fold.is_empty() {
+        nimbus_lang::opt::specialize(&mut m, &fold)?;
+        nimbus_lang::opt::optimize(&mut m);
+    }
+    Ok((m, left))
+}
+
 /// Prepares the parameter block of `shader` and binds the fields of
 /// `file` (loading only those that bind). `instance` values are by
 /// parameter name; unknown names are errors.
@@ -181,15 +263,16 @@ pub fn bind(
                     ));
                 };
                 let field = file.load_index(fi).map_err(|e| e.to_string())?;
-                let static_mapping =
-                    (field.mapping.time_samples() <= 1).then(|| field.mapping.at(0.0, field.extents()));
+                let static_map = (field.mapping.time_samples() <= 1)
+                    .then(|| VoxelMap::new(field.mapping.at(0.0, field.extents())));
+
                 bytes[i] = 1;
                 fields.push(BoundField {
                     param: a.name.clone(),
                     field,
                     offset: a.offset as usize,
                     triple,
-                    static_mapping,
+                    static_map,
                 });
             }
         }
@@ -201,12 +284,25 @@ impl BoundField {
     /// Samples the field at world point `p` (time `time`) and writes the
     /// value at the parameter's offset in `bytes`.
     #[inline]
-    pub fn write(&self, bytes: &mut [u8], p: glam::DVec3, time: f32) {
-        let at = match self.static_mapping {
-            Some(m) => m,
-            None => self.field.mapping_at(f64::from(time)),
+    pub fn write(&self, bytes: &mut [u8], p: glam::Vec3, time: f32) {
+        let voxel = match &self.static_map {
+            Some(m) => m.apply(p),
+            None => self.map_at(time).apply(p),
         };
-        let v = self.field.sample(at.world_to_voxel(p).as_vec3(), crate::field::Interp::Linear);
+        self.write_voxel(bytes, voxel);
+    }
+
+    /// The world-to-voxel map at `time` (resolving a moving mapping:
+    /// callers on the per-sample path cache it per ray time).
+    pub fn map_at(&self, time: f32) -> VoxelMap {
+        self.static_map.unwrap_or_else(|| VoxelMap::new(self.field.mapping_at(f64::from(time))))
+    }
+
+    /// Samples the field at voxel-space `voxel` and writes the value at
+    /// the parameter's offset in `bytes`.
+    #[inline]
+    pub fn write_voxel(&self, bytes: &mut [u8], voxel: glam::Vec3) {
+        let v = self.field.sample(voxel, crate::field::Interp::Linear);
         self.write_value(bytes, v);
     }
 

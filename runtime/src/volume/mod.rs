@@ -146,16 +146,33 @@ fn bump(c: &AtomicU64, n: u64) {
     c.store(c.load(Ordering::Relaxed) + n, Ordering::Relaxed);
 }
 
-struct ThreadState {
-    ctx: ExecContext,
+/// One thread's evaluation state for one volume: the prepared parameter
+/// block (copied once; only bound field values are rewritten per call),
+/// the output buffer, the execution context (its counters move into the
+/// volume's [`Slot`] only when non-zero) and the counters' slot.
+struct VolumeThread {
+    id: u64,
     block: Vec<u32>,
     out: Vec<u32>,
-    slots: Vec<(u64, Arc<Slot>)>,
+    globals: ShaderGlobals,
+    ci: ClosureValue,
+    ctx: ExecContext,
+    slot: Arc<Slot>,
+    /// Per bound field with a moving mapping, its map at the last time
+    /// seen (`None`: static field, or not resolved yet). A ray has one
+    /// time, so a ray's lookups resolve the mapping once.
+    moving: Vec<Option<(f32, bind::VoxelMap)>>,
+}
+
+/// Every volume's [`VolumeThread`] on this thread (usually one or two, so
+/// a linear search by id is the fastest lookup).
+struct ThreadState {
+    volumes: Vec<VolumeThread>,
 }
 
 thread_local! {
-    static STATE: RefCell<ThreadState> =
-        RefCell::new(ThreadState { ctx: ExecContext::default(), block: Vec::new(), out: Vec::new(), slots: Vec::new() });
+    // `const`: no lazy-initialisation check on the per-sample path.
+    static STATE: RefCell<ThreadState> = const { RefCell::new(ThreadState { volumes: Vec::new() }) };
 }
 
 static NEXT_ID: AtomicU64 = AtomicU64::new(1);
@@ -225,9 +242,12 @@ impl ShadedVolume {
         if !(opts.safety >= 1.0 && opts.safety.is_finite()) {
             return Err(format!("the majorant safety factor must be >= 1, got {}", opts.safety));
         }
+        let (module, left) =
+            bind::specialize_instance(module, instance, file).map_err(|e| format!("{}: {e}", opts.name))?;
+        let module = &module;
         let shader =
             Jit::compile(module, &JitOptions::default()).map_err(|e| format!("{}: {e}", opts.name))?;
-        let b = bind::bind(&shader, instance, file).map_err(|e| format!("{}: {e}", opts.name))?;
+        let b = bind::bind(&shader, &left, file).map_err(|e| format!("{}: {e}", opts.name))?;
         let ms = match opts.ms {
             Some(ms) => ms,
             None => ms_params(&shader, instance).map_err(|e| format!("{}: {e}", opts.name))?,
@@ -387,108 +407,155 @@ impl ShadedVolume {
         for (i, b) in self.fields.iter().enumerate() {
             match values {
                 Some(v) => b.write_value(bytes, [v[i]; 3]),
-                None => b.write(bytes, p.as_dvec3(), 0.0),
+                None => b.write(bytes, p, 0.0),
             }
         }
         let mut ctx = ExecContext::new(self.loop_budget);
         let mut out = vec![0u32; (self.shader.layout().out_size as usize).div_ceil(4).max(1)];
         let g = ShaderGlobals { P: p.to_array(), ..ShaderGlobals::default() };
-        let ci = self.call(&g, &block, &mut out, &mut ctx);
+        let mut ci = ClosureValue::NULL;
+        self.call(&g, &block, &mut out, &mut ci, &mut ctx);
         // The same guard as rendering, so the bound is of what transport
         // will see (finite, non-negative).
         self.convert(&ci, &mut 0).sigma_t().max_element()
     }
 
-    fn call(&self, g: &ShaderGlobals, block: &[u32], out: &mut [u32], ctx: &mut ExecContext) -> ClosureValue {
+    /// Runs the shader; `ci` receives its `Ci` (the shader clears it on
+    /// entry).
+    fn call(
+        &self,
+        g: &ShaderGlobals,
+        block: &[u32],
+        out: &mut [u32],
+        ci: &mut ClosureValue,
+        ctx: &mut ExecContext,
+    ) {
         debug_assert!(block.len() * 4 >= self.shader.layout().params_size as usize);
         debug_assert!(out.len() * 4 >= self.shader.layout().out_size as usize);
-        let mut ci = ClosureValue::NULL;
         // SAFETY: `block` and `out` have at least the layout's sizes and are
         // 4-byte aligned (u32); `ctx` is exclusive to this call.
         unsafe {
-            (self.shader.function())(
-                g,
-                block.as_ptr() as *const u8,
-                out.as_mut_ptr() as *mut u8,
-                &mut ci,
-                ctx,
-            );
+            (self.shader.function())(g, block.as_ptr() as *const u8, out.as_mut_ptr() as *mut u8, ci, ctx);
         }
-        ci
+    }
+
+    /// Runs the shader at `p` (seen along unit `dir` at `time`) with this
+    /// thread's state for the volume and hands `Ci` to `f` with the guard
+    /// counter; `None` outside the volume (no shader call).
+    #[inline]
+    fn eval<R>(
+        &self,
+        p: Vec3,
+        dir: Vec3,
+        time: f32,
+        f: impl FnOnce(&ClosureValue, &mut u64) -> R,
+    ) -> Option<R> {
+        if !self.inside(p) {
+            return None;
+        }
+        STATE.with(|st| match st.try_borrow_mut() {
+            Ok(mut st) => {
+                let vt = self.thread_state(&mut st.volumes);
+                Some(self.eval_on(vt, p, dir, time, f))
+            }
+            // Only a shader calling back into a volume could get here, and
+            // none can; a fresh state keeps it correct regardless.
+            Err(_) => Some(self.eval_on(&mut self.new_thread_state(), p, dir, time, f)),
+        })
+    }
+
+    #[inline]
+    fn eval_on<R>(
+        &self,
+        vt: &mut VolumeThread,
+        p: Vec3,
+        dir: Vec3,
+        time: f32,
+        f: impl FnOnce(&ClosureValue, &mut u64) -> R,
+    ) -> R {
+        {
+            // SAFETY: viewing the u32 buffer as bytes.
+            let bytes = unsafe {
+                std::slice::from_raw_parts_mut(vt.block.as_mut_ptr() as *mut u8, vt.block.len() * 4)
+            };
+            for (b, cached) in self.fields.iter().zip(&mut vt.moving) {
+                // By reference: a frustum map is hundreds of bytes.
+                let map = match (&b.static_map, cached) {
+                    (Some(m), _) => m,
+                    (None, cached) => {
+                        if cached.as_ref().is_some_and(|(t, _)| t.to_bits() != time.to_bits()) {
+                            *cached = None;
+                        }
+                        &cached.get_or_insert_with(|| (time, b.map_at(time))).1
+                    }
+                };
+                b.write_voxel(bytes, map.apply(p));
+            }
+        }
+        let g = &mut vt.globals;
+        (g.P, g.I, g.time) = (p.to_array(), dir.to_array(), time);
+        self.call(g, &vt.block, &mut vt.out, &mut vt.ci, &mut vt.ctx);
+        let slot = &*vt.slot;
+        bump(&slot.evals, 1);
+        let ctx = &mut vt.ctx;
+        if (ctx.budget_stops | ctx.index_clamps | ctx.nonfinite_results) != 0 {
+            bump(&slot.budget_stops, ctx.budget_stops);
+            bump(&slot.index_clamps, ctx.index_clamps);
+            bump(&slot.nonfinite, ctx.nonfinite_results);
+            (ctx.budget_stops, ctx.index_clamps, ctx.nonfinite_results) = (0, 0, 0);
+        }
+        let mut guarded = 0u64;
+        let r = f(&vt.ci, &mut guarded);
+        if guarded > 0 {
+            bump(&slot.guarded, guarded);
+        }
+        r
+    }
+
+    /// The coefficients at `p` (seen along direction `dir` at `time`);
+    /// `None` outside the volume.
+    pub fn coefficients(&self, p: Vec3, dir: Vec3, time: f32) -> Option<MediumCoefficients> {
+        self.eval(p, dir, time, |ci, guarded| self.convert(ci, guarded))
     }
 
     /// Adds the coefficients at `p` (seen along direction `dir` at `time`)
     /// into `acc`; nothing outside the volume.
     pub fn add_coefficients(&self, p: Vec3, dir: Vec3, time: f32, acc: &mut MediumCoefficients) {
-        if !self.inside(p) {
-            return;
-        }
-        STATE.with(|st| {
-            let Ok(mut st) = st.try_borrow_mut() else { return };
-            let st = &mut *st;
-            let slot_index = self.slot(&mut st.slots);
-            let slot = &st.slots[slot_index].1;
-            st.block.clear();
-            st.block.extend_from_slice(&self.block);
-            let out_words = (self.shader.layout().out_size as usize).div_ceil(4).max(1);
-            if st.out.len() < out_words {
-                st.out.resize(out_words, 0);
-            }
-            {
-                // SAFETY: viewing the u32 buffer as bytes.
-                let bytes = unsafe {
-                    std::slice::from_raw_parts_mut(st.block.as_mut_ptr() as *mut u8, st.block.len() * 4)
-                };
-                let pd = p.as_dvec3();
-                for b in &self.fields {
-                    b.write(bytes, pd, time);
-                }
-            }
-            let g = ShaderGlobals { P: p.to_array(), I: dir.to_array(), time, ..ShaderGlobals::default() };
-            st.ctx = ExecContext::new(self.loop_budget);
-            let ci = self.call(&g, &st.block, &mut st.out, &mut st.ctx);
-            bump(&slot.evals, 1);
-            if st.ctx.budget_stops > 0 {
-                bump(&slot.budget_stops, st.ctx.budget_stops);
-            }
-            if st.ctx.index_clamps > 0 {
-                bump(&slot.index_clamps, st.ctx.index_clamps);
-            }
-            if st.ctx.nonfinite_results > 0 {
-                bump(&slot.nonfinite, st.ctx.nonfinite_results);
-            }
-            let mut guarded = 0u64;
-            let c = self.convert(&ci, &mut guarded);
-            if guarded > 0 {
-                bump(&slot.guarded, guarded);
-            }
+        if let Some(c) = self.coefficients(p, dir, time) {
             acc.add(&c);
-        });
+        }
+    }
+
+    /// The extinction at `p`, bit-identical to
+    /// `self.coefficients(p, dir, time)`'s `sigma_t()` (zero outside),
+    /// without building the coefficients: what tentative collisions and
+    /// transmittance need.
+    pub fn sigma_t(&self, p: Vec3, dir: Vec3, time: f32) -> Rgb {
+        self.eval(p, dir, time, |ci, guarded| {
+            let n = (ci.lobe_count as usize).min(MAX_LOBES).min(nimbus_lang::closure::MAX_LOBES);
+            let mut s = Rgb::ZERO;
+            for l in &ci.lobes[..n] {
+                s += guard3(l.sigma_s, guarded);
+            }
+            // Emission is not used here but still guarded, so the guard
+            // count means the same whichever coefficients a caller reads.
+            guard3(ci.emission, guarded);
+            guard3(ci.sigma_a, guarded) + s
+        })
+        .unwrap_or(Rgb::ZERO)
     }
 
     /// `Ci` -> coefficients, with the guard (see the module docs).
     pub fn convert(&self, ci: &ClosureValue, guarded: &mut u64) -> MediumCoefficients {
-        let g3 = |v: [f32; 3], guarded: &mut u64| {
-            Rgb::from_array(v.map(|x| {
-                if x.is_finite() && x >= 0.0 {
-                    x
-                } else {
-                    *guarded += 1;
-                    0.0
-                }
-            }))
-        };
         let mut c = MediumCoefficients {
-            sigma_a: g3(ci.sigma_a, guarded),
-            emission: g3(ci.emission, guarded),
+            sigma_a: guard3(ci.sigma_a, guarded),
+            emission: guard3(ci.emission, guarded),
             ms: self.ms,
             ..Default::default()
         };
         let n = (ci.lobe_count as usize).min(MAX_LOBES).min(nimbus_lang::closure::MAX_LOBES);
-        let mut lobes = [Lobe::default(); MAX_LOBES];
-        let mut count = 0;
         for l in &ci.lobes[..n] {
-            let sigma_s = g3(l.sigma_s, guarded);
+            let sigma_s = guard3(l.sigma_s, guarded);
             let g = if l.g.is_nan() {
                 *guarded += 1;
                 0.0
@@ -496,28 +563,41 @@ impl ShadedVolume {
                 l.g.clamp(-0.999, 0.999)
             };
             if sigma_s != Rgb::ZERO {
-                lobes[count] = Lobe { sigma_s, g };
-                count += 1;
+                c.lobes[c.lobe_count] = Lobe { sigma_s, g };
+                c.lobe_count += 1;
             }
         }
-        c.lobes = lobes;
-        c.lobe_count = count;
         c
     }
 
-    /// The index in `slots` of this thread's counters for this volume,
-    /// registering them on first use (an index, not an `Arc` clone, so the
-    /// per-sample path does no atomic reference counting).
-    fn slot(&self, slots: &mut Vec<(u64, Arc<Slot>)>) -> usize {
-        if let Some(i) = slots.iter().position(|(id, _)| *id == self.id) {
-            return i;
+    /// This thread's state for this volume, made on first use (the slot
+    /// registered with the volume, so [`Self::stats`] sees it).
+    #[inline]
+    fn thread_state<'a>(&self, volumes: &'a mut Vec<VolumeThread>) -> &'a mut VolumeThread {
+        if let Some(i) = volumes.iter().position(|v| v.id == self.id) {
+            return &mut volumes[i];
         }
-        // Drop the slots of volumes that no longer exist.
-        slots.retain(|(_, s)| Arc::strong_count(s) > 1);
-        let s = Arc::new(Slot::default());
-        self.slots.lock().unwrap_or_else(|e| e.into_inner()).push(s.clone());
-        slots.push((self.id, s));
-        slots.len() - 1
+        // Drop the states of volumes that no longer exist.
+        volumes.retain(|v| Arc::strong_count(&v.slot) > 1);
+        volumes.push(self.new_thread_state());
+        let last = volumes.len() - 1;
+        &mut volumes[last]
+    }
+
+    fn new_thread_state(&self) -> VolumeThread {
+        let slot = Arc::new(Slot::default());
+        self.slots.lock().unwrap_or_else(|e| e.into_inner()).push(slot.clone());
+        let out_words = (self.shader.layout().out_size as usize).div_ceil(4).max(1);
+        VolumeThread {
+            id: self.id,
+            block: self.block.clone(),
+            out: vec![0; out_words],
+            globals: ShaderGlobals::default(),
+            ci: ClosureValue::NULL,
+            ctx: ExecContext::new(self.loop_budget),
+            slot,
+            moving: vec![None; self.fields.len()],
+        }
     }
 
     /// The counters summed over every thread so far.
@@ -533,6 +613,21 @@ impl ShadedVolume {
         }
         s
     }
+}
+
+/// A coefficient triple through the guard: NaN, infinite and negative
+/// components become 0, each counted in `guarded`.
+#[inline]
+fn guard3(v: [f32; 3], guarded: &mut u64) -> Rgb {
+    let g = |x: f32, guarded: &mut u64| {
+        if x.is_finite() && x >= 0.0 {
+            x
+        } else {
+            *guarded += 1;
+            0.0
+        }
+    };
+    Rgb::new(g(v[0], guarded), g(v[1], guarded), g(v[2], guarded))
 }
 
 /// Upper bound of a field's magnitude (0 for an empty field; infinite if
