@@ -689,7 +689,17 @@ pub fn summary(stats: &RenderStats, phases: &[(&str, Duration)]) -> String {
         "  rays         camera {}, indirect {}, shadow {}",
         c.camera_rays, c.indirect_rays, c.shadow_rays
     );
-    let _ = writeln!(s, "  medium evals {}", c.medium_evals);
+    let per_path = c.medium_evals as f64 / c.camera_rays.max(1) as f64;
+    let _ = writeln!(s, "  medium evals {} ({per_path:.1} per camera path)", c.medium_evals);
+    if c.real_collisions + c.null_collisions > 0 {
+        let _ = writeln!(
+            s,
+            "  collisions   {} real, {} null in free flights ({:.2} null per real)",
+            c.real_collisions,
+            c.null_collisions,
+            c.null_collisions as f64 / c.real_collisions.max(1) as f64
+        );
+    }
     let sh = &stats.shaders;
     if sh.evals > 0 {
         let _ = writeln!(

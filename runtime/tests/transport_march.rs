@@ -137,8 +137,11 @@ fn march_step_voxels_is_the_world_step_times_the_voxel_size() {
         assert_eq!(tv, tw, "k = {k}");
         counts.push(tv.iter().map(|t| t.0).sum::<usize>() as f64);
     }
+    // A quarter of the step is about four times the steps; less, since
+    // every segment of the occupancy grid (4^3-voxel blocks, merged) ends
+    // in a partial step whatever the step (measured 3.31).
     let ratio = counts[0] / counts[1];
-    assert!((3.5..4.5).contains(&ratio), "steps at 0.5 and 2 voxels: {counts:?}");
+    assert!((3.0..4.5).contains(&ratio), "steps at 0.5 and 2 voxels: {counts:?}");
 }
 
 /// Mixed voxel sizes: the finest driver field governs, whatever the order

@@ -245,6 +245,11 @@ fn coverage_and_majorants_every_mapping_and_path() {
                 let t = Traversal::for_field(&field, &options(1.5)).unwrap();
                 assert!(matches!(t, Traversal::Grid(_)), "{name}: affine mappings use the DDA");
                 paths.push(("dda", t));
+                // Occupancy grids finer (2^3) and coarser (8^3) than the
+                // sparse field's own 4^3 blocks, bounded from the voxels.
+                for (path, order) in [("dda refined 2^3", 1), ("dda refined 8^3", 3)] {
+                    paths.push((path, Traversal::refined_for_field(&field, &options(1.5), order).unwrap()));
+                }
             } else {
                 let t = Traversal::for_field(&field, &options(1.5)).unwrap();
                 assert!(matches!(t, Traversal::Kd(_)), "{name}: frustums use the kd-tree");
@@ -574,4 +579,30 @@ fn bench_rows_are_consistent() {
     assert!((dda.skipped_fraction - kd.skipped_fraction).abs() < 1e-9, "{dda:?} {kd:?}");
     // The frustum buffer's puffs fill a small part of it.
     assert!(rows[2].skipped_fraction > 0.5, "{:?}", rows[2]);
+}
+
+/// A refined occupancy grid (2^3 blocks of a field stored in 4^3 blocks)
+/// is never looser than the field's own blocks: each fine block's bound is
+/// at most the statistics bound of the block holding it, since its voxels
+/// grown by one are among those. On this field it is tighter in total.
+#[test]
+fn refined_grid_is_never_looser_than_the_fields_blocks() {
+    use nimbus_runtime::traversal::BlockGrid;
+    let field = Field::new("f", "density", Mapping::Null, sparse_density(3));
+    let coarse = BlockGrid::from_stats(&field, SCALE).unwrap();
+    let fine = BlockGrid::refined(&field, SCALE, 1).unwrap();
+    assert_eq!(fine.size * 2.0, coarse.size);
+    let (mut fine_sum, mut coarse_sum) = (0.0, 0.0);
+    for k in 0..fine.res[2] {
+        for j in 0..fine.res[1] {
+            for i in 0..fine.res[0] {
+                let m = fine.majorant[fine.index([i, j, k])];
+                let c = coarse.majorant[coarse.index([i / 2, j / 2, k / 2])];
+                assert!(m <= c * (1.0 + 1e-6), "fine block {:?}: {m} above its coarse block's {c}", [i, j, k]);
+                fine_sum += m;
+                coarse_sum += c;
+            }
+        }
+    }
+    assert!(fine_sum < 0.9 * coarse_sum, "refined {fine_sum} vs {coarse_sum}");
 }

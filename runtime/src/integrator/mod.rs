@@ -114,6 +114,10 @@ pub struct Counters {
     pub medium_evals: u64,
     /// Tentative collisions where sigma_t exceeded the majorant.
     pub majorant_violations: u64,
+    /// Free-flight tentative collisions that were real (a scattering
+    /// event) and null: their ratio tells how tight the majorants are.
+    pub real_collisions: u64,
+    pub null_collisions: u64,
 }
 
 impl Counters {
@@ -123,6 +127,8 @@ impl Counters {
         self.shadow_rays += o.shadow_rays;
         self.medium_evals += o.medium_evals;
         self.majorant_violations += o.majorant_violations;
+        self.real_collisions += o.real_collisions;
+        self.null_collisions += o.null_collisions;
     }
 }
 

@@ -99,12 +99,14 @@ pub(super) fn free_flight(
             let u_real = next(sampler, first);
             first = false;
             if u_real < p_real {
+                ctr.real_collisions += 1;
                 *beta *= sigma_s / (mu * p_real);
                 if !(beta.max_element() > 0.0) {
                     return Flight::Absorbed;
                 }
                 return Flight::Scatter(p, c);
             } else {
+                ctr.null_collisions += 1;
                 if !(p_real < 1.0) {
                     return Flight::Absorbed;
                 }

@@ -109,6 +109,84 @@ impl BlockGrid {
         Ok(BlockGrid { origin, size: bs as f64, res, hi, majorant })
     }
 
+    /// A grid of `2^order`-voxel blocks finer than the field's own
+    /// (sparse fields, whose 8^3 or 16^3 blocks bound a cloud's edge
+    /// loosely: cloud64 had 17 null collisions per real one), bounded as
+    /// [`Self::dense`] does from the voxels, but reading voxels only
+    /// where the field's statistics say a block can be non-empty: a fine
+    /// block whose grown voxel range lies in blocks of the statistics'
+    /// grid with bound 0 is empty without a read.
+    pub fn refined(field: &Field, scale: f64, order: u32) -> Result<BlockGrid, TraversalError> {
+        if order > 7 {
+            return Err(TraversalError(format!("occupancy block order {order} is above 7")));
+        }
+        let coarse = Self::from_stats(field, 1.0)?;
+        let dw = field.data_window();
+        let size = dw.size().map_err(|e| TraversalError(e.0))?;
+        let bs = 1i64 << order;
+        let res = size.map(|s| s.div_ceil(bs as u64) as u32);
+        let comps = field.components();
+        let n = res.iter().map(|&r| r as usize).product::<usize>();
+        let mut majorant = Vec::with_capacity(n);
+        // The coarse block holding voxel coordinate v on axis a, clamped.
+        let coarse_block = |a: usize, v: i64| -> u32 {
+            let b = ((v as f64 - coarse.origin[a]) / coarse.size).floor();
+            b.clamp(0.0, f64::from(coarse.res[a] - 1)) as u32
+        };
+        for bk in 0..res[2] {
+            for bj in 0..res[1] {
+                for bi in 0..res[0] {
+                    let b = [bi, bj, bk];
+                    let lo = [0, 1, 2]
+                        .map(|a| (dw.min[a] as i64 + i64::from(b[a]) * bs - 1).max(dw.min[a] as i64));
+                    let hi = [0, 1, 2]
+                        .map(|a| (dw.min[a] as i64 + (i64::from(b[a]) + 1) * bs).min(dw.max[a] as i64));
+                    let (c0, c1) = (
+                        [0, 1, 2].map(|a| coarse_block(a, lo[a])),
+                        [0, 1, 2].map(|a| coarse_block(a, hi[a])),
+                    );
+                    let mut live = false;
+                    for ck in c0[2]..=c1[2] {
+                        for cj in c0[1]..=c1[1] {
+                            for ci in c0[0]..=c1[0] {
+                                live |= coarse.majorant[coarse.index([ci, cj, ck])] != 0.0;
+                            }
+                        }
+                    }
+                    if !live {
+                        majorant.push(0.0);
+                        continue;
+                    }
+                    let (mut m, mut nan) = (0.0f64, false);
+                    for k in lo[2]..=hi[2] {
+                        for j in lo[1]..=hi[1] {
+                            for i in lo[0]..=hi[0] {
+                                let ijk = [i as i32, j as i32, k as i32];
+                                let v = if comps == 1 {
+                                    field.voxel_f64(ijk, 0)
+                                } else {
+                                    (0..comps).map(|c| field.voxel_f64(ijk, c).powi(2)).sum::<f64>().sqrt()
+                                };
+                                nan |= v.is_nan();
+                                m = m.max(v);
+                            }
+                        }
+                    }
+                    majorant.push(if nan {
+                        f64::INFINITY
+                    } else if m > 0.0 {
+                        (m * (1.0 + 1e-6) + f64::from(f32::MIN_POSITIVE)) * scale
+                    } else {
+                        0.0
+                    });
+                }
+            }
+        }
+        let origin = dw.min.map(f64::from);
+        let hi = [0, 1, 2].map(|a| f64::from(dw.max[a]) + 1.0);
+        Ok(BlockGrid { origin, size: bs as f64, res, hi, majorant })
+    }
+
     /// The grid of the field's block statistics.
     pub fn from_stats(field: &Field, scale: f64) -> Result<BlockGrid, TraversalError> {
         let stats: &BlockStats = field.stats();

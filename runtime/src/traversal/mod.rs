@@ -210,6 +210,18 @@ pub struct GridTraversal {
     pub mapping: Mapping,
     pub extents: crate::field::Box3i,
     pub merge_ratio: f64,
+    /// The world-to-voxel matrix of a mapping without motion, resolved
+    /// once (resolving it inverts a matrix: it was 3% of a cloud's render
+    /// when done per ray).
+    static_w2v: Option<glam::DMat4>,
+}
+
+impl GridTraversal {
+    pub fn new(grid: BlockGrid, mapping: Mapping, extents: crate::field::Box3i, merge_ratio: f64) -> Self {
+        let static_w2v =
+            (mapping.time_samples() <= 1).then(|| mapping.at(0.0, extents).world_to_voxel_matrix()).flatten();
+        GridTraversal { grid, mapping, extents, merge_ratio, static_w2v }
+    }
 }
 
 /// A kd-tree over the occupied blocks of a field, traversed with world-space
@@ -233,6 +245,33 @@ fn check_options(o: &TraversalOptions) -> Result<(), TraversalError> {
 }
 
 impl Traversal {
+    /// As [`Self::for_field`], with the DDA's occupancy grid made of
+    /// `2^order`-voxel blocks ([`BlockGrid::refined`]; dense fields:
+    /// [`BlockGrid::dense`]) for tighter majorants. Frustum buffers keep
+    /// their kd-tree over the field's own blocks.
+    pub fn refined_for_field(
+        field: &Field,
+        options: &TraversalOptions,
+        order: u32,
+    ) -> Result<Traversal, TraversalError> {
+        match field.mapping {
+            Mapping::Frustum(_) => Self::kd_for_field(field, options),
+            Mapping::Null | Mapping::Matrix(_) => {
+                check_options(options)?;
+                let grid = match field.data() {
+                    crate::field::FieldData::Dense(_) => BlockGrid::dense(field, options.scale, order)?,
+                    _ => BlockGrid::refined(field, options.scale, order)?,
+                };
+                Ok(Traversal::Grid(GridTraversal::new(
+                    grid,
+                    field.mapping.clone(),
+                    field.extents(),
+                    options.merge_ratio,
+                )))
+            }
+        }
+    }
+
     /// The natural traversal of a field: a DDA for null and matrix mappings,
     /// a kd-tree for frustum mappings. Built once; serves every ray time.
     pub fn for_field(field: &Field, options: &TraversalOptions) -> Result<Traversal, TraversalError> {
@@ -240,12 +279,12 @@ impl Traversal {
             Mapping::Frustum(_) => Self::kd_for_field(field, options),
             Mapping::Null | Mapping::Matrix(_) => {
                 check_options(options)?;
-                Ok(Traversal::Grid(GridTraversal {
-                    grid: BlockGrid::from_field(field, options.scale)?,
-                    mapping: field.mapping.clone(),
-                    extents: field.extents(),
-                    merge_ratio: options.merge_ratio,
-                }))
+                Ok(Traversal::Grid(GridTraversal::new(
+                    BlockGrid::from_field(field, options.scale)?,
+                    field.mapping.clone(),
+                    field.extents(),
+                    options.merge_ratio,
+                )))
             }
         }
     }
@@ -281,8 +320,11 @@ impl Traversal {
             }
             Traversal::Grid(g) => {
                 let mut m = Merger::new(g.merge_ratio, f);
-                let at = g.mapping.at(ray.time, g.extents);
-                if let Some(w2v) = at.world_to_voxel_matrix() {
+                let w2v = match g.static_w2v {
+                    Some(m) => Some(m),
+                    None => g.mapping.at(ray.time, g.extents).world_to_voxel_matrix(),
+                };
+                if let Some(w2v) = w2v {
                     let o = w2v.transform_point3(ray.origin);
                     let d = w2v.transform_vector3(ray.dir);
                     g.grid.dda(o, d, tmin, tmax, &mut |t0, t1, maj| m.push(t0, t1, maj));

@@ -103,6 +103,26 @@ pub fn probe_points(bounds: Aabb) -> Vec<Vec3> {
     out
 }
 
+/// Largest occupancy grid [`occupancy_order`] builds, in blocks (32 MiB
+/// of majorants).
+pub const MAX_OCCUPANCY_BLOCKS: u64 = 1 << 22;
+
+/// The block order of a driver field's occupancy grid: 4^3 voxels where
+/// the grid stays within [`MAX_OCCUPANCY_BLOCKS`], else 8^3, else `None`
+/// (the field's own blocks). The field's own 8^3 or 16^3 blocks bound a
+/// cloud loosely: on cloud64 (multiple scattering) free flights made 9.5
+/// null collisions per real one with them, 2.5 with 8^3 blocks bounded
+/// from the voxels and 1.3 with 4^3 (2^3: 0.8, but the DDA's extra steps
+/// cost more than the evaluations they save), and a camera path's medium
+/// evaluations fell from 15.4 to 5.5.
+pub fn occupancy_order(field: &crate::field::Field) -> Option<u32> {
+    let size = field.data_window().size().ok()?;
+    (2..=3).find(|&order| {
+        let bs = 1u64 << order;
+        size.iter().map(|&s| s.div_ceil(bs)).product::<u64>() <= MAX_OCCUPANCY_BLOCKS
+    })
+}
+
 /// A field traversal and its bound-to-extinction table.
 #[derive(Debug, Clone)]
 pub struct FieldMajorant {
@@ -178,12 +198,12 @@ impl GridMajorant {
         }
         let grid = BlockGrid { origin: [0.0; 3], size: 1.0, res: [n; 3], hi: [n as f64; 3], majorant };
         let mapping = Mapping::world_box(bounds.min.as_dvec3(), bounds.max.as_dvec3()).map_err(|e| e.0)?;
-        let traversal = Traversal::Grid(GridTraversal {
+        let traversal = Traversal::Grid(GridTraversal::new(
             grid,
             mapping,
-            extents: Box3i::from_res([n; 3]),
-            merge_ratio: TraversalOptions::default().merge_ratio,
-        });
+            Box3i::from_res([n; 3]),
+            TraversalOptions::default().merge_ratio,
+        ));
         Ok(GridMajorant { traversal })
     }
 

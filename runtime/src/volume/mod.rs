@@ -318,8 +318,11 @@ impl ShadedVolume {
                 None => fb,
             };
             let topts = crate::traversal::TraversalOptions::default();
-            let traversal = crate::traversal::Traversal::for_field(&field, &topts)
-                .map_err(|e| format!("{}: field '{}': {e}", opts.name, field.name))?;
+            let traversal = match majorant::occupancy_order(&field) {
+                Some(order) => crate::traversal::Traversal::refined_for_field(&field, &topts, order),
+                None => crate::traversal::Traversal::for_field(&field, &topts),
+            }
+            .map_err(|e| format!("{}: field '{}': {e}", opts.name, field.name))?;
             let maxes: Vec<f64> = v.fields.iter().map(|b| field_max(&b.field)).collect();
             let field_max = maxes[driver];
             if !field_max.is_finite() {

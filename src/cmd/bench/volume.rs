@@ -8,7 +8,13 @@
 //! and reports render time, RMSE against the reference (all pixels and
 //! channels), mean pixel, efficiency `1 / (RMSE^2 time)` and, for rows
 //! marked so, the noise alone: the RMS difference of two renders with
-//! different seeds over sqrt 2 (so bias does not count). The
+//! different seeds over sqrt 2 (so bias does not count). Work per row:
+//! medium evaluations per camera path, the all-in cost per evaluation
+//! (render time times threads over evaluations: transport included, so
+//! it is the figure the per-sample path is judged by) and free flights'
+//! null collisions per real one (how tight the majorants are). The
+//! figures before the speed work (issue 15) are printed under the table
+//! ([`BEFORE`]). The
 //! single-scattering tracking rows are the baseline every other row is
 //! compared with in the same run. Times are wall-clock on this machine
 //! with its load: compare ratios within one run.
@@ -47,7 +53,17 @@ struct Row {
     noise: Option<f64>,
     violations: u64,
     nan: u64,
+    /// Medium evaluations per camera path, all-in ns per evaluation, null
+    /// collisions per real one.
+    evals_per_path: f64,
+    ns_per_eval: f64,
+    null_per_real: f64,
 }
+
+/// The same figures for the code before issue 15 (`nimbus bench volume
+/// --quick`, release, the ms and ss tracking rows at 16 spp, 2 threads, on
+/// this machine): (case, evals per path, ns per eval, null per real).
+pub const BEFORE: [(&str, f64, f64, f64); 2] = [("ss", 21.5, 550.0, f64::NAN), ("ms", 28.0, 490.0, f64::NAN)];
 
 fn rung(case: &'static str, label: &str, spp: u32, set: &[&str], noise: bool) -> Rung {
     Rung { case, label: label.to_string(), spp, set: set.iter().map(|s| s.to_string()).collect(), noise }
@@ -135,9 +151,8 @@ pub(super) fn rms_diff(a: &[[f32; 3]], b: &[[f32; 3]]) -> f64 {
     (s / (3 * a.len()) as f64).sqrt()
 }
 
-/// What one render gives: (pixels, seconds, majorant violations, NaN
-/// samples).
-type Rendered = (Vec<[f32; 3]>, f64, u64, u64);
+/// What one render gives: pixels, seconds and the render's statistics.
+type Rendered = (Vec<[f32; 3]>, f64, nimbus_runtime::render::RenderStats);
 
 /// Renders `scene` with `set` overrides at `spp` and `seed`.
 fn render_once(scene: &Path, set: &[String], spp: u32, seed: u64) -> Result<Rendered, String> {
@@ -152,7 +167,7 @@ fn render_once(scene: &Path, set: &[String], spp: u32, seed: u64) -> Result<Rend
     let secs = t.elapsed().as_secs_f64();
     let (w, h) = (sc.settings.width, sc.settings.height);
     let px = (0..h).flat_map(|y| (0..w).map(move |x| (x, y))).map(|(x, y)| film.rgb(x, y)).collect();
-    Ok((px, secs, stats.counters.majorant_violations, stats.nan_samples))
+    Ok((px, secs, stats))
 }
 
 pub fn run(json: bool, quick: bool, scene_dir: Option<PathBuf>, reference_dir: Option<PathBuf>) -> ExitCode {
@@ -200,7 +215,8 @@ fn bench(
     for r in ladder(quick) {
         let (scene, _) = case_files(r.case);
         let (w, h, reference) = &references[if r.case == "ss" { 0 } else { 1 }];
-        let (px, seconds, violations, nan) = render_once(&scene, &r.set, r.spp, 0)?;
+        let (px, seconds, stats) = render_once(&scene, &r.set, r.spp, 0)?;
+        let c = &stats.counters;
         if px.len() != w * h {
             return Err(format!("{}: image is not {w}x{h} like its reference", scene.display()));
         }
@@ -219,8 +235,11 @@ fn bench(
             rmse: rms_diff(&px, reference),
             mean,
             noise,
-            violations,
-            nan,
+            violations: c.majorant_violations,
+            nan: stats.nan_samples,
+            evals_per_path: c.medium_evals as f64 / c.camera_rays.max(1) as f64,
+            ns_per_eval: seconds * stats.threads as f64 * 1e9 / c.medium_evals.max(1) as f64,
+            null_per_real: c.null_collisions as f64 / c.real_collisions.max(1) as f64,
         };
         eprintln!(
             "bench volume: {} {} {} spp: {:.2} s, rmse {:.5}",
@@ -237,13 +256,24 @@ fn efficiency(r: &Row) -> f64 {
 
 fn print_table(rows: &[Row]) {
     println!(
-        "{:<4} {:<28} {:>5} {:>9} {:>9} {:>9} {:>9} {:>11} {:>9}",
-        "case", "setting", "spp", "time s", "RMSE", "noise", "mean", "1/(E^2 t)", "t/base"
+        "{:<4} {:<28} {:>5} {:>9} {:>9} {:>9} {:>9} {:>11} {:>9} {:>10} {:>8} {:>9}",
+        "case",
+        "setting",
+        "spp",
+        "time s",
+        "RMSE",
+        "noise",
+        "mean",
+        "1/(E^2 t)",
+        "t/base",
+        "evals/path",
+        "ns/eval",
+        "null/real"
     );
     for r in rows {
         let base = rows.iter().find(|b| b.case == "ss" && b.label == "tracking" && b.spp == r.spp);
         println!(
-            "{:<4} {:<28} {:>5} {:>9.2} {:>9.5} {:>9} {:>9.5} {:>11.1} {:>9}",
+            "{:<4} {:<28} {:>5} {:>9.2} {:>9.5} {:>9} {:>9.5} {:>11.1} {:>9} {:>10.1} {:>8.0} {:>9.2}",
             r.case,
             r.label,
             r.spp,
@@ -253,12 +283,18 @@ fn print_table(rows: &[Row]) {
             r.mean,
             efficiency(r),
             base.map_or("-".to_string(), |b| format!("{:.2}", r.seconds / b.seconds.max(1e-9))),
+            r.evals_per_path,
+            r.ns_per_eval,
+            r.null_per_real,
         );
         if r.violations > 0 || r.nan > 0 {
             println!("     ^ {} majorant violations, {} NaN samples", r.violations, r.nan);
         }
     }
     println!("t/base: time over single-scattering tracking at the same spp (the baseline of this run)");
+    for (case, e, ns, _) in BEFORE {
+        println!("before issue 15, {case} tracking 16 spp: {e:.1} evals/path, {ns:.0} ns/eval");
+    }
 }
 
 fn print_json(rows: &[Row]) {
@@ -276,6 +312,9 @@ fn print_json(rows: &[Row]) {
                 "efficiency": efficiency(r),
                 "majorant_violations": r.violations,
                 "nan_samples": r.nan,
+                "evals_per_path": r.evals_per_path,
+                "ns_per_eval": r.ns_per_eval,
+                "null_per_real": r.null_per_real,
             })
         })
         .collect();
