@@ -207,11 +207,6 @@ shims! {
     nimbus_linearstep(F32, F32, F32) -> F32,
     nimbus_matrix_mul(Ptr, Ptr, Ptr),
     nimbus_matrix_div(Ptr, Ptr, Ptr),
-    nimbus_closure_emission(Ptr),
-    nimbus_closure_absorption(Ptr),
-    nimbus_closure_diffuse(Ptr),
-    nimbus_closure_hg(Ptr, F32),
-    nimbus_closure_vdf(Ptr, F32, F32, F32, F32, F32, F32, F32),
     nimbus_closure_scale(Ptr, Ptr, F32, F32, F32),
     nimbus_closure_add(Ptr, Ptr, Ptr),
     nimbus_generic(Ptr, Ptr, Ptr),
@@ -404,56 +399,14 @@ pub unsafe extern "C" fn nimbus_matrix_div(out: *mut f32, a: *const f32, b: *con
 
 // ---------------------------------------------------------------------------
 // Closures: thin wrappers over `ClosureValue`'s methods, so the interpreter
-// and the JIT compute closures with the same code.
+// and the JIT compute closures with the same code. Only the general path
+// uses them (closures in memory, sums whose lobes merge at run time);
+// closures of static shape are inline arithmetic (`lower/shape.rs`).
 
-/// # Safety
-/// `out` points to a writable `ClosureValue` (all shims below likewise).
-pub unsafe extern "C" fn nimbus_closure_emission(out: *mut ClosureValue) {
-    // SAFETY: see the function docs.
-    unsafe { out.write(ClosureValue::emission()) }
-}
-/// # Safety
-/// See [`nimbus_closure_emission`].
-pub unsafe extern "C" fn nimbus_closure_absorption(out: *mut ClosureValue) {
-    // SAFETY: see the function docs.
-    unsafe { out.write(ClosureValue::absorption()) }
-}
-/// # Safety
-/// See [`nimbus_closure_emission`].
-pub unsafe extern "C" fn nimbus_closure_diffuse(out: *mut ClosureValue) {
-    // SAFETY: see the function docs.
-    unsafe { out.write(ClosureValue::diffuse()) }
-}
-/// `henyey_greenstein(g)`; `isotropic()` is `g = 0`.
-///
-/// # Safety
-/// See [`nimbus_closure_emission`].
-pub unsafe extern "C" fn nimbus_closure_hg(out: *mut ClosureValue, g: f32) {
-    // SAFETY: see the function docs.
-    unsafe { out.write(ClosureValue::henyey_greenstein(g)) }
-}
-/// `anisotropic_vdf(albedo, extinction, g)`.
-///
-/// # Safety
-/// See [`nimbus_closure_emission`].
-#[allow(clippy::too_many_arguments)]
-pub unsafe extern "C" fn nimbus_closure_vdf(
-    out: *mut ClosureValue,
-    a0: f32,
-    a1: f32,
-    a2: f32,
-    e0: f32,
-    e1: f32,
-    e2: f32,
-    g: f32,
-) {
-    // SAFETY: see the function docs.
-    unsafe { out.write(ClosureValue::anisotropic_vdf([a0, a1, a2], [e0, e1, e2], g)) }
-}
 /// `c * color(w0, w1, w2)`; `out` may equal `c`.
 ///
 /// # Safety
-/// `c` points to a valid `ClosureValue`; see [`nimbus_closure_emission`].
+/// `out` points to a writable `ClosureValue`, `c` to a valid one.
 pub unsafe extern "C" fn nimbus_closure_scale(
     out: *mut ClosureValue,
     c: *const ClosureValue,
@@ -470,8 +423,7 @@ pub unsafe extern "C" fn nimbus_closure_scale(
 /// `a + b`; `out` may equal `a` or `b`.
 ///
 /// # Safety
-/// `a` and `b` point to valid `ClosureValue`s; see
-/// [`nimbus_closure_emission`].
+/// `out` points to a writable `ClosureValue`, `a` and `b` to valid ones.
 pub unsafe extern "C" fn nimbus_closure_add(
     out: *mut ClosureValue,
     a: *const ClosureValue,

@@ -206,6 +206,7 @@ impl Jit {
             messages: Vec::new(),
             shader_name: entry.name.as_str().into(),
             generic_calls: Vec::new(),
+            shim_calls: Vec::new(),
         };
         let mut ctx = shared.jit.make_context();
         let mut fctx = FunctionBuilderContext::new();
@@ -221,6 +222,7 @@ impl Jit {
         let strings = std::mem::take(&mut shared.strings);
         let generic_calls = std::mem::take(&mut shared.generic_calls);
         let messages = std::mem::take(&mut shared.messages);
+        let shim_calls = std::mem::take(&mut shared.shim_calls);
         let jit = shared.jit;
         jit.finalize_definitions().map_err(codegen)?;
         let code = jit.get_finalized_function(entry_id);
@@ -234,6 +236,7 @@ impl Jit {
             strings,
             _generic_calls: generic_calls,
             _messages: messages,
+            shim_calls,
             defaults: entry.arguments.iter().map(|a| a.default_value.clone()).collect(),
         })
     }
@@ -380,6 +383,7 @@ pub struct CompiledShader {
     // The descriptors of `printf`/`warning`/`error` call sites, likewise.
     #[allow(clippy::vec_box)]
     _messages: Vec<Box<log::MessageCall>>,
+    shim_calls: Vec<&'static str>,
     defaults: Vec<Option<Literal>>,
 }
 
@@ -425,6 +429,21 @@ impl CompiledShader {
     /// with a typed shim or an inline lowering is absent.
     pub fn generic_builtins(&self) -> Vec<&'static str> {
         self._generic_calls.iter().map(|c| c.name).collect()
+    }
+
+    /// The shim of every shim call site in the compiled code (the shader
+    /// and the user functions it calls), in emission order: what the code
+    /// calls out of line. Inline lowerings and Cranelift's own libcalls
+    /// (`memcpy`, `memset`) are absent.
+    pub fn shim_calls(&self) -> &[&'static str] {
+        &self.shim_calls
+    }
+
+    /// How many call sites call a closure shim (`nimbus_closure_*`): zero
+    /// when every closure expression has a static shape (see
+    /// `lower/shape.rs`).
+    pub fn closure_shim_calls(&self) -> usize {
+        self.shim_calls.iter().filter(|s| s.starts_with("nimbus_closure_")).count()
     }
 
     /// The shader's string table.

@@ -48,6 +48,9 @@ use crate::builtins::{self, How, Inline, ShimTy};
 
 mod direct;
 mod promote;
+mod shape;
+
+use shape::{Shape, ShapeVars};
 
 const PTR: clif::Type = types::I64;
 
@@ -70,6 +73,8 @@ pub(crate) struct Shared<'m> {
     // not move when the Vec grows.
     #[allow(clippy::vec_box)]
     pub generic_calls: Vec<Box<builtins::GenericCall>>,
+    /// The shim of every shim call site emitted, in order.
+    pub shim_calls: Vec<&'static str>,
 }
 
 impl Shared<'_> {
@@ -117,6 +122,8 @@ enum Rv {
     T([Value; 3]),
     /// Address of a value in memory.
     M(Value),
+    /// A closure of static shape (see `shape`).
+    C(Shape),
 }
 
 impl Rv {
@@ -145,6 +152,7 @@ enum Slot {
     S(Variable),
     T([Variable; 3]),
     M(StackSlot),
+    C(ShapeVars),
 }
 
 #[derive(Copy, Clone, PartialEq, Eq)]
@@ -203,6 +211,9 @@ pub(crate) struct Lower<'a, 'b, 'm> {
     span: nimbus_lang::span::Span,
     /// Locals kept in variables instead of their stack slot (`promote`).
     promoted: Vec<Option<Slot>>,
+    /// Per expression: its lobe count if it is a closure of static shape
+    /// (`shape::static_lobes`).
+    shapes: Vec<Option<u8>>,
 }
 
 fn mem() -> MemFlagsData {
@@ -260,6 +271,7 @@ pub(crate) fn lower_function<'m>(
         func_refs: HashMap::new(),
         span: nimbus_lang::span::Span::DUMMY,
         promoted: Vec::new(),
+        shapes: shape::static_lobes(f),
     };
     if f.expr_types.len() != f.expressions.len() {
         return Err(JitError::InvalidIr(format!("function {}: expression types missing", f.name)));
@@ -449,6 +461,7 @@ impl<'m> Lower<'_, '_, 'm> {
                 let size = self.size(ty)?;
                 self.copy(addr, src, size);
             }
+            (Repr::Mem, Rv::C(s)) if ty == Type::CLOSURE => self.store_shape(addr, s),
             _ => return Err(JitError::InvalidIr(format!("storing a value of the wrong shape as {ty}"))),
         }
         Ok(())
@@ -776,6 +789,9 @@ impl<'m> Lower<'_, '_, 'm> {
                         self.b.ins().stack_store(PTR, *x, buf, off + 4 * k as i32);
                     }
                 }
+                // No builtin or message takes a closure (their argument
+                // specs reject it before any value is stored).
+                Some(Rv::C(_)) => {}
             }
         }
     }
@@ -789,6 +805,10 @@ impl<'m> Lower<'_, '_, 'm> {
             Repr::Int => Slot::S(self.b.declare_var(types::I32)),
             Repr::Float => Slot::S(self.b.declare_var(types::F32)),
             Repr::Triple => Slot::T([(); 3].map(|_| self.b.declare_var(types::F32))),
+            Repr::Mem if ty == Type::CLOSURE && self.shapes.get(h.index()).copied().flatten().is_some() => {
+                let n = self.shapes[h.index()].unwrap_or(0);
+                Slot::C(self.shape_vars(n))
+            }
             Repr::Mem => {
                 let size = self.size(ty)?;
                 Slot::M(self.b.create_sized_stack_slot(StackSlotData::new(
@@ -815,6 +835,11 @@ impl<'m> Lower<'_, '_, 'm> {
                 let size = self.size(ty)?;
                 let dst = self.b.ins().stack_addr(PTR, slot, 0);
                 self.copy(dst, src, size);
+            }
+            (Slot::C(vars), Rv::C(s)) => self.def_shape(vars, s)?,
+            (Slot::M(slot), Rv::C(s)) => {
+                let dst = self.b.ins().stack_addr(PTR, slot, 0);
+                self.store_shape(dst, s);
             }
             _ => return Err(JitError::InvalidIr(format!("expression {h:?} has a value of the wrong shape"))),
         }
@@ -843,6 +868,9 @@ impl<'m> Lower<'_, '_, 'm> {
         let e = self.expr(h)?;
         if let Expression::Literal(lit) = e {
             let ty = self.ty(h)?;
+            if let (Literal::NullClosure, true) = (lit, ty == Type::CLOSURE) {
+                return Ok(Rv::C(self.null_shape()));
+            }
             return self.literal(lit, ty, None);
         }
         if self.is_pointer(h)? {
@@ -855,6 +883,7 @@ impl<'m> Lower<'_, '_, 'm> {
             Slot::S(v) => Rv::S(self.b.use_var(v)),
             Slot::T(v) => Rv::T(v.map(|v| self.b.use_var(v))),
             Slot::M(s) => Rv::M(self.b.ins().stack_addr(PTR, s, 0)),
+            Slot::C(v) => Rv::C(self.use_shape(v)),
         })
     }
 
@@ -1072,7 +1101,9 @@ impl<'m> Lower<'_, '_, 'm> {
                     return Ok(match slot {
                         Slot::S(v) => Rv::S(self.b.use_var(v)),
                         Slot::T(v) => Rv::T(v.map(|v| self.b.use_var(v))),
-                        Slot::M(_) => return Err(JitError::InvalidIr("promoted local in memory".into())),
+                        Slot::M(_) | Slot::C(_) => {
+                            return Err(JitError::InvalidIr("promoted local in memory".into()));
+                        }
                     });
                 }
                 let p = self.pointer(*pointer)?;
@@ -1139,7 +1170,11 @@ impl<'m> Lower<'_, '_, 'm> {
                 Ok(match (a, r) {
                     (Rv::S(a), Rv::S(r)) => Rv::S(self.b.ins().select(c, a, r)),
                     (Rv::T(a), Rv::T(r)) => Rv::T([0, 1, 2].map(|k| self.b.ins().select(c, a[k], r[k]))),
-                    (Rv::M(a), Rv::M(r)) => {
+                    (Rv::C(a), Rv::C(r)) if a.lobe.is_some() == r.lobe.is_some() => {
+                        Rv::C(self.select_shape(c, a, r)?)
+                    }
+                    (a @ (Rv::M(_) | Rv::C(_)), r @ (Rv::M(_) | Rv::C(_))) => {
+                        let (a, r) = (self.materialize(a)?, self.materialize(r)?);
                         let src = self.b.ins().select(c, a, r);
                         let size = self.size(ty)?;
                         let dst =
@@ -1186,15 +1221,19 @@ impl<'m> Lower<'_, '_, 'm> {
                 for a in args {
                     check(*a)?;
                 }
-                self.closure(*kind, args, dst)
+                self.closure(*kind, args)
             }
             Expression::ClosureMul { closure, weight } => {
                 check(*closure)?;
                 check(*weight)?;
-                let c = self.value(*closure)?.m()?;
+                let c = self.value(*closure)?;
                 let w = self.value(*weight)?;
                 let wty = self.ty(*weight)?;
                 let w = self.coerce(w, wty, Type::COLOR)?.t()?;
+                if let Rv::C(s) = c {
+                    return Ok(Rv::C(self.scaled_shape(s, w)));
+                }
+                let c = self.materialize(c)?;
                 let dst = dst.ok_or_else(|| JitError::InvalidIr("closure without a destination".into()))?;
                 self.call_shim("nimbus_closure_scale", &[dst, c, w[0], w[1], w[2]])?;
                 Ok(Rv::M(dst))
@@ -1202,8 +1241,24 @@ impl<'m> Lower<'_, '_, 'm> {
             Expression::ClosureAdd { left, right } => {
                 check(*left)?;
                 check(*right)?;
-                let a = self.value(*left)?.m()?;
-                let b = self.value(*right)?.m()?;
+                let a = self.value(*left)?;
+                let b = self.value(*right)?;
+                match (a, b) {
+                    (Rv::C(x), Rv::C(y)) if x.lobe.is_none() || y.lobe.is_none() => {
+                        return Ok(Rv::C(self.added_shape(x, y)?));
+                    }
+                    (Rv::M(m), Rv::C(y)) if y.lobe.is_none() => {
+                        let dst =
+                            dst.ok_or_else(|| JitError::InvalidIr("closure without a destination".into()))?;
+                        self.add_mem_shape0(m, y, dst);
+                        return Ok(Rv::M(dst));
+                    }
+                    _ => {}
+                }
+                // Lobes on both sides merge by run-time `g` equality: the
+                // general path, through memory.
+                let a = self.materialize(a)?;
+                let b = self.materialize(b)?;
                 let dst = dst.ok_or_else(|| JitError::InvalidIr("closure without a destination".into()))?;
                 self.call_shim("nimbus_closure_add", &[dst, a, b])?;
                 Ok(Rv::M(dst))
@@ -1586,53 +1641,36 @@ impl<'m> Lower<'_, '_, 'm> {
                 r
             }
         };
+        self.sh.shim_calls.push(name);
         let inst = self.b.ins().call(fref, args);
         Ok(self.b.inst_results(inst).first().copied())
     }
 
-    fn closure(
-        &mut self,
-        kind: ClosureKind,
-        args: &[Handle<Expression>],
-        dst: Option<Value>,
-    ) -> Result<Rv, JitError> {
-        let dst = dst.ok_or_else(|| JitError::InvalidIr("closure without a destination".into()))?;
+    fn closure(&mut self, kind: ClosureKind, args: &[Handle<Expression>]) -> Result<Rv, JitError> {
         let mut vals = Vec::new();
         for a in args {
             vals.push((self.value(*a)?, self.ty(*a)?));
         }
-        let float = |this: &mut Self, i: usize| -> Result<Value, JitError> {
+        let coerced = |this: &mut Self, i: usize, to: Type| -> Result<Rv, JitError> {
             let (v, t) = *vals
                 .get(i)
                 .ok_or_else(|| JitError::InvalidIr(format!("{} needs more arguments", kind.name())))?;
-            this.coerce(v, t, Type::FLOAT)?.s()
+            this.coerce(v, t, to)
         };
-        let color = |this: &mut Self, i: usize| -> Result<[Value; 3], JitError> {
-            let (v, t) = *vals
-                .get(i)
-                .ok_or_else(|| JitError::InvalidIr(format!("{} needs more arguments", kind.name())))?;
-            this.coerce(v, t, Type::COLOR)?.t()
-        };
-        match kind {
-            ClosureKind::Emission => self.call_shim("nimbus_closure_emission", &[dst])?,
-            ClosureKind::Absorption => self.call_shim("nimbus_closure_absorption", &[dst])?,
-            ClosureKind::Diffuse => self.call_shim("nimbus_closure_diffuse", &[dst])?,
-            ClosureKind::Isotropic => {
-                let g = self.b.ins().f32const(0.0);
-                self.call_shim("nimbus_closure_hg", &[dst, g])?
-            }
+        let s = match kind {
             ClosureKind::HenyeyGreenstein => {
-                let g = float(self, 0)?;
-                self.call_shim("nimbus_closure_hg", &[dst, g])?
+                let g = coerced(self, 0, Type::FLOAT)?.s()?;
+                self.primitive_shape(kind, Some(g), None)?
             }
             ClosureKind::AnisotropicVdf => {
-                let a = color(self, 0)?;
-                let e = color(self, 1)?;
-                let g = float(self, 2)?;
-                self.call_shim("nimbus_closure_vdf", &[dst, a[0], a[1], a[2], e[0], e[1], e[2], g])?
+                let a = coerced(self, 0, Type::COLOR)?.t()?;
+                let e = coerced(self, 1, Type::COLOR)?.t()?;
+                let g = coerced(self, 2, Type::FLOAT)?.s()?;
+                self.primitive_shape(kind, Some(g), Some((a, e)))?
             }
+            _ => self.primitive_shape(kind, None, None)?,
         };
-        Ok(Rv::M(dst))
+        Ok(Rv::C(s))
     }
 
     // -- builtins ----------------------------------------------------------
@@ -1744,7 +1782,7 @@ impl<'m> Lower<'_, '_, 'm> {
                     let xk = match xv {
                         Rv::S(v) => v,
                         Rv::T(t) => t[k],
-                        Rv::M(_) => return Err(JitError::InvalidIr("sincos of memory".into())),
+                        Rv::M(_) | Rv::C(_) => return Err(JitError::InvalidIr("sincos of memory".into())),
                     };
                     let sk = self.b.ins().iadd_imm_s(sp, 4 * k as i64);
                     let ck = self.b.ins().iadd_imm_s(cp, 4 * k as i64);

@@ -325,7 +325,9 @@ impl Lower<'_, '_, '_> {
                         };
                         [c; 3]
                     }
-                    Rv::M(_) => return Err(JitError::InvalidIr("select condition in memory".into())),
+                    Rv::M(_) | Rv::C(_) => {
+                        return Err(JitError::InvalidIr("select condition in memory".into()));
+                    }
                 };
                 Rv::T([0, 1, 2].map(|k| self.b.ins().select(conds[k], yv[k], xv[k])))
             }
