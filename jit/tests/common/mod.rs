@@ -433,3 +433,34 @@ pub fn front_end(name: &str, text: &str) -> Module {
     let (module, diags) = nimbus_lang::check::check(&unit);
     module.unwrap_or_else(|| panic!("{name}: check failed: {diags:?}"))
 }
+
+/// Every group of the library (`shaders/groups/*.group`), linked and
+/// optimized with no fields offered (every layer on its instance values and
+/// defaults, as `nimbus bench jit` compiles them), named `group:NAME`.
+pub fn library_groups() -> Vec<(String, Module)> {
+    use nimbus_lang::group::{self, LibraryResolver, LinkOptions};
+    let dir = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shaders/groups");
+    let mut paths: Vec<std::path::PathBuf> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "group"))
+        .collect();
+    paths.sort();
+    assert!(paths.len() >= 3, "expected the shipped groups, found {paths:?}");
+    paths
+        .iter()
+        .map(|p| {
+            let stem = p.file_stem().unwrap().to_string_lossy().into_owned();
+            let mut sm = nimbus_lang::span::SourceMap::default();
+            let text = std::fs::read_to_string(p).unwrap();
+            let id = sm.add(p.display().to_string(), text).unwrap();
+            let (g, diags) = group::parse(&sm, id);
+            let g = g.unwrap_or_else(|| panic!("{stem}: {diags:?}"));
+            let mut r = LibraryResolver::new(&mut sm, &dir);
+            let linked = group::link(&g, &LinkOptions { fields: Vec::new(), optimize: true }, &mut |req| {
+                r.resolve(req)
+            });
+            (format!("group:{stem}"), linked.unwrap_or_else(|d| panic!("{stem}: {d:?}")).module)
+        })
+        .collect()
+}
