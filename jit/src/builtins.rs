@@ -52,12 +52,24 @@ pub enum Inline {
     Ceil,
     Trunc,
     Abs,
-    /// `sign`, `min`, `max`, `clamp`: only the int forms are inline (float
-    /// forms call the library's shims, so NaN handling matches).
+    /// `sign`: only the int form is inline (the float form calls the
+    /// library's shim).
     Sign,
+    /// `min`, `max`, `clamp` (int and float forms): the float forms are
+    /// Rust's `f32::min`/`max` as the interpreter's x86-64 build computes
+    /// them (a NaN operand is ignored; on equal operands, `+0`/`-0`, the
+    /// first is returned), and `clamp(x, lo, hi) = max(min(x, hi), lo)`
+    /// (`math::clamp`).
     Min,
     Max,
     Clamp,
+    /// `mix`, `step`, `smoothstep`, `linearstep`: `math::mix` & co. as
+    /// Cranelift instructions, the same IEEE operations in the same order
+    /// (no contraction into FMA, which rustc does not do either).
+    Mix,
+    Step,
+    Smoothstep,
+    Linearstep,
     Radians,
     Degrees,
     Dot,
@@ -86,6 +98,13 @@ pub fn lookup(name: &str, arity: usize) -> Option<How> {
         "distance" => (How::Inline(Distance), 2),
         "normalize" => (How::Inline(Normalize), 1),
         "luminance" => (How::Inline(Luminance), 1),
+        "min" => (How::Inline(Min), 2),
+        "max" => (How::Inline(Max), 2),
+        "clamp" => (How::Inline(Clamp), 3),
+        "mix" => (How::Inline(Mix), 3),
+        "step" => (How::Inline(Step), 2),
+        "smoothstep" => (How::Inline(Smoothstep), 3),
+        "linearstep" => (How::Inline(Linearstep), 3),
         _ => {
             let (sym, n) = SCALAR_SHIMS
                 .iter()
@@ -117,17 +136,10 @@ const SCALAR_SHIMS: &[(&str, &str, u8)] = &[
     ("cbrt", "nimbus_cbrt", 1),
     ("round", "nimbus_round", 1),
     ("sign", "nimbus_sign", 1),
-    ("min", "nimbus_min", 2),
-    ("max", "nimbus_max", 2),
-    ("step", "nimbus_step", 2),
-    ("clamp", "nimbus_clamp", 3),
-    ("mix", "nimbus_mix", 3),
     ("atan2", "nimbus_atan2", 2),
     ("pow", "nimbus_pow", 2),
     ("fmod", "nimbus_fmod", 2),
     ("hypot", "nimbus_hypot", 2),
-    ("smoothstep", "nimbus_smoothstep", 3),
-    ("linearstep", "nimbus_linearstep", 3),
     ("erf", "nimbus_erf", 1),
     ("erfc", "nimbus_erfc", 1),
     ("logb", "nimbus_logb", 1),
@@ -194,17 +206,10 @@ shims! {
     nimbus_cbrt(F32) -> F32,
     nimbus_round(F32) -> F32,
     nimbus_sign(F32) -> F32,
-    nimbus_min(F32, F32) -> F32,
-    nimbus_max(F32, F32) -> F32,
-    nimbus_step(F32, F32) -> F32,
-    nimbus_clamp(F32, F32, F32) -> F32,
-    nimbus_mix(F32, F32, F32) -> F32,
     nimbus_atan2(F32, F32) -> F32,
     nimbus_pow(F32, F32) -> F32,
     nimbus_fmod(F32, F32) -> F32,
     nimbus_hypot(F32, F32) -> F32,
-    nimbus_smoothstep(F32, F32, F32) -> F32,
-    nimbus_linearstep(F32, F32, F32) -> F32,
     nimbus_matrix_mul(Ptr, Ptr, Ptr),
     nimbus_matrix_div(Ptr, Ptr, Ptr),
     nimbus_closure_scale(Ptr, Ptr, F32, F32, F32),
@@ -331,23 +336,6 @@ pub extern "C" fn nimbus_round(x: f32) -> f32 {
 pub extern "C" fn nimbus_sign(x: f32) -> f32 {
     math::sign(x)
 }
-/// IEEE minNum as the interpreter (Rust's `f32::min`): a NaN operand is
-/// ignored.
-pub extern "C" fn nimbus_min(a: f32, b: f32) -> f32 {
-    a.min(b)
-}
-pub extern "C" fn nimbus_max(a: f32, b: f32) -> f32 {
-    a.max(b)
-}
-pub extern "C" fn nimbus_step(edge: f32, x: f32) -> f32 {
-    math::step(edge, x)
-}
-pub extern "C" fn nimbus_clamp(x: f32, lo: f32, hi: f32) -> f32 {
-    math::clamp(x, lo, hi)
-}
-pub extern "C" fn nimbus_mix(x: f32, y: f32, a: f32) -> f32 {
-    math::mix(x, y, a)
-}
 pub extern "C" fn nimbus_atan2(y: f32, x: f32) -> f32 {
     y.atan2(x)
 }
@@ -362,14 +350,6 @@ pub extern "C" fn nimbus_fmod(x: f32, y: f32) -> f32 {
 }
 pub extern "C" fn nimbus_hypot(x: f32, y: f32) -> f32 {
     math::hypot(x, y)
-}
-/// OSL `smoothstep`: 0 below `e0`, 1 at or above `e1`, the cubic between.
-pub extern "C" fn nimbus_smoothstep(e0: f32, e1: f32, x: f32) -> f32 {
-    math::smoothstep(e0, e1, x)
-}
-/// OSL `linearstep`: 0 below `e0`, 1 at or above `e1`, linear between.
-pub extern "C" fn nimbus_linearstep(e0: f32, e1: f32, x: f32) -> f32 {
-    math::linearstep(e0, e1, x)
 }
 
 // ---------------------------------------------------------------------------
@@ -681,7 +661,5 @@ mod tests {
         assert!(nimbus_log(f32::NAN).is_nan());
         assert_eq!(nimbus_acos(2.0), 0.0);
         assert_eq!(nimbus_round(-2.5), -3.0);
-        assert_eq!(nimbus_smoothstep(0.0, 1.0, 0.5), 0.5);
-        assert_eq!(nimbus_smoothstep(0.0, 1.0, 1.0), 1.0);
     }
 }

@@ -1932,9 +1932,90 @@ impl<'m> Lower<'_, '_, 'm> {
                     let c = f(self, 180.0 / std::f32::consts::PI);
                     self.b.ins().fmul(x[0], c)
                 }
+                Inline::Min => self.rust_min(x[0], x[1]),
+                Inline::Max => self.rust_max(x[0], x[1]),
+                Inline::Clamp => self.rust_clamp(x[0], x[1], x[2]),
+                Inline::Mix => {
+                    // math::mix: x * (1 - a) + y * a.
+                    let one = f(self, 1.0);
+                    let oma = self.b.ins().fsub(one, x[2]);
+                    let p = self.b.ins().fmul(x[0], oma);
+                    let q = self.b.ins().fmul(x[1], x[2]);
+                    self.b.ins().fadd(p, q)
+                }
+                Inline::Step => self.step(x[0], x[1]),
+                Inline::Smoothstep => {
+                    // math::smoothstep(e0, e1, x): x < e0 -> 0, x >= e1 ->
+                    // 1, else (3 - 2t) t^2 with t = (x - e0) / (e1 - e0)
+                    // (computed always, selected only in range).
+                    let (e0, e1, v) = (x[0], x[1], x[2]);
+                    let num = self.b.ins().fsub(v, e0);
+                    let den = self.b.ins().fsub(e1, e0);
+                    let t = self.b.ins().fdiv(num, den);
+                    let (two, three) = (f(self, 2.0), f(self, 3.0));
+                    let tt = self.b.ins().fmul(two, t);
+                    let a = self.b.ins().fsub(three, tt);
+                    let t2 = self.b.ins().fmul(t, t);
+                    let poly = self.b.ins().fmul(a, t2);
+                    let (zero, one) = (f(self, 0.0), f(self, 1.0));
+                    let ge = self.b.ins().fcmp(FloatCC::GreaterThanOrEqual, v, e1);
+                    let r = self.b.ins().select(ge, one, poly);
+                    let lt = self.b.ins().fcmp(FloatCC::LessThan, v, e0);
+                    self.b.ins().select(lt, zero, r)
+                }
+                Inline::Linearstep => {
+                    // math::linearstep(e0, e1, x): e0 != e1 (true for NaN)
+                    // -> div(clamp(x, e0, e1) - e0, e1 - e0) with div's
+                    // zero for a zero divisor, else step(e0, x).
+                    let (e0, e1, v) = (x[0], x[1], x[2]);
+                    let xc = self.rust_clamp(v, e0, e1);
+                    let num = self.b.ins().fsub(xc, e0);
+                    let den = self.b.ins().fsub(e1, e0);
+                    let zero = f(self, 0.0);
+                    let q = self.b.ins().fdiv(num, den);
+                    let den0 = self.b.ins().fcmp(FloatCC::Equal, den, zero);
+                    let ramp = self.b.ins().select(den0, zero, q);
+                    let st = self.step(e0, v);
+                    let ne = self.b.ins().fcmp(FloatCC::NotEqual, e0, e1);
+                    self.b.ins().select(ne, ramp, st)
+                }
                 _ => return Err(JitError::Codegen(format!("{i:?} is not component-wise"))),
             },
         })
+    }
+
+    /// Rust's `a.min(b)` as the interpreter computes it on x86-64 (LLVM's
+    /// `minnum` lowering: `minss` with the NaN fix-up): `b` if `a` is NaN
+    /// or `b < a`, else `a` (so a NaN `b` gives `a`, and of `+0`/`-0` the
+    /// first operand wins). `tests/builtins_diff.rs` checks every pair of
+    /// edge values against the interpreter.
+    fn rust_min(&mut self, a: Value, b: Value) -> Value {
+        let lt = self.b.ins().fcmp(FloatCC::LessThan, b, a);
+        let r = self.b.ins().select(lt, b, a);
+        let nan = self.b.ins().fcmp(FloatCC::Unordered, a, a);
+        self.b.ins().select(nan, b, r)
+    }
+
+    /// Rust's `a.max(b)`, as [`Self::rust_min`] with `b > a`.
+    fn rust_max(&mut self, a: Value, b: Value) -> Value {
+        let gt = self.b.ins().fcmp(FloatCC::GreaterThan, b, a);
+        let r = self.b.ins().select(gt, b, a);
+        let nan = self.b.ins().fcmp(FloatCC::Unordered, a, a);
+        self.b.ins().select(nan, b, r)
+    }
+
+    /// `math::clamp(x, lo, hi) = x.min(hi).max(lo)`.
+    fn rust_clamp(&mut self, x: Value, lo: Value, hi: Value) -> Value {
+        let m = self.rust_min(x, hi);
+        self.rust_max(m, lo)
+    }
+
+    /// `math::step(edge, x)`: 0 if `x < edge`, else 1 (so NaN gives 1).
+    fn step(&mut self, edge: Value, x: Value) -> Value {
+        let lt = self.b.ins().fcmp(FloatCC::LessThan, x, edge);
+        let zero = self.b.ins().f32const(0.0);
+        let one = self.b.ins().f32const(1.0);
+        self.b.ins().select(lt, zero, one)
     }
 
     fn dot3(&mut self, a: [Value; 3], b: [Value; 3]) -> Value {

@@ -113,6 +113,7 @@ fn library_shaders_and_groups_call_no_closure_shim() {
     assert!(all.iter().any(|(n, _)| n.starts_with("group:")));
     for (name, m) in &all {
         let s = compiled(m);
+        eprintln!("{name}: shim calls {:?}", s.shim_calls());
         assert_eq!(s.closure_shim_calls(), 0, "{name} calls closure shims: {:?}", s.shim_calls());
     }
     // And the groups agree with the interpreter (the shaders alone are

@@ -529,26 +529,73 @@ impl Lower<'_, '_, '_> {
         };
         // The matrices exactly as the interpreter builds them.
         let (m, p) = match (args, tys) {
-            ([m, p], [mt, _]) if *mt == Type::MATRIX => (self.value(*m)?.m()?, *p),
-            ([to, p], _) => {
-                let m = math::inverse(&space(self, *to)?);
-                (self.const_matrix(&m), *p)
+            ([m, p], [mt, _]) if *mt == Type::MATRIX => {
+                let m = self.value(*m)?.m()?;
+                let what = match rty.base {
+                    BaseType::Point => 0,
+                    BaseType::Normal => 2,
+                    _ => 1,
+                };
+                let what = self.b.ins().iconst(types::I32, what);
+                let v = self.arg_triple(*p)?;
+                return self.triple_call("nimbus_transform", &[m, what, v[0], v[1], v[2]]);
             }
+            ([to, p], _) => (math::inverse(&space(self, *to)?), *p),
             ([from, to, p], _) => {
                 let (a, b) = (space(self, *from)?, space(self, *to)?);
-                let m = math::mat_mul(&a, &math::inverse(&b));
-                (self.const_matrix(&m), *p)
+                (math::mat_mul(&a, &math::inverse(&b)), *p)
             }
             _ => return Err(unsupported(format!("transform with {} arguments", args.len()))),
         };
-        let what = match rty.base {
-            BaseType::Point => 0,
-            BaseType::Normal => 2,
-            _ => 1,
-        };
-        let what = self.b.ins().iconst(types::I32, what);
+        // A named space gives a compile-time matrix: the product is inline,
+        // with `math::transform_*`'s operations in their order (the normal
+        // form's inverse transpose is computed here, as the interpreter
+        // computes it at run time, from the same matrix).
         let v = self.arg_triple(p)?;
-        self.triple_call("nimbus_transform", &[m, what, v[0], v[1], v[2]])
+        Ok(Rv::T(match rty.base {
+            BaseType::Point => self.transform_point_const(&m, v),
+            BaseType::Normal => self.transform_vector_const(&math::transpose(&math::inverse(&m)), v),
+            _ => self.transform_vector_const(&m, v),
+        }))
+    }
+
+    /// `x*m[0][c] + y*m[1][c] + z*m[2][c]` (+ `m[3][c]` when `affine`),
+    /// summed left to right as `math::transform_point`/`_vector` do.
+    fn transform_row(&mut self, m: &[f32; 16], v: [Value; 3], c: usize, affine: bool) -> Value {
+        let mut acc = None;
+        for (r, x) in v.into_iter().enumerate() {
+            let k = self.b.ins().f32const(m[4 * r + c]);
+            let p = self.b.ins().fmul(x, k);
+            acc = Some(match acc {
+                Some(a) => self.b.ins().fadd(a, p),
+                None => p,
+            });
+        }
+        let acc = acc.unwrap_or_else(|| self.b.ins().f32const(0.0));
+        if affine {
+            let k = self.b.ins().f32const(m[12 + c]);
+            self.b.ins().fadd(acc, k)
+        } else {
+            acc
+        }
+    }
+
+    /// `math::transform_point` with a constant matrix: the homogeneous
+    /// divide, and 0 when `w == 0`.
+    fn transform_point_const(&mut self, m: &[f32; 16], v: [Value; 3]) -> [Value; 3] {
+        let abc = [0, 1, 2].map(|c| self.transform_row(m, v, c, true));
+        let w = self.transform_row(m, v, 3, true);
+        let zero = self.b.ins().f32const(0.0);
+        // `w != 0.0` is true for a NaN `w`, as in Rust.
+        let ok = self.b.ins().fcmp(FloatCC::NotEqual, w, zero);
+        abc.map(|a| {
+            let q = self.b.ins().fdiv(a, w);
+            self.b.ins().select(ok, q, zero)
+        })
+    }
+
+    fn transform_vector_const(&mut self, m: &[f32; 16], v: [Value; 3]) -> [Value; 3] {
+        [0, 1, 2].map(|c| self.transform_row(m, v, c, false))
     }
 
     /// `printf`/`warning`/`error(fmt, ...)` as a statement (see `crate::log`).
