@@ -47,6 +47,7 @@ use crate::abi::{self, ARG_STRIDE, ExecContext, Layout};
 use crate::builtins::{self, How, Inline, ShimTy};
 
 mod direct;
+mod entry;
 mod promote;
 mod shape;
 
@@ -214,6 +215,16 @@ pub(crate) struct Lower<'a, 'b, 'm> {
     /// Per expression: its lobe count if it is a closure of static shape
     /// (`shape::static_lobes`).
     shapes: Vec<Option<u8>>,
+    /// The shader's parameters kept in variables (`promote`, `entry`).
+    promoted_args: Vec<Option<Slot>>,
+    /// How the shader writes `Ci` (`entry::ci_plan`); default for user
+    /// functions.
+    ci_plan: entry::CiPlan,
+    /// The planned store of `Ci`, when it is the last write of `Ci`.
+    ci_last_store: Option<*const Statement>,
+    /// The floats of the shape that store wrote, once it is lowered: the
+    /// epilogue counts non-finite values from them instead of memory.
+    ci_final: Option<Vec<Value>>,
 }
 
 fn mem() -> MemFlagsData {
@@ -272,14 +283,28 @@ pub(crate) fn lower_function<'m>(
         span: nimbus_lang::span::Span::DUMMY,
         promoted: Vec::new(),
         shapes: shape::static_lobes(f),
+        promoted_args: Vec::new(),
+        ci_plan: entry::CiPlan::default(),
+        ci_last_store: None,
+        ci_final: None,
     };
     if f.expr_types.len() != f.expressions.len() {
         return Err(JitError::InvalidIr(format!("function {}: expression types missing", f.name)));
     }
     // Locals start at zero so every evaluation is deterministic.
-    let promotable = promote::promotable_locals(f, |t| {
-        t.array.is_none() && matches!(repr(t), Ok(Repr::Int | Repr::Float | Repr::Triple))
-    });
+    let scalar = |t: Type| t.array.is_none() && matches!(repr(t), Ok(Repr::Int | Repr::Float | Repr::Triple));
+    let promotable = promote::promotable_locals(f, scalar);
+    if shader.is_some() {
+        let args = promote::promotable_args(f, scalar);
+        for (a, ok) in f.arguments.iter().zip(args) {
+            let v = if ok { Some(l.zeroed_var(a.ty)?) } else { None };
+            l.promoted_args.push(v);
+        }
+        l.ci_plan = entry::ci_plan(f);
+        if let (Some(k), true) = (l.ci_plan.first_store, l.ci_plan.is_last) {
+            l.ci_last_store = f.body.stmts.get(k).map(|s| s as *const Statement);
+        }
+    }
     for (i, (_, local)) in f.locals.iter().enumerate() {
         let size = abi::type_size(l.sh.module, local.ty)?;
         let slot =
@@ -485,62 +510,6 @@ impl<'m> Lower<'_, '_, 'm> {
         }
     }
 
-    fn shader_prologue(&mut self, params: Value, layout: &Layout) -> Result<(), JitError> {
-        let budget = self.b.ins().load(types::I64, mem(), self.ctx, ExecContext::offset_loop_budget());
-        self.b.ins().store(mem(), budget, self.ctx, ExecContext::offset_budget_left());
-        self.zero(self.ci, std::mem::size_of::<nimbus_lang::closure::ClosureValue>() as u32);
-        let f = self.f;
-        for (i, (arg, al)) in f.arguments.iter().zip(&layout.args).enumerate() {
-            let given = self.b.create_block();
-            let default = self.b.create_block();
-            let next = self.b.create_block();
-            let flag = self.b.ins().uload8(types::I32, mem(), params, i as i32);
-            self.b.ins().brif(flag, given, &[], default, &[]);
-            self.b.switch_to_block(given);
-            let dst = self.arg_addr(i as u32)?;
-            let src = self.b.ins().iadd_imm_s(params, al.offset as i64);
-            self.copy(dst, src, al.size);
-            self.b.ins().jump(next, &[]);
-            self.b.switch_to_block(default);
-            let dst = self.arg_addr(i as u32)?;
-            self.zero(dst, al.size);
-            if let Some(d) = &arg.default {
-                self.block(d)?;
-            }
-            self.jump_if_open(next);
-            self.b.switch_to_block(next);
-        }
-        Ok(())
-    }
-
-    fn shader_epilogue(&mut self, out: Value, layout: &Layout) -> Result<(), JitError> {
-        let mut floats = Vec::new();
-        for (i, al) in layout.args.iter().enumerate() {
-            if let Some(o) = al.out_offset {
-                let src = self.arg_addr(i as u32)?;
-                let dst = self.b.ins().iadd_imm_s(out, o as i64);
-                self.copy(dst, src, al.size);
-                abi::float_offsets(self.module(), al.ty, o, &mut floats)?;
-            }
-        }
-        let mut ci_floats = Vec::new();
-        abi::closure_float_offsets(0, &mut ci_floats);
-        let inf = self.b.ins().f32const(f32::INFINITY);
-        let mut count = self.b.ins().iconst(types::I64, 0);
-        for (base, offs) in [(out, floats), (self.ci, ci_floats)] {
-            for o in offs {
-                let x = self.b.ins().load(types::F32, mem(), base, o as i32);
-                let a = self.b.ins().fabs(x);
-                // True for NaN (unordered) and for +-Inf.
-                let bad = self.b.ins().fcmp(FloatCC::UnorderedOrGreaterThanOrEqual, a, inf);
-                let bad = self.b.ins().uextend(types::I64, bad);
-                count = self.b.ins().iadd(count, bad);
-            }
-        }
-        self.ctx_add(ExecContext::offset_nonfinite(), count);
-        Ok(())
-    }
-
     // -- statements --------------------------------------------------------
 
     fn block(&mut self, blk: &'m ir::Block) -> Result<(), JitError> {
@@ -648,6 +617,11 @@ impl<'m> Lower<'_, '_, 'm> {
                 let v = self.value(*value)?;
                 let vty = self.ty(*value)?;
                 let v = self.coerce(v, vty, ty)?;
+                if let (Some(p), Rv::C(s)) = (self.ci_last_store, v)
+                    && std::ptr::eq(p, stmt)
+                {
+                    self.ci_final = Some(s.floats());
+                }
                 match (self.promoted_local(*pointer)?, v) {
                     (Some(Slot::S(var)), Rv::S(x)) => self.b.def_var(var, x),
                     (Some(Slot::T(vars)), Rv::T(t)) => {
@@ -887,11 +861,39 @@ impl<'m> Lower<'_, '_, 'm> {
         })
     }
 
-    /// The variables of `h` if it names a promoted local.
+    /// The variables of `h` if it names a promoted local or (in the
+    /// shader) a promoted parameter.
     fn promoted_local(&self, h: Handle<Expression>) -> Result<Option<Slot>, JitError> {
         Ok(match self.expr(h)? {
             Expression::Local(l) => self.promoted.get(l.index()).copied().flatten(),
+            Expression::Argument(i) => self.promoted_args.get(*i as usize).copied().flatten(),
             _ => None,
+        })
+    }
+
+    /// Fresh variables for a value of type `ty` (int, float or triple),
+    /// defined as zero at this point.
+    fn zeroed_var(&mut self, ty: Type) -> Result<Slot, JitError> {
+        Ok(match repr(ty)? {
+            Repr::Int => {
+                let var = self.b.declare_var(types::I32);
+                let z = self.b.ins().iconst(types::I32, 0);
+                self.b.def_var(var, z);
+                Slot::S(var)
+            }
+            Repr::Float => {
+                let var = self.b.declare_var(types::F32);
+                let z = self.b.ins().f32const(0.0);
+                self.b.def_var(var, z);
+                Slot::S(var)
+            }
+            Repr::Triple => {
+                let vars = [(); 3].map(|_| self.b.declare_var(types::F32));
+                let z = self.b.ins().f32const(0.0);
+                vars.iter().for_each(|v| self.b.def_var(*v, z));
+                Slot::T(vars)
+            }
+            Repr::Mem => return Err(JitError::InvalidIr(format!("no variable for a {ty}"))),
         })
     }
 

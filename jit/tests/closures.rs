@@ -134,3 +134,80 @@ fn library_shaders_and_groups_call_no_closure_shim() {
         eprintln!("{name}: agrees");
     }
 }
+
+/// The ABI promises that the shader sets `Ci` on entry, so a caller may
+/// pass any bytes: whether the prologue clears `Ci` or the first store
+/// overwrites all of it, the result must be the interpreter's, every word
+/// (lobes past `lobe_count` zero), on every path out: normal, early
+/// return, budget stop before the store, a store on one branch only.
+#[test]
+fn ci_is_fully_written_whatever_the_caller_left_in_it() {
+    use nimbus_jit::ExecContext;
+    use nimbus_lang::closure::ClosureValue;
+    for body in [
+        "o = w;",
+        "Ci = emission() * w;",
+        "Ci = henyey_greenstein(a) * w + absorption() * b; o = w;",
+        "o = w; Ci = henyey_greenstein(a) * w + henyey_greenstein(b);",
+        "if (u > 0.5) return; Ci = emission() * w;",
+        "if (u > 0.5) Ci = absorption() * w; o = w;",
+        "while (u > 0.5) { o += w; } Ci = emission() * w;",
+        "Ci = emission() * w; while (u > 0.5) { o += w; } Ci += absorption();",
+        "Ci = isotropic() * a; Ci = Ci * w;",
+    ] {
+        let m = volume(PARAMS, body);
+        let both = Both::new(&m);
+        for u in [0.25f32, 0.75] {
+            let gl = ShaderGlobals { u, ..ShaderGlobals::default() };
+            let params = [
+                Some(Literal::Float(0.3)),
+                Some(Literal::Float(2.0)),
+                Some(Literal::Triple([1.0, -2.0, 0.5])),
+            ];
+            // Interpreter and JIT agree, from a clean `Ci` (`run`).
+            let want = both.check(&gl, &params, 100);
+            for s in &both.shaders {
+                // The same call with `Ci` full of garbage (a NaN pattern,
+                // so a left-over word would also change the counts).
+                let lay = s.layout();
+                let mut block = vec![0u32; (lay.params_size as usize).div_ceil(4)];
+                let mut enc = Vec::new();
+                for (i, (a, p)) in lay.args.iter().zip(&params).enumerate() {
+                    enc.clear();
+                    s.encode(a.ty, p.as_ref().unwrap(), &mut enc).unwrap();
+                    let bytes: &mut [u8] = bytemuck_bytes(&mut block);
+                    bytes[a.offset as usize..][..enc.len()].copy_from_slice(&enc);
+                    bytes[i] = 1;
+                }
+                let mut out = vec![0u32; (lay.out_size as usize).div_ceil(4).max(1)];
+                let mut ci = ClosureValue::NULL;
+                // SAFETY: ClosureValue is plain old data of 4-byte words.
+                unsafe {
+                    std::ptr::write_bytes(
+                        &mut ci as *mut ClosureValue as *mut u8,
+                        0xff,
+                        size_of::<ClosureValue>(),
+                    )
+                };
+                let mut ctx = ExecContext::new(100);
+                // SAFETY: buffers of the layout's sizes, 4-byte aligned.
+                unsafe {
+                    (s.function())(
+                        &gl,
+                        block.as_ptr() as *const u8,
+                        out.as_mut_ptr() as *mut u8,
+                        &mut ci,
+                        &mut ctx,
+                    )
+                };
+                assert_eq!(format!("{ci:?}"), format!("{:?}", want.ci), "`{body}` at u = {u}");
+                assert_eq!(ctx, want.stats, "`{body}` at u = {u}: counters");
+            }
+        }
+    }
+}
+
+fn bytemuck_bytes(v: &mut [u32]) -> &mut [u8] {
+    // SAFETY: any u32 buffer is a valid byte buffer of 4x the length.
+    unsafe { std::slice::from_raw_parts_mut(v.as_mut_ptr() as *mut u8, v.len() * 4) }
+}

@@ -112,15 +112,6 @@ impl Lower<'_, '_, '_> {
         a
     }
 
-    fn const_matrix(&mut self, m: &[f32; 16]) -> Value {
-        let (_, a) = self.slot(64);
-        for (k, x) in m.iter().enumerate() {
-            let v = self.b.ins().f32const(*x);
-            self.b.ins().store(mem(), v, a, 4 * k as i32);
-        }
-        a
-    }
-
     fn int_result(&mut self, b: Value) -> Rv {
         Rv::S(self.bool_to_int(b))
     }

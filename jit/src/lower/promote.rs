@@ -9,6 +9,11 @@
 //! SSA construction keeps the value in registers across loops. Anything
 //! else keeps its stack slot. Promotion changes no result: a variable is
 //! zero-initialised at entry exactly as the slot would be.
+//!
+//! The shader's own parameters are promoted by the same rule
+//! ([`promotable_args`]): the prologue then reads a given value straight
+//! from the parameter block into the variable, and the epilogue writes an
+//! output from its variable, with no frame slot in between.
 
 use nimbus_lang::ir::{Block, Expression, Function, Handle, Statement};
 
@@ -17,16 +22,33 @@ pub(super) fn promotable_locals(
     f: &Function,
     scalar: impl Fn(nimbus_lang::types::Type) -> bool,
 ) -> Vec<bool> {
-    let mut ok: Vec<bool> = f.locals.iter().map(|(_, l)| scalar(l.ty)).collect();
-    // For each expression: the local it names, if it is a `Local`.
+    let ok: Vec<bool> = f.locals.iter().map(|(_, l)| scalar(l.ty)).collect();
+    promotable(f, ok, |e| match e {
+        Expression::Local(l) => Some(l.index()),
+        _ => None,
+    })
+}
+
+/// `promotable[i]` for argument `i` of `f` (meaningful for the shader,
+/// whose arguments live in its own frame).
+pub(super) fn promotable_args(f: &Function, scalar: impl Fn(nimbus_lang::types::Type) -> bool) -> Vec<bool> {
+    let ok: Vec<bool> = f.arguments.iter().map(|a| scalar(a.ty)).collect();
+    promotable(f, ok, |e| match e {
+        Expression::Argument(i) => Some(*i as usize),
+        _ => None,
+    })
+}
+
+/// Clears `ok[i]` for every variable `i` (as `name_of` maps a naming
+/// expression to it) whose naming expression has a use other than the
+/// pointer of a `Load` or a `Store`.
+fn promotable(f: &Function, mut ok: Vec<bool>, name_of: impl Fn(&Expression) -> Option<usize>) -> Vec<bool> {
+    // For each expression: the variable it names, if any.
     let local_of = |h: Handle<Expression>| -> Option<usize> {
         if h.index() >= f.expressions.len() {
             return None;
         }
-        match &f.expressions[h] {
-            Expression::Local(l) => Some(l.index()),
-            _ => None,
-        }
+        name_of(&f.expressions[h])
     };
     let mut bad = |h: Handle<Expression>, ok: &mut Vec<bool>| {
         if let Some(i) = local_of(h)

@@ -1,0 +1,309 @@
+//! The shader entry's fixed per-call work: the prologue (loop budget, `Ci`,
+//! parameters) and the epilogue (outputs, the non-finite count).
+//!
+//! What it does, and why it keeps every guarantee of `abi`:
+//! - Parameters that `promote::promotable_args` accepts (int, string,
+//!   float, triple; named only by loads and stores) live in variables. A
+//!   given one is loaded from the parameter block straight into its
+//!   variable; a default that is a single store of a literal becomes a
+//!   `select` on the given flag (the value bytes are loaded and ignored
+//!   when the flag is zero: the block is valid for `params_size` bytes
+//!   anyway); any other default runs its code as before. Outputs are
+//!   stored to `out` from their variables. Other parameters keep the frame
+//!   slot and the copies.
+//! - `Ci` is cleared on entry unless [`ci_plan`] proves that a store to
+//!   `Ci` runs before the shader can read `Ci` or end (budget stop, return,
+//!   a call): every store to `Ci` writes the whole `ClosureValue` (a shape
+//!   store writes every word, see `shape`), so the clearing would be
+//!   overwritten unread.
+//! - The non-finite count reads each output float and each `Ci` float
+//!   (emission, sigma_a, diffuse, all lobes: lobes past `lobe_count` are
+//!   zero, so this is the interpreter's count). The common case, nothing
+//!   non-finite, is one test: the sum of `x - x` over all of them is NaN
+//!   exactly when some `x` is NaN or infinite (`x - x` is `+0` for every
+//!   finite `x`, and a tree of sums keeps the dependency chain short); only
+//!   then does a cold block count them one by one. When the planned `Ci`
+//!   store is also the last write of `Ci` and stores a shape, the count
+//!   reads the shape's SSA values instead of memory (the absent lobes are
+//!   known zeros).
+
+use cranelift_codegen::ir::condcodes::{FloatCC, IntCC};
+use cranelift_codegen::ir::{InstBuilder, Value, types};
+use nimbus_lang::ir::{Block, Expression, Function, Global, Handle, Statement};
+
+use super::{Lower, Repr, Rv, Slot, mem, repr};
+use crate::JitError;
+use crate::abi::{self, ExecContext, Layout};
+
+/// What [`ci_plan`] found about the shader's writes of `Ci`.
+#[derive(Copy, Clone, Debug, Default)]
+pub(super) struct CiPlan {
+    /// The top-level statement (index into the body) that stores `Ci`
+    /// before anything can read `Ci` or end the shader.
+    pub first_store: Option<usize>,
+    /// That store is the last write of `Ci` (no later store to `Ci`, no
+    /// user call, which could write it through its `ci` pointer).
+    pub is_last: bool,
+}
+
+fn expr(f: &Function, h: Handle<Expression>) -> Option<&Expression> {
+    (h.index() < f.expressions.len()).then(|| &f.expressions[h])
+}
+
+/// Whether `h` is a pointer expression rooted at `Ci`.
+fn rooted_at_ci(f: &Function, h: Handle<Expression>) -> bool {
+    let mut h = h;
+    // Bounded by the arena: each step goes to an earlier expression in
+    // valid IR; the count guards invalid IR.
+    for _ in 0..f.expressions.len() + 1 {
+        if h.index() >= f.expressions.len() {
+            return false;
+        }
+        match &f.expressions[h] {
+            Expression::Global(Global::Ci) => return true,
+            Expression::Access { base, .. }
+            | Expression::AccessIndex { base, .. }
+            | Expression::AccessMatrix { base, .. } => h = *base,
+            _ => return false,
+        }
+    }
+    false
+}
+
+/// Whether running `b` can neither read nor write `Ci` nor leave the
+/// shader early (no loop, which may stop on the budget; no return; no user
+/// call).
+fn quiet(f: &Function, b: &Block) -> bool {
+    b.stmts.iter().all(|s| match s {
+        Statement::Emit(range) => range.iter().all(|h| match expr(f, h) {
+            Some(Expression::Load { pointer }) => !rooted_at_ci(f, *pointer),
+            Some(_) => true,
+            None => false,
+        }),
+        Statement::Store { pointer, .. } => !rooted_at_ci(f, *pointer),
+        Statement::Block(b) => quiet(f, b),
+        Statement::If { accept, reject, .. } => quiet(f, accept) && quiet(f, reject),
+        Statement::CallBuiltin { arguments, .. } => arguments.iter().all(|a| !rooted_at_ci(f, *a)),
+        Statement::Loop { .. }
+        | Statement::Return { .. }
+        | Statement::Call { .. }
+        | Statement::Break
+        | Statement::Continue => false,
+    })
+}
+
+/// Whether `stmts` may write `Ci`.
+fn writes_ci(f: &Function, stmts: &[Statement]) -> bool {
+    stmts.iter().any(|s| match s {
+        Statement::Store { pointer, .. } => rooted_at_ci(f, *pointer),
+        Statement::Call { .. } => true,
+        Statement::Block(b) => writes_ci(f, &b.stmts),
+        Statement::If { accept, reject, .. } => writes_ci(f, &accept.stmts) || writes_ci(f, &reject.stmts),
+        Statement::Loop { body, continuing, .. } => {
+            writes_ci(f, &body.stmts) || writes_ci(f, &continuing.stmts)
+        }
+        _ => false,
+    })
+}
+
+/// See [`CiPlan`]. The parameters' default code runs first, so it must be
+/// quiet too.
+pub(super) fn ci_plan(f: &Function) -> CiPlan {
+    if !f.arguments.iter().filter_map(|a| a.default.as_ref()).all(|d| quiet(f, d)) {
+        return CiPlan::default();
+    }
+    for (i, s) in f.body.stmts.iter().enumerate() {
+        if let Statement::Store { pointer, .. } = s
+            && matches!(expr(f, *pointer), Some(Expression::Global(Global::Ci)))
+        {
+            return CiPlan { first_store: Some(i), is_last: !writes_ci(f, &f.body.stmts[i + 1..]) };
+        }
+        if !quiet(f, &Block { stmts: vec![s.clone()], spans: Vec::new() }) {
+            break;
+        }
+    }
+    CiPlan::default()
+}
+
+impl<'m> Lower<'_, '_, 'm> {
+    pub(super) fn shader_prologue(&mut self, params: Value, layout: &Layout) -> Result<(), JitError> {
+        let budget = self.b.ins().load(types::I64, mem(), self.ctx, ExecContext::offset_loop_budget());
+        self.b.ins().store(mem(), budget, self.ctx, ExecContext::offset_budget_left());
+        if self.ci_plan.first_store.is_none() {
+            self.zero(self.ci, std::mem::size_of::<nimbus_lang::closure::ClosureValue>() as u32);
+        }
+        let f = self.f;
+        for (i, (arg, al)) in f.arguments.iter().zip(&layout.args).enumerate() {
+            let flag = self.b.ins().uload8(types::I32, mem(), params, i as i32);
+            if let Some(slot) = self.promoted_args.get(i).copied().flatten() {
+                if let Some(lit) = self.literal_default(i)? {
+                    // Branch-free: the given value or the literal.
+                    let given = self.load_param(params, al.offset, arg.ty)?;
+                    let c = self.b.ins().icmp_imm_s(IntCC::NotEqual, flag, 0);
+                    let v = match (given, lit) {
+                        (Rv::S(g), Rv::S(d)) => Rv::S(self.b.ins().select(c, g, d)),
+                        (Rv::T(g), Rv::T(d)) => Rv::T([0, 1, 2].map(|k| self.b.ins().select(c, g[k], d[k]))),
+                        _ => return Err(JitError::InvalidIr("a default of the wrong shape".into())),
+                    };
+                    self.def_promoted(slot, v)?;
+                    continue;
+                }
+                let (given, default, next) =
+                    (self.b.create_block(), self.b.create_block(), self.b.create_block());
+                self.b.ins().brif(flag, given, &[], default, &[]);
+                self.b.switch_to_block(given);
+                let v = self.load_param(params, al.offset, arg.ty)?;
+                self.def_promoted(slot, v)?;
+                self.b.ins().jump(next, &[]);
+                self.b.switch_to_block(default);
+                // The variable already holds zero (set at entry).
+                if let Some(d) = &arg.default {
+                    self.block(d)?;
+                }
+                self.jump_if_open(next);
+                self.b.switch_to_block(next);
+                continue;
+            }
+            let given = self.b.create_block();
+            let default = self.b.create_block();
+            let next = self.b.create_block();
+            self.b.ins().brif(flag, given, &[], default, &[]);
+            self.b.switch_to_block(given);
+            let dst = self.arg_addr(i as u32)?;
+            let src = self.b.ins().iadd_imm_s(params, al.offset as i64);
+            self.copy(dst, src, al.size);
+            self.b.ins().jump(next, &[]);
+            self.b.switch_to_block(default);
+            let dst = self.arg_addr(i as u32)?;
+            self.zero(dst, al.size);
+            if let Some(d) = &arg.default {
+                self.block(d)?;
+            }
+            self.jump_if_open(next);
+            self.b.switch_to_block(next);
+        }
+        Ok(())
+    }
+
+    /// A scalar or triple parameter value at `offset` in the block.
+    fn load_param(
+        &mut self,
+        params: Value,
+        offset: u32,
+        ty: nimbus_lang::types::Type,
+    ) -> Result<Rv, JitError> {
+        let o = offset as i32;
+        Ok(match repr(ty)? {
+            Repr::Int => Rv::S(self.b.ins().load(types::I32, mem(), params, o)),
+            Repr::Float => Rv::S(self.b.ins().load(types::F32, mem(), params, o)),
+            Repr::Triple => Rv::T([0, 4, 8].map(|k| self.b.ins().load(types::F32, mem(), params, o + k))),
+            Repr::Mem => return Err(JitError::InvalidIr(format!("a {ty} parameter in a variable"))),
+        })
+    }
+
+    /// The value of parameter `i`'s default when its default code is one
+    /// store of a literal into the parameter (coerced to its type).
+    fn literal_default(&mut self, i: usize) -> Result<Option<Rv>, JitError> {
+        let f = self.f;
+        let Some(d) = f.arguments.get(i).and_then(|a| a.default.as_ref()) else { return Ok(None) };
+        let [Statement::Store { pointer, value }] = d.stmts.as_slice() else { return Ok(None) };
+        if !matches!(self.expr(*pointer)?, Expression::Argument(k) if *k as usize == i)
+            || !matches!(self.expr(*value)?, Expression::Literal(_))
+        {
+            return Ok(None);
+        }
+        let v = self.value(*value)?;
+        let (vty, ty) = (self.ty(*value)?, self.ty(*pointer)?);
+        Ok(Some(self.coerce(v, vty, ty)?))
+    }
+
+    pub(super) fn def_promoted(&mut self, slot: Slot, v: Rv) -> Result<(), JitError> {
+        match (slot, v) {
+            (Slot::S(var), Rv::S(x)) => self.b.def_var(var, x),
+            (Slot::T(vars), Rv::T(t)) => {
+                for (var, x) in vars.into_iter().zip(t) {
+                    self.b.def_var(var, x);
+                }
+            }
+            _ => return Err(JitError::InvalidIr("store of the wrong shape".into())),
+        }
+        Ok(())
+    }
+
+    pub(super) fn shader_epilogue(&mut self, out: Value, layout: &Layout) -> Result<(), JitError> {
+        let mut floats = Vec::new();
+        for (i, al) in layout.args.iter().enumerate() {
+            let Some(o) = al.out_offset else { continue };
+            let dst = self.b.ins().iadd_imm_s(out, o as i64);
+            match self.promoted_args.get(i).copied().flatten() {
+                Some(Slot::S(var)) => {
+                    let x = self.b.use_var(var);
+                    self.b.ins().store(mem(), x, dst, 0);
+                    if repr(al.ty)? == Repr::Float {
+                        floats.push(x);
+                    }
+                }
+                Some(Slot::T(vars)) => {
+                    for (k, var) in vars.into_iter().enumerate() {
+                        let x = self.b.use_var(var);
+                        self.b.ins().store(mem(), x, dst, 4 * k as i32);
+                        floats.push(x);
+                    }
+                }
+                _ => {
+                    let src = self.arg_addr(i as u32)?;
+                    self.copy(dst, src, al.size);
+                    let mut offs = Vec::new();
+                    abi::float_offsets(self.module(), al.ty, 0, &mut offs)?;
+                    for off in offs {
+                        floats.push(self.b.ins().load(types::F32, mem(), dst, off as i32));
+                    }
+                }
+            }
+        }
+        match self.ci_final.take() {
+            Some(shape_floats) => floats.extend(shape_floats),
+            None => {
+                let mut offs = Vec::new();
+                abi::closure_float_offsets(0, &mut offs);
+                for off in offs {
+                    floats.push(self.b.ins().load(types::F32, mem(), self.ci, off as i32));
+                }
+            }
+        }
+        self.count_nonfinite(&floats);
+        Ok(())
+    }
+
+    /// Adds the number of non-finite values among `xs` to
+    /// `ExecContext::nonfinite_results` (see the module docs).
+    fn count_nonfinite(&mut self, xs: &[Value]) {
+        if xs.is_empty() {
+            return;
+        }
+        let mut layer: Vec<Value> = xs.iter().map(|x| self.b.ins().fsub(*x, *x)).collect();
+        while layer.len() > 1 {
+            layer = layer
+                .chunks(2)
+                .map(|c| if c.len() == 2 { self.b.ins().fadd(c[0], c[1]) } else { c[0] })
+                .collect();
+        }
+        let any = self.b.ins().fcmp(FloatCC::Unordered, layer[0], layer[0]);
+        let (slow, done) = (self.b.create_block(), self.b.create_block());
+        self.b.ins().brif(any, slow, &[], done, &[]);
+        self.b.set_cold_block(slow);
+        self.b.switch_to_block(slow);
+        let inf = self.b.ins().f32const(f32::INFINITY);
+        let mut count = self.b.ins().iconst(types::I64, 0);
+        for x in xs {
+            let a = self.b.ins().fabs(*x);
+            // True for NaN (unordered) and for +-Inf.
+            let bad = self.b.ins().fcmp(FloatCC::UnorderedOrGreaterThanOrEqual, a, inf);
+            let bad = self.b.ins().uextend(types::I64, bad);
+            count = self.b.ins().iadd(count, bad);
+        }
+        self.ctx_add(ExecContext::offset_nonfinite(), count);
+        self.b.ins().jump(done, &[]);
+        self.b.switch_to_block(done);
+    }
+}
