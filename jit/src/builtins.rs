@@ -182,6 +182,20 @@ macro_rules! shims {
                 ret: shims!(@ret $($r)?),
             } ),*]
         }
+
+        /// The shim named `name`, if it exists (no allocation: the JIT
+        /// resolves imports through this on every compilation).
+        pub fn shim(name: &str) -> Option<Shim> {
+            match name {
+                $( stringify!($name) => Some(Shim {
+                    name: stringify!($name),
+                    addr: $name as *const u8,
+                    params: &[$($p),*],
+                    ret: shims!(@ret $($r)?),
+                }), )*
+                _ => None,
+            }
+        }
     };
     (@ret) => { None };
     (@ret $r:ident) => { Some($r) };
@@ -272,11 +286,6 @@ shims! {
     nimbus_inverse(Ptr, Ptr),
     nimbus_transpose(Ptr, Ptr),
     nimbus_transform(Ptr, Ptr, I32, F32, F32, F32),
-}
-
-/// The shim named `name`, if it exists.
-pub fn shim(name: &str) -> Option<Shim> {
-    shims().into_iter().find(|s| s.name == name)
 }
 
 // ---------------------------------------------------------------------------

@@ -155,22 +155,11 @@ impl Jit {
         let layout = Layout::of(module, entry)?;
         let reachable = reachable_functions(module, shader)?;
 
-        let mut flags = settings::builder();
-        let set = |f: &mut settings::Builder, k: &str, v: &str| {
-            f.set(k, v).map_err(|e| JitError::Codegen(format!("setting {k}: {e}")))
-        };
-        set(&mut flags, "opt_level", if opts.opt_level == OptLevel::Speed { "speed" } else { "none" })?;
-        set(&mut flags, "enable_verifier", if opts.verify { "true" } else { "false" })?;
-        set(&mut flags, "is_pic", "false")?;
-        set(&mut flags, "use_colocated_libcalls", "false")?;
-        let isa = cranelift_native::builder()
-            .map_err(|e| JitError::Codegen(format!("host not supported: {e}")))?
-            .finish(settings::Flags::new(flags))
-            .map_err(|e| JitError::Codegen(e.to_string()))?;
+        let isa = target_isa(opts)?;
         let mut jb = JITBuilder::with_isa(isa, default_libcall_names());
-        for s in builtins::shims() {
-            jb.symbol(s.name, s.addr);
-        }
+        // Imports resolve through the shim table (a `match`, no per-compile
+        // symbol map to build); the lowering imports nothing else.
+        jb.symbol_lookup_fn(Box::new(|name| builtins::shim(name).map(|s| s.addr)));
         let jit = JITModule::new(jb);
         // From here on `guard` owns the module, so every error path frees it.
         let mut guard = ModuleGuard(Some(jit));
@@ -240,6 +229,36 @@ impl Jit {
             defaults: entry.arguments.iter().map(|a| a.default_value.clone()).collect(),
         })
     }
+}
+
+/// The host ISA with the Cranelift flags of `opts`. Detecting the host and
+/// building the ISA (its flag tables, the backend) costs a measurable part
+/// of a small shader's compile time, and the result depends only on the
+/// options, so it is built once per option set and shared (`OwnedTargetIsa`
+/// is an `Arc` of an immutable, thread-safe ISA).
+fn target_isa(opts: &JitOptions) -> Result<cranelift_codegen::isa::OwnedTargetIsa, JitError> {
+    use std::sync::{Mutex, OnceLock};
+    type Cache = Mutex<Vec<((OptLevel, bool), cranelift_codegen::isa::OwnedTargetIsa)>>;
+    static CACHE: OnceLock<Cache> = OnceLock::new();
+    let key = (opts.opt_level, opts.verify);
+    let cache = CACHE.get_or_init(|| Mutex::new(Vec::new()));
+    if let Some((_, isa)) = cache.lock().unwrap_or_else(|p| p.into_inner()).iter().find(|(k, _)| *k == key) {
+        return Ok(isa.clone());
+    }
+    let mut flags = settings::builder();
+    let set = |f: &mut settings::Builder, k: &str, v: &str| {
+        f.set(k, v).map_err(|e| JitError::Codegen(format!("setting {k}: {e}")))
+    };
+    set(&mut flags, "opt_level", if opts.opt_level == OptLevel::Speed { "speed" } else { "none" })?;
+    set(&mut flags, "enable_verifier", if opts.verify { "true" } else { "false" })?;
+    set(&mut flags, "is_pic", "false")?;
+    set(&mut flags, "use_colocated_libcalls", "false")?;
+    let isa = cranelift_native::builder()
+        .map_err(|e| JitError::Codegen(format!("host not supported: {e}")))?
+        .finish(settings::Flags::new(flags))
+        .map_err(|e| JitError::Codegen(e.to_string()))?;
+    cache.lock().unwrap_or_else(|p| p.into_inner()).push((key, isa.clone()));
+    Ok(isa)
 }
 
 fn codegen(e: impl std::fmt::Display) -> JitError {

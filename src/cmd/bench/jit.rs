@@ -140,10 +140,12 @@ pub fn library_modules() -> Result<Vec<(String, ir::Module)>, String> {
     Ok(out)
 }
 
-/// Every library group (`shaders/groups/`), linked and optimized with no
-/// fields offered, so every layer runs on its instance values and
-/// defaults (what a TD's procedural volume compiles to). Named
-/// `group:NAME`.
+/// Every library group (`shaders/groups/`), linked and optimized, so
+/// every layer runs on its instance values and defaults (what a TD's
+/// procedural volume compiles to). Named `group:NAME`. No fields are
+/// offered, except the one a group's [`VARYING`] entry names (`density`
+/// for `group:smoke`, a simulation's grid): it binds by name and becomes
+/// the group function's parameter, which the bench feeds per sample.
 fn library_groups() -> Result<Vec<(String, ir::Module)>, String> {
     use nimbus_lang::group::{self, LibraryResolver, LinkOptions};
     let mut out = Vec::new();
@@ -157,10 +159,12 @@ fn library_groups() -> Result<Vec<(String, ir::Module)>, String> {
         };
         let g = g.ok_or_else(|| format!("{file}: does not parse:\n{}", render(&diags, &sm)))?;
         let mut r = LibraryResolver::new(&mut sm, nimbus_shaders::groups_dir());
-        let linked =
-            group::link(&g, &LinkOptions { fields: Vec::new(), optimize: true }, &mut |req| r.resolve(req));
+        let name = format!("group:{stem}");
+        let fields =
+            VARYING.iter().filter(|(s, _)| *s == name).map(|(_, p)| group::FieldInput::scalar(*p)).collect();
+        let linked = group::link(&g, &LinkOptions { fields, optimize: true }, &mut |req| r.resolve(req));
         match linked {
-            Ok(l) => out.push((format!("group:{stem}"), l.module)),
+            Ok(l) => out.push((name, l.module)),
             Err(diags) => return Err(format!("{file}: does not link:\n{}", render(&diags, &sm))),
         }
     }

@@ -7,9 +7,12 @@
 //!
 //! Each returns the shader's outputs flattened to floats (in declaration
 //! order) followed by its `Ci` (see [`flat_ci`]), which the bench compares
-//! with the JIT's before timing anything.
+//! with the JIT's before timing anything. Closures are written the way a
+//! renderer's hand-written medium would: the coefficients directly (sigma_a,
+//! one lobe's sigma_s and g, emission), not through `ClosureValue`'s
+//! algebra, so the twins stay the practical limit.
 
-use nimbus_lang::closure::ClosureValue;
+use nimbus_lang::closure::{ClosureValue, Lobe};
 use nimbus_lang::globals::ShaderGlobals;
 use nimbus_lang::library::{color, math, noise, spline};
 
@@ -23,11 +26,15 @@ pub const REFERENCES: &[Reference] = &[
     Reference { shader: "fbm_fog", eval: fbm_fog },
     Reference { shader: "fire_ramp", eval: fire_ramp },
     Reference { shader: "root_volume", eval: root_volume },
+    Reference { shader: "smoke_remap", eval: smoke_remap },
+    Reference { shader: "group:smoke", eval: group_smoke },
 ];
 
 /// Float parameters the bench binds to the sample's `u` global, by shader
-/// (in all three versions).
-pub const VARYING: &[(&str, &str)] = &[("fire_ramp", "heat")];
+/// (in all three versions). For a group the parameter is a field bound by
+/// name: the bench links the group with that field offered.
+pub const VARYING: &[(&str, &str)] =
+    &[("fire_ramp", "heat"), ("smoke_remap", "density"), ("group:smoke", "density")];
 
 /// `Ci` as floats: emission, sigma_a, diffuse, then each lobe's sigma_s
 /// and g.
@@ -101,6 +108,15 @@ fn fire_ramp(g: &ShaderGlobals, out: &mut Vec<f32>) {
     flat_ci(&ClosureValue::NULL, out);
 }
 
+/// The root shader's closure and `sigma_t_out` for coefficients written
+/// directly: HG lobe (sigma_s, g), absorption sigma_a, emission `le`.
+fn root_closure(sigma_s: [f32; 3], sigma_a: [f32; 3], le: [f32; 3], g: f32, out: &mut Vec<f32>) {
+    out.extend([0, 1, 2].map(|k| sigma_s[k] + sigma_a[k]));
+    let mut ci = ClosureValue { emission: le, sigma_a, lobe_count: 1, ..ClosureValue::NULL };
+    ci.lobes[0] = Lobe { sigma_s, g };
+    flat_ci(&ci, out);
+}
+
 /// `root_volume` with its defaults.
 fn root_volume(_g: &ShaderGlobals, out: &mut Vec<f32>) {
     let density = 1.0f32;
@@ -111,10 +127,48 @@ fn root_volume(_g: &ShaderGlobals, out: &mut Vec<f32>) {
     let sigma_a = absorption.map(|x| x * d);
     let le = emission.map(|x| x * emission_scale);
     let g = math::clamp(anisotropy, -0.99, 0.99);
-    out.extend([0, 1, 2].map(|k| sigma_s[k] + sigma_a[k]));
-    let ci = ClosureValue::henyey_greenstein(g)
-        .scaled(sigma_s)
-        .added(&ClosureValue::absorption().scaled(sigma_a))
-        .added(&ClosureValue::emission().scaled(le));
-    flat_ci(&ci, out);
+    root_closure(sigma_s, sigma_a, le, g, out);
+}
+
+/// `nimbus_effects.h`'s `nimbus_smoke_remap` (Perlin bias/gain through the
+/// library's safe `pow` and `log`).
+fn remap(density: f32, threshold: f32, in_max: f32, gamma: f32, gain: f32, scale: f32) -> f32 {
+    let bias = |t: f32, b: f32| math::pow(t, math::log(b) / math::log(0.5));
+    let d = density - threshold;
+    if !(d > 0.0) {
+        return 0.0;
+    }
+    let t = math::clamp(d / (in_max - threshold).max(1e-6), 0.0, 1.0);
+    let t = math::pow(t, 1.0 / gamma.max(0.01));
+    let g = math::clamp(gain, 0.01, 0.99);
+    let t = if t < 0.5 { 0.5 * bias(2.0 * t, 1.0 - g) } else { 1.0 - 0.5 * bias(2.0 - 2.0 * t, 1.0 - g) };
+    t * scale.max(0.0)
+}
+
+/// `nimbus_box_falloff` with width 0 (a hard box, the default).
+fn inside_box(p: [f32; 3], lo: [f32; 3], hi: [f32; 3]) -> f32 {
+    let inside = (0..3).all(|a| (p[a] - lo[a]).min(hi[a] - p[a]) >= 0.0);
+    if inside { 1.0 } else { 0.0 }
+}
+
+/// `smoke_remap` with its defaults except `density`, bound to the sample's
+/// `u`: outputs `result`, `scattering_color`, `absorption_color`.
+fn smoke_remap(g: &ShaderGlobals, out: &mut Vec<f32>) {
+    let fade = inside_box(g.P, [-1.0e6; 3], [1.0e6; 3]);
+    out.push(fade * remap(g.u, 0.02, 1.0, 1.0, 0.5, 1.0));
+    let a = [0.8f32; 3].map(|x| math::clamp(x, 0.0, 1.0));
+    let sigma_t = 1.0f32.max(0.0);
+    out.extend(a.map(|x| x * sigma_t));
+    out.extend(a.map(|x| (1.0 - x) * sigma_t));
+    flat_ci(&ClosureValue::NULL, out);
+}
+
+/// `group:smoke` (`shaders/groups/smoke.group`) with a `density` field
+/// bound by name, here the sample's `u`: the remap (threshold 0.05, gamma
+/// 1.2) into the root shader's density, scattering 0.7, absorption 0.15.
+fn group_smoke(g: &ShaderGlobals, out: &mut Vec<f32>) {
+    let fade = inside_box(g.P, [-1.0e6; 3], [1.0e6; 3]);
+    let density = fade * remap(g.u, 0.05, 1.0, 1.2, 0.5, 1.0);
+    let d = density.max(0.0);
+    root_closure([0.7 * d; 3], [0.15 * d; 3], [0.0; 3], 0.0, out);
 }
