@@ -220,15 +220,18 @@ pub(crate) struct Lower<'a, 'b, 'm> {
     /// How the shader writes `Ci` (`entry::ci_plan`); default for user
     /// functions.
     ci_plan: entry::CiPlan,
-    /// The planned store of `Ci`, when it is the last write of `Ci`.
-    ci_last_store: Option<*const Statement>,
-    /// The floats of the shape that store wrote, once it is lowered: the
-    /// epilogue counts non-finite values from them instead of memory.
-    ci_final: Option<Vec<Value>>,
+    /// A deferred `Ci` (`entry`): its coefficients and its `lobe_count`.
+    ci_vars: Option<(ShapeVars, Variable)>,
 }
 
 fn mem() -> MemFlagsData {
     MemFlagsData::trusted()
+}
+
+/// Flags of an 8-byte access to 4-byte aligned memory: cannot trap, not
+/// claimed aligned.
+fn wide() -> MemFlagsData {
+    MemFlagsData::new().with_notrap()
 }
 
 /// Lowers `f` into the builder `b` (whose signature is already set).
@@ -285,8 +288,7 @@ pub(crate) fn lower_function<'m>(
         shapes: shape::static_lobes(f),
         promoted_args: Vec::new(),
         ci_plan: entry::CiPlan::default(),
-        ci_last_store: None,
-        ci_final: None,
+        ci_vars: None,
     };
     if f.expr_types.len() != f.expressions.len() {
         return Err(JitError::InvalidIr(format!("function {}: expression types missing", f.name)));
@@ -300,10 +302,8 @@ pub(crate) fn lower_function<'m>(
             let v = if ok { Some(l.zeroed_var(a.ty)?) } else { None };
             l.promoted_args.push(v);
         }
-        l.ci_plan = entry::ci_plan(f);
-        if let (Some(k), true) = (l.ci_plan.first_store, l.ci_plan.is_last) {
-            l.ci_last_store = f.body.stmts.get(k).map(|s| s as *const Statement);
-        }
+        let callees_name_ci = reachable_name_ci(l.sh.module, f);
+        l.ci_plan = entry::ci_plan(f, &l.shapes, callees_name_ci);
     }
     for (i, (_, local)) in f.locals.iter().enumerate() {
         let size = abi::type_size(l.sh.module, local.ty)?;
@@ -434,9 +434,19 @@ impl<'m> Lower<'_, '_, 'm> {
             self.b.call_memset(c, addr, z, n);
             return;
         }
-        let z = self.b.ins().iconst(types::I32, 0);
-        for o in (0..size).step_by(4) {
-            self.b.ins().store(mem(), z, addr, o as i32);
+        // 8-byte stores where they fit: half the instructions (values are
+        // only 4-byte aligned, so the flags do not claim alignment).
+        let z8 = self.b.ins().iconst(types::I64, 0);
+        let z4 = self.b.ins().iconst(types::I32, 0);
+        let mut o = 0;
+        while o < size {
+            if size - o >= 8 {
+                self.b.ins().store(wide(), z8, addr, o as i32);
+                o += 8;
+            } else {
+                self.b.ins().store(mem(), z4, addr, o as i32);
+                o += 4;
+            }
         }
     }
 
@@ -447,11 +457,18 @@ impl<'m> Lower<'_, '_, 'm> {
             self.b.call_memmove(c, dst, src, n);
             return;
         }
-        // Load everything first, so overlapping copies are correct.
-        let words: Vec<Value> =
-            (0..size).step_by(4).map(|o| self.b.ins().load(types::I32, mem(), src, o as i32)).collect();
-        for (i, w) in words.into_iter().enumerate() {
-            self.b.ins().store(mem(), w, dst, (i * 4) as i32);
+        // Load everything first, so overlapping copies are correct; 8-byte
+        // words where they fit, as in `zero`.
+        let mut words = Vec::with_capacity(size as usize / 8 + 1);
+        let mut o = 0;
+        while o < size {
+            let (ty, flags, n) = if size - o >= 8 { (types::I64, wide(), 8) } else { (types::I32, mem(), 4) };
+            words.push((o as i32, self.b.ins().load(ty, flags, src, o as i32)));
+            o += n;
+        }
+        for (o, w) in words {
+            let flags = if self.b.func.dfg.value_type(w) == types::I64 { wide() } else { mem() };
+            self.b.ins().store(flags, w, dst, o);
         }
     }
 
@@ -617,10 +634,18 @@ impl<'m> Lower<'_, '_, 'm> {
                 let v = self.value(*value)?;
                 let vty = self.ty(*value)?;
                 let v = self.coerce(v, vty, ty)?;
-                if let (Some(p), Rv::C(s)) = (self.ci_last_store, v)
-                    && std::ptr::eq(p, stmt)
+                if let (Some((vars, count)), Some((h, n)), Expression::Global(ir::Global::Ci)) =
+                    (self.ci_vars, self.ci_plan.deferred, self.expr(*pointer)?)
+                    && h == *value
                 {
-                    self.ci_final = Some(s.floats());
+                    // The one store of a deferred Ci: the epilogue writes it.
+                    let Rv::C(s) = v else {
+                        return Err(JitError::InvalidIr("a deferred Ci store of a closure in memory".into()));
+                    };
+                    self.def_shape(vars, s)?;
+                    let c = self.b.ins().iconst(types::I32, n as i64);
+                    self.b.def_var(count, c);
+                    return Ok(());
                 }
                 match (self.promoted_local(*pointer)?, v) {
                     (Some(Slot::S(var)), Rv::S(x)) => self.b.def_var(var, x),
@@ -2079,6 +2104,51 @@ impl<'m> Lower<'_, '_, 'm> {
         }
         Ok(r)
     }
+}
+
+/// Whether any user function `f` calls (directly or not) has a `Ci`
+/// expression (reads or writes `Ci` through the pointer it is passed).
+fn reachable_name_ci(module: &ir::Module, f: &ir::Function) -> bool {
+    fn calls(b: &ir::Block, out: &mut Vec<Handle<ir::Function>>) {
+        for s in &b.stmts {
+            match s {
+                Statement::Call { function, .. } => out.push(*function),
+                Statement::Block(b) => calls(b, out),
+                Statement::If { accept, reject, .. } => {
+                    calls(accept, out);
+                    calls(reject, out);
+                }
+                Statement::Loop { body, continuing, .. } => {
+                    calls(body, out);
+                    calls(continuing, out);
+                }
+                _ => {}
+            }
+        }
+    }
+    let mut todo = Vec::new();
+    calls(&f.body, &mut todo);
+    for a in &f.arguments {
+        if let Some(d) = &a.default {
+            calls(d, &mut todo);
+        }
+    }
+    let mut seen = vec![false; module.functions.len()];
+    while let Some(h) = todo.pop() {
+        if h.index() >= module.functions.len() {
+            // Invalid IR: be conservative (the call fails to lower anyway).
+            return true;
+        }
+        if std::mem::replace(&mut seen[h.index()], true) {
+            continue;
+        }
+        let g = &module.functions[h];
+        if g.expressions.iter().any(|(_, e)| matches!(e, Expression::Global(ir::Global::Ci))) {
+            return true;
+        }
+        calls(&g.body, &mut todo);
+    }
+    false
 }
 
 fn message_kind(name: &str) -> Option<nimbus_lang::interp::MessageKind> {

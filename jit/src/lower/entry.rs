@@ -11,26 +11,33 @@
 //!   anyway); any other default runs its code as before. Outputs are
 //!   stored to `out` from their variables. Other parameters keep the frame
 //!   slot and the copies.
-//! - `Ci` is cleared on entry unless [`ci_plan`] proves that a store to
-//!   `Ci` runs before the shader can read `Ci` or end (budget stop, return,
-//!   a call): every store to `Ci` writes the whole `ClosureValue` (a shape
-//!   store writes every word, see `shape`), so the clearing would be
-//!   overwritten unread.
+//! - `Ci` in variables (*deferred*, [`CiPlan::deferred`]): when the shader
+//!   writes `Ci` with exactly one store, of a closure of static shape, and
+//!   nothing else (no load of `Ci`, no user function naming `Ci`) touches
+//!   it, `Ci` lives in variables: zero at entry, set by that store, written
+//!   to `*ci` once by the epilogue (every word, as a shape store; zeros and
+//!   `lobe_count` 0 on a path where the store did not run). So on every
+//!   path out `*ci` holds what the memory version would hold, without the
+//!   clearing on entry and without reading it back.
+//! - Otherwise `Ci` is cleared on entry unless [`ci_plan`] proves that a
+//!   store to `Ci` runs before the shader can read `Ci` or end (budget
+//!   stop, return, a call): every store to `Ci` writes the whole
+//!   `ClosureValue` (a shape store writes every word, see `shape`), so the
+//!   clearing would be overwritten unread.
 //! - The non-finite count reads each output float and each `Ci` float
 //!   (emission, sigma_a, diffuse, all lobes: lobes past `lobe_count` are
 //!   zero, so this is the interpreter's count). The common case, nothing
 //!   non-finite, is one test: the sum of `x - x` over all of them is NaN
 //!   exactly when some `x` is NaN or infinite (`x - x` is `+0` for every
 //!   finite `x`, and a tree of sums keeps the dependency chain short); only
-//!   then does a cold block count them one by one. When the planned `Ci`
-//!   store is also the last write of `Ci` and stores a shape, the count
-//!   reads the shape's SSA values instead of memory (the absent lobes are
-//!   known zeros).
+//!   then does a cold block count them one by one. A deferred `Ci` is
+//!   counted from its variables (the statically absent lobes are zeros).
 
 use cranelift_codegen::ir::condcodes::{FloatCC, IntCC};
 use cranelift_codegen::ir::{InstBuilder, Value, types};
 use nimbus_lang::ir::{Block, Expression, Function, Global, Handle, Statement};
 
+use super::shape::Shape;
 use super::{Lower, Repr, Rv, Slot, mem, repr};
 use crate::JitError;
 use crate::abi::{self, ExecContext, Layout};
@@ -41,9 +48,9 @@ pub(super) struct CiPlan {
     /// The top-level statement (index into the body) that stores `Ci`
     /// before anything can read `Ci` or end the shader.
     pub first_store: Option<usize>,
-    /// That store is the last write of `Ci` (no later store to `Ci`, no
-    /// user call, which could write it through its `ci` pointer).
-    pub is_last: bool,
+    /// `Ci` lives in variables (see the module docs): the one store of
+    /// `Ci` and its value's static lobe count.
+    pub deferred: Option<(Handle<Expression>, u8)>,
 }
 
 fn expr(f: &Function, h: Handle<Expression>) -> Option<&Expression> {
@@ -92,23 +99,57 @@ fn quiet(f: &Function, b: &Block) -> bool {
     })
 }
 
-/// Whether `stmts` may write `Ci`.
-fn writes_ci(f: &Function, stmts: &[Statement]) -> bool {
-    stmts.iter().any(|s| match s {
-        Statement::Store { pointer, .. } => rooted_at_ci(f, *pointer),
-        Statement::Call { .. } => true,
-        Statement::Block(b) => writes_ci(f, &b.stmts),
-        Statement::If { accept, reject, .. } => writes_ci(f, &accept.stmts) || writes_ci(f, &reject.stmts),
-        Statement::Loop { body, continuing, .. } => {
-            writes_ci(f, &body.stmts) || writes_ci(f, &continuing.stmts)
+/// Every use of a pointer rooted at `Ci` in `b` (and its nested blocks):
+/// `Some(store value)` for a direct `Ci = value`, `None` for anything else
+/// (a load, an argument of a call or builtin, a store through an access).
+fn ci_uses(f: &Function, b: &Block, out: &mut Vec<Option<Handle<Expression>>>) {
+    for s in &b.stmts {
+        match s {
+            Statement::Emit(range) => {
+                for h in range.iter() {
+                    if let Some(Expression::Load { pointer }) = expr(f, h)
+                        && rooted_at_ci(f, *pointer)
+                    {
+                        out.push(None);
+                    }
+                }
+            }
+            Statement::Store { pointer, value } if rooted_at_ci(f, *pointer) => {
+                let direct = matches!(expr(f, *pointer), Some(Expression::Global(Global::Ci)));
+                out.push(direct.then_some(*value));
+            }
+            Statement::Call { arguments, .. } | Statement::CallBuiltin { arguments, .. } => {
+                out.extend(arguments.iter().filter(|a| rooted_at_ci(f, **a)).map(|_| None));
+            }
+            Statement::Block(b) => ci_uses(f, b, out),
+            Statement::If { accept, reject, .. } => {
+                ci_uses(f, accept, out);
+                ci_uses(f, reject, out);
+            }
+            Statement::Loop { body, continuing, .. } => {
+                ci_uses(f, body, out);
+                ci_uses(f, continuing, out);
+            }
+            _ => {}
         }
-        _ => false,
-    })
+    }
 }
 
-/// See [`CiPlan`]. The parameters' default code runs first, so it must be
-/// quiet too.
-pub(super) fn ci_plan(f: &Function) -> CiPlan {
+/// See [`CiPlan`]. `shapes` are the shader's static lobe counts
+/// (`shape::static_lobes`); `callees_name_ci` says whether any user
+/// function the shader calls has a `Ci` expression. The parameters'
+/// default code runs first, so it is scanned (and must be quiet) too.
+pub(super) fn ci_plan(f: &Function, shapes: &[Option<u8>], callees_name_ci: bool) -> CiPlan {
+    let mut uses = Vec::new();
+    ci_uses(f, &f.body, &mut uses);
+    for d in f.arguments.iter().filter_map(|a| a.default.as_ref()) {
+        ci_uses(f, d, &mut uses);
+    }
+    if let ([Some(v)], false) = (uses.as_slice(), callees_name_ci)
+        && let Some(Some(n)) = shapes.get(v.index())
+    {
+        return CiPlan { first_store: None, deferred: Some((*v, *n)) };
+    }
     if !f.arguments.iter().filter_map(|a| a.default.as_ref()).all(|d| quiet(f, d)) {
         return CiPlan::default();
     }
@@ -116,7 +157,7 @@ pub(super) fn ci_plan(f: &Function) -> CiPlan {
         if let Statement::Store { pointer, .. } = s
             && matches!(expr(f, *pointer), Some(Expression::Global(Global::Ci)))
         {
-            return CiPlan { first_store: Some(i), is_last: !writes_ci(f, &f.body.stmts[i + 1..]) };
+            return CiPlan { first_store: Some(i), deferred: None };
         }
         if !quiet(f, &Block { stmts: vec![s.clone()], spans: Vec::new() }) {
             break;
@@ -129,7 +170,16 @@ impl<'m> Lower<'_, '_, 'm> {
     pub(super) fn shader_prologue(&mut self, params: Value, layout: &Layout) -> Result<(), JitError> {
         let budget = self.b.ins().load(types::I64, mem(), self.ctx, ExecContext::offset_loop_budget());
         self.b.ins().store(mem(), budget, self.ctx, ExecContext::offset_budget_left());
-        if self.ci_plan.first_store.is_none() {
+        if let Some((_, lobes)) = self.ci_plan.deferred {
+            let vars = self.shape_vars(lobes);
+            let zero = self.null_shape();
+            let zero = Shape { lobe: (lobes > 0).then(|| (zero.emission[0], zero.emission)), ..zero };
+            self.def_shape(vars, zero)?;
+            let count = self.b.declare_var(types::I32);
+            let z = self.b.ins().iconst(types::I32, 0);
+            self.b.def_var(count, z);
+            self.ci_vars = Some((vars, count));
+        } else if self.ci_plan.first_store.is_none() {
             self.zero(self.ci, std::mem::size_of::<nimbus_lang::closure::ClosureValue>() as u32);
         }
         let f = self.f;
@@ -261,8 +311,13 @@ impl<'m> Lower<'_, '_, 'm> {
                 }
             }
         }
-        match self.ci_final.take() {
-            Some(shape_floats) => floats.extend(shape_floats),
+        match self.ci_vars {
+            Some((vars, count)) => {
+                let s = self.use_shape(vars);
+                let n = self.b.use_var(count);
+                self.store_shape_counted(self.ci, s, n);
+                floats.extend(s.floats());
+            }
             None => {
                 let mut offs = Vec::new();
                 abi::closure_float_offsets(0, &mut offs);

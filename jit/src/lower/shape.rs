@@ -259,15 +259,24 @@ impl Lower<'_, '_, '_> {
     /// Writes `s` as a whole `ClosureValue` at `addr` (every word; see the
     /// module docs).
     pub(super) fn store_shape(&mut self, addr: Value, s: Shape) {
+        let n = self.b.ins().iconst(types::I32, s.lobes() as i64);
+        self.store_shape_counted(addr, s, n);
+    }
+
+    /// As [`Self::store_shape`] with `lobe_count` the value `n` (0 or the
+    /// static count; a deferred `Ci` is 0 until its store runs, with every
+    /// coefficient zero).
+    pub(super) fn store_shape_counted(&mut self, addr: Value, s: Shape, n: Value) {
         use offsets::*;
         for (base, t) in [(EMISSION, s.emission), (SIGMA_A, s.sigma_a), (DIFFUSE, s.diffuse)] {
             for (k, x) in t.into_iter().enumerate() {
                 self.b.ins().store(mem(), x, addr, base + 4 * k as i32);
             }
         }
-        let n = self.b.ins().iconst(types::I32, s.lobes() as i64);
         self.b.ins().store(mem(), n, addr, LOBE_COUNT);
-        let zero = self.b.ins().iconst(types::I32, 0);
+        // Unused lobes: 8-byte zero stores (4-byte aligned memory).
+        let zero = self.b.ins().iconst(types::I64, 0);
+        let wide = cranelift_codegen::ir::MemFlagsData::new().with_notrap();
         for l in 0..MAX_LOBES as i32 {
             let at = LOBES + l * LOBE_SIZE;
             match s.lobe {
@@ -278,8 +287,8 @@ impl Lower<'_, '_, '_> {
                     self.b.ins().store(mem(), g, addr, at + G);
                 }
                 _ => {
-                    for w in 0..LOBE_SIZE / 4 {
-                        self.b.ins().store(mem(), zero, addr, at + 4 * w);
+                    for w in 0..LOBE_SIZE / 8 {
+                        self.b.ins().store(wide, zero, addr, at + 8 * w);
                     }
                 }
             }
