@@ -152,9 +152,6 @@ impl ExecContext {
     pub(crate) fn offset_index_clamps() -> i32 {
         std::mem::offset_of!(ExecContext, index_clamps) as i32
     }
-    pub(crate) fn offset_nonfinite() -> i32 {
-        std::mem::offset_of!(ExecContext, nonfinite_results) as i32
-    }
     pub(crate) fn offset_budget_stops() -> i32 {
         std::mem::offset_of!(ExecContext, budget_stops) as i32
     }

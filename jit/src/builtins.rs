@@ -230,6 +230,7 @@ shims! {
     nimbus_closure_add(Ptr, Ptr, Ptr),
     nimbus_generic(Ptr, Ptr, Ptr),
     nimbus_sincos(F32, Ptr, Ptr),
+    nimbus_count_nonfinite(Ptr, Ptr, Ptr),
     nimbus_message(Ptr, Ptr, Ptr),
     nimbus_noise_kind(Ptr, I32) -> I32,
     nimbus_spline_basis(Ptr, I32) -> I32,
@@ -637,6 +638,20 @@ pub unsafe extern "C" fn nimbus_sincos(x: f32, s: *mut f32, c: *mut f32) {
     unsafe {
         s.write_unaligned(nimbus_sin(x));
         c.write_unaligned(nimbus_cos(x));
+    }
+}
+
+/// Adds the number of NaN or infinite values among the `n` floats at `xs`
+/// to `ctx.nonfinite_results` (the shader epilogue's rare path).
+///
+/// # Safety
+/// `ctx` is the evaluation's live `ExecContext`; `xs` points to `n`
+/// readable `f32`s.
+pub unsafe extern "C" fn nimbus_count_nonfinite(ctx: *mut crate::abi::ExecContext, xs: *const f32, n: usize) {
+    // SAFETY: see the function docs.
+    unsafe {
+        let xs = std::slice::from_raw_parts(xs, n);
+        (*ctx).nonfinite_results += xs.iter().filter(|x| !x.is_finite()).count() as u64;
     }
 }
 

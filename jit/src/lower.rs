@@ -2017,6 +2017,13 @@ impl<'m> Lower<'_, '_, 'm> {
     /// first operand wins). `tests/builtins_diff.rs` checks every pair of
     /// edge values against the interpreter.
     fn rust_min(&mut self, a: Value, b: Value) -> Value {
+        if self.const_f32(b).is_some_and(|c| !c.is_nan()) {
+            // `b` is not NaN: "a is NaN or b < a" is one unordered compare
+            // (two instructions instead of four, for `clamp`'s constant
+            // bounds).
+            let c = self.b.ins().fcmp(FloatCC::UnorderedOrGreaterThan, a, b);
+            return self.b.ins().select(c, b, a);
+        }
         let lt = self.b.ins().fcmp(FloatCC::LessThan, b, a);
         let r = self.b.ins().select(lt, b, a);
         let nan = self.b.ins().fcmp(FloatCC::Unordered, a, a);
@@ -2025,10 +2032,28 @@ impl<'m> Lower<'_, '_, 'm> {
 
     /// Rust's `a.max(b)`, as [`Self::rust_min`] with `b > a`.
     fn rust_max(&mut self, a: Value, b: Value) -> Value {
+        if self.const_f32(b).is_some_and(|c| !c.is_nan()) {
+            let c = self.b.ins().fcmp(FloatCC::UnorderedOrLessThan, a, b);
+            return self.b.ins().select(c, b, a);
+        }
         let gt = self.b.ins().fcmp(FloatCC::GreaterThan, b, a);
         let r = self.b.ins().select(gt, b, a);
         let nan = self.b.ins().fcmp(FloatCC::Unordered, a, a);
         self.b.ins().select(nan, b, r)
+    }
+
+    /// The constant `v` is, if it is an `f32const` of this function.
+    fn const_f32(&self, v: Value) -> Option<f32> {
+        let dfg = &self.b.func.dfg;
+        match dfg.value_def(v) {
+            clif::ValueDef::Result(inst, 0) => match dfg.insts[inst] {
+                clif::InstructionData::UnaryIeee32 { opcode: clif::Opcode::F32const, imm } => {
+                    Some(f32::from_bits(imm.bits()))
+                }
+                _ => None,
+            },
+            _ => None,
+        }
     }
 
     /// `math::clamp(x, lo, hi) = x.min(hi).max(lo)`.

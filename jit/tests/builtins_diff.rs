@@ -173,3 +173,36 @@ fn int_builtins_agree() {
         }
     }
 }
+
+/// `min`/`max`/`clamp` with a constant operand take a shorter inline form
+/// (one unordered compare when the constant is not NaN): every edge value
+/// against every edge constant, signed zeros and NaN included.
+#[test]
+fn min_max_clamp_with_constant_operands_agree() {
+    for &c in VALUES {
+        let mut s = FB::shader("b");
+        let pa = s.arg("a", Type::FLOAT, false, None);
+        let outs: Vec<H> = (0..5).map(|i| s.arg(&format!("r{i}"), Type::FLOAT, true, None)).collect();
+        let a = s.load(pa);
+        let k = s.float(c);
+        let one = s.float(1.0);
+        let zero = s.float(0.0);
+        let calls = [
+            ("min", vec![a, k]),
+            ("max", vec![a, k]),
+            ("clamp", vec![a, k, one]),
+            ("clamp", vec![a, zero, k]),
+            ("clamp", vec![a, k, k]),
+        ];
+        for ((name, args), r) in calls.into_iter().zip(&outs) {
+            let n = args.len();
+            let v = s.x(Expression::Builtin { func: bref(name, n), args }, Type::FLOAT);
+            s.store(*r, v);
+        }
+        let m = module(s, vec![]);
+        let both = Both::new(&m);
+        for &x in VALUES {
+            both.check(&ShaderGlobals::default(), &[Some(Literal::Float(x))], 100);
+        }
+    }
+}

@@ -66,7 +66,7 @@ impl Lower<'_, '_, '_> {
             .ok_or_else(|| JitError::Codegen(format!("{resolve} returns nothing")))
     }
 
-    fn slot(&mut self, size: u32) -> (cranelift_codegen::ir::StackSlot, Value) {
+    pub(super) fn slot(&mut self, size: u32) -> (cranelift_codegen::ir::StackSlot, Value) {
         let s =
             self.b.create_sized_stack_slot(StackSlotData::new(StackSlotKind::ExplicitSlot, size.max(4), 2));
         let a = self.b.ins().stack_addr(PTR, s, 0);

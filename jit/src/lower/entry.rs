@@ -38,7 +38,7 @@ use cranelift_codegen::ir::{InstBuilder, Value, types};
 use nimbus_lang::ir::{Block, Expression, Function, Global, Handle, Statement};
 
 use super::shape::Shape;
-use super::{Lower, Repr, Rv, Slot, mem, repr};
+use super::{Lower, PTR, Repr, Rv, Slot, mem, repr};
 use crate::JitError;
 use crate::abi::{self, ExecContext, Layout};
 
@@ -326,15 +326,14 @@ impl<'m> Lower<'_, '_, 'm> {
                 }
             }
         }
-        self.count_nonfinite(&floats);
-        Ok(())
+        self.count_nonfinite(&floats)
     }
 
     /// Adds the number of non-finite values among `xs` to
     /// `ExecContext::nonfinite_results` (see the module docs).
-    fn count_nonfinite(&mut self, xs: &[Value]) {
+    fn count_nonfinite(&mut self, xs: &[Value]) -> Result<(), JitError> {
         if xs.is_empty() {
-            return;
+            return Ok(());
         }
         let mut layer: Vec<Value> = xs.iter().map(|x| self.b.ins().fsub(*x, *x)).collect();
         while layer.len() > 1 {
@@ -348,17 +347,18 @@ impl<'m> Lower<'_, '_, 'm> {
         self.b.ins().brif(any, slow, &[], done, &[]);
         self.b.set_cold_block(slow);
         self.b.switch_to_block(slow);
-        let inf = self.b.ins().f32const(f32::INFINITY);
-        let mut count = self.b.ins().iconst(types::I64, 0);
-        for x in xs {
-            let a = self.b.ins().fabs(*x);
-            // True for NaN (unordered) and for +-Inf.
-            let bad = self.b.ins().fcmp(FloatCC::UnorderedOrGreaterThanOrEqual, a, inf);
-            let bad = self.b.ins().uextend(types::I64, bad);
-            count = self.b.ins().iadd(count, bad);
+        // Rare (some value is NaN or infinite): the exact count by a shim
+        // over the values stored to a buffer, which is less code to
+        // compile than counting inline.
+        let (buf, addr) = self.slot(4 * xs.len() as u32);
+        for (i, x) in xs.iter().enumerate() {
+            self.b.ins().stack_store(PTR, *x, buf, 4 * i as i32);
         }
-        self.ctx_add(ExecContext::offset_nonfinite(), count);
+        let n = self.b.ins().iconst(types::I64, xs.len() as i64);
+        let ctx = self.ctx;
+        self.call_shim("nimbus_count_nonfinite", &[ctx, addr, n])?;
         self.b.ins().jump(done, &[]);
         self.b.switch_to_block(done);
+        Ok(())
     }
 }
