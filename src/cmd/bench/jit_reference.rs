@@ -135,7 +135,7 @@ fn root_volume(_g: &ShaderGlobals, out: &mut Vec<f32>) {
 fn remap(density: f32, threshold: f32, in_max: f32, gamma: f32, gain: f32, scale: f32) -> f32 {
     let bias = |t: f32, b: f32| math::pow(t, math::log(b) / math::log(0.5));
     let d = density - threshold;
-    if !(d > 0.0) {
+    if d.is_nan() || d <= 0.0 {
         return 0.0;
     }
     let t = math::clamp(d / (in_max - threshold).max(1e-6), 0.0, 1.0);
