@@ -22,7 +22,9 @@
 //!   declaration order. A non-zero flag means "the value at this
 //!   parameter's offset is the parameter's value" (a connection, a bound
 //!   field or an instance value put it there). A zero flag means "run the
-//!   parameter's default code"; the value bytes are then not read.
+//!   parameter's default code"; the value bytes are then ignored (generated
+//!   code may load them and discard them: they need not be initialised,
+//!   but like the whole block they must be readable).
 //! - Then, from offset `round_up(arg_count, 4)`, each parameter's value at
 //!   [`ArgLayout::offset`], 4-byte aligned, in the value layout below.
 //!   Output parameters have a slot too (OSL lets an instance value set an
@@ -46,8 +48,13 @@
 //!
 //! # `Ci`
 //!
-//! The shader sets `*ci` to the empty closure on entry and accumulates into
-//! it, so the caller need not initialise it.
+//! The shader's `Ci` starts as the empty closure and `*ci` holds its final
+//! value on return (every word of the `ClosureValue`, on every path out,
+//! budget stops included), so the caller need not initialise it. Whether
+//! the shader clears `*ci` on entry, writes it whole on its first store, or
+//! keeps `Ci` in registers and writes it once at the end is its own
+//! business (`lower/entry.rs`): the caller must not rely on `*ci` during
+//! the call.
 //!
 //! # `ExecContext`
 //!

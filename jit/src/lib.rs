@@ -28,6 +28,7 @@
 pub mod abi;
 pub mod builtins;
 pub mod direct;
+pub mod extinction;
 pub mod log;
 mod lower;
 
@@ -133,11 +134,16 @@ pub struct JitOptions {
     /// Run Cranelift's IR verifier on the generated code (on in tests and
     /// debug builds; it costs compile time).
     pub verify: bool,
+    /// Also compile the extinction-only entry
+    /// ([`CompiledShader::extinction_function`], see [`extinction`]). Off by
+    /// default: it compiles a second, transformed copy of the shader, about
+    /// doubling compile time.
+    pub extinction: bool,
 }
 
 impl Default for JitOptions {
     fn default() -> Self {
-        JitOptions { opt_level: OptLevel::Speed, verify: cfg!(debug_assertions) }
+        JitOptions { opt_level: OptLevel::Speed, verify: cfg!(debug_assertions), extinction: false }
     }
 }
 
@@ -165,70 +171,132 @@ impl Jit {
         let mut guard = ModuleGuard(Some(jit));
         let jit = guard.0.as_mut().ok_or_else(|| JitError::Codegen("module lost".into()))?;
 
-        let mut sig = jit.make_signature();
-        for _ in 0..5 {
-            sig.params.push(AbiParam::new(types::I64));
-        }
-        let entry_id =
-            jit.declare_function(&format!("shader_{}", entry.name), Linkage::Local, &sig).map_err(codegen)?;
-        let mut func_ids = HashMap::new();
-        let mut user_sigs = Vec::new();
-        for &h in &reachable {
-            let f = &module.functions[h];
-            let mut s = jit.make_signature();
-            for _ in 0..4 + f.arguments.len() {
-                s.params.push(AbiParam::new(types::I64));
-            }
-            s.returns.push(AbiParam::new(types::I32));
-            let id = jit
-                .declare_function(&format!("fn{}_{}", h.index(), f.name), Linkage::Local, &s)
-                .map_err(codegen)?;
-            func_ids.insert(h, id);
-            user_sigs.push((h, id, s));
-        }
-        let mut shared = lower::Shared {
-            module,
-            jit,
-            func_ids,
+        let mut parts = Parts {
             strings: Box::default(),
             shim_ids: HashMap::new(),
             messages: Vec::new(),
-            shader_name: entry.name.as_str().into(),
             generic_calls: Vec::new(),
             shim_calls: Vec::new(),
         };
-        let mut ctx = shared.jit.make_context();
+        let mut ctx = jit.make_context();
         let mut fctx = FunctionBuilderContext::new();
-
-        ctx.func.signature = sig;
-        ctx.func.name = UserFuncName::user(0, entry_id.as_u32());
-        define(&mut shared, &mut ctx, &mut fctx, entry, entry_id, lower::FnKind::Shader { layout: &layout })?;
-        for (h, id, s) in user_sigs {
-            ctx.func.signature = s;
-            ctx.func.name = UserFuncName::user(0, id.as_u32());
-            define(&mut shared, &mut ctx, &mut fctx, &module.functions[h], id, lower::FnKind::User)?;
+        let entry_id =
+            define_module(jit, &mut ctx, &mut fctx, module, &reachable, &layout, "", true, &mut parts)?;
+        // The extinction entry: the same ABI and layout, from the
+        // transformed IR (see `extinction`); skipped when the transform or
+        // its layout does not fit (it is an optimization, never an error).
+        let ext_module = if opts.extinction { extinction::transform(module) } else { None };
+        let mut ext_id = None;
+        if let Some(em) = &ext_module
+            && let Some(eh) = em.shader
+            && Layout::of(em, &em.functions[eh]).is_ok_and(|l| l == layout)
+        {
+            let reachable = reachable_functions(em, eh)?;
+            ext_id = Some(define_module(
+                jit, &mut ctx, &mut fctx, em, &reachable, &layout, "ext_", false, &mut parts,
+            )?);
         }
-        let strings = std::mem::take(&mut shared.strings);
-        let generic_calls = std::mem::take(&mut shared.generic_calls);
-        let messages = std::mem::take(&mut shared.messages);
-        let shim_calls = std::mem::take(&mut shared.shim_calls);
-        let jit = shared.jit;
         jit.finalize_definitions().map_err(codegen)?;
         let code = jit.get_finalized_function(entry_id);
         // SAFETY: the function was defined with exactly the ABI of
         // `ShaderFn` (five pointer arguments, no result).
         let function = unsafe { std::mem::transmute::<*const u8, ShaderFn>(code) };
+        // SAFETY: as for `function`.
+        let extinction = ext_id
+            .map(|id| unsafe { std::mem::transmute::<*const u8, ShaderFn>(jit.get_finalized_function(id)) });
         Ok(CompiledShader {
             _code: guard,
             function,
+            extinction,
             layout,
-            strings,
-            _generic_calls: generic_calls,
-            _messages: messages,
-            shim_calls,
+            strings: parts.strings,
+            _generic_calls: parts.generic_calls,
+            _messages: parts.messages,
+            shim_calls: parts.shim_calls,
             defaults: entry.arguments.iter().map(|a| a.default_value.clone()).collect(),
         })
     }
+}
+
+/// What the functions of a compiled shader share (moved through each
+/// module's `lower::Shared`).
+struct Parts {
+    strings: Box<StringTable>,
+    shim_ids: HashMap<&'static str, FuncId>,
+    #[allow(clippy::vec_box)]
+    messages: Vec<Box<log::MessageCall>>,
+    #[allow(clippy::vec_box)]
+    generic_calls: Vec<Box<builtins::GenericCall>>,
+    shim_calls: Vec<&'static str>,
+}
+
+/// Declares and defines the shader of `module` (named with `prefix`) and
+/// the user functions `reachable`; returns the shader's id. `outputs`:
+/// whether the entry writes the outputs (the extinction entry does not).
+#[allow(clippy::too_many_arguments)]
+fn define_module(
+    jit: &mut JITModule,
+    ctx: &mut cranelift_codegen::Context,
+    fctx: &mut FunctionBuilderContext,
+    module: &ir::Module,
+    reachable: &[Handle<ir::Function>],
+    layout: &Layout,
+    prefix: &str,
+    outputs: bool,
+    parts: &mut Parts,
+) -> Result<FuncId, JitError> {
+    let shader = module.shader.ok_or_else(|| JitError::InvalidIr("the module has no shader".into()))?;
+    let entry = &module.functions[shader];
+    let mut sig = jit.make_signature();
+    for _ in 0..5 {
+        sig.params.push(AbiParam::new(types::I64));
+    }
+    let entry_id = jit
+        .declare_function(&format!("{prefix}shader_{}", entry.name), Linkage::Local, &sig)
+        .map_err(codegen)?;
+    let mut func_ids = HashMap::new();
+    let mut user_sigs = Vec::new();
+    for &h in reachable {
+        let f = &module.functions[h];
+        let mut s = jit.make_signature();
+        for _ in 0..4 + f.arguments.len() {
+            s.params.push(AbiParam::new(types::I64));
+        }
+        s.returns.push(AbiParam::new(types::I32));
+        let id = jit
+            .declare_function(&format!("{prefix}fn{}_{}", h.index(), f.name), Linkage::Local, &s)
+            .map_err(codegen)?;
+        func_ids.insert(h, id);
+        user_sigs.push((h, id, s));
+    }
+    let mut shared = lower::Shared {
+        module,
+        jit,
+        func_ids,
+        strings: std::mem::take(&mut parts.strings),
+        shim_ids: std::mem::take(&mut parts.shim_ids),
+        messages: std::mem::take(&mut parts.messages),
+        shader_name: entry.name.as_str().into(),
+        generic_calls: std::mem::take(&mut parts.generic_calls),
+        shim_calls: std::mem::take(&mut parts.shim_calls),
+    };
+    let r = (|| {
+        ctx.func.signature = sig;
+        ctx.func.name = UserFuncName::user(0, entry_id.as_u32());
+        define(&mut shared, ctx, fctx, entry, entry_id, lower::FnKind::Shader { layout, outputs })?;
+        for (h, id, s) in user_sigs {
+            ctx.func.signature = s;
+            ctx.func.name = UserFuncName::user(0, id.as_u32());
+            define(&mut shared, ctx, fctx, &module.functions[h], id, lower::FnKind::User)?;
+        }
+        Ok(entry_id)
+    })();
+    parts.strings = shared.strings;
+    parts.shim_ids = shared.shim_ids;
+    parts.messages = shared.messages;
+    parts.generic_calls = shared.generic_calls;
+    parts.shim_calls = shared.shim_calls;
+    r
 }
 
 /// The host ISA with the Cranelift flags of `opts`. Detecting the host and
@@ -390,6 +458,7 @@ pub struct CompiledShader {
     // Held for its `Drop`, which frees the code `function` points into.
     _code: ModuleGuard,
     function: ShaderFn,
+    extinction: Option<ShaderFn>,
     layout: Layout,
     // Boxed: generated code embeds the table's address.
     strings: Box<StringTable>,
@@ -426,6 +495,16 @@ impl CompiledShader {
     /// The native entry point (see [`abi`] for the contract).
     pub fn function(&self) -> ShaderFn {
         self.function
+    }
+
+    /// The extinction-only entry, when compiled ([`JitOptions::extinction`]):
+    /// the same ABI and buffers as [`Self::function`], but only `Ci`'s
+    /// sigma_a and the sum of its lobes' sigma_s are meaningful (bit-identical
+    /// to the full entry's); emission, diffuse and the lobes' `g` are
+    /// unspecified, `out` is left untouched, and the non-finite count covers
+    /// only its own `Ci`. For tentative collisions and transmittance.
+    pub fn extinction_function(&self) -> Option<ShaderFn> {
+        self.extinction
     }
 
     pub fn layout(&self) -> &Layout {

@@ -186,7 +186,12 @@ enum ArgBase {
 }
 
 pub(crate) enum FnKind<'l> {
-    Shader { layout: &'l Layout },
+    /// The shader entry; `outputs`: whether it writes the outputs (the
+    /// extinction entry does not).
+    Shader {
+        layout: &'l Layout,
+        outputs: bool,
+    },
     User,
 }
 
@@ -249,7 +254,7 @@ pub(crate) fn lower_function<'m>(
     let exit = b.create_block();
     let abort = b.create_block();
     let (globals, ci, ctx, ret_ptr, args, shader) = match &kind {
-        FnKind::Shader { layout } => {
+        FnKind::Shader { layout, outputs } => {
             let size = layout.params_size.max(4);
             let frame = b.create_sized_stack_slot(StackSlotData::new(StackSlotKind::ExplicitSlot, size, 2));
             let offs = layout.args.iter().map(|a| a.offset).collect();
@@ -259,7 +264,7 @@ pub(crate) fn lower_function<'m>(
                 params[4],
                 None,
                 ArgBase::Frame(frame, offs),
-                Some((params[1], params[2], *layout)),
+                Some((params[1], params[2], *layout, *outputs)),
             )
         }
         FnKind::User => {
@@ -338,7 +343,7 @@ pub(crate) fn lower_function<'m>(
             l.promoted.push(None);
         }
     }
-    if let Some((params_ptr, out_ptr, layout)) = shader {
+    if let Some((params_ptr, out_ptr, layout, outputs)) = shader {
         l.shader_prologue(params_ptr, layout)?;
         l.block(&f.body)?;
         l.jump_if_open(exit);
@@ -346,7 +351,7 @@ pub(crate) fn lower_function<'m>(
         l.b.switch_to_block(abort);
         l.b.ins().jump(exit, &[]);
         l.b.switch_to_block(exit);
-        l.shader_epilogue(out_ptr, layout)?;
+        l.shader_epilogue(out_ptr, layout, outputs)?;
         l.b.ins().return_(&[]);
     } else {
         l.block(&f.body)?;

@@ -119,7 +119,10 @@ fn unknown_constant_strings_are_errors_in_both() {
         [("f = noise(\"bogus\", P);", "bogus"), ("c = color(transform(\"camera\", P));", "camera")]
     {
         let m = program(body);
-        let err = match Jit::compile(&m, &JitOptions { opt_level: OptLevel::None, verify: true }) {
+        let err = match Jit::compile(
+            &m,
+            &JitOptions { opt_level: OptLevel::None, verify: true, ..JitOptions::default() },
+        ) {
             Ok(_) => panic!("`{body}` compiled"),
             Err(e) => e.to_string(),
         };
@@ -310,7 +313,10 @@ fn string_creating_builtins_are_rejected_by_name() {
         ("string s = format(\"%d\", int(P[0])); f = strlen(s);", "format"),
     ] {
         let m = program_with("string name = \"abc\"", body);
-        match Jit::compile(&m, &JitOptions { opt_level: OptLevel::None, verify: true }) {
+        match Jit::compile(
+            &m,
+            &JitOptions { opt_level: OptLevel::None, verify: true, ..JitOptions::default() },
+        ) {
             Ok(_) => panic!("`{body}` compiled"),
             Err(e) => {
                 let e = e.to_string();

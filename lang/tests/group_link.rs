@@ -54,7 +54,8 @@ fn eval(m: &Module, params: &[Option<Literal>], p: [f32; 3]) -> (Vec<(String, Va
         ShaderInputs { params: params.iter().map(|o| o.as_ref().map(Value::from_literal)).collect() };
     let r = run_shader(m, &inputs, &globals, &InterpOptions::default()).expect("interpreter runs");
     for level in [OptLevel::None, OptLevel::Speed] {
-        let c = Jit::compile(m, &JitOptions { opt_level: level, verify: true }).expect("JIT compiles");
+        let c = Jit::compile(m, &JitOptions { opt_level: level, verify: true, ..JitOptions::default() })
+            .expect("JIT compiles");
         let j = c.run(&globals, params, 1 << 20).expect("JIT runs");
         let jo: Vec<(String, Value)> =
             j.outputs.iter().map(|(n, l)| (n.clone(), Value::from_literal(l))).collect();

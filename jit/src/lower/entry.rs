@@ -30,7 +30,8 @@
 //!   non-finite, is one test: the sum of `x - x` over all of them is NaN
 //!   exactly when some `x` is NaN or infinite (`x - x` is `+0` for every
 //!   finite `x`, and a tree of sums keeps the dependency chain short); only
-//!   then does a cold block count them one by one. A deferred `Ci` is
+//!   then does a cold block count them exactly (`nimbus_count_nonfinite`
+//!   over the values stored to a buffer). A deferred `Ci` is
 //!   counted from its variables (the statically absent lobes are zeros).
 
 use cranelift_codegen::ir::condcodes::{FloatCC, IntCC};
@@ -280,10 +281,17 @@ impl<'m> Lower<'_, '_, 'm> {
         Ok(())
     }
 
-    pub(super) fn shader_epilogue(&mut self, out: Value, layout: &Layout) -> Result<(), JitError> {
+    /// `outputs`: write (and count) the outputs; the extinction entry
+    /// leaves `out` untouched.
+    pub(super) fn shader_epilogue(
+        &mut self,
+        out: Value,
+        layout: &Layout,
+        outputs: bool,
+    ) -> Result<(), JitError> {
         let mut floats = Vec::new();
         for (i, al) in layout.args.iter().enumerate() {
-            let Some(o) = al.out_offset else { continue };
+            let Some(o) = al.out_offset.filter(|_| outputs) else { continue };
             let dst = self.b.ins().iadd_imm_s(out, o as i64);
             match self.promoted_args.get(i).copied().flatten() {
                 Some(Slot::S(var)) => {

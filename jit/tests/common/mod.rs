@@ -248,7 +248,7 @@ pub fn module(shader: FB, users: Vec<Function>) -> Module {
 pub const LEVELS: [OptLevel; 2] = [OptLevel::None, OptLevel::Speed];
 
 pub fn compile(m: &Module, level: OptLevel) -> CompiledShader {
-    Jit::compile(m, &JitOptions { opt_level: level, verify: true })
+    Jit::compile(m, &JitOptions { opt_level: level, verify: true, ..JitOptions::default() })
         .unwrap_or_else(|e| panic!("compile at {level:?}: {e}"))
 }
 

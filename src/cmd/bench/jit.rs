@@ -282,7 +282,7 @@ fn close(a: f32, b: f32) -> bool {
 }
 
 fn bench_one(name: &str, m: &ir::Module, pts: &[ShaderGlobals], repeats: usize) -> Result<Row, String> {
-    let opts = JitOptions { opt_level: OptLevel::Speed, verify: false };
+    let opts = JitOptions { opt_level: OptLevel::Speed, verify: false, extinction: false };
     let mut times = Vec::with_capacity(repeats);
     for _ in 0..repeats {
         let t = Instant::now();
