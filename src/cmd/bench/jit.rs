@@ -15,6 +15,9 @@
 //! absolute near zero) at every point, so the comparison is of the same
 //! computation. Speed ratios are time ratios: `jit/rust` = Rust ns / JIT
 //! ns (1.0 = as fast as Rust), `jit/interp` = interpreter ns / JIT ns.
+//! `ext ns` is the extinction-only entry (`JitOptions::extinction`,
+//! compiled separately so `compile ms` stays the default compile) on the
+//! same points.
 
 use std::hint::black_box;
 use std::process::ExitCode;
@@ -34,6 +37,8 @@ pub struct Row {
     pub name: String,
     pub compile_ms: f64,
     pub jit_ns: f64,
+    /// The extinction-only entry, where the JIT built one.
+    pub ext_ns: Option<f64>,
     pub interp_ns: f64,
     pub rust_ns: Option<f64>,
 }
@@ -74,6 +79,7 @@ pub fn run(json: bool, repeats: usize, points: usize) -> ExitCode {
                     "name": r.name,
                     "compile_ms": r.compile_ms,
                     "jit_ns": r.jit_ns,
+                    "ext_ns": r.ext_ns,
                     "interp_ns": r.interp_ns,
                     "rust_ns": r.rust_ns,
                     "jit_vs_rust": r.jit_vs_rust(),
@@ -98,16 +104,17 @@ pub fn run(json: bool, repeats: usize, points: usize) -> ExitCode {
 fn print_table(rows: &[Row], points: usize) {
     println!("{points} points per pass; ratios are speed (time) ratios");
     println!(
-        "{:<16} {:>10} {:>10} {:>12} {:>10} {:>9} {:>11}",
-        "shader", "compile ms", "JIT ns", "interp ns", "Rust ns", "JIT/Rust", "JIT/interp"
+        "{:<16} {:>10} {:>10} {:>8} {:>12} {:>10} {:>9} {:>11}",
+        "shader", "compile ms", "JIT ns", "ext ns", "interp ns", "Rust ns", "JIT/Rust", "JIT/interp"
     );
     let opt = |x: Option<f64>, prec: usize| x.map_or("-".to_string(), |v| format!("{v:.prec$}"));
     for r in rows {
         println!(
-            "{:<16} {:>10.3} {:>10.1} {:>12.0} {:>10} {:>9} {:>10.1}x",
+            "{:<16} {:>10.3} {:>10.1} {:>8} {:>12.0} {:>10} {:>9} {:>10.1}x",
             r.name,
             r.compile_ms,
             r.jit_ns,
+            opt(r.ext_ns, 1),
             r.interp_ns,
             opt(r.rust_ns, 1),
             opt(r.jit_vs_rust(), 2),
@@ -223,6 +230,8 @@ struct Harness<'a> {
     ci: ClosureValue,
     ctx: ExecContext,
     varying: Option<(usize, u32)>,
+    /// The entry `eval` calls.
+    entry: nimbus_jit::ShaderFn,
 }
 
 impl<'a> Harness<'a> {
@@ -243,6 +252,7 @@ impl<'a> Harness<'a> {
             ci: ClosureValue::NULL,
             ctx: ExecContext::new(ExecContext::DEFAULT_LOOP_BUDGET),
             varying,
+            entry: shader.function(),
         }
     }
 
@@ -254,7 +264,7 @@ impl<'a> Harness<'a> {
         // SAFETY: the buffers have the layout's sizes, are 4-byte aligned
         // and live across the call; `ctx` is exclusive to this harness.
         unsafe {
-            (self.shader.function())(
+            (self.entry)(
                 g,
                 self.block.as_ptr() as *const u8,
                 self.out.as_mut_ptr() as *mut u8,
@@ -321,6 +331,18 @@ fn bench_one(name: &str, m: &ir::Module, pts: &[ShaderGlobals], repeats: usize) 
         }
         black_box(&h.out);
     });
+    let ext_shader =
+        Jit::compile(m, &JitOptions { extinction: true, ..opts.clone() }).map_err(|e| e.to_string())?;
+    let ext_ns = ext_shader.extinction_function().map(|f| {
+        let mut eh = Harness::new(&ext_shader, varying);
+        eh.entry = f;
+        time_passes(pts.len(), || {
+            for g in pts {
+                eh.eval(black_box(g));
+            }
+            black_box(&eh.ci);
+        })
+    });
     let rust_ns = reference.map(|r| {
         let mut buf = Vec::with_capacity(64);
         time_passes(pts.len(), || {
@@ -353,5 +375,5 @@ fn bench_one(name: &str, m: &ir::Module, pts: &[ShaderGlobals], repeats: usize) 
     if let Some(e) = err {
         return Err(format!("interpreter: {e}"));
     }
-    Ok(Row { name: name.to_string(), compile_ms, jit_ns, interp_ns, rust_ns })
+    Ok(Row { name: name.to_string(), compile_ms, jit_ns, ext_ns, interp_ns, rust_ns })
 }
