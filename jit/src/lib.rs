@@ -24,6 +24,13 @@
 //! Semantics follow the reference interpreter (`nimbus_lang::interp`), which
 //! defines what IR means; every test in `tests/lowering.rs` also runs the
 //! interpreter and requires bit-equal outputs, `Ci` and counters.
+//!
+//! Closures of statically known shape are inline arithmetic (`lower/shape.rs`),
+//! the entry's fixed work is kept small (`lower/entry.rs`), and
+//! [`CompiledShader::shim_calls`] lists what the code still calls out of
+//! line (the library calls no closure shim: `tests/closures.rs`). With
+//! [`JitOptions::extinction`] the same module also holds an
+//! extinction-only entry ([`extinction`]).
 
 pub mod abi;
 pub mod builtins;
