@@ -52,12 +52,24 @@ pub enum Inline {
     Ceil,
     Trunc,
     Abs,
-    /// `sign`, `min`, `max`, `clamp`: only the int forms are inline (float
-    /// forms call the library's shims, so NaN handling matches).
+    /// `sign`: only the int form is inline (the float form calls the
+    /// library's shim).
     Sign,
+    /// `min`, `max`, `clamp` (int and float forms): the float forms are
+    /// Rust's `f32::min`/`max` as the interpreter's x86-64 build computes
+    /// them (a NaN operand is ignored; on equal operands, `+0`/`-0`, the
+    /// first is returned), and `clamp(x, lo, hi) = max(min(x, hi), lo)`
+    /// (`math::clamp`).
     Min,
     Max,
     Clamp,
+    /// `mix`, `step`, `smoothstep`, `linearstep`: `math::mix` & co. as
+    /// Cranelift instructions, the same IEEE operations in the same order
+    /// (no contraction into FMA, which rustc does not do either).
+    Mix,
+    Step,
+    Smoothstep,
+    Linearstep,
     Radians,
     Degrees,
     Dot,
@@ -86,6 +98,13 @@ pub fn lookup(name: &str, arity: usize) -> Option<How> {
         "distance" => (How::Inline(Distance), 2),
         "normalize" => (How::Inline(Normalize), 1),
         "luminance" => (How::Inline(Luminance), 1),
+        "min" => (How::Inline(Min), 2),
+        "max" => (How::Inline(Max), 2),
+        "clamp" => (How::Inline(Clamp), 3),
+        "mix" => (How::Inline(Mix), 3),
+        "step" => (How::Inline(Step), 2),
+        "smoothstep" => (How::Inline(Smoothstep), 3),
+        "linearstep" => (How::Inline(Linearstep), 3),
         _ => {
             let (sym, n) = SCALAR_SHIMS
                 .iter()
@@ -117,17 +136,10 @@ const SCALAR_SHIMS: &[(&str, &str, u8)] = &[
     ("cbrt", "nimbus_cbrt", 1),
     ("round", "nimbus_round", 1),
     ("sign", "nimbus_sign", 1),
-    ("min", "nimbus_min", 2),
-    ("max", "nimbus_max", 2),
-    ("step", "nimbus_step", 2),
-    ("clamp", "nimbus_clamp", 3),
-    ("mix", "nimbus_mix", 3),
     ("atan2", "nimbus_atan2", 2),
     ("pow", "nimbus_pow", 2),
     ("fmod", "nimbus_fmod", 2),
     ("hypot", "nimbus_hypot", 2),
-    ("smoothstep", "nimbus_smoothstep", 3),
-    ("linearstep", "nimbus_linearstep", 3),
     ("erf", "nimbus_erf", 1),
     ("erfc", "nimbus_erfc", 1),
     ("logb", "nimbus_logb", 1),
@@ -170,6 +182,20 @@ macro_rules! shims {
                 ret: shims!(@ret $($r)?),
             } ),*]
         }
+
+        /// The shim named `name`, if it exists (no allocation: the JIT
+        /// resolves imports through this on every compilation).
+        pub fn shim(name: &str) -> Option<Shim> {
+            match name {
+                $( stringify!($name) => Some(Shim {
+                    name: stringify!($name),
+                    addr: $name as *const u8,
+                    params: &[$($p),*],
+                    ret: shims!(@ret $($r)?),
+                }), )*
+                _ => None,
+            }
+        }
     };
     (@ret) => { None };
     (@ret $r:ident) => { Some($r) };
@@ -194,28 +220,17 @@ shims! {
     nimbus_cbrt(F32) -> F32,
     nimbus_round(F32) -> F32,
     nimbus_sign(F32) -> F32,
-    nimbus_min(F32, F32) -> F32,
-    nimbus_max(F32, F32) -> F32,
-    nimbus_step(F32, F32) -> F32,
-    nimbus_clamp(F32, F32, F32) -> F32,
-    nimbus_mix(F32, F32, F32) -> F32,
     nimbus_atan2(F32, F32) -> F32,
     nimbus_pow(F32, F32) -> F32,
     nimbus_fmod(F32, F32) -> F32,
     nimbus_hypot(F32, F32) -> F32,
-    nimbus_smoothstep(F32, F32, F32) -> F32,
-    nimbus_linearstep(F32, F32, F32) -> F32,
     nimbus_matrix_mul(Ptr, Ptr, Ptr),
     nimbus_matrix_div(Ptr, Ptr, Ptr),
-    nimbus_closure_emission(Ptr),
-    nimbus_closure_absorption(Ptr),
-    nimbus_closure_diffuse(Ptr),
-    nimbus_closure_hg(Ptr, F32),
-    nimbus_closure_vdf(Ptr, F32, F32, F32, F32, F32, F32, F32),
     nimbus_closure_scale(Ptr, Ptr, F32, F32, F32),
     nimbus_closure_add(Ptr, Ptr, Ptr),
     nimbus_generic(Ptr, Ptr, Ptr),
     nimbus_sincos(F32, Ptr, Ptr),
+    nimbus_count_nonfinite(Ptr, Ptr, Ptr),
     nimbus_message(Ptr, Ptr, Ptr),
     nimbus_noise_kind(Ptr, I32) -> I32,
     nimbus_spline_basis(Ptr, I32) -> I32,
@@ -272,11 +287,6 @@ shims! {
     nimbus_inverse(Ptr, Ptr),
     nimbus_transpose(Ptr, Ptr),
     nimbus_transform(Ptr, Ptr, I32, F32, F32, F32),
-}
-
-/// The shim named `name`, if it exists.
-pub fn shim(name: &str) -> Option<Shim> {
-    shims().into_iter().find(|s| s.name == name)
 }
 
 // ---------------------------------------------------------------------------
@@ -336,23 +346,6 @@ pub extern "C" fn nimbus_round(x: f32) -> f32 {
 pub extern "C" fn nimbus_sign(x: f32) -> f32 {
     math::sign(x)
 }
-/// IEEE minNum as the interpreter (Rust's `f32::min`): a NaN operand is
-/// ignored.
-pub extern "C" fn nimbus_min(a: f32, b: f32) -> f32 {
-    a.min(b)
-}
-pub extern "C" fn nimbus_max(a: f32, b: f32) -> f32 {
-    a.max(b)
-}
-pub extern "C" fn nimbus_step(edge: f32, x: f32) -> f32 {
-    math::step(edge, x)
-}
-pub extern "C" fn nimbus_clamp(x: f32, lo: f32, hi: f32) -> f32 {
-    math::clamp(x, lo, hi)
-}
-pub extern "C" fn nimbus_mix(x: f32, y: f32, a: f32) -> f32 {
-    math::mix(x, y, a)
-}
 pub extern "C" fn nimbus_atan2(y: f32, x: f32) -> f32 {
     y.atan2(x)
 }
@@ -367,14 +360,6 @@ pub extern "C" fn nimbus_fmod(x: f32, y: f32) -> f32 {
 }
 pub extern "C" fn nimbus_hypot(x: f32, y: f32) -> f32 {
     math::hypot(x, y)
-}
-/// OSL `smoothstep`: 0 below `e0`, 1 at or above `e1`, the cubic between.
-pub extern "C" fn nimbus_smoothstep(e0: f32, e1: f32, x: f32) -> f32 {
-    math::smoothstep(e0, e1, x)
-}
-/// OSL `linearstep`: 0 below `e0`, 1 at or above `e1`, linear between.
-pub extern "C" fn nimbus_linearstep(e0: f32, e1: f32, x: f32) -> f32 {
-    math::linearstep(e0, e1, x)
 }
 
 // ---------------------------------------------------------------------------
@@ -404,56 +389,14 @@ pub unsafe extern "C" fn nimbus_matrix_div(out: *mut f32, a: *const f32, b: *con
 
 // ---------------------------------------------------------------------------
 // Closures: thin wrappers over `ClosureValue`'s methods, so the interpreter
-// and the JIT compute closures with the same code.
+// and the JIT compute closures with the same code. Only the general path
+// uses them (closures in memory, sums whose lobes merge at run time);
+// closures of static shape are inline arithmetic (`lower/shape.rs`).
 
-/// # Safety
-/// `out` points to a writable `ClosureValue` (all shims below likewise).
-pub unsafe extern "C" fn nimbus_closure_emission(out: *mut ClosureValue) {
-    // SAFETY: see the function docs.
-    unsafe { out.write(ClosureValue::emission()) }
-}
-/// # Safety
-/// See [`nimbus_closure_emission`].
-pub unsafe extern "C" fn nimbus_closure_absorption(out: *mut ClosureValue) {
-    // SAFETY: see the function docs.
-    unsafe { out.write(ClosureValue::absorption()) }
-}
-/// # Safety
-/// See [`nimbus_closure_emission`].
-pub unsafe extern "C" fn nimbus_closure_diffuse(out: *mut ClosureValue) {
-    // SAFETY: see the function docs.
-    unsafe { out.write(ClosureValue::diffuse()) }
-}
-/// `henyey_greenstein(g)`; `isotropic()` is `g = 0`.
-///
-/// # Safety
-/// See [`nimbus_closure_emission`].
-pub unsafe extern "C" fn nimbus_closure_hg(out: *mut ClosureValue, g: f32) {
-    // SAFETY: see the function docs.
-    unsafe { out.write(ClosureValue::henyey_greenstein(g)) }
-}
-/// `anisotropic_vdf(albedo, extinction, g)`.
-///
-/// # Safety
-/// See [`nimbus_closure_emission`].
-#[allow(clippy::too_many_arguments)]
-pub unsafe extern "C" fn nimbus_closure_vdf(
-    out: *mut ClosureValue,
-    a0: f32,
-    a1: f32,
-    a2: f32,
-    e0: f32,
-    e1: f32,
-    e2: f32,
-    g: f32,
-) {
-    // SAFETY: see the function docs.
-    unsafe { out.write(ClosureValue::anisotropic_vdf([a0, a1, a2], [e0, e1, e2], g)) }
-}
 /// `c * color(w0, w1, w2)`; `out` may equal `c`.
 ///
 /// # Safety
-/// `c` points to a valid `ClosureValue`; see [`nimbus_closure_emission`].
+/// `out` points to a writable `ClosureValue`, `c` to a valid one.
 pub unsafe extern "C" fn nimbus_closure_scale(
     out: *mut ClosureValue,
     c: *const ClosureValue,
@@ -470,8 +413,7 @@ pub unsafe extern "C" fn nimbus_closure_scale(
 /// `a + b`; `out` may equal `a` or `b`.
 ///
 /// # Safety
-/// `a` and `b` point to valid `ClosureValue`s; see
-/// [`nimbus_closure_emission`].
+/// `out` points to a writable `ClosureValue`, `a` and `b` to valid ones.
 pub unsafe extern "C" fn nimbus_closure_add(
     out: *mut ClosureValue,
     a: *const ClosureValue,
@@ -699,6 +641,20 @@ pub unsafe extern "C" fn nimbus_sincos(x: f32, s: *mut f32, c: *mut f32) {
     }
 }
 
+/// Adds the number of NaN or infinite values among the `n` floats at `xs`
+/// to `ctx.nonfinite_results` (the shader epilogue's rare path).
+///
+/// # Safety
+/// `ctx` is the evaluation's live `ExecContext`; `xs` points to `n`
+/// readable `f32`s.
+pub unsafe extern "C" fn nimbus_count_nonfinite(ctx: *mut crate::abi::ExecContext, xs: *const f32, n: usize) {
+    // SAFETY: see the function docs.
+    unsafe {
+        let xs = std::slice::from_raw_parts(xs, n);
+        (*ctx).nonfinite_results += xs.iter().filter(|x| !x.is_finite()).count() as u64;
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -729,7 +685,5 @@ mod tests {
         assert!(nimbus_log(f32::NAN).is_nan());
         assert_eq!(nimbus_acos(2.0), 0.0);
         assert_eq!(nimbus_round(-2.5), -3.0);
-        assert_eq!(nimbus_smoothstep(0.0, 1.0, 0.5), 0.5);
-        assert_eq!(nimbus_smoothstep(0.0, 1.0, 1.0), 1.0);
     }
 }

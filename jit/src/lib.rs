@@ -24,10 +24,18 @@
 //! Semantics follow the reference interpreter (`nimbus_lang::interp`), which
 //! defines what IR means; every test in `tests/lowering.rs` also runs the
 //! interpreter and requires bit-equal outputs, `Ci` and counters.
+//!
+//! Closures of statically known shape are inline arithmetic (`lower/shape.rs`),
+//! the entry's fixed work is kept small (`lower/entry.rs`), and
+//! [`CompiledShader::shim_calls`] lists what the code still calls out of
+//! line (the library calls no closure shim: `tests/closures.rs`). With
+//! [`JitOptions::extinction`] the same module also holds an
+//! extinction-only entry ([`extinction`]).
 
 pub mod abi;
 pub mod builtins;
 pub mod direct;
+pub mod extinction;
 pub mod log;
 mod lower;
 
@@ -133,11 +141,16 @@ pub struct JitOptions {
     /// Run Cranelift's IR verifier on the generated code (on in tests and
     /// debug builds; it costs compile time).
     pub verify: bool,
+    /// Also compile the extinction-only entry
+    /// ([`CompiledShader::extinction_function`], see [`extinction`]). Off by
+    /// default: it compiles a second, transformed copy of the shader, about
+    /// doubling compile time.
+    pub extinction: bool,
 }
 
 impl Default for JitOptions {
     fn default() -> Self {
-        JitOptions { opt_level: OptLevel::Speed, verify: cfg!(debug_assertions) }
+        JitOptions { opt_level: OptLevel::Speed, verify: cfg!(debug_assertions), extinction: false }
     }
 }
 
@@ -155,88 +168,172 @@ impl Jit {
         let layout = Layout::of(module, entry)?;
         let reachable = reachable_functions(module, shader)?;
 
-        let mut flags = settings::builder();
-        let set = |f: &mut settings::Builder, k: &str, v: &str| {
-            f.set(k, v).map_err(|e| JitError::Codegen(format!("setting {k}: {e}")))
-        };
-        set(&mut flags, "opt_level", if opts.opt_level == OptLevel::Speed { "speed" } else { "none" })?;
-        set(&mut flags, "enable_verifier", if opts.verify { "true" } else { "false" })?;
-        set(&mut flags, "is_pic", "false")?;
-        set(&mut flags, "use_colocated_libcalls", "false")?;
-        let isa = cranelift_native::builder()
-            .map_err(|e| JitError::Codegen(format!("host not supported: {e}")))?
-            .finish(settings::Flags::new(flags))
-            .map_err(|e| JitError::Codegen(e.to_string()))?;
+        let isa = target_isa(opts)?;
         let mut jb = JITBuilder::with_isa(isa, default_libcall_names());
-        for s in builtins::shims() {
-            jb.symbol(s.name, s.addr);
-        }
+        // Imports resolve through the shim table (a `match`, no per-compile
+        // symbol map to build); the lowering imports nothing else.
+        jb.symbol_lookup_fn(Box::new(|name| builtins::shim(name).map(|s| s.addr)));
         let jit = JITModule::new(jb);
         // From here on `guard` owns the module, so every error path frees it.
         let mut guard = ModuleGuard(Some(jit));
         let jit = guard.0.as_mut().ok_or_else(|| JitError::Codegen("module lost".into()))?;
 
-        let mut sig = jit.make_signature();
-        for _ in 0..5 {
-            sig.params.push(AbiParam::new(types::I64));
-        }
-        let entry_id =
-            jit.declare_function(&format!("shader_{}", entry.name), Linkage::Local, &sig).map_err(codegen)?;
-        let mut func_ids = HashMap::new();
-        let mut user_sigs = Vec::new();
-        for &h in &reachable {
-            let f = &module.functions[h];
-            let mut s = jit.make_signature();
-            for _ in 0..4 + f.arguments.len() {
-                s.params.push(AbiParam::new(types::I64));
-            }
-            s.returns.push(AbiParam::new(types::I32));
-            let id = jit
-                .declare_function(&format!("fn{}_{}", h.index(), f.name), Linkage::Local, &s)
-                .map_err(codegen)?;
-            func_ids.insert(h, id);
-            user_sigs.push((h, id, s));
-        }
-        let mut shared = lower::Shared {
-            module,
-            jit,
-            func_ids,
+        let mut parts = Parts {
             strings: Box::default(),
             shim_ids: HashMap::new(),
             messages: Vec::new(),
-            shader_name: entry.name.as_str().into(),
             generic_calls: Vec::new(),
+            shim_calls: Vec::new(),
         };
-        let mut ctx = shared.jit.make_context();
+        let mut ctx = jit.make_context();
         let mut fctx = FunctionBuilderContext::new();
-
-        ctx.func.signature = sig;
-        ctx.func.name = UserFuncName::user(0, entry_id.as_u32());
-        define(&mut shared, &mut ctx, &mut fctx, entry, entry_id, lower::FnKind::Shader { layout: &layout })?;
-        for (h, id, s) in user_sigs {
-            ctx.func.signature = s;
-            ctx.func.name = UserFuncName::user(0, id.as_u32());
-            define(&mut shared, &mut ctx, &mut fctx, &module.functions[h], id, lower::FnKind::User)?;
+        let entry_id =
+            define_module(jit, &mut ctx, &mut fctx, module, &reachable, &layout, "", true, &mut parts)?;
+        // The extinction entry: the same ABI and layout, from the
+        // transformed IR (see `extinction`); skipped when the transform or
+        // its layout does not fit (it is an optimization, never an error).
+        let ext_module = if opts.extinction { extinction::transform(module) } else { None };
+        let mut ext_id = None;
+        if let Some(em) = &ext_module
+            && let Some(eh) = em.shader
+            && Layout::of(em, &em.functions[eh]).is_ok_and(|l| l == layout)
+        {
+            let reachable = reachable_functions(em, eh)?;
+            ext_id = Some(define_module(
+                jit, &mut ctx, &mut fctx, em, &reachable, &layout, "ext_", false, &mut parts,
+            )?);
         }
-        let strings = std::mem::take(&mut shared.strings);
-        let generic_calls = std::mem::take(&mut shared.generic_calls);
-        let messages = std::mem::take(&mut shared.messages);
-        let jit = shared.jit;
         jit.finalize_definitions().map_err(codegen)?;
         let code = jit.get_finalized_function(entry_id);
         // SAFETY: the function was defined with exactly the ABI of
         // `ShaderFn` (five pointer arguments, no result).
         let function = unsafe { std::mem::transmute::<*const u8, ShaderFn>(code) };
+        // SAFETY: as for `function`.
+        let extinction = ext_id
+            .map(|id| unsafe { std::mem::transmute::<*const u8, ShaderFn>(jit.get_finalized_function(id)) });
         Ok(CompiledShader {
             _code: guard,
             function,
+            extinction,
             layout,
-            strings,
-            _generic_calls: generic_calls,
-            _messages: messages,
+            strings: parts.strings,
+            _generic_calls: parts.generic_calls,
+            _messages: parts.messages,
+            shim_calls: parts.shim_calls,
             defaults: entry.arguments.iter().map(|a| a.default_value.clone()).collect(),
         })
     }
+}
+
+/// What the functions of a compiled shader share (moved through each
+/// module's `lower::Shared`).
+struct Parts {
+    strings: Box<StringTable>,
+    shim_ids: HashMap<&'static str, FuncId>,
+    #[allow(clippy::vec_box)]
+    messages: Vec<Box<log::MessageCall>>,
+    #[allow(clippy::vec_box)]
+    generic_calls: Vec<Box<builtins::GenericCall>>,
+    shim_calls: Vec<&'static str>,
+}
+
+/// Declares and defines the shader of `module` (named with `prefix`) and
+/// the user functions `reachable`; returns the shader's id. `outputs`:
+/// whether the entry writes the outputs (the extinction entry does not).
+#[allow(clippy::too_many_arguments)]
+fn define_module(
+    jit: &mut JITModule,
+    ctx: &mut cranelift_codegen::Context,
+    fctx: &mut FunctionBuilderContext,
+    module: &ir::Module,
+    reachable: &[Handle<ir::Function>],
+    layout: &Layout,
+    prefix: &str,
+    outputs: bool,
+    parts: &mut Parts,
+) -> Result<FuncId, JitError> {
+    let shader = module.shader.ok_or_else(|| JitError::InvalidIr("the module has no shader".into()))?;
+    let entry = &module.functions[shader];
+    let mut sig = jit.make_signature();
+    for _ in 0..5 {
+        sig.params.push(AbiParam::new(types::I64));
+    }
+    let entry_id = jit
+        .declare_function(&format!("{prefix}shader_{}", entry.name), Linkage::Local, &sig)
+        .map_err(codegen)?;
+    let mut func_ids = HashMap::new();
+    let mut user_sigs = Vec::new();
+    for &h in reachable {
+        let f = &module.functions[h];
+        let mut s = jit.make_signature();
+        for _ in 0..4 + f.arguments.len() {
+            s.params.push(AbiParam::new(types::I64));
+        }
+        s.returns.push(AbiParam::new(types::I32));
+        let id = jit
+            .declare_function(&format!("{prefix}fn{}_{}", h.index(), f.name), Linkage::Local, &s)
+            .map_err(codegen)?;
+        func_ids.insert(h, id);
+        user_sigs.push((h, id, s));
+    }
+    let mut shared = lower::Shared {
+        module,
+        jit,
+        func_ids,
+        strings: std::mem::take(&mut parts.strings),
+        shim_ids: std::mem::take(&mut parts.shim_ids),
+        messages: std::mem::take(&mut parts.messages),
+        shader_name: entry.name.as_str().into(),
+        generic_calls: std::mem::take(&mut parts.generic_calls),
+        shim_calls: std::mem::take(&mut parts.shim_calls),
+    };
+    let r = (|| {
+        ctx.func.signature = sig;
+        ctx.func.name = UserFuncName::user(0, entry_id.as_u32());
+        define(&mut shared, ctx, fctx, entry, entry_id, lower::FnKind::Shader { layout, outputs })?;
+        for (h, id, s) in user_sigs {
+            ctx.func.signature = s;
+            ctx.func.name = UserFuncName::user(0, id.as_u32());
+            define(&mut shared, ctx, fctx, &module.functions[h], id, lower::FnKind::User)?;
+        }
+        Ok(entry_id)
+    })();
+    parts.strings = shared.strings;
+    parts.shim_ids = shared.shim_ids;
+    parts.messages = shared.messages;
+    parts.generic_calls = shared.generic_calls;
+    parts.shim_calls = shared.shim_calls;
+    r
+}
+
+/// The host ISA with the Cranelift flags of `opts`. Detecting the host and
+/// building the ISA (its flag tables, the backend) costs a measurable part
+/// of a small shader's compile time, and the result depends only on the
+/// options, so it is built once per option set and shared (`OwnedTargetIsa`
+/// is an `Arc` of an immutable, thread-safe ISA).
+fn target_isa(opts: &JitOptions) -> Result<cranelift_codegen::isa::OwnedTargetIsa, JitError> {
+    use std::sync::{Mutex, OnceLock};
+    type Cache = Mutex<Vec<((OptLevel, bool), cranelift_codegen::isa::OwnedTargetIsa)>>;
+    static CACHE: OnceLock<Cache> = OnceLock::new();
+    let key = (opts.opt_level, opts.verify);
+    let cache = CACHE.get_or_init(|| Mutex::new(Vec::new()));
+    if let Some((_, isa)) = cache.lock().unwrap_or_else(|p| p.into_inner()).iter().find(|(k, _)| *k == key) {
+        return Ok(isa.clone());
+    }
+    let mut flags = settings::builder();
+    let set = |f: &mut settings::Builder, k: &str, v: &str| {
+        f.set(k, v).map_err(|e| JitError::Codegen(format!("setting {k}: {e}")))
+    };
+    set(&mut flags, "opt_level", if opts.opt_level == OptLevel::Speed { "speed" } else { "none" })?;
+    set(&mut flags, "enable_verifier", if opts.verify { "true" } else { "false" })?;
+    set(&mut flags, "is_pic", "false")?;
+    set(&mut flags, "use_colocated_libcalls", "false")?;
+    let isa = cranelift_native::builder()
+        .map_err(|e| JitError::Codegen(format!("host not supported: {e}")))?
+        .finish(settings::Flags::new(flags))
+        .map_err(|e| JitError::Codegen(e.to_string()))?;
+    cache.lock().unwrap_or_else(|p| p.into_inner()).push((key, isa.clone()));
+    Ok(isa)
 }
 
 fn codegen(e: impl std::fmt::Display) -> JitError {
@@ -368,6 +465,7 @@ pub struct CompiledShader {
     // Held for its `Drop`, which frees the code `function` points into.
     _code: ModuleGuard,
     function: ShaderFn,
+    extinction: Option<ShaderFn>,
     layout: Layout,
     // Boxed: generated code embeds the table's address.
     strings: Box<StringTable>,
@@ -380,6 +478,7 @@ pub struct CompiledShader {
     // The descriptors of `printf`/`warning`/`error` call sites, likewise.
     #[allow(clippy::vec_box)]
     _messages: Vec<Box<log::MessageCall>>,
+    shim_calls: Vec<&'static str>,
     defaults: Vec<Option<Literal>>,
 }
 
@@ -405,6 +504,16 @@ impl CompiledShader {
         self.function
     }
 
+    /// The extinction-only entry, when compiled ([`JitOptions::extinction`]):
+    /// the same ABI and buffers as [`Self::function`], but only `Ci`'s
+    /// sigma_a and the sum of its lobes' sigma_s are meaningful (bit-identical
+    /// to the full entry's); emission, diffuse and the lobes' `g` are
+    /// unspecified, `out` is left untouched, and the non-finite count covers
+    /// only its own `Ci`. For tentative collisions and transmittance.
+    pub fn extinction_function(&self) -> Option<ShaderFn> {
+        self.extinction
+    }
+
     pub fn layout(&self) -> &Layout {
         &self.layout
     }
@@ -425,6 +534,21 @@ impl CompiledShader {
     /// with a typed shim or an inline lowering is absent.
     pub fn generic_builtins(&self) -> Vec<&'static str> {
         self._generic_calls.iter().map(|c| c.name).collect()
+    }
+
+    /// The shim of every shim call site in the compiled code (the shader
+    /// and the user functions it calls), in emission order: what the code
+    /// calls out of line. Inline lowerings and Cranelift's own libcalls
+    /// (`memcpy`, `memset`) are absent.
+    pub fn shim_calls(&self) -> &[&'static str] {
+        &self.shim_calls
+    }
+
+    /// How many call sites call a closure shim (`nimbus_closure_*`): zero
+    /// when every closure expression has a static shape (see
+    /// `lower/shape.rs`).
+    pub fn closure_shim_calls(&self) -> usize {
+        self.shim_calls.iter().filter(|s| s.starts_with("nimbus_closure_")).count()
     }
 
     /// The shader's string table.

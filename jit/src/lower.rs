@@ -47,7 +47,11 @@ use crate::abi::{self, ARG_STRIDE, ExecContext, Layout};
 use crate::builtins::{self, How, Inline, ShimTy};
 
 mod direct;
+mod entry;
 mod promote;
+mod shape;
+
+use shape::{Shape, ShapeVars};
 
 const PTR: clif::Type = types::I64;
 
@@ -70,6 +74,8 @@ pub(crate) struct Shared<'m> {
     // not move when the Vec grows.
     #[allow(clippy::vec_box)]
     pub generic_calls: Vec<Box<builtins::GenericCall>>,
+    /// The shim of every shim call site emitted, in order.
+    pub shim_calls: Vec<&'static str>,
 }
 
 impl Shared<'_> {
@@ -117,6 +123,8 @@ enum Rv {
     T([Value; 3]),
     /// Address of a value in memory.
     M(Value),
+    /// A closure of static shape (see `shape`).
+    C(Shape),
 }
 
 impl Rv {
@@ -145,6 +153,7 @@ enum Slot {
     S(Variable),
     T([Variable; 3]),
     M(StackSlot),
+    C(ShapeVars),
 }
 
 #[derive(Copy, Clone, PartialEq, Eq)]
@@ -177,7 +186,12 @@ enum ArgBase {
 }
 
 pub(crate) enum FnKind<'l> {
-    Shader { layout: &'l Layout },
+    /// The shader entry; `outputs`: whether it writes the outputs (the
+    /// extinction entry does not).
+    Shader {
+        layout: &'l Layout,
+        outputs: bool,
+    },
     User,
 }
 
@@ -203,10 +217,26 @@ pub(crate) struct Lower<'a, 'b, 'm> {
     span: nimbus_lang::span::Span,
     /// Locals kept in variables instead of their stack slot (`promote`).
     promoted: Vec<Option<Slot>>,
+    /// Per expression: its lobe count if it is a closure of static shape
+    /// (`shape::static_lobes`).
+    shapes: Vec<Option<u8>>,
+    /// The shader's parameters kept in variables (`promote`, `entry`).
+    promoted_args: Vec<Option<Slot>>,
+    /// How the shader writes `Ci` (`entry::ci_plan`); default for user
+    /// functions.
+    ci_plan: entry::CiPlan,
+    /// A deferred `Ci` (`entry`): its coefficients and its `lobe_count`.
+    ci_vars: Option<(ShapeVars, Variable)>,
 }
 
 fn mem() -> MemFlagsData {
     MemFlagsData::trusted()
+}
+
+/// Flags of an 8-byte access to 4-byte aligned memory: cannot trap, not
+/// claimed aligned.
+fn wide() -> MemFlagsData {
+    MemFlagsData::new().with_notrap()
 }
 
 /// Lowers `f` into the builder `b` (whose signature is already set).
@@ -224,7 +254,7 @@ pub(crate) fn lower_function<'m>(
     let exit = b.create_block();
     let abort = b.create_block();
     let (globals, ci, ctx, ret_ptr, args, shader) = match &kind {
-        FnKind::Shader { layout } => {
+        FnKind::Shader { layout, outputs } => {
             let size = layout.params_size.max(4);
             let frame = b.create_sized_stack_slot(StackSlotData::new(StackSlotKind::ExplicitSlot, size, 2));
             let offs = layout.args.iter().map(|a| a.offset).collect();
@@ -234,7 +264,7 @@ pub(crate) fn lower_function<'m>(
                 params[4],
                 None,
                 ArgBase::Frame(frame, offs),
-                Some((params[1], params[2], *layout)),
+                Some((params[1], params[2], *layout, *outputs)),
             )
         }
         FnKind::User => {
@@ -260,14 +290,26 @@ pub(crate) fn lower_function<'m>(
         func_refs: HashMap::new(),
         span: nimbus_lang::span::Span::DUMMY,
         promoted: Vec::new(),
+        shapes: shape::static_lobes(f),
+        promoted_args: Vec::new(),
+        ci_plan: entry::CiPlan::default(),
+        ci_vars: None,
     };
     if f.expr_types.len() != f.expressions.len() {
         return Err(JitError::InvalidIr(format!("function {}: expression types missing", f.name)));
     }
     // Locals start at zero so every evaluation is deterministic.
-    let promotable = promote::promotable_locals(f, |t| {
-        t.array.is_none() && matches!(repr(t), Ok(Repr::Int | Repr::Float | Repr::Triple))
-    });
+    let scalar = |t: Type| t.array.is_none() && matches!(repr(t), Ok(Repr::Int | Repr::Float | Repr::Triple));
+    let promotable = promote::promotable_locals(f, scalar);
+    if shader.is_some() {
+        let args = promote::promotable_args(f, scalar);
+        for (a, ok) in f.arguments.iter().zip(args) {
+            let v = if ok { Some(l.zeroed_var(a.ty)?) } else { None };
+            l.promoted_args.push(v);
+        }
+        let callees_name_ci = reachable_name_ci(l.sh.module, f);
+        l.ci_plan = entry::ci_plan(f, &l.shapes, callees_name_ci);
+    }
     for (i, (_, local)) in f.locals.iter().enumerate() {
         let size = abi::type_size(l.sh.module, local.ty)?;
         let slot =
@@ -301,7 +343,7 @@ pub(crate) fn lower_function<'m>(
             l.promoted.push(None);
         }
     }
-    if let Some((params_ptr, out_ptr, layout)) = shader {
+    if let Some((params_ptr, out_ptr, layout, outputs)) = shader {
         l.shader_prologue(params_ptr, layout)?;
         l.block(&f.body)?;
         l.jump_if_open(exit);
@@ -309,7 +351,7 @@ pub(crate) fn lower_function<'m>(
         l.b.switch_to_block(abort);
         l.b.ins().jump(exit, &[]);
         l.b.switch_to_block(exit);
-        l.shader_epilogue(out_ptr, layout)?;
+        l.shader_epilogue(out_ptr, layout, outputs)?;
         l.b.ins().return_(&[]);
     } else {
         l.block(&f.body)?;
@@ -397,9 +439,19 @@ impl<'m> Lower<'_, '_, 'm> {
             self.b.call_memset(c, addr, z, n);
             return;
         }
-        let z = self.b.ins().iconst(types::I32, 0);
-        for o in (0..size).step_by(4) {
-            self.b.ins().store(mem(), z, addr, o as i32);
+        // 8-byte stores where they fit: half the instructions (values are
+        // only 4-byte aligned, so the flags do not claim alignment).
+        let z8 = self.b.ins().iconst(types::I64, 0);
+        let z4 = self.b.ins().iconst(types::I32, 0);
+        let mut o = 0;
+        while o < size {
+            if size - o >= 8 {
+                self.b.ins().store(wide(), z8, addr, o as i32);
+                o += 8;
+            } else {
+                self.b.ins().store(mem(), z4, addr, o as i32);
+                o += 4;
+            }
         }
     }
 
@@ -410,11 +462,18 @@ impl<'m> Lower<'_, '_, 'm> {
             self.b.call_memmove(c, dst, src, n);
             return;
         }
-        // Load everything first, so overlapping copies are correct.
-        let words: Vec<Value> =
-            (0..size).step_by(4).map(|o| self.b.ins().load(types::I32, mem(), src, o as i32)).collect();
-        for (i, w) in words.into_iter().enumerate() {
-            self.b.ins().store(mem(), w, dst, (i * 4) as i32);
+        // Load everything first, so overlapping copies are correct; 8-byte
+        // words where they fit, as in `zero`.
+        let mut words = Vec::with_capacity(size as usize / 8 + 1);
+        let mut o = 0;
+        while o < size {
+            let (ty, flags, n) = if size - o >= 8 { (types::I64, wide(), 8) } else { (types::I32, mem(), 4) };
+            words.push((o as i32, self.b.ins().load(ty, flags, src, o as i32)));
+            o += n;
+        }
+        for (o, w) in words {
+            let flags = if self.b.func.dfg.value_type(w) == types::I64 { wide() } else { mem() };
+            self.b.ins().store(flags, w, dst, o);
         }
     }
 
@@ -449,6 +508,7 @@ impl<'m> Lower<'_, '_, 'm> {
                 let size = self.size(ty)?;
                 self.copy(addr, src, size);
             }
+            (Repr::Mem, Rv::C(s)) if ty == Type::CLOSURE => self.store_shape(addr, s),
             _ => return Err(JitError::InvalidIr(format!("storing a value of the wrong shape as {ty}"))),
         }
         Ok(())
@@ -470,62 +530,6 @@ impl<'m> Lower<'_, '_, 'm> {
                 .copied()
                 .ok_or_else(|| JitError::InvalidIr(format!("argument {i} out of range"))),
         }
-    }
-
-    fn shader_prologue(&mut self, params: Value, layout: &Layout) -> Result<(), JitError> {
-        let budget = self.b.ins().load(types::I64, mem(), self.ctx, ExecContext::offset_loop_budget());
-        self.b.ins().store(mem(), budget, self.ctx, ExecContext::offset_budget_left());
-        self.zero(self.ci, std::mem::size_of::<nimbus_lang::closure::ClosureValue>() as u32);
-        let f = self.f;
-        for (i, (arg, al)) in f.arguments.iter().zip(&layout.args).enumerate() {
-            let given = self.b.create_block();
-            let default = self.b.create_block();
-            let next = self.b.create_block();
-            let flag = self.b.ins().uload8(types::I32, mem(), params, i as i32);
-            self.b.ins().brif(flag, given, &[], default, &[]);
-            self.b.switch_to_block(given);
-            let dst = self.arg_addr(i as u32)?;
-            let src = self.b.ins().iadd_imm_s(params, al.offset as i64);
-            self.copy(dst, src, al.size);
-            self.b.ins().jump(next, &[]);
-            self.b.switch_to_block(default);
-            let dst = self.arg_addr(i as u32)?;
-            self.zero(dst, al.size);
-            if let Some(d) = &arg.default {
-                self.block(d)?;
-            }
-            self.jump_if_open(next);
-            self.b.switch_to_block(next);
-        }
-        Ok(())
-    }
-
-    fn shader_epilogue(&mut self, out: Value, layout: &Layout) -> Result<(), JitError> {
-        let mut floats = Vec::new();
-        for (i, al) in layout.args.iter().enumerate() {
-            if let Some(o) = al.out_offset {
-                let src = self.arg_addr(i as u32)?;
-                let dst = self.b.ins().iadd_imm_s(out, o as i64);
-                self.copy(dst, src, al.size);
-                abi::float_offsets(self.module(), al.ty, o, &mut floats)?;
-            }
-        }
-        let mut ci_floats = Vec::new();
-        abi::closure_float_offsets(0, &mut ci_floats);
-        let inf = self.b.ins().f32const(f32::INFINITY);
-        let mut count = self.b.ins().iconst(types::I64, 0);
-        for (base, offs) in [(out, floats), (self.ci, ci_floats)] {
-            for o in offs {
-                let x = self.b.ins().load(types::F32, mem(), base, o as i32);
-                let a = self.b.ins().fabs(x);
-                // True for NaN (unordered) and for +-Inf.
-                let bad = self.b.ins().fcmp(FloatCC::UnorderedOrGreaterThanOrEqual, a, inf);
-                let bad = self.b.ins().uextend(types::I64, bad);
-                count = self.b.ins().iadd(count, bad);
-            }
-        }
-        self.ctx_add(ExecContext::offset_nonfinite(), count);
-        Ok(())
     }
 
     // -- statements --------------------------------------------------------
@@ -635,6 +639,19 @@ impl<'m> Lower<'_, '_, 'm> {
                 let v = self.value(*value)?;
                 let vty = self.ty(*value)?;
                 let v = self.coerce(v, vty, ty)?;
+                if let (Some((vars, count)), Some((h, n)), Expression::Global(ir::Global::Ci)) =
+                    (self.ci_vars, self.ci_plan.deferred, self.expr(*pointer)?)
+                    && h == *value
+                {
+                    // The one store of a deferred Ci: the epilogue writes it.
+                    let Rv::C(s) = v else {
+                        return Err(JitError::InvalidIr("a deferred Ci store of a closure in memory".into()));
+                    };
+                    self.def_shape(vars, s)?;
+                    let c = self.b.ins().iconst(types::I32, n as i64);
+                    self.b.def_var(count, c);
+                    return Ok(());
+                }
                 match (self.promoted_local(*pointer)?, v) {
                     (Some(Slot::S(var)), Rv::S(x)) => self.b.def_var(var, x),
                     (Some(Slot::T(vars)), Rv::T(t)) => {
@@ -776,6 +793,9 @@ impl<'m> Lower<'_, '_, 'm> {
                         self.b.ins().stack_store(PTR, *x, buf, off + 4 * k as i32);
                     }
                 }
+                // No builtin or message takes a closure (their argument
+                // specs reject it before any value is stored).
+                Some(Rv::C(_)) => {}
             }
         }
     }
@@ -789,6 +809,10 @@ impl<'m> Lower<'_, '_, 'm> {
             Repr::Int => Slot::S(self.b.declare_var(types::I32)),
             Repr::Float => Slot::S(self.b.declare_var(types::F32)),
             Repr::Triple => Slot::T([(); 3].map(|_| self.b.declare_var(types::F32))),
+            Repr::Mem if ty == Type::CLOSURE && self.shapes.get(h.index()).copied().flatten().is_some() => {
+                let n = self.shapes[h.index()].unwrap_or(0);
+                Slot::C(self.shape_vars(n))
+            }
             Repr::Mem => {
                 let size = self.size(ty)?;
                 Slot::M(self.b.create_sized_stack_slot(StackSlotData::new(
@@ -815,6 +839,11 @@ impl<'m> Lower<'_, '_, 'm> {
                 let size = self.size(ty)?;
                 let dst = self.b.ins().stack_addr(PTR, slot, 0);
                 self.copy(dst, src, size);
+            }
+            (Slot::C(vars), Rv::C(s)) => self.def_shape(vars, s)?,
+            (Slot::M(slot), Rv::C(s)) => {
+                let dst = self.b.ins().stack_addr(PTR, slot, 0);
+                self.store_shape(dst, s);
             }
             _ => return Err(JitError::InvalidIr(format!("expression {h:?} has a value of the wrong shape"))),
         }
@@ -843,6 +872,9 @@ impl<'m> Lower<'_, '_, 'm> {
         let e = self.expr(h)?;
         if let Expression::Literal(lit) = e {
             let ty = self.ty(h)?;
+            if let (Literal::NullClosure, true) = (lit, ty == Type::CLOSURE) {
+                return Ok(Rv::C(self.null_shape()));
+            }
             return self.literal(lit, ty, None);
         }
         if self.is_pointer(h)? {
@@ -855,14 +887,43 @@ impl<'m> Lower<'_, '_, 'm> {
             Slot::S(v) => Rv::S(self.b.use_var(v)),
             Slot::T(v) => Rv::T(v.map(|v| self.b.use_var(v))),
             Slot::M(s) => Rv::M(self.b.ins().stack_addr(PTR, s, 0)),
+            Slot::C(v) => Rv::C(self.use_shape(v)),
         })
     }
 
-    /// The variables of `h` if it names a promoted local.
+    /// The variables of `h` if it names a promoted local or (in the
+    /// shader) a promoted parameter.
     fn promoted_local(&self, h: Handle<Expression>) -> Result<Option<Slot>, JitError> {
         Ok(match self.expr(h)? {
             Expression::Local(l) => self.promoted.get(l.index()).copied().flatten(),
+            Expression::Argument(i) => self.promoted_args.get(*i as usize).copied().flatten(),
             _ => None,
+        })
+    }
+
+    /// Fresh variables for a value of type `ty` (int, float or triple),
+    /// defined as zero at this point.
+    fn zeroed_var(&mut self, ty: Type) -> Result<Slot, JitError> {
+        Ok(match repr(ty)? {
+            Repr::Int => {
+                let var = self.b.declare_var(types::I32);
+                let z = self.b.ins().iconst(types::I32, 0);
+                self.b.def_var(var, z);
+                Slot::S(var)
+            }
+            Repr::Float => {
+                let var = self.b.declare_var(types::F32);
+                let z = self.b.ins().f32const(0.0);
+                self.b.def_var(var, z);
+                Slot::S(var)
+            }
+            Repr::Triple => {
+                let vars = [(); 3].map(|_| self.b.declare_var(types::F32));
+                let z = self.b.ins().f32const(0.0);
+                vars.iter().for_each(|v| self.b.def_var(*v, z));
+                Slot::T(vars)
+            }
+            Repr::Mem => return Err(JitError::InvalidIr(format!("no variable for a {ty}"))),
         })
     }
 
@@ -1072,7 +1133,9 @@ impl<'m> Lower<'_, '_, 'm> {
                     return Ok(match slot {
                         Slot::S(v) => Rv::S(self.b.use_var(v)),
                         Slot::T(v) => Rv::T(v.map(|v| self.b.use_var(v))),
-                        Slot::M(_) => return Err(JitError::InvalidIr("promoted local in memory".into())),
+                        Slot::M(_) | Slot::C(_) => {
+                            return Err(JitError::InvalidIr("promoted local in memory".into()));
+                        }
                     });
                 }
                 let p = self.pointer(*pointer)?;
@@ -1139,7 +1202,11 @@ impl<'m> Lower<'_, '_, 'm> {
                 Ok(match (a, r) {
                     (Rv::S(a), Rv::S(r)) => Rv::S(self.b.ins().select(c, a, r)),
                     (Rv::T(a), Rv::T(r)) => Rv::T([0, 1, 2].map(|k| self.b.ins().select(c, a[k], r[k]))),
-                    (Rv::M(a), Rv::M(r)) => {
+                    (Rv::C(a), Rv::C(r)) if a.lobe.is_some() == r.lobe.is_some() => {
+                        Rv::C(self.select_shape(c, a, r)?)
+                    }
+                    (a @ (Rv::M(_) | Rv::C(_)), r @ (Rv::M(_) | Rv::C(_))) => {
+                        let (a, r) = (self.materialize(a)?, self.materialize(r)?);
                         let src = self.b.ins().select(c, a, r);
                         let size = self.size(ty)?;
                         let dst =
@@ -1186,15 +1253,19 @@ impl<'m> Lower<'_, '_, 'm> {
                 for a in args {
                     check(*a)?;
                 }
-                self.closure(*kind, args, dst)
+                self.closure(*kind, args)
             }
             Expression::ClosureMul { closure, weight } => {
                 check(*closure)?;
                 check(*weight)?;
-                let c = self.value(*closure)?.m()?;
+                let c = self.value(*closure)?;
                 let w = self.value(*weight)?;
                 let wty = self.ty(*weight)?;
                 let w = self.coerce(w, wty, Type::COLOR)?.t()?;
+                if let Rv::C(s) = c {
+                    return Ok(Rv::C(self.scaled_shape(s, w)));
+                }
+                let c = self.materialize(c)?;
                 let dst = dst.ok_or_else(|| JitError::InvalidIr("closure without a destination".into()))?;
                 self.call_shim("nimbus_closure_scale", &[dst, c, w[0], w[1], w[2]])?;
                 Ok(Rv::M(dst))
@@ -1202,8 +1273,24 @@ impl<'m> Lower<'_, '_, 'm> {
             Expression::ClosureAdd { left, right } => {
                 check(*left)?;
                 check(*right)?;
-                let a = self.value(*left)?.m()?;
-                let b = self.value(*right)?.m()?;
+                let a = self.value(*left)?;
+                let b = self.value(*right)?;
+                match (a, b) {
+                    (Rv::C(x), Rv::C(y)) if x.lobe.is_none() || y.lobe.is_none() => {
+                        return Ok(Rv::C(self.added_shape(x, y)?));
+                    }
+                    (Rv::M(m), Rv::C(y)) if y.lobe.is_none() => {
+                        let dst =
+                            dst.ok_or_else(|| JitError::InvalidIr("closure without a destination".into()))?;
+                        self.add_mem_shape0(m, y, dst);
+                        return Ok(Rv::M(dst));
+                    }
+                    _ => {}
+                }
+                // Lobes on both sides merge by run-time `g` equality: the
+                // general path, through memory.
+                let a = self.materialize(a)?;
+                let b = self.materialize(b)?;
                 let dst = dst.ok_or_else(|| JitError::InvalidIr("closure without a destination".into()))?;
                 self.call_shim("nimbus_closure_add", &[dst, a, b])?;
                 Ok(Rv::M(dst))
@@ -1586,53 +1673,36 @@ impl<'m> Lower<'_, '_, 'm> {
                 r
             }
         };
+        self.sh.shim_calls.push(name);
         let inst = self.b.ins().call(fref, args);
         Ok(self.b.inst_results(inst).first().copied())
     }
 
-    fn closure(
-        &mut self,
-        kind: ClosureKind,
-        args: &[Handle<Expression>],
-        dst: Option<Value>,
-    ) -> Result<Rv, JitError> {
-        let dst = dst.ok_or_else(|| JitError::InvalidIr("closure without a destination".into()))?;
+    fn closure(&mut self, kind: ClosureKind, args: &[Handle<Expression>]) -> Result<Rv, JitError> {
         let mut vals = Vec::new();
         for a in args {
             vals.push((self.value(*a)?, self.ty(*a)?));
         }
-        let float = |this: &mut Self, i: usize| -> Result<Value, JitError> {
+        let coerced = |this: &mut Self, i: usize, to: Type| -> Result<Rv, JitError> {
             let (v, t) = *vals
                 .get(i)
                 .ok_or_else(|| JitError::InvalidIr(format!("{} needs more arguments", kind.name())))?;
-            this.coerce(v, t, Type::FLOAT)?.s()
+            this.coerce(v, t, to)
         };
-        let color = |this: &mut Self, i: usize| -> Result<[Value; 3], JitError> {
-            let (v, t) = *vals
-                .get(i)
-                .ok_or_else(|| JitError::InvalidIr(format!("{} needs more arguments", kind.name())))?;
-            this.coerce(v, t, Type::COLOR)?.t()
-        };
-        match kind {
-            ClosureKind::Emission => self.call_shim("nimbus_closure_emission", &[dst])?,
-            ClosureKind::Absorption => self.call_shim("nimbus_closure_absorption", &[dst])?,
-            ClosureKind::Diffuse => self.call_shim("nimbus_closure_diffuse", &[dst])?,
-            ClosureKind::Isotropic => {
-                let g = self.b.ins().f32const(0.0);
-                self.call_shim("nimbus_closure_hg", &[dst, g])?
-            }
+        let s = match kind {
             ClosureKind::HenyeyGreenstein => {
-                let g = float(self, 0)?;
-                self.call_shim("nimbus_closure_hg", &[dst, g])?
+                let g = coerced(self, 0, Type::FLOAT)?.s()?;
+                self.primitive_shape(kind, Some(g), None)?
             }
             ClosureKind::AnisotropicVdf => {
-                let a = color(self, 0)?;
-                let e = color(self, 1)?;
-                let g = float(self, 2)?;
-                self.call_shim("nimbus_closure_vdf", &[dst, a[0], a[1], a[2], e[0], e[1], e[2], g])?
+                let a = coerced(self, 0, Type::COLOR)?.t()?;
+                let e = coerced(self, 1, Type::COLOR)?.t()?;
+                let g = coerced(self, 2, Type::FLOAT)?.s()?;
+                self.primitive_shape(kind, Some(g), Some((a, e)))?
             }
+            _ => self.primitive_shape(kind, None, None)?,
         };
-        Ok(Rv::M(dst))
+        Ok(Rv::C(s))
     }
 
     // -- builtins ----------------------------------------------------------
@@ -1744,7 +1814,7 @@ impl<'m> Lower<'_, '_, 'm> {
                     let xk = match xv {
                         Rv::S(v) => v,
                         Rv::T(t) => t[k],
-                        Rv::M(_) => return Err(JitError::InvalidIr("sincos of memory".into())),
+                        Rv::M(_) | Rv::C(_) => return Err(JitError::InvalidIr("sincos of memory".into())),
                     };
                     let sk = self.b.ins().iadd_imm_s(sp, 4 * k as i64);
                     let ck = self.b.ins().iadd_imm_s(cp, 4 * k as i64);
@@ -1894,9 +1964,115 @@ impl<'m> Lower<'_, '_, 'm> {
                     let c = f(self, 180.0 / std::f32::consts::PI);
                     self.b.ins().fmul(x[0], c)
                 }
+                Inline::Min => self.rust_min(x[0], x[1]),
+                Inline::Max => self.rust_max(x[0], x[1]),
+                Inline::Clamp => self.rust_clamp(x[0], x[1], x[2]),
+                Inline::Mix => {
+                    // math::mix: x * (1 - a) + y * a.
+                    let one = f(self, 1.0);
+                    let oma = self.b.ins().fsub(one, x[2]);
+                    let p = self.b.ins().fmul(x[0], oma);
+                    let q = self.b.ins().fmul(x[1], x[2]);
+                    self.b.ins().fadd(p, q)
+                }
+                Inline::Step => self.step(x[0], x[1]),
+                Inline::Smoothstep => {
+                    // math::smoothstep(e0, e1, x): x < e0 -> 0, x >= e1 ->
+                    // 1, else (3 - 2t) t^2 with t = (x - e0) / (e1 - e0)
+                    // (computed always, selected only in range).
+                    let (e0, e1, v) = (x[0], x[1], x[2]);
+                    let num = self.b.ins().fsub(v, e0);
+                    let den = self.b.ins().fsub(e1, e0);
+                    let t = self.b.ins().fdiv(num, den);
+                    let (two, three) = (f(self, 2.0), f(self, 3.0));
+                    let tt = self.b.ins().fmul(two, t);
+                    let a = self.b.ins().fsub(three, tt);
+                    let t2 = self.b.ins().fmul(t, t);
+                    let poly = self.b.ins().fmul(a, t2);
+                    let (zero, one) = (f(self, 0.0), f(self, 1.0));
+                    let ge = self.b.ins().fcmp(FloatCC::GreaterThanOrEqual, v, e1);
+                    let r = self.b.ins().select(ge, one, poly);
+                    let lt = self.b.ins().fcmp(FloatCC::LessThan, v, e0);
+                    self.b.ins().select(lt, zero, r)
+                }
+                Inline::Linearstep => {
+                    // math::linearstep(e0, e1, x): e0 != e1 (true for NaN)
+                    // -> div(clamp(x, e0, e1) - e0, e1 - e0) with div's
+                    // zero for a zero divisor, else step(e0, x).
+                    let (e0, e1, v) = (x[0], x[1], x[2]);
+                    let xc = self.rust_clamp(v, e0, e1);
+                    let num = self.b.ins().fsub(xc, e0);
+                    let den = self.b.ins().fsub(e1, e0);
+                    let zero = f(self, 0.0);
+                    let q = self.b.ins().fdiv(num, den);
+                    let den0 = self.b.ins().fcmp(FloatCC::Equal, den, zero);
+                    let ramp = self.b.ins().select(den0, zero, q);
+                    let st = self.step(e0, v);
+                    let ne = self.b.ins().fcmp(FloatCC::NotEqual, e0, e1);
+                    self.b.ins().select(ne, ramp, st)
+                }
                 _ => return Err(JitError::Codegen(format!("{i:?} is not component-wise"))),
             },
         })
+    }
+
+    /// Rust's `a.min(b)` as the interpreter computes it on x86-64 (LLVM's
+    /// `minnum` lowering: `minss` with the NaN fix-up): `b` if `a` is NaN
+    /// or `b < a`, else `a` (so a NaN `b` gives `a`, and of `+0`/`-0` the
+    /// first operand wins). `tests/builtins_diff.rs` checks every pair of
+    /// edge values against the interpreter.
+    fn rust_min(&mut self, a: Value, b: Value) -> Value {
+        if self.const_f32(b).is_some_and(|c| !c.is_nan()) {
+            // `b` is not NaN: "a is NaN or b < a" is one unordered compare
+            // (two instructions instead of four, for `clamp`'s constant
+            // bounds).
+            let c = self.b.ins().fcmp(FloatCC::UnorderedOrGreaterThan, a, b);
+            return self.b.ins().select(c, b, a);
+        }
+        let lt = self.b.ins().fcmp(FloatCC::LessThan, b, a);
+        let r = self.b.ins().select(lt, b, a);
+        let nan = self.b.ins().fcmp(FloatCC::Unordered, a, a);
+        self.b.ins().select(nan, b, r)
+    }
+
+    /// Rust's `a.max(b)`, as [`Self::rust_min`] with `b > a`.
+    fn rust_max(&mut self, a: Value, b: Value) -> Value {
+        if self.const_f32(b).is_some_and(|c| !c.is_nan()) {
+            let c = self.b.ins().fcmp(FloatCC::UnorderedOrLessThan, a, b);
+            return self.b.ins().select(c, b, a);
+        }
+        let gt = self.b.ins().fcmp(FloatCC::GreaterThan, b, a);
+        let r = self.b.ins().select(gt, b, a);
+        let nan = self.b.ins().fcmp(FloatCC::Unordered, a, a);
+        self.b.ins().select(nan, b, r)
+    }
+
+    /// The constant `v` is, if it is an `f32const` of this function.
+    fn const_f32(&self, v: Value) -> Option<f32> {
+        let dfg = &self.b.func.dfg;
+        match dfg.value_def(v) {
+            clif::ValueDef::Result(inst, 0) => match dfg.insts[inst] {
+                clif::InstructionData::UnaryIeee32 { opcode: clif::Opcode::F32const, imm } => {
+                    Some(f32::from_bits(imm.bits()))
+                }
+                _ => None,
+            },
+            _ => None,
+        }
+    }
+
+    /// `math::clamp(x, lo, hi) = x.min(hi).max(lo)`.
+    fn rust_clamp(&mut self, x: Value, lo: Value, hi: Value) -> Value {
+        let m = self.rust_min(x, hi);
+        self.rust_max(m, lo)
+    }
+
+    /// `math::step(edge, x)`: 0 if `x < edge`, else 1 (so NaN gives 1).
+    fn step(&mut self, edge: Value, x: Value) -> Value {
+        let lt = self.b.ins().fcmp(FloatCC::LessThan, x, edge);
+        let zero = self.b.ins().f32const(0.0);
+        let one = self.b.ins().f32const(1.0);
+        self.b.ins().select(lt, zero, one)
     }
 
     fn dot3(&mut self, a: [Value; 3], b: [Value; 3]) -> Value {
@@ -1958,6 +2134,51 @@ impl<'m> Lower<'_, '_, 'm> {
         }
         Ok(r)
     }
+}
+
+/// Whether any user function `f` calls (directly or not) has a `Ci`
+/// expression (reads or writes `Ci` through the pointer it is passed).
+fn reachable_name_ci(module: &ir::Module, f: &ir::Function) -> bool {
+    fn calls(b: &ir::Block, out: &mut Vec<Handle<ir::Function>>) {
+        for s in &b.stmts {
+            match s {
+                Statement::Call { function, .. } => out.push(*function),
+                Statement::Block(b) => calls(b, out),
+                Statement::If { accept, reject, .. } => {
+                    calls(accept, out);
+                    calls(reject, out);
+                }
+                Statement::Loop { body, continuing, .. } => {
+                    calls(body, out);
+                    calls(continuing, out);
+                }
+                _ => {}
+            }
+        }
+    }
+    let mut todo = Vec::new();
+    calls(&f.body, &mut todo);
+    for a in &f.arguments {
+        if let Some(d) = &a.default {
+            calls(d, &mut todo);
+        }
+    }
+    let mut seen = vec![false; module.functions.len()];
+    while let Some(h) = todo.pop() {
+        if h.index() >= module.functions.len() {
+            // Invalid IR: be conservative (the call fails to lower anyway).
+            return true;
+        }
+        if std::mem::replace(&mut seen[h.index()], true) {
+            continue;
+        }
+        let g = &module.functions[h];
+        if g.expressions.iter().any(|(_, e)| matches!(e, Expression::Global(ir::Global::Ci))) {
+            return true;
+        }
+        calls(&g.body, &mut todo);
+    }
+    false
 }
 
 fn message_kind(name: &str) -> Option<nimbus_lang::interp::MessageKind> {

@@ -15,6 +15,9 @@
 //! absolute near zero) at every point, so the comparison is of the same
 //! computation. Speed ratios are time ratios: `jit/rust` = Rust ns / JIT
 //! ns (1.0 = as fast as Rust), `jit/interp` = interpreter ns / JIT ns.
+//! `ext ns` is the extinction-only entry (`JitOptions::extinction`,
+//! compiled separately so `compile ms` stays the default compile) on the
+//! same points.
 
 use std::hint::black_box;
 use std::process::ExitCode;
@@ -34,6 +37,8 @@ pub struct Row {
     pub name: String,
     pub compile_ms: f64,
     pub jit_ns: f64,
+    /// The extinction-only entry, where the JIT built one.
+    pub ext_ns: Option<f64>,
     pub interp_ns: f64,
     pub rust_ns: Option<f64>,
 }
@@ -74,6 +79,7 @@ pub fn run(json: bool, repeats: usize, points: usize) -> ExitCode {
                     "name": r.name,
                     "compile_ms": r.compile_ms,
                     "jit_ns": r.jit_ns,
+                    "ext_ns": r.ext_ns,
                     "interp_ns": r.interp_ns,
                     "rust_ns": r.rust_ns,
                     "jit_vs_rust": r.jit_vs_rust(),
@@ -98,16 +104,17 @@ pub fn run(json: bool, repeats: usize, points: usize) -> ExitCode {
 fn print_table(rows: &[Row], points: usize) {
     println!("{points} points per pass; ratios are speed (time) ratios");
     println!(
-        "{:<16} {:>10} {:>10} {:>12} {:>10} {:>9} {:>11}",
-        "shader", "compile ms", "JIT ns", "interp ns", "Rust ns", "JIT/Rust", "JIT/interp"
+        "{:<16} {:>10} {:>10} {:>8} {:>12} {:>10} {:>9} {:>11}",
+        "shader", "compile ms", "JIT ns", "ext ns", "interp ns", "Rust ns", "JIT/Rust", "JIT/interp"
     );
     let opt = |x: Option<f64>, prec: usize| x.map_or("-".to_string(), |v| format!("{v:.prec$}"));
     for r in rows {
         println!(
-            "{:<16} {:>10.3} {:>10.1} {:>12.0} {:>10} {:>9} {:>10.1}x",
+            "{:<16} {:>10.3} {:>10.1} {:>8} {:>12.0} {:>10} {:>9} {:>10.1}x",
             r.name,
             r.compile_ms,
             r.jit_ns,
+            opt(r.ext_ns, 1),
             r.interp_ns,
             opt(r.rust_ns, 1),
             opt(r.jit_vs_rust(), 2),
@@ -140,10 +147,12 @@ pub fn library_modules() -> Result<Vec<(String, ir::Module)>, String> {
     Ok(out)
 }
 
-/// Every library group (`shaders/groups/`), linked and optimized with no
-/// fields offered, so every layer runs on its instance values and
-/// defaults (what a TD's procedural volume compiles to). Named
-/// `group:NAME`.
+/// Every library group (`shaders/groups/`), linked and optimized, so
+/// every layer runs on its instance values and defaults (what a TD's
+/// procedural volume compiles to). Named `group:NAME`. No fields are
+/// offered, except the one a group's [`VARYING`] entry names (`density`
+/// for `group:smoke`, a simulation's grid): it binds by name and becomes
+/// the group function's parameter, which the bench feeds per sample.
 fn library_groups() -> Result<Vec<(String, ir::Module)>, String> {
     use nimbus_lang::group::{self, LibraryResolver, LinkOptions};
     let mut out = Vec::new();
@@ -157,10 +166,12 @@ fn library_groups() -> Result<Vec<(String, ir::Module)>, String> {
         };
         let g = g.ok_or_else(|| format!("{file}: does not parse:\n{}", render(&diags, &sm)))?;
         let mut r = LibraryResolver::new(&mut sm, nimbus_shaders::groups_dir());
-        let linked =
-            group::link(&g, &LinkOptions { fields: Vec::new(), optimize: true }, &mut |req| r.resolve(req));
+        let name = format!("group:{stem}");
+        let fields =
+            VARYING.iter().filter(|(s, _)| *s == name).map(|(_, p)| group::FieldInput::scalar(*p)).collect();
+        let linked = group::link(&g, &LinkOptions { fields, optimize: true }, &mut |req| r.resolve(req));
         match linked {
-            Ok(l) => out.push((format!("group:{stem}"), l.module)),
+            Ok(l) => out.push((name, l.module)),
             Err(diags) => return Err(format!("{file}: does not link:\n{}", render(&diags, &sm))),
         }
     }
@@ -219,6 +230,8 @@ struct Harness<'a> {
     ci: ClosureValue,
     ctx: ExecContext,
     varying: Option<(usize, u32)>,
+    /// The entry `eval` calls.
+    entry: nimbus_jit::ShaderFn,
 }
 
 impl<'a> Harness<'a> {
@@ -239,6 +252,7 @@ impl<'a> Harness<'a> {
             ci: ClosureValue::NULL,
             ctx: ExecContext::new(ExecContext::DEFAULT_LOOP_BUDGET),
             varying,
+            entry: shader.function(),
         }
     }
 
@@ -250,7 +264,7 @@ impl<'a> Harness<'a> {
         // SAFETY: the buffers have the layout's sizes, are 4-byte aligned
         // and live across the call; `ctx` is exclusive to this harness.
         unsafe {
-            (self.shader.function())(
+            (self.entry)(
                 g,
                 self.block.as_ptr() as *const u8,
                 self.out.as_mut_ptr() as *mut u8,
@@ -278,7 +292,7 @@ fn close(a: f32, b: f32) -> bool {
 }
 
 fn bench_one(name: &str, m: &ir::Module, pts: &[ShaderGlobals], repeats: usize) -> Result<Row, String> {
-    let opts = JitOptions { opt_level: OptLevel::Speed, verify: false };
+    let opts = JitOptions { opt_level: OptLevel::Speed, verify: false, extinction: false };
     let mut times = Vec::with_capacity(repeats);
     for _ in 0..repeats {
         let t = Instant::now();
@@ -317,6 +331,18 @@ fn bench_one(name: &str, m: &ir::Module, pts: &[ShaderGlobals], repeats: usize) 
         }
         black_box(&h.out);
     });
+    let ext_shader =
+        Jit::compile(m, &JitOptions { extinction: true, ..opts.clone() }).map_err(|e| e.to_string())?;
+    let ext_ns = ext_shader.extinction_function().map(|f| {
+        let mut eh = Harness::new(&ext_shader, varying);
+        eh.entry = f;
+        time_passes(pts.len(), || {
+            for g in pts {
+                eh.eval(black_box(g));
+            }
+            black_box(&eh.ci);
+        })
+    });
     let rust_ns = reference.map(|r| {
         let mut buf = Vec::with_capacity(64);
         time_passes(pts.len(), || {
@@ -349,5 +375,5 @@ fn bench_one(name: &str, m: &ir::Module, pts: &[ShaderGlobals], repeats: usize) 
     if let Some(e) = err {
         return Err(format!("interpreter: {e}"));
     }
-    Ok(Row { name: name.to_string(), compile_ms, jit_ns, interp_ns, rust_ns })
+    Ok(Row { name: name.to_string(), compile_ms, jit_ns, ext_ns, interp_ns, rust_ns })
 }
