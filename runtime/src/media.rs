@@ -26,6 +26,8 @@
 // `!(x > 0.0)` is deliberate throughout: it rejects NaN as well.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
+use std::ops::ControlFlow;
+
 use glam::Vec3;
 
 use crate::geometry::{Aabb, Ray};
@@ -312,6 +314,49 @@ impl Medium {
             Medium::Homogeneous(_) => Rgb::ZERO,
         }
     }
+}
+
+/// Calls `f` with the merged segments of `media` along `ray` within
+/// `[tmin, tmax]` in order (those of [`merged_segments`]), until it
+/// breaks. With one medium the segments are produced as `f` consumes
+/// them, so an estimator that stops early (a free flight's real collision,
+/// Russian roulette in a shadow ray) walks no further; with several they
+/// are merged into `scratch` first.
+pub fn for_each_segment(
+    media: &[Medium],
+    ray: &Ray,
+    tmin: f32,
+    tmax: f32,
+    scratch: &mut Vec<MajorantSegment>,
+    mut f: impl FnMut(&MajorantSegment) -> ControlFlow<()>,
+) -> ControlFlow<()> {
+    if let [m] = media {
+        let mut flow = ControlFlow::Continue(());
+        let mut g = |s: MajorantSegment| {
+            if s.t1 > s.t0 {
+                flow = f(&s);
+            }
+            flow
+        };
+        match m {
+            Medium::Shaded(v) => v.walk_segments(ray, tmin, tmax, &mut g),
+            Medium::Homogeneous(_) => {
+                scratch.clear();
+                m.segments(ray, tmin, tmax, scratch);
+                for s in scratch.iter() {
+                    if g(*s).is_break() {
+                        break;
+                    }
+                }
+            }
+        }
+        return flow;
+    }
+    merged_segments(media, ray, tmin, tmax, scratch);
+    for s in scratch.iter() {
+        f(s)?;
+    }
+    ControlFlow::Continue(())
 }
 
 /// Merges the segments of every medium along `ray` into disjoint ascending

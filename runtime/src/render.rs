@@ -137,8 +137,16 @@ fn camera_sample(
 ) -> PathSample {
     let mut sampler = Sampler::new(seed, x, y, i);
     let j = sampler.get2();
-    let lens = sampler.get2();
-    let time = sampler.get1();
+    // Lens and time only where they vary (a Sobol value costs ~240
+    // instructions: three of them were 4% of a cloud's render).
+    let cam = &scene.camera;
+    let lens = if cam.aperture_radius > 0.0 { sampler.get2() } else { [0.5; 2] };
+    let time = if cam.shutter[1] > cam.shutter[0] {
+        sampler.set_dimension(4);
+        sampler.get1()
+    } else {
+        0.0
+    };
     let cs = CameraSample { raster: [x as f32 + j[0], y as f32 + j[1]], lens, time };
     let ray = scene.camera.generate_ray(&cs);
     trace_path(scene, ray, &mut sampler, scratch, ctr)
@@ -704,8 +712,8 @@ pub fn summary(stats: &RenderStats, phases: &[(&str, Duration)]) -> String {
     if sh.evals > 0 {
         let _ = writeln!(
             s,
-            "  shaders      {} evals, {} guarded coefficients, {} non-finite results, {} budget stops, {} index clamps",
-            sh.evals, sh.guarded, sh.nonfinite_results, sh.budget_stops, sh.index_clamps
+            "  shaders      {} evals ({} extinction-only), {} guarded coefficients, {} non-finite results, {} budget stops, {} index clamps",
+            sh.evals, sh.extinction_evals, sh.guarded, sh.nonfinite_results, sh.budget_stops, sh.index_clamps
         );
     }
     // Name the volumes behind non-zero safety counters, so a TD knows

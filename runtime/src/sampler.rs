@@ -50,6 +50,9 @@
 //! value's cost; still a pure function of (seed, pixel, sample index,
 //! part, draw).
 //!
+//! Vertices from [`SOBOL_VERTICES`] on draw every number from the hashed
+//! stream.
+//!
 //! Sobol supports 2^16 samples per pixel; scenes are validated against
 //! [`MAX_SPP`].
 
@@ -63,6 +66,14 @@ pub const VERTEX_BASE: u32 = 6;
 pub const VERTEX_DIMS: u32 = 20;
 /// Of those, the event's.
 pub const EVENT_DIMS: u32 = 10;
+/// Path vertices whose dimensions come from the Sobol sequence; later
+/// vertices draw from the hashed stream. Stratification pays in the first
+/// dimensions of a path (the pixel, the first flight, the first events)
+/// and hardly at all deep in a multiply scattered path, where a scrambled
+/// Sobol value (~240 instructions) cost 9% of a cloud's render.
+pub const SOBOL_VERTICES: u32 = 3;
+/// The first dimension past the Sobol-sampled vertices.
+const SOBOL_END: u32 = VERTEX_BASE + SOBOL_VERTICES * VERTEX_DIMS;
 /// Dimensions from here on are hashed (auxiliary estimates such as the
 /// camera ray's transmittance for alpha).
 pub const AUX_BASE: u32 = 1 << 30;
@@ -160,7 +171,7 @@ impl Sampler {
     pub fn get1(&mut self) -> f32 {
         let d = self.dim;
         self.dim = self.dim.wrapping_add(1);
-        let in_budget = d < VERTEX_BASE || d < self.vertex_end;
+        let in_budget = d < VERTEX_BASE || (d < self.vertex_end && d < SOBOL_END);
         if in_budget && self.index < MAX_SPP {
             let pair_seed = mix64(self.hash_seed ^ (d as u64 >> 1).wrapping_mul(GOLDEN)) as u32;
             sobol_burley::sample(self.index, d & 1, pair_seed ^ self.seed)

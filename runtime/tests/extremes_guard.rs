@@ -87,7 +87,10 @@ fn a_bad_shader_is_guarded_counted_and_named_and_the_other_volume_is_unaffected(
     assert!(good.stats.evals > 0 && bad.stats.evals > 0, "{:?}", stats.volumes);
     assert_eq!(good.stats.guarded, 0);
     assert!(!good.has_problems());
-    assert_eq!(bad.stats.guarded, 3 * bad.stats.evals, "{:?}", bad.stats);
+    // Extinction-only evaluations (transmittance) compute no emission,
+    // so they guard two components.
+    let full = bad.stats.evals - bad.stats.extinction_evals;
+    assert_eq!(bad.stats.guarded, 3 * full + 2 * bad.stats.extinction_evals, "{:?}", bad.stats);
     assert_eq!(stats.shaders.guarded, bad.stats.guarded, "the total is the sum of the volumes");
 
     // The summary names the bad volume with its count, and only it.

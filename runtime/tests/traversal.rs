@@ -598,7 +598,11 @@ fn refined_grid_is_never_looser_than_the_fields_blocks() {
             for i in 0..fine.res[0] {
                 let m = fine.majorant[fine.index([i, j, k])];
                 let c = coarse.majorant[coarse.index([i / 2, j / 2, k / 2])];
-                assert!(m <= c * (1.0 + 1e-6), "fine block {:?}: {m} above its coarse block's {c}", [i, j, k]);
+                assert!(
+                    m <= c * (1.0 + 1e-6),
+                    "fine block {:?}: {m} above its coarse block's {c}",
+                    [i, j, k]
+                );
                 fine_sum += m;
                 coarse_sum += c;
             }

@@ -241,7 +241,15 @@ pub fn trace_path(
         sampler.start_vertex(acc.vertex);
         let hit = scene.intersect(&ray, 0.0, f32::INFINITY);
         let t_end = hit.map_or(f32::INFINITY, |h| h.t);
-        merged_segments(&scene.media, &ray, 0.0, t_end, &mut scratch.segs);
+        // The ray's segments as a list where marching or the ray
+        // estimator needs them all; otherwise the free flight walks them
+        // lazily and stops at its collision.
+        let want_list =
+            s.method == Method::Decoupled || (nee && has_local && volume_bounces < s.max_volume_bounces);
+        scratch.segs.clear();
+        if want_list {
+            merged_segments(&scene.media, &ray, 0.0, t_end, &mut scratch.segs);
+        }
         let decoupled = s.method == Method::Decoupled && !scratch.segs.is_empty();
         let path_alpha = acc.vertex == 0 && !decoupled && s.alpha == AlphaMethod::Path;
         if path_alpha {
@@ -287,7 +295,12 @@ pub fn trace_path(
         let flight = if decoupled {
             decoupled_flight(&scratch.table, &ray, sampler, &mut beta, &mut acc)
         } else {
-            tracking::free_flight(scene, &ray, &scratch.segs, sampler, &mut beta, &mut acc, ctr)
+            let segs = if want_list {
+                tracking::Segments::List(&scratch.segs)
+            } else {
+                tracking::Segments::Walk { t_end, scratch: &mut scratch.shadow_segs }
+            };
+            tracking::free_flight(scene, &ray, segs, sampler, &mut beta, &mut acc, ctr)
         };
 
         match flight {
@@ -461,14 +474,23 @@ pub fn trace_path(
         }
         ctr.indirect_rays += 1;
 
-        // Russian roulette on the throughput, after a few events.
+        // Russian roulette on the throughput, after a few events, only
+        // where the throughput has fallen (pbrt-v4): a floor on the kill
+        // probability (once 5%) amplifies the survivors of a path that
+        // loses nothing by 1/0.95 per event, so in a white furnace of
+        // optical radius 10 (some 100 events per path) the weights grew
+        // to 100x and the estimate's standard error varied 5x between
+        // seeds. Paths that keep their throughput end at the bounce
+        // limits or by escaping.
         if acc.vertex >= s.rr_depth {
-            let q = (1.0 - beta.max_element()).max(0.05);
-            sampler.at_event(EV_RR);
-            if sampler.get1() < q {
-                return acc.out;
+            let q = 1.0 - beta.max_element();
+            if q > 0.0 {
+                sampler.at_event(EV_RR);
+                if sampler.get1() < q {
+                    return acc.out;
+                }
+                beta /= 1.0 - q;
             }
-            beta /= 1.0 - q;
         }
         if beta.max_element() <= 0.0 {
             return acc.out;

@@ -56,6 +56,7 @@
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 use std::borrow::Cow;
+use std::ops::ControlFlow;
 
 use glam::Vec3;
 
@@ -63,7 +64,7 @@ use super::Counters;
 use super::tracking::VIOLATION_SLACK;
 use crate::geometry::Ray;
 use crate::math::Rgb;
-use crate::media::{MajorantSegment, Medium, MediumCoefficients, MsParams, merged_segments, sigma_t_dir};
+use crate::media::{MajorantSegment, Medium, MediumCoefficients, MsParams, for_each_segment, sigma_t_dir};
 use crate::sampler::Sampler;
 use crate::scene::Scene;
 
@@ -200,9 +201,8 @@ pub fn transmittance_octaves(
     let n = oct.n;
     let out = &mut out[..n];
     out.fill(Rgb::ONE);
-    merged_segments(&scene.media, ray, 0.0, tmax, segs);
     let mut ctrl = [Rgb::ZERO; MAX_OCTAVES];
-    for seg in segs.iter() {
+    let _ = for_each_segment(&scene.media, ray, 0.0, tmax, segs, |seg| {
         for i in 0..n {
             ctrl[i] = seg.sigma_ctrl * oct.sigma_scale[i];
             out[i] *= (-ctrl[i] * (seg.t1 - seg.t0)).exp();
@@ -232,7 +232,7 @@ pub fn transmittance_octaves(
                     let q = 1.0 - m.max(0.0) / 0.1;
                     if sampler.hashed() < q {
                         out.fill(Rgb::ZERO);
-                        return;
+                        return ControlFlow::Break(());
                     }
                     for x in out.iter_mut() {
                         *x /= 1.0 - q;
@@ -242,9 +242,10 @@ pub fn transmittance_octaves(
         }
         if out.iter().all(|x| x.max_element() <= 0.0) {
             out.fill(Rgb::ZERO);
-            return;
+            return ControlFlow::Break(());
         }
-    }
+        ControlFlow::Continue(())
+    });
 }
 
 #[cfg(test)]

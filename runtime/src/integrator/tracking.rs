@@ -31,12 +31,14 @@
 // `!(x > 0.0)` is deliberate throughout: it rejects NaN as well.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
+use std::ops::ControlFlow;
+
 use glam::Vec3;
 
 use super::{Accum, Counters};
 use crate::geometry::Ray;
 use crate::math::{Rgb, average};
-use crate::media::{MajorantSegment, MediumCoefficients, coefficients_dir, merged_segments, sigma_t_dir};
+use crate::media::{MajorantSegment, MediumCoefficients, coefficients_dir, for_each_segment, sigma_t_dir};
 use crate::sampler::Sampler;
 use crate::scene::Scene;
 
@@ -54,12 +56,20 @@ pub(super) enum Flight {
     Through,
 }
 
-/// Delta-tracks `ray` through `segs`, updating `beta` and adding emission
-/// into `acc`.
+/// Where a free flight finds its segments: a list made already, or the
+/// media, walked as the flight goes (it stops at its real collision, so
+/// the rest of the ray is never traversed).
+pub(super) enum Segments<'a> {
+    List(&'a [MajorantSegment]),
+    Walk { t_end: f32, scratch: &'a mut Vec<MajorantSegment> },
+}
+
+/// Delta-tracks `ray` through its segments, updating `beta` and adding
+/// emission into `acc`.
 pub(super) fn free_flight(
     scene: &Scene,
     ray: &Ray,
-    segs: &[MajorantSegment],
+    segs: Segments,
     sampler: &mut Sampler,
     beta: &mut Rgb,
     acc: &mut Accum,
@@ -70,16 +80,17 @@ pub(super) fn free_flight(
     // or not); later ones from the cheap hashed stream.
     let mut first = true;
     let next = |sampler: &mut Sampler, first: bool| if first { sampler.get1() } else { sampler.hashed() };
-    for seg in segs {
+    let mut end = Flight::Through;
+    let mut visit = |seg: &MajorantSegment| -> ControlFlow<()> {
         let mu = seg.sigma_maj;
         if !(mu > 0.0) {
-            continue;
+            return ControlFlow::Continue(());
         }
         let mut t = seg.t0;
         loop {
             t -= (1.0 - next(sampler, first)).ln() / mu;
             if !(t < seg.t1) {
-                break;
+                return ControlFlow::Continue(());
             }
             let p = ray.at(t);
             let c = coefficients_dir(&scene.media, p, ray.d, ray.time);
@@ -101,27 +112,39 @@ pub(super) fn free_flight(
             if u_real < p_real {
                 ctr.real_collisions += 1;
                 *beta *= sigma_s / (mu * p_real);
-                if !(beta.max_element() > 0.0) {
-                    return Flight::Absorbed;
-                }
-                return Flight::Scatter(p, c);
-            } else {
-                ctr.null_collisions += 1;
-                if !(p_real < 1.0) {
-                    return Flight::Absorbed;
-                }
-                *beta *= (Rgb::splat(mu) - sigma_t) / (mu * (1.0 - p_real));
-                if beta.max_element() <= 0.0 {
-                    return Flight::Absorbed;
+                end = if beta.max_element() > 0.0 { Flight::Scatter(p, c) } else { Flight::Absorbed };
+                return ControlFlow::Break(());
+            }
+            ctr.null_collisions += 1;
+            if !(p_real < 1.0) {
+                end = Flight::Absorbed;
+                return ControlFlow::Break(());
+            }
+            *beta *= (Rgb::splat(mu) - sigma_t) / (mu * (1.0 - p_real));
+            if beta.max_element() <= 0.0 {
+                end = Flight::Absorbed;
+                return ControlFlow::Break(());
+            }
+        }
+    };
+    match segs {
+        Segments::List(list) => {
+            for seg in list {
+                if visit(seg).is_break() {
+                    break;
                 }
             }
         }
+        Segments::Walk { t_end, scratch } => {
+            let _ = for_each_segment(&scene.media, ray, 0.0, t_end, scratch, visit);
+        }
     }
-    Flight::Through
+    end
 }
 
 /// Unbiased transmittance estimate of the media along `ray` on `[0, tmax]`
-/// (residual ratio tracking; see the module docs).
+/// (residual ratio tracking; see the module docs). Segments are walked as
+/// the estimate goes, so Russian roulette ends the traversal too.
 pub fn transmittance(
     scene: &Scene,
     ray: &Ray,
@@ -130,9 +153,8 @@ pub fn transmittance(
     segs: &mut Vec<MajorantSegment>,
     ctr: &mut Counters,
 ) -> Rgb {
-    merged_segments(&scene.media, ray, 0.0, tmax, segs);
     let mut tr = Rgb::ONE;
-    for seg in segs.iter() {
+    let _ = for_each_segment(&scene.media, ray, 0.0, tmax, segs, |seg| {
         let ctrl = seg.sigma_ctrl;
         tr *= (-ctrl * (seg.t1 - seg.t0)).exp();
         let mu = seg.residual_maj;
@@ -156,16 +178,19 @@ pub fn transmittance(
                 if m < 0.1 {
                     let q = 1.0 - m.max(0.0) / 0.1;
                     if sampler.hashed() < q {
-                        return Rgb::ZERO;
+                        tr = Rgb::ZERO;
+                        return ControlFlow::Break(());
                     }
                     tr /= 1.0 - q;
                 }
             }
         }
         if tr.max_element() <= 0.0 {
-            return Rgb::ZERO;
+            tr = Rgb::ZERO;
+            return ControlFlow::Break(());
         }
-    }
+        ControlFlow::Continue(())
+    });
     tr
 }
 

@@ -244,7 +244,7 @@ impl BlockGrid {
         d: DVec3,
         tmin: f64,
         tmax: f64,
-        cell: &mut dyn FnMut(f64, f64, f64) -> ControlFlow<()>,
+        mut cell: impl FnMut(f64, f64, f64) -> ControlFlow<()>,
     ) {
         // Clip to the volume's box.
         let (mut t0, mut t1) = (tmin, tmax);
@@ -276,6 +276,12 @@ impl BlockGrid {
         let mut b = [0i64; 3];
         let mut step = [0i64; 3];
         let mut next = [f64::INFINITY; 3];
+        // 1/d per axis: a crossing is (boundary - o) * inv_d, computed
+        // once per boundary, so the invariants above hold as with a
+        // division (which was a third of a step's cost).
+        let inv_d = [0, 1, 2].map(|a| if d[a] != 0.0 { 1.0 / d[a] } else { 0.0 });
+        // Index strides per axis, so a step updates the index by one add.
+        let stride = [1i64, i64::from(self.res[0]), i64::from(self.res[0]) * i64::from(self.res[1])];
         for a in 0..3 {
             let q = ((p[a] - self.origin[a]) / self.size).floor();
             let mut c = if q.is_finite() { q as i64 } else { 0 };
@@ -283,12 +289,13 @@ impl BlockGrid {
             b[a] = c;
             if d[a] > 0.0 {
                 step[a] = 1;
-                next[a] = (self.boundary(a, (c + 1) as u32) - o[a]) / d[a];
+                next[a] = (self.boundary(a, (c + 1) as u32) - o[a]) * inv_d[a];
             } else if d[a] < 0.0 {
                 step[a] = -1;
-                next[a] = (self.boundary(a, c as u32) - o[a]) / d[a];
+                next[a] = (self.boundary(a, c as u32) - o[a]) * inv_d[a];
             }
         }
+        let mut idx = b[0] + b[1] * stride[1] + b[2] * stride[2];
         let mut t = t0;
         loop {
             // The axis whose boundary comes first (ties: lowest axis; the
@@ -301,8 +308,8 @@ impl BlockGrid {
                 ax = 2;
             }
             let exit = next[ax].min(t1).max(t);
-            let idx = self.index([b[0] as u32, b[1] as u32, b[2] as u32]);
-            if cell(t, exit, self.majorant[idx]).is_break() || exit >= t1 {
+            let maj = self.majorant.get(idx as usize).copied().unwrap_or(0.0);
+            if cell(t, exit, maj).is_break() || exit >= t1 {
                 return;
             }
             t = exit;
@@ -310,8 +317,9 @@ impl BlockGrid {
             if b[ax] < 0 || b[ax] >= i64::from(self.res[ax]) {
                 return;
             }
+            idx += step[ax] * stride[ax];
             let k = if step[ax] > 0 { b[ax] + 1 } else { b[ax] };
-            next[ax] = (self.boundary(ax, k as u32) - o[ax]) / d[ax];
+            next[ax] = (self.boundary(ax, k as u32) - o[ax]) * inv_d[ax];
         }
     }
 }

@@ -327,7 +327,7 @@ impl Traversal {
                 if let Some(w2v) = w2v {
                     let o = w2v.transform_point3(ray.origin);
                     let d = w2v.transform_vector3(ray.dir);
-                    g.grid.dda(o, d, tmin, tmax, &mut |t0, t1, maj| m.push(t0, t1, maj));
+                    g.grid.dda(o, d, tmin, tmax, |t0, t1, maj| m.push(t0, t1, maj));
                 }
                 m.finish();
             }
@@ -368,6 +368,7 @@ impl<'a> Merger<'a> {
 
     /// Receives a cell `[t0, t1]` with majorant `maj` (0 for empty cells),
     /// in order.
+    #[inline]
     fn push(&mut self, t0: f64, t1: f64, maj: f64) -> ControlFlow<()> {
         if self.stopped {
             return ControlFlow::Break(());

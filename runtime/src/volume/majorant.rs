@@ -153,13 +153,22 @@ impl FieldMajorant {
         }
     }
 
-    pub fn segments(&self, ray: &traversal::Ray, tmin: f64, tmax: f64, out: &mut Vec<MajorantSegment>) {
-        self.traversal.walk(ray, tmin, tmax, &mut |s| {
-            let maj = self.bound(s.majorant);
-            if maj > 0.0 {
-                push(out, s.t0 as f32, s.t1 as f32, maj);
-            }
-            ControlFlow::Continue(())
+    /// Calls `f` with each segment of `ray` in `[tmin, tmax]` in order,
+    /// until it breaks.
+    pub fn walk(
+        &self,
+        ray: &traversal::Ray,
+        tmin: f64,
+        tmax: f64,
+        f: &mut dyn FnMut(MajorantSegment) -> ControlFlow<()>,
+    ) {
+        self.traversal.walk(ray, tmin, tmax, &mut |s| match segment(
+            s.t0 as f32,
+            s.t1 as f32,
+            self.bound(s.majorant),
+        ) {
+            Some(seg) => f(seg),
+            None => ControlFlow::Continue(()),
         });
     }
 }
@@ -207,24 +216,34 @@ impl GridMajorant {
         Ok(GridMajorant { traversal })
     }
 
-    pub fn segments(&self, ray: &traversal::Ray, tmin: f64, tmax: f64, out: &mut Vec<MajorantSegment>) {
-        self.traversal.walk(ray, tmin, tmax, &mut |s| {
-            push(out, s.t0 as f32, s.t1 as f32, s.majorant as f32);
-            ControlFlow::Continue(())
+    /// As [`FieldMajorant::walk`].
+    pub fn walk(
+        &self,
+        ray: &traversal::Ray,
+        tmin: f64,
+        tmax: f64,
+        f: &mut dyn FnMut(MajorantSegment) -> ControlFlow<()>,
+    ) {
+        self.traversal.walk(ray, tmin, tmax, &mut |s| match segment(
+            s.t0 as f32,
+            s.t1 as f32,
+            s.majorant as f32,
+        ) {
+            Some(seg) => f(seg),
+            None => ControlFlow::Continue(()),
         });
     }
 }
 
-fn push(out: &mut Vec<MajorantSegment>, t0: f32, t1: f32, maj: f32) {
-    if t1 > t0 && maj > 0.0 {
-        out.push(MajorantSegment {
-            t0,
-            t1,
-            sigma_maj: maj,
-            sigma_ctrl: Rgb::ZERO,
-            residual_maj: RATIO_TRACKING_FACTOR * maj,
-        });
-    }
+/// A shaded segment (see the module docs), unless it is empty.
+fn segment(t0: f32, t1: f32, maj: f32) -> Option<MajorantSegment> {
+    (t1 > t0 && maj > 0.0).then_some(MajorantSegment {
+        t0,
+        t1,
+        sigma_maj: maj,
+        sigma_ctrl: Rgb::ZERO,
+        residual_maj: RATIO_TRACKING_FACTOR * maj,
+    })
 }
 
 /// The traversal ray of a renderer ray.

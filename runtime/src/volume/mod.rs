@@ -46,6 +46,7 @@ pub mod compile;
 pub mod majorant;
 
 use std::cell::RefCell;
+use std::ops::ControlFlow;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 
@@ -101,6 +102,8 @@ impl Default for VolumeOptions {
 #[derive(Copy, Clone, Debug, Default, PartialEq, Eq)]
 pub struct ShaderStats {
     pub evals: u64,
+    /// Of `evals`, those of the extinction-only entry (transmittance).
+    pub extinction_evals: u64,
     pub budget_stops: u64,
     pub index_clamps: u64,
     /// Non-finite components of `Ci` and outputs (the JIT's count).
@@ -112,6 +115,7 @@ pub struct ShaderStats {
 impl ShaderStats {
     pub fn add(&mut self, o: &ShaderStats) {
         self.evals += o.evals;
+        self.extinction_evals += o.extinction_evals;
         self.budget_stops += o.budget_stops;
         self.index_clamps += o.index_clamps;
         self.nonfinite_results += o.nonfinite_results;
@@ -122,6 +126,7 @@ impl ShaderStats {
     pub fn since(&self, earlier: &ShaderStats) -> ShaderStats {
         ShaderStats {
             evals: self.evals.saturating_sub(earlier.evals),
+            extinction_evals: self.extinction_evals.saturating_sub(earlier.extinction_evals),
             budget_stops: self.budget_stops.saturating_sub(earlier.budget_stops),
             index_clamps: self.index_clamps.saturating_sub(earlier.index_clamps),
             nonfinite_results: self.nonfinite_results.saturating_sub(earlier.nonfinite_results),
@@ -134,6 +139,7 @@ impl ShaderStats {
 #[derive(Default, Debug)]
 struct Slot {
     evals: AtomicU64,
+    extinction_evals: AtomicU64,
     budget_stops: AtomicU64,
     index_clamps: AtomicU64,
     nonfinite: AtomicU64,
@@ -176,6 +182,14 @@ thread_local! {
 }
 
 static NEXT_ID: AtomicU64 = AtomicU64::new(1);
+
+/// Which entry of the compiled shader an evaluation calls.
+#[derive(Copy, Clone, Debug, PartialEq, Eq)]
+enum Entry {
+    Full,
+    /// Only sigma_a and the lobes' sigma_s are meaningful in `Ci`.
+    Extinction,
+}
 
 /// How rays find the volume's non-empty space.
 #[derive(Debug, Clone)]
@@ -245,8 +259,10 @@ impl ShadedVolume {
         let (module, left) =
             bind::specialize_instance(module, instance, file).map_err(|e| format!("{}: {e}", opts.name))?;
         let module = &module;
-        let shader =
-            Jit::compile(module, &JitOptions::default()).map_err(|e| format!("{}: {e}", opts.name))?;
+        // With the extinction-only entry, which transmittance estimates
+        // call (see `Self::sigma_t`).
+        let jit_opts = JitOptions { extinction: true, ..JitOptions::default() };
+        let shader = Jit::compile(module, &jit_opts).map_err(|e| format!("{}: {e}", opts.name))?;
         let b = bind::bind(&shader, &left, file).map_err(|e| format!("{}: {e}", opts.name))?;
         let ms = match opts.ms {
             Some(ms) => ms,
@@ -388,6 +404,22 @@ impl ShadedVolume {
 
     /// Appends this volume's majorant segments of `ray` within `[tmin, tmax]`.
     pub fn segments(&self, ray: &Ray, tmin: f32, tmax: f32, out: &mut Vec<MajorantSegment>) {
+        self.walk_segments(ray, tmin, tmax, &mut |s| {
+            out.push(s);
+            ControlFlow::Continue(())
+        });
+    }
+
+    /// Calls `f` with each majorant segment of `ray` within `[tmin, tmax]`
+    /// in order, until it breaks: a free flight or a transmittance
+    /// estimate that ends early walks no further.
+    pub fn walk_segments(
+        &self,
+        ray: &Ray,
+        tmin: f32,
+        tmax: f32,
+        f: &mut dyn FnMut(MajorantSegment) -> ControlFlow<()>,
+    ) {
         let (mut t0, mut t1) = (tmin, tmax);
         if let Some(r) = &self.region {
             let Some((a, b)) = r.clip(ray, tmin, tmax) else { return };
@@ -395,8 +427,8 @@ impl ShadedVolume {
         }
         let tr = majorant::traversal_ray(ray);
         match &self.majorants {
-            Majorants::Field(f) => f.segments(&tr, f64::from(t0), f64::from(t1), out),
-            Majorants::Grid(g) => g.segments(&tr, f64::from(t0), f64::from(t1), out),
+            Majorants::Field(m) => m.walk(&tr, f64::from(t0), f64::from(t1), f),
+            Majorants::Grid(g) => g.walk(&tr, f64::from(t0), f64::from(t1), f),
         }
     }
 
@@ -433,12 +465,26 @@ impl ShadedVolume {
         ci: &mut ClosureValue,
         ctx: &mut ExecContext,
     ) {
+        self.call_fn(self.shader.function(), g, block, out, ci, ctx)
+    }
+
+    /// Runs entry `f` of this volume's shader (the full one or the
+    /// extinction-only one: same ABI and layout).
+    fn call_fn(
+        &self,
+        f: nimbus_jit::ShaderFn,
+        g: &ShaderGlobals,
+        block: &[u32],
+        out: &mut [u32],
+        ci: &mut ClosureValue,
+        ctx: &mut ExecContext,
+    ) {
         debug_assert!(block.len() * 4 >= self.shader.layout().params_size as usize);
         debug_assert!(out.len() * 4 >= self.shader.layout().out_size as usize);
         // SAFETY: `block` and `out` have at least the layout's sizes and are
         // 4-byte aligned (u32); `ctx` is exclusive to this call.
         unsafe {
-            (self.shader.function())(g, block.as_ptr() as *const u8, out.as_mut_ptr() as *mut u8, ci, ctx);
+            f(g, block.as_ptr() as *const u8, out.as_mut_ptr() as *mut u8, ci, ctx);
         }
     }
 
@@ -448,6 +494,7 @@ impl ShadedVolume {
     #[inline]
     fn eval<R>(
         &self,
+        entry: Entry,
         p: Vec3,
         dir: Vec3,
         time: f32,
@@ -459,11 +506,11 @@ impl ShadedVolume {
         STATE.with(|st| match st.try_borrow_mut() {
             Ok(mut st) => {
                 let vt = self.thread_state(&mut st.volumes);
-                Some(self.eval_on(vt, p, dir, time, f))
+                Some(self.eval_on(vt, entry, p, dir, time, f))
             }
             // Only a shader calling back into a volume could get here, and
             // none can; a fresh state keeps it correct regardless.
-            Err(_) => Some(self.eval_on(&mut self.new_thread_state(), p, dir, time, f)),
+            Err(_) => Some(self.eval_on(&mut self.new_thread_state(), entry, p, dir, time, f)),
         })
     }
 
@@ -471,6 +518,7 @@ impl ShadedVolume {
     fn eval_on<R>(
         &self,
         vt: &mut VolumeThread,
+        entry: Entry,
         p: Vec3,
         dir: Vec3,
         time: f32,
@@ -497,8 +545,14 @@ impl ShadedVolume {
         }
         let g = &mut vt.globals;
         (g.P, g.I, g.time) = (p.to_array(), dir.to_array(), time);
-        self.call(g, &vt.block, &mut vt.out, &mut vt.ci, &mut vt.ctx);
         let slot = &*vt.slot;
+        match (entry, self.shader.extinction_function()) {
+            (Entry::Extinction, Some(ext)) => {
+                self.call_fn(ext, g, &vt.block, &mut vt.out, &mut vt.ci, &mut vt.ctx);
+                bump(&slot.extinction_evals, 1);
+            }
+            _ => self.call(g, &vt.block, &mut vt.out, &mut vt.ci, &mut vt.ctx),
+        }
         bump(&slot.evals, 1);
         let ctx = &mut vt.ctx;
         if (ctx.budget_stops | ctx.index_clamps | ctx.nonfinite_results) != 0 {
@@ -518,7 +572,7 @@ impl ShadedVolume {
     /// The coefficients at `p` (seen along direction `dir` at `time`);
     /// `None` outside the volume.
     pub fn coefficients(&self, p: Vec3, dir: Vec3, time: f32) -> Option<MediumCoefficients> {
-        self.eval(p, dir, time, |ci, guarded| self.convert(ci, guarded))
+        self.eval(Entry::Full, p, dir, time, |ci, guarded| self.convert(ci, guarded))
     }
 
     /// Adds the coefficients at `p` (seen along direction `dir` at `time`)
@@ -531,18 +585,17 @@ impl ShadedVolume {
 
     /// The extinction at `p`, bit-identical to
     /// `self.coefficients(p, dir, time)`'s `sigma_t()` (zero outside),
-    /// without building the coefficients: what tentative collisions and
-    /// transmittance need.
+    /// without building the coefficients, through the shader's
+    /// extinction-only entry (`nimbus_jit::extinction`): what transmittance
+    /// estimates need. Its guard counts only what that entry computes (not
+    /// emission).
     pub fn sigma_t(&self, p: Vec3, dir: Vec3, time: f32) -> Rgb {
-        self.eval(p, dir, time, |ci, guarded| {
+        self.eval(Entry::Extinction, p, dir, time, |ci, guarded| {
             let n = (ci.lobe_count as usize).min(MAX_LOBES).min(nimbus_lang::closure::MAX_LOBES);
             let mut s = Rgb::ZERO;
             for l in &ci.lobes[..n] {
                 s += guard3(l.sigma_s, guarded);
             }
-            // Emission is not used here but still guarded, so the guard
-            // count means the same whichever coefficients a caller reads.
-            guard3(ci.emission, guarded);
             guard3(ci.sigma_a, guarded) + s
         })
         .unwrap_or(Rgb::ZERO)
@@ -609,6 +662,7 @@ impl ShadedVolume {
         let mut s = ShaderStats::default();
         for sl in slots.iter() {
             s.evals += sl.evals.load(Ordering::Relaxed);
+            s.extinction_evals += sl.extinction_evals.load(Ordering::Relaxed);
             s.budget_stops += sl.budget_stops.load(Ordering::Relaxed);
             s.index_clamps += sl.index_clamps.load(Ordering::Relaxed);
             s.nonfinite_results += sl.nonfinite.load(Ordering::Relaxed);
