@@ -19,13 +19,12 @@
 //! a disk of the scene's bounding radius, as in pbrt: `Phi = pi r^2 E` for
 //! a distant light, `4 pi^2 r^2 L` for a uniform sky.
 //!
-//! Three tables serve the integrator (module docs of
-//! [`crate::integrator`]): every light (surface vertices, and medium
-//! vertices when no ray estimator runs), the local lights (the ray
-//! estimator of equiangular sampling) and the other lights (medium
-//! vertices whose ray ran the ray estimator, which has covered the local
-//! ones). An emitter hit by a phase- or BSDF-sampled ray weighs its MIS
-//! with the table that the vertex's light sampling used.
+//! Two tables serve the integrator (module docs of
+//! [`crate::integrator`]): every light (every vertex; a medium vertex
+//! whose ray ran the ray estimator skips the local lights it picks, which
+//! that estimator has covered) and the local lights (the ray estimator of
+//! equiangular sampling). An emitter hit by a phase- or BSDF-sampled ray
+//! weighs its MIS with the table that sampled it there.
 
 // `!(x > 0.0)` is deliberate: it rejects NaN as well.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]

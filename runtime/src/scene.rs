@@ -289,6 +289,13 @@ pub struct PrimInfo {
     pub light: Option<u32>,
 }
 
+impl PrimInfo {
+    /// An area light's surface or emissive geometry: a path ends there.
+    pub fn is_emissive(&self) -> bool {
+        matches!(self.material, Material::Emissive { .. })
+    }
+}
+
 /// A render-ready scene.
 #[derive(Clone, Debug)]
 pub struct Scene {
@@ -310,11 +317,9 @@ pub struct Scene {
     /// [`MsParams`] (prepared at load; [`crate::integrator::ms`]).
     pub ms_octaves: Vec<crate::integrator::ms::Octaves>,
     /// Light selection by power ([`crate::light_select`]): over every
-    /// light, over the local lights (the ray estimator) and over the
-    /// others.
+    /// light, and over the local lights (the ray estimator).
     pub select_all: LightSelect,
     pub select_local: LightSelect,
-    pub select_other: LightSelect,
 }
 
 impl Scene {
@@ -362,7 +367,6 @@ impl Scene {
         let power: Vec<f32> = lights.iter().map(|l| crate::light_select::light_power(l, radius)).collect();
         let select_all = LightSelect::new(&power, |_| true);
         let select_local = LightSelect::new(&power, |i| lights[i].is_local());
-        let select_other = LightSelect::new(&power, |i| !lights[i].is_local());
         Scene {
             settings,
             camera,
@@ -377,7 +381,6 @@ impl Scene {
             ms_octaves,
             select_all,
             select_local,
-            select_other,
         }
     }
 

@@ -35,8 +35,9 @@
 //! strategies exist so tests can check each estimator against the others.
 //!
 //! Light selection goes by power ([`crate::light_select`]): the ray
-//! estimator picks among the local lights, a medium vertex behind it among
-//! the others, every other vertex among all lights. Emissive surfaces
+//! estimator picks among the local lights, every vertex among all lights
+//! (a medium vertex behind the ray estimator skips the local ones it
+//! picks). Emissive surfaces
 //! that are not lights are found by BSDF sampling only; surfaces of area
 //! lights are black (they do not reflect).
 //!
@@ -214,8 +215,8 @@ struct Prev {
     /// weight.
     light_only: bool,
     /// A medium vertex whose incoming ray ran the ray estimator: its
-    /// local lights were sampled from [`Scene::select_local`], the others
-    /// from [`Scene::select_other`] (else from [`Scene::select_all`]).
+    /// local lights were sampled from [`Scene::select_local`] (all lights
+    /// otherwise from [`Scene::select_all`]).
     ray_nee: bool,
 }
 
@@ -265,6 +266,25 @@ pub fn trace_path(
                 sampler.start_vertex(0);
                 1.0 - average(tr)
             };
+        }
+        // An emissive surface at the end of the ray is seen through the
+        // media with a ratio-tracked transmittance, whatever the free
+        // flight does (the flight then only scatters): delta tracking's
+        // pass-or-scatter choice made a light seen through haze a coin
+        // flip per sample, 30 or 0 in examples/dense_sphere.toml, which
+        // dominated its error. The sky keeps the flight's choice: where
+        // what scatters is about as bright as what passes (cloud64's sky
+        // behind its cloud), that choice is the lower-variance estimate
+        // (measured: RMSE 0.0112 against 0.0130 smoothed, for less time).
+        let end_smooth = !decoupled && hit.is_some_and(|h| scene.prims[h.prim as usize].is_emissive());
+        if end_smooth {
+            let le = end_emission(scene, &ray, hit.as_ref(), prev.as_ref());
+            if le.max_element() > 0.0 {
+                sampler.set_dimension(crate::sampler::AUX_BASE + 1);
+                let tr = transmittance(scene, &ray, t_end, sampler, &mut scratch.shadow_segs, ctr);
+                sampler.start_vertex(acc.vertex);
+                acc.add(beta * tr * le);
+            }
         }
         if decoupled {
             let u = sampler.get1();
@@ -317,9 +337,15 @@ pub fn trace_path(
                 sampler.start_event(acc.vertex);
                 let role = MsRole::of(volume_bounces, ms_depth);
                 // Next-event estimation with the phase function.
-                // The ray estimator has covered the local lights.
-                let table = if ray_nee { &scene.select_other } else { &scene.select_all };
-                if let Some((ls, sel_pdf, li)) = pick_light(scene, table, p, sampler).filter(|_| nee) {
+                // A local light that the ray estimator has covered is
+                // picked with its power's probability and then skipped:
+                // picking among the other lights alone would give a dim
+                // sky every sample, with a shadow ray through the medium
+                // each (twice the shadow rays of a dense scene lit by a
+                // sphere light, for a sky that phase sampling finds well).
+                if let Some((ls, sel_pdf, li)) = pick_light(scene, &scene.select_all, p, sampler)
+                    .filter(|&(_, _, li)| nee && !(ray_nee && scene.lights[li as usize].is_local()))
+                {
                     let light_pdf = ls.pdf * sel_pdf;
                     let shadow = Ray::new(p, ls.wi, ray.time);
                     let octaves = if role == MsRole::Octaves { ms::octaves_for(scene, &c.ms) } else { None };
@@ -381,45 +407,15 @@ pub fn trace_path(
                         // The flight's weight estimates the transmittance.
                         acc.out.alpha = 1.0 - average(beta);
                     }
-                    // Escaped: infinite lights.
-                    for &li in &scene.infinite_lights {
-                        let light = &scene.lights[li as usize];
-                        let le = light.le_escaped(ray.d);
-                        if le.max_element() > 0.0 {
-                            let w = match prev {
-                                None => 1.0,
-                                Some(pv) => hit_weight(
-                                    prev_strategy(s.strategy, &pv),
-                                    pv.pdf,
-                                    light.pdf_li(pv.p, ray.d, Vec3::ZERO, Vec3::ZERO)
-                                        * scene.select_pdf(li, pv.ray_nee),
-                                ),
-                            };
-                            acc.add(beta * le * w);
-                        }
-                    }
+                    acc.add(beta * end_emission(scene, &ray, None, prev.as_ref()));
                     return acc.out;
                 };
                 let info = &scene.prims[h.prim as usize];
                 let wo = -ray.d;
                 match info.material {
-                    Material::Emissive { radiance, two_sided } => {
-                        let le = match info.light {
-                            Some(l) => scene.lights[l as usize].l_surface(h.n, wo),
-                            None if two_sided || h.n.dot(wo) > 0.0 => radiance,
-                            None => Rgb::ZERO,
-                        };
-                        if le.max_element() > 0.0 {
-                            let w = match (prev, info.light) {
-                                (Some(pv), Some(l)) => hit_weight(
-                                    prev_strategy(s.strategy, &pv),
-                                    pv.pdf,
-                                    scene.lights[l as usize].pdf_li(pv.p, ray.d, h.p, h.n)
-                                        * scene.select_pdf(l, pv.ray_nee),
-                                ),
-                                _ => 1.0,
-                            };
-                            acc.add(beta * le * w);
+                    Material::Emissive { .. } => {
+                        if !end_smooth {
+                            acc.add(beta * end_emission(scene, &ray, Some(&h), prev.as_ref()));
                         }
                         return acc.out;
                     }
@@ -668,6 +664,60 @@ fn ray_direct(
     acc.add_medium(beta * tr_cam * sigma_s * f * ls.li * tr * (w / (light_pdf * pdf_t)));
 }
 
+/// The radiance emitted towards the ray's origin by what ends `ray`: the
+/// emissive surface `hit`, or the infinite lights where it escapes, MIS
+/// weighted against light sampling at the previous vertex `prev`. Zero
+/// for a non-emissive surface.
+fn end_emission(scene: &Scene, ray: &Ray, hit: Option<&crate::shapes::Hit>, prev: Option<&Prev>) -> Rgb {
+    let s = &scene.settings;
+    match hit {
+        None => {
+            let mut sum = Rgb::ZERO;
+            for &li in &scene.infinite_lights {
+                let light = &scene.lights[li as usize];
+                let le = light.le_escaped(ray.d);
+                if le.max_element() > 0.0 {
+                    let w = match prev {
+                        None => 1.0,
+                        Some(pv) => hit_weight(
+                            prev_strategy(s.strategy, pv),
+                            pv.pdf,
+                            light.pdf_li(pv.p, ray.d, Vec3::ZERO, Vec3::ZERO)
+                                * scene.select_pdf(li, pv.ray_nee),
+                        ),
+                    };
+                    sum += le * w;
+                }
+            }
+            sum
+        }
+        Some(h) => {
+            let info = &scene.prims[h.prim as usize];
+            let Material::Emissive { radiance, two_sided } = info.material else {
+                return Rgb::ZERO;
+            };
+            let wo = -ray.d;
+            let le = match info.light {
+                Some(l) => scene.lights[l as usize].l_surface(h.n, wo),
+                None if two_sided || h.n.dot(wo) > 0.0 => radiance,
+                None => Rgb::ZERO,
+            };
+            if !(le.max_element() > 0.0) {
+                return Rgb::ZERO;
+            }
+            let w = match (prev, info.light) {
+                (Some(pv), Some(l)) => hit_weight(
+                    prev_strategy(s.strategy, pv),
+                    pv.pdf,
+                    scene.lights[l as usize].pdf_li(pv.p, ray.d, h.p, h.n) * scene.select_pdf(l, pv.ray_nee),
+                ),
+                _ => 1.0,
+            };
+            le * w
+        }
+    }
+}
+
 /// The strategy whose weights apply to emitters hit from vertex `pv`.
 fn prev_strategy(strategy: Strategy, pv: &Prev) -> Strategy {
     if pv.light_only { Strategy::LightOnly } else { strategy }
@@ -803,10 +853,10 @@ impl Scene {
     /// `light` (see [`Prev::ray_nee`]).
     pub fn select_pdf(&self, light: u32, ray_nee: bool) -> f32 {
         let i = light as usize;
-        match ray_nee {
-            false => self.select_all.pdf(i),
-            true if self.lights.get(i).is_some_and(|l| l.is_local()) => self.select_local.pdf(i),
-            true => self.select_other.pdf(i),
+        if ray_nee && self.lights.get(i).is_some_and(|l| l.is_local()) {
+            self.select_local.pdf(i)
+        } else {
+            self.select_all.pdf(i)
         }
     }
 }
