@@ -163,43 +163,81 @@ fn field_for(file: &VolumeFile, param: &str) -> Result<Option<usize>, String> {
     Ok(None)
 }
 
-/// Folds the instance values of the parameters no field of `file` binds
-/// into `module` as constants (`nimbus_lang::opt::specialize`), then
-/// optimizes it, so the compiled shader computes with literals instead of
-/// reading its parameter block (a shader group's instance values are
-/// folded the same way when it is linked). Returns the specialized module
-/// and the instance values left for [`bind`]: those of field-bound
-/// parameters, which the field overrides per sample. Unknown names and
-/// values of the wrong type are errors, as in [`bind`].
+/// Folds into `module` as constants (`nimbus_lang::opt::specialize`) the
+/// instance values of the parameters no field of `file` binds, and the
+/// constant defaults of the other inputs that nothing sets, then optimizes
+/// it: the compiled shader computes with literals instead of reading its
+/// parameter block (a shader group's instance values are folded the same
+/// way when it is linked). Returns the specialized module and the
+/// instance values left for [`bind`]: those of field-bound parameters,
+/// which the field overrides per sample. Unknown names and values of the
+/// wrong type are errors, as in [`bind`].
 pub fn specialize_instance(
     module: &ir::Module,
     instance: &[(String, Literal)],
     file: Option<&VolumeFile>,
 ) -> Result<(ir::Module, Vec<(String, Literal)>), String> {
+    let bound = |name: &str| -> Result<bool, String> {
+        match file {
+            Some(f) => Ok(field_for(f, name)?.is_some()),
+            None => Ok(false),
+        }
+    };
+    let Some(sh) = module.shader else {
+        return Err("the module has no shader".into());
+    };
+    let args = &module.functions[sh].arguments;
+    let mut keep = Vec::new();
+    for a in args.iter().filter(|a| !a.is_output) {
+        if bound(&a.name)? {
+            keep.push(a.name.clone());
+        }
+    }
+    let mut left = Vec::new();
+    for (name, value) in instance {
+        if keep.contains(name) {
+            left.push((name.clone(), value.clone()));
+        }
+    }
+    let folded = specialize(module, instance, |name| keep.iter().any(|k| k == name))?;
+    Ok((folded, left))
+}
+
+/// Folds instance values and constant defaults into `module` (see
+/// [`specialize_instance`]), leaving the parameters for which
+/// `keep(name)` holds to be set per evaluation. Instance values of kept
+/// parameters are checked but not folded.
+pub fn specialize(
+    module: &ir::Module,
+    instance: &[(String, Literal)],
+    keep: impl Fn(&str) -> bool,
+) -> Result<ir::Module, String> {
     let Some(sh) = module.shader else {
         return Err("the module has no shader".into());
     };
     let args = &module.functions[sh].arguments;
     let mut fold = Vec::new();
-    let mut left = Vec::new();
     for (name, value) in instance {
         let Some(a) = args.iter().find(|a| &a.name == name) else {
             let names: Vec<&str> = args.iter().filter(|a| !a.is_output).map(|a| a.name.as_str()).collect();
             return Err(format!("the shader has no parameter `{name}` (it has: {})", names.join(", ")));
         };
         let lit = literal_for(a.ty, value).map_err(|e| format!("parameter `{name}`: {e}"))?;
-        let bound = match file {
-            Some(f) if !a.is_output => field_for(f, name)?.is_some(),
-            _ => false,
-        };
-        if bound { left.push((name.clone(), value.clone())) } else { fold.push((name.clone(), lit)) }
+        if a.is_output || !keep(name) {
+            fold.push((name.clone(), lit));
+        }
+    }
+    for a in args.iter().filter(|a| !a.is_output && !keep(&a.name)) {
+        if let (Some(d), false) = (&a.default_value, fold.iter().any(|(n, _)| n == &a.name)) {
+            fold.push((a.name.clone(), d.clone()));
+        }
     }
     let mut m = module.clone();
     if !fold.is_empty() {
         nimbus_lang::opt::specialize(&mut m, &fold)?;
         nimbus_lang::opt::optimize(&mut m);
     }
-    Ok((m, left))
+    Ok(m)
 }
 
 /// Prepares the parameter block of `shader` and binds the fields of

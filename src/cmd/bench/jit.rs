@@ -4,6 +4,10 @@
 //! interpreter and, where one exists, a hand-written Rust version
 //! (`jit_reference.rs`).
 //!
+//! Every shader is first specialized as a volume compiles it: the
+//! constant defaults of its parameters folded in, except the parameter
+//! the bench varies per sample ([`VARYING`]).
+//!
 //! Method: compile time is the median of `--repeats` (at least 9)
 //! compilations at `OptLevel::Speed` without the verifier. Every version
 //! evaluates the same fixed set of `--points` sample points (a
@@ -292,6 +296,11 @@ fn close(a: f32, b: f32) -> bool {
 }
 
 fn bench_one(name: &str, m: &ir::Module, pts: &[ShaderGlobals], repeats: usize) -> Result<Row, String> {
+    // As a volume compiles it: the constant defaults of every parameter
+    // but the varying one folded in (the renderer folds instance values
+    // and defaults the same way; nimbus_runtime::volume::bind).
+    let varying_name = VARYING.iter().find(|(s, _)| *s == name).map(|(_, p)| *p);
+    let m = &nimbus_runtime::volume::bind::specialize(m, &[], |p| Some(p) == varying_name)?;
     let opts = JitOptions { opt_level: OptLevel::Speed, verify: false, extinction: false };
     let mut times = Vec::with_capacity(repeats);
     for _ in 0..repeats {
