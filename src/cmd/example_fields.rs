@@ -1,6 +1,9 @@
 //! `nimbus make-example-fields [DIR]`: writes the small simulation-like
 //! fields the example scenes read (`examples/data/*.f3d`): a fire plume,
-//! a smoke column, an explosion and an ash cloud.
+//! a smoke column, an explosion and an ash cloud; and the dense cumulus
+//! heap of `examples/dense_sphere.toml` as a raw volume
+//! (`density_dense_sphere.raw` + `.json`), the format the Mitsuba side by
+//! side (`scripts/peers/dense_sphere.py`) reads without a Field3D reader.
 //!
 //! Each field is a closed-form shape (a plume, puffs, a fireball) whose
 //! surface and interior are broken up by the shader library's own Perlin
@@ -18,6 +21,12 @@
 //! | smoke.f3d | density | 48 x 64 x 48 | x -0.6..0.9, y 0..2, z -0.75..0.75 |
 //! | explosion.f3d | density, heat, fuel | 64 x 64 x 64 | x, z -1..1, y 0..2 |
 //! | ash_cloud.f3d | density | 64 x 32 x 48 | x -4..4, y 0..4, z -3..3 |
+//! | density_dense_sphere.raw | density (dense f16) | 96 x 64 x 48 | x -0.8..0.8, y 0..1, z -0.36..0.36 |
+//!
+//! The raw volume has non-cubic voxels (1/60 x 1/64 x 1/66.7), cell-centred
+//! like every Nimbus field (voxel `i` centred at `min + (i + 0.5) size / n`,
+//! as Mitsuba's `gridvolume` is), and is zero on its outer voxel layer, so
+//! clamp-to-edge and zero padding mean the same there.
 //!
 //! Invariants:
 //! - **Reproducible to the byte.** The values use only `+ - * /`, `sqrt`,
@@ -41,7 +50,7 @@ use std::process::ExitCode;
 use glam::DVec3;
 use nimbus_lang::library::noise::{perlin3, vperlin3};
 use nimbus_runtime::field::{Box3i, Field, FieldData, Mapping, MetaValue, Metadata, Precision, SparseField};
-use nimbus_runtime::io::f3d;
+use nimbus_runtime::io::{f3d, raw};
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -117,6 +126,52 @@ pub fn generate() -> Result<Vec<ExampleFile>, String> {
     SPECS.iter().map(build).collect()
 }
 
+/// A dense example volume written as a raw file: `res` voxels filling the
+/// world box `min..max` (voxels need not be cubic), values x fastest.
+pub struct RawExample {
+    /// File stem: `<stem>.raw` and `<stem>.json`. The raw reader takes the
+    /// attribute from the stem's first word, so it starts with `density_`.
+    pub stem: &'static str,
+    pub res: [u32; 3],
+    pub min: [f64; 3],
+    pub max: [f64; 3],
+    pub values: Vec<f32>,
+}
+
+/// The raw example volumes (the last row of the module docs' table).
+pub fn generate_raw() -> Vec<RawExample> {
+    let (res, min, max) = ([96u32, 64, 48], [-0.8f64, 0.0, -0.36], [0.8f64, 1.0, 0.36]);
+    let [nx, ny, nz] = res.map(|r| r as usize);
+    let mut values = Vec::with_capacity(nx * ny * nz);
+    for k in 0..nz {
+        for j in 0..ny {
+            for i in 0..nx {
+                let w = [(i, 0), (j, 1), (k, 2)]
+                    .map(|(v, a)| (min[a] + (v as f64 + 0.5) * (max[a] - min[a]) / res[a] as f64) as f32);
+                let v = cumulus(w, min, max);
+                debug_assert!(v.is_finite() && v >= 0.0, "{v} at {w:?}");
+                values.push(v);
+            }
+        }
+    }
+    vec![RawExample { stem: "density_dense_sphere", res, min, max, values }]
+}
+
+/// The raw example's two files: `(name, bytes)` for the `.raw` then the
+/// `.json`.
+pub fn encode_raw(ex: &RawExample) -> Result<[(String, Vec<u8>); 2], String> {
+    let (data, json) = raw::encode_f16(
+        ex.stem,
+        ex.res,
+        &ex.values,
+        DVec3::from_array(ex.min),
+        DVec3::from_array(ex.max),
+        "nimbus make-example-fields",
+    )
+    .map_err(|e| format!("{}: {e}", ex.stem))?;
+    Ok([(format!("{}.raw", ex.stem), data), (format!("{}.json", ex.stem), json.into_bytes())])
+}
+
 pub fn run(args: Args) -> ExitCode {
     match write_all(&args.dir) {
         Ok(()) => ExitCode::SUCCESS,
@@ -146,6 +201,13 @@ fn write_all(dir: &Path) -> Result<(), String> {
             })
             .collect();
         println!("{}: {} bytes; {}", path.display(), bytes.len(), layers.join(", "));
+    }
+    for ex in generate_raw() {
+        for (name, bytes) in encode_raw(&ex)? {
+            let path = dir.join(&name);
+            write_atomic(&path, &bytes)?;
+            println!("{}: {} bytes; density (dense f16)", path.display(), bytes.len());
+        }
     }
     Ok(())
 }
@@ -396,4 +458,34 @@ fn ash_cloud(q: V3) -> [f32; 3] {
     let body = 0.55 + 0.45 * billow([x * 1.3 + 3.0, y * 1.3, z * 1.3 - 5.0], 3);
     let d = smoothstep(0.0, 0.25, s_layer.max(s_col)) * fade * body;
     [d.max(0.0), 0.0, 0.0]
+}
+
+/// The dense cumulus heap of `examples/dense_sphere.toml`: five overlapping
+/// puffs (centre, radius) with billowy surfaces, a dense core (density up
+/// to about 0.92: sigma_t 28 there at the scene's scale of 30, optical
+/// depths to 12 front to back and 25 end to end), a thin haze (density 0.02) filling the rest of the box around
+/// the sphere light, and everything faded to 0 over the outer 0.02..0.08 of
+/// the box `min..max`, so the outer voxel layer is exactly 0.
+fn cumulus(q: V3, min: [f64; 3], max: [f64; 3]) -> f32 {
+    const PUFFS: [(V3, f32); 5] = [
+        ([-0.32, 0.42, 0.0], 0.30),
+        ([0.0, 0.36, 0.02], 0.27),
+        ([-0.12, 0.64, -0.02], 0.22),
+        ([0.17, 0.30, -0.03], 0.19),
+        ([-0.56, 0.33, 0.02], 0.19),
+    ];
+    let [x, y, z] = q;
+    let w = warp(q, 2.6, 0.05, [3.1, -7.4, 1.9]);
+    let mut s = f32::NEG_INFINITY;
+    for (c, r) in PUFFS {
+        s = s.max(1.0 - length(add(w, mul(c, -1.0))) / r);
+    }
+    let s = s + billows(w, 4.0, 0.3);
+    let body = 0.75 + 0.25 * billow([x * 6.0 + 2.0, y * 6.0 - 1.0, z * 6.0 + 4.0], 3);
+    let core = smoothstep(0.0, 0.3, s) * body;
+    let wall = [0, 1, 2]
+        .map(|a| ((q[a] as f64 - min[a]).min(max[a] - q[a] as f64)) as f32)
+        .into_iter()
+        .fold(f32::INFINITY, f32::min);
+    core.max(0.02) * smoothstep(0.02, 0.08, wall)
 }

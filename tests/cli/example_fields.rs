@@ -1,5 +1,6 @@
 //! The generated example fields (`examples/data/{fire,smoke,explosion,
-//! ash_cloud}.f3d`, written by `nimbus make-example-fields`):
+//! ash_cloud}.f3d` and the raw `density_dense_sphere.{raw,json}`, written
+//! by `nimbus make-example-fields`):
 //!
 //! - the binary regenerates them byte for byte (so the committed files are
 //!   reproducible and the generator cannot rot unnoticed), within the size
@@ -8,7 +9,8 @@
 //!   voxel, bit for bit, with the generated layout and mapping;
 //! - the fields have the structure the example scenes rely on (flame below
 //!   smoke, fuel at the burner, the explosion's hot core inside a cooler
-//!   shell, a wide flat ash plume, density wherever there is heat).
+//!   shell, a wide flat ash plume, density wherever there is heat; the
+//!   dense heap of `dense_sphere.toml` with its light just outside it).
 //!
 //! The generator module is compiled into this test as well (`#[path]`), so
 //! the test compares against the in-memory fields without a copy of the
@@ -24,9 +26,10 @@ use std::process::Command;
 use glam::DVec3;
 use nimbus_runtime::field::{Field, FieldKind, Precision};
 
-use example_fields::{ExampleFile, generate};
+use example_fields::{ExampleFile, generate, generate_raw};
 
 const FILES: [&str; 4] = ["fire.f3d", "smoke.f3d", "explosion.f3d", "ash_cloud.f3d"];
+const RAW_FILES: [&str; 2] = ["density_dense_sphere.raw", "density_dense_sphere.json"];
 
 fn data_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/data")
@@ -86,7 +89,7 @@ fn the_binary_regenerates_the_committed_files_byte_for_byte() {
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(out.status.success(), "stderr:\n{}", String::from_utf8_lossy(&out.stderr));
     let mut total = 0;
-    for name in FILES {
+    for name in FILES.into_iter().chain(RAW_FILES) {
         let fresh = std::fs::read(dir.join(name)).unwrap();
         let committed = std::fs::read(data_dir().join(name)).unwrap();
         assert!(
@@ -105,7 +108,7 @@ fn the_binary_regenerates_the_committed_files_byte_for_byte() {
     let mut names: Vec<String> =
         std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().file_name().into_string().unwrap()).collect();
     names.sort();
-    let mut want: Vec<String> = FILES.iter().map(|s| s.to_string()).collect();
+    let mut want: Vec<String> = FILES.iter().chain(&RAW_FILES).map(|s| s.to_string()).collect();
     want.sort();
     assert_eq!(names, want);
     std::fs::remove_dir_all(&dir).unwrap();
@@ -205,4 +208,79 @@ fn the_fields_have_the_structure_the_examples_rely_on() {
     )
     .map(f64::sqrt);
     assert!(spread.x > 2.5 * spread.y && spread.z > 1.5 * spread.y && mean.y > 1.8, "{mean} {spread}");
+
+    // dense_sphere: a dense core (sigma_t = 30 density up to about 28,
+    // optical depths to 12 front to back and 25 end to end), zero on the
+    // outer voxel layer,
+    // the haze of 0.02 around the light, whose centre (the scene's) is
+    // 0.30 from the nearest voxel of density >= 0.5.
+    let raws = generate_raw();
+    let ex = &raws[0];
+    let scene = std::fs::read_to_string(data_dir().join("../dense_sphere.toml")).unwrap();
+    assert!(scene.contains("center = [0.58, 0.55, 0.0]"), "the light moved: update this test");
+    let light = DVec3::new(0.58, 0.55, 0.0);
+    let [nx, ny, nz] = ex.res.map(|r| r as usize);
+    let at = |x: usize, y: usize, z: usize| ex.values[(z * ny + y) * nx + x] as f64;
+    let centre = |x: usize, y: usize, z: usize| {
+        DVec3::from_array(
+            [(x, 0), (y, 1), (z, 2)]
+                .map(|(k, a)| ex.min[a] + (k as f64 + 0.5) * (ex.max[a] - ex.min[a]) / ex.res[a] as f64),
+        )
+    };
+    let (mut max, mut nearest, mut edge_max) = (0.0f64, f64::INFINITY, 0.0f64);
+    for z in 0..nz {
+        for y in 0..ny {
+            for x in 0..nx {
+                let v = at(x, y, z);
+                max = max.max(v);
+                if v >= 0.5 {
+                    nearest = nearest.min((centre(x, y, z) - light).length());
+                }
+                if x == 0 || y == 0 || z == 0 || x == nx - 1 || y == ny - 1 || z == nz - 1 {
+                    edge_max = edge_max.max(v);
+                }
+            }
+        }
+    }
+    assert!((0.85..=1.0).contains(&max), "{max}");
+    assert!((0.28..0.32).contains(&nearest), "{nearest}");
+    assert_eq!(edge_max, 0.0);
+    let voxel = |a: usize| (ex.max[a] - ex.min[a]) / ex.res[a] as f64;
+    let (lx, ly, lz) = [0, 1, 2].map(|a| ((light[a] - ex.min[a]) / voxel(a)) as usize).into();
+    assert!((at(lx, ly, lz) - 0.02).abs() < 1e-6, "{}", at(lx, ly, lz));
+    // The largest optical depths front to back (z, the camera's axis) and
+    // end to end (x).
+    let tau_z = (0..nx * ny)
+        .map(|r| (0..nz).map(|z| at(r % nx, r / nx, z)).sum::<f64>() * voxel(2) * 30.0)
+        .fold(0.0, f64::max);
+    let tau_x = (0..ny * nz)
+        .map(|r| (0..nx).map(|x| at(x, r % ny, r / ny)).sum::<f64>() * voxel(0) * 30.0)
+        .fold(0.0, f64::max);
+    assert!((10.0..16.0).contains(&tau_z) && (20.0..30.0).contains(&tau_x), "{tau_z} {tau_x}");
+}
+
+/// The raw volume reads back as a dense f16 field holding the generated
+/// values (rounded to f16) at the generated voxel centres: non-cubic
+/// voxels, cell-centred in the world box of the generator.
+#[test]
+fn the_raw_volume_reads_back_as_generated() {
+    let raws = generate_raw();
+    assert_eq!(raws.len(), 1);
+    let ex = &raws[0];
+    let file = nimbus_runtime::io::open(data_dir().join(format!("{}.raw", ex.stem))).unwrap();
+    assert_eq!(file.fields().len(), 1);
+    let f = file.load("density").unwrap();
+    assert_eq!((f.kind(), f.precision()), (FieldKind::Dense, Precision::F16));
+    let [nx, ny, nz] = ex.res.map(|r| r as usize);
+    let mut n = 0;
+    for (i, (p, v)) in voxels(&f).into_iter().enumerate() {
+        let (x, y, z) = (i % nx, (i / nx) % ny, i / (nx * ny));
+        let want = [(x, 0), (y, 1), (z, 2)]
+            .map(|(k, a)| ex.min[a] + (k as f64 + 0.5) * (ex.max[a] - ex.min[a]) / ex.res[a] as f64);
+        assert!((p - DVec3::from_array(want)).abs().max_element() < 1e-9, "voxel {i}: {p} vs {want:?}");
+        let g = half::f16::from_f32(ex.values[i]).to_f64();
+        assert!(v.to_bits() == g.to_bits(), "voxel {i}: read {v}, generated {g}");
+        n += 1;
+    }
+    assert_eq!(n, nx * ny * nz);
 }

@@ -246,6 +246,53 @@ impl FormatReader for RawReader {
     }
 }
 
+/// Encodes a dense scalar grid as a little-endian float16 `.raw` and its
+/// `.json` sidecar (keys as in the module docs, with `sha256_of_raw` and
+/// `files.raw = "<stem>.raw"`), so that [`RawReader`] reads back exactly
+/// the f16-rounded `values` with the voxel centres the module docs state.
+/// `values` are x fastest, `(z * ny + y) * nx + x`. Deterministic: the same
+/// input gives the same bytes (the sidecar's keys are written in a fixed
+/// order). Errors name what is wrong with the input.
+pub fn encode_f16(
+    stem: &str,
+    res: [u32; 3],
+    values: &[f32],
+    min: DVec3,
+    max: DVec3,
+    generator: &str,
+) -> Result<(Vec<u8>, String), String> {
+    let n: u64 = res.iter().map(|&r| u64::from(r)).product();
+    if res.contains(&0) || n != values.len() as u64 {
+        return Err(format!("dims {res:?} need {n} values, got {}", values.len()));
+    }
+    if !(max.cmpgt(min).all() && min.is_finite() && max.is_finite()) {
+        return Err(format!("world bounds {min} .. {max} are not a finite box with max > min"));
+    }
+    if let Some(v) = values.iter().find(|v| !v.is_finite()) {
+        return Err(format!("value {v} is not finite"));
+    }
+    let mut raw = Vec::with_capacity(values.len() * 2);
+    for v in values {
+        raw.extend_from_slice(&half::f16::from_f32(*v).to_bits().to_le_bytes());
+    }
+    let num = |v: DVec3| format!("[{}, {}, {}]", v.x, v.y, v.z);
+    let json = format!(
+        "{{\n  \"dims\": [{}, {}, {}],\n  \"dtype\": \"float16\",\n  \"endianness\": \"little\",\n  \
+         \"world_bounds_min\": {},\n  \"world_bounds_max\": {},\n  \"layout\": \"x fastest: (z * ny + y) * nx + x\",\n  \
+         \"sample_positions\": \"cell-centred: min + (i + 0.5) * (max - min) / n\",\n  \"generator\": {},\n  \
+         \"files\": {{ \"raw\": {} }},\n  \"sha256_of_raw\": \"{}\"\n}}\n",
+        res[0],
+        res[1],
+        res[2],
+        num(min),
+        num(max),
+        Value::String(generator.to_string()),
+        Value::String(format!("{stem}.raw")),
+        hex(&sha256(&raw)),
+    );
+    Ok((raw, json))
+}
+
 fn hex(d: &[u8]) -> String {
     d.iter().map(|b| format!("{b:02x}")).collect()
 }
