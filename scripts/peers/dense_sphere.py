@@ -11,9 +11,11 @@ Mitsuba max_depth 2) it renders the scene with Nimbus and with Mitsuba 3 (llvm_a
 the scene dict comes from the TOML's own numbers, dense_sphere_mitsuba.py) at the same spp, one
 after the other, and prints for each: time, RMSE against a high-spp Mitsuba reference, the
 per-channel means (with standard errors over --seeds independent renders, when > 1), their
-difference from the reference's in percent, the same means outside the pixels that see the
-light directly ("medium": the light's own pixels are the same in both and dilute the rest),
-efficiency 1/(RMSE^2 t) and the ratio Nimbus/Mitsuba of the efficiencies. Timings on a shared
+difference from the reference's in percent, efficiency 1/(RMSE^2 t) and the ratio
+Nimbus/Mitsuba of the efficiencies; then the same RMSE, means and efficiencies outside the
+pixels that may see the light directly ("medium": the light's own pixels, radiance 30 seen
+through the haze by a pass-or-collide free flight in both renderers, dominate the image's mean
+and RMSE). Timings on a shared
 machine vary from run to run; the ratio from one run is what to compare.
 
 Times: Nimbus's is the `render` line of its summary; Mitsuba's excludes scene loading and its
@@ -180,10 +182,13 @@ def main():
                     times.append(t)
                     imgs.append(img)
                 rmse = float(np.sqrt(np.mean((imgs[0] - ref) ** 2)))
+                rmse_med = float(np.sqrt(np.mean((imgs[0][mask] - ref[mask]) ** 2)))
                 m, se = mean_se([i.reshape(-1, 3).mean(axis=0) for i in imgs])
                 med, med_se = mean_se([i[mask].mean(axis=0) for i in imgs])
                 rows.append({"case": case, "renderer": who, "spp": a.spp, "time_s": round(times[0], 3),
                              "rmse": rmse, "efficiency": 1.0 / (rmse * rmse * times[0]),
+                             "medium_rmse": rmse_med,
+                             "medium_efficiency": 1.0 / (rmse_med * rmse_med * times[0]),
                              "mean": m.tolist(), "mean_se": None if se is None else se.tolist(),
                              "medium_mean": med.tolist(),
                              "medium_se": None if med_se is None else med_se.tolist(),
@@ -191,21 +196,34 @@ def main():
                              "medium_vs_ref_pct": (100 * (med / ref_med - 1)).tolist()})
     print(f"scene {a.scene}, {s['resolution'][0]}x{s['resolution'][1]}, seeds per renderer: {a.seeds}; "
           f"'medium' leaves out the {int((~mask).sum())} pixels that may see the light")
-    print("| case | renderer | spp | time s | RMSE | mean R G B | vs ref % | medium vs ref % | "
-          "1/(RMSE^2 t) | Nimbus/Mitsuba |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
+    print("| case | renderer | spp | time s | RMSE | mean R G B | vs ref % | 1/(RMSE^2 t) | Nimbus/Mitsuba |")
+    print("|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         if "time_s" not in r:
             print(f"| {r['case']} | {r['renderer']} | {r['spp']} | | | "
-                  f"{fmt_means(r['mean'], r['mean_se'])} | | | | |")
+                  f"{fmt_means(r['mean'], r['mean_se'])} | | | |")
             continue
         peer = [x for x in rows if x["case"] == r["case"] and x["renderer"] == "mitsuba"]
-        ratio = r["efficiency"] / peer[0]["efficiency"] if peer and r["renderer"] == "nimbus" else None
-        r["ratio"] = ratio
+        mine = r["renderer"] == "nimbus" and peer
+        r["ratio"] = r["efficiency"] / peer[0]["efficiency"] if mine else None
+        r["medium_ratio"] = r["medium_efficiency"] / peer[0]["medium_efficiency"] if mine else None
+        ratio = r["ratio"]
         print(f"| {r['case']} | {r['renderer']} | {r['spp']} | {r['time_s']:.2f} | {r['rmse']:.5f} | "
               f"{fmt_means(r['mean'], r['mean_se'])} | "
-              f"{' '.join(f'{x:+.2f}' for x in r['vs_ref_pct'])} | "
-              f"{' '.join(f'{x:+.2f}' for x in r['medium_vs_ref_pct'])} | {r['efficiency']:.1f} | "
+              f"{' '.join(f'{x:+.2f}' for x in r['vs_ref_pct'])} | {r['efficiency']:.1f} | "
+              f"{'' if ratio is None else f'{ratio:.2f}'} |")
+    print()
+    print("Outside the light's own pixels ('medium'):")
+    print("| case | renderer | RMSE | mean R G B | vs ref % | 1/(RMSE^2 t) | Nimbus/Mitsuba |")
+    print("|---|---|---|---|---|---|---|")
+    for r in rows:
+        if "time_s" not in r:
+            print(f"| {r['case']} | {r['renderer']} | | {fmt_means(r['medium_mean'], None)} | | | |")
+            continue
+        ratio = r["medium_ratio"]
+        print(f"| {r['case']} | {r['renderer']} | {r['medium_rmse']:.5f} | "
+              f"{fmt_means(r['medium_mean'], r['medium_se'])} | "
+              f"{' '.join(f'{x:+.2f}' for x in r['medium_vs_ref_pct'])} | {r['medium_efficiency']:.0f} | "
               f"{'' if ratio is None else f'{ratio:.2f}'} |")
     if a.json:
         with open(a.json, "w") as f:

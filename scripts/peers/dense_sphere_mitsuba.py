@@ -22,11 +22,15 @@ in Mitsuba:
   scattering_color / c -> `heterogeneous` with sigma_t grid, scale c * density_scale, rgb
   albedo, HG g = anisotropy. The medium fills a null-BSDF `cube` scaled onto the box (Nimbus's
   media have index-matched, invisible boundaries).
-* sphere light: Nimbus emits radiance L outward from the sphere's surface; its surface does not
-  reflect (integrator docs: "surfaces of area lights are black") -> a `sphere` shape with an
-  `area` emitter of radiance L and a black `diffuse` BSDF (Mitsuba's default BSDF would be a
-  0.5 diffuse that reflects the medium's light). The shape has no interior/exterior media, so
-  rays keep the box's medium up to its surface in both renderers.
+* sphere light: Nimbus emits radiance L outward from the sphere's surface, and its surface is
+  opaque and does not reflect (integrator docs: "surfaces of area lights are black"): every
+  ray that meets it ends there -> a `sphere` shape with an `area` emitter of radiance L and an
+  explicit black `diffuse` BSDF. (Mitsuba 3.9.1's default BSDF for an emitter shape renders
+  bit for bit the same, so it does not reflect either; a `null` BSDF would differ: rays then
+  pass through the light, which is no longer an occluder, and the image is brighter: measured
+  +0.56/+0.42/+0.23% R/G/B outside the light's pixels with multiple scattering.) The shape has
+  no interior/exterior media, so rays keep the box's medium up to its surface in both
+  renderers, and neither renderer ever reaches the medium inside it.
 * sky: constant radiance, visible to camera rays -> `constant` emitter, hide_emitters False.
 * bounces: Nimbus max_volume_bounces B allows B scattering vertices; Mitsuba max_depth D allows
   D - 1 -> D = B + 1 (single scattering: B = 1, D = 2).
