@@ -379,4 +379,47 @@ mod tests {
             "248d6a61d20638b8e5c026930c3e6039a33ce45964ff2167f6ecedd419db06c1"
         );
     }
+
+    /// `encode_f16` writes what the reader reads: the f16-rounded values,
+    /// x fastest, cell-centred in the given box, with a checksum the
+    /// reader verifies; bad input is refused with what is wrong.
+    #[test]
+    fn encode_f16_round_trips_and_refuses_bad_input() {
+        let res = [3, 2, 2];
+        let values: Vec<f32> = (0..12).map(|i| i as f32 * 0.1 + 1e-4).collect();
+        let (lo, hi) = (DVec3::new(-1.0, 0.0, 2.0), DVec3::new(0.5, 1.0, 2.5));
+        let (raw, json) = encode_f16("density_t", res, &values, lo, hi, "test").unwrap();
+        let dir = std::env::temp_dir().join(format!("nimbus-raw-encode-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        std::fs::write(dir.join("density_t.raw"), &raw).unwrap();
+        std::fs::write(dir.join("density_t.json"), &json).unwrap();
+        let r = RawReader::open(&dir.join("density_t.raw")).unwrap();
+        let f = r.read().unwrap();
+        assert_eq!(f.attribute, "density");
+        for (i, v) in values.iter().enumerate() {
+            let ijk = [(i % 3) as i32, ((i / 3) % 2) as i32, (i / 6) as i32];
+            assert_eq!(f.voxel_f64(ijk, 0), half::f16::from_f32(*v).to_f64(), "voxel {ijk:?}");
+        }
+        let centre = f.mapping_at(0.0).voxel_to_world(DVec3::splat(0.5));
+        assert!((centre - DVec3::new(-0.75, 0.25, 2.125)).length() < 1e-12, "{centre}");
+        // A corrupted byte fails the checksum.
+        let mut bad = raw.clone();
+        bad[0] ^= 1;
+        std::fs::write(dir.join("density_t.raw"), &bad).unwrap();
+        assert!(
+            RawReader::open(&dir.join("density_t.raw"))
+                .unwrap()
+                .read()
+                .unwrap_err()
+                .to_string()
+                .contains("sha256")
+        );
+        std::fs::remove_dir_all(&dir).unwrap();
+        let e = |r: Result<(Vec<u8>, String), String>| r.unwrap_err();
+        assert!(e(encode_f16("d", res, &values[..11], lo, hi, "")).contains("need 12 values, got 11"));
+        assert!(e(encode_f16("d", res, &values, hi, lo, "")).contains("max > min"));
+        let mut nan = values.clone();
+        nan[3] = f32::NAN;
+        assert!(e(encode_f16("d", res, &nan, lo, hi, "")).contains("not finite"));
+    }
 }
