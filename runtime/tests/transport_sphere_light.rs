@@ -24,16 +24,20 @@
 //! standard errors are 0.15-0.3% of the means (0.5% in the dense case, 3%
 //! for distance sampling alone there; marching 0.35-1%), so a bias of
 //! about 1% near the light fails. (At 2^20 paths over four seeds the ray
-//! that meets the light agrees with the reference to 0.03 +- 0.06%.) Measured on the candidate
-//! faults of the report: shadow rays ending at the light's centre rather
-//! than its surface (tracking through the light's interior) fail every
-//! estimator by 19%; a pdf_li inconsistent with sample_li (area instead of
-//! cone pdf for points outside) fails every MIS estimator by 30%.
+//! that meets the light agrees with the reference to 0.03 +- 0.06%.)
+//! Measured on the candidate faults of the report: shadow rays ending at
+//! the light's centre rather than its surface (tracking through the
+//! light's interior) fail every estimator by 19%; a pdf_li inconsistent
+//! with sample_li (area instead of cone pdf for points outside) fails
+//! every MIS estimator by 30%. Shadow rays stopping 1% short of the light
+//! (100 times `shadow_setup`'s margin) pass: they miss an optical depth of
+//! 0.01 dist sigma_t near the light, 0.4% here, below the test's reach
+//! and, at the real margin of 1e-4, 0.004%.
 
 mod transport_common;
 use transport_common::*;
 
-use glam::{DVec3, Vec3};
+use glam::Vec3;
 use nimbus_runtime::geometry::Ray;
 use nimbus_runtime::lights::Light;
 use nimbus_runtime::math::Rgb;
