@@ -19,7 +19,9 @@ and RMSE). Timings on a shared
 machine vary from run to run; the ratio from one run is what to compare.
 
 Times: Nimbus's is the `render` line of its summary; Mitsuba's excludes scene loading and its
-first-run kernel compilation (an untimed 1-spp warm-up). RMSE and efficiency use the first seed.
+first-run kernel compilation (an untimed 1-spp warm-up). The time is the best of the --seeds
+renders (each is the same work; the least disturbed one on a shared machine), the RMSE that of
+the first seed's image.
 
 The reference is rendered once per (scene numbers, case, --ref-spp, Mitsuba version) in chunks
 of 256 spp with their own seeds and cached under --cache (default:
@@ -185,10 +187,12 @@ def main():
                 rmse_med = float(np.sqrt(np.mean((imgs[0][mask] - ref[mask]) ** 2)))
                 m, se = mean_se([i.reshape(-1, 3).mean(axis=0) for i in imgs])
                 med, med_se = mean_se([i[mask].mean(axis=0) for i in imgs])
-                rows.append({"case": case, "renderer": who, "spp": a.spp, "time_s": round(times[0], 3),
-                             "rmse": rmse, "efficiency": 1.0 / (rmse * rmse * times[0]),
+                t = min(times)
+                rows.append({"case": case, "renderer": who, "spp": a.spp, "time_s": round(t, 3),
+                             "times_s": [round(x, 3) for x in times],
+                             "rmse": rmse, "efficiency": 1.0 / (rmse * rmse * t),
                              "medium_rmse": rmse_med,
-                             "medium_efficiency": 1.0 / (rmse_med * rmse_med * times[0]),
+                             "medium_efficiency": 1.0 / (rmse_med * rmse_med * t),
                              "mean": m.tolist(), "mean_se": None if se is None else se.tolist(),
                              "medium_mean": med.tolist(),
                              "medium_se": None if med_se is None else med_se.tolist(),
