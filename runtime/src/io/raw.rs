@@ -246,6 +246,53 @@ impl FormatReader for RawReader {
     }
 }
 
+/// Encodes a dense scalar grid as a little-endian float16 `.raw` and its
+/// `.json` sidecar (keys as in the module docs, with `sha256_of_raw` and
+/// `files.raw = "<stem>.raw"`), so that [`RawReader`] reads back exactly
+/// the f16-rounded `values` with the voxel centres the module docs state.
+/// `values` are x fastest, `(z * ny + y) * nx + x`. Deterministic: the same
+/// input gives the same bytes (the sidecar's keys are written in a fixed
+/// order). Errors name what is wrong with the input.
+pub fn encode_f16(
+    stem: &str,
+    res: [u32; 3],
+    values: &[f32],
+    min: DVec3,
+    max: DVec3,
+    generator: &str,
+) -> Result<(Vec<u8>, String), String> {
+    let n: u64 = res.iter().map(|&r| u64::from(r)).product();
+    if res.contains(&0) || n != values.len() as u64 {
+        return Err(format!("dims {res:?} need {n} values, got {}", values.len()));
+    }
+    if !(max.cmpgt(min).all() && min.is_finite() && max.is_finite()) {
+        return Err(format!("world bounds {min} .. {max} are not a finite box with max > min"));
+    }
+    if let Some(v) = values.iter().find(|v| !v.is_finite()) {
+        return Err(format!("value {v} is not finite"));
+    }
+    let mut raw = Vec::with_capacity(values.len() * 2);
+    for v in values {
+        raw.extend_from_slice(&half::f16::from_f32(*v).to_bits().to_le_bytes());
+    }
+    let num = |v: DVec3| format!("[{}, {}, {}]", v.x, v.y, v.z);
+    let json = format!(
+        "{{\n  \"dims\": [{}, {}, {}],\n  \"dtype\": \"float16\",\n  \"endianness\": \"little\",\n  \
+         \"world_bounds_min\": {},\n  \"world_bounds_max\": {},\n  \"layout\": \"x fastest: (z * ny + y) * nx + x\",\n  \
+         \"sample_positions\": \"cell-centred: min + (i + 0.5) * (max - min) / n\",\n  \"generator\": {},\n  \
+         \"files\": {{ \"raw\": {} }},\n  \"sha256_of_raw\": \"{}\"\n}}\n",
+        res[0],
+        res[1],
+        res[2],
+        num(min),
+        num(max),
+        Value::String(generator.to_string()),
+        Value::String(format!("{stem}.raw")),
+        hex(&sha256(&raw)),
+    );
+    Ok((raw, json))
+}
+
 fn hex(d: &[u8]) -> String {
     d.iter().map(|b| format!("{b:02x}")).collect()
 }
@@ -331,5 +378,48 @@ mod tests {
             hex(&sha256(b"abcdbcdecdefdefgefghfghighijhijkijkljklmklmnlmnomnopnopq")),
             "248d6a61d20638b8e5c026930c3e6039a33ce45964ff2167f6ecedd419db06c1"
         );
+    }
+
+    /// `encode_f16` writes what the reader reads: the f16-rounded values,
+    /// x fastest, cell-centred in the given box, with a checksum the
+    /// reader verifies; bad input is refused with what is wrong.
+    #[test]
+    fn encode_f16_round_trips_and_refuses_bad_input() {
+        let res = [3, 2, 2];
+        let values: Vec<f32> = (0..12).map(|i| i as f32 * 0.1 + 1e-4).collect();
+        let (lo, hi) = (DVec3::new(-1.0, 0.0, 2.0), DVec3::new(0.5, 1.0, 2.5));
+        let (raw, json) = encode_f16("density_t", res, &values, lo, hi, "test").unwrap();
+        let dir = std::env::temp_dir().join(format!("nimbus-raw-encode-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        std::fs::write(dir.join("density_t.raw"), &raw).unwrap();
+        std::fs::write(dir.join("density_t.json"), &json).unwrap();
+        let r = RawReader::open(&dir.join("density_t.raw")).unwrap();
+        let f = r.read().unwrap();
+        assert_eq!(f.attribute, "density");
+        for (i, v) in values.iter().enumerate() {
+            let ijk = [(i % 3) as i32, ((i / 3) % 2) as i32, (i / 6) as i32];
+            assert_eq!(f.voxel_f64(ijk, 0), half::f16::from_f32(*v).to_f64(), "voxel {ijk:?}");
+        }
+        let centre = f.mapping_at(0.0).voxel_to_world(DVec3::splat(0.5));
+        assert!((centre - DVec3::new(-0.75, 0.25, 2.125)).length() < 1e-12, "{centre}");
+        // A corrupted byte fails the checksum.
+        let mut bad = raw.clone();
+        bad[0] ^= 1;
+        std::fs::write(dir.join("density_t.raw"), &bad).unwrap();
+        assert!(
+            RawReader::open(&dir.join("density_t.raw"))
+                .unwrap()
+                .read()
+                .unwrap_err()
+                .to_string()
+                .contains("sha256")
+        );
+        std::fs::remove_dir_all(&dir).unwrap();
+        let e = |r: Result<(Vec<u8>, String), String>| r.unwrap_err();
+        assert!(e(encode_f16("d", res, &values[..11], lo, hi, "")).contains("need 12 values, got 11"));
+        assert!(e(encode_f16("d", res, &values, hi, lo, "")).contains("max > min"));
+        let mut nan = values.clone();
+        nan[3] = f32::NAN;
+        assert!(e(encode_f16("d", res, &nan, lo, hi, "")).contains("not finite"));
     }
 }
