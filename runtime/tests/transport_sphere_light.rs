@@ -17,12 +17,14 @@
 //! spectrally accurate).
 //! [`the_reference_converges_and_tends_to_a_point_light`] checks it.
 //!
-//! Confidence: a Nimbus mean of 2^17 paths (2^16 for marching) must lie
+//! Confidence: a Nimbus mean of 2^17 paths (2^16 for marching, 2^19 for
+//! distance sampling alone, whose dense case is the noisiest) must lie
 //! within 4.5 standard errors (plus 1e-5 relative for f32 rounding) of
 //! the reference per channel, and within 4%: a false alarm has
 //! probability ~1e-5 per comparison for these near-normal means. The
-//! standard errors are 0.15-0.3% of the means (0.5% in the dense case, 3%
-//! for distance sampling alone there; marching 0.35-1%), so a bias of
+//! standard errors are 0.15-0.3% of the means (0.5% in the dense case, 1.6%
+//! for distance sampling alone there at 2^19 paths, so that the 4% bound
+//! sits at 2.5 of them; marching 0.35-1%), so a bias of
 //! about 1% near the light fails. (At 2^20 paths over four seeds the ray
 //! that meets the light agrees with the reference to 0.03 +- 0.06%.)
 //! Measured on the candidate faults of the report: shadow rays ending at
@@ -282,7 +284,7 @@ fn distance_sampling_mis_matches_the_integral() {
     check(
         "tracking, distance, MIS",
         RenderSettings { equiangular: false, ..settings(Method::Tracking) },
-        1 << 17,
+        1 << 19,
     );
 }
 
