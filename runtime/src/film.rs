@@ -274,9 +274,15 @@ impl Film {
     pub fn channels(&self) -> Vec<(String, Vec<f32>)> {
         let mut out = Vec::new();
         let col = |i: usize| self.pixels.iter().map(|p| p.mean(i)).collect::<Vec<f32>>();
-        for (i, n) in ["R", "G", "B", "A"].iter().enumerate() {
+        for (i, n) in ["R", "G", "B"].iter().enumerate() {
             out.push((n.to_string(), col(i)));
         }
+        // A coverage: the path estimator's per-sample alpha is unbiased
+        // but leaves [0, 1] under chromatic extinction (its null-collision
+        // weights are per channel), so a pixel's mean can too, at few
+        // samples; clamped here, not per sample, so the mean stays
+        // unbiased wherever it lies inside.
+        out.push(("A".to_string(), self.pixels.iter().map(|p| p.mean(3).clamp(0.0, 1.0)).collect()));
         for (k, aov) in AOV_NAMES.iter().enumerate() {
             for (c, n) in ["R", "G", "B"].iter().enumerate() {
                 out.push((format!("{aov}.{n}"), col(4 + 3 * k + c)));

@@ -1,6 +1,6 @@
 //! Equiangular sampling (Kulla & Fajardo 2012; DESIGN appendix) toward
-//! point, spot and area lights, combined with distance sampling by
-//! one-sample MIS, for single scattering along camera and indirect rays.
+//! point, spot and area lights, combined with distance sampling, for
+//! single scattering along camera and indirect rays.
 //!
 //! For a ray `o + t d` on `[t_a, t_b]` and a point `x_L`:
 //! `delta = dot(x_L - o, d)`, `D = |x_L - o - delta d|`,
@@ -8,27 +8,45 @@
 //! `t = delta + D tan(theta_a + xi (theta_b - theta_a))`,
 //! `pdf(t) = D / ((theta_b - theta_a) (D^2 + (t - delta)^2))`.
 //! When `D` or `theta_b - theta_a` is too small for this to be evaluated
-//! accurately ([`Equiangular::new`] returns `None`) the estimator uses
-//! distance sampling alone.
+//! accurately ([`Equiangular::new`] returns `None`) the estimators fall
+//! back to uniform (tracking) or distance sampling alone (marching).
 //!
-//! The ray estimator ([`ray_direct`]): choose a light uniformly; if it is
-//! local, aim at a point on it ([`Light::aim_point`]); choose the strategy
-//! with probability 1/2 each (1 for distance sampling when equiangular is
-//! unavailable), sample `t`, and weigh the single-scattering integrand by
-//! `1 / (c_eq p_eq(t) + c_dist p_dist(t))`: one-sample MIS with the
-//! balance heuristic, which Veach shows is the best one-sample
-//! combination. The distance pdf is the march table's (decoupled) or
-//! [`ExpDistance`]'s (tracking), both evaluable at any `t`; the camera
-//! transmittance to `t` is the table's or a residual-ratio-tracking
-//! estimate, so the estimator is unbiased under tracking.
+//! The ray estimator under tracking ([`super::ray_direct_tracked`]):
+//! choose a local light by power, aim at a point on it
+//! ([`Light::aim_point`]), and take one equiangular sample `t` on the free
+//! flight's extent *up to its collision*, weighted by the flight's
+//! throughput there ([`super::tracking::FlightTrace`]). Since
+//! `E[beta(t) 1(t < t_collision)] = T(t)` per channel (ratio tracking's
+//! identity), this is an unbiased estimate of the single-scattering
+//! integral that needs no transmittance walk of its own, and it aims
+//! where the camera transmittance is significant: in dense media the
+//! interval ends near where the ray enters. The estimator and the
+//! collision's light sample share each light by a weight that sums to 1
+//! at every `t` (`eq_share`: the power heuristic of the equiangular
+//! density over the whole line against the majorant, a stand-in for the
+//! collision density), and each skips its shadow ray by Russian roulette
+//! where its share is small: thin media leave the light to equiangular
+//! sampling, dense media to collisions, so equiangular sampling is never
+//! worse than distance sampling alone (`transport_equiangular.rs`).
+//! (Measured on `examples/dense_sphere.toml`, single scattering, 16 spp,
+//! RMSE outside the light's pixels: 0.0105 against 0.0241 for distance
+//! sampling alone, and at 4x its density 0.0186 against 0.0223, where the
+//! one-sample MIS this replaced, with a ratio-tracked camera
+//! transmittance, was 0.0221 at twice the shader calls.)
+//!
+//! Under decoupled marching ([`super::ray_direct`]) the march table gives
+//! an exact, evaluable distance pdf and a free camera transmittance, so
+//! the estimator combines equiangular and the table's distance sampling
+//! by one-sample MIS (probability 1/2 each, 1 for distance sampling when
+//! equiangular is unavailable), weighing the integrand by
+//! `1 / (c_eq p_eq(t) + c_dist p_dist(t))`, the balance heuristic; the
+//! collisions there skip local lights.
 //!
 //! The direction at the sampled point is then MIS-weighted against phase
 //! sampling with the same directional weights as next-event estimation at
 //! a free-flight vertex, so that phase-sampled rays hitting the light keep
 //! their weights: for each `(t, w)` the two directional weights sum to 1,
 //! whichever unbiased estimator of the `t` integral each strategy uses.
-//! Free-flight vertices then skip light sampling of local lights (the ray
-//! estimator covers them) and keep it for distant lights and the sky.
 
 // `!(x > 0.0)` is deliberate throughout: it rejects NaN as well.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
@@ -85,6 +103,17 @@ impl Equiangular {
         let x = t - self.delta;
         self.d / ((self.theta_b - self.theta_a) * (self.d * self.d + x * x))
     }
+}
+
+/// The equiangular density toward `x_l` over the whole line of `ray`,
+/// `D / (pi (D^2 + (t - delta)^2))`: a fixed function of `t`, for MIS
+/// weights (0 when `x_l` is on the line).
+pub fn line_pdf(ray: &Ray, x_l: Vec3, t: f32) -> f32 {
+    let v = x_l - ray.o;
+    let delta = v.dot(ray.d);
+    let d = (v - delta * ray.d).length();
+    let x = t - delta;
+    d / (std::f32::consts::PI * (d * d + x * x))
 }
 
 #[cfg(test)]

@@ -16,8 +16,10 @@
 //!
 //! Single scattering from point, spot and area lights along every ray
 //! through media is estimated by [`equiangular`] sampling combined with
-//! distance sampling (one-sample MIS) when `equiangular` is on; free-flight
-//! vertices then sample only distant lights and the sky. The
+//! distance sampling when `equiangular` is on: under tracking the two
+//! share each light by a weight (the flight's collisions take dense
+//! media), under marching by one-sample MIS, with free-flight vertices
+//! then sampling only distant lights and the sky. The
 //! multiple-scattering approximation ([`ms`]) applies to the first one or
 //! two medium scattering vertices ([`crate::scene::MsMode`], [`MsRole`]):
 //! they use light sampling alone (weight 1), the path ends at the last of
@@ -36,8 +38,8 @@
 //!
 //! Light selection goes by power ([`crate::light_select`]): the ray
 //! estimator picks among the local lights, every vertex among all lights
-//! (a medium vertex behind the ray estimator skips the local ones it
-//! picks). Emissive surfaces
+//! (under marching a medium vertex behind the ray estimator skips the
+//! local ones it picks). Emissive surfaces
 //! that are not lights are found by BSDF sampling only; surfaces of area
 //! lights are black (they do not reflect).
 //!
@@ -77,7 +79,7 @@ use crate::scene::{AlphaMethod, Material, Method, Scene, ShadowMethod, Strategy}
 use equiangular::Equiangular;
 use march::MarchTable;
 use ms::{MAX_OCTAVES, Octaves};
-use tracking::{ExpDistance, Flight};
+use tracking::{Flight, FlightTrace};
 
 /// The result of one camera path.
 #[derive(Copy, Clone, Debug, Default, PartialEq)]
@@ -139,6 +141,7 @@ pub struct Scratch {
     segs: Vec<MajorantSegment>,
     shadow_segs: Vec<MajorantSegment>,
     table: MarchTable,
+    trace: FlightTrace,
 }
 
 #[derive(Copy, Clone, PartialEq, Eq)]
@@ -245,8 +248,7 @@ pub fn trace_path(
         // The ray's segments as a list where marching or the ray
         // estimator needs them all; otherwise the free flight walks them
         // lazily and stops at its collision.
-        let want_list =
-            s.method == Method::Decoupled || (nee && has_local && volume_bounces < s.max_volume_bounces);
+        let want_list = s.method == Method::Decoupled;
         scratch.segs.clear();
         if want_list {
             merged_segments(&scene.media, &ray, 0.0, t_end, &mut scratch.segs);
@@ -294,24 +296,23 @@ pub fn trace_path(
             }
         }
 
-        // Single scattering of local lights along this ray (equiangular +
-        // distance sampling); free-flight vertices on it skip them.
-        let ray_nee = nee && has_local && !scratch.segs.is_empty() && volume_bounces < s.max_volume_bounces;
-        if ray_nee {
-            ray_direct(
-                scene,
-                &ray,
-                beta,
-                MsRole::of(volume_bounces + 1, ms_depth),
-                decoupled,
-                sampler,
-                scratch,
-                ctr,
-                &mut acc,
-            );
+        // Single scattering of local lights along this ray (module docs of
+        // [`equiangular`]); free-flight vertices on it skip them. Under
+        // tracking the estimator's numbers are drawn here, before the
+        // flight's, so that their dimensions do not depend on it.
+        let ray_nee = nee
+            && has_local
+            && volume_bounces < s.max_volume_bounces
+            && (!decoupled || !scratch.segs.is_empty())
+            && (decoupled || !scene.media.is_empty());
+        let role = MsRole::of(volume_bounces + 1, ms_depth);
+        let tracked_draws = (ray_nee && !decoupled).then(|| RayDraws::new(sampler));
+        if ray_nee && decoupled {
+            ray_direct(scene, &ray, beta, role, sampler, scratch, ctr, &mut acc);
         }
 
         // Free flight through the media up to the surface.
+        let beta_before = beta;
         let flight = if decoupled {
             decoupled_flight(&scratch.table, &ray, sampler, &mut beta, &mut acc)
         } else {
@@ -320,12 +321,16 @@ pub fn trace_path(
             } else {
                 tracking::Segments::Walk { t_end, scratch: &mut scratch.shadow_segs }
             };
-            tracking::free_flight(scene, &ray, segs, sampler, &mut beta, &mut acc, ctr)
+            let trace = tracked_draws.is_some().then_some(&mut scratch.trace);
+            tracking::free_flight(scene, &ray, segs, sampler, &mut beta, &mut acc, ctr, trace)
         };
+        if let Some(draws) = tracked_draws {
+            ray_direct_tracked(scene, &ray, beta_before, role, draws, sampler, scratch, ctr, &mut acc);
+        }
 
         match flight {
             Flight::Absorbed => return acc.out,
-            Flight::Scatter(p, c) => {
+            Flight::Scatter(p, c, t_hit) => {
                 if volume_bounces >= s.max_volume_bounces {
                     return acc.out;
                 }
@@ -336,17 +341,39 @@ pub fn trace_path(
                 acc.vertex += 1;
                 sampler.start_event(acc.vertex);
                 let role = MsRole::of(volume_bounces, ms_depth);
-                // Next-event estimation with the phase function.
-                // A local light that the ray estimator has covered is
-                // picked with its power's probability and then skipped:
-                // picking among the other lights alone would give a dim
-                // sky every sample, with a shadow ray through the medium
-                // each (twice the shadow rays of a dense scene lit by a
-                // sphere light, for a sky that phase sampling finds well).
-                if let Some((ls, sel_pdf, li)) = pick_light(scene, &scene.select_all, p, sampler)
-                    .filter(|&(_, _, li)| nee && !(ray_nee && scene.lights[li as usize].is_local()))
-                {
-                    let light_pdf = ls.pdf * sel_pdf;
+                // Next-event estimation with the phase function, over all
+                // lights by power. Under tracking a local light's share
+                // (`1 - eq_share`) is what the ray estimator left to the
+                // collision, sampled toward the same aim point. Under
+                // decoupled marching the ray estimator covers local lights
+                // alone and a collision that picks one skips it: picking
+                // among the other lights alone would give a dim sky every
+                // sample, with a shadow ray through the medium each.
+                let u_sel = sampler.get1();
+                let u_li = sampler.get2();
+                let picked = scene.select_all.sample(u_sel).filter(|_| nee).and_then(|(li, sel_pdf)| {
+                    let light = &scene.lights[li];
+                    let (share, ls) = match tracked_draws {
+                        Some(d) if light.is_local() => {
+                            let aim = light.aim_point(d.u_aim)?;
+                            let mu = scratch.trace.majorant_at(t_hit);
+                            let w = 1.0 - eq_share(scene, &ray, aim, li, mu, t_hit);
+                            let keep = (w / SHARE_KEEP).min(1.0);
+                            if !(sampler.hashed() < keep) {
+                                return None;
+                            }
+                            (w / keep, light.sample_li_toward(p, aim, u_li)?)
+                        }
+                        _ if ray_nee && light.is_local() => return None,
+                        _ => (1.0, light.sample_li(p, u_li)?),
+                    };
+                    Some((ls, sel_pdf, li as u32, share))
+                });
+                if let Some((ls, sel_pdf, li, share)) = picked {
+                    let light_pdf = ls.pdf * sel_pdf / share;
+                    // Directional MIS against phase-sampled rays that hit
+                    // the light, with the pdf their weights use.
+                    let light_pdf_dir = ls.pdf * scene.select_pdf(li, ray_nee);
                     let shadow = Ray::new(p, ls.wi, ray.time);
                     let octaves = if role == MsRole::Octaves { ms::octaves_for(scene, &c.ms) } else { None };
                     if let Some(oct) = octaves {
@@ -381,7 +408,7 @@ pub fn trace_path(
                                 let w = if role != MsRole::None {
                                     1.0
                                 } else {
-                                    nee_weight(s.strategy, ls.is_delta, light_pdf, pdf_phase)
+                                    nee_weight(s.strategy, ls.is_delta, light_pdf_dir, pdf_phase)
                                 };
                                 acc.add(beta * f * ls.li * tr * (w / light_pdf));
                             }
@@ -521,7 +548,7 @@ fn decoupled_flight(
         if !(beta.max_element() > 0.0) {
             return Flight::Absorbed;
         }
-        Flight::Scatter(ray.at(t), step.c)
+        Flight::Scatter(ray.at(t), step.c, t)
     } else {
         *beta *= table.tr_end / (1.0 - p_s);
         if !(beta.max_element() > 0.0) {
@@ -531,52 +558,118 @@ fn decoupled_flight(
     }
 }
 
-/// The distance-sampling half of the ray estimator.
-enum Distance<'a> {
-    Table(&'a MarchTable),
-    Exp(ExpDistance<'a>),
+/// The ray estimator's numbers under tracking, drawn before the flight.
+#[derive(Copy, Clone)]
+struct RayDraws {
+    u_light: f32,
+    u_aim: [f32; 2],
+    u_t: f32,
+    u_li: [f32; 2],
 }
 
-impl Distance<'_> {
-    fn extent(&self) -> Option<(f32, f32)> {
-        match self {
-            Distance::Table(t) => t.extent(),
-            Distance::Exp(e) => Some(e.extent()),
-        }
-    }
-
-    fn sample(&self, u: f32, u2: f32) -> Option<f32> {
-        match self {
-            Distance::Table(t) => t.sample(u, u2).map(|(t, _)| t),
-            Distance::Exp(e) => e.sample(u),
-        }
-    }
-
-    fn pdf(&self, t: f32) -> f32 {
-        match self {
-            Distance::Table(tb) => tb.pdf(t),
-            Distance::Exp(e) => e.pdf(t),
-        }
+impl RayDraws {
+    fn new(sampler: &mut Sampler) -> RayDraws {
+        let u_light = sampler.get1();
+        let u_aim = sampler.get2();
+        let u_t = sampler.get1();
+        RayDraws { u_light, u_aim, u_t, u_li: sampler.get2() }
     }
 }
 
-/// Single scattering of one uniformly chosen local light along `ray`
-/// (module docs of [`equiangular`]), added into `acc` with throughput
-/// `beta`. `role`: what the multiple-scattering approximation does at the
-/// ray's scattering points.
+/// Single scattering of one local light, chosen by power, along a tracked
+/// `ray` whose free flight left `trace` (module docs of [`equiangular`]):
+/// one equiangular sample on the flight's extent up to its collision,
+/// weighted by the flight's throughput there, added into `acc`.
+/// `beta`: the throughput before the flight.
+#[allow(clippy::too_many_arguments)]
+fn ray_direct_tracked(
+    scene: &Scene,
+    ray: &Ray,
+    beta: Rgb,
+    role: MsRole,
+    d: RayDraws,
+    sampler: &mut Sampler,
+    scratch: &mut Scratch,
+    ctr: &mut Counters,
+    acc: &mut Accum,
+) {
+    let (ta, tb) = (scratch.trace.start, scratch.trace.end);
+    if !(tb > ta) {
+        return;
+    }
+    let Some((li, sel_pdf)) = scene.select_local.sample(d.u_light) else {
+        return;
+    };
+    let Some(aim) = scene.lights[li].aim_point(d.u_aim) else {
+        return;
+    };
+    // Uniform where equiangular sampling cannot be evaluated accurately
+    // (the aim on the ray's line, or an interval it sees under no angle).
+    let (t, pdf_t) = match Equiangular::new(ray, aim, ta, tb) {
+        Some(e) => {
+            let t = e.sample(d.u_t);
+            (t, e.pdf(t))
+        }
+        None => (ta + d.u_t * (tb - ta), 1.0 / (tb - ta)),
+    };
+    if !(pdf_t > 0.0 && pdf_t.is_finite() && t < tb) {
+        return;
+    }
+    let w = eq_share(scene, ray, aim, li, scratch.trace.majorant_at(t), t);
+    let keep = (w / SHARE_KEEP).min(1.0);
+    if !(sampler.hashed() < keep) {
+        return;
+    }
+    let beta_t = scratch.trace.beta_at(beta, t);
+    let p = ray.at(t);
+    ctr.medium_evals += 1;
+    let c = coefficients_dir(&scene.media, p, ray.d, ray.time);
+    let light = LocalSample { li, sel_pdf, aim, u_li: d.u_li };
+    scatter_local(scene, ray, p, &c, beta_t * (w / (keep * pdf_t)), light, role, sampler, scratch, ctr, acc);
+}
+
+/// The share of local light `li`'s single scattering at distance `t` on a
+/// tracked `ray` that the ray estimator's equiangular sample carries; the
+/// flight's collision carries the rest. The power heuristic of
+/// `P_local(l) p_line(t)` ([`equiangular::line_pdf`] toward `aim`)
+/// against `P_all(l) mu(t)`, the majorant there standing in for the
+/// collision density `sigma_t T` (which has no closed form): a fixed
+/// function of `t`, so the pair of weights, summing to 1, keeps both
+/// estimators unbiased, and known without a shader call. Thin media leave
+/// the light to equiangular sampling (its 1/r^2 peak); dense media to
+/// collisions, which land where the camera transmittance is significant.
+fn eq_share(scene: &Scene, ray: &Ray, aim: Vec3, li: usize, mu: f32, t: f32) -> f32 {
+    let a = scene.select_local.pdf(li) * equiangular::line_pdf(ray, aim, t);
+    let b = scene.select_all.pdf(li) * mu;
+    if !a.is_finite() {
+        1.0
+    } else if a > 0.0 {
+        power_heuristic(a, b)
+    } else {
+        0.0
+    }
+}
+
+/// A share below this is kept with probability `share / SHARE_KEEP`
+/// (Russian roulette, weight divided by it): the estimator that carries
+/// little of a light mostly skips its shadow ray.
+const SHARE_KEEP: f32 = 0.25;
+
+/// Single scattering of one local light, chosen by power, along `ray`
+/// under decoupled marching (module docs of [`equiangular`]): equiangular
+/// and the march table's distance sampling by one-sample MIS, the camera
+/// transmittance from the table. Added into `acc` with throughput `beta`.
 #[allow(clippy::too_many_arguments)]
 fn ray_direct(
     scene: &Scene,
     ray: &Ray,
     beta: Rgb,
     role: MsRole,
-    decoupled: bool,
     sampler: &mut Sampler,
     scratch: &mut Scratch,
     ctr: &mut Counters,
     acc: &mut Accum,
 ) {
-    let s = &scene.settings;
     let u_light = sampler.get1();
     let u_aim = sampler.get2();
     let (u_sel, u_t, u_t2) = (sampler.get1(), sampler.get1(), sampler.get1());
@@ -584,56 +677,73 @@ fn ray_direct(
     let Some((li, sel_pdf)) = scene.select_local.sample(u_light) else {
         return;
     };
-    let light = &scene.lights[li];
-    let Some(aim) = light.aim_point(u_aim) else {
+    let Some(aim) = scene.lights[li].aim_point(u_aim) else {
         return;
     };
-    let dist = if decoupled {
-        Distance::Table(&scratch.table)
-    } else {
-        match ExpDistance::new(&scratch.segs) {
-            Some(e) => Distance::Exp(e),
-            None => return,
-        }
-    };
-    let Some((ta, tb)) = dist.extent() else {
+    let table = &scratch.table;
+    let Some((ta, tb)) = table.extent() else {
         return;
     };
     let eq = Equiangular::new(ray, aim, ta, tb);
     let c_eq = if eq.is_some() { 0.5 } else { 0.0 };
     let t = match eq {
         Some(e) if u_sel < c_eq => e.sample(u_t),
-        _ => match dist.sample(u_t, u_t2) {
-            Some(t) => t,
+        _ => match table.sample(u_t, u_t2) {
+            Some((t, _)) => t,
             None => return,
         },
     };
-    let pdf_t = c_eq * eq.map_or(0.0, |e| e.pdf(t)) + (1.0 - c_eq) * dist.pdf(t);
+    let pdf_t = c_eq * eq.map_or(0.0, |e| e.pdf(t)) + (1.0 - c_eq) * table.pdf(t);
     if !(pdf_t > 0.0 && pdf_t.is_finite()) {
         return;
     }
-    let p = ray.at(t);
-    let (tr_cam, c) = if decoupled {
-        let Some(step) = scratch.table.step_at(t) else {
-            return;
-        };
-        (scratch.table.transmittance_at(t), step.c)
-    } else {
-        let tr = transmittance(scene, ray, t, sampler, &mut scratch.shadow_segs, ctr);
-        ctr.medium_evals += 1;
-        (tr, coefficients_dir(&scene.media, p, ray.d, ray.time))
+    let Some(step) = table.step_at(t) else {
+        return;
     };
+    let (tr_cam, c) = (table.transmittance_at(t), step.c);
+    let light = LocalSample { li, sel_pdf, aim, u_li };
+    scatter_local(scene, ray, ray.at(t), &c, beta * tr_cam / pdf_t, light, role, sampler, scratch, ctr, acc);
+}
+
+/// The ray estimator's light: its index, selection pdf, aim point and
+/// the numbers of its light sample.
+struct LocalSample {
+    li: usize,
+    sel_pdf: f32,
+    aim: Vec3,
+    u_li: [f32; 2],
+}
+
+/// Light from `light` scattered toward `ray`'s origin at `p` (on `ray`,
+/// coefficients `c`), added into `acc` with weight `w`: the throughput
+/// times the camera transmittance over the distance pdf.
+#[allow(clippy::too_many_arguments)]
+fn scatter_local(
+    scene: &Scene,
+    ray: &Ray,
+    p: Vec3,
+    c: &MediumCoefficients,
+    w: Rgb,
+    light: LocalSample,
+    role: MsRole,
+    sampler: &mut Sampler,
+    scratch: &mut Scratch,
+    ctr: &mut Counters,
+    acc: &mut Accum,
+) {
+    let s = &scene.settings;
     let sigma_s = c.sigma_s();
-    if !(sigma_s.max_element() > 0.0 && tr_cam.max_element() > 0.0) {
+    if !(sigma_s.max_element() > 0.0 && w.max_element() > 0.0) {
         return;
     }
-    let Some(ls) = light.sample_li_toward(p, aim, u_li) else {
+    let li = light.li;
+    let Some(ls) = scene.lights[li].sample_li_toward(p, light.aim, light.u_li) else {
         return;
     };
     if !(ls.li.max_element() > 0.0) {
         return;
     }
-    let light_pdf = ls.pdf * sel_pdf;
+    let light_pdf = ls.pdf * light.sel_pdf;
     let shadow = Ray::new(p, ls.wi, ray.time);
     if let Some(oct) = if role == MsRole::Octaves { ms::octaves_for(scene, &c.ms) } else { None } {
         let k = ms_shadow(
@@ -642,13 +752,13 @@ fn ray_direct(
             ls.dist,
             li as u32,
             &oct,
-            &c,
+            c,
             ray.d,
             sampler,
             &mut scratch.shadow_segs,
             ctr,
         );
-        acc.add_medium(beta * tr_cam * sigma_s * k * ls.li / (light_pdf * pdf_t));
+        acc.add_medium(w * sigma_s * k * ls.li / light_pdf);
         return;
     }
     let (f, pdf_phase) = c.phase_eval(ray.d, ls.wi);
@@ -659,9 +769,9 @@ fn ray_direct(
     if !(tr.max_element() > 0.0) {
         return;
     }
-    let w =
+    let mis =
         if role != MsRole::None { 1.0 } else { nee_weight(s.strategy, ls.is_delta, light_pdf, pdf_phase) };
-    acc.add_medium(beta * tr_cam * sigma_s * f * ls.li * tr * (w / (light_pdf * pdf_t)));
+    acc.add_medium(w * sigma_s * f * ls.li * tr * (mis / light_pdf));
 }
 
 /// The radiance emitted towards the ray's origin by what ends `ray`: the

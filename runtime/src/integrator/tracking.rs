@@ -48,8 +48,9 @@ pub(super) const VIOLATION_SLACK: f32 = 1e-5;
 
 /// How a free flight ended.
 pub(super) enum Flight {
-    /// A real scattering collision at a point with these coefficients.
-    Scatter(Vec3, MediumCoefficients),
+    /// A real scattering collision at distance `t`, the point `ray.at(t)`,
+    /// with these coefficients.
+    Scatter(Vec3, MediumCoefficients, f32),
     /// The path ended (absorbed, or a zero throughput).
     Absorbed,
     /// No collision before the end of the segments.
@@ -64,8 +65,50 @@ pub(super) enum Segments<'a> {
     Walk { t_end: f32, scratch: &'a mut Vec<MajorantSegment> },
 }
 
+/// What a free flight saw, for the ray estimator of local lights
+/// ([`super::ray_direct`]): where its occupied segments began, where it
+/// stopped (its collision, or the end of its segments), and the
+/// throughput after each null collision that changed it. `beta(t)` read
+/// from it (the throughput before the flight, or the last entry before
+/// `t`), times the indicator `t < end`, is an unbiased estimate of the
+/// camera transmittance to `t` per channel: ratio tracking's identity.
+/// It also keeps the majorant of each segment it entered, `(t1, mu)` in
+/// order: a deterministic function of `t` that both of the ray's
+/// estimators of local lights can read for their weights.
+#[derive(Default)]
+pub(super) struct FlightTrace {
+    pub(super) start: f32,
+    pub(super) end: f32,
+    pub(super) nulls: Vec<(f32, Rgb)>,
+    majorants: Vec<(f32, f32)>,
+}
+
+impl FlightTrace {
+    fn clear(&mut self) {
+        self.start = f32::INFINITY;
+        self.end = f32::NEG_INFINITY;
+        self.nulls.clear();
+        self.majorants.clear();
+    }
+
+    /// The majorant at `t`, for `t` inside a segment the flight entered
+    /// (0 elsewhere).
+    pub(super) fn majorant_at(&self, t: f32) -> f32 {
+        let i = self.majorants.partition_point(|&(t1, _)| t1 < t);
+        self.majorants.get(i).map_or(0.0, |&(_, mu)| mu)
+    }
+
+    /// The throughput at `t` of a flight that began with `beta0` (for `t`
+    /// before [`Self::end`]).
+    pub(super) fn beta_at(&self, beta0: Rgb, t: f32) -> Rgb {
+        let i = self.nulls.partition_point(|&(tn, _)| tn < t);
+        if i == 0 { beta0 } else { self.nulls[i - 1].1 }
+    }
+}
+
 /// Delta-tracks `ray` through its segments, updating `beta` and adding
-/// emission into `acc`.
+/// emission into `acc`; records what it saw into `trace` when given.
+#[allow(clippy::too_many_arguments)]
 pub(super) fn free_flight(
     scene: &Scene,
     ray: &Ray,
@@ -74,7 +117,11 @@ pub(super) fn free_flight(
     beta: &mut Rgb,
     acc: &mut Accum,
     ctr: &mut Counters,
+    mut trace: Option<&mut FlightTrace>,
 ) -> Flight {
+    if let Some(tr) = trace.as_deref_mut() {
+        tr.clear();
+    }
     // The first tentative collision's two numbers come from the sequence
     // (stratified where it matters: is the first thing along the ray hit
     // or not); later ones from the cheap hashed stream.
@@ -83,10 +130,17 @@ pub(super) fn free_flight(
     let mut end = Flight::Through;
     let mut visit = |seg: &MajorantSegment| -> ControlFlow<()> {
         let mu = seg.sigma_maj;
+        if let Some(tr) = trace.as_deref_mut() {
+            tr.majorants.push((seg.t1, mu.max(0.0)));
+        }
         if !(mu > 0.0) {
             return ControlFlow::Continue(());
         }
         let mut t = seg.t0;
+        if let Some(tr) = trace.as_deref_mut() {
+            tr.start = tr.start.min(seg.t0);
+            tr.end = seg.t1;
+        }
         loop {
             t -= (1.0 - next(sampler, first)).ln() / mu;
             if !(t < seg.t1) {
@@ -109,10 +163,15 @@ pub(super) fn free_flight(
             let p_real = (average(sigma_t) / mu).clamp(0.0, 1.0);
             let u_real = next(sampler, first);
             first = false;
+            if let Some(tr) = trace.as_deref_mut() {
+                // Whatever happens here, the flight's throughput changes
+                // at t or the flight ends at t.
+                tr.end = t;
+            }
             if u_real < p_real {
                 ctr.real_collisions += 1;
                 *beta *= sigma_s / (mu * p_real);
-                end = if beta.max_element() > 0.0 { Flight::Scatter(p, c) } else { Flight::Absorbed };
+                end = if beta.max_element() > 0.0 { Flight::Scatter(p, c, t) } else { Flight::Absorbed };
                 return ControlFlow::Break(());
             }
             ctr.null_collisions += 1;
@@ -120,10 +179,17 @@ pub(super) fn free_flight(
                 end = Flight::Absorbed;
                 return ControlFlow::Break(());
             }
-            *beta *= (Rgb::splat(mu) - sigma_t) / (mu * (1.0 - p_real));
+            let w = (Rgb::splat(mu) - sigma_t) / (mu * (1.0 - p_real));
+            *beta *= w;
             if beta.max_element() <= 0.0 {
                 end = Flight::Absorbed;
                 return ControlFlow::Break(());
+            }
+            if let Some(tr) = trace.as_deref_mut() {
+                tr.end = seg.t1;
+                if w != Rgb::ONE {
+                    tr.nulls.push((t, *beta));
+                }
             }
         }
     };
@@ -192,66 +258,4 @@ pub fn transmittance(
         ControlFlow::Continue(())
     });
     tr
-}
-
-/// A distance pdf for the distance-sampling half of equiangular MIS under
-/// tracking: piecewise exponential over the ray's segments with rate
-/// `avg(sigma_ctrl) + residual_maj / 2` (the exact analog density
-/// `sigma_t T` for a grey homogeneous medium), normalised over the
-/// segments. Its pdf can be evaluated anywhere, which free-flight
-/// sampling's cannot in heterogeneous media.
-pub(super) struct ExpDistance<'a> {
-    segs: &'a [MajorantSegment],
-    /// `1 - exp(-R_total)`, the normalisation.
-    mass: f32,
-}
-
-impl<'a> ExpDistance<'a> {
-    fn rate(s: &MajorantSegment) -> f32 {
-        let r = average(s.sigma_ctrl) + 0.5 * s.residual_maj;
-        if r > 0.0 { r } else { s.sigma_maj.max(0.0) }
-    }
-
-    pub(super) fn new(segs: &'a [MajorantSegment]) -> Option<ExpDistance<'a>> {
-        let r_total: f32 = segs.iter().map(|s| Self::rate(s) * (s.t1 - s.t0)).sum();
-        let mass = -(-r_total).exp_m1();
-        if mass > 0.0 && mass.is_finite() { Some(ExpDistance { segs, mass }) } else { None }
-    }
-
-    /// The range of `t` with a non-zero pdf.
-    pub(super) fn extent(&self) -> (f32, f32) {
-        (self.segs[0].t0, self.segs[self.segs.len() - 1].t1)
-    }
-
-    pub(super) fn sample(&self, u: f32) -> Option<f32> {
-        // Optical depth at which the CDF reaches u.
-        let target = -(-u * self.mass).ln_1p();
-        let mut r_acc = 0.0;
-        for s in self.segs {
-            let r = Self::rate(s);
-            let dr = r * (s.t1 - s.t0);
-            if r > 0.0 && r_acc + dr >= target {
-                let t = s.t0 + (target - r_acc) / r;
-                return Some(t.clamp(s.t0, s.t1));
-            }
-            r_acc += dr;
-        }
-        // Rounding at u -> 1: the end of the last sampled segment.
-        self.segs.iter().rev().find(|s| Self::rate(s) > 0.0).map(|s| s.t1)
-    }
-
-    pub(super) fn pdf(&self, t: f32) -> f32 {
-        let mut r_acc = 0.0;
-        for s in self.segs {
-            let r = Self::rate(s);
-            if t < s.t0 {
-                return 0.0;
-            }
-            if t <= s.t1 {
-                return r * (-(r_acc + r * (t - s.t0))).exp() / self.mass;
-            }
-            r_acc += r * (s.t1 - s.t0);
-        }
-        0.0
-    }
 }
