@@ -37,12 +37,12 @@
 //!
 //! Either way the segments have `sigma_ctrl = 0` and `residual_maj =
 //! RATIO_TRACKING_FACTOR * sigma_maj`: transmittance is plain ratio
-//! tracking with a majorant twice the free-flight one. Ratio tracking with
+//! tracking with a majorant 1.5 times the free-flight one. Ratio tracking with
 //! majorant `mu` has `E[T^2] = exp(-int (2 sigma - sigma^2 / mu))`, so a
 //! larger `mu` lowers the variance of shadow-ray transmittance (at `mu =
-//! sigma` the estimator is as noisy as a binary one); the factor 2 trades
-//! twice the shadow-ray shader calls for that, as in production renderers
-//! that ratio-track against a loose majorant. Measured once on cloud64
+//! sigma` the estimator is as noisy as a binary one); a factor above 1
+//! trades more shadow-ray shader calls for that, as in production
+//! renderers that ratio-track against a loose majorant. Measured once on cloud64
 //! (multiple scattering, 64 spp, one seed): 27.5M shader calls instead of
 //! 16.5M, RMSE 0.0588 instead of 0.0609 (within noise of each other).
 //! Measured again (issue 7; cloud64 multiple scattering, 64 spp, every
@@ -51,7 +51,13 @@
 //! calls) 0.62x of factor 2's); a majorant floor at the global 20
 //! (Mitsuba's choice) 0.0585 for 7.8M; even averaging 8 shadow estimates
 //! (shadow noise nearly gone) only reaches 0.0542 for 42M. Shadow-ray
-//! noise is a small part of the error, so the factor stays 2.
+//! noise is a small part of the error. Measured again once the majorants
+//! were bounded from the voxels at 4^3 (issue 15; cloud64 at 16 spp, two
+//! seeds, efficiency 1/(RMSE^2 CPU seconds)): factor 1 gives 91-92 with
+//! multiple scattering and 6255-6447 with single, 1.5 89-93 and
+//! 6808-7082, 2 83-84 and 6904-7131. So the factor is 1.5: 10% more
+//! efficient than 2 with multiple scattering, within noise of it with
+//! single.
 
 // `!(x > 0.0)` is deliberate: it rejects NaN as well.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
@@ -74,7 +80,7 @@ pub const GRID_RES: u32 = 16;
 /// probe points of the field-driven table besides the centre.
 pub const CELL_SAMPLES: u32 = STRATA * STRATA * STRATA;
 /// `residual_maj / sigma_maj` of shaded segments (see the module docs).
-pub const RATIO_TRACKING_FACTOR: f32 = 2.0;
+pub const RATIO_TRACKING_FACTOR: f32 = 1.5;
 /// Default safety factor of the procedural grid.
 pub const DEFAULT_SAFETY: f32 = 1.5;
 /// Strata per axis of every jittered point set here (`CELL_SAMPLES` =
