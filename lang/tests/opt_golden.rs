@@ -341,3 +341,92 @@ fn recursion_is_inlined_a_bounded_number_of_times() {
     );
     assert!(e.is_err_and(|e| e.message.contains("call depth")));
 }
+
+#[test]
+fn inlines_callees_with_early_returns() {
+    // A guard (`if (c) return; rest` takes the rest into the other
+    // branch, no flag), a return inside a loop (a `returned` flag and a
+    // break), returns in both branches of an `if` (the flag guards the
+    // rest), and a void callee's early return.
+    let m = front_end(
+        "inline_returns.osl",
+        r#"
+float guard(float x) { if (!(x > 0.0)) return 0.0; return x * 2.0; }
+float scan(float x, int n)
+{
+    for (int i = 0; i < n; i++) {
+        if (x < i)
+            return i;
+    }
+    return -1.0;
+}
+float mixed(float x)
+{
+    float y = x;
+    if (x > 1.0) {
+        if (x > 2.0)
+            return 2.0;
+        y *= 0.5;
+    } else {
+        if (x < -1.0)
+            return -1.0;
+    }
+    return y;
+}
+void clip(output float v) { if (v <= 1.0) return; v = 1.0; }
+
+shader inline_returns(output float a = 0, output float b = 0, output float c = 0, output float d = 0)
+{
+    a = guard(u - 0.5);
+    b = scan(v * 4.0, 3 + int(u));
+    c = mixed(u * 2.0) + mixed(v);
+    d = v * 2.0;
+    clip(d);
+}
+"#,
+    );
+    let stats = golden("inline_returns", &m);
+    assert_eq!(stats.inlined_calls, 5, "{stats:?}");
+    assert_eq!(stats.removed_functions, 4, "{stats:?}");
+}
+
+#[test]
+fn unrolls_counted_loops() {
+    // Literal bounds: unrolled, the counter a literal in each copy and its
+    // exit value stored after (read by `k`); one with a `break` of its own
+    // sits in a loop that runs once. A loop that writes its counter, one
+    // with a `continue` and one with a varying bound stay loops.
+    let m = front_end(
+        "unroll.osl",
+        r#"
+shader unroll(output float a = 0, output int k = 0, output float b = 0, output float c = 0,
+              output float d = 0)
+{
+    color col = color(u, v, 0.5);
+    int i;
+    for (i = 0; i < 3; i++)
+        a += col[i] * (i + 1);
+    k = i;
+    for (int j = 4; j > 0; j -= 2) {
+        if (u * j > 1.0)
+            break;
+        b += j;
+    }
+    for (int m = 0; m < 4; m++) {
+        if (v > 0.5)
+            m++;
+        c += 1;
+    }
+    for (int m = 0; m < 3; m++) {
+        if (m == 1)
+            continue;
+        d += col[m];
+    }
+    for (int m = 0; m < int(u * 4.0); m++)
+        d += 1;
+}
+"#,
+    );
+    let stats = golden("unroll", &m);
+    assert_eq!(stats.unrolled_loops, 2, "{stats:?}");
+}

@@ -1,17 +1,31 @@
 //! Inlining of user-function calls into the shader, so that specialized
 //! values flow into the callee's code and fold there.
 //!
-//! A callee is inlined when it has no `Return` except, possibly, one as
-//! the last statement of its body (a non-void callee must end with one),
-//! and it is not too large. The call statement is replaced, in place, by:
-//! stores of the argument values into fresh locals (output arguments: the
-//! current value read through the caller's pointer), zero stores for the
-//! callee's locals that might be read before they are written (each call
-//! of a function starts with zeroed locals, and an inlined body may run
-//! several times in the same frame), the callee's body in a block with its
-//! final `return v` turned into a store into a result local, the copy-back
-//! of output arguments, and an `Emit` of the call's result, which becomes a
+//! A callee is inlined when it is not too large, has no `Return` in a
+//! loop's `continuing` block, and (unless void) ends with a `return v` as
+//! the last statement of its body. The call statement is replaced, in
+//! place, by: stores of the argument values into fresh locals (output
+//! arguments: the current value read through the caller's pointer), zero
+//! stores for the callee's locals that might be read before they are
+//! written (each call of a function starts with zeroed locals, and an
+//! inlined body may run several times in the same frame), the callee's
+//! body in a block with its returns lowered (below), the copy-back of
+//! output arguments, and an `Emit` of the call's result, which becomes a
 //! load of the result local.
+//!
+//! Returns. `return v` becomes a store of `v` into the result local. An
+//! early return (any but the body's last statement) must also skip the
+//! rest of the callee, which structured IR does without a jump:
+//! - an `If` of which one branch always returns and the other never does
+//!   takes the statements after it into the branch that does not return
+//!   (the common guard `if (c) return a; ...`), so no flag is needed and
+//!   both paths fold independently;
+//! - a return inside a loop sets a `returned` flag local (zeroed in the
+//!   prologue) and breaks; after that loop, an enclosing loop breaks too
+//!   if the flag is set, and outside loops the statements after it run
+//!   only if the flag is clear (`if returned {} else {rest}`); every other
+//!   mixed case is guarded by the flag the same way. Each return sets the
+//!   flag; when no guard reads it, dead-code elimination removes it.
 //!
 //! This is exactly the interpreter's call semantics: inputs are copied in,
 //! outputs copied in and back at the end; a budget stop inside the callee
@@ -25,7 +39,7 @@
 use super::OptStats;
 use super::walk::{H, map_operands, map_stmt_uses, pointer_root, remap_all, sub_blocks, visit_blocks_mut};
 use crate::interp::Value;
-use crate::ir::{Block, Expression, Function, Handle, LocalVariable, Module, Range, Statement};
+use crate::ir::{Block, Expression, Function, Handle, Literal, LocalVariable, Module, Range, Statement};
 use crate::span::Span;
 use crate::types::Type;
 
@@ -44,8 +58,26 @@ fn has_inner_return(block: &Block, top: bool) -> bool {
     })
 }
 
+fn contains_return(s: &Statement) -> bool {
+    match s {
+        Statement::Return { .. } => true,
+        other => sub_blocks(other).into_iter().any(|b| b.stmts.iter().any(contains_return)),
+    }
+}
+
+/// Whether a `Return` sits in some loop's `continuing` block (where it
+/// cannot become a `break`).
+fn returns_in_continuing(block: &Block) -> bool {
+    block.stmts.iter().any(|s| match s {
+        Statement::Loop { body, continuing, .. } => {
+            continuing.stmts.iter().any(contains_return) || returns_in_continuing(body)
+        }
+        other => sub_blocks(other).into_iter().any(returns_in_continuing),
+    })
+}
+
 fn inlinable(callee: &Function) -> bool {
-    if callee.expressions.len() > MAX_INLINE_EXPRESSIONS || has_inner_return(&callee.body, true) {
+    if callee.expressions.len() > MAX_INLINE_EXPRESSIONS || returns_in_continuing(&callee.body) {
         return false;
     }
     let ends_with_value = matches!(callee.body.stmts.last(), Some(Statement::Return { value: Some(_) }));
@@ -257,7 +289,7 @@ fn inline_one(module: &Module, func: &mut Function, path: &[usize]) {
     }
     let result_ptr = result_local.map(|rl| extra(Expression::Local(rl), callee.result, &mut new));
 
-    // The callee body, handles shifted, final `return v` -> store.
+    // The callee body, handles shifted, returns lowered to stores.
     let mut body = callee.body.clone();
     fn shift_block(b: &mut Block, p: usize) {
         for s in &mut b.stmts {
@@ -275,14 +307,21 @@ fn inline_one(module: &Module, func: &mut Function, path: &[usize]) {
         }
     }
     shift_block(&mut body, p);
-    if let Some(Statement::Return { value }) = body.stmts.last().cloned() {
-        let ret_span = body.spans.last().copied().unwrap_or(span);
-        body.stmts.pop();
-        body.spans.pop();
-        if let (Some(v), Some(rp)) = (value, result_ptr) {
-            body.push(Statement::Store { pointer: rp, value: v }, ret_span);
-        }
-    }
+    let done = has_inner_return(&callee.body, true).then(|| {
+        let l = func
+            .locals
+            .append(LocalVariable { name: format!("{}.returned", callee.name), ty: Type::INT, span }, span);
+        let ptr = extra(Expression::Local(l), Type::INT, &mut new);
+        let zero = extra(Expression::Literal(Literal::Int(0)), Type::INT, &mut new);
+        prologue.push(Statement::Store { pointer: ptr, value: zero }, span);
+        let one = extra(Expression::Literal(Literal::Int(1)), Type::INT, &mut new);
+        (ptr, one)
+    });
+    let body = {
+        let mut add = |e: Expression, ty: Type| extra(e, ty, &mut new);
+        let mut r = Returns { result: result_ptr, done, add: &mut add, span };
+        r.lower(body, false).0
+    };
 
     // Shift the caller's handles >= p by k and insert the new expressions.
     let k = new.len();
@@ -325,4 +364,140 @@ fn inline_one(module: &Module, func: &mut Function, path: &[usize]) {
     let b = block_at(&mut func.body, path);
     b.stmts.splice(stmt_index..=stmt_index, seq.stmts);
     b.spans.splice(stmt_index..=stmt_index, seq.spans);
+}
+
+/// What leaving a lowered block normally says about the callee having
+/// returned (outside loops; inside one, a return breaks out instead).
+#[derive(Copy, Clone, PartialEq, Eq, Debug)]
+enum Exit {
+    /// It did not return.
+    Never,
+    /// It returned: what follows in the enclosing blocks must not run.
+    Always,
+    /// It may have: the `returned` flag says.
+    Maybe,
+}
+
+/// The lowering of an inlined body's returns (see the module docs).
+struct Returns<'a> {
+    /// The result local's pointer (non-void callees).
+    result: Option<H>,
+    /// The `returned` flag's pointer and a literal 1, when the callee has
+    /// an early return.
+    done: Option<(H, H)>,
+    /// Appends an expression to the inserted ones.
+    add: &'a mut dyn FnMut(Expression, Type) -> H,
+    span: Span,
+}
+
+impl Returns<'_> {
+    fn returned(&mut self, value: Option<H>, span: Span, out: &mut Block) {
+        if let (Some(v), Some(r)) = (value, self.result) {
+            out.push(Statement::Store { pointer: r, value: v }, span);
+        }
+        if let Some((ptr, one)) = self.done {
+            out.push(Statement::Store { pointer: ptr, value: one }, span);
+        }
+    }
+
+    /// Emits a load of the `returned` flag into `out`.
+    fn load_done(&mut self, out: &mut Block) -> H {
+        let (ptr, _) = self.done.expect("an early return has a flag");
+        let h = (self.add)(Expression::Load { pointer: ptr }, Type::INT);
+        out.push(Statement::Emit(Range::new_inclusive(h, h)), self.span);
+        h
+    }
+
+    /// `rest` runs only if the callee has not returned.
+    fn guard(&mut self, mut out: Block, rest: Block) -> (Block, Exit) {
+        if !rest.is_empty() {
+            let (rest, _) = self.lower(rest, false);
+            let d = self.load_done(&mut out);
+            out.push(Statement::If { condition: d, accept: Block::new(), reject: rest }, self.span);
+        }
+        (out, Exit::Maybe)
+    }
+
+    /// Lowers the returns of `b`; `in_loop`: `b` runs inside a loop of
+    /// the callee, so a return breaks out of it.
+    fn lower(&mut self, b: Block, in_loop: bool) -> (Block, Exit) {
+        let mut out = Block::new();
+        let mut stmts = b.stmts.into_iter().zip(b.spans);
+        while let Some((s, sp)) = stmts.next() {
+            if !contains_return(&s) {
+                out.push(s, sp);
+                continue;
+            }
+            let rest = |stmts: std::iter::Zip<std::vec::IntoIter<Statement>, std::vec::IntoIter<Span>>| {
+                let mut r = Block::new();
+                for (s, sp) in stmts {
+                    r.push(s, sp);
+                }
+                r
+            };
+            match s {
+                Statement::Return { value } => {
+                    self.returned(value, sp, &mut out);
+                    if in_loop {
+                        out.push(Statement::Break, sp);
+                    }
+                    // What follows is unreachable.
+                    return (out, Exit::Always);
+                }
+                Statement::If { condition, accept, reject } => {
+                    let (mut a, ea) = self.lower(accept, in_loop);
+                    let (mut r, er) = self.lower(reject, in_loop);
+                    if in_loop {
+                        // A return broke out of the loop: falling out of
+                        // the `If` means it did not return.
+                        out.push(Statement::If { condition, accept: a, reject: r }, sp);
+                        continue;
+                    }
+                    match (ea, er) {
+                        (Exit::Always, Exit::Always) => {
+                            out.push(Statement::If { condition, accept: a, reject: r }, sp);
+                            return (out, Exit::Always);
+                        }
+                        (Exit::Always, Exit::Never) | (Exit::Never, Exit::Always) => {
+                            let (tail, et) = self.lower(rest(stmts), false);
+                            let open = if ea == Exit::Never { &mut a } else { &mut r };
+                            for (s, sp) in tail.stmts.into_iter().zip(tail.spans) {
+                                open.push(s, sp);
+                            }
+                            out.push(Statement::If { condition, accept: a, reject: r }, sp);
+                            return (out, if et == Exit::Always { Exit::Always } else { Exit::Maybe });
+                        }
+                        _ => {
+                            out.push(Statement::If { condition, accept: a, reject: r }, sp);
+                            return self.guard(out, rest(stmts));
+                        }
+                    }
+                }
+                Statement::Block(inner) => {
+                    let (inner, e) = self.lower(inner, in_loop);
+                    out.push(Statement::Block(inner), sp);
+                    match e {
+                        _ if in_loop => {}
+                        Exit::Never => {}
+                        Exit::Always => return (out, Exit::Always),
+                        Exit::Maybe => return self.guard(out, rest(stmts)),
+                    }
+                }
+                Statement::Loop { body, continuing, break_if } => {
+                    let (body, _) = self.lower(body, true);
+                    out.push(Statement::Loop { body, continuing, break_if }, sp);
+                    if in_loop {
+                        let d = self.load_done(&mut out);
+                        let mut brk = Block::new();
+                        brk.push(Statement::Break, sp);
+                        out.push(Statement::If { condition: d, accept: brk, reject: Block::new() }, sp);
+                    } else {
+                        return self.guard(out, rest(stmts));
+                    }
+                }
+                other => out.push(other, sp),
+            }
+        }
+        (out, Exit::Never)
+    }
 }

@@ -15,7 +15,8 @@
 //!    condition folded to false, unreachable statements after `Break`,
 //!    `Continue` and `Return`, empty blocks (`fold`);
 //! 3. store-to-load forwarding for locals assigned once before any read
-//!    (`forward`);
+//!    (`forward`), and full unrolling of counted loops with literal
+//!    bounds, so each iteration's counter is a literal (`unroll`);
 //! 4. dead-code elimination: stores to locals nothing reads, unused
 //!    expressions and locals (arenas compacted, handles and `Emit` ranges
 //!    remapped), user functions no longer called (`dce`).
@@ -35,13 +36,16 @@
 //!   original, bit for bit, when the original completes within its loop
 //!   budget. The optimized module never spends more loop budget: removed
 //!   loops are only those that run no body statement (their condition
-//!   folded to false), each of which would have spent one unit. So with a
-//!   budget the original does not exhaust, the optimized module does not
-//!   stop either; `loop_iterations` may be smaller. A loop that does not
-//!   provably exit (an infinite loop) is never removed, so a shader that
-//!   hangs still reports a budget stop after optimization. (If the original
-//!   exhausts the budget exactly at a removed loop, the optimized module
-//!   runs on further before stopping; this is the one difference.)
+//!   folded to false), each of which would have spent one unit, and
+//!   unrolled counted loops (at most [`unroll::MAX_TRIPS`] iterations)
+//!   spend at most one unit instead of one per iteration (see `unroll`).
+//!   So with a budget the original does not exhaust, the optimized module
+//!   does not stop either; `loop_iterations` may be smaller. A loop that
+//!   does not provably exit (an infinite loop) is never removed, so a
+//!   shader that hangs still reports a budget stop after optimization. (If
+//!   the original exhausts the budget exactly at a removed or unrolled
+//!   loop, the optimized module runs on further before stopping; this is
+//!   the one difference.)
 //! - Inlining keeps the interpreter's call semantics exactly (see
 //!   `inline`); at most [`inline::MAX_INLINED_CALLS`] calls are inlined per
 //!   run, so a (malformed) recursive module cannot grow without bound.
@@ -52,6 +56,7 @@ mod fold;
 mod forward;
 pub mod inline;
 mod specialize;
+pub mod unroll;
 mod walk;
 
 pub use specialize::specialize;
@@ -91,6 +96,8 @@ pub struct OptStats {
     pub removed_functions: usize,
     /// User-function calls inlined into the shader.
     pub inlined_calls: usize,
+    /// Counted loops fully unrolled.
+    pub unrolled_loops: usize,
     /// Fixed-point iterations run.
     pub iterations: usize,
     /// The input did not validate and was left unchanged.
@@ -126,6 +133,8 @@ pub fn optimize(module: &mut Module) -> OptStats {
         stats.statements_after = stats.statements_before;
         return stats;
     }
+    // Functions the shader never calls are not worth optimizing.
+    stats.removed_functions += dce::remove_unreachable_functions(module);
     for _ in 0..MAX_ITERATIONS {
         stats.iterations += 1;
         let mut changed = false;
@@ -137,6 +146,7 @@ pub fn optimize(module: &mut Module) -> OptStats {
                 changed |= inline::inline_calls(module, &mut func, &mut stats);
             }
             changed |= fold::fold_expressions(module, &mut func, &mut stats);
+            changed |= unroll::unroll_loops(&mut func, &mut stats);
             changed |= fold::simplify_statements(&mut func, &mut stats);
             changed |= forward::forward_locals(&mut func, &mut stats);
             changed |= dce::eliminate(&mut func, &mut stats);
