@@ -154,12 +154,42 @@ impl Default for JitOptions {
     }
 }
 
+/// Cranelift's pass timings on this thread since the last call, as its
+/// table (for profiling compile time; the timer has millisecond
+/// resolution, so sum many compilations).
+pub fn take_pass_timings() -> String {
+    cranelift_codegen::timing::take_current().to_string()
+}
+
 /// The JIT compiler.
 pub struct Jit;
 
 impl Jit {
     /// Compiles the shader of `module` and every user function it calls.
     pub fn compile(module: &ir::Module, opts: &JitOptions) -> Result<CompiledShader, JitError> {
+        Self::compile_inner(module, opts, None)
+    }
+
+    /// As [`Jit::compile`], also returning a dump of every compiled
+    /// function: its Cranelift IR after Cranelift's optimizations, then
+    /// the machine code as the backend printed it (registers allocated,
+    /// spills and reloads visible). For
+    /// debugging and profiling the generated code (`nimbus bench jit
+    /// --dump NAME`).
+    pub fn compile_dump(
+        module: &ir::Module,
+        opts: &JitOptions,
+    ) -> Result<(CompiledShader, String), JitError> {
+        let mut dump = String::new();
+        let s = Self::compile_inner(module, opts, Some(&mut dump))?;
+        Ok((s, dump))
+    }
+
+    fn compile_inner(
+        module: &ir::Module,
+        opts: &JitOptions,
+        mut dump: Option<&mut String>,
+    ) -> Result<CompiledShader, JitError> {
         let shader = module.shader.ok_or_else(|| JitError::InvalidIr("the module has no shader".into()))?;
         if shader.index() >= module.functions.len() {
             return Err(JitError::InvalidIr("shader handle out of range".into()));
@@ -187,8 +217,18 @@ impl Jit {
         };
         let mut ctx = jit.make_context();
         let mut fctx = FunctionBuilderContext::new();
-        let entry_id =
-            define_module(jit, &mut ctx, &mut fctx, module, &reachable, &layout, "", true, &mut parts)?;
+        let entry_id = define_module(
+            jit,
+            &mut ctx,
+            &mut fctx,
+            module,
+            &reachable,
+            &layout,
+            "",
+            true,
+            &mut parts,
+            dump.as_deref_mut(),
+        )?;
         // The extinction entry: the same ABI and layout, from the
         // transformed IR (see `extinction`); skipped when the transform or
         // its layout does not fit (it is an optimization, never an error).
@@ -200,7 +240,16 @@ impl Jit {
         {
             let reachable = reachable_functions(em, eh)?;
             ext_id = Some(define_module(
-                jit, &mut ctx, &mut fctx, em, &reachable, &layout, "ext_", false, &mut parts,
+                jit,
+                &mut ctx,
+                &mut fctx,
+                em,
+                &reachable,
+                &layout,
+                "ext_",
+                false,
+                &mut parts,
+                dump,
             )?);
         }
         jit.finalize_definitions().map_err(codegen)?;
@@ -251,6 +300,7 @@ fn define_module(
     prefix: &str,
     outputs: bool,
     parts: &mut Parts,
+    mut dump: Option<&mut String>,
 ) -> Result<FuncId, JitError> {
     let shader = module.shader.ok_or_else(|| JitError::InvalidIr("the module has no shader".into()))?;
     let entry = &module.functions[shader];
@@ -290,11 +340,13 @@ fn define_module(
     let r = (|| {
         ctx.func.signature = sig;
         ctx.func.name = UserFuncName::user(0, entry_id.as_u32());
-        define(&mut shared, ctx, fctx, entry, entry_id, lower::FnKind::Shader { layout, outputs })?;
+        let kind = lower::FnKind::Shader { layout, outputs };
+        define(&mut shared, ctx, fctx, entry, entry_id, kind, dump.as_deref_mut())?;
         for (h, id, s) in user_sigs {
             ctx.func.signature = s;
             ctx.func.name = UserFuncName::user(0, id.as_u32());
-            define(&mut shared, ctx, fctx, &module.functions[h], id, lower::FnKind::User)?;
+            let f = &module.functions[h];
+            define(&mut shared, ctx, fctx, f, id, lower::FnKind::User, dump.as_deref_mut())?;
         }
         Ok(entry_id)
     })();
@@ -347,6 +399,7 @@ fn define<'m>(
     f: &'m ir::Function,
     id: FuncId,
     kind: lower::FnKind<'_>,
+    dump: Option<&mut String>,
 ) -> Result<(), JitError> {
     let config = sh.jit.target_config();
     let b = FunctionBuilder::new(&mut ctx.func, fctx);
@@ -355,12 +408,21 @@ fn define<'m>(
         sh.jit.clear_context(ctx);
         return Err(e);
     }
+    ctx.set_disasm(dump.is_some());
     let r = sh.jit.define_function(id, ctx).map_err(|e| match e {
         cranelift_module::ModuleError::Compilation(cranelift_codegen::CodegenError::Verifier(v)) => {
             JitError::Codegen(format!("verifier: {v}\n{}", ctx.func.display()))
         }
         e => JitError::Codegen(format!("{e:?}")),
     });
+    if let (Some(d), true) = (dump, r.is_ok()) {
+        use std::fmt::Write;
+        let _ =
+            writeln!(d, "; function {} (Cranelift IR after optimization)\n{}", f.name, ctx.func.display());
+        let vcode = ctx.compiled_code().and_then(|c| c.vcode.as_deref()).unwrap_or("(no disassembly)\n");
+        let size = ctx.compiled_code().map_or(0, |c| c.code_buffer().len());
+        let _ = writeln!(d, "; function {} machine code, {size} bytes\n{vcode}", f.name);
+    }
     sh.jit.clear_context(ctx);
     r
 }

@@ -641,7 +641,7 @@ impl<'m> Lower<'_, '_, 'm> {
                 let v = self.coerce(v, vty, ty)?;
                 if let (Some((vars, count)), Some((h, n)), Expression::Global(ir::Global::Ci)) =
                     (self.ci_vars, self.ci_plan.deferred, self.expr(*pointer)?)
-                    && h == *value
+                    && h == Some(*value)
                 {
                     // The one store of a deferred Ci: the epilogue writes it.
                     let Rv::C(s) = v else {
@@ -1933,6 +1933,9 @@ impl<'m> Lower<'_, '_, 'm> {
     fn scalar_builtin(&mut self, how: How, x: &[Value]) -> Result<Value, JitError> {
         let f = |this: &mut Self, c: f32| this.b.ins().f32const(c);
         Ok(match how {
+            How::Shim("nimbus_pow", _) if self.const_f32(x[1]).is_some_and(|y| y == 0.0 || y == 1.0) => {
+                self.pow_small(x[0], self.const_f32(x[1]) == Some(1.0))
+            }
             How::Shim(sym, _) => {
                 self.call_shim(sym, x)?.ok_or_else(|| JitError::Codegen(format!("{sym} returns nothing")))?
             }
@@ -2062,6 +2065,25 @@ impl<'m> Lower<'_, '_, 'm> {
     }
 
     /// `math::clamp(x, lo, hi) = x.min(hi).max(lo)`.
+    /// `math::pow(x, y)` for a constant `y` of 0 or 1 (`one`), inline:
+    /// `pow(x, 0) = 1`; `pow(x, 1)` is `0` for `x == 0` (either sign),
+    /// else `x.powf(1) = x` (exact, NaN included) clamped to the finite
+    /// range as `math::pow` clamps every result. Bit-identical to the
+    /// shim; a gamma or bias of 1 (a default) costs no call.
+    fn pow_small(&mut self, x: Value, one: bool) -> Value {
+        if !one {
+            return self.b.ins().f32const(1.0);
+        }
+        let (lo, hi) = (self.b.ins().f32const(-f32::MAX), self.b.ins().f32const(f32::MAX));
+        let below = self.b.ins().fcmp(FloatCC::LessThan, x, lo);
+        let r = self.b.ins().select(below, lo, x);
+        let above = self.b.ins().fcmp(FloatCC::GreaterThan, r, hi);
+        let r = self.b.ins().select(above, hi, r);
+        let zero = self.b.ins().f32const(0.0);
+        let is_zero = self.b.ins().fcmp(FloatCC::Equal, x, zero);
+        self.b.ins().select(is_zero, zero, r)
+    }
+
     fn rust_clamp(&mut self, x: Value, lo: Value, hi: Value) -> Value {
         let m = self.rust_min(x, hi);
         self.rust_max(m, lo)

@@ -182,3 +182,88 @@ fn an_optimized_infinite_loop_stops_on_its_budget_in_generated_code() {
         }
     }
 }
+
+/// Callees with early returns (a guard, a return inside a loop, a return
+/// in both branches of a mixed `if`, a void callee) and counted loops:
+/// after optimization no call is left (every callee inlined), no loop is
+/// left (every counted loop unrolled), and the JIT at both levels gives
+/// bit for bit what the interpreter gives on the original module.
+#[test]
+fn callees_with_early_returns_inline_and_counted_loops_unroll() {
+    let m = front_end(
+        "early.osl",
+        r#"
+float guard(float x, float t)
+{
+    float d = x - t;
+    if (!(d > 0.0))
+        return 0.0;
+    return d * 2.0;
+}
+
+float first_negative(point p, point lo)
+{
+    for (int a = 0; a < 3; a++) {
+        float inside = p[a] - lo[a];
+        if (inside < 0.0)
+            return -1.0 - a;
+    }
+    return 1.0;
+}
+
+float mixed(float x)
+{
+    float y = x;
+    if (x > 1.0) {
+        if (x > 2.0)
+            return 2.0;
+        y *= 0.5;
+    } else {
+        if (x < -1.0)
+            return -1.0;
+    }
+    return y;
+}
+
+void clip(output float v, float hi)
+{
+    if (v <= hi)
+        return;
+    v = hi;
+}
+
+shader early(float t = 0.25, output float a = 0, output float b = 0, output float c = 0,
+             output float d = 0, output int n = 0)
+{
+    a = guard(u, t);
+    b = first_negative(P, point(-0.5, 0.0, 0.5));
+    c = mixed(P[0]) + mixed(P[1] * 3.0);
+    d = P[2];
+    clip(d, 0.5);
+    int k;
+    for (k = 1; k < 5; k += 2)
+        n += k;
+    n += k;
+}
+"#,
+    );
+    let mut opt = m.clone();
+    let stats = nimbus_lang::opt::optimize(&mut opt);
+    assert_eq!(stats.inlined_calls, 5, "{stats:?}");
+    assert!(stats.unrolled_loops >= 2, "{stats:?}");
+    let dump = nimbus_lang::dump::dump_module(&opt);
+    assert!(!dump.contains("call @"), "a call is left:\n{dump}");
+    assert!(!dump.contains("loop {"), "a loop is left:\n{dump}");
+    let shaders: Vec<_> = LEVELS.iter().map(|l| compile(&opt, *l)).collect();
+    for x in [-3.0f32, -0.75, -0.5, 0.0, 0.25, 0.6, 1.5, 2.5] {
+        for y in [-0.4f32, 0.0, 0.5, 0.9] {
+            let g = ShaderGlobals { P: [x, y, y - x], u: 0.5 * x, ..ShaderGlobals::default() };
+            let want = interp_observable(&m, &g, 1000);
+            for s in &shaders {
+                let r = s.run(&g, &[const { None }; 6], 1000).unwrap();
+                let got = observable(&r);
+                assert_eq!((&got.0, &got.1, got.2), (&want.0, &want.1, want.2), "at {:?}", g.P);
+            }
+        }
+    }
+}

@@ -50,8 +50,9 @@ pub(super) struct CiPlan {
     /// before anything can read `Ci` or end the shader.
     pub first_store: Option<usize>,
     /// `Ci` lives in variables (see the module docs): the one store of
-    /// `Ci` and its value's static lobe count.
-    pub deferred: Option<(Handle<Expression>, u8)>,
+    /// `Ci` (none: the shader never names `Ci`, which stays the null
+    /// closure) and its value's static lobe count.
+    pub deferred: Option<(Option<Handle<Expression>>, u8)>,
 }
 
 fn expr(f: &Function, h: Handle<Expression>) -> Option<&Expression> {
@@ -149,7 +150,10 @@ pub(super) fn ci_plan(f: &Function, shapes: &[Option<u8>], callees_name_ci: bool
     if let ([Some(v)], false) = (uses.as_slice(), callees_name_ci)
         && let Some(Some(n)) = shapes.get(v.index())
     {
-        return CiPlan { first_store: None, deferred: Some((*v, *n)) };
+        return CiPlan { first_store: None, deferred: Some((Some(*v), *n)) };
+    }
+    if uses.is_empty() && !callees_name_ci {
+        return CiPlan { first_store: None, deferred: Some((None, 0)) };
     }
     if !f.arguments.iter().filter_map(|a| a.default.as_ref()).all(|d| quiet(f, d)) {
         return CiPlan::default();
@@ -165,6 +169,73 @@ pub(super) fn ci_plan(f: &Function, shapes: &[Option<u8>], callees_name_ci: bool
         }
     }
     CiPlan::default()
+}
+
+/// Which arguments of `f` some code reads or writes: an expression
+/// operand or statement use of an `Argument` expression anywhere, except
+/// the store by which an argument's own default sets it.
+fn read_args(f: &Function) -> Vec<bool> {
+    let mut read = vec![false; f.arguments.len()];
+    let arg_of = |h: Handle<Expression>| match expr(f, h) {
+        Some(Expression::Argument(i)) => Some(*i as usize),
+        _ => None,
+    };
+    let mark = |h: Handle<Expression>, read: &mut Vec<bool>| {
+        if let Some(i) = arg_of(h)
+            && let Some(r) = read.get_mut(i)
+        {
+            *r = true;
+        }
+    };
+    for (_, e) in f.expressions.iter() {
+        for op in e.operands() {
+            mark(op, &mut read);
+        }
+    }
+    fn uses(b: &Block, own: Option<usize>, f: &Function, out: &mut Vec<Handle<Expression>>) {
+        for s in &b.stmts {
+            match s {
+                Statement::Emit(_)
+                | Statement::Break
+                | Statement::Continue
+                | Statement::Return { value: None } => {}
+                Statement::Block(b) => uses(b, own, f, out),
+                Statement::If { condition, accept, reject } => {
+                    out.push(*condition);
+                    uses(accept, own, f, out);
+                    uses(reject, own, f, out);
+                }
+                Statement::Loop { body, continuing, break_if } => {
+                    out.extend(break_if.iter().copied());
+                    uses(body, own, f, out);
+                    uses(continuing, own, f, out);
+                }
+                Statement::Return { value: Some(v) } => out.push(*v),
+                Statement::Store { pointer, value } => {
+                    let own_store = matches!(expr(f, *pointer), Some(Expression::Argument(i)) if Some(*i as usize) == own);
+                    if !own_store {
+                        out.push(*pointer);
+                    }
+                    out.push(*value);
+                }
+                Statement::Call { arguments, result, .. }
+                | Statement::CallBuiltin { arguments, result, .. } => {
+                    out.extend(arguments.iter().copied().chain(result.iter().copied()));
+                }
+            }
+        }
+    }
+    let mut hs = Vec::new();
+    uses(&f.body, None, f, &mut hs);
+    for (i, a) in f.arguments.iter().enumerate() {
+        if let Some(d) = &a.default {
+            uses(d, Some(i), f, &mut hs);
+        }
+    }
+    for h in hs {
+        mark(h, &mut read);
+    }
+    read
 }
 
 impl<'m> Lower<'_, '_, 'm> {
@@ -184,7 +255,13 @@ impl<'m> Lower<'_, '_, 'm> {
             self.zero(self.ci, std::mem::size_of::<nimbus_lang::closure::ClosureValue>() as u32);
         }
         let f = self.f;
+        let read = read_args(f);
         for (i, (arg, al)) in f.arguments.iter().zip(&layout.args).enumerate() {
+            // An input nothing reads (a parameter specialization folded
+            // away) whose default has no effect: neither load nor run it.
+            if !arg.is_output && !read[i] && (arg.default.is_none() || self.literal_default(i)?.is_some()) {
+                continue;
+            }
             let flag = self.b.ins().uload8(types::I32, mem(), params, i as i32);
             if let Some(slot) = self.promoted_args.get(i).copied().flatten() {
                 if let Some(lit) = self.literal_default(i)? {
@@ -340,6 +417,10 @@ impl<'m> Lower<'_, '_, 'm> {
     /// Adds the number of non-finite values among `xs` to
     /// `ExecContext::nonfinite_results` (see the module docs).
     fn count_nonfinite(&mut self, xs: &[Value]) -> Result<(), JitError> {
+        // Finite constants (e.g. a null `Ci`'s zeros) count nothing.
+        let xs: Vec<Value> =
+            xs.iter().copied().filter(|x| !self.const_f32(*x).is_some_and(f32::is_finite)).collect();
+        let xs = xs.as_slice();
         if xs.is_empty() {
             return Ok(());
         }

@@ -56,7 +56,7 @@ impl Row {
     }
 }
 
-pub fn run(json: bool, repeats: usize, points: usize) -> ExitCode {
+pub fn run(json: bool, repeats: usize, points: usize, only: Option<&str>) -> ExitCode {
     let modules = match library_modules() {
         Ok(m) => m,
         Err(e) => {
@@ -66,7 +66,7 @@ pub fn run(json: bool, repeats: usize, points: usize) -> ExitCode {
     };
     let pts = sample_points(points.max(1));
     let mut rows = Vec::new();
-    for (name, m) in &modules {
+    for (name, m) in modules.iter().filter(|(n, _)| only.is_none_or(|o| n.contains(o))) {
         match bench_one(name, m, &pts, repeats.max(9)) {
             Ok(r) => rows.push(r),
             Err(e) => {
@@ -103,6 +103,67 @@ pub fn run(json: bool, repeats: usize, points: usize) -> ExitCode {
         print_table(&rows, pts.len());
     }
     ExitCode::SUCCESS
+}
+
+/// `--dump NAME`: the specialized IR of row `name` and what the JIT makes
+/// of it (see [`Jit::compile_dump`]).
+pub fn dump(name: &str) -> ExitCode {
+    let modules = match library_modules() {
+        Ok(m) => m,
+        Err(e) => {
+            eprintln!("nimbus bench jit: {e}");
+            return ExitCode::FAILURE;
+        }
+    };
+    let Some((_, m)) = modules.iter().find(|(n, _)| n == name) else {
+        let names: Vec<&str> = modules.iter().map(|(n, _)| n.as_str()).collect();
+        eprintln!("nimbus bench jit: no row `{name}` (rows: {})", names.join(", "));
+        return ExitCode::FAILURE;
+    };
+    let m = match specialized(name, m) {
+        Ok(m) => m,
+        Err(e) => {
+            eprintln!("nimbus bench jit: {name}: {e}");
+            return ExitCode::FAILURE;
+        }
+    };
+    println!("; specialized IR\n{}", nimbus_lang::dump::dump_module(&m));
+    match Jit::compile_dump(&m, &bench_options()) {
+        Ok((s, d)) => {
+            println!("{d}");
+            println!("; shim calls: {:?}", s.shim_calls());
+            // Where compile time goes: Cranelift's passes summed over many
+            // compilations (its timer has millisecond resolution), against
+            // the whole of `Jit::compile` (IR lowering included).
+            const N: u32 = 100;
+            let _ = nimbus_jit::take_pass_timings();
+            let t = Instant::now();
+            for _ in 0..N {
+                drop(black_box(Jit::compile(&m, &bench_options())));
+            }
+            let total = t.elapsed().as_secs_f64() * 1e3;
+            println!("; {N} compilations: {total:.1} ms in all; Cranelift passes:");
+            println!("{}", nimbus_jit::take_pass_timings());
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("nimbus bench jit: {name}: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+/// The module as a volume compiles it: the constant defaults of every
+/// parameter but the varying one folded in (the renderer folds instance
+/// values and defaults the same way; nimbus_runtime::volume::bind).
+fn specialized(name: &str, m: &ir::Module) -> Result<ir::Module, String> {
+    let varying_name = VARYING.iter().find(|(s, _)| *s == name).map(|(_, p)| *p);
+    nimbus_runtime::volume::bind::specialize(m, &[], |p| Some(p) == varying_name)
+}
+
+/// The options compile time is measured with.
+fn bench_options() -> JitOptions {
+    JitOptions { opt_level: OptLevel::Speed, verify: false, extinction: false }
 }
 
 fn print_table(rows: &[Row], points: usize) {
@@ -296,12 +357,8 @@ fn close(a: f32, b: f32) -> bool {
 }
 
 fn bench_one(name: &str, m: &ir::Module, pts: &[ShaderGlobals], repeats: usize) -> Result<Row, String> {
-    // As a volume compiles it: the constant defaults of every parameter
-    // but the varying one folded in (the renderer folds instance values
-    // and defaults the same way; nimbus_runtime::volume::bind).
-    let varying_name = VARYING.iter().find(|(s, _)| *s == name).map(|(_, p)| *p);
-    let m = &nimbus_runtime::volume::bind::specialize(m, &[], |p| Some(p) == varying_name)?;
-    let opts = JitOptions { opt_level: OptLevel::Speed, verify: false, extinction: false };
+    let m = &specialized(name, m)?;
+    let opts = bench_options();
     let mut times = Vec::with_capacity(repeats);
     for _ in 0..repeats {
         let t = Instant::now();

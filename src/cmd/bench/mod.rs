@@ -75,6 +75,15 @@ enum Which {
         /// Sample points per pass.
         #[arg(long, default_value_t = 4096)]
         points: usize,
+        /// Print, for the row NAME (e.g. `smoke_remap`, `group:smoke`),
+        /// the specialized IR the JIT compiles, its Cranelift IR after
+        /// optimization, the machine code and Cranelift's pass timings,
+        /// instead of the table.
+        #[arg(long, value_name = "NAME")]
+        dump: Option<String>,
+        /// Run only the rows whose name contains this.
+        #[arg(long, value_name = "TEXT")]
+        only: Option<String>,
     },
 }
 
@@ -84,7 +93,10 @@ pub fn run(args: Args) -> ExitCode {
         Which::Volume { json, quick, scene_dir, reference_dir } => {
             volume::run(json, quick, scene_dir, reference_dir)
         }
-        Which::Jit { json, repeats, points } => jit::run(json, repeats, points),
+        Which::Jit { dump: Some(name), .. } => jit::dump(&name),
+        Which::Jit { dump: None, json, repeats, points, only } => {
+            jit::run(json, repeats, points, only.as_deref())
+        }
         Which::Trade { json, quick, plot } => trade::run(json, quick, plot),
     }
 }
