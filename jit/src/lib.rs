@@ -240,16 +240,7 @@ impl Jit {
         {
             let reachable = reachable_functions(em, eh)?;
             ext_id = Some(define_module(
-                jit,
-                &mut ctx,
-                &mut fctx,
-                em,
-                &reachable,
-                &layout,
-                "ext_",
-                false,
-                &mut parts,
-                dump,
+                jit, &mut ctx, &mut fctx, em, &reachable, &layout, "ext_", false, &mut parts, dump,
             )?);
         }
         jit.finalize_definitions().map_err(codegen)?;

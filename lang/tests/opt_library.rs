@@ -173,20 +173,25 @@ fn fixing_fbm_fog_octaves_shrinks_its_ir() {
     // Measured (fbm_fog over nimbus_noise.h): 616 expressions as checked
     // (the header's unused functions included), 116 optimized with the
     // parameters free (`nimbus_fbm` and its helper inlined, argument copies
-    // forwarded, unused functions removed; the octave loop stays a loop,
-    // its count unknown), 120 specialized and optimized: the parameter
-    // reads fold, `* frequency` and `amplitude *` (both 1) are elided, and
-    // the 3-octave loop is unrolled (each octave's index a literal).
-    // Asserted: at least 20 fewer than the checked IR, the loop unrolled
-    // only when its count is known.
+    // forwarded, unused functions removed), 102 specialized and optimized:
+    // the parameter reads fold and `* frequency` and `amplitude *` (both 1)
+    // are elided. The octave loop stays a loop: its count is known, but
+    // its body is a noise call, which `unroll` leaves looped. Asserted: at
+    // least 20 fewer than the checked IR and 8 fewer than optimizing
+    // without specialization.
     assert!(
         stats.expressions_after + 20 <= plain_stats.expressions_before,
         "specialized {} vs checked {}",
         stats.expressions_after,
         plain_stats.expressions_before
     );
-    assert_eq!(plain_stats.unrolled_loops, 0, "{plain_stats:?}");
-    assert_eq!(stats.unrolled_loops, 1, "{stats:?}");
+    assert!(
+        stats.expressions_after + 8 <= plain_stats.expressions_after,
+        "specialized {} vs plain {}",
+        stats.expressions_after,
+        plain_stats.expressions_after
+    );
+    assert_eq!(stats.unrolled_loops, 0, "{stats:?}");
     assert!(stats.aliased >= 2, "{stats:?}");
     assert_eq!(stats.inlined_calls, 2, "{stats:?}");
     let inputs = ShaderInputs::defaults().with(&module, "octaves", Value::Int(3)).unwrap();

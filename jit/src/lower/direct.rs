@@ -576,6 +576,15 @@ impl Lower<'_, '_, '_> {
     fn transform_point_const(&mut self, m: &[f32; 16], v: [Value; 3]) -> [Value; 3] {
         let abc = [0, 1, 2].map(|c| self.transform_row(m, v, c, true));
         let w = self.transform_row(m, v, 3, true);
+        if [m[3], m[7], m[11], m[15]] == [0.0, 0.0, 0.0, 1.0] {
+            // Affine (every named space, "object" = "world" included):
+            // `w = x*0 + y*0 + z*0 + 1` is exactly 1 when x, y, z are
+            // finite (each product a signed zero) and NaN otherwise, never
+            // 0. So `a / w` is `a * w`: `a` itself when w is 1 (exact,
+            // `-0` kept), NaN when w is NaN, as the division gives; a
+            // multiply instead of three divisions.
+            return abc.map(|a| self.b.ins().fmul(a, w));
+        }
         let zero = self.b.ins().f32const(0.0);
         // `w != 0.0` is true for a NaN `w`, as in Rust.
         let ok = self.b.ins().fcmp(FloatCC::NotEqual, w, zero);

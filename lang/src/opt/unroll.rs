@@ -14,8 +14,9 @@
 //!   no `break_if`;
 //! - the body never stores to `i` or passes a pointer into it to a call,
 //!   and has no `continue` of its own (those of nested loops are fine);
-//! - it runs at most [`MAX_TRIPS`] iterations, and the copies add at most
-//!   [`MAX_EXPRESSIONS`] expressions.
+//! - it runs at most [`MAX_TRIPS`] iterations, the copies add at most
+//!   [`MAX_EXPRESSIONS`] expressions, and the body looks up no noise
+//!   (see [`weight`]).
 //!
 //! Each copy is preceded by `i = k` and the iterations by nothing else;
 //! after the last, `i` gets its exit value, so code after the loop (and a
@@ -39,8 +40,21 @@ use crate::types::Type;
 /// Iterations a loop may have to be unrolled.
 pub const MAX_TRIPS: usize = 16;
 
-/// Expressions the copies of one loop may add.
-pub const MAX_EXPRESSIONS: usize = 400;
+/// Expressions the copies of one loop may add (weighted, see [`weight`]).
+pub const MAX_EXPRESSIONS: usize = 150;
+
+/// What an expression counts towards [`MAX_EXPRESSIONS`]: one, except a
+/// noise lookup, which stays a call in generated code. Copies of a call
+/// cost compile time (every call clobbers the registers, so the values
+/// live across it spill, in each copy) and save little, since the call
+/// outweighs the loop's own overhead; so a loop around noise stays a loop.
+fn weight(e: &Expression) -> usize {
+    const NOISE: &[&str] = &["noise", "snoise", "pnoise", "psnoise", "cellnoise", "hashnoise"];
+    match e {
+        Expression::Builtin { func, .. } if NOISE.contains(&func.name()) => MAX_EXPRESSIONS,
+        _ => 1,
+    }
+}
 
 /// Unrolls every qualifying loop of `func` (see the module docs). Returns
 /// true if any was.
@@ -165,7 +179,8 @@ fn plan(func: &Function, init: &Statement, lp: &Statement) -> Option<Plan> {
     if !ok {
         return None;
     }
-    let size = copied(func, &body).len();
+    let size: usize =
+        copied(func, &body).iter().map(|&i| weight(&func.expressions[Handle::from_index(i)])).sum();
     if size.saturating_mul(values.len()) > MAX_EXPRESSIONS {
         return None;
     }
