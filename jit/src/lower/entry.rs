@@ -171,6 +171,16 @@ pub(super) fn ci_plan(f: &Function, shapes: &[Option<u8>], callees_name_ci: bool
     CiPlan::default()
 }
 
+/// Loads from the parameter block: it is valid for `params_size` bytes
+/// and never written during the call (`abi`), so its loads are pure to
+/// Cranelift (readonly, movable): one whose value goes unused (an output's
+/// initial value that the body overwrites, used only on the budget-stop
+/// path) is removed or sunk to where it is used, instead of always being
+/// emitted at entry.
+fn params_mem() -> cranelift_codegen::ir::MemFlagsData {
+    mem().with_readonly().with_can_move()
+}
+
 /// Which arguments of `f` some code reads or writes: an expression
 /// operand or statement use of an `Argument` expression anywhere, except
 /// the store by which an argument's own default sets it.
@@ -262,7 +272,9 @@ impl<'m> Lower<'_, '_, 'm> {
             if !arg.is_output && !read[i] && (arg.default.is_none() || self.literal_default(i)?.is_some()) {
                 continue;
             }
-            let flag = self.b.ins().uload8(types::I32, mem(), params, i as i32);
+            // `load` + `uextend` rather than `uload8`: only `load` is pure.
+            let flag = self.b.ins().load(types::I8, params_mem(), params, i as i32);
+            let flag = self.b.ins().uextend(types::I32, flag);
             if let Some(slot) = self.promoted_args.get(i).copied().flatten() {
                 if let Some(lit) = self.literal_default(i)? {
                     // Branch-free: the given value or the literal.
@@ -322,9 +334,11 @@ impl<'m> Lower<'_, '_, 'm> {
     ) -> Result<Rv, JitError> {
         let o = offset as i32;
         Ok(match repr(ty)? {
-            Repr::Int => Rv::S(self.b.ins().load(types::I32, mem(), params, o)),
-            Repr::Float => Rv::S(self.b.ins().load(types::F32, mem(), params, o)),
-            Repr::Triple => Rv::T([0, 4, 8].map(|k| self.b.ins().load(types::F32, mem(), params, o + k))),
+            Repr::Int => Rv::S(self.b.ins().load(types::I32, params_mem(), params, o)),
+            Repr::Float => Rv::S(self.b.ins().load(types::F32, params_mem(), params, o)),
+            Repr::Triple => {
+                Rv::T([0, 4, 8].map(|k| self.b.ins().load(types::F32, params_mem(), params, o + k)))
+            }
             Repr::Mem => return Err(JitError::InvalidIr(format!("a {ty} parameter in a variable"))),
         })
     }
