@@ -175,9 +175,10 @@ fn fixing_fbm_fog_octaves_shrinks_its_ir() {
     // parameters free (`nimbus_fbm` and its helper inlined, argument copies
     // forwarded, unused functions removed), 102 specialized and optimized:
     // the parameter reads fold and `* frequency` and `amplitude *` (both 1)
-    // are elided. The octave loop stays a loop
-    // (no unrolling). Asserted: at least 20 fewer than the checked IR and
-    // 8 fewer than optimizing without specialization.
+    // are elided. The octave loop stays a loop: its count is known, but
+    // its body is a noise call, which `unroll` leaves looped. Asserted: at
+    // least 20 fewer than the checked IR and 8 fewer than optimizing
+    // without specialization.
     assert!(
         stats.expressions_after + 20 <= plain_stats.expressions_before,
         "specialized {} vs checked {}",
@@ -190,6 +191,7 @@ fn fixing_fbm_fog_octaves_shrinks_its_ir() {
         stats.expressions_after,
         plain_stats.expressions_after
     );
+    assert_eq!(stats.unrolled_loops, 0, "{stats:?}");
     assert!(stats.aliased >= 2, "{stats:?}");
     assert_eq!(stats.inlined_calls, 2, "{stats:?}");
     let inputs = ShaderInputs::defaults().with(&module, "octaves", Value::Int(3)).unwrap();
