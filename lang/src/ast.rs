@@ -105,13 +105,20 @@ pub struct Metadata {
     pub span: Span,
 }
 
-/// `type name(params) { body }`
+/// `type name(params) { body }`, or a declaration without a body
+/// (`type name(params) [[ meta ]];`, a prototype: OSL's stdosl.h declares
+/// its builtins this way, and a shader may declare a function it defines
+/// later).
 #[derive(Clone, Debug, PartialEq)]
 pub struct FunctionDecl {
     pub ret: TypeSpec,
     pub name: Ident,
     pub params: Vec<FunctionParam>,
-    pub body: Block,
+    /// `None` for a prototype.
+    pub body: Option<Block>,
+    /// The `[[ ... ]]` after the name or the parameter list (OSL ignores
+    /// it for user functions; `int builtin = 1` marks a builtin).
+    pub metadata: Vec<Metadata>,
     pub span: Span,
 }
 
@@ -181,6 +188,9 @@ pub enum StmtKind {
     Continue,
     Return(Option<Expr>),
     Block(Block),
+    /// A function defined (or declared) inside a shader or function body;
+    /// its name is visible from here to the end of the enclosing block.
+    Function(std::rc::Rc<FunctionDecl>),
     /// A lone `;`.
     Empty,
 }

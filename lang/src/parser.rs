@@ -104,8 +104,10 @@ fn action_error(errors: &mut Recovered, msg: String, span: Span) {
 
 /// Builds a shader if the leading name is a shader kind, else a function.
 /// Function parameters take no defaults or metadata; function metadata
-/// (`[[ ]]` after the name or the parameter list) is accepted and ignored,
-/// as OSL does for user functions.
+/// (`[[ ]]` after the name or the parameter list) is kept on the
+/// declaration (the checker reads `int builtin = 1` off prototypes and
+/// otherwise ignores it, as OSL does for user functions). A shader needs a
+/// body; a function without one is a prototype.
 #[allow(clippy::too_many_arguments)]
 pub fn shader_or_function(
     errors: &mut Recovered,
@@ -114,7 +116,7 @@ pub fn shader_or_function(
     m1: Option<Vec<ast::Metadata>>,
     params: Vec<ast::ShaderParam>,
     m2: Option<Vec<ast::Metadata>>,
-    body: ast::Block,
+    body: Option<ast::Block>,
     span: Span,
 ) -> ast::Item {
     use ast::ShaderKind as K;
@@ -129,9 +131,14 @@ pub fn shader_or_function(
         },
         _ => None,
     };
+    let mut metadata = m1.unwrap_or_default();
+    metadata.extend(m2.unwrap_or_default());
     if let Some(kind) = kind {
-        let mut metadata = m1.unwrap_or_default();
-        metadata.extend(m2.unwrap_or_default());
+        let body = body.unwrap_or_else(|| {
+            let msg = format!("shader `{}` needs a body", name.name);
+            action_error(errors, msg, name.span);
+            ast::Block { stmts: Vec::new(), span: Span { lo: span.hi, hi: span.hi } }
+        });
         return ast::Item::Shader(ast::ShaderDecl {
             kind,
             kind_span: ty.span,
@@ -142,6 +149,37 @@ pub fn shader_or_function(
             span,
         });
     }
+    ast::Item::Function(function_decl(errors, ty, name, params, metadata, body, span))
+}
+
+/// A function definition or prototype inside a shader or function body.
+pub fn nested_function(
+    errors: &mut Recovered,
+    ty: ast::TypeSpec,
+    name: ast::Ident,
+    params: Vec<ast::ShaderParam>,
+    metadata: Option<Vec<ast::Metadata>>,
+    body: Option<ast::Block>,
+    span: Span,
+) -> ast::Stmt {
+    if let ast::TypeName::Struct(n) = &ty.name
+        && matches!(n.as_str(), "shader" | "volume" | "surface" | "displacement" | "light")
+    {
+        action_error(errors, format!("a shader cannot be declared inside a body (`{n}`)"), ty.span);
+    }
+    let f = function_decl(errors, ty, name, params, metadata.unwrap_or_default(), body, span);
+    ast::Stmt { kind: ast::StmtKind::Function(std::rc::Rc::new(f)), span }
+}
+
+fn function_decl(
+    errors: &mut Recovered,
+    ty: ast::TypeSpec,
+    name: ast::Ident,
+    params: Vec<ast::ShaderParam>,
+    metadata: Vec<ast::Metadata>,
+    body: Option<ast::Block>,
+    span: Span,
+) -> ast::FunctionDecl {
     let mut fparams = Vec::with_capacity(params.len());
     for p in params {
         if let Some(d) = &p.default {
@@ -160,7 +198,7 @@ pub fn shader_or_function(
             span: p.span,
         });
     }
-    ast::Item::Function(ast::FunctionDecl { ret: ty, name, params: fparams, body, span })
+    ast::FunctionDecl { ret: ty, name, params: fparams, body, metadata, span }
 }
 
 pub fn for_stmt(

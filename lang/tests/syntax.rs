@@ -178,6 +178,14 @@ fn stmt_sexp(s: &Stmt) -> String {
             None => "(return)".into(),
         },
         StmtKind::Block(b) => format!("{{{}}}", b.stmts.iter().map(stmt_sexp).collect::<Vec<_>>().join(" ")),
+        StmtKind::Function(f) => match &f.body {
+            Some(b) => format!(
+                "(fn {} {{{}}})",
+                f.name.name,
+                b.stmts.iter().map(stmt_sexp).collect::<Vec<_>>().join(" ")
+            ),
+            None => format!("(proto {})", f.name.name),
+        },
         StmtKind::Empty => "empty".into(),
     }
 }
@@ -410,7 +418,7 @@ fn functions_and_structs() {
         ]
     );
     assert_eq!(
-        f.body.stmts.iter().map(stmt_sexp).collect::<Vec<_>>(),
+        f.body.as_ref().unwrap().stmts.iter().map(stmt_sexp).collect::<Vec<_>>(),
         vec!["(decl struct:Pair p)", "(= y x)", "(return p)"]
     );
     let Item::Function(f) = &tu.items[2] else { panic!() };
@@ -511,7 +519,7 @@ fn virtual_include_keeps_spans_in_the_included_file() {
     let Item::Function(f) = &tu.items[0] else { panic!() };
     let (file, line, col) = sm.location(f.name.span.lo).unwrap();
     assert_eq!((sm.file(file).name.as_str(), line, col), ("lib.h", 3, 7));
-    let (file, line, _) = sm.location(f.body.stmts[0].span.lo).unwrap();
+    let (file, line, _) = sm.location(f.body.as_ref().unwrap().stmts[0].span.lo).unwrap();
     assert_eq!((sm.file(file).name.as_str(), line), ("lib.h", 5));
     let Item::Shader(s) = &tu.items[1] else { panic!() };
     let (file, line, _) = sm.location(s.span.lo).unwrap();
@@ -739,7 +747,7 @@ fn functions_generated_by_multi_line_macros() {
     // Nodes made of expanded tokens span the invocation.
     let Item::Function(f) = &tu.items[1] else { panic!() };
     assert_eq!(sm.snippet(f.span), "SCALE_FN(float)");
-    let StmtKind::For { body, .. } = &f.body.stmts[1].kind else { panic!() };
+    let StmtKind::For { body, .. } = &f.body.as_ref().unwrap().stmts[1].kind else { panic!() };
     assert_eq!(stmt_sexp(body), "{(*= r 2.0)}");
 }
 

@@ -155,6 +155,73 @@ fn pattern_sig(name: &str, ov: &builtins::Overload) -> String {
     format!("{} {name}({})", ov.ret, ov.params.join(", "))
 }
 
+/// How a prototype of a builtin relates to Nimbus's builtin of that name.
+pub(crate) enum DeclMatch {
+    /// An overload has these parameters and this result.
+    Binds,
+    /// An overload has these parameters but another result (the found
+    /// result, and the signatures of the builtin).
+    WrongResult(Type, Vec<String>),
+    /// No builtin or closure of that name has these parameters.
+    Missing,
+}
+
+/// Matches a prototype (`params`, `ret`) against the builtin or closure
+/// `name`: each declared parameter must be exactly the overload's slot
+/// (an array for `X[]` of any length, anything for `?`), with the same
+/// `output`-ness.
+pub(crate) fn builtin_declaration(name: &str, params: &[super::ParamSig], ret: Type) -> DeclMatch {
+    if let Some((_, _, ps)) = builtins::CLOSURES.iter().find(|(n, _, _)| *n == name) {
+        let same = ps.len() == params.len()
+            && ps.iter().zip(params).all(|(p, d)| !d.is_output && base_of(p).map(Type::scalar) == Some(d.ty));
+        return match (same, ret == Type::CLOSURE) {
+            (true, true) => DeclMatch::Binds,
+            (true, false) => DeclMatch::WrongResult(
+                Type::CLOSURE,
+                vec![format!("closure color {name}({})", ps.join(", "))],
+            ),
+            (false, _) => DeclMatch::Missing,
+        };
+    }
+    let Some(b) = builtins::lookup(name) else { return DeclMatch::Missing };
+    let entry = &TABLE[b as usize];
+    let slot_ok = |(slot, out): &(Slot, bool), d: &super::ParamSig| {
+        *out == d.is_output
+            && match slot {
+                Slot::Any => true,
+                Slot::Exact(t) => !d.ty.is_array() && d.ty == *t,
+                Slot::AnyArray(b) => d.ty.is_array() && d.ty.base == *b,
+            }
+    };
+    // The results of the overloads with these parameters.
+    let mut others: Vec<Type> = Vec::new();
+    for ov in entry.overloads {
+        for c in expand(ov) {
+            if c.variadic.is_some()
+                || c.params.len() != params.len()
+                || !c.params.iter().zip(params).all(|(s, d)| slot_ok(s, d))
+            {
+                continue;
+            }
+            if c.ret == ret {
+                return DeclMatch::Binds;
+            }
+            if !others.contains(&c.ret) {
+                others.push(c.ret);
+            }
+        }
+    }
+    let Some(&first) = others.first() else { return DeclMatch::Missing };
+    let ps: Vec<String> = params
+        .iter()
+        .map(|p| {
+            let t = if p.unsized_array { format!("{}[]", p.ty.element()) } else { p.ty.to_string() };
+            if p.is_output { format!("output {t}") } else { t }
+        })
+        .collect();
+    DeclMatch::WrongResult(first, others.iter().map(|r| format!("{r} {name}({})", ps.join(", "))).collect())
+}
+
 /// The builtin overload of `name` whose parameter patterns are `params`.
 pub fn find_overload(name: &str, params: &[&str]) -> Option<BuiltinRef> {
     let b = builtins::lookup(name)?;
@@ -213,6 +280,28 @@ impl Lower<'_, '_> {
         }
         let user: Vec<UserFn> = self.ck.funcs.get(name).cloned().unwrap_or_default();
         let bi = builtins::lookup(name);
+        if user.is_empty()
+            && bi.is_none()
+            && let Some(decls) = self.ck.missing.get(name).cloned()
+        {
+            let mut d = Diagnostic::error(
+                format!("`{name}` is declared but Nimbus does not implement it"),
+                callee.span,
+            )
+            .with_label_text("called here");
+            for (sp, sig) in decls {
+                d = d
+                    .with_secondary(sp, "declared here, without a body")
+                    .with_note(format!("declared: {sig}"));
+            }
+            self.error(d.with_help(
+                "a declaration without a body binds to a Nimbus builtin or to a function defined later in the file; define the function to use it",
+            ));
+            for a in args {
+                let _ = self.expr(a);
+            }
+            return None;
+        }
         if user.is_empty() && bi.is_none() {
             let d = Diagnostic::error(format!("cannot find function `{name}`"), callee.span)
                 .with_label_text("not a builtin or a function defined before this point");
@@ -308,6 +397,17 @@ impl Lower<'_, '_> {
             _ => {
                 let sigs: Vec<String> = entry.overloads.iter().map(|o| pattern_sig(name, o)).collect();
                 self.no_match(name, &cands, &sigs, args, &vals, callee.span, span);
+                // Overloads a prototype declared but Nimbus lacks.
+                if let Some(decls) = self.ck.missing.get(name).cloned()
+                    && let Some(mut d) = self.ck.diags.pop()
+                {
+                    for (sp, sig) in decls {
+                        d = d
+                            .with_secondary(sp, "declared here, but Nimbus has no such overload")
+                            .with_note(format!("declared: {sig}"));
+                    }
+                    self.error(d);
+                }
                 None
             }
         }

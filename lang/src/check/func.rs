@@ -325,7 +325,7 @@ pub fn lower_user_function(
         );
     }
     lw.push_scope();
-    for s in &decl.body.stmts {
+    for s in decl.body.iter().flat_map(|b| &b.stmts) {
         lw.stmt(s);
     }
     lw.pop_scope();

@@ -32,6 +32,7 @@ mod func;
 mod stmt;
 
 use std::collections::HashMap;
+use std::rc::Rc;
 
 use crate::ast;
 use crate::diagnostics::Diagnostic;
@@ -95,7 +96,13 @@ pub(crate) struct Checker<'a> {
     pub structs: HashMap<String, (StructId, Span)>,
     /// Visible user functions by name, overloads in declaration order.
     pub funcs: HashMap<String, Vec<UserFn>>,
-    pub fn_decls: Vec<&'a ast::FunctionDecl>,
+    pub fn_decls: Vec<Rc<ast::FunctionDecl>>,
+    /// Top-level definitions already declared by an earlier prototype (a
+    /// forward declaration), by address in the unit, with their signature.
+    pub forwarded: HashMap<*const ast::FunctionDecl, UserFn>,
+    /// Prototypes that bind to nothing Nimbus has: by name, where each was
+    /// declared and its signature. A call that finds nothing else names it.
+    pub missing: HashMap<String, Vec<(Span, String)>>,
     /// Lowered instances: (declaration, lengths of unsized params).
     pub instances: HashMap<(usize, Vec<u32>), Handle<ir::Function>>,
     /// Declarations whose bodies are being lowered (to detect recursion).
@@ -113,6 +120,8 @@ impl<'a> Checker<'a> {
             structs: HashMap::new(),
             funcs: HashMap::new(),
             fn_decls: Vec::new(),
+            forwarded: HashMap::new(),
+            missing: HashMap::new(),
             instances: HashMap::new(),
             in_progress: Vec::new(),
             failed: Default::default(),
@@ -126,10 +135,20 @@ impl<'a> Checker<'a> {
     fn run(&mut self) {
         let unit = self.unit;
         let mut shader_seen: Option<Span> = None;
-        for item in &unit.items {
+        for (i, item) in unit.items.iter().enumerate() {
             match item {
                 ast::Item::Struct(s) => self.declare_struct(s),
-                ast::Item::Function(f) => self.declare_function(f),
+                ast::Item::Function(f) if f.body.is_none() => self.declare_prototype(f, &unit.items[i + 1..]),
+                ast::Item::Function(f) => match self.forwarded.get(&(f as *const _)).cloned() {
+                    Some(uf) => {
+                        if !uf.params.iter().any(|p| p.unsized_array) {
+                            self.instantiate(&uf, &[]);
+                        }
+                    }
+                    None => {
+                        self.declare_function(Rc::new(f.clone()), true);
+                    }
+                },
                 ast::Item::Shader(s) => {
                     if let Some(first) = shader_seen {
                         self.error(
@@ -286,18 +305,10 @@ impl<'a> Checker<'a> {
         None
     }
 
-    fn declare_function(&mut self, f: &'a ast::FunctionDecl) {
-        if self.check_name_free(&f.name).is_some() {
-            return;
-        }
-        if crate::builtins::CLOSURES.iter().any(|(n, _, _)| *n == f.name.name) {
-            self.error(Diagnostic::error(
-                format!("`{}` is a closure and cannot be redefined", f.name.name),
-                f.name.span,
-            ));
-            return;
-        }
-        let Some(rbase) = self.base_type(&f.ret) else { return };
+    /// The result type and parameters of a declaration (reports unknown
+    /// types and bad array lengths). `None` on error.
+    pub fn signature_of(&mut self, f: &ast::FunctionDecl) -> Option<(Type, Vec<ParamSig>)> {
+        let rbase = self.base_type(&f.ret)?;
         let ret = Type::scalar(rbase);
         let mut params = Vec::new();
         let mut ok = true;
@@ -324,36 +335,129 @@ impl<'a> Checker<'a> {
             };
             params.push(ParamSig { name: p.name.name.clone(), ty, unsized_array, is_output: p.is_output });
         }
-        if !ok {
-            return;
+        ok.then_some((ret, params))
+    }
+
+    /// Declares a function definition (visible from here on). Lowers it
+    /// now when `lower_now` and it has no unsized array parameters, so
+    /// errors in functions nobody calls are reported.
+    pub fn declare_function(&mut self, f: Rc<ast::FunctionDecl>, lower_now: bool) -> Option<UserFn> {
+        if self.check_name_free(&f.name).is_some() {
+            return None;
         }
+        if crate::builtins::CLOSURES.iter().any(|(n, _, _)| *n == f.name.name) {
+            self.error(Diagnostic::error(
+                format!("`{}` is a closure and cannot be redefined", f.name.name),
+                f.name.span,
+            ));
+            return None;
+        }
+        let (ret, params) = self.signature_of(&f)?;
         let decl = self.fn_decls.len();
+        let name = f.name.name.clone();
+        let span = f.name.span;
         self.fn_decls.push(f);
-        let uf = UserFn { decl, name: f.name.name.clone(), params, ret, span: f.name.span };
-        let overloads = self.funcs.entry(f.name.name.clone()).or_default();
-        if let Some(prev) = overloads.iter().find(|o| {
-            o.params.len() == uf.params.len()
-                && o.params
-                    .iter()
-                    .zip(&uf.params)
-                    .all(|(a, b)| a.ty == b.ty && a.unsized_array == b.unsized_array)
-        }) {
+        let uf = UserFn { decl, name: name.clone(), params, ret, span };
+        let overloads = self.funcs.entry(name.clone()).or_default();
+        if let Some(prev) = overloads.iter().find(|o| same_params(&o.params, &uf.params)) {
             let first = prev.span;
             self.error(
                 Diagnostic::error(
-                    format!("function `{}` is defined more than once with the same parameters", f.name.name),
-                    f.name.span,
+                    format!("function `{name}` is defined more than once with the same parameters"),
+                    span,
                 )
                 .with_label_text("redefined here")
                 .with_secondary(first, "first defined here"),
             );
-            return;
+            return None;
         }
         let has_unsized = uf.params.iter().any(|p| p.unsized_array);
         overloads.push(uf.clone());
-        if !has_unsized {
-            // Lower now, so errors in functions nobody calls are reported.
+        if lower_now && !has_unsized {
             self.instantiate(&uf, &[]);
+        }
+        Some(uf)
+    }
+
+    /// A declaration without a body (`closure color f(normal N) BUILTIN;`,
+    /// as in OSL's stdosl.h and Cycles' stdcycles.h). In order:
+    /// - a definition with the same parameters among `later` items makes it
+    ///   a forward declaration: the function is visible from here;
+    /// - a user function already defined with those parameters: nothing to
+    ///   do;
+    /// - a builtin or closure Nimbus has: it binds to it when one of its
+    ///   overloads has these parameters and result (the same parameters
+    ///   with another result is a located error);
+    /// - otherwise it is remembered, and a call that finds nothing else is
+    ///   an error that names it (so a header may declare what Nimbus lacks,
+    ///   as long as the shader does not call it).
+    pub fn declare_prototype(&mut self, f: &ast::FunctionDecl, later: &'a [ast::Item]) {
+        if self.check_name_free(&f.name).is_some() {
+            return;
+        }
+        let Some((ret, params)) = self.signature_of(f) else { return };
+        let name = f.name.name.as_str();
+        let wrong_result = |ck: &mut Self, found: Type, first: Span, what: &str| {
+            let (r, t) = (type_name(&ck.module, ret), type_name(&ck.module, found));
+            ck.error(
+                Diagnostic::error(
+                    format!("declaration of `{name}` returns `{r}` but {what} returns `{t}`"),
+                    f.ret.span,
+                )
+                .with_label_text(format!("declared `{r}`"))
+                .with_secondary(first, format!("returns `{t}`")),
+            );
+        };
+        for item in later {
+            let ast::Item::Function(d) = item else { continue };
+            if d.body.is_none() || d.name.name != name {
+                continue;
+            }
+            let Some((r2, p2)) = self.signature_of(d) else { continue };
+            if !same_params(&params, &p2) {
+                continue;
+            }
+            if r2 != ret {
+                wrong_result(self, r2, d.name.span, "its definition");
+                return;
+            }
+            if let Some(uf) = self.declare_function(Rc::new(d.clone()), false) {
+                self.forwarded.insert(d as *const _, uf);
+            }
+            return;
+        }
+        if let Some(prev) =
+            self.funcs.get(name).and_then(|os| os.iter().find(|o| same_params(&o.params, &params)))
+        {
+            let (r2, s2) = (prev.ret, prev.span);
+            if r2 != ret {
+                wrong_result(self, r2, s2, "its definition");
+            }
+            return;
+        }
+        if crate::builtins::unsupported(name).is_some() {
+            // The call reports that the feature is unsupported.
+            return;
+        }
+        match call::builtin_declaration(name, &params, ret) {
+            call::DeclMatch::Binds => {}
+            call::DeclMatch::WrongResult(found, sigs) => {
+                let (r, t) = (type_name(&self.module, ret), type_name(&self.module, found));
+                let mut d = Diagnostic::error(
+                    format!("declaration of builtin `{name}` returns `{r}`, but Nimbus's returns `{t}`"),
+                    f.ret.span,
+                )
+                .with_label_text(format!("declared `{r}`"));
+                for s in sigs {
+                    d = d.with_note(format!("Nimbus has: {s}"));
+                }
+                self.error(d.with_help("declare it as Nimbus has it, or remove the declaration"));
+            }
+            call::DeclMatch::Missing => {
+                let sig =
+                    UserFn { decl: 0, name: name.to_string(), params, ret, span: f.name.span }.signature();
+                self.missing.entry(name.to_string()).or_default().push((f.name.span, sig));
+            }
         }
     }
 
@@ -368,9 +472,9 @@ impl<'a> Checker<'a> {
             return None;
         }
         self.in_progress.push(uf.decl);
-        let decl = self.fn_decls[uf.decl];
+        let decl = Rc::clone(&self.fn_decls[uf.decl]);
         let errors_before = self.diags.iter().filter(|d| d.is_error()).count();
-        let func = func::lower_user_function(self, decl, uf, lens);
+        let func = func::lower_user_function(self, &decl, uf, lens);
         self.in_progress.pop();
         let errors_after = self.diags.iter().filter(|d| d.is_error()).count();
         let func = match func {
@@ -405,6 +509,12 @@ impl<'a> Checker<'a> {
             self.module.shader = Some(h);
         }
     }
+}
+
+/// Two parameter lists that declare the same function (types and array
+/// shapes equal; names and `output` do not matter, as for overloads).
+pub(crate) fn same_params(a: &[ParamSig], b: &[ParamSig]) -> bool {
+    a.len() == b.len() && a.iter().zip(b).all(|(x, y)| x.ty == y.ty && x.unsized_array == y.unsized_array)
 }
 
 pub(crate) fn ts_name(ts: &ast::TypeSpec) -> String {

@@ -1,0 +1,99 @@
+//! The OSL that TDs bring (issue 17): each `tests/osl_compat/<case>.osl`
+//! is a small shader written the way real ones use one construct. It must
+//! check through the real front end (include path `shaders/lib`,
+//! `stdosl.h` included implicitly as `nimbus check` and `oslc` do), give
+//! valid IR, and dump to exactly `<case>.ir` (`NIMBUS_BLESS=1` rewrites
+//! the dumps; review the diff). `jit/tests/osl_compat_diff.rs` runs the
+//! same cases through the interpreter and the JIT. The misuse of each
+//! construct is under `tests/errors/check/`. Below the goldens, a few
+//! cases are run in the interpreter to pin their meaning.
+
+mod golden;
+
+use std::path::{Path, PathBuf};
+
+use nimbus_lang::globals::ShaderGlobals;
+use nimbus_lang::interp::{self, InterpOptions, ShaderInputs, Value};
+use nimbus_lang::ir::Module;
+use nimbus_lang::parser::{FrontEndOptions, parse_str};
+use nimbus_lang::report;
+use nimbus_lang::span::SourceMap;
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn front_end(rel: &str, text: &str) -> Module {
+    let mut sm = SourceMap::new();
+    let opts = FrontEndOptions {
+        include_paths: vec![root().join("../shaders/lib")],
+        implicit_includes: vec!["stdosl.h".into()],
+        ..Default::default()
+    };
+    let (unit, diags) = parse_str(&mut sm, rel, text, &opts);
+    let unit = unit.unwrap_or_else(|| panic!("{rel}: parse failed:\n{}", report::render(&diags, &sm, false)));
+    let (module, diags) = nimbus_lang::check::check(&unit);
+    assert!(diags.is_empty(), "{rel}: diagnostics:\n{}", report::render(&diags, &sm, false));
+    let module = module.expect("a module");
+    if let Err(e) = nimbus_lang::validate::validate(&module) {
+        panic!("{rel}: invalid IR {e:#?}\n{}", nimbus_lang::dump::dump_module(&module));
+    }
+    module
+}
+
+fn cases() -> Vec<(String, String)> {
+    let dir = root().join("tests/osl_compat");
+    let mut paths: Vec<PathBuf> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "osl"))
+        .collect();
+    paths.sort();
+    paths
+        .into_iter()
+        .map(|p| {
+            let name = p.file_stem().unwrap().to_str().unwrap().to_string();
+            (name, std::fs::read_to_string(&p).unwrap())
+        })
+        .collect()
+}
+
+fn case(name: &str) -> Module {
+    let rel = format!("tests/osl_compat/{name}.osl");
+    let text = std::fs::read_to_string(root().join(&rel)).unwrap();
+    front_end(&rel, &text)
+}
+
+#[test]
+fn every_case_checks_and_dumps_its_golden_ir() {
+    let cases = cases();
+    assert!(!cases.is_empty(), "expected the osl_compat cases");
+    for (name, text) in cases {
+        let rel = format!("tests/osl_compat/{name}.osl");
+        let m = front_end(&rel, &text);
+        let dump = nimbus_lang::dump::dump_module(&m);
+        golden::assert_golden(&format!("tests/osl_compat/{name}.ir"), &dump);
+        assert!(Path::new(&root().join(format!("tests/osl_compat/{name}.ir"))).exists());
+    }
+}
+
+/// Runs the shader of `m` at `P` with its defaults; the named outputs.
+fn run(m: &Module, p: [f32; 3], outputs: &[&str]) -> Vec<Value> {
+    let g = ShaderGlobals { P: p, ..ShaderGlobals::default() };
+    let r = interp::run_shader(m, &ShaderInputs::defaults(), &g, &InterpOptions::default())
+        .unwrap_or_else(|e| panic!("interpreter error: {e}"));
+    outputs.iter().map(|n| r.output(n).unwrap_or_else(|| panic!("no output {n}")).clone()).collect()
+}
+
+#[test]
+fn a_forward_declared_function_means_its_definition() {
+    let m = case("prototypes");
+    // Near the origin the shell is far inside (d < -1): falloff 1, so
+    // the density is the noise alone.
+    let v = run(&m, [0.3, 0.1, 0.2], &["density"]);
+    let Value::Float(d) = v[0] else { panic!("{v:?}") };
+    assert_eq!(d, nimbus_lang::library::noise::uperlin3([0.6, 0.2, 0.4]));
+    // Far outside: falloff 0.
+    let v = run(&m, [3.0, 0.0, 0.0], &["density"]);
+    assert_eq!(v[0], Value::Float(0.0));
+}
