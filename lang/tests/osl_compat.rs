@@ -97,3 +97,37 @@ fn a_forward_declared_function_means_its_definition() {
     let v = run(&m, [3.0, 0.0, 0.0], &["density"]);
     assert_eq!(v[0], Value::Float(0.0));
 }
+
+#[test]
+fn a_written_input_is_a_local_initialized_with_its_value() {
+    let m = case("assign_inputs");
+    let p = [0.5f32, 1.0, 0.25];
+    let v = run(&m, p, &["result", "col"]);
+    // By hand, as OSL runs it.
+    let before = 1.0f32;
+    let density = 1.0f32.clamp(0.0, 10.0) * (1.0 + 0.5 * p[0].sin());
+    let knots = [0.0f32, 0.5 * p[2], 1.0];
+    let sum: f32 = (0..4).map(|i| knots[i % 3]).sum();
+    let (s, c) = (p[2].sin(), p[2].cos());
+    let want = before + density + sum + s + c;
+    let Value::Float(got) = v[0] else { panic!("{v:?}") };
+    assert!((got - want).abs() < 1e-5, "{got} vs {want}");
+    assert_eq!(v[1], Value::Triple([0.5, 0.4, 0.3]));
+}
+
+#[test]
+fn isconnected_of_a_written_input_asks_about_the_parameter() {
+    use nimbus_lang::ir::{Expression, Statement};
+    let text = "shader s(float d = 1, output int c = 0) { d *= 2; c = isconnected(d); }";
+    let mut sm = SourceMap::new();
+    let (unit, _) = parse_str(&mut sm, "t.osl", text, &FrontEndOptions::default());
+    let (m, diags) = nimbus_lang::check::check(&unit.unwrap());
+    assert!(diags.is_empty(), "{diags:?}");
+    let m = m.unwrap();
+    let f = &m.functions[m.shader.unwrap()];
+    let arg = f.body.stmts.iter().find_map(|s| match s {
+        Statement::CallBuiltin { func, arguments, .. } if func.name() == "isconnected" => Some(arguments[0]),
+        _ => None,
+    });
+    assert_eq!(f.expressions[arg.expect("an isconnected call")], Expression::Argument(0));
+}

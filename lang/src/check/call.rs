@@ -665,6 +665,17 @@ impl Lower<'_, '_> {
     }
 
     fn isconnected(&mut self, a: &Expr, span: Span) -> Option<Val> {
+        // An input parameter the body writes is a local copy; the question
+        // is about the parameter itself.
+        if let ExprKind::Ident(n) = &a.kind
+            && let Some(&(index, h)) = self.param_copies.get(n)
+            && matches!(self.lookup(n), Some(Binding::Local { h: l, .. }) if l == h)
+        {
+            let ty = self.f.arguments[index as usize].ty;
+            let p = self.add(Expression::Argument(index), ty, a.span, true);
+            let r = find_overload("isconnected", &["?"])?;
+            return Some(self.emit_builtin(r, vec![p], Type::INT, Purity::Impure, span));
+        }
         let is_param = matches!(&a.kind, ExprKind::Ident(n) if matches!(self.lookup(n), Some(Binding::Arg { .. })))
             && self.ctx == super::func::Ctx::Shader;
         if !is_param {

@@ -59,6 +59,9 @@ pub struct Lower<'c, 'a> {
     pub loop_depth: u32,
     pub ctx: Ctx,
     pub returns: u32,
+    /// Shader input parameters the body writes, by name: the argument
+    /// index and the local that stands for the parameter in the body.
+    pub param_copies: HashMap<String, (u32, Handle<ir::LocalVariable>)>,
 }
 
 impl<'c, 'a> Lower<'c, 'a> {
@@ -73,6 +76,7 @@ impl<'c, 'a> Lower<'c, 'a> {
             loop_depth: 0,
             ctx,
             returns: 0,
+            param_copies: HashMap::new(),
         }
     }
 
@@ -352,6 +356,29 @@ pub fn lower_shader(ck: &mut Checker<'_>, s: &ast::ShaderDecl) -> Option<ir::Fun
         lw.shader_param(i as u32, p);
     }
     lw.push_scope();
+    // OSL lets the body assign to an input parameter: the parameter is a
+    // local initialized with its value (instance value, connection or
+    // default). Only the inputs the body may write get a local, so every
+    // other parameter stays an argument (which the group linker and
+    // `isconnected` see as such).
+    let mut written = std::collections::HashSet::new();
+    super::written::names_in_block(lw.ck, &s.body.stmts, &mut written);
+    for (i, p) in s.params.iter().enumerate() {
+        if p.is_output || !written.contains(&p.name.name) {
+            continue;
+        }
+        let Some(Binding::Arg { index, ty, .. }) = lw.lookup(&p.name.name) else { continue };
+        if index != i as u32 {
+            continue;
+        }
+        let arg = lw.add(Expression::Argument(index), ty, p.name.span, true);
+        let value = lw.load(Val { h: arg, ty, ptr: true }, p.name.span);
+        let local = lw.declare_local(&p.name, ty);
+        lw.push(ir::Statement::Store { pointer: local.h, value: value.h }, p.name.span);
+        if let Some(Binding::Local { h, .. }) = lw.lookup(&p.name.name) {
+            lw.param_copies.insert(p.name.name.clone(), (index, h));
+        }
+    }
     for st in &s.body.stmts {
         lw.stmt(st);
     }

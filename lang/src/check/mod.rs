@@ -30,6 +30,7 @@ mod conv;
 mod expr;
 mod func;
 mod stmt;
+mod written;
 
 use std::collections::HashMap;
 use std::rc::Rc;
