@@ -131,3 +131,13 @@ fn isconnected_of_a_written_input_asks_about_the_parameter() {
     });
     assert_eq!(f.expressions[arg.expect("an isconnected call")], Expression::Argument(0));
 }
+
+#[test]
+fn a_nested_function_hides_an_outer_one_only_in_its_block() {
+    let m = case("nested_functions");
+    let v = run(&m, [0.3, 0.1, 0.2], &["density", "tint"]);
+    let (Value::Float(d), Value::Triple(t)) = (&v[0], &v[1]) else { panic!("{v:?}") };
+    let outer = 0.25f32.powf(0.7f32.ln() / 0.5f32.ln());
+    let want = d * 0.5 + outer;
+    assert!((t[0] - want).abs() < 1e-6, "{t:?} vs {want}");
+}

@@ -187,6 +187,10 @@ impl Lower<'_, '_> {
                     .with_label_text(if is_fn { "a function, not a variable" } else { "not declared" });
                 if is_fn {
                     d = d.with_help(format!("call it: `{n}(...)`"));
+                } else if self.ck.enclosing_vars.iter().any(|v| v == n) {
+                    d = d.with_help(format!(
+                        "`{n}` belongs to the body around this function; a function sees only its parameters and globals, so pass `{n}` as a parameter"
+                    ));
                 } else if let Some(close) = self.similar_name(n) {
                     d = d.with_help(format!("a name that exists: `{close}`"));
                 }

@@ -62,6 +62,10 @@ pub struct Lower<'c, 'a> {
     /// Shader input parameters the body writes, by name: the argument
     /// index and the local that stands for the parameter in the body.
     pub param_copies: HashMap<String, (u32, Handle<ir::LocalVariable>)>,
+    /// Per scope (in step with `scopes`): for each name a nested function
+    /// definition declared in it, the overloads visible before, restored
+    /// when the scope ends.
+    nested_fns: Vec<Vec<(String, Vec<UserFn>)>>,
 }
 
 impl<'c, 'a> Lower<'c, 'a> {
@@ -77,6 +81,7 @@ impl<'c, 'a> Lower<'c, 'a> {
             ctx,
             returns: 0,
             param_copies: HashMap::new(),
+            nested_fns: vec![Vec::new()],
         }
     }
 
@@ -169,9 +174,46 @@ impl<'c, 'a> Lower<'c, 'a> {
 
     pub fn push_scope(&mut self) {
         self.scopes.push(HashMap::new());
+        self.nested_fns.push(Vec::new());
     }
     pub fn pop_scope(&mut self) {
         self.scopes.pop();
+        for (name, before) in self.nested_fns.pop().unwrap_or_default().into_iter().rev() {
+            if before.is_empty() {
+                self.ck.funcs.remove(&name);
+            } else {
+                self.ck.funcs.insert(name, before);
+            }
+        }
+    }
+
+    /// A function defined (or declared) inside a body. As in OSL, its name
+    /// is visible from its definition to the end of the enclosing block,
+    /// and hides a function of the same parameters from outside that
+    /// block. Its body sees what a top-level function sees (globals,
+    /// structs, the functions visible here, its own parameters), not the
+    /// enclosing body's variables: Nimbus functions do not capture.
+    pub fn nested_function(&mut self, f: &std::rc::Rc<ast::FunctionDecl>) {
+        let name = &f.name.name;
+        let n = self.nested_fns.len() - 1;
+        if !self.nested_fns[n].iter().any(|(k, _)| k == name) {
+            let before = self.ck.funcs.get(name).cloned().unwrap_or_default();
+            self.nested_fns[n].push((name.clone(), before));
+            if let Some((_, params)) = self.ck.signature_of(f)
+                && let Some(os) = self.ck.funcs.get_mut(name)
+            {
+                os.retain(|o| !super::same_params(&o.params, &params));
+            }
+        }
+        if f.body.is_some() {
+            // For the help line of a name the body cannot see.
+            let outer: Vec<String> = self.scopes.iter().flat_map(|s| s.keys().cloned()).collect();
+            let saved = std::mem::replace(&mut self.ck.enclosing_vars, outer);
+            self.ck.declare_function(std::rc::Rc::clone(f), true);
+            self.ck.enclosing_vars = saved;
+        } else {
+            self.ck.declare_prototype(f, &[]);
+        }
     }
 
     pub fn lookup(&self, name: &str) -> Option<Binding> {

@@ -104,6 +104,9 @@ pub(crate) struct Checker<'a> {
     /// Prototypes that bind to nothing Nimbus has: by name, where each was
     /// declared and its signature. A call that finds nothing else names it.
     pub missing: HashMap<String, Vec<(Span, String)>>,
+    /// While a nested function definition is lowered: the variables of the
+    /// bodies around it (which it cannot see), for a help line.
+    pub enclosing_vars: Vec<String>,
     /// Lowered instances: (declaration, lengths of unsized params).
     pub instances: HashMap<(usize, Vec<u32>), Handle<ir::Function>>,
     /// Declarations whose bodies are being lowered (to detect recursion).
@@ -123,6 +126,7 @@ impl<'a> Checker<'a> {
             fn_decls: Vec::new(),
             forwarded: HashMap::new(),
             missing: HashMap::new(),
+            enclosing_vars: Vec::new(),
             instances: HashMap::new(),
             in_progress: Vec::new(),
             failed: Default::default(),

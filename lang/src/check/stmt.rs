@@ -76,12 +76,7 @@ impl Lower<'_, '_> {
                 self.pop_scope();
                 self.push(ir::Statement::Block(blk), span);
             }
-            StmtKind::Function(f) => {
-                self.error(
-                    Diagnostic::error("a function cannot be defined inside a body", f.name.span)
-                        .with_help("define it before the shader"),
-                );
-            }
+            StmtKind::Function(f) => self.nested_function(f),
             StmtKind::Empty => {}
         }
     }
