@@ -112,6 +112,56 @@ pub static CLOSURES: &[(&str, crate::ir::ClosureKind, &[&str])] = &[
     ("diffuse", crate::ir::ClosureKind::Diffuse, &["normal"]),
 ];
 
+/// A renderer query: a function whose answer the renderer knows, and which
+/// has one well-defined answer for every volume sample in Nimbus. The
+/// checker folds each call to its answer (after evaluating the arguments),
+/// so the interpreter and the JIT need nothing for them. A user function of
+/// the same name hides the query, as for builtins.
+#[derive(Copy, Clone, Debug)]
+pub struct RendererQuery {
+    pub name: &'static str,
+    /// Parameter types (the signature mini-language, without `T`).
+    pub params: &'static [&'static str],
+    /// The result: `int` or `float`.
+    pub ret: &'static str,
+    /// The answer, and why it is the answer.
+    pub value: f32,
+    pub why: &'static str,
+}
+
+const RAY: &str = "Nimbus shades a volume point once for every ray that reaches it (camera, shadow and \
+scattered rays share the result), so no ray type is the calling one: every ray-type test is 0";
+
+const fn rq(
+    name: &'static str,
+    params: &'static [&'static str],
+    ret: &'static str,
+    value: f32,
+    why: &'static str,
+) -> RendererQuery {
+    RendererQuery { name, params, ret, value, why }
+}
+
+/// The renderer queries of volume shaders. OSL's `isshadowray()` and the
+/// like are `raytype("shadow")` and so on, so they answer as `raytype`.
+pub static RENDERER_QUERIES: &[RendererQuery] = &[
+    rq("backfacing", &[], "int", 0.0, "a volume has no facing, so it is never backfacing"),
+    rq("surfacearea", &[], "float", 0.0, "a volume sample is on no surface"),
+    rq("raytype", &["string"], "int", 0.0, RAY),
+    rq("iscameraray", &[], "int", 0.0, "as `raytype(\"camera\")`"),
+    rq("isshadowray", &[], "int", 0.0, "as `raytype(\"shadow\")`"),
+    rq("isdiffuseray", &[], "int", 0.0, "as `raytype(\"diffuse\")`"),
+    rq("isglossyray", &[], "int", 0.0, "as `raytype(\"glossy\")`"),
+    rq("isreflectionray", &[], "int", 0.0, "as `raytype(\"reflection\")`"),
+    rq("isrefractionray", &[], "int", 0.0, "as `raytype(\"refraction\")`"),
+    rq("isindirectray", &[], "int", 0.0, "as `raytype(\"indirect\")`"),
+];
+
+/// The renderer query `name`, if it is one.
+pub fn renderer_query(name: &str) -> Option<&'static RendererQuery> {
+    RENDERER_QUERIES.iter().find(|q| q.name == name)
+}
+
 /// OSL functions and globals Nimbus does not support, with the help line
 /// its error shows. The checker reports "`name` is not supported in Nimbus
 /// volume shaders" for each, instead of "unknown function".
@@ -119,14 +169,7 @@ pub static UNSUPPORTED: &[(&str, &str)] = &[
     ("trace", "volume shaders cannot trace rays; the renderer's integrator does the light transport"),
     ("getmessage", "message passing between shaders is not supported; connect layers instead"),
     ("setmessage", "message passing between shaders is not supported; connect layers instead"),
-    ("raytype", "ray-type dependent shading is not supported; volumes shade every ray type the same"),
-    ("backfacing", "volumes have no facing; remove the test"),
     ("raylevel", "ray-type dependent shading is not supported; volumes shade every ray type the same"),
-    ("isshadowray", "ray-type dependent shading is not supported; volumes shade every ray type the same"),
-    ("isindirectray", "ray-type dependent shading is not supported; volumes shade every ray type the same"),
-    ("isdiffuseray", "ray-type dependent shading is not supported; volumes shade every ray type the same"),
-    ("isglossyray", "ray-type dependent shading is not supported; volumes shade every ray type the same"),
-    ("iscameraray", "ray-type dependent shading is not supported; volumes shade every ray type the same"),
     ("fprintf", "shaders cannot write files; use `printf`, which goes to the render log"),
     ("Du", "derivatives are not computed in Nimbus volume shaders"),
     ("Dv", "derivatives are not computed in Nimbus volume shaders"),
@@ -148,7 +191,6 @@ pub static UNSUPPORTED: &[(&str, &str)] = &[
     ("dict_value", "dictionary lookups are not supported"),
     ("regex_search", "regular expressions are not supported"),
     ("regex_match", "regular expressions are not supported"),
-    ("surfacearea", "surface area is not defined for volumes"),
     ("displace", "displacement is not supported in Nimbus"),
     ("bump", "displacement is not supported in Nimbus"),
 ];
@@ -501,6 +543,12 @@ mod tests {
         }
         for (n, _, _) in CLOSURES {
             assert!(lookup(n).is_none(), "{n} is both a closure and a builtin");
+        }
+        for q in RENDERER_QUERIES {
+            let n = q.name;
+            assert!(lookup(n).is_none() && unsupported(n).is_none(), "{n} is a query and something else");
+            assert!(!CLOSURES.iter().any(|c| c.0 == n), "{n} is a query and a closure");
+            assert!(matches!(q.ret, "int" | "float"), "{n}: a query answers an int or a float");
         }
         assert!(unsupported("trace").is_some());
         assert_eq!(

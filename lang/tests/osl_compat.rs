@@ -141,3 +141,27 @@ fn a_nested_function_hides_an_outer_one_only_in_its_block() {
     let want = d * 0.5 + outer;
     assert!((t[0] - want).abs() < 1e-6, "{t:?} vs {want}");
 }
+
+#[test]
+fn renderer_queries_have_their_volume_answers() {
+    let m = case("renderer_queries");
+    let p = [0.3f32, 0.1, 0.2];
+    let v = run(&m, p, &["sigma", "flags", "area"]);
+    let want = 1.0 + nimbus_lang::library::noise::uperlin3(p);
+    assert_eq!(v, vec![Value::Float(want), Value::Int(0), Value::Float(0.0)]);
+}
+
+#[test]
+fn operators_on_structs_call_the_operator_functions() {
+    let m = case("operators");
+    let v = run(&m, [0.3, 0.1, 0.2], &["fx", "fy", "cmp", "h"]);
+    // By hand, in f32 as the shader computes.
+    let (p, q) = ([0.3f32, 0.1], [1.5f32, 0.2]);
+    let r = [(p[0] + q[0]) * 0.5 - (-q[0] / 2.0) + 1.0, (p[1] + q[1]) * 0.5 - (-q[1] / 4.0) + 1.0];
+    let fx = (p[0] + q[0]) + 2.0 * r[1] + 0.2;
+    // p != q, p < q, p <= q, !(p - p).
+    let cmp = 2 + 4 + 8 + 64;
+    // k = (2, 1): ((k << 3) ^ (k >> 1)) & 255 = (17, 8); | ~k = (-3, -2).
+    let h = -3 * 131 - 2;
+    assert_eq!(v, vec![Value::Float(fx), Value::Float(r[1]), Value::Int(cmp), Value::Int(h)]);
+}

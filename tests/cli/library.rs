@@ -430,7 +430,7 @@ fn proxy_errors_name_the_file_and_the_field() {
 
 /// The builtin reference section of docs/shaders.md, from the one table.
 fn builtin_reference() -> String {
-    use nimbus_lang::builtins::{CLOSURES, TABLE, UNSUPPORTED};
+    use nimbus_lang::builtins::{CLOSURES, RENDERER_QUERIES, TABLE, UNSUPPORTED};
     let mut s = String::new();
     s.push_str("### Functions\n\n");
     s.push_str(&format!("{} functions, with every overload.\n\n", TABLE.len()));
@@ -442,6 +442,18 @@ fn builtin_reference() -> String {
     s.push_str("\n### Closures\n\n");
     for (name, _, params) in CLOSURES {
         s.push_str(&format!("- `closure color {name}({})`\n", params.join(", ")));
+    }
+    s.push_str("\n### Renderer queries\n\nEach call is its answer in every volume sample.\n\n");
+    s.push_str("| query | answer | why |\n|---|---|---|\n");
+    for q in RENDERER_QUERIES {
+        s.push_str(&format!(
+            "| `{} {}({})` | {} | {} |\n",
+            q.ret,
+            q.name,
+            q.params.join(", "),
+            q.value,
+            q.why
+        ));
     }
     s.push_str("\n### Not supported\n\n| name | why, and what to do instead |\n|---|---|\n");
     for (name, why) in UNSUPPORTED {

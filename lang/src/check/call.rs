@@ -183,6 +183,21 @@ pub(crate) fn builtin_declaration(name: &str, params: &[super::ParamSig], ret: T
             (false, _) => DeclMatch::Missing,
         };
     }
+    if let Some(q) = builtins::renderer_query(name) {
+        let same = q.params.len() == params.len()
+            && q.params
+                .iter()
+                .zip(params)
+                .all(|(p, d)| !d.is_output && base_of(p).map(Type::scalar) == Some(d.ty));
+        let r = base_of(q.ret).map(Type::scalar).unwrap_or(Type::INT);
+        return match (same, r == ret) {
+            (true, true) => DeclMatch::Binds,
+            (true, false) => {
+                DeclMatch::WrongResult(r, vec![format!("{} {name}({})", q.ret, q.params.join(", "))])
+            }
+            (false, _) => DeclMatch::Missing,
+        };
+    }
     let Some(b) = builtins::lookup(name) else { return DeclMatch::Missing };
     let entry = &TABLE[b as usize];
     let slot_ok = |(slot, out): &(Slot, bool), d: &super::ParamSig| {
@@ -282,6 +297,12 @@ impl Lower<'_, '_> {
         let bi = builtins::lookup(name);
         if user.is_empty()
             && bi.is_none()
+            && let Some(q) = builtins::renderer_query(name)
+        {
+            return self.renderer_query(q, args, span);
+        }
+        if user.is_empty()
+            && bi.is_none()
             && let Some(decls) = self.ck.missing.get(name).cloned()
         {
             let mut d = Diagnostic::error(
@@ -355,7 +376,7 @@ impl Lower<'_, '_> {
                 return match pick {
                     Pick::One(i) => self.user_call(&user[i], args, vals, span),
                     Pick::None => {
-                        let sigs: Vec<String> = user.iter().map(|u| u.signature()).collect();
+                        let sigs: Vec<String> = user.iter().map(|u| u.signature(&self.ck.module)).collect();
                         self.no_match(name, &cands, &sigs, args, &vals, callee.span, span);
                         None
                     }
@@ -369,7 +390,7 @@ impl Lower<'_, '_> {
                         for i in is {
                             d = d
                                 .with_secondary(user[i].span, "candidate")
-                                .with_note(format!("candidate: {}", user[i].signature()));
+                                .with_note(format!("candidate: {}", user[i].signature(&self.ck.module)));
                         }
                         self.error(d.with_help("convert the arguments explicitly to choose one"));
                         None
@@ -615,6 +636,81 @@ impl Lower<'_, '_> {
         })
     }
 
+    /// Overload resolution among the user functions `name` for already
+    /// lowered argument values (operator functions). `None` when no
+    /// overload matches (or there is none); `Some(None)` when the call is
+    /// ambiguous (reported).
+    pub fn resolve_user_values(&mut self, name: &str, vals: &[Val], span: Span) -> Option<Option<UserFn>> {
+        let user: Vec<UserFn> = self.ck.funcs.get(name).cloned().unwrap_or_default();
+        let user: Vec<UserFn> = user.into_iter().filter(|u| u.params.iter().all(|p| !p.is_output)).collect();
+        let cands: Vec<Cand> = user.iter().map(user_cand).collect();
+        let zeros = vec![false; vals.len()];
+        let scored: Vec<(usize, u32)> =
+            cands.iter().enumerate().filter_map(|(i, c)| score(c, vals, &zeros).map(|s| (i, s))).collect();
+        match self.pick(&cands, scored, None, false) {
+            Pick::One(i) => Some(Some(user[i].clone())),
+            Pick::None => None,
+            Pick::Ambiguous(is) => {
+                let al = arg_list(self, vals);
+                let mut d = Diagnostic::error(
+                    format!("call to `{name}` with argument types {al} is ambiguous"),
+                    span,
+                )
+                .with_label_text("ambiguous operator");
+                for i in is {
+                    d = d
+                        .with_secondary(user[i].span, "candidate")
+                        .with_note(format!("candidate: {}", user[i].signature(&self.ck.module)));
+                }
+                self.error(d);
+                Some(None)
+            }
+        }
+    }
+
+    /// A call of a resolved user function on values (no output
+    /// parameters): converts each value to its parameter's type.
+    pub fn user_call_values(
+        &mut self,
+        uf: &UserFn,
+        vals: Vec<Val>,
+        spans: &[Span],
+        span: Span,
+    ) -> Option<Val> {
+        if self.ck.in_progress.contains(&uf.decl) {
+            self.error(
+                Diagnostic::error(format!("`{}` calls itself: recursion is not supported", uf.name), span)
+                    .with_label_text("recursive call")
+                    .with_secondary(uf.span, "in this function"),
+            );
+            return None;
+        }
+        let lens: Vec<u32> = uf
+            .params
+            .iter()
+            .zip(&vals)
+            .filter(|(p, _)| p.unsized_array)
+            .map(|(_, v)| v.ty.array.unwrap_or(1))
+            .collect();
+        let mut hargs = Vec::new();
+        for ((p, v), sp) in uf.params.iter().zip(vals).zip(spans) {
+            let t = if p.unsized_array { Type { base: p.ty.base, array: v.ty.array } } else { p.ty };
+            hargs.push(self.convert(v, t, *sp).h);
+        }
+        let f = self.ck.instantiate(uf, &lens)?;
+        self.flush();
+        let result = if uf.ret != Type::VOID {
+            Some(self.add(Expression::CallResult, uf.ret, span, false))
+        } else {
+            None
+        };
+        self.push(ir::Statement::Call { function: f, arguments: hargs, result }, span);
+        Some(match result {
+            Some(h) => Val { h, ty: uf.ret, ptr: false },
+            None => self.void_val(),
+        })
+    }
+
     fn builtin_call(
         &mut self,
         r: BuiltinRef,
@@ -662,6 +758,43 @@ impl Lower<'_, '_> {
             Some(h) => Val { h, ty: ret, ptr: false },
             None => self.void_val(),
         }
+    }
+
+    /// A renderer query (`backfacing()`, `raytype("camera")`, ...): the
+    /// arguments are checked and evaluated, the call is its answer.
+    fn renderer_query(&mut self, q: &builtins::RendererQuery, args: &[Expr], span: Span) -> Option<Val> {
+        let sig = format!("{} {}({})", q.ret, q.name, q.params.join(", "));
+        if args.len() != q.params.len() {
+            let n = args.len();
+            let s = if q.params.len() == 1 { "" } else { "s" };
+            self.error(
+                Diagnostic::error(
+                    format!(
+                        "`{}` takes {} argument{s} but {n} {} given",
+                        q.name,
+                        q.params.len(),
+                        if n == 1 { "was" } else { "were" }
+                    ),
+                    span,
+                )
+                .with_label_text("wrong number of arguments")
+                .with_note(format!("signature: {sig}")),
+            );
+            return None;
+        }
+        let mut ok = true;
+        for (a, p) in args.iter().zip(q.params) {
+            let t = base_of(p).map(Type::scalar).unwrap_or(Type::FLOAT);
+            ok &= self.coerce_expr(a, t, "argument").is_some();
+        }
+        if !ok {
+            return None;
+        }
+        Some(if q.ret == "int" {
+            self.literal(Literal::Int(q.value as i32), Type::INT, span)
+        } else {
+            self.literal(Literal::Float(q.value), Type::FLOAT, span)
+        })
     }
 
     fn isconnected(&mut self, a: &Expr, span: Span) -> Option<Val> {

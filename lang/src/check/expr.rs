@@ -279,6 +279,15 @@ impl Lower<'_, '_> {
         if v.ty.is_array() {
             return bad(self, "-");
         }
+        if is_struct(v.ty) {
+            let (word, sym) = match op {
+                ast::UnaryOp::Neg => ("neg", "-"),
+                ast::UnaryOp::Not => ("not", "!"),
+                ast::UnaryOp::BitNot => ("compl", "~"),
+                ast::UnaryOp::Plus => return bad(self, "+"),
+            };
+            return self.operator_call(&[word], sym, vec![v], &[operand.span], span);
+        }
         match op {
             ast::UnaryOp::Plus if v.ty.base.is_numeric() => Some(v),
             ast::UnaryOp::Neg if v.ty.base.is_numeric() => {
@@ -323,6 +332,9 @@ impl Lower<'_, '_> {
     ) -> Option<Val> {
         use ast::BinaryOp as B;
         let (ta, tb) = (a.ty, b.ty);
+        if is_struct(ta) || is_struct(tb) {
+            return self.struct_binary(op, a, b, sa, sb, span);
+        }
         let a_cl = ta == Type::CLOSURE;
         let b_cl = tb == Type::CLOSURE;
         let weight_ok = |t: Type| t == Type::FLOAT || t == Type::INT || t == Type::COLOR;
@@ -425,6 +437,96 @@ impl Lower<'_, '_> {
                 Some(self.value(Expression::Binary { op: ir_op(op), left: x.h, right: y.h }, Type::INT, span))
             }
         }
+    }
+
+    /// A binary operator with a struct operand: OSL's operator overloading
+    /// (`a + b` calls the user function `__operator__add__` whose
+    /// parameters match the operands). `&&` and `||` have no overload.
+    fn struct_binary(
+        &mut self,
+        op: ast::BinaryOp,
+        a: Val,
+        b: Val,
+        sa: Span,
+        sb: Span,
+        span: Span,
+    ) -> Option<Val> {
+        use ast::BinaryOp as B;
+        // OSL's names (its spec's table); `and`/`or` are also accepted for
+        // `&` and `|`.
+        let words: &[&str] = match op {
+            B::Add => &["add"],
+            B::Sub => &["sub"],
+            B::Mul => &["mul"],
+            B::Div => &["div"],
+            B::Mod => &["mod"],
+            B::Eq => &["eq"],
+            B::Ne => &["ne"],
+            B::Lt => &["lt"],
+            B::Le => &["le"],
+            B::Gt => &["gt"],
+            B::Ge => &["ge"],
+            B::BitAnd => &["bitand", "and"],
+            B::BitOr => &["bitor", "or"],
+            B::BitXor => &["xor"],
+            B::Shl => &["shl"],
+            B::Shr => &["shr"],
+            B::And | B::Or => &[],
+        };
+        if words.is_empty() {
+            let (x, y) = (self.tname(a.ty), self.tname(b.ty));
+            self.error(
+                Diagnostic::error(format!("cannot apply `{}` to `{x}` and `{y}`", op_str(op)), span)
+                    .with_secondary(sa, format!("`{x}`"))
+                    .with_secondary(sb, format!("`{y}`"))
+                    .with_help("`&&` and `||` cannot be overloaded; compare the fields"),
+            );
+            return None;
+        }
+        self.operator_call(words, op_str(op), vec![a, b], &[sa, sb], span)
+    }
+
+    /// Calls the user operator function `__operator__<word>__` (the first
+    /// of `words` that has an overload matching `vals`), or reports what
+    /// to define.
+    fn operator_call(
+        &mut self,
+        words: &[&str],
+        sym: &str,
+        vals: Vec<Val>,
+        spans: &[Span],
+        span: Span,
+    ) -> Option<Val> {
+        let vals: Vec<Val> = vals.into_iter().zip(spans).map(|(v, s)| self.load(v, *s)).collect();
+        for w in words {
+            let name = format!("__operator__{w}__");
+            if let Some(uf) = self.resolve_user_values(&name, &vals, span) {
+                return self.user_call_values(&uf?, vals, spans, span);
+            }
+        }
+        let ts: Vec<String> = vals.iter().map(|v| self.tname(v.ty)).collect();
+        let what = if ts.len() == 1 {
+            format!("cannot apply unary `{sym}` to `{}`", ts[0])
+        } else {
+            format!("cannot apply `{sym}` to `{}` and `{}`", ts[0], ts[1])
+        };
+        let names: Vec<String> =
+            ts.iter().enumerate().map(|(i, t)| format!("{t} {}", ["a", "b"][i.min(1)])).collect();
+        let ret = if ts.len() == 1 {
+            ts[0].clone()
+        } else {
+            ts.iter().find(|t| self.ck.structs.contains_key(*t)).cloned().unwrap_or_else(|| ts[0].clone())
+        };
+        let mut d = Diagnostic::error(what, span).with_label_text("no operator function for these operands");
+        let name = format!("__operator__{}__", words[0]);
+        for o in self.ck.funcs.get(&name).cloned().unwrap_or_default() {
+            d = d.with_note(format!("candidate: {}", o.signature(&self.ck.module)));
+        }
+        self.error(d.with_help(format!(
+            "OSL calls a user function for an operator on a struct; define `{ret} {name}({})`",
+            names.join(", ")
+        )));
+        None
     }
 
     /// `&&` and `||` short-circuit (OSL, like C): when the right side has
@@ -766,6 +868,12 @@ impl Lower<'_, '_> {
         }
         Some(self.value(Expression::Compose { components: parts }, t, span))
     }
+}
+
+/// A struct value (not an array of structs): operators on it are user
+/// operator functions.
+fn is_struct(t: Type) -> bool {
+    matches!(t.base, BaseType::Struct(_)) && !t.is_array()
 }
 
 /// Levenshtein distance (for "a name that exists" hints).

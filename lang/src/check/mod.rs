@@ -77,16 +77,21 @@ pub(crate) struct ParamSig {
 }
 
 impl UserFn {
-    pub fn signature(&self) -> String {
+    /// The signature as written, with struct names from `module`.
+    pub fn signature(&self, module: &ir::Module) -> String {
         let ps: Vec<String> = self
             .params
             .iter()
             .map(|p| {
-                let t = if p.unsized_array { format!("{}[]", p.ty.element()) } else { p.ty.to_string() };
+                let t = if p.unsized_array {
+                    format!("{}[]", type_name(module, p.ty.element()))
+                } else {
+                    type_name(module, p.ty)
+                };
                 if p.is_output { format!("output {t}") } else { t }
             })
             .collect();
-        format!("{} {}({})", self.ret, self.name, ps.join(", "))
+        format!("{} {}({})", type_name(module, self.ret), self.name, ps.join(", "))
     }
 }
 
@@ -459,8 +464,8 @@ impl<'a> Checker<'a> {
                 self.error(d.with_help("declare it as Nimbus has it, or remove the declaration"));
             }
             call::DeclMatch::Missing => {
-                let sig =
-                    UserFn { decl: 0, name: name.to_string(), params, ret, span: f.name.span }.signature();
+                let sig = UserFn { decl: 0, name: name.to_string(), params, ret, span: f.name.span }
+                    .signature(&self.module);
                 self.missing.entry(name.to_string()).or_default().push((f.name.span, sig));
             }
         }
