@@ -165,3 +165,31 @@ fn operators_on_structs_call_the_operator_functions() {
     let h = -3 * 131 - 2;
     assert_eq!(v, vec![Value::Float(fx), Value::Float(r[1]), Value::Int(cmp), Value::Int(h)]);
 }
+
+/// `Ci` of the shader of `m` at `P` with its defaults.
+fn ci(m: &Module, p: [f32; 3]) -> nimbus_lang::closure::ClosureValue {
+    let g = ShaderGlobals { P: p, ..ShaderGlobals::default() };
+    interp::run_shader(m, &ShaderInputs::defaults(), &g, &InterpOptions::default()).unwrap().ci
+}
+
+#[test]
+fn closures_in_struct_fields_mean_the_same_as_closures_in_variables() {
+    let m = case("closure_fields");
+    let flat = front_end(
+        "flat.osl",
+        "volume flat(float density = 1, float g = 0.3, output color tint = 0) {
+            float d = density * noise(P);
+            color albedo = color(0.8, 0.7, 0.6);
+            closure color scatter = d * albedo * henyey_greenstein(g);
+            closure color absorb = d * (1 - albedo) * absorption();
+            if (P[0] > 1)
+                absorb = 0;
+            Ci = scatter + absorb + emission() * 0.1;
+            tint = albedo * d;
+        }",
+    );
+    for p in [[0.3f32, 0.1, 0.2], [1.5, -0.5, 0.7]] {
+        assert_eq!(ci(&m, p), ci(&flat, p), "at {p:?}");
+        assert_eq!(run(&m, p, &["tint"]), run(&flat, p, &["tint"]));
+    }
+}

@@ -281,7 +281,10 @@ impl<'a> Checker<'a> {
                 continue;
             }
             match self.sized_type(&f.ty, f.array.as_ref(), "struct field") {
-                Some(t) if t.base == BaseType::Void || t.base == BaseType::Closure => {
+                // A closure field is a closure value like any other (OSL
+                // allows it; MaterialX-style shaders carry their lobes in
+                // structs).
+                Some(t) if t.base == BaseType::Void => {
                     self.error(Diagnostic::error(
                         format!("a struct field cannot have type `{t}`"),
                         f.ty.span,
