@@ -193,3 +193,29 @@ fn closures_in_struct_fields_mean_the_same_as_closures_in_variables() {
         assert_eq!(run(&m, p, &["tint"]), run(&flat, p, &["tint"]));
     }
 }
+
+#[test]
+fn a_constant_index_past_the_default_is_judged_by_the_instance_value() {
+    use nimbus_lang::group::{self, LibraryResolver, LinkOptions};
+    let text = std::fs::read_to_string(root().join("tests/osl_compat/scoping.osl")).unwrap();
+    let library: &'static [(&'static str, &'static str)] =
+        Box::leak(vec![("scoping.osl", &*Box::leak(text.into_boxed_str()))].into_boxed_slice());
+    let run_group = |g: &str| {
+        let mut sm = SourceMap::new();
+        let file = sm.add("t.group", g).unwrap();
+        let (g, diags) = group::parse(&sm, file);
+        let g = g.unwrap_or_else(|| panic!("{}", report::render(&diags, &sm, false)));
+        let mut r = LibraryResolver::new(&mut sm, ".");
+        r.library = library;
+        let opts = LinkOptions { fields: Vec::new(), optimize: false };
+        let l = group::link(&g, &opts, &mut |req| r.resolve(req)).unwrap_or_else(|d| panic!("{d:?}"));
+        run(&l.module, [0.5, 0.0, 0.0], &["result"])
+    };
+    // 0 + 1 from the loop, 10 from the string block, 0.5 + 2, knots[3].
+    assert_eq!(
+        run_group("param float knots[] 0 0.25 0.5 0.75 ; shader scoping s ;"),
+        vec![Value::Float(88.5)]
+    );
+    // With the default's two knots the index is clamped to the last one.
+    assert_eq!(run_group("shader scoping s ;"), vec![Value::Float(38.5)]);
+}

@@ -762,6 +762,14 @@ impl Lower<'_, '_> {
         };
         let i = self.index_value(index)?;
         if let Expression::Literal(Literal::Int(k)) = self.f.expressions[i.h] {
+            if k >= 0 && k as u32 >= len && b.ptr && self.is_unsized_param(b.h) {
+                // An unsized array parameter has its default's length
+                // here, but an instance value or connection may be longer:
+                // the index is judged by the value's length, at run time
+                // (clamped and counted if out of range, like any index).
+                let h = self.add(Expression::Access { base: b.h, index: i.h }, elem, span, true);
+                return Some(Val { h, ty: elem, ptr: true });
+            }
             if k < 0 || k as u32 >= len {
                 let t = self.tname(b.ty);
                 self.error(
@@ -775,6 +783,20 @@ impl Lower<'_, '_> {
         }
         let h = self.add(Expression::Access { base: b.h, index: i.h }, elem, span, b.ptr);
         Some(Val { h, ty: elem, ptr: b.ptr })
+    }
+
+    /// Whether pointer `h` is a shader's unsized array parameter itself
+    /// (or the local copy of one the body writes).
+    fn is_unsized_param(&self, h: ir::Handle<Expression>) -> bool {
+        if self.ctx != super::func::Ctx::Shader {
+            return false;
+        }
+        let index = match self.f.expressions[h] {
+            Expression::Argument(i) => Some(i),
+            Expression::Local(l) => self.param_copies.values().find(|(_, c)| *c == l).map(|(i, _)| *i),
+            _ => None,
+        };
+        index.is_some_and(|i| self.f.arguments.get(i as usize).is_some_and(|a| a.unsized_array))
     }
 
     fn field(&mut self, base: &Expr, field: &ast::Ident, span: Span) -> Option<Val> {
