@@ -426,7 +426,12 @@ impl<'a> Checker<'a> {
             if d.body.is_none() || d.name.name != name {
                 continue;
             }
-            let Some((r2, p2)) = self.signature_of(d) else { continue };
+            // Quietly: a later definition may use a struct declared after
+            // this point (it is reported, if at all, where it is declared).
+            let n = self.diags.len();
+            let sig = self.signature_of(d);
+            self.diags.truncate(n);
+            let Some((r2, p2)) = sig else { continue };
             if !same_params(&params, &p2) {
                 continue;
             }
