@@ -219,3 +219,38 @@ fn a_constant_index_past_the_default_is_judged_by_the_instance_value() {
     // With the default's two knots the index is clamped to the last one.
     assert_eq!(run_group("shader scoping s ;"), vec![Value::Float(38.5)]);
 }
+
+#[test]
+fn the_standard_headers_compute_what_they_say() {
+    let m = front_end(
+        "headers.osl",
+        "#include \"vector2.h\"
+         #include \"color4.h\"
+         #include \"matrix33.h\"
+         shader t(output float len = 0, output float nx = 0, output color c = 0, output float a = 0,
+                  output float det = 0, output vector v = 0) {
+             len = length(vector2(3, 4));
+             nx = normalize(vector2(1, 2) * 3 - 1).x;
+             color4 k = 2 * color4(color(0.25, 0.5, 1), 0.5) - color4(color(0.5), 1);
+             c = k.rgb;
+             a = max(k, 0.25).a;
+             matrix33 m = make_matrix33(2, 0, 0, 0, 3, 0, 0, 0, 4);
+             det = determinant(m * m);
+             v = vector(1, 1, 1) * m;
+         }",
+    );
+    let v = run(&m, [0.0; 3], &["len", "nx", "c", "a", "det", "v"]);
+    let n = [2.0f32, 5.0];
+    let nl = (n[0] * n[0] + n[1] * n[1]).sqrt();
+    assert_eq!(
+        v,
+        vec![
+            Value::Float(5.0),
+            Value::Float(n[0] / nl),
+            Value::Triple([0.0, 0.5, 1.5]),
+            Value::Float(0.25),
+            Value::Float(576.0),
+            Value::Triple([2.0, 3.0, 4.0]),
+        ]
+    );
+}
