@@ -155,6 +155,88 @@ fn pattern_sig(name: &str, ov: &builtins::Overload) -> String {
     format!("{} {name}({})", ov.ret, ov.params.join(", "))
 }
 
+/// How a prototype of a builtin relates to Nimbus's builtin of that name.
+pub(crate) enum DeclMatch {
+    /// An overload has these parameters and this result.
+    Binds,
+    /// An overload has these parameters but another result (the found
+    /// result, and the signatures of the builtin).
+    WrongResult(Type, Vec<String>),
+    /// No builtin or closure of that name has these parameters.
+    Missing,
+}
+
+/// Matches a prototype (`params`, `ret`) against the builtin or closure
+/// `name`: each declared parameter must be exactly the overload's slot
+/// (an array for `X[]` of any length, anything for `?`), with the same
+/// `output`-ness.
+pub(crate) fn builtin_declaration(name: &str, params: &[super::ParamSig], ret: Type) -> DeclMatch {
+    if let Some((_, _, ps)) = builtins::CLOSURES.iter().find(|(n, _, _)| *n == name) {
+        let same = ps.len() == params.len()
+            && ps.iter().zip(params).all(|(p, d)| !d.is_output && base_of(p).map(Type::scalar) == Some(d.ty));
+        return match (same, ret == Type::CLOSURE) {
+            (true, true) => DeclMatch::Binds,
+            (true, false) => DeclMatch::WrongResult(
+                Type::CLOSURE,
+                vec![format!("closure color {name}({})", ps.join(", "))],
+            ),
+            (false, _) => DeclMatch::Missing,
+        };
+    }
+    if let Some(q) = builtins::renderer_query(name) {
+        let same = q.params.len() == params.len()
+            && q.params
+                .iter()
+                .zip(params)
+                .all(|(p, d)| !d.is_output && base_of(p).map(Type::scalar) == Some(d.ty));
+        let r = base_of(q.ret).map(Type::scalar).unwrap_or(Type::INT);
+        return match (same, r == ret) {
+            (true, true) => DeclMatch::Binds,
+            (true, false) => {
+                DeclMatch::WrongResult(r, vec![format!("{} {name}({})", q.ret, q.params.join(", "))])
+            }
+            (false, _) => DeclMatch::Missing,
+        };
+    }
+    let Some(b) = builtins::lookup(name) else { return DeclMatch::Missing };
+    let entry = &TABLE[b as usize];
+    let slot_ok = |(slot, out): &(Slot, bool), d: &super::ParamSig| {
+        *out == d.is_output
+            && match slot {
+                Slot::Any => true,
+                Slot::Exact(t) => !d.ty.is_array() && d.ty == *t,
+                Slot::AnyArray(b) => d.ty.is_array() && d.ty.base == *b,
+            }
+    };
+    // The results of the overloads with these parameters.
+    let mut others: Vec<Type> = Vec::new();
+    for ov in entry.overloads {
+        for c in expand(ov) {
+            if c.variadic.is_some()
+                || c.params.len() != params.len()
+                || !c.params.iter().zip(params).all(|(s, d)| slot_ok(s, d))
+            {
+                continue;
+            }
+            if c.ret == ret {
+                return DeclMatch::Binds;
+            }
+            if !others.contains(&c.ret) {
+                others.push(c.ret);
+            }
+        }
+    }
+    let Some(&first) = others.first() else { return DeclMatch::Missing };
+    let ps: Vec<String> = params
+        .iter()
+        .map(|p| {
+            let t = if p.unsized_array { format!("{}[]", p.ty.element()) } else { p.ty.to_string() };
+            if p.is_output { format!("output {t}") } else { t }
+        })
+        .collect();
+    DeclMatch::WrongResult(first, others.iter().map(|r| format!("{r} {name}({})", ps.join(", "))).collect())
+}
+
 /// The builtin overload of `name` whose parameter patterns are `params`.
 pub fn find_overload(name: &str, params: &[&str]) -> Option<BuiltinRef> {
     let b = builtins::lookup(name)?;
@@ -213,6 +295,34 @@ impl Lower<'_, '_> {
         }
         let user: Vec<UserFn> = self.ck.funcs.get(name).cloned().unwrap_or_default();
         let bi = builtins::lookup(name);
+        if user.is_empty()
+            && bi.is_none()
+            && let Some(q) = builtins::renderer_query(name)
+        {
+            return self.renderer_query(q, args, span);
+        }
+        if user.is_empty()
+            && bi.is_none()
+            && let Some(decls) = self.ck.missing.get(name).cloned()
+        {
+            let mut d = Diagnostic::error(
+                format!("`{name}` is declared but Nimbus does not implement it"),
+                callee.span,
+            )
+            .with_label_text("called here");
+            for (sp, sig) in decls {
+                d = d
+                    .with_secondary(sp, "declared here, without a body")
+                    .with_note(format!("declared: {sig}"));
+            }
+            self.error(d.with_help(
+                "a declaration without a body binds to a Nimbus builtin or to a function defined later in the file; define the function to use it",
+            ));
+            for a in args {
+                let _ = self.expr(a);
+            }
+            return None;
+        }
         if user.is_empty() && bi.is_none() {
             let d = Diagnostic::error(format!("cannot find function `{name}`"), callee.span)
                 .with_label_text("not a builtin or a function defined before this point");
@@ -266,7 +376,7 @@ impl Lower<'_, '_> {
                 return match pick {
                     Pick::One(i) => self.user_call(&user[i], args, vals, span),
                     Pick::None => {
-                        let sigs: Vec<String> = user.iter().map(|u| u.signature()).collect();
+                        let sigs: Vec<String> = user.iter().map(|u| u.signature(&self.ck.module)).collect();
                         self.no_match(name, &cands, &sigs, args, &vals, callee.span, span);
                         None
                     }
@@ -280,7 +390,7 @@ impl Lower<'_, '_> {
                         for i in is {
                             d = d
                                 .with_secondary(user[i].span, "candidate")
-                                .with_note(format!("candidate: {}", user[i].signature()));
+                                .with_note(format!("candidate: {}", user[i].signature(&self.ck.module)));
                         }
                         self.error(d.with_help("convert the arguments explicitly to choose one"));
                         None
@@ -308,6 +418,17 @@ impl Lower<'_, '_> {
             _ => {
                 let sigs: Vec<String> = entry.overloads.iter().map(|o| pattern_sig(name, o)).collect();
                 self.no_match(name, &cands, &sigs, args, &vals, callee.span, span);
+                // Overloads a prototype declared but Nimbus lacks.
+                if let Some(decls) = self.ck.missing.get(name).cloned()
+                    && let Some(mut d) = self.ck.diags.pop()
+                {
+                    for (sp, sig) in decls {
+                        d = d
+                            .with_secondary(sp, "declared here, but Nimbus has no such overload")
+                            .with_note(format!("declared: {sig}"));
+                    }
+                    self.error(d);
+                }
                 None
             }
         }
@@ -515,6 +636,81 @@ impl Lower<'_, '_> {
         })
     }
 
+    /// Overload resolution among the user functions `name` for already
+    /// lowered argument values (operator functions). `None` when no
+    /// overload matches (or there is none); `Some(None)` when the call is
+    /// ambiguous (reported).
+    pub fn resolve_user_values(&mut self, name: &str, vals: &[Val], span: Span) -> Option<Option<UserFn>> {
+        let user: Vec<UserFn> = self.ck.funcs.get(name).cloned().unwrap_or_default();
+        let user: Vec<UserFn> = user.into_iter().filter(|u| u.params.iter().all(|p| !p.is_output)).collect();
+        let cands: Vec<Cand> = user.iter().map(user_cand).collect();
+        let zeros = vec![false; vals.len()];
+        let scored: Vec<(usize, u32)> =
+            cands.iter().enumerate().filter_map(|(i, c)| score(c, vals, &zeros).map(|s| (i, s))).collect();
+        match self.pick(&cands, scored, None, false) {
+            Pick::One(i) => Some(Some(user[i].clone())),
+            Pick::None => None,
+            Pick::Ambiguous(is) => {
+                let al = arg_list(self, vals);
+                let mut d = Diagnostic::error(
+                    format!("call to `{name}` with argument types {al} is ambiguous"),
+                    span,
+                )
+                .with_label_text("ambiguous operator");
+                for i in is {
+                    d = d
+                        .with_secondary(user[i].span, "candidate")
+                        .with_note(format!("candidate: {}", user[i].signature(&self.ck.module)));
+                }
+                self.error(d);
+                Some(None)
+            }
+        }
+    }
+
+    /// A call of a resolved user function on values (no output
+    /// parameters): converts each value to its parameter's type.
+    pub fn user_call_values(
+        &mut self,
+        uf: &UserFn,
+        vals: Vec<Val>,
+        spans: &[Span],
+        span: Span,
+    ) -> Option<Val> {
+        if self.ck.in_progress.contains(&uf.decl) {
+            self.error(
+                Diagnostic::error(format!("`{}` calls itself: recursion is not supported", uf.name), span)
+                    .with_label_text("recursive call")
+                    .with_secondary(uf.span, "in this function"),
+            );
+            return None;
+        }
+        let lens: Vec<u32> = uf
+            .params
+            .iter()
+            .zip(&vals)
+            .filter(|(p, _)| p.unsized_array)
+            .map(|(_, v)| v.ty.array.unwrap_or(1))
+            .collect();
+        let mut hargs = Vec::new();
+        for ((p, v), sp) in uf.params.iter().zip(vals).zip(spans) {
+            let t = if p.unsized_array { Type { base: p.ty.base, array: v.ty.array } } else { p.ty };
+            hargs.push(self.convert(v, t, *sp).h);
+        }
+        let f = self.ck.instantiate(uf, &lens)?;
+        self.flush();
+        let result = if uf.ret != Type::VOID {
+            Some(self.add(Expression::CallResult, uf.ret, span, false))
+        } else {
+            None
+        };
+        self.push(ir::Statement::Call { function: f, arguments: hargs, result }, span);
+        Some(match result {
+            Some(h) => Val { h, ty: uf.ret, ptr: false },
+            None => self.void_val(),
+        })
+    }
+
     fn builtin_call(
         &mut self,
         r: BuiltinRef,
@@ -564,7 +760,55 @@ impl Lower<'_, '_> {
         }
     }
 
+    /// A renderer query (`backfacing()`, `raytype("camera")`, ...): the
+    /// arguments are checked and evaluated, the call is its answer.
+    fn renderer_query(&mut self, q: &builtins::RendererQuery, args: &[Expr], span: Span) -> Option<Val> {
+        let sig = format!("{} {}({})", q.ret, q.name, q.params.join(", "));
+        if args.len() != q.params.len() {
+            let n = args.len();
+            let s = if q.params.len() == 1 { "" } else { "s" };
+            self.error(
+                Diagnostic::error(
+                    format!(
+                        "`{}` takes {} argument{s} but {n} {} given",
+                        q.name,
+                        q.params.len(),
+                        if n == 1 { "was" } else { "were" }
+                    ),
+                    span,
+                )
+                .with_label_text("wrong number of arguments")
+                .with_note(format!("signature: {sig}")),
+            );
+            return None;
+        }
+        let mut ok = true;
+        for (a, p) in args.iter().zip(q.params) {
+            let t = base_of(p).map(Type::scalar).unwrap_or(Type::FLOAT);
+            ok &= self.coerce_expr(a, t, "argument").is_some();
+        }
+        if !ok {
+            return None;
+        }
+        Some(if q.ret == "int" {
+            self.literal(Literal::Int(q.value as i32), Type::INT, span)
+        } else {
+            self.literal(Literal::Float(q.value), Type::FLOAT, span)
+        })
+    }
+
     fn isconnected(&mut self, a: &Expr, span: Span) -> Option<Val> {
+        // An input parameter the body writes is a local copy; the question
+        // is about the parameter itself.
+        if let ExprKind::Ident(n) = &a.kind
+            && let Some(&(index, h)) = self.param_copies.get(n)
+            && matches!(self.lookup(n), Some(Binding::Local { h: l, .. }) if l == h)
+        {
+            let ty = self.f.arguments[index as usize].ty;
+            let p = self.add(Expression::Argument(index), ty, a.span, true);
+            let r = find_overload("isconnected", &["?"])?;
+            return Some(self.emit_builtin(r, vec![p], Type::INT, Purity::Impure, span));
+        }
         let is_param = matches!(&a.kind, ExprKind::Ident(n) if matches!(self.lookup(n), Some(Binding::Arg { .. })))
             && self.ctx == super::func::Ctx::Shader;
         if !is_param {

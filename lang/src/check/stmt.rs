@@ -76,6 +76,7 @@ impl Lower<'_, '_> {
                 self.pop_scope();
                 self.push(ir::Statement::Block(blk), span);
             }
+            StmtKind::Function(f) => self.nested_function(f),
             StmtKind::Empty => {}
         }
     }
