@@ -245,9 +245,9 @@ pub fn trace_path(
         sampler.start_vertex(acc.vertex);
         let hit = scene.intersect(&ray, 0.0, f32::INFINITY);
         let t_end = hit.map_or(f32::INFINITY, |h| h.t);
-        // The ray's segments as a list where marching or the ray
-        // estimator needs them all; otherwise the free flight walks them
-        // lazily and stops at its collision.
+        // The ray's segments as a list where marching needs them all;
+        // otherwise the free flight walks them lazily and stops at its
+        // collision.
         let want_list = s.method == Method::Decoupled;
         scratch.segs.clear();
         if want_list {
@@ -297,7 +297,8 @@ pub fn trace_path(
         }
 
         // Single scattering of local lights along this ray (module docs of
-        // [`equiangular`]); free-flight vertices on it skip them. Under
+        // [`equiangular`]): under marching by the ray estimator alone,
+        // under tracking shared with the flight's collision. Under
         // tracking the estimator's numbers are drawn here, before the
         // flight's, so that their dimensions do not depend on it.
         let ray_nee = nee
