@@ -622,7 +622,19 @@ impl Lower<'_, '_> {
             ret: uf.ret,
         };
         let hargs = self.call_args(&c, args, vals, &uf.name)?;
-        let f = self.ck.instantiate(uf, &lens)?;
+        self.emit_user_call(uf, &lens, hargs, span)
+    }
+
+    /// Calls the instance of `uf` for array lengths `lens` with the
+    /// lowered arguments `hargs`: its result value, or void.
+    fn emit_user_call(
+        &mut self,
+        uf: &UserFn,
+        lens: &[u32],
+        hargs: Vec<ir::Handle<Expression>>,
+        span: Span,
+    ) -> Option<Val> {
+        let f = self.ck.instantiate(uf, lens)?;
         self.flush();
         let result = if uf.ret != Type::VOID {
             Some(self.add(Expression::CallResult, uf.ret, span, false))
@@ -697,18 +709,7 @@ impl Lower<'_, '_> {
             let t = if p.unsized_array { Type { base: p.ty.base, array: v.ty.array } } else { p.ty };
             hargs.push(self.convert(v, t, *sp).h);
         }
-        let f = self.ck.instantiate(uf, &lens)?;
-        self.flush();
-        let result = if uf.ret != Type::VOID {
-            Some(self.add(Expression::CallResult, uf.ret, span, false))
-        } else {
-            None
-        };
-        self.push(ir::Statement::Call { function: f, arguments: hargs, result }, span);
-        Some(match result {
-            Some(h) => Val { h, ty: uf.ret, ptr: false },
-            None => self.void_val(),
-        })
+        self.emit_user_call(uf, &lens, hargs, span)
     }
 
     fn builtin_call(
