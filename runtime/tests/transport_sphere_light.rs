@@ -196,20 +196,15 @@ fn cases() -> Vec<(&'static str, f32, Vec3, Ray)> {
     ]
 }
 
+/// The reference of a case (light centre `c`) with `cells`.
+fn reference(sigma_t: f32, c: Vec3, ray: &Ray, cells: Cells) -> Rgb {
+    let sigma_s = Rgb::from_array(ALBEDO.map(|a| a * sigma_t));
+    sphere_single_scatter(ray, c, RADIUS as f64, LE, sigma_t as f64, sigma_s, G as f64, T_MAX as f64, cells)
+}
+
 fn check(label: &str, st: RenderSettings, n: u32) {
     for (k, (name, sigma_t, c, ray)) in cases().into_iter().enumerate() {
-        let sigma_s = Rgb::from_array(ALBEDO.map(|a| a * sigma_t));
-        let want = sphere_single_scatter(
-            &ray,
-            c,
-            RADIUS as f64,
-            LE,
-            sigma_t as f64,
-            sigma_s,
-            G as f64,
-            T_MAX as f64,
-            CELLS,
-        );
+        let want = reference(sigma_t, c, &ray, CELLS);
         let e = ray_stats(&setup(sigma_t, c, st.clone()), ray, n, 100 + k as u64);
         println!("{label} / {name}: {} ± {} want {want}", e.mean, e.stderr);
         assert_near(&format!("{label} / {name}"), e, want, 0.04);
@@ -230,21 +225,7 @@ fn the_reference_converges_and_tends_to_a_point_light() {
     let fine =
         Cells { panels: 2 * CELLS.panels, t: CELLS.t, polar: 2 * CELLS.polar, azimuth: 2 * CELLS.azimuth };
     for (name, sigma_t, c, ray) in cases() {
-        let sigma_s = Rgb::from_array(ALBEDO.map(|a| a * sigma_t));
-        let f = |cells| {
-            sphere_single_scatter(
-                &ray,
-                c,
-                RADIUS as f64,
-                LE,
-                sigma_t as f64,
-                sigma_s,
-                G as f64,
-                T_MAX as f64,
-                cells,
-            )
-        };
-        let (a, b) = (f(CELLS), f(fine));
+        let (a, b) = (reference(sigma_t, c, &ray, CELLS), reference(sigma_t, c, &ray, fine));
         for ch in 0..3 {
             assert!(((a[ch] - b[ch]) / b[ch]).abs() < 1e-6, "{name}: channel {ch}: {} vs {}", a[ch], b[ch]);
         }

@@ -381,17 +381,7 @@ impl Lower<'_, '_> {
                         None
                     }
                     Pick::Ambiguous(is) => {
-                        let al = arg_list(self, &vals);
-                        let mut d = Diagnostic::error(
-                            format!("call to `{name}` with argument types {al} is ambiguous"),
-                            span,
-                        )
-                        .with_label_text("ambiguous call");
-                        for i in is {
-                            d = d
-                                .with_secondary(user[i].span, "candidate")
-                                .with_note(format!("candidate: {}", user[i].signature(&self.ck.module)));
-                        }
+                        let d = self.ambiguous_user(name, &vals, &user, &is, span, "ambiguous call");
                         self.error(d.with_help("convert the arguments explicitly to choose one"));
                         None
                     }
@@ -663,21 +653,34 @@ impl Lower<'_, '_> {
             Pick::One(i) => Some(Some(user[i].clone())),
             Pick::None => None,
             Pick::Ambiguous(is) => {
-                let al = arg_list(self, vals);
-                let mut d = Diagnostic::error(
-                    format!("call to `{name}` with argument types {al} is ambiguous"),
-                    span,
-                )
-                .with_label_text("ambiguous operator");
-                for i in is {
-                    d = d
-                        .with_secondary(user[i].span, "candidate")
-                        .with_note(format!("candidate: {}", user[i].signature(&self.ck.module)));
-                }
+                let d = self.ambiguous_user(name, vals, &user, &is, span, "ambiguous operator");
                 self.error(d);
                 Some(None)
             }
         }
+    }
+
+    /// The error for a call of `name` on `vals` that user functions
+    /// `user[is]` match equally well, naming each candidate.
+    fn ambiguous_user(
+        &mut self,
+        name: &str,
+        vals: &[Val],
+        user: &[UserFn],
+        is: &[usize],
+        span: Span,
+        label: &str,
+    ) -> Diagnostic {
+        let al = arg_list(self, vals);
+        let mut d =
+            Diagnostic::error(format!("call to `{name}` with argument types {al} is ambiguous"), span)
+                .with_label_text(label);
+        for &i in is {
+            d = d
+                .with_secondary(user[i].span, "candidate")
+                .with_note(format!("candidate: {}", user[i].signature(&self.ck.module)));
+        }
+        d
     }
 
     /// A call of a resolved user function on values (no output

@@ -61,52 +61,7 @@ impl BlockGrid {
     /// sampling anywhere in the block read only those), clamped to the data
     /// window as lookups are, widened by a relative 1e-6 for f32 rounding.
     pub fn dense(field: &Field, scale: f64, order: u32) -> Result<BlockGrid, TraversalError> {
-        if order > 7 {
-            return Err(TraversalError(format!("occupancy block order {order} is above 7")));
-        }
-        let dw = field.data_window();
-        let size = dw.size().map_err(|e| TraversalError(e.0))?;
-        let bs = 1u64 << order;
-        let res = size.map(|s| s.div_ceil(bs) as u32);
-        let comps = field.components();
-        let n = res.iter().map(|&r| r as usize).product::<usize>();
-        let mut majorant = Vec::with_capacity(n);
-        for bk in 0..res[2] {
-            for bj in 0..res[1] {
-                for bi in 0..res[0] {
-                    let b = [bi, bj, bk];
-                    let lo = [0, 1, 2].map(|a| dw.min[a] as i64 + i64::from(b[a]) * bs as i64 - 1);
-                    let hi = [0, 1, 2].map(|a| {
-                        (dw.min[a] as i64 + (i64::from(b[a]) + 1) * bs as i64).min(dw.max[a] as i64 + 1)
-                    });
-                    let (mut m, mut nan) = (0.0f64, false);
-                    for k in lo[2].max(dw.min[2] as i64)..=hi[2].min(dw.max[2] as i64) {
-                        for j in lo[1].max(dw.min[1] as i64)..=hi[1].min(dw.max[1] as i64) {
-                            for i in lo[0].max(dw.min[0] as i64)..=hi[0].min(dw.max[0] as i64) {
-                                let ijk = [i as i32, j as i32, k as i32];
-                                let v = if comps == 1 {
-                                    field.voxel_f64(ijk, 0)
-                                } else {
-                                    (0..comps).map(|c| field.voxel_f64(ijk, c).powi(2)).sum::<f64>().sqrt()
-                                };
-                                nan |= v.is_nan();
-                                m = m.max(v);
-                            }
-                        }
-                    }
-                    majorant.push(if nan {
-                        f64::INFINITY
-                    } else if m > 0.0 {
-                        (m * (1.0 + 1e-6) + f64::from(f32::MIN_POSITIVE)) * scale
-                    } else {
-                        0.0
-                    });
-                }
-            }
-        }
-        let origin = dw.min.map(f64::from);
-        let hi = [0, 1, 2].map(|a| f64::from(dw.max[a]) + 1.0);
-        Ok(BlockGrid { origin, size: bs as f64, res, hi, majorant })
+        Self::from_voxels(field, scale, order, None)
     }
 
     /// A grid of `2^order`-voxel blocks finer than the field's own
@@ -117,10 +72,21 @@ impl BlockGrid {
     /// block whose grown voxel range lies in blocks of the statistics'
     /// grid with bound 0 is empty without a read.
     pub fn refined(field: &Field, scale: f64, order: u32) -> Result<BlockGrid, TraversalError> {
+        let coarse = Self::from_stats(field, 1.0)?;
+        Self::from_voxels(field, scale, order, Some(&coarse))
+    }
+
+    /// [`Self::dense`]'s bounds; with `coarse`, blocks whose grown voxel
+    /// range lies only in `coarse` blocks of bound 0 are empty unread.
+    fn from_voxels(
+        field: &Field,
+        scale: f64,
+        order: u32,
+        coarse: Option<&BlockGrid>,
+    ) -> Result<BlockGrid, TraversalError> {
         if order > 7 {
             return Err(TraversalError(format!("occupancy block order {order} is above 7")));
         }
-        let coarse = Self::from_stats(field, 1.0)?;
         let dw = field.data_window();
         let size = dw.size().map_err(|e| TraversalError(e.0))?;
         let bs = 1i64 << order;
@@ -128,32 +94,16 @@ impl BlockGrid {
         let comps = field.components();
         let n = res.iter().map(|&r| r as usize).product::<usize>();
         let mut majorant = Vec::with_capacity(n);
-        // The coarse block holding voxel coordinate v on axis a, clamped.
-        let coarse_block = |a: usize, v: i64| -> u32 {
-            let b = ((v as f64 - coarse.origin[a]) / coarse.size).floor();
-            b.clamp(0.0, f64::from(coarse.res[a] - 1)) as u32
-        };
         for bk in 0..res[2] {
             for bj in 0..res[1] {
                 for bi in 0..res[0] {
                     let b = [bi, bj, bk];
+                    // The block grown by one voxel, clamped to the data window.
                     let lo = [0, 1, 2]
                         .map(|a| (dw.min[a] as i64 + i64::from(b[a]) * bs - 1).max(dw.min[a] as i64));
                     let hi = [0, 1, 2]
                         .map(|a| (dw.min[a] as i64 + (i64::from(b[a]) + 1) * bs).min(dw.max[a] as i64));
-                    let (c0, c1) = (
-                        [0, 1, 2].map(|a| coarse_block(a, lo[a])),
-                        [0, 1, 2].map(|a| coarse_block(a, hi[a])),
-                    );
-                    let mut live = false;
-                    for ck in c0[2]..=c1[2] {
-                        for cj in c0[1]..=c1[1] {
-                            for ci in c0[0]..=c1[0] {
-                                live |= coarse.majorant[coarse.index([ci, cj, ck])] != 0.0;
-                            }
-                        }
-                    }
-                    if !live {
+                    if coarse.is_some_and(|c| !c.any_live(lo, hi)) {
                         majorant.push(0.0);
                         continue;
                     }
@@ -185,6 +135,19 @@ impl BlockGrid {
         let origin = dw.min.map(f64::from);
         let hi = [0, 1, 2].map(|a| f64::from(dw.max[a]) + 1.0);
         Ok(BlockGrid { origin, size: bs as f64, res, hi, majorant })
+    }
+
+    /// Whether any block of this grid over voxel range `lo..=hi` (clamped
+    /// to the grid) has a non-zero bound.
+    fn any_live(&self, lo: [i64; 3], hi: [i64; 3]) -> bool {
+        let block = |a: usize, v: i64| -> u32 {
+            let b = ((v as f64 - self.origin[a]) / self.size).floor();
+            b.clamp(0.0, f64::from(self.res[a] - 1)) as u32
+        };
+        let (c0, c1) = ([0, 1, 2].map(|a| block(a, lo[a])), [0, 1, 2].map(|a| block(a, hi[a])));
+        (c0[2]..=c1[2]).any(|k| {
+            (c0[1]..=c1[1]).any(|j| (c0[0]..=c1[0]).any(|i| self.majorant[self.index([i, j, k])] != 0.0))
+        })
     }
 
     /// The grid of the field's block statistics.

@@ -168,14 +168,7 @@ impl FieldMajorant {
         tmax: f64,
         f: &mut dyn FnMut(MajorantSegment) -> ControlFlow<()>,
     ) {
-        self.traversal.walk(ray, tmin, tmax, &mut |s| match segment(
-            s.t0 as f32,
-            s.t1 as f32,
-            self.bound(s.majorant),
-        ) {
-            Some(seg) => f(seg),
-            None => ControlFlow::Continue(()),
-        });
+        walk_shaded(&self.traversal, ray, tmin, tmax, |m| self.bound(m), f);
     }
 }
 
@@ -230,15 +223,24 @@ impl GridMajorant {
         tmax: f64,
         f: &mut dyn FnMut(MajorantSegment) -> ControlFlow<()>,
     ) {
-        self.traversal.walk(ray, tmin, tmax, &mut |s| match segment(
-            s.t0 as f32,
-            s.t1 as f32,
-            s.majorant as f32,
-        ) {
-            Some(seg) => f(seg),
-            None => ControlFlow::Continue(()),
-        });
+        walk_shaded(&self.traversal, ray, tmin, tmax, |m| m as f32, f);
     }
+}
+
+/// Calls `f` with the shaded segment of each non-empty traversal segment,
+/// whose extinction bound `bound` gives from the traversal's majorant.
+fn walk_shaded(
+    traversal: &Traversal,
+    ray: &traversal::Ray,
+    tmin: f64,
+    tmax: f64,
+    bound: impl Fn(f64) -> f32,
+    f: &mut dyn FnMut(MajorantSegment) -> ControlFlow<()>,
+) {
+    traversal.walk(ray, tmin, tmax, &mut |s| match segment(s.t0 as f32, s.t1 as f32, bound(s.majorant)) {
+        Some(seg) => f(seg),
+        None => ControlFlow::Continue(()),
+    });
 }
 
 /// A shaded segment (see the module docs), unless it is empty.
