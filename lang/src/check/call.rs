@@ -590,13 +590,7 @@ impl Lower<'_, '_> {
             );
             return None;
         }
-        let lens: Vec<u32> = uf
-            .params
-            .iter()
-            .zip(&vals)
-            .filter(|(p, _)| p.unsized_array)
-            .map(|(_, v)| v.ty.array.unwrap_or(1))
-            .collect();
+        let lens = instance_lens(uf, &vals);
         // Build concrete slots for this instance.
         let c = Cand {
             params: uf
@@ -700,13 +694,7 @@ impl Lower<'_, '_> {
             );
             return None;
         }
-        let lens: Vec<u32> = uf
-            .params
-            .iter()
-            .zip(&vals)
-            .filter(|(p, _)| p.unsized_array)
-            .map(|(_, v)| v.ty.array.unwrap_or(1))
-            .collect();
+        let lens = instance_lens(uf, &vals);
         let mut hargs = Vec::new();
         for ((p, v), sp) in uf.params.iter().zip(vals).zip(spans) {
             let t = if p.unsized_array { Type { base: p.ty.base, array: v.ty.array } } else { p.ty };
@@ -1079,4 +1067,15 @@ fn user_cand(u: &UserFn) -> Cand {
         variadic: None,
         ret: u.ret,
     }
+}
+
+/// The array lengths of `uf`'s unsized array parameters for arguments
+/// `vals`: which instance of it a call needs.
+fn instance_lens(uf: &UserFn, vals: &[Val]) -> Vec<u32> {
+    uf.params
+        .iter()
+        .zip(vals)
+        .filter(|(p, _)| p.unsized_array)
+        .map(|(_, v)| v.ty.array.unwrap_or(1))
+        .collect()
 }
