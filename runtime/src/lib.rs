@@ -4,7 +4,8 @@
 //! Fields and files: [`field`] (dense, sparse, MAC storage; mappings),
 //! [`io`] (lazy .f3d / .vdb / .raw readers), [`info`]. Occupied space:
 //! [`traversal`]. The renderer: [`scene`] (TOML), [`camera`], [`sampler`],
-//! [`shapes`] + [`bvh`], [`lights`] + [`sky`], [`media`], [`integrator`],
+//! [`shapes`] + [`bvh`], [`lights`] + [`sky`], [`media`] + [`media_light`],
+//! [`integrator`],
 //! [`film`] + [`output`], [`render`] (tiles, progress, summary). Shaded
 //! heterogeneous volumes: [`volume`].
 
@@ -21,6 +22,7 @@ pub mod light_select;
 pub mod lights;
 pub mod math;
 pub mod media;
+pub mod media_light;
 pub mod output;
 pub mod proxy;
 pub mod quality;

@@ -120,6 +120,7 @@ pub fn light_power(light: &Light, scene_radius: f32) -> f32 {
         }
         Light::Sphere { radius, radiance, .. } => luminance(*radiance) * PI * 4.0 * PI * radius * radius,
         Light::Sky(sky) => luminance(sky.mean_radiance()) * 4.0 * PI * disk,
+        Light::Media(m) => luminance(m.power()),
     };
     if phi.is_finite() && phi > 0.0 { phi } else { 0.0 }
 }

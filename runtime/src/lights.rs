@@ -29,7 +29,9 @@ use crate::math::{
     PI, Rgb, coordinate_system, from_local, one_minus_cos, one_minus_cos_from_sin2, sample_concentric_disk,
     sample_uniform_cone, smoothstep, uniform_cone_pdf,
 };
+use crate::media_light::MediaLight;
 use crate::sky::Sky;
+use std::sync::Arc;
 
 #[derive(Clone, Debug)]
 pub enum Light {
@@ -74,6 +76,10 @@ pub enum Light {
         radiance: Rgb,
     },
     Sky(Sky),
+    /// The emission of the scene's media ([`crate::media_light`]). Its
+    /// samples need the media's shaders, so the integrator draws them;
+    /// the methods here that would evaluate emission answer "none".
+    Media(Arc<MediaLight>),
 }
 
 /// A light sample as seen from a reference point.
@@ -201,6 +207,8 @@ impl Light {
                 let (wi, pdf) = sky.sample(u)?;
                 LightSample { wi, dist: f32::INFINITY, li: sky.le(wi), pdf, is_delta: false }
             }
+            // Drawn by the integrator (`sample_media_light`).
+            Light::Media(_) => return None,
         };
         if ls.pdf.is_finite() && ls.pdf > 0.0 && ls.dist > 0.0 { Some(ls) } else { None }
     }
@@ -254,6 +262,7 @@ impl Light {
                 }
             }
             Light::Sky(ref sky) => sky.pdf(wi),
+            Light::Media(_) => 0.0,
         }
     }
 
@@ -320,7 +329,7 @@ impl Light {
                 Some(center + (t * x + b * y) * radius)
             }
             Light::Sphere { center, .. } => Some(center),
-            Light::Distant { .. } | Light::Sky(_) => None,
+            Light::Distant { .. } | Light::Sky(_) | Light::Media(_) => None,
         }
     }
 
@@ -359,6 +368,7 @@ impl Light {
             Light::Disk { .. } => "disk",
             Light::Sphere { .. } => "sphere",
             Light::Sky(_) => "sky",
+            Light::Media(_) => "media",
         }
     }
 }

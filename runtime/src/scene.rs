@@ -22,6 +22,7 @@
 //! shadow = "march"           # march | ratio (shadow transmittance; default march for decoupled, ratio for tracking)
 //! shadow_step = 0.1          # marched shadow rays: step in world units (default: 1/32 of the occupied extent)
 //! equiangular = true         # equiangular sampling toward point/spot/area lights, MIS with distance sampling
+//! media_lights = true        # emitting media are a light: next-event estimation toward their emission
 //! ms = "off"                 # off | camera | camera_indirect (multiple-scattering approximation)
 //! alpha = "path"             # path (default; free: from the camera path) | ratio (smooth: a transmittance estimate per camera ray)
 //! strategy = "mis"           # mis | light | bsdf (direct-lighting estimators)
@@ -226,6 +227,10 @@ pub struct RenderSettings {
     /// with distance sampling by one-sample MIS (no effect without such
     /// lights).
     pub equiangular: bool,
+    /// Emitting media become a light ([`crate::media_light`]): shading
+    /// points sample their emission by next-event estimation. Off, only
+    /// phase- and BSDF-sampled rays find it.
+    pub media_lights: bool,
     pub ms: MsMode,
     pub alpha: AlphaMethod,
     pub strategy: Strategy,
@@ -255,6 +260,7 @@ impl Default for RenderSettings {
             shadow: None,
             shadow_step: None,
             equiangular: true,
+            media_lights: true,
             ms: MsMode::Off,
             // The beauty does not need the ratio-tracked alpha, which
             // walks every camera ray to its end (41% of a dense scene's
@@ -310,6 +316,9 @@ pub struct Scene {
     /// Per light, the primitive that is its surface (area lights).
     pub light_prims: Vec<Option<u32>>,
     pub media: Vec<Medium>,
+    /// The emission of the media as a light, also the last of `lights`
+    /// (as [`Light::Media`]): held here for the integrator's lookups.
+    pub media_light: Option<std::sync::Arc<crate::media_light::MediaLight>>,
     /// Some light is local (point, spot, area): the ray estimator of
     /// equiangular sampling has work to do. Computed at load.
     pub has_local_lights: bool,
@@ -325,14 +334,23 @@ pub struct Scene {
 impl Scene {
     /// Assembles a scene from parts (used by [`build`] and by tests that
     /// construct scenes in code). Area lights get their emitting surface
-    /// added as a primitive.
+    /// added as a primitive; emitting media become one more light, last
+    /// ([`RenderSettings::media_lights`], [`Scene::media_light`]).
     pub fn new(
         settings: RenderSettings,
         camera: Camera,
         surfaces: Vec<(Shape, Material)>,
-        lights: Vec<Light>,
+        mut lights: Vec<Light>,
         media: Vec<Medium>,
     ) -> Scene {
+        // Light sampling is what the light is for.
+        let media_light = (settings.media_lights && settings.strategy != Strategy::BsdfOnly)
+            .then(|| crate::media_light::MediaLight::build(&media, camera.shutter))
+            .flatten()
+            .map(|m| {
+                lights.push(Light::Media(m.clone()));
+                m
+            });
         let mut shapes = Vec::new();
         let mut prims = Vec::new();
         for (s, m) in surfaces {
@@ -377,6 +395,7 @@ impl Scene {
             infinite_lights,
             light_prims,
             media,
+            media_light,
             has_local_lights,
             ms_octaves,
             select_all,
@@ -489,6 +508,7 @@ struct RenderDef {
     shadow: Option<S<String>>,
     shadow_step: Option<S<f32>>,
     equiangular: Option<bool>,
+    media_lights: Option<bool>,
     ms: Option<S<String>>,
     alpha: Option<S<String>>,
     strategy: Option<S<String>>,
@@ -979,6 +999,9 @@ fn build(ctx: &Ctx, def: FileDef, ov: &Overrides) -> Result<Scene, SceneError> {
         }
         if let Some(v) = r.equiangular {
             st.equiangular = v;
+        }
+        if let Some(v) = r.media_lights {
+            st.media_lights = v;
         }
         if let Some(m) = &r.ms {
             st.ms = one_of(

@@ -31,7 +31,7 @@
 // `!(x > 0.0)` is deliberate throughout: it rejects NaN as well.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
-use super::Counters;
+use super::{Counters, EmissionMis};
 use crate::geometry::Ray;
 use crate::math::{Rgb, average};
 use crate::media::{MajorantSegment, MediumCoefficients, coefficients_dir, merged_segments, sigma_t_dir};
@@ -118,14 +118,18 @@ fn choose_step(segs: &[MajorantSegment], step: Option<f32>, auto: f32) -> Option
 }
 
 impl MarchTable {
-    /// Marches `ray` over `segs` (its merged segments) with jitter `u`.
-    pub fn build(
+    /// Marches `ray` over `segs` (its merged segments) with jitter `u`;
+    /// each step's emission is weighted by `emis` at its midpoint (against
+    /// the media light's samples).
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn build(
         &mut self,
         scene: &Scene,
         ray: &Ray,
         segs: &[MajorantSegment],
         step: Option<f32>,
         u: f32,
+        emis: Option<&EmissionMis>,
         ctr: &mut Counters,
     ) {
         self.steps.clear();
@@ -140,14 +144,17 @@ impl MarchTable {
         let mut emission = Rgb::ZERO;
         for seg in segs.iter().filter(|s| s.sigma_maj > 0.0) {
             for_steps(seg, h, u, |a, b| {
-                let c = coefficients_dir(&scene.media, ray.at(0.5 * (a + b)), ray.d, ray.time);
+                let mid = ray.at(0.5 * (a + b));
+                let c = coefficients_dir(&scene.media, mid, ray.d, ray.time);
                 ctr.medium_evals += 1;
                 let sigma_t = c.sigma_t();
                 let dt = b - a;
                 let integ = exp_integral_rgb(sigma_t, dt);
                 let mass = c.sigma_s() * tr * integ;
                 cdf += average(mass);
-                emission += c.emission * tr * integ;
+                if c.emission != Rgb::ZERO {
+                    emission += c.emission * tr * integ * emis.map_or(1.0, |e| e.weight(mid));
+                }
                 self.steps.push(Step { t0: a, t1: b, c, sigma_t, tr0: tr, mass, cdf });
                 tr *= (-sigma_t * dt).exp();
             });

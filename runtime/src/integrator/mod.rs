@@ -74,6 +74,7 @@ use crate::light_select::LightSelect;
 use crate::lights::LightSample;
 use crate::math::{INV_PI, Rgb, average, from_local, power_heuristic, sample_cosine_hemisphere};
 use crate::media::{MajorantSegment, MediumCoefficients, coefficients_dir, merged_segments};
+use crate::media_light::MediaLight;
 use crate::sampler::{EV_LOBE, EV_PHASE, EV_RR, Sampler};
 use crate::scene::{AlphaMethod, Material, Method, Scene, ShadowMethod, Strategy};
 use equiangular::Equiangular;
@@ -245,6 +246,9 @@ pub fn trace_path(
         sampler.start_vertex(acc.vertex);
         let hit = scene.intersect(&ray, 0.0, f32::INFINITY);
         let t_end = hit.map_or(f32::INFINITY, |h| h.t);
+        // Emission gathered along this ray shares the media light with the
+        // previous vertex's light sample ([`EmissionMis`]).
+        let emis = prev.as_ref().filter(|_| nee).and_then(|pv| EmissionMis::new(scene, pv));
         // The ray's segments as a list where marching needs them all;
         // otherwise the free flight walks them lazily and stops at its
         // collision.
@@ -290,7 +294,7 @@ pub fn trace_path(
         }
         if decoupled {
             let u = sampler.get1();
-            scratch.table.build(scene, &ray, &scratch.segs, s.march_step, u, ctr);
+            scratch.table.build(scene, &ray, &scratch.segs, s.march_step, u, emis.as_ref(), ctr);
             if acc.vertex == 0 {
                 acc.out.alpha = if hit.is_some() { 1.0 } else { 1.0 - average(scratch.table.tr_end) };
             }
@@ -323,7 +327,7 @@ pub fn trace_path(
                 tracking::Segments::Walk { t_end, scratch: &mut scratch.shadow_segs }
             };
             let trace = tracked_draws.is_some().then_some(&mut scratch.trace);
-            tracking::free_flight(scene, &ray, segs, sampler, &mut beta, &mut acc, ctr, trace)
+            tracking::free_flight(scene, &ray, segs, sampler, &mut beta, &mut acc, emis.as_ref(), ctr, trace)
         };
         if let Some(draws) = tracked_draws {
             ray_direct_tracked(scene, &ray, beta_before, role, draws, sampler, scratch, ctr, &mut acc);
@@ -363,14 +367,14 @@ pub fn trace_path(
                             if !(sampler.hashed() < keep) {
                                 return None;
                             }
-                            (w / keep, light.sample_li_toward(p, aim, u_li)?)
+                            (w / keep, (light.sample_li_toward(p, aim, u_li)?, 1.0))
                         }
                         _ if ray_nee && light.is_local() => return None,
-                        _ => (1.0, light.sample_li(p, u_li)?),
+                        _ => (1.0, sample_light(scene, li, p, u_li, ray.time, sampler, ctr)?),
                     };
                     Some((ls, sel_pdf, li as u32, share))
                 });
-                if let Some((ls, sel_pdf, li, share)) = picked {
+                if let Some(((ls, pb_scale), sel_pdf, li, share)) = picked {
                     let light_pdf = ls.pdf * sel_pdf / share;
                     // Directional MIS against phase-sampled rays that hit
                     // the light, with the pdf their weights use.
@@ -409,7 +413,7 @@ pub fn trace_path(
                                 let w = if role != MsRole::None {
                                     1.0
                                 } else {
-                                    nee_weight(s.strategy, ls.is_delta, light_pdf_dir, pdf_phase)
+                                    nee_weight(s.strategy, ls.is_delta, light_pdf_dir, pdf_phase * pb_scale)
                                 };
                                 acc.add(beta * f * ls.li * tr * (w / light_pdf));
                             }
@@ -458,8 +462,8 @@ pub fn trace_path(
                         acc.vertex += 1;
                         sampler.start_event(acc.vertex);
                         let n = if h.n.dot(wo) >= 0.0 { h.n } else { -h.n };
-                        if let Some((ls, sel_pdf, li)) =
-                            pick_light(scene, &scene.select_all, h.p, sampler).filter(|_| nee)
+                        if let Some((ls, pb_scale, sel_pdf, li)) =
+                            pick_light(scene, &scene.select_all, h.p, ray.time, sampler, ctr).filter(|_| nee)
                         {
                             let cos = n.dot(ls.wi);
                             if cos > 0.0 && ls.li.max_element() > 0.0 {
@@ -475,7 +479,7 @@ pub fn trace_path(
                                 );
                                 if tr.max_element() > 0.0 {
                                     let light_pdf = ls.pdf * sel_pdf;
-                                    let pdf_bsdf = cos * INV_PI;
+                                    let pdf_bsdf = cos * INV_PI * pb_scale;
                                     let w = nee_weight(s.strategy, ls.is_delta, light_pdf, pdf_bsdf);
                                     acc.add(beta * albedo * INV_PI * cos * ls.li * tr * (w / light_pdf));
                                 }
@@ -861,19 +865,101 @@ fn hit_weight(strategy: Strategy, pb: f32, pl: f32) -> f32 {
     }
 }
 
-/// Chooses a light from `table` ([`crate::light_select`]) and samples it:
-/// `(sample, selection pdf, light index)`.
+/// Chooses a light from `table` ([`crate::light_select`]) and samples it
+/// ([`sample_light`]): `(sample, BSDF pdf scale, selection pdf, light
+/// index)`.
 fn pick_light(
     scene: &Scene,
     table: &LightSelect,
     p: Vec3,
+    time: f32,
     sampler: &mut Sampler,
-) -> Option<(LightSample, f32, u32)> {
+    ctr: &mut Counters,
+) -> Option<(LightSample, f32, f32, u32)> {
     let u = sampler.get1();
     let u2 = sampler.get2();
     let (i, sel) = table.sample(u)?;
-    let ls = scene.lights[i].sample_li(p, u2)?;
-    Some((ls, sel, i as u32))
+    let (ls, scale) = sample_light(scene, i, p, u2, time, sampler, ctr)?;
+    Some((ls, scale, sel, i as u32))
+}
+
+/// A sample of light `li` seen from `p`, and the factor by which the
+/// BSDF or phase pdf of its direction is scaled in its MIS weight: 1, but
+/// for the media light `mu(x)` at the sampled point, which makes that pdf
+/// the ray side's density in the light's measure ([`crate::media_light`]).
+/// The media light's sample evaluates the media's emission at the point
+/// (one medium evaluation; its third number is hashed).
+fn sample_light(
+    scene: &Scene,
+    li: usize,
+    p: Vec3,
+    u: [f32; 2],
+    time: f32,
+    sampler: &mut Sampler,
+    ctr: &mut Counters,
+) -> Option<(LightSample, f32)> {
+    let light = &scene.lights[li];
+    let crate::lights::Light::Media(m) = light else {
+        return Some((light.sample_li(p, u)?, 1.0));
+    };
+    let x = m.sample(p, [u[0], u[1], sampler.hashed()])?;
+    let q = m.lookup(p, x);
+    let v = x - p;
+    let d2 = v.length_squared();
+    let dist = d2.sqrt();
+    let pdf = q.density * d2;
+    if !(q.density > 0.0 && dist > 0.0 && pdf.is_finite() && pdf > 0.0) {
+        return None;
+    }
+    let wi = v / dist;
+    ctr.medium_evals += 1;
+    // Seen along the ray from x toward p, as a flight through x sees it.
+    let li = coefficients_dir(&scene.media, x, -wi, time).emission;
+    if !(li.max_element() > 0.0) {
+        return None;
+    }
+    Some((LightSample { wi, dist, li, pdf, is_delta: false }, q.mu))
+}
+
+/// The MIS weight of emission gathered at points `x` of a ray leaving
+/// vertex `p` in a sampled direction of pdf `pdf_dir`, against the media
+/// light's sample of `x` at that vertex: the power heuristic of the ray's
+/// density `pdf_dir mu(x)` against the light's `P(light) q(x) r^2` (both
+/// over `r^2` in the volume measure; [`crate::media_light`]), 1 where the
+/// light cannot reach.
+#[derive(Copy, Clone)]
+pub(crate) struct EmissionMis<'a> {
+    light: &'a MediaLight,
+    p: Vec3,
+    pdf_dir: f32,
+    sel_pdf: f32,
+    strategy: Strategy,
+}
+
+impl<'a> EmissionMis<'a> {
+    /// For the ray leaving `pv`, when the scene has a media light.
+    fn new(scene: &'a Scene, pv: &Prev) -> Option<EmissionMis<'a>> {
+        let light = scene.media_light.as_deref()?;
+        let li = scene.lights.len().checked_sub(1)?;
+        let sel_pdf = scene.select_pdf(li as u32, pv.ray_nee);
+        Some(EmissionMis {
+            light,
+            p: pv.p,
+            pdf_dir: pv.pdf,
+            sel_pdf,
+            strategy: prev_strategy(scene.settings.strategy, pv),
+        })
+    }
+
+    /// The weight of emission gathered at `x`.
+    pub(crate) fn weight(&self, x: Vec3) -> f32 {
+        let q = self.light.lookup(self.p, x);
+        if !(q.density > 0.0) {
+            return 1.0;
+        }
+        let r2 = (x - self.p).length_squared();
+        hit_weight(self.strategy, self.pdf_dir * q.mu, self.sel_pdf * q.density * r2)
+    }
 }
 
 /// Visibility times media transmittance from `ray.o` to distance `dist`

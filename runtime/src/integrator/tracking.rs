@@ -35,7 +35,7 @@ use std::ops::ControlFlow;
 
 use glam::Vec3;
 
-use super::{Accum, Counters};
+use super::{Accum, Counters, EmissionMis};
 use crate::geometry::Ray;
 use crate::math::{Rgb, average};
 use crate::media::{MajorantSegment, MediumCoefficients, coefficients_dir, for_each_segment, sigma_t_dir};
@@ -107,7 +107,8 @@ impl FlightTrace {
 }
 
 /// Delta-tracks `ray` through its segments, updating `beta` and adding
-/// emission into `acc`; records what it saw into `trace` when given.
+/// emission into `acc` (weighted by `emis` against the media light's
+/// samples); records what it saw into `trace` when given.
 #[allow(clippy::too_many_arguments)]
 pub(super) fn free_flight(
     scene: &Scene,
@@ -116,6 +117,7 @@ pub(super) fn free_flight(
     sampler: &mut Sampler,
     beta: &mut Rgb,
     acc: &mut Accum,
+    emis: Option<&EmissionMis>,
     ctr: &mut Counters,
     mut trace: Option<&mut FlightTrace>,
 ) -> Flight {
@@ -150,7 +152,8 @@ pub(super) fn free_flight(
             let c = coefficients_dir(&scene.media, p, ray.d, ray.time);
             ctr.medium_evals += 1;
             if c.emission != Rgb::ZERO {
-                acc.add(*beta * c.emission / mu);
+                let w = emis.map_or(1.0, |e| e.weight(p));
+                acc.add(*beta * c.emission * (w / mu));
             }
             let sigma_s = c.sigma_s();
             let sigma_t = c.sigma_a + sigma_s;
