@@ -59,6 +59,9 @@
 //! is, and a node's power is its children's sum; the light exists only
 //! when some probe saw emission.
 
+// `!(x > 0.0)` is deliberate throughout: it rejects NaN as well.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 use std::sync::Arc;
 
 use glam::Vec3;

@@ -347,10 +347,7 @@ impl Scene {
         let media_light = (settings.media_lights && settings.strategy != Strategy::BsdfOnly)
             .then(|| crate::media_light::MediaLight::build(&media, camera.shutter))
             .flatten()
-            .map(|m| {
-                lights.push(Light::Media(m.clone()));
-                m
-            });
+            .inspect(|m| lights.push(Light::Media(m.clone())));
         let mut shapes = Vec::new();
         let mut prims = Vec::new();
         for (s, m) in surfaces {
