@@ -38,7 +38,7 @@ fn march(sc: &Scene, ray: &Ray, h: f32, u: f32) -> (f64, f64) {
     let mut segs = Vec::new();
     merged_segments(&sc.media, ray, 0.0, f32::INFINITY, &mut segs);
     let mut t = MarchTable::default();
-    t.build(sc, ray, &segs, Some(h), u, &mut Counters::default());
+    t.build(sc, ray, &segs, Some(h), u, None, &mut Counters::default());
     (average(t.tr_end) as f64, t.total as f64)
 }
 
@@ -116,7 +116,7 @@ fn tables(sc: &Scene) -> Vec<(usize, f32, f32)> {
             let mut segs = Vec::new();
             merged_segments(&sc.media, r, 0.0, f32::INFINITY, &mut segs);
             let mut t = MarchTable::default();
-            t.build(sc, r, &segs, sc.settings.march_step, 0.37, &mut Counters::default());
+            t.build(sc, r, &segs, sc.settings.march_step, 0.37, None, &mut Counters::default());
             (t.steps.len(), average(t.tr_end), t.total)
         })
         .collect()

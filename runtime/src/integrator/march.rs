@@ -122,7 +122,7 @@ impl MarchTable {
     /// each step's emission is weighted by `emis` at its midpoint (against
     /// the media light's samples).
     #[allow(clippy::too_many_arguments)]
-    pub(crate) fn build(
+    pub fn build(
         &mut self,
         scene: &Scene,
         ray: &Ray,

@@ -928,7 +928,7 @@ fn sample_light(
 /// over `r^2` in the volume measure; [`crate::media_light`]), 1 where the
 /// light cannot reach.
 #[derive(Copy, Clone)]
-pub(crate) struct EmissionMis<'a> {
+pub struct EmissionMis<'a> {
     light: &'a MediaLight,
     p: Vec3,
     pdf_dir: f32,
@@ -952,7 +952,7 @@ impl<'a> EmissionMis<'a> {
     }
 
     /// The weight of emission gathered at `x`.
-    pub(crate) fn weight(&self, x: Vec3) -> f32 {
+    pub fn weight(&self, x: Vec3) -> f32 {
         let q = self.light.lookup(self.p, x);
         if !(q.density > 0.0) {
             return 1.0;
