@@ -67,14 +67,22 @@ use std::sync::Arc;
 use glam::Vec3;
 use rayon::prelude::*;
 
-use crate::geometry::Aabb;
+use crate::geometry::{Aabb, Ray};
 use crate::math::{PI, Rgb, luminance, mix64};
 use crate::media::Medium;
 
 /// Cells along a grid's longest axis.
 pub const CELLS_LONG: u32 = 32;
-/// Probes per cell (2^3 strata, jittered).
-pub const PROBES: u32 = 8;
+/// Cells along the longest axis of the coarse pass that finds where a
+/// medium emits.
+pub const COARSE_CELLS_LONG: u32 = 16;
+/// The grid covers the coarse cells whose emission exceeds this share of
+/// the brightest's: a fire shader's faint glow at heat 0 over the whole
+/// smoke column (blackbody at `min_kelvin`) would otherwise stretch it.
+/// Emission outside the grid is left to the free flights' collisions.
+pub const TIGHT_SHARE: f32 = 1e-3;
+/// Probes per cell (3^3 strata, jittered).
+pub const PROBES: u32 = 27;
 /// A cell's weight is at least this share of its largest face
 /// neighbour's (module docs).
 pub const DILATE: f32 = 0.25;
@@ -121,14 +129,107 @@ impl Node {
 }
 
 impl EmissionGrid {
-    fn index(&self, x: Vec3) -> Option<usize> {
-        let f = (x - self.bounds.min) * self.inv_cell;
-        if !(f.x >= 0.0 && f.y >= 0.0 && f.z >= 0.0) {
+    /// An empty grid over `b`, `cells_long` cells along its longest axis
+    /// (cells about cubic); `None` for an empty or degenerate box.
+    fn over(b: Aabb, cells_long: u32) -> Option<EmissionGrid> {
+        let size = b.max - b.min;
+        let long = size.max_element();
+        if b.is_empty() || !(long > 0.0) || !long.is_finite() {
             return None;
         }
-        let (i, j, k) = (f.x as u32, f.y as u32, f.z as u32);
+        let res =
+            size.to_array().map(|s| ((cells_long as f32 * s / long).ceil() as u32).clamp(1, cells_long));
+        let cell = size / Vec3::new(res[0] as f32, res[1] as f32, res[2] as f32);
+        let n = (res[0] * res[1] * res[2]) as usize;
+        let grid = EmissionGrid {
+            bounds: b,
+            res,
+            inv_cell: Vec3::ONE / cell,
+            cell_volume: cell.x * cell.y * cell.z,
+            weight: vec![0.0; n],
+            mu: vec![0.0; n],
+            leaf: vec![NO_LEAF; n],
+        };
+        (grid.cell_volume > 0.0 && grid.inv_cell.is_finite()).then_some(grid)
+    }
+
+    /// The cell holding `x`: the grid is closed, like the regions of
+    /// media (a point on the far face is in the last cell), so that every
+    /// point a medium's region holds and the grid's bounds cover is in a
+    /// cell. Half-open, a dense emitter's collisions rounded onto its face
+    /// fell outside and gathered emission twice (1.2% too bright at
+    /// sigma_a 1e5).
+    fn index(&self, x: Vec3) -> Option<usize> {
+        let f = (x - self.bounds.min) * self.inv_cell;
         let [nx, ny, nz] = self.res;
-        (i < nx && j < ny && k < nz).then(|| ((k * ny + j) * nx + i) as usize)
+        let n = Vec3::new(nx as f32, ny as f32, nz as f32);
+        if !(f.cmpge(Vec3::ZERO).all() && f.cmple(n).all()) {
+            return None;
+        }
+        let (i, j, k) = ((f.x as u32).min(nx - 1), (f.y as u32).min(ny - 1), (f.z as u32).min(nz - 1));
+        Some(((k * ny + j) * nx + i) as usize)
+    }
+
+    /// Appends a [`Span`] for each cell `ray` crosses within `[t0, t1]`
+    /// (a grid DDA), in order.
+    fn spans(&self, ray: &Ray, t0: f32, t1: f32, out: &mut Vec<Span>) {
+        let Some((ta, tb)) = clip_box(self.bounds, ray, t0, t1) else {
+            return;
+        };
+        let res = self.res.map(|r| r as i32);
+        // The entry cell, from a point just inside the clipped range.
+        let f = (ray.at(ta + 1e-4 * (tb - ta)) - self.bounds.min) * self.inv_cell;
+        let mut cell = [0usize, 1, 2].map(|a| (f[a].floor() as i32).clamp(0, res[a] - 1));
+        let size = Vec3::ONE / self.inv_cell;
+        let mut step = [0i32; 3];
+        let mut t_next = [f32::INFINITY; 3];
+        let mut t_delta = [f32::INFINITY; 3];
+        for a in 0..3 {
+            let d = ray.d[a];
+            if d > 0.0 {
+                step[a] = 1;
+                let edge = self.bounds.min[a] + (cell[a] + 1) as f32 * size[a];
+                t_next[a] = (edge - ray.o[a]) / d;
+                t_delta[a] = size[a] / d;
+            } else if d < 0.0 {
+                step[a] = -1;
+                let edge = self.bounds.min[a] + cell[a] as f32 * size[a];
+                t_next[a] = (edge - ray.o[a]) / d;
+                t_delta[a] = -size[a] / d;
+            }
+        }
+        let mut t = ta;
+        // A ray crosses at most the sum of the resolutions (plus slack for
+        // rounding at cell corners).
+        for _ in 0..(res[0] + res[1] + res[2] + 3) {
+            let a = if t_next[0] <= t_next[1] && t_next[0] <= t_next[2] {
+                0
+            } else if t_next[1] <= t_next[2] {
+                1
+            } else {
+                2
+            };
+            let exit = t_next[a].min(tb);
+            let idx = ((cell[2] * res[1] + cell[1]) * res[0] + cell[0]) as usize;
+            if exit > t {
+                out.push(Span {
+                    t0: t,
+                    t1: exit,
+                    weight: self.weight[idx],
+                    mu: self.mu[idx],
+                    ..Span::default()
+                });
+            }
+            if !(t_next[a] < tb) {
+                return;
+            }
+            t = exit;
+            cell[a] += step[a];
+            if cell[a] < 0 || cell[a] >= res[a] {
+                return;
+            }
+            t_next[a] += t_delta[a];
+        }
     }
 
     fn cell_box(&self, idx: usize) -> (Vec3, Vec3) {
@@ -159,19 +260,101 @@ pub struct MediaLookup {
     pub mu: f32,
 }
 
-/// A probe's place in its cell: stratum `s` of the 2^3 (the whole cell
-/// when there is one probe), jittered by the hash `h`.
+/// One grid cell a ray crosses (for [`RayEmission`]).
+#[derive(Copy, Clone, Debug, Default)]
+pub struct Span {
+    pub t0: f32,
+    pub t1: f32,
+    /// The cell's sampling weight and proxy extinction.
+    pub weight: f32,
+    pub mu: f32,
+    /// The proxy optical depth from where the ray enters the grid to `t0`.
+    pub tau0: f32,
+    /// The span's mass in the uniform and in the attenuated part.
+    pub mass_u: f32,
+    pub mass_e: f32,
+}
+
+/// Where a ray samples the emission it crosses: the mixture
+/// `F weight(t) / W_u + (1 - F) weight(t) exp(-tau(t)) / W_e`, `F` =
+/// [`ALONG_FLOOR`], with `weight` the cells' sampling weights, `tau` the
+/// optical depth of their probed extinction from where the ray enters
+/// the grid, and `W_u`, `W_e` the two parts' integrals along the ray:
+/// emission behind a dense flame is sampled less, and the uniform part
+/// keeps every emitting cell reachable whatever the proxy says (the
+/// estimate divides by this density, so it stays unbiased). Summed over
+/// overlapping grids. Built by [`MediaLight::along`]; scratch owned by
+/// the caller.
+#[derive(Clone, Debug, Default)]
+pub struct RayEmission {
+    spans: Vec<Span>,
+    /// `W_u` and `W_e`.
+    uniform: f32,
+    attenuated: f32,
+}
+
+/// The uniform share of [`RayEmission`]'s density.
+pub const ALONG_FLOOR: f32 = 0.2;
+
+/// `integral_0^len exp(-mu x) dx`, stable as `mu len -> 0`.
+fn decay(mu: f32, len: f32) -> f32 {
+    let x = mu * len;
+    if x < 1e-4 { len * (1.0 - 0.5 * x) } else { -(-x).exp_m1() / mu }
+}
+
+impl RayEmission {
+    /// A distance for `u` in [0, 1): `u` below `F` picks the uniform part.
+    pub fn sample(&self, u: f32) -> Option<f32> {
+        let uniform = u < ALONG_FLOOR;
+        let (v, total) = if uniform {
+            (u / ALONG_FLOOR, self.uniform)
+        } else {
+            ((u - ALONG_FLOOR) / (1.0 - ALONG_FLOOR), self.attenuated)
+        };
+        let mut target = v.clamp(0.0, ONE_BELOW) * total;
+        let sp = self.spans.iter().find(|sp| {
+            let m = if uniform { sp.mass_u } else { sp.mass_e };
+            let hit = target < m;
+            if !hit {
+                target -= m;
+            }
+            hit
+        })?;
+        let len = sp.t1 - sp.t0;
+        let x = if uniform || !(sp.mu * len >= 1e-4) {
+            (target / if uniform { sp.mass_u } else { sp.mass_e }).clamp(0.0, 1.0) * len
+        } else {
+            // The truncated exponential's inverse CDF.
+            let w = (target / sp.mass_e).clamp(0.0, 1.0);
+            -(-w * -(-sp.mu * len).exp_m1()).ln_1p() / sp.mu
+        };
+        Some((sp.t0 + x).clamp(sp.t0, sp.t1))
+    }
+
+    /// The density of [`Self::sample`] at `t`.
+    pub fn pdf(&self, t: f32) -> f32 {
+        let (mut fu, mut fe) = (0.0f32, 0.0f32);
+        for sp in self.spans.iter().filter(|sp| sp.t0 <= t && t <= sp.t1 && sp.weight > 0.0) {
+            fu += sp.weight;
+            fe += sp.weight * (-(sp.tau0 + sp.mu * (t - sp.t0))).exp();
+        }
+        let u = if self.uniform > 0.0 { ALONG_FLOOR * fu / self.uniform } else { 0.0 };
+        let e = if self.attenuated > 0.0 { (1.0 - ALONG_FLOOR) * fe / self.attenuated } else { 0.0 };
+        u + e
+    }
+}
+
+/// A probe's place in its cell: stratum `s` of the `k`^3 (`probes` =
+/// `k`^3), jittered by the hash `h`.
 fn probe_point(origin: Vec3, size: Vec3, probes: u32, s: u32, h: u64) -> Vec3 {
+    let k = (1..=4).find(|k| k * k * k >= probes).unwrap_or(4);
     let jit = Vec3::new(
         (h & 0xffff) as f32 / 65536.0,
         ((h >> 16) & 0xffff) as f32 / 65536.0,
         ((h >> 32) & 0xffff) as f32 / 65536.0,
     );
-    if probes == 1 {
-        return origin + size * jit;
-    }
-    let st = Vec3::new((s & 1) as f32, ((s >> 1) & 1) as f32, ((s >> 2) & 1) as f32);
-    origin + size * (st + jit) * 0.5
+    let st = Vec3::new((s % k) as f32, ((s / k) % k) as f32, (s / (k * k)) as f32);
+    origin + size * (st + jit) / k as f32
 }
 
 fn bounds_of(m: &Medium) -> Aabb {
@@ -233,35 +416,34 @@ impl MediaLight {
         let mut grids = Vec::new();
         let mut power = Rgb::ZERO;
         for (mi, m) in media.iter().enumerate() {
-            let b = bounds_of(m);
-            let size = b.max - b.min;
-            let long = size.max_element();
-            if b.is_empty() || !(long > 0.0) || !long.is_finite() {
-                continue;
-            }
-            let res =
-                size.to_array().map(|s| ((CELLS_LONG as f32 * s / long).ceil() as u32).clamp(1, CELLS_LONG));
-            let cell = size / Vec3::new(res[0] as f32, res[1] as f32, res[2] as f32);
-            let n = (res[0] * res[1] * res[2]) as usize;
-            let mut grid = EmissionGrid {
-                bounds: b,
-                res,
-                inv_cell: Vec3::ONE / cell,
-                cell_volume: cell.x * cell.y * cell.z,
-                weight: vec![0.0; n],
-                mu: vec![0.0; n],
-                leaf: vec![NO_LEAF; n],
-            };
-            if !(grid.cell_volume > 0.0) || !grid.inv_cell.is_finite() {
-                continue;
-            }
-            // One probe a cell first: a medium that shows no emission
-            // there costs no more (cloud64, the smoke examples).
+            // A coarse pass finds where the medium emits (nothing: it costs
+            // no more, as in cloud64 or the smoke examples); the grid is
+            // then built over that box ([`TIGHT_SHARE`]), one coarse cell
+            // wider, so that a
+            // flame at the foot of a tall smoke column gets the grid's
+            // resolution rather than a few cells of the column's.
             let salt = mix64(0x6d65_6469_615f_6c74 ^ mi as u64);
-            let quick = probe_cells(m, &grid, shutter, 1, salt);
-            if !quick.iter().any(|c| c.0 > 0.0) {
+            let Some(coarse) = EmissionGrid::over(bounds_of(m), COARSE_CELLS_LONG) else {
+                continue;
+            };
+            let seen = probe_cells(m, &coarse, shutter, PROBES, salt ^ 1);
+            let mut tight = Aabb::EMPTY;
+            let pad = Vec3::ONE / coarse.inv_cell;
+            let brightest = seen.iter().map(|c| c.0).fold(0.0f32, f32::max);
+            for (idx, c) in seen.iter().enumerate() {
+                if c.0 > TIGHT_SHARE * brightest {
+                    let (lo, size) = coarse.cell_box(idx);
+                    tight = tight.union(&Aabb::new(lo - pad, lo + size + pad));
+                }
+            }
+            if tight.is_empty() {
                 continue;
             }
+            let tight = Aabb::new(tight.min.max(coarse.bounds.min), tight.max.min(coarse.bounds.max));
+            let Some(mut grid) = EmissionGrid::over(tight, CELLS_LONG) else {
+                continue;
+            };
+            let (n, res) = (grid.weight.len(), grid.res);
             let probed = probe_cells(m, &grid, shutter, PROBES, salt);
             let mut raw = vec![0.0f32; n];
             for (idx, &(lum, sum, st)) in probed.iter().enumerate() {
@@ -347,6 +529,40 @@ impl MediaLight {
         out
     }
 
+    /// Whether some grid's cell of positive weight holds `x`: where
+    /// [`Self::along`] and [`Self::sample`] reach.
+    pub fn covers(&self, x: Vec3) -> bool {
+        self.grids.iter().any(|g| g.index(x).is_some_and(|i| g.leaf[i] != NO_LEAF))
+    }
+
+    /// The distribution of emission samples along `ray` within
+    /// `[t0, t1]`, into `d` (see [`RayEmission`]); `false` where the ray
+    /// crosses no emitting cell.
+    pub fn along(&self, ray: &Ray, t0: f32, t1: f32, d: &mut RayEmission) -> bool {
+        d.spans.clear();
+        for g in &self.grids {
+            let first = d.spans.len();
+            g.spans(ray, t0, t1, &mut d.spans);
+            // The proxy optical depth from where the ray enters this grid.
+            let mut tau = 0.0f32;
+            for sp in &mut d.spans[first..] {
+                sp.tau0 = tau;
+                let len = sp.t1 - sp.t0;
+                sp.mass_u = sp.weight * len;
+                sp.mass_e = sp.weight * (-tau).exp() * decay(sp.mu, len);
+                tau += sp.mu * len;
+            }
+        }
+        d.uniform = d.spans.iter().map(|s| s.mass_u).sum();
+        d.attenuated = d.spans.iter().map(|s| s.mass_e).sum();
+        // Without attenuated mass (every emitting cell behind an opaque
+        // proxy) the uniform part takes all samples.
+        if !(d.attenuated > 0.0 && d.attenuated.is_finite()) {
+            d.attenuated = 0.0;
+        }
+        d.uniform > 0.0 && d.uniform.is_finite()
+    }
+
     /// The probability that [`Self::sample`] from `p` picks leaf `leaf`.
     fn leaf_probability(&self, p: Vec3, leaf: u32) -> f32 {
         let mut prob = 1.0f32;
@@ -363,6 +579,26 @@ impl MediaLight {
         }
         if prob.is_finite() { prob } else { 0.0 }
     }
+}
+
+/// `ray`'s parameter range inside `b` within `[t0, t1]` (slab test).
+fn clip_box(b: Aabb, ray: &Ray, t0: f32, t1: f32) -> Option<(f32, f32)> {
+    let (mut lo, mut hi) = (t0, t1);
+    for a in 0..3 {
+        let inv = 1.0 / ray.d[a];
+        let (mut n, mut f) = ((b.min[a] - ray.o[a]) * inv, (b.max[a] - ray.o[a]) * inv);
+        if n > f {
+            std::mem::swap(&mut n, &mut f);
+        }
+        // NaN (a ray in the slab's plane) leaves the range as it is.
+        if n > lo {
+            lo = n;
+        }
+        if f < hi {
+            hi = f;
+        }
+    }
+    (hi > lo).then_some((lo, hi))
 }
 
 /// The largest f32 below 1.

@@ -228,8 +228,9 @@ pub struct RenderSettings {
     /// lights).
     pub equiangular: bool,
     /// Emitting media become a light ([`crate::media_light`]): shading
-    /// points sample their emission by next-event estimation. Off, only
-    /// phase- and BSDF-sampled rays find it.
+    /// points sample their emission by next-event estimation, and rays
+    /// gather it by a track-length estimator. Off, only the free flights'
+    /// collisions find it.
     pub media_lights: bool,
     pub ms: MsMode,
     pub alpha: AlphaMethod,
@@ -316,8 +317,10 @@ pub struct Scene {
     /// Per light, the primitive that is its surface (area lights).
     pub light_prims: Vec<Option<u32>>,
     pub media: Vec<Medium>,
-    /// The emission of the media as a light, also the last of `lights`
-    /// (as [`Light::Media`]): held here for the integrator's lookups.
+    /// The emission of the media ([`crate::media_light`]) when some medium
+    /// emits and [`RenderSettings::media_lights`] is on: rays gather
+    /// emission with it, and, unless the strategy is BSDF sampling alone,
+    /// it is also the last of `lights` (as [`Light::Media`]).
     pub media_light: Option<std::sync::Arc<crate::media_light::MediaLight>>,
     /// Some light is local (point, spot, area): the ray estimator of
     /// equiangular sampling has work to do. Computed at load.
@@ -343,11 +346,14 @@ impl Scene {
         mut lights: Vec<Light>,
         media: Vec<Medium>,
     ) -> Scene {
-        // Light sampling is what the light is for.
-        let media_light = (settings.media_lights && settings.strategy != Strategy::BsdfOnly)
+        let media_light = settings
+            .media_lights
             .then(|| crate::media_light::MediaLight::build(&media, camera.shutter))
-            .flatten()
-            .inspect(|m| lights.push(Light::Media(m.clone())));
+            .flatten();
+        // Light sampling is what the light is for.
+        if let Some(m) = media_light.as_ref().filter(|_| settings.strategy != Strategy::BsdfOnly) {
+            lights.push(Light::Media(m.clone()));
+        }
         let mut shapes = Vec::new();
         let mut prims = Vec::new();
         for (s, m) in surfaces {

@@ -143,6 +143,8 @@ pub struct Scratch {
     shadow_segs: Vec<MajorantSegment>,
     table: MarchTable,
     trace: FlightTrace,
+    /// Emission samples along a ray ([`track_emission`]).
+    ray_emission: crate::media_light::RayEmission,
 }
 
 #[derive(Copy, Clone, PartialEq, Eq)]
@@ -312,6 +314,10 @@ pub fn trace_path(
             && (decoupled || !scene.media.is_empty());
         let role = MsRole::of(volume_bounces + 1, ms_depth);
         let tracked_draws = (ray_nee && !decoupled).then(|| RayDraws::new(sampler));
+        // Emission along a tracked ray through emitting cells comes from a
+        // track-length estimator ([`track_emission`]); its number is drawn
+        // before the flight's, like the ray estimator's.
+        let emission_u = (!decoupled && scene.media_light.is_some()).then(|| sampler.get1());
         if ray_nee && decoupled {
             ray_direct(scene, &ray, beta, role, sampler, scratch, ctr, &mut acc);
         }
@@ -327,8 +333,34 @@ pub fn trace_path(
                 tracking::Segments::Walk { t_end, scratch: &mut scratch.shadow_segs }
             };
             let trace = tracked_draws.is_some().then_some(&mut scratch.trace);
-            tracking::free_flight(scene, &ray, segs, sampler, &mut beta, &mut acc, emis.as_ref(), ctr, trace)
+            let skip = emission_u.and(scene.media_light.as_deref());
+            tracking::free_flight(
+                scene,
+                &ray,
+                segs,
+                sampler,
+                &mut beta,
+                &mut acc,
+                emis.as_ref(),
+                skip,
+                ctr,
+                trace,
+            )
         };
+        if let Some(u) = emission_u {
+            track_emission(
+                scene,
+                &ray,
+                t_end,
+                beta_before,
+                u,
+                emis.as_ref(),
+                sampler,
+                scratch,
+                ctr,
+                &mut acc,
+            );
+        }
         if let Some(draws) = tracked_draws {
             ray_direct_tracked(scene, &ray, beta_before, role, draws, sampler, scratch, ctr, &mut acc);
         }
@@ -560,6 +592,75 @@ fn decoupled_flight(
             return Flight::Absorbed;
         }
         Flight::Through
+    }
+}
+
+/// Emission along a tracked `ray` inside the emitting cells of the media
+/// light (where its flight's collisions no longer gather it), up to
+/// `t_end` (the surface it meets): a ratio estimator, `n` stratified
+/// distances from [`crate::media_light::RayEmission`] (4 on camera rays,
+/// which see the flame itself, 1 after), one ratio-tracking walk for the
+/// transmittance to all of them ([`tracking::transmittance_to`]), each
+/// adding `beta T(t) Le(t) / (n pdf(t))`. A flight gathers emission only
+/// at its tentative collisions, a few per unit optical depth, until it
+/// scatters: in a flame that made the emission a rare, bright sample
+/// (fire.toml's flame was 25% relative error at 16 spp). `u` is drawn
+/// before the flight; weighted by `emis` against the media light's
+/// samples like the collisions' emission.
+#[allow(clippy::too_many_arguments)]
+fn track_emission(
+    scene: &Scene,
+    ray: &Ray,
+    t_end: f32,
+    beta: Rgb,
+    u: f32,
+    emis: Option<&EmissionMis>,
+    sampler: &mut Sampler,
+    scratch: &mut Scratch,
+    ctr: &mut Counters,
+    acc: &mut Accum,
+) {
+    const MAX_N: usize = 4;
+    let Some(ml) = scene.media_light.as_deref() else {
+        return;
+    };
+    if !ml.along(ray, 0.0, t_end, &mut scratch.ray_emission) {
+        return;
+    }
+    let n = if acc.vertex == 0 { MAX_N } else { 1 };
+    let mut picks = [(0.0f32, 0.0f32); MAX_N];
+    let mut m = 0;
+    for k in 0..n {
+        let uk = (u + k as f32) / n as f32;
+        let Some(t) = scratch.ray_emission.sample(uk) else {
+            continue;
+        };
+        let pdf = scratch.ray_emission.pdf(t);
+        if pdf > 0.0 && pdf.is_finite() && t < t_end {
+            picks[m] = (t, pdf);
+            m += 1;
+        }
+    }
+    let picks = &mut picks[..m];
+    picks.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let mut ts = [0.0f32; MAX_N];
+    for (d, p) in ts.iter_mut().zip(picks.iter()) {
+        *d = p.0;
+    }
+    let mut tr = [Rgb::ZERO; MAX_N];
+    tracking::transmittance_to(scene, ray, &ts[..m], sampler, &mut scratch.shadow_segs, ctr, &mut tr[..m]);
+    for (&(t, pdf), &tr) in picks.iter().zip(&tr) {
+        if tr == Rgb::ZERO {
+            continue;
+        }
+        let x = ray.at(t);
+        ctr.medium_evals += 1;
+        let le = coefficients_dir(&scene.media, x, ray.d, ray.time).emission;
+        if le == Rgb::ZERO {
+            continue;
+        }
+        let w = emis.map_or(1.0, |e| e.weight(x));
+        acc.add(beta * tr * le * (w / (n as f32 * pdf)));
     }
 }
 
@@ -941,6 +1042,9 @@ impl<'a> EmissionMis<'a> {
     fn new(scene: &'a Scene, pv: &Prev) -> Option<EmissionMis<'a>> {
         let light = scene.media_light.as_deref()?;
         let li = scene.lights.len().checked_sub(1)?;
+        if !matches!(scene.lights[li], crate::lights::Light::Media(_)) {
+            return None;
+        }
         let sel_pdf = scene.select_pdf(li as u32, pv.ray_nee);
         Some(EmissionMis {
             light,

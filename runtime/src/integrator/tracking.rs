@@ -39,6 +39,7 @@ use super::{Accum, Counters, EmissionMis};
 use crate::geometry::Ray;
 use crate::math::{Rgb, average};
 use crate::media::{MajorantSegment, MediumCoefficients, coefficients_dir, for_each_segment, sigma_t_dir};
+use crate::media_light::MediaLight;
 use crate::sampler::Sampler;
 use crate::scene::Scene;
 
@@ -108,7 +109,9 @@ impl FlightTrace {
 
 /// Delta-tracks `ray` through its segments, updating `beta` and adding
 /// emission into `acc` (weighted by `emis` against the media light's
-/// samples); records what it saw into `trace` when given.
+/// samples; none inside the emitting cells of `skip`, whose emission the
+/// track-length estimator gathers); records what it saw into `trace`
+/// when given.
 #[allow(clippy::too_many_arguments)]
 pub(super) fn free_flight(
     scene: &Scene,
@@ -118,6 +121,7 @@ pub(super) fn free_flight(
     beta: &mut Rgb,
     acc: &mut Accum,
     emis: Option<&EmissionMis>,
+    skip: Option<&MediaLight>,
     ctr: &mut Counters,
     mut trace: Option<&mut FlightTrace>,
 ) -> Flight {
@@ -151,7 +155,7 @@ pub(super) fn free_flight(
             let p = ray.at(t);
             let c = coefficients_dir(&scene.media, p, ray.d, ray.time);
             ctr.medium_evals += 1;
-            if c.emission != Rgb::ZERO {
+            if c.emission != Rgb::ZERO && !skip.is_some_and(|m| m.covers(p)) {
                 let w = emis.map_or(1.0, |e| e.weight(p));
                 acc.add(*beta * c.emission * (w / mu));
             }
@@ -261,4 +265,77 @@ pub fn transmittance(
         ControlFlow::Continue(())
     });
     tr
+}
+
+/// How much denser than a shadow ray's the tentative collisions of
+/// [`transmittance_to`] are (ratio tracking is unbiased for any rate; a
+/// higher one lowers its variance, `E[T^2] / T^2 = exp(int sigma^2 / mu)`).
+pub(super) const EMISSION_WALK_FACTOR: f32 = 6.0;
+
+/// Residual ratio-tracking estimates of the transmittance from `ray.o` to
+/// each of the ascending distances `ts`, into `out`, from one walk to the
+/// last (as [`transmittance`]: the running estimate where the walk passes
+/// a distance is an unbiased estimate of the transmittance there; after
+/// Russian roulette ends the walk, the rest are 0).
+pub(super) fn transmittance_to(
+    scene: &Scene,
+    ray: &Ray,
+    ts: &[f32],
+    sampler: &mut Sampler,
+    segs: &mut Vec<MajorantSegment>,
+    ctr: &mut Counters,
+    out: &mut [Rgb],
+) {
+    let Some(&tmax) = ts.last() else {
+        return;
+    };
+    let mut tr = Rgb::ONE;
+    let mut k = 0;
+    let _ = for_each_segment(&scene.media, ray, 0.0, tmax, segs, |seg| {
+        while k < ts.len() && ts[k] <= seg.t0 {
+            out[k] = tr;
+            k += 1;
+        }
+        let ctrl = seg.sigma_ctrl;
+        let mu = seg.residual_maj * EMISSION_WALK_FACTOR;
+        let mut t = seg.t0;
+        loop {
+            let next = if mu > 0.0 { t - (1.0 - sampler.hashed()).ln() / mu } else { f32::INFINITY };
+            let stop = next.min(seg.t1);
+            while k < ts.len() && ts[k] <= stop {
+                out[k] = tr * (-ctrl * (ts[k] - t)).exp();
+                k += 1;
+            }
+            if !(next < seg.t1) {
+                tr *= (-ctrl * (seg.t1 - t)).exp();
+                break;
+            }
+            tr *= (-ctrl * (next - t)).exp();
+            t = next;
+            let sigma_t = sigma_t_dir(&scene.media, ray.at(t), ray.d, ray.time);
+            ctr.medium_evals += 1;
+            let residual = sigma_t - ctrl;
+            if residual.abs().max_element() > mu * (1.0 + VIOLATION_SLACK) {
+                ctr.majorant_violations += 1;
+            }
+            tr *= Rgb::ONE - residual / mu;
+            let m = tr.max_element();
+            if m < 0.1 {
+                let q = 1.0 - m.max(0.0) / 0.1;
+                if sampler.hashed() < q {
+                    tr = Rgb::ZERO;
+                    return ControlFlow::Break(());
+                }
+                tr /= 1.0 - q;
+            }
+        }
+        if tr.max_element() <= 0.0 {
+            tr = Rgb::ZERO;
+            return ControlFlow::Break(());
+        }
+        ControlFlow::Continue(())
+    });
+    for o in &mut out[k..] {
+        *o = tr;
+    }
 }

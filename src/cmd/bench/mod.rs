@@ -6,6 +6,7 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
+mod emission;
 mod jit;
 mod jit_reference;
 mod trade;
@@ -48,6 +49,20 @@ enum Which {
         /// Directory holding ref_a0.9_d2.exr and ref_a0.9_d64.exr.
         #[arg(long)]
         reference_dir: Option<PathBuf>,
+    },
+    /// Next-event estimation toward emitting media, on and off: a glowing
+    /// sphere lighting a plane and the fire example; time, relative RMSE
+    /// against a reference rendered in the same run, efficiency.
+    Emission {
+        /// Print the rows as JSON.
+        #[arg(long)]
+        json: bool,
+        /// One spp rung and a quarter of the reference's spp.
+        #[arg(long)]
+        quick: bool,
+        /// Directory holding glowing_sphere.toml and fire.toml.
+        #[arg(long)]
+        scene_dir: Option<PathBuf>,
     },
     /// The speed/accuracy trade knob by knob (spp, presets, marching step,
     /// MS approximation) on cloud64 and fog_bank: time, RMSE against a
@@ -93,6 +108,7 @@ pub fn run(args: Args) -> ExitCode {
         Which::Volume { json, quick, scene_dir, reference_dir } => {
             volume::run(json, quick, scene_dir, reference_dir)
         }
+        Which::Emission { json, quick, scene_dir } => emission::run(json, quick, scene_dir),
         Which::Jit { dump: Some(name), .. } => jit::dump(&name),
         Which::Jit { dump: None, json, repeats, points, only } => {
             jit::run(json, repeats, points, only.as_deref())

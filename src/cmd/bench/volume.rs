@@ -152,10 +152,10 @@ pub(super) fn rms_diff(a: &[[f32; 3]], b: &[[f32; 3]]) -> f64 {
 }
 
 /// What one render gives: pixels, seconds and the render's statistics.
-type Rendered = (Vec<[f32; 3]>, f64, nimbus_runtime::render::RenderStats);
+pub(super) type Rendered = (Vec<[f32; 3]>, f64, nimbus_runtime::render::RenderStats);
 
 /// Renders `scene` with `set` overrides at `spp` and `seed`.
-fn render_once(scene: &Path, set: &[String], spp: u32, seed: u64) -> Result<Rendered, String> {
+pub(super) fn render_once(scene: &Path, set: &[String], spp: u32, seed: u64) -> Result<Rendered, String> {
     let ov = Overrides { spp: Some(spp), seed: Some(seed), set: set.to_vec(), ..Default::default() };
     let mut sc = load(scene, &ov).map_err(|e| e.to_string())?;
     // The bench never writes images.
