@@ -77,7 +77,7 @@ fn bench(quick: bool, scene_dir: Option<PathBuf>) -> Result<Vec<Row>, String> {
         eprintln!("bench emission: {case} reference, {ref_spp} spp: {ref_secs:.1} s");
         let mean = reference.iter().flat_map(|p| p.iter().map(|&x| x as f64)).sum::<f64>()
             / (3 * reference.len()) as f64;
-        if !(mean > 0.0) {
+        if mean.is_nan() || mean <= 0.0 {
             return Err(format!("{}: the reference is black", scene.display()));
         }
         for &spp in spps {
