@@ -336,9 +336,11 @@ pub fn float_offsets(module: &ir::Module, ty: Type, base: u32, out: &mut Vec<u32
 }
 
 /// Offsets of the float coefficients of a [`ClosureValue`] at `at`
-/// (`lobe_count` is an integer and is skipped).
+/// (`lobe_count` and the lobes' `kind` are integers and are skipped).
 pub fn closure_float_offsets(at: u32, out: &mut Vec<u32>) {
     use std::mem::offset_of;
+
+    use nimbus_lang::closure::Lobe;
     for o in [
         offset_of!(ClosureValue, emission),
         offset_of!(ClosureValue, sigma_a),
@@ -346,8 +348,12 @@ pub fn closure_float_offsets(at: u32, out: &mut Vec<u32>) {
     ] {
         out.extend((0..3).map(|k| at + o as u32 + 4 * k));
     }
+    // Each lobe's floats: sigma_s, g and param (its `kind` is an integer).
     let lobes = offset_of!(ClosureValue, lobes) as u32;
-    for k in 0..(nimbus_lang::closure::MAX_LOBES as u32 * 4) {
-        out.push(at + lobes + 4 * k);
+    let size = std::mem::size_of::<Lobe>() as u32;
+    for l in 0..nimbus_lang::closure::MAX_LOBES as u32 {
+        let base = at + lobes + l * size;
+        out.extend((0..3).map(|k| base + offset_of!(Lobe, sigma_s) as u32 + 4 * k));
+        out.extend([base + offset_of!(Lobe, g) as u32, base + offset_of!(Lobe, param) as u32]);
     }
 }

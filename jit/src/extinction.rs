@@ -5,7 +5,7 @@
 //! which what cannot change those is dead, and the IR optimizer
 //! (`nimbus_lang::opt::optimize`) removes it:
 //!
-//! - `emission()` and `diffuse()` become the null closure. Their sigma_a
+//! - `emission()`, `diffuse()` and `transparent()` become the null closure. Their sigma_a
 //!   and lobes are zero, exactly as the null closure's, so every sum and
 //!   product gives bit-identical sigma_a and lobes. Their weights stay
 //!   live, and must: `0 * w` is NaN for an infinite or NaN weight and `-0`
@@ -13,8 +13,9 @@
 //!   optimizer does not fold `null * w`, for that reason).
 //! - With at most one phase primitive in the module, outside any loop and
 //!   in the shader itself (so at most one lobe ever exists), `g` cannot
-//!   change a lobe merge: `henyey_greenstein(g)` becomes `isotropic()` and
-//!   `g`'s computation dies. With more, merges depend on `g` equality and
+//!   change a lobe merge: `henyey_greenstein(g)` (and the other
+//!   sigma_s-weighted phase closures, `rayleigh draine fournier_forand`)
+//!   becomes `isotropic()` and its parameters' computation dies. With more, merges depend on `g` equality and
 //!   change the rounding of the sums, so `g` is kept.
 //! - Output parameters are not written: in the body they become locals
 //!   (initialised from the parameter, so a read before the first write
@@ -53,11 +54,21 @@ pub fn transform(module: &Module) -> Option<Module> {
         for x in exprs {
             let e = &mut f.expressions[x];
             match e {
-                Expression::Closure { kind: ClosureKind::Emission | ClosureKind::Diffuse, .. } => {
+                Expression::Closure {
+                    kind: ClosureKind::Emission | ClosureKind::Diffuse | ClosureKind::Transparent,
+                    ..
+                } => {
                     *e = Expression::Literal(Literal::NullClosure);
                     nulled = true;
                 }
-                Expression::Closure { kind: ClosureKind::HenyeyGreenstein, .. } if single_lobe => {
+                Expression::Closure {
+                    kind:
+                        ClosureKind::HenyeyGreenstein
+                        | ClosureKind::Rayleigh
+                        | ClosureKind::Draine
+                        | ClosureKind::FournierForand,
+                    ..
+                } if single_lobe => {
                     *e = Expression::Closure { kind: ClosureKind::Isotropic, args: Vec::new() };
                 }
                 _ => {}
@@ -82,7 +93,13 @@ fn is_phase(e: &Expression) -> bool {
     matches!(
         e,
         Expression::Closure {
-            kind: ClosureKind::HenyeyGreenstein | ClosureKind::Isotropic | ClosureKind::AnisotropicVdf,
+            kind: ClosureKind::HenyeyGreenstein
+                | ClosureKind::Isotropic
+                | ClosureKind::AnisotropicVdf
+                | ClosureKind::Rayleigh
+                | ClosureKind::Draine
+                | ClosureKind::FournierForand
+                | ClosureKind::MediumVdf,
             ..
         }
     )

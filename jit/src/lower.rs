@@ -1689,19 +1689,23 @@ impl<'m> Lower<'_, '_, 'm> {
                 .ok_or_else(|| JitError::InvalidIr(format!("{} needs more arguments", kind.name())))?;
             this.coerce(v, t, to)
         };
-        let s = match kind {
-            ClosureKind::HenyeyGreenstein => {
-                let g = coerced(self, 0, Type::FLOAT)?.s()?;
-                self.primitive_shape(kind, Some(g), None)?
+        // Each argument coerced to the type the primitive's signature
+        // gives it (`builtins::CLOSURES`).
+        let sig = nimbus_lang::builtins::CLOSURES
+            .iter()
+            .find(|c| c.1 == kind)
+            .map(|c| c.2)
+            .ok_or_else(|| JitError::InvalidIr(format!("unknown closure {}", kind.name())))?;
+        let mut prim = Vec::with_capacity(sig.len());
+        for (i, p) in sig.iter().enumerate() {
+            match *p {
+                "float" => prim.push(shape::PrimArg::F(coerced(self, i, Type::FLOAT)?.s()?)),
+                "color" => prim.push(shape::PrimArg::T(coerced(self, i, Type::COLOR)?.t()?)),
+                // `diffuse`'s normal and `medium_vdf`'s priority: unused.
+                _ => prim.push(shape::PrimArg::F(self.b.ins().f32const(0.0))),
             }
-            ClosureKind::AnisotropicVdf => {
-                let a = coerced(self, 0, Type::COLOR)?.t()?;
-                let e = coerced(self, 1, Type::COLOR)?.t()?;
-                let g = coerced(self, 2, Type::FLOAT)?.s()?;
-                self.primitive_shape(kind, Some(g), Some((a, e)))?
-            }
-            _ => self.primitive_shape(kind, None, None)?,
-        };
+        }
+        let s = self.primitive_shape(kind, &prim)?;
         Ok(Rv::C(s))
     }
 

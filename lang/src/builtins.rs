@@ -110,6 +110,11 @@ pub static CLOSURES: &[(&str, crate::ir::ClosureKind, &[&str])] = &[
     ("isotropic", crate::ir::ClosureKind::Isotropic, &[]),
     ("anisotropic_vdf", crate::ir::ClosureKind::AnisotropicVdf, &["color", "color", "float"]),
     ("diffuse", crate::ir::ClosureKind::Diffuse, &["normal"]),
+    ("rayleigh", crate::ir::ClosureKind::Rayleigh, &[]),
+    ("draine", crate::ir::ClosureKind::Draine, &["float", "float"]),
+    ("fournier_forand", crate::ir::ClosureKind::FournierForand, &["float", "float"]),
+    ("medium_vdf", crate::ir::ClosureKind::MediumVdf, &["color", "float", "color", "float", "float", "int"]),
+    ("transparent", crate::ir::ClosureKind::Transparent, &[]),
 ];
 
 /// A renderer query: a function whose answer the renderer knows, and which

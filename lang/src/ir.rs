@@ -422,6 +422,21 @@ pub enum ClosureKind {
     AnisotropicVdf,
     /// `diffuse(normal N)` for simple surfaces.
     Diffuse,
+    /// Cycles' `rayleigh()`: weight = sigma_s.
+    Rayleigh,
+    /// Cycles' `draine(float g, float alpha)`: weight = sigma_s.
+    Draine,
+    /// Cycles' `fournier_forand(float B, float IOR)`: weight = sigma_s.
+    FournierForand,
+    /// MaterialX's `medium_vdf(color albedo, float transmission_depth,
+    /// color transmission_color, float anisotropy, float ior, int
+    /// priority)`: already weighted, as `anisotropic_vdf` (see
+    /// `ClosureValue::medium_vdf`).
+    MediumVdf,
+    /// `transparent()`: accepted in a volume, where it is the null
+    /// closure (a volume has no surface to see through; its
+    /// transparency is its transmittance).
+    Transparent,
 }
 
 impl ClosureKind {
@@ -433,6 +448,11 @@ impl ClosureKind {
             ClosureKind::Isotropic => "isotropic",
             ClosureKind::AnisotropicVdf => "anisotropic_vdf",
             ClosureKind::Diffuse => "diffuse",
+            ClosureKind::Rayleigh => "rayleigh",
+            ClosureKind::Draine => "draine",
+            ClosureKind::FournierForand => "fournier_forand",
+            ClosureKind::MediumVdf => "medium_vdf",
+            ClosureKind::Transparent => "transparent",
         }
     }
 }

@@ -534,8 +534,20 @@ impl<'a> FnValidator<'a> {
                     use crate::ir::ClosureKind as K;
                     let types: Vec<Type> = args.iter().map(|a| self.ty(*a)).collect();
                     let ok = match kind {
-                        K::Emission | K::Absorption | K::Isotropic => types.is_empty(),
+                        K::Emission | K::Absorption | K::Isotropic | K::Rayleigh | K::Transparent => {
+                            types.is_empty()
+                        }
                         K::HenyeyGreenstein => types == [Type::FLOAT],
+                        K::Draine | K::FournierForand => types == [Type::FLOAT, Type::FLOAT],
+                        K::MediumVdf => {
+                            types.len() == 6
+                                && types[0].is_triple()
+                                && types[1] == Type::FLOAT
+                                && types[2].is_triple()
+                                && types[3] == Type::FLOAT
+                                && types[4] == Type::FLOAT
+                                && types[5] == Type::INT
+                        }
                         K::AnisotropicVdf => {
                             types.len() == 3
                                 && types[0].is_triple()

@@ -445,3 +445,40 @@ fn texture3d_and_getattribute_use_the_lookup() {
     assert_eq!(int(out(&res, "frame")), 42);
     assert!(res.stats.messages.iter().any(|m| m.text.contains("heat")));
 }
+
+/// Cycles' and MaterialX's volume closures (issue 17): each gives the
+/// coefficients and phase parameters of its definition, clamped where the
+/// input is out of range (`nimbus_lang::closure::limits`).
+#[test]
+fn cycles_and_materialx_volume_closures() {
+    use nimbus_lang::closure::phase;
+    let res = run(
+        "volume t(float d = 2, float alpha = 0.5) {
+            Ci = d * rayleigh() + color(1, 2, 3) * draine(0.6, alpha)
+               + fournier_forand(0.1, 1.33) * 0.5 + transparent();
+        }",
+        &[],
+    );
+    let l = &res.ci.lobes;
+    assert_eq!(res.ci.lobe_count, 3);
+    assert_eq!((l[0].kind, l[0].sigma_s), (phase::RAYLEIGH, [2.0; 3]));
+    assert_eq!((l[1].kind, l[1].g, l[1].param, l[1].sigma_s), (phase::DRAINE, 0.6, 0.5, [1.0, 2.0, 3.0]));
+    assert_eq!((l[2].kind, l[2].g, l[2].param, l[2].sigma_s), (phase::FOURNIER_FORAND, 0.1, 1.33, [0.5; 3]));
+    assert_eq!((res.ci.sigma_a, res.ci.emission), ([0.0; 3], [0.0; 3]));
+    // Out of range: clamped, never NaN.
+    let res = run("volume t() { Ci = draine(1.5, -2) + fournier_forand(-0.7, 0.2); }", &[]);
+    let l = &res.ci.lobes;
+    assert_eq!((l[0].g, l[0].param), (0.999, 0.0));
+    assert_eq!((l[1].g, l[1].param), (0.499, 1.001));
+    // medium_vdf: white light becomes transmission_color after
+    // transmission_depth; ior and priority are ignored.
+    let res =
+        run("volume t() { Ci = medium_vdf(color(0.75), 2.0, color(0.5, 0.25, 1.0), 0.3, 1.5, 1); }", &[]);
+    let st = res.ci.sigma_t();
+    let want = [0.5f32.ln() / -2.0, 0.25f32.ln() / -2.0, 0.0];
+    for k in 0..3 {
+        assert!((st[k] - want[k]).abs() < 1e-6, "{st:?}");
+        assert!((res.ci.sigma_s()[k] - 0.75 * want[k]).abs() < 1e-6);
+    }
+    assert_eq!((res.ci.lobes[0].kind, res.ci.lobes[0].g), (phase::HG, 0.3));
+}

@@ -22,6 +22,7 @@ pub mod lights;
 pub mod math;
 pub mod media;
 pub mod output;
+pub mod phase;
 pub mod proxy;
 pub mod quality;
 pub mod render;

@@ -1,5 +1,5 @@
 //! Participating media: the closed set of medium kinds, their majorant
-//! segments and coefficients, and the Henyey-Greenstein phase function.
+//! segments and coefficients (phase functions are in [`crate::phase`]).
 //!
 //! The seam to volume transport (pbrt-v4 style): a medium only knows how to
 //! produce, for a ray and `[tmin, tmax]`, a sequence of
@@ -31,40 +31,26 @@ use std::ops::ControlFlow;
 use glam::Vec3;
 
 use crate::geometry::{Aabb, Ray};
-use crate::math::{INV_4PI, PI, Rgb, average, from_local, safe_sqrt};
+use crate::math::{Rgb, average};
 
 /// Most phase lobes a point can carry (overlapping media add lobes).
 pub const MAX_LOBES: usize = 4;
 
-/// Henyey-Greenstein phase function (DESIGN appendix):
-/// `p = (1 - g^2) / (4 pi (1 + g^2 - 2 g cos)^(3/2))`, with `cos` the cosine
-/// between the propagation directions before and after scattering.
-pub fn hg_eval(g: f32, cos_theta: f32) -> f32 {
-    let denom = 1.0 + g * g - 2.0 * g * cos_theta;
-    INV_4PI * (1.0 - g * g) / (denom * safe_sqrt(denom))
-}
+pub use crate::phase::{Phase, hg_eval, hg_sample};
 
-/// Samples a new propagation direction for a ray travelling along unit `d`:
-/// `(direction, pdf)` with `pdf == hg_eval(g, d.dot(direction))` exactly,
-/// because the pdf is evaluated at the returned direction.
-pub fn hg_sample(g: f32, d: Vec3, u: [f32; 2]) -> (Vec3, f32) {
-    let cos_theta = if g.abs() < 1e-3 {
-        1.0 - 2.0 * u[0]
-    } else {
-        let s = (1.0 - g * g) / (1.0 + g - 2.0 * g * u[0]);
-        ((1.0 + g * g - s * s) / (2.0 * g)).clamp(-1.0, 1.0)
-    };
-    let sin_theta = safe_sqrt(1.0 - cos_theta * cos_theta);
-    let phi = 2.0 * PI * u[1];
-    let w = from_local(d, Vec3::new(sin_theta * phi.cos(), sin_theta * phi.sin(), cos_theta)).normalize();
-    (w, hg_eval(g, d.dot(w)))
-}
-
-/// One HG lobe: scattering coefficient and anisotropy.
+/// One scattering lobe: scattering coefficient and phase function
+/// ([`crate::phase`]).
 #[derive(Copy, Clone, Debug, Default, PartialEq)]
 pub struct Lobe {
     pub sigma_s: Rgb,
-    pub g: f32,
+    pub phase: Phase,
+}
+
+impl Lobe {
+    /// An HG lobe.
+    pub fn hg(sigma_s: Rgb, g: f32) -> Lobe {
+        Lobe { sigma_s, phase: Phase::Hg { g } }
+    }
 }
 
 /// The multiple-scattering approximation's controls (DESIGN §7; Wrenninge,
@@ -108,9 +94,11 @@ impl MediumCoefficients {
         self.sigma_a + self.sigma_s()
     }
 
-    /// Adds another medium's coefficients (overlap). Lobes beyond
-    /// [`MAX_LOBES`] merge into the last one with the sigma_s-weighted mean
-    /// g (documented approximation; never reached by fewer than 5 overlaps).
+    /// Adds another medium's coefficients (overlap). Lobes with the same
+    /// phase function merge. Lobes beyond [`MAX_LOBES`] merge into the
+    /// last one: two HG lobes into the sigma_s-weighted mean g, others into
+    /// the heavier lobe's phase function (documented approximation, as
+    /// `nimbus_lang::closure`'s; never reached by fewer than 5 overlaps).
     pub fn add(&mut self, o: &MediumCoefficients) {
         if average(o.sigma_s()) > average(self.sigma_s()) {
             self.ms = o.ms;
@@ -118,7 +106,7 @@ impl MediumCoefficients {
         self.sigma_a += o.sigma_a;
         self.emission += o.emission;
         for l in &o.lobes[..o.lobe_count] {
-            if let Some(m) = self.lobes[..self.lobe_count].iter_mut().find(|m| m.g == l.g) {
+            if let Some(m) = self.lobes[..self.lobe_count].iter_mut().find(|m| m.phase == l.phase) {
                 m.sigma_s += l.sigma_s;
             } else if self.lobe_count < MAX_LOBES {
                 self.lobes[self.lobe_count] = *l;
@@ -126,8 +114,12 @@ impl MediumCoefficients {
             } else {
                 let m = &mut self.lobes[MAX_LOBES - 1];
                 let (wa, wb) = (average(m.sigma_s), average(l.sigma_s));
-                if wa + wb > 0.0 {
-                    m.g = (wa * m.g + wb * l.g) / (wa + wb);
+                match (m.phase, l.phase) {
+                    (Phase::Hg { g: ga }, Phase::Hg { g: gb }) if wa + wb > 0.0 => {
+                        m.phase = Phase::Hg { g: (wa * ga + wb * gb) / (wa + wb) };
+                    }
+                    _ if wb > wa => m.phase = l.phase,
+                    _ => {}
                 }
                 m.sigma_s += l.sigma_s;
             }
@@ -144,7 +136,7 @@ impl MediumCoefficients {
         let sa = average(s);
         let (mut f, mut pdf) = (Rgb::ZERO, 0.0);
         for l in &self.lobes[..self.lobe_count] {
-            let p = hg_eval(l.g, cos);
+            let p = l.phase.eval_dirs(d, w, cos);
             f += l.sigma_s * p;
             if sa > 0.0 {
                 pdf += average(l.sigma_s) / sa * p;
@@ -174,7 +166,7 @@ impl MediumCoefficients {
                 break;
             }
         }
-        let (w, _) = hg_sample(self.lobes[k].g, d, u);
+        let w = self.lobes[k].phase.sample_dir(d, u);
         let (f, pdf) = self.phase_eval(d, w);
         if pdf > 0.0 { Some((w, f, pdf)) } else { None }
     }
@@ -297,7 +289,7 @@ impl Medium {
                     ms: m.ms,
                     ..Default::default()
                 };
-                c.lobes[0] = Lobe { sigma_s: m.sigma_s, g: m.g };
+                c.lobes[0] = Lobe::hg(m.sigma_s, m.g);
                 c.lobe_count = 1;
                 c
             }),

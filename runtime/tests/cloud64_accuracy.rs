@@ -118,7 +118,7 @@ fn cloud64_scene_binds_density_by_name() {
     let st = c.sigma_t();
     assert!((st.x - 20.0 * d).abs() < 1e-4 * st.x, "sigma_t {st} for density {d}");
     assert!((c.sigma_s().x / st.x - 0.9).abs() < 1e-5);
-    assert_eq!((c.lobe_count, c.lobes[0].g), (1, 0.5));
+    assert_eq!((c.lobe_count, c.lobes[0].phase), (1, nimbus_runtime::media::Phase::Hg { g: 0.5 }));
 }
 
 /// A cheap look at speed and accuracy at any spp and stride:

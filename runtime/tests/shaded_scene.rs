@@ -128,7 +128,7 @@ fn a_group_volume_equals_the_single_shader_volume() {
             (a.sigma_t() - b.sigma_t()).abs().max_element() <= 1e-6 * b.sigma_t().max_element(),
             "{p}: {a:?} {b:?}"
         );
-        assert_eq!(a.lobes[0].g, b.lobes[0].g);
+        assert_eq!(a.lobes[0].phase, b.lobes[0].phase);
         nonzero += (b.sigma_t().max_element() > 0.0) as u32;
     }
     assert!(nonzero > 50, "the probe line misses the cloud ({nonzero} hits)");

@@ -178,9 +178,41 @@ fn closure_json(c: &ClosureValue) -> serde_json::Value {
     json!({
         "sigma_a": c.sigma_a,
         "sigma_s": c.sigma_s(),
-        "lobes": lobes(c).iter().map(|l| json!({"sigma_s": l.sigma_s, "g": l.g})).collect::<Vec<_>>(),
+        "lobes": lobes(c).iter().map(lobe_json).collect::<Vec<_>>(),
         "emission": c.emission,
     })
+}
+
+/// A lobe's JSON: `sigma_s` and `g`, plus `phase` and `param` for a
+/// phase function other than HG (see `nimbus_lang::closure`).
+fn lobe_json(l: &nimbus_lang::closure::Lobe) -> serde_json::Value {
+    match phase_name(l) {
+        None => json!({"sigma_s": l.sigma_s, "g": l.g}),
+        Some(p) => json!({"sigma_s": l.sigma_s, "phase": p, "g": l.g, "param": l.param}),
+    }
+}
+
+/// The closure name of a lobe's phase function, `None` for HG.
+fn phase_name(l: &nimbus_lang::closure::Lobe) -> Option<&'static str> {
+    use nimbus_lang::closure::phase;
+    match l.kind {
+        phase::HG => None,
+        phase::RAYLEIGH => Some("rayleigh"),
+        phase::DRAINE => Some("draine"),
+        phase::FOURNIER_FORAND => Some("fournier_forand"),
+        _ => Some("unknown"),
+    }
+}
+
+fn lobe_text(l: &nimbus_lang::closure::Lobe) -> String {
+    let s = triple_text(&l.sigma_s);
+    match phase_name(l) {
+        None => format!("[{s} g={}]", l.g),
+        Some("rayleigh") => format!("[{s} rayleigh]"),
+        Some("draine") => format!("[{s} draine g={} alpha={}]", l.g, l.param),
+        Some("fournier_forand") => format!("[{s} fournier_forand B={} IOR={}]", l.g, l.param),
+        Some(p) => format!("[{s} {p}]"),
+    }
 }
 
 fn closure_text(c: &ClosureValue) -> String {
@@ -198,7 +230,7 @@ fn lobes_text(c: &ClosureValue) -> String {
     if l.is_empty() {
         return "-".into();
     }
-    l.iter().map(|l| format!("[{} g={}]", triple_text(&l.sigma_s), l.g)).collect::<Vec<_>>().join(" ")
+    l.iter().map(lobe_text).collect::<Vec<_>>().join(" ")
 }
 
 /// The result of one evaluation, engine-independent.

@@ -38,7 +38,7 @@ use cranelift_codegen::ir::condcodes::{FloatCC, IntCC};
 use cranelift_codegen::ir::{InstBuilder, Value, types};
 use nimbus_lang::ir::{Block, Expression, Function, Global, Handle, Statement};
 
-use super::shape::Shape;
+use super::shape::{Shape, ShapeLobe};
 use super::{Lower, PTR, Repr, Rv, Slot, mem, repr};
 use crate::JitError;
 use crate::abi::{self, ExecContext, Layout};
@@ -255,7 +255,10 @@ impl<'m> Lower<'_, '_, 'm> {
         if let Some((_, lobes)) = self.ci_plan.deferred {
             let vars = self.shape_vars(lobes);
             let zero = self.null_shape();
-            let zero = Shape { lobe: (lobes > 0).then(|| (zero.emission[0], zero.emission)), ..zero };
+            let zi = self.b.ins().iconst(types::I32, 0);
+            let z = zero.emission[0];
+            let lobe = (lobes > 0).then_some(ShapeLobe { sigma_s: zero.emission, kind: zi, g: z, param: z });
+            let zero = Shape { lobe, ..zero };
             self.def_shape(vars, zero)?;
             let count = self.b.declare_var(types::I32);
             let z = self.b.ins().iconst(types::I32, 0);

@@ -1,20 +1,24 @@
 //! Closures of statically known shape, lowered to SSA values.
 //!
 //! A `closure color` value is a [`ClosureValue`]: emission, sigma_a and
-//! diffuse (three floats each) and up to `MAX_LOBES` phase lobes. Most
+//! diffuse (three floats each) and up to `MAX_LOBES` phase lobes (sigma_s,
+//! a phase kind and two phase parameters, `g` and `param`). Most
 //! closure expressions of real shaders (`henyey_greenstein(g) * sigma_s +
 //! absorption() * sigma_a + emission() * Le`) have a *shape* known at
 //! compile time: the number of lobes is fixed by the expression tree, and
 //! with at most one lobe no run-time lobe merging (which depends on `g`
 //! equality) can happen. Such an expression is lowered to a [`Shape`]: one
 //! SSA value per coefficient (emission[3], sigma_a[3], diffuse[3]) and, for
-//! a present lobe, its `g` and sigma_s[3]. Emitted shape expressions live in
+//! a present lobe, its sigma_s[3], kind (an `i32` value, a constant unless a
+//! `select` picks between two kinds), `g` and `param`. Emitted shape
+//! expressions live in
 //! Cranelift variables ([`ShapeVars`]), so a use in another block reads a
 //! defined value, as for triples.
 //!
 //! What has a shape ([`static_lobes`]): closure primitives (0 lobes for
-//! `emission absorption diffuse`, 1 for `henyey_greenstein isotropic
-//! anisotropic_vdf`), the null-closure literal (0), `c * w` of a shape, `a +
+//! `emission absorption diffuse transparent`, 1 for `henyey_greenstein
+//! isotropic anisotropic_vdf rayleigh draine fournier_forand medium_vdf`),
+//! the null-closure literal (0), `c * w` of a shape, `a +
 //! b` of two shapes with at most one lobe between them, and `cond ? a : b`
 //! of two shapes with the same lobe count. Everything else (closure locals,
 //! loads of `Ci`, arguments, struct fields, array elements, call results,
@@ -26,13 +30,15 @@
 //! Invariants (bit-identity with the interpreter, whose `ClosureValue`
 //! methods define closure meaning):
 //! - Primitives compute exactly `ClosureValue::emission()` & co.: the
-//!   constant components are `+0.0` / `1.0`; `henyey_greenstein`'s `g` is
-//!   clamped to [-0.999, 0.999] with the comparisons of `f32::clamp`, and
-//!   NaN becomes 0.
+//!   constant components are `+0.0` / `1.0`; every phase parameter is
+//!   clamped as `nimbus_lang::closure::clamp_param` does (the comparisons
+//!   of `f32::clamp`, then NaN to the parameter's default, with the bounds
+//!   of `closure::limits`); `medium_vdf`'s logarithm is the `nimbus_log`
+//!   shim, the interpreter's `log`.
 //! - `c * w` multiplies every component, zero ones included, as
 //!   `ClosureValue::scaled` does: `0 * w` is NaN for an infinite or NaN
 //!   weight and `-0` for a negative one, so it is not foldable, and
-//!   Cranelift folds only what IEEE allows. A lobe's `g` is unchanged.
+//!   Cranelift folds only what IEEE allows. A lobe's phase is unchanged.
 //! - `a + b` adds component-wise in the order `a + b`
 //!   (`ClosureValue::added`); with at most one lobe on either side the
 //!   result's lobe is that lobe, unchanged (an `add_lobe` into an empty
@@ -44,7 +50,7 @@
 use cranelift_codegen::ir::condcodes::FloatCC;
 use cranelift_codegen::ir::{InstBuilder, Value, types};
 use cranelift_frontend::Variable;
-use nimbus_lang::closure::{ClosureValue, Lobe, MAX_LOBES};
+use nimbus_lang::closure::{ClosureValue, Lobe, MAX_LOBES, limits, phase};
 use nimbus_lang::ir::{ClosureKind, Expression, Function, Handle, Literal};
 use nimbus_lang::types::Type;
 
@@ -57,8 +63,18 @@ pub(super) struct Shape {
     pub emission: [Value; 3],
     pub sigma_a: [Value; 3],
     pub diffuse: [Value; 3],
-    /// The one lobe: `g` and sigma_s.
-    pub lobe: Option<(Value, [Value; 3])>,
+    /// The one lobe.
+    pub lobe: Option<ShapeLobe>,
+}
+
+/// The lobe of a [`Shape`]: sigma_s, the phase kind (`i32`) and the two
+/// phase parameters.
+#[derive(Copy, Clone, Debug)]
+pub(super) struct ShapeLobe {
+    pub sigma_s: [Value; 3],
+    pub kind: Value,
+    pub g: Value,
+    pub param: Value,
 }
 
 impl Shape {
@@ -70,23 +86,32 @@ impl Shape {
     /// absent lobes are zero), in the order the non-finite count reads
     /// them.
     pub fn floats(&self) -> Vec<Value> {
-        let mut v = Vec::with_capacity(13);
+        let mut v = Vec::with_capacity(14);
         v.extend(self.emission);
         v.extend(self.sigma_a);
         v.extend(self.diffuse);
-        if let Some((g, s)) = self.lobe {
-            v.extend(s);
-            v.push(g);
+        if let Some(l) = self.lobe {
+            v.extend(l.sigma_s);
+            v.push(l.g);
+            v.push(l.param);
         }
         v
     }
+}
+
+/// A coerced argument of a closure primitive.
+#[derive(Copy, Clone, Debug)]
+pub(super) enum PrimArg {
+    F(Value),
+    T([Value; 3]),
 }
 
 /// The variables of an emitted shape expression.
 #[derive(Copy, Clone, Debug)]
 pub(super) struct ShapeVars {
     pub coeffs: [Variable; 9],
-    pub lobe: Option<(Variable, [Variable; 3])>,
+    /// sigma_s[3], kind, g, param.
+    pub lobe: Option<[Variable; 6]>,
 }
 
 /// For each expression of `f`: its number of lobes if it is a closure of
@@ -103,8 +128,17 @@ pub(super) fn static_lobes(f: &Function) -> Vec<Option<u8>> {
         let s = match e {
             _ if !closure_ty => None,
             Expression::Closure { kind, .. } => Some(match kind {
-                ClosureKind::Emission | ClosureKind::Absorption | ClosureKind::Diffuse => 0,
-                ClosureKind::HenyeyGreenstein | ClosureKind::Isotropic | ClosureKind::AnisotropicVdf => 1,
+                ClosureKind::Emission
+                | ClosureKind::Absorption
+                | ClosureKind::Diffuse
+                | ClosureKind::Transparent => 0,
+                ClosureKind::HenyeyGreenstein
+                | ClosureKind::Isotropic
+                | ClosureKind::AnisotropicVdf
+                | ClosureKind::Rayleigh
+                | ClosureKind::Draine
+                | ClosureKind::FournierForand
+                | ClosureKind::MediumVdf => 1,
             }),
             Expression::Literal(Literal::NullClosure) => Some(0),
             Expression::ClosureMul { closure, .. } => get(closure, &out),
@@ -136,13 +170,15 @@ mod offsets {
     pub const LOBE_SIZE: i32 = std::mem::size_of::<Lobe>() as i32;
     pub const SIGMA_S: i32 = offset_of!(Lobe, sigma_s) as i32;
     pub const G: i32 = offset_of!(Lobe, g) as i32;
+    pub const KIND: i32 = offset_of!(Lobe, kind) as i32;
+    pub const PARAM: i32 = offset_of!(Lobe, param) as i32;
 }
 
 // The shape store writes the record word by word: it must be all 4-byte
 // fields with no padding.
 const _: () = {
-    assert!(std::mem::size_of::<Lobe>() == 16);
-    assert!(std::mem::size_of::<ClosureValue>() == 40 + 16 * MAX_LOBES);
+    assert!(std::mem::size_of::<Lobe>() == 24);
+    assert!(std::mem::size_of::<ClosureValue>() == 40 + 24 * MAX_LOBES);
     assert!(offsets::LOBE_COUNT == 36 && offsets::LOBES == 40);
 };
 
@@ -158,54 +194,95 @@ impl Lower<'_, '_, '_> {
         Shape { emission: z, sigma_a: z, diffuse: z, lobe: None }
     }
 
-    /// `g` as `ClosureValue::henyey_greenstein` takes it: NaN -> 0, else
-    /// `f32::clamp(g, -0.999, 0.999)` (two ordered comparisons, so -0 and
-    /// in-range values pass unchanged).
-    fn hg_g(&mut self, g: Value) -> Value {
-        let lo = self.b.ins().f32const(-0.999);
-        let hi = self.b.ins().f32const(0.999);
-        let below = self.b.ins().fcmp(FloatCC::LessThan, g, lo);
-        let x = self.b.ins().select(below, lo, g);
-        let above = self.b.ins().fcmp(FloatCC::GreaterThan, x, hi);
-        let x = self.b.ins().select(above, hi, x);
-        let nan = self.b.ins().fcmp(FloatCC::Unordered, g, g);
-        let z = self.b.ins().f32const(0.0);
-        self.b.ins().select(nan, z, x)
+    /// `closure::clamp_param(x, lo, hi, nan)`: `f32::clamp` (two ordered
+    /// comparisons, so -0 and in-range values pass unchanged), then NaN to
+    /// `nan`.
+    fn clamp_param(&mut self, x: Value, (lo, hi, nan): (f32, f32, f32)) -> Value {
+        let lo = self.b.ins().f32const(lo);
+        let hi = self.b.ins().f32const(hi);
+        let below = self.b.ins().fcmp(FloatCC::LessThan, x, lo);
+        let y = self.b.ins().select(below, lo, x);
+        let above = self.b.ins().fcmp(FloatCC::GreaterThan, y, hi);
+        let y = self.b.ins().select(above, hi, y);
+        let is_nan = self.b.ins().fcmp(FloatCC::Unordered, x, x);
+        let nan = self.b.ins().f32const(nan);
+        self.b.ins().select(is_nan, nan, y)
     }
 
-    /// A closure primitive with weight 1. `g` and the colours are the
-    /// (coerced) arguments the primitive needs.
-    pub(super) fn primitive_shape(
-        &mut self,
-        kind: ClosureKind,
-        g: Option<Value>,
-        albedo_extinction: Option<([Value; 3], [Value; 3])>,
-    ) -> Result<Shape, JitError> {
-        let mut s = self.null_shape();
+    /// A lobe of weight 1 with phase `kind` and parameters `g`, `param`.
+    fn unit_lobe(&mut self, kind: u32, g: Value, param: Value) -> ShapeLobe {
         let one = self.consts3(1.0);
-        let need = |x: Option<Value>| {
-            x.ok_or_else(|| JitError::InvalidIr(format!("{} needs more arguments", kind.name())))
+        let kind = self.b.ins().iconst(types::I32, kind as i64);
+        ShapeLobe { sigma_s: one, kind, g, param }
+    }
+
+    /// A closure primitive with weight 1. `args` are its (coerced)
+    /// arguments, floats and triples as the primitive takes them.
+    pub(super) fn primitive_shape(&mut self, kind: ClosureKind, args: &[PrimArg]) -> Result<Shape, JitError> {
+        let mut s = self.null_shape();
+        let bad = || JitError::InvalidIr(format!("{} needs more arguments", kind.name()));
+        let f = |i: usize| match args.get(i) {
+            Some(PrimArg::F(x)) => Ok(*x),
+            _ => Err(bad()),
         };
+        let t = |i: usize| match args.get(i) {
+            Some(PrimArg::T(x)) => Ok(*x),
+            _ => Err(bad()),
+        };
+        let zero = self.b.ins().f32const(0.0);
         match kind {
-            ClosureKind::Emission => s.emission = one,
-            ClosureKind::Absorption => s.sigma_a = one,
-            ClosureKind::Diffuse => s.diffuse = one,
+            ClosureKind::Emission => s.emission = self.consts3(1.0),
+            ClosureKind::Absorption => s.sigma_a = self.consts3(1.0),
+            ClosureKind::Diffuse => s.diffuse = self.consts3(1.0),
+            ClosureKind::Transparent => {}
             ClosureKind::Isotropic => {
                 // henyey_greenstein(0.0): the clamp of +0 is +0.
-                let z = self.b.ins().f32const(0.0);
-                s.lobe = Some((z, one));
+                s.lobe = Some(self.unit_lobe(phase::HG, zero, zero));
             }
+            ClosureKind::Rayleigh => s.lobe = Some(self.unit_lobe(phase::RAYLEIGH, zero, zero)),
             ClosureKind::HenyeyGreenstein => {
-                let g = self.hg_g(need(g)?);
-                s.lobe = Some((g, one));
+                let g = self.clamp_param(f(0)?, limits::G);
+                s.lobe = Some(self.unit_lobe(phase::HG, g, zero));
+            }
+            ClosureKind::Draine => {
+                let g = self.clamp_param(f(0)?, limits::G);
+                let alpha = self.clamp_param(f(1)?, limits::ALPHA);
+                s.lobe = Some(self.unit_lobe(phase::DRAINE, g, alpha));
+            }
+            ClosureKind::FournierForand => {
+                let b = self.b.ins().fabs(f(0)?);
+                let b = self.clamp_param(b, limits::FF_B);
+                let ior = self.clamp_param(f(1)?, limits::FF_IOR);
+                s.lobe = Some(self.unit_lobe(phase::FOURNIER_FORAND, b, ior));
             }
             ClosureKind::AnisotropicVdf => {
-                let (a, e) = albedo_extinction
-                    .ok_or_else(|| JitError::InvalidIr("anisotropic_vdf needs more arguments".into()))?;
-                let g = self.hg_g(need(g)?);
+                let (a, e) = (t(0)?, t(1)?);
+                let g = self.clamp_param(f(2)?, limits::G);
                 let sigma_s = [0, 1, 2].map(|k| self.b.ins().fmul(a[k], e[k]));
                 s.sigma_a = [0, 1, 2].map(|k| self.b.ins().fsub(e[k], sigma_s[k]));
-                s.lobe = Some((g, sigma_s));
+                let mut l = self.unit_lobe(phase::HG, g, zero);
+                l.sigma_s = sigma_s;
+                s.lobe = Some(l);
+            }
+            ClosureKind::MediumVdf => {
+                // `ClosureValue::medium_vdf`, operation for operation.
+                let (albedo, depth, tc) = (t(0)?, f(1)?, t(2)?);
+                let g = self.clamp_param(f(3)?, limits::G);
+                let depth = self.clamp_param(depth, limits::DEPTH);
+                let (mut sigma_s, mut sigma_a) = ([zero; 3], [zero; 3]);
+                for k in 0..3 {
+                    let a = self.clamp_param(albedo[k], limits::ALBEDO);
+                    let tk = self.clamp_param(tc[k], limits::TRANSMISSION);
+                    let ln = self.call_shim("nimbus_log", &[tk])?.ok_or_else(bad)?;
+                    let neg = self.b.ins().fsub(zero, ln);
+                    let sigma_t = self.b.ins().fdiv(neg, depth);
+                    sigma_s[k] = self.b.ins().fmul(a, sigma_t);
+                    sigma_a[k] = self.b.ins().fsub(sigma_t, sigma_s[k]);
+                }
+                s.sigma_a = sigma_a;
+                let mut l = self.unit_lobe(phase::HG, g, zero);
+                l.sigma_s = sigma_s;
+                s.lobe = Some(l);
             }
         }
         Ok(s)
@@ -218,7 +295,7 @@ impl Lower<'_, '_, '_> {
             emission: m(c.emission),
             sigma_a: m(c.sigma_a),
             diffuse: m(c.diffuse),
-            lobe: c.lobe.map(|(g, s)| (g, m(s))),
+            lobe: c.lobe.map(|l| ShapeLobe { sigma_s: m(l.sigma_s), ..l }),
         }
     }
 
@@ -239,12 +316,18 @@ impl Lower<'_, '_, '_> {
 
     /// `c ? a : b` of two shapes with the same lobe count.
     pub(super) fn select_shape(&mut self, c: Value, a: Shape, b: Shape) -> Result<Shape, JitError> {
+        let kind = match (a.lobe, b.lobe) {
+            (Some(la), Some(lb)) => Some(self.b.ins().select(c, la.kind, lb.kind)),
+            _ => None,
+        };
         let mut sel = |x: [Value; 3], y: [Value; 3]| [0, 1, 2].map(|k| self.b.ins().select(c, x[k], y[k]));
         let lobe = match (a.lobe, b.lobe) {
             (None, None) => None,
-            (Some((ga, sa)), Some((gb, sb))) => {
-                let g = sel([ga; 3], [gb; 3])[0];
-                Some((g, sel(sa, sb)))
+            (Some(la), Some(lb)) => {
+                let [g, param, _] = sel([la.g, la.param, la.g], [lb.g, lb.param, lb.g]);
+                let sigma_s = sel(la.sigma_s, lb.sigma_s);
+                let kind = kind.ok_or_else(|| JitError::Codegen("select of lobes".into()))?;
+                Some(ShapeLobe { sigma_s, kind, g, param })
             }
             _ => return Err(JitError::Codegen("select of shapes with different lobe counts".into())),
         };
@@ -280,11 +363,13 @@ impl Lower<'_, '_, '_> {
         for l in 0..MAX_LOBES as i32 {
             let at = LOBES + l * LOBE_SIZE;
             match s.lobe {
-                Some((g, sigma_s)) if l == 0 => {
-                    for (k, x) in sigma_s.into_iter().enumerate() {
+                Some(lobe) if l == 0 => {
+                    for (k, x) in lobe.sigma_s.into_iter().enumerate() {
                         self.b.ins().store(mem(), x, addr, at + SIGMA_S + 4 * k as i32);
                     }
-                    self.b.ins().store(mem(), g, addr, at + G);
+                    self.b.ins().store(mem(), lobe.g, addr, at + G);
+                    self.b.ins().store(mem(), lobe.kind, addr, at + KIND);
+                    self.b.ins().store(mem(), lobe.param, addr, at + PARAM);
                 }
                 _ => {
                     for w in 0..LOBE_SIZE / 8 {
@@ -334,8 +419,9 @@ impl Lower<'_, '_, '_> {
 
     pub(super) fn shape_vars(&mut self, lobes: u8) -> ShapeVars {
         let coeffs = [(); 9].map(|_| self.b.declare_var(types::F32));
-        let lobe = (lobes > 0)
-            .then(|| (self.b.declare_var(types::F32), [(); 3].map(|_| self.b.declare_var(types::F32))));
+        let lobe = (lobes > 0).then(|| {
+            [0, 1, 2, 3, 4, 5].map(|i| self.b.declare_var(if i == 3 { types::I32 } else { types::F32 }))
+        });
         ShapeVars { coeffs, lobe }
     }
 
@@ -346,9 +432,9 @@ impl Lower<'_, '_, '_> {
         }
         match (vars.lobe, s.lobe) {
             (None, None) => {}
-            (Some((gv, sv)), Some((g, sigma_s))) => {
-                self.b.def_var(gv, g);
-                for (var, x) in sv.into_iter().zip(sigma_s) {
+            (Some(vars), Some(l)) => {
+                let [s0, s1, s2] = l.sigma_s;
+                for (var, x) in vars.into_iter().zip([s0, s1, s2, l.kind, l.g, l.param]) {
                     self.b.def_var(var, x);
                 }
             }
@@ -363,7 +449,10 @@ impl Lower<'_, '_, '_> {
             emission: [c[0], c[1], c[2]],
             sigma_a: [c[3], c[4], c[5]],
             diffuse: [c[6], c[7], c[8]],
-            lobe: vars.lobe.map(|(g, s)| (self.b.use_var(g), s.map(|v| self.b.use_var(v)))),
+            lobe: vars.lobe.map(|v| {
+                let x = v.map(|var| self.b.use_var(var));
+                ShapeLobe { sigma_s: [x[0], x[1], x[2]], kind: x[3], g: x[4], param: x[5] }
+            }),
         }
     }
 }

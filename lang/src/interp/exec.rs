@@ -617,6 +617,30 @@ impl<'a> Machine<'a> {
                     ClosureKind::Absorption => ClosureValue::absorption(),
                     ClosureKind::Isotropic => ClosureValue::henyey_greenstein(0.0),
                     ClosureKind::Diffuse => ClosureValue::diffuse(),
+                    ClosureKind::Rayleigh => ClosureValue::rayleigh(),
+                    ClosureKind::Transparent => ClosureValue::NULL,
+                    ClosureKind::Draine | ClosureKind::FournierForand => {
+                        if args.len() != 2 {
+                            return Err(frame.err(h, format!("{} needs two arguments", kind.name())));
+                        }
+                        let (a, b) = (frame.get_float(args[0])?, frame.get_float(args[1])?);
+                        if *kind == ClosureKind::Draine {
+                            ClosureValue::draine(a, b)
+                        } else {
+                            ClosureValue::fournier_forand(a, b)
+                        }
+                    }
+                    ClosureKind::MediumVdf => {
+                        if args.len() != 6 {
+                            return Err(frame.err(h, "medium_vdf needs six arguments"));
+                        }
+                        ClosureValue::medium_vdf(
+                            frame.get_triple(args[0])?,
+                            frame.get_float(args[1])?,
+                            frame.get_triple(args[2])?,
+                            frame.get_float(args[3])?,
+                        )
+                    }
                     ClosureKind::HenyeyGreenstein => {
                         let g = args.first().ok_or_else(|| frame.err(h, "henyey_greenstein needs g"))?;
                         ClosureValue::henyey_greenstein(frame.get_float(*g)?)

@@ -157,7 +157,7 @@ impl Value {
             Value::Closure(c) => {
                 let mut n = count(&c.emission) + count(&c.sigma_a) + count(&c.diffuse);
                 for l in &c.lobes[..(c.lobe_count as usize).min(c.lobes.len())] {
-                    n += count(&l.sigma_s) + count(&[l.g]);
+                    n += count(&l.sigma_s) + count(&[l.g, l.param]);
                 }
                 n
             }

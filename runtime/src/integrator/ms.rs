@@ -2,7 +2,9 @@
 //! Kulla, Lundqvist 2013), in an energy-bounded, deterministic form.
 //!
 //! Octave `i < N` of a medium sees the shadow ray's extinction scaled by
-//! `a^i` and every lobe's anisotropy scaled by `c^i`, and contributes with
+//! `a^i` and every lobe's anisotropy scaled by `c^i` (a lobe other than HG
+//! becomes the HG lobe of its mean cosine, scaled: `Phase::scaled_anisotropy`
+//! says why), and contributes with
 //! weight `b^i`. At a scattering point `x` with albedo `alpha = sigma_s /
 //! sigma_t` (per channel), for one light sample of radiance `E` along
 //! `wi`, the estimate is
@@ -122,7 +124,7 @@ impl Octaves {
         let mut o = *c;
         if self.g_scale[i] != 1.0 {
             for l in &mut o.lobes[..o.lobe_count] {
-                l.g *= self.g_scale[i];
+                l.phase = l.phase.scaled_anisotropy(self.g_scale[i]);
             }
         }
         o
@@ -277,7 +279,7 @@ mod tests {
         let o = Octaves::new(&ms);
         let mut c = MediumCoefficients { sigma_a: Rgb::splat(1.0), lobe_count: 1, ..Default::default() };
         c.lobes[0].sigma_s = Rgb::splat(3.0);
-        c.lobes[0].g = 0.6;
+        c.lobes[0].phase = crate::media::Phase::Hg { g: 0.6 };
         let (d, wi) = (Vec3::Z, Vec3::new(0.0, 0.6, 0.8));
         let p0 = c.phase_eval(d, wi).0;
         let same = [Rgb::splat(0.3); 3];

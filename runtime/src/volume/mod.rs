@@ -612,14 +612,13 @@ impl ShadedVolume {
         let n = (ci.lobe_count as usize).min(MAX_LOBES).min(nimbus_lang::closure::MAX_LOBES);
         for l in &ci.lobes[..n] {
             let sigma_s = guard3(l.sigma_s, guarded);
-            let g = if l.g.is_nan() {
+            if l.g.is_nan() || l.param.is_nan() {
+                // The closures never make one; a NaN here is a bad record.
                 *guarded += 1;
-                0.0
-            } else {
-                l.g.clamp(-0.999, 0.999)
-            };
+            }
             if sigma_s != Rgb::ZERO {
-                c.lobes[c.lobe_count] = Lobe { sigma_s, g };
+                let phase = crate::media::Phase::from_closure(l.kind, l.g, l.param);
+                c.lobes[c.lobe_count] = Lobe { sigma_s, phase };
                 c.lobe_count += 1;
             }
         }

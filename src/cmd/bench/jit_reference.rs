@@ -113,7 +113,7 @@ fn fire_ramp(g: &ShaderGlobals, out: &mut Vec<f32>) {
 fn root_closure(sigma_s: [f32; 3], sigma_a: [f32; 3], le: [f32; 3], g: f32, out: &mut Vec<f32>) {
     out.extend([0, 1, 2].map(|k| sigma_s[k] + sigma_a[k]));
     let mut ci = ClosureValue { emission: le, sigma_a, lobe_count: 1, ..ClosureValue::NULL };
-    ci.lobes[0] = Lobe { sigma_s, g };
+    ci.lobes[0] = Lobe::hg(sigma_s, g);
     flat_ci(&ci, out);
 }
 
