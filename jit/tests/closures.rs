@@ -60,6 +60,14 @@ fn static_shapes_need_no_closure_shim_and_are_exact() {
         "Ci = henyey_greenstein(a) * w; Ci += emission() * b; Ci += absorption();",
         // A select of different shapes goes through memory, without a shim.
         "Ci = u > 0.3 ? henyey_greenstein(a) * w : emission() * b;",
+        // Cycles' and MaterialX's volume closures (issue 17), with
+        // parameters in and out of range (`agree` tries edge values).
+        "Ci = rayleigh() * w + absorption() * a;",
+        "Ci = draine(a, b) * w + emission() * b;",
+        "Ci = fournier_forand(a, b * 4) * w;",
+        "Ci = medium_vdf(w, a, color(b, 0.5, 2), a, 1.5, 0) + transparent();",
+        "Ci = u > 0.3 ? draine(a, b) * w : fournier_forand(b, a + 1) * 2;",
+        "Ci = (u > 0.3 ? rayleigh() : henyey_greenstein(a)) * w + transparent() * b;",
     ] {
         let m = volume(PARAMS, body);
         assert_eq!(compiled(&m).closure_shim_calls(), 0, "`{body}` calls a closure shim");
@@ -82,6 +90,10 @@ fn general_path_matches_the_interpreter() {
         "for (int i = 0; i < 6; i++) Ci += henyey_greenstein(a + 0.1 * i) * w;",
         "Ci = anisotropic_vdf(w, color(2), a) + henyey_greenstein(b) * w + isotropic();",
         "closure color cs[2]; cs[0] = emission() * w; cs[1] = henyey_greenstein(a); Ci = cs[int(u * 4)] + cs[0];",
+        // Lobes merge only with the same phase function and parameters.
+        "Ci = draine(a, b) * w + draine(b, a) + henyey_greenstein(a) + rayleigh() + fournier_forand(a, 1.2);",
+        "Ci = (1 - b) * henyey_greenstein(a) + b * draine(a, 250);",
+        "for (int i = 0; i < 5; i++) Ci += fournier_forand(0.1 * i, 1.1 + a) * w + rayleigh();",
     ] {
         let m = volume(PARAMS, body);
         agree(&m);

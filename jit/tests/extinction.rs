@@ -102,6 +102,9 @@ fn edge_weights_lobes_and_outputs() {
         "Ci = (henyey_greenstein(a) * w + henyey_greenstein(b) * 2) * w + absorption();",
         "o = w * a; Ci = absorption() * o + emission() * w;",
         "for (int i = 0; i < 3; i++) Ci += henyey_greenstein(a + 0.1 * i) * w;",
+        "Ci = draine(a, b) * w + absorption() * b + transparent();",
+        "Ci = fournier_forand(a, b) * w + rayleigh() * b;",
+        "Ci = medium_vdf(w, a, color(b, 0.5, 1), a, 1.33, 0) * b;",
     ] {
         let text = format!("#include \"stdosl.h\"\nvolume t({params}, output color o = 0) {{\n{body}\n}}\n");
         let m = front_end("t.osl", &text);
