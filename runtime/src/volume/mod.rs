@@ -17,14 +17,17 @@
 //! mapping at the ray's time) and written at its parameter's offset, and the
 //! shader runs with `ShaderGlobals { P, I = ray direction, time }`. Its
 //! `Ci` becomes [`MediumCoefficients`]: `absorption()` weight -> sigma_a,
-//! each phase lobe -> (sigma_s, g), `emission()` weight -> emission per
+//! each phase lobe -> (sigma_s, phase function: `Phase::from_closure`
+//! derives what evaluation needs from the lobe's kind and parameters, e.g.
+//! Fournier-Forand's exponent), `emission()` weight -> emission per
 //! unit length. The multiple-scattering controls are constants of the
 //! volume (instance value or the shader's default of `ms_octaves
 //! ms_attenuation ms_contribution ms_eccentricity`), put in
 //! [`MediumCoefficients::ms`]; they must not be connected or bound.
 //!
 //! **Guard**: a NaN, infinite or negative coefficient component (sigma_a,
-//! sigma_s, emission) or a NaN `g` is set to 0 and counted
+//! sigma_s, emission) is set to 0 and a NaN phase parameter is clamped
+//! (`Phase::from_closure`), each counted
 //! ([`ShaderStats::guarded`]), so transport never sees a bad value. The
 //! counts are kept per volume, and [`report_of`] names each volume (its
 //! place in the scene, its name and its shader's name) so the render
