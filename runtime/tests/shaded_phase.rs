@@ -120,7 +120,8 @@ fn single_scattering_through_rayleigh_and_draine_matches_quadrature() {
     let to_light = Vec3::new(0.3, 0.5, -0.8).normalize();
     let e = Rgb::new(2.0, 1.5, 1.0);
     let (ss, sa) = (0.5f32, 0.1f32);
-    let cases: [(&str, Box<dyn Fn(f64) -> f64>); 2] = [
+    type Density = Box<dyn Fn(f64) -> f64>;
+    let cases: [(&str, Density); 2] = [
         ("rayleigh()", Box::new(|mu: f64| 3.0 / (16.0 * std::f64::consts::PI) * (1.0 + mu * mu))),
         (
             "draine(0.6, 1.5)",
