@@ -482,3 +482,23 @@ fn cycles_and_materialx_volume_closures() {
     }
     assert_eq!((res.ci.lobes[0].kind, res.ci.lobes[0].g), (phase::HG, 0.3));
 }
+
+/// A function of another arity may share a closure's name (sky shaders
+/// define `float rayleigh(float mu)`): calls of its arity call it, the
+/// others the closure.
+#[test]
+fn a_user_function_may_share_a_closure_name_at_another_arity() {
+    let res = run(
+        "float rayleigh(float mu) { return 3.0 / 16.0 * (1 + mu * mu); }
+        volume t(output float p = 0) {
+            p = rayleigh(1.0);
+            Ci = rayleigh() * p;
+        }",
+        &[],
+    );
+    assert_eq!(float(out(&res, "p")), 0.375);
+    assert_eq!(
+        (res.ci.lobes[0].kind, res.ci.lobes[0].sigma_s),
+        (nimbus_lang::closure::phase::RAYLEIGH, [0.375; 3])
+    );
+}

@@ -272,7 +272,9 @@ impl Lower<'_, '_> {
             self.push(ir::Statement::Return { value: None }, span);
             return Some(self.void_val());
         }
-        if let Some((_, kind, ps)) = builtins::CLOSURES.iter().find(|(n, _, _)| *n == name) {
+        if let Some((_, kind, ps)) = builtins::CLOSURES.iter().find(|(n, _, _)| *n == name)
+            && !self.ck.funcs.get(name).is_some_and(|os| os.iter().any(|o| o.params.len() == args.len()))
+        {
             return self.closure_call(name, *kind, ps, args, span);
         }
         if let Some((id, _)) = self.ck.structs.get(name).copied() {

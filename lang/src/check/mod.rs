@@ -358,14 +358,20 @@ impl<'a> Checker<'a> {
         if self.check_name_free(&f.name).is_some() {
             return None;
         }
-        if crate::builtins::CLOSURES.iter().any(|(n, _, _)| *n == f.name.name) {
+        let (ret, params) = self.signature_of(&f)?;
+        // A closure's name is free for functions of other arities (sky
+        // shaders define `float rayleigh(float mu)`): a call with a user
+        // function's arity calls it (`check::call`). The closure's own
+        // arity would hide the closure, and is an error.
+        if let Some((_, _, ps)) = crate::builtins::CLOSURES.iter().find(|(n, _, _)| *n == f.name.name)
+            && ps.len() == params.len()
+        {
             self.error(Diagnostic::error(
                 format!("`{}` is a closure and cannot be redefined", f.name.name),
                 f.name.span,
             ));
             return None;
         }
-        let (ret, params) = self.signature_of(&f)?;
         let decl = self.fn_decls.len();
         let name = f.name.name.clone();
         let span = f.name.span;
