@@ -502,3 +502,21 @@ fn a_user_function_may_share_a_closure_name_at_another_arity() {
         (nimbus_lang::closure::phase::RAYLEIGH, [0.375; 3])
     );
 }
+
+/// A function named like a struct is called at its arity; other arities
+/// construct the struct (so a header can offer `matrix33(9 floats)` beside
+/// `struct matrix33 { matrix m; }`).
+#[test]
+fn a_function_named_like_a_struct_is_called_at_its_arity() {
+    let res = run(
+        "struct pair { float a; float b; };
+        pair pair(float x) { return pair(x, 2 * x); }
+        volume t(output float s = 0) {
+            pair p = pair(1.5);
+            pair q = pair(1, 4);
+            s = p.a + p.b + 10 * (q.a + q.b);
+        }",
+        &[],
+    );
+    assert_eq!(float(out(&res, "s")), 54.5);
+}

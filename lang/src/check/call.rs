@@ -277,7 +277,12 @@ impl Lower<'_, '_> {
         {
             return self.closure_call(name, *kind, ps, args, span);
         }
-        if let Some((id, _)) = self.ck.structs.get(name).copied() {
+        // A function named like a struct is called when it has an overload
+        // of this arity (OSL-style helpers such as `matrix33(float m00,
+        // ...)` beside `struct matrix33`); otherwise this constructs.
+        if let Some((id, _)) = self.ck.structs.get(name).copied()
+            && !self.ck.funcs.get(name).is_some_and(|os| os.iter().any(|o| o.params.len() == args.len()))
+        {
             return self.struct_ctor(id, args, span);
         }
         if name == "arraylength" && args.len() == 1 {
