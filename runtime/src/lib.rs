@@ -24,6 +24,7 @@ pub mod math;
 pub mod media;
 pub mod media_light;
 pub mod output;
+pub mod phase;
 pub mod proxy;
 pub mod quality;
 pub mod render;
