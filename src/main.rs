@@ -5,6 +5,7 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 mod cmd;
+mod serve;
 
 #[derive(Parser)]
 #[command(
@@ -35,6 +36,9 @@ enum Command {
     Proxy(cmd::proxy::Args),
     /// Write the example scenes' generated fields (examples/data/*.f3d).
     MakeExampleFields(cmd::example_fields::Args),
+    /// Live shader editing: serve the scene's image in a browser, re-rendered
+    /// whenever a file it reads is saved or a parameter is moved.
+    Serve(serve::Args),
 }
 
 fn main() -> ExitCode {
@@ -48,5 +52,6 @@ fn main() -> ExitCode {
         Command::TestShaders(a) => cmd::test_shaders::run(a),
         Command::Proxy(a) => cmd::proxy::run(a),
         Command::MakeExampleFields(a) => cmd::example_fields::run(a),
+        Command::Serve(a) => serve::run(a),
     }
 }

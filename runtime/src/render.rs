@@ -340,7 +340,12 @@ struct Ctx<'a> {
     tiles: Vec<Tile>,
     reporter: Reporter,
     stats: RenderStats,
+    on_pass: Option<&'a mut OnPass<'a>>,
 }
+
+/// Called after each complete pass of a progressive render with the film
+/// so far and its samples per pixel ([`render_with`]).
+pub type OnPass<'a> = dyn FnMut(&Film, u32) + 'a;
 
 impl Ctx<'_> {
     /// Runs one round. A round that does not finish is applied only with
@@ -411,6 +416,17 @@ impl Ctx<'_> {
 /// rounds when `target_error` is set, progressive passes under a
 /// `time_limit` (see [`crate::adaptive`]).
 pub fn render(scene: &Scene, progress: Progress, cancel: &AtomicBool) -> Result<(Film, RenderStats), String> {
+    render_with(scene, progress, cancel, None)
+}
+
+/// [`render`], calling `on_pass` after every complete pass of a
+/// progressive (`time_limit`) render: `nimbus serve` shows each pass.
+pub fn render_with<'a>(
+    scene: &'a Scene,
+    progress: Progress,
+    cancel: &AtomicBool,
+    on_pass: Option<&'a mut OnPass<'a>>,
+) -> Result<(Film, RenderStats), String> {
     let st = &scene.settings;
     let threads = if st.threads == 0 {
         std::thread::available_parallelism().map_or(1, |n| n.get())
@@ -437,6 +453,7 @@ pub fn render(scene: &Scene, progress: Progress, cancel: &AtomicBool) -> Result<
         stats: RenderStats { tiles_total: tiles.len(), threads, pixels: npix as u64, ..Default::default() },
         tiles,
         reporter: Reporter::new(progress, start),
+        on_pass,
     };
     let mut film = Film::new(st.width, st.height);
     // A limit too large to represent as an instant is no limit.
@@ -525,6 +542,9 @@ fn progressive(
             return;
         }
         n += k;
+        if let Some(f) = ctx.on_pass.as_mut() {
+            f(film, n);
+        }
         let e = film.relative_rmse().map_or(String::new(), |e| format!(", rel. RMSE {:.2}%", 100.0 * e));
         ctx.reporter.round_done(&format!("pass {}: {n} spp{e}", ctx.stats.passes));
     }

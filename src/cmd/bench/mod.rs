@@ -8,6 +8,7 @@ use std::process::ExitCode;
 
 mod jit;
 mod jit_reference;
+mod serve;
 mod trade;
 mod traversal;
 mod volume;
@@ -85,6 +86,20 @@ enum Which {
         #[arg(long, value_name = "TEXT")]
         only: Option<String>,
     },
+    /// `nimbus serve`: time from saving a shader file to the first
+    /// refreshed image, on a temporary copy of a library example.
+    Serve {
+        /// Print the result as JSON.
+        #[arg(long)]
+        json: bool,
+        /// The example scene (its first group layer or library shader is
+        /// copied next to it as a file to edit).
+        #[arg(long, default_value = "examples/fog_bank.toml")]
+        scene: PathBuf,
+        /// Saves to time.
+        #[arg(long, default_value_t = 10)]
+        edits: usize,
+    },
 }
 
 pub fn run(args: Args) -> ExitCode {
@@ -98,5 +113,6 @@ pub fn run(args: Args) -> ExitCode {
             jit::run(json, repeats, points, only.as_deref())
         }
         Which::Trade { json, quick, plot } => trade::run(json, quick, plot),
+        Which::Serve { json, scene, edits } => serve::run(json, &scene, edits),
     }
 }

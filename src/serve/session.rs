@@ -1,0 +1,321 @@
+//! The scene being served: its text, the parameter values set from the
+//! page, the files it depends on, and the two built scenes (preview and
+//! final) with their volumes kept between edits.
+//!
+//! What a change rebuilds:
+//! - the scene file: everything (any key may have changed);
+//! - a shader, group, include or volume file: only the `[[volumes]]` whose
+//!   dependencies contain it, each built alone through the scene loader
+//!   from a one-volume copy of the scene (same camera and resolution, so
+//!   the same field levels), then put back in its slot; the other volumes
+//!   keep their compiled code, majorants and loaded fields;
+//! - a parameter from the page: only its volume (its instance values are
+//!   folded into its compiled code, so that volume is specialized again).
+//!
+//! A one-volume build that fails is re-run as a build of the whole file
+//! so the error names the scene's own lines.
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use nimbus_runtime::field::coarse::LevelChoice;
+use nimbus_runtime::media::Medium;
+use nimbus_runtime::quality::Quality;
+use nimbus_runtime::scene::{Overrides, Scene, parse};
+use nimbus_runtime::shapes::Shape;
+
+use super::params::{self, Control};
+
+/// `--preview`'s longest side, as `nimbus render --preview`.
+const PREVIEW_MAX_SIDE: u32 = crate::cmd::render::PREVIEW_MAX_SIDE;
+
+/// One of the two renders of an edit.
+pub struct Stage {
+    pub name: &'static str,
+    ov: Overrides,
+    pub scene: Option<Scene>,
+}
+
+/// What changed since the last build.
+#[derive(Clone, Debug, Default)]
+pub struct Change {
+    pub files: BTreeSet<PathBuf>,
+    /// Volumes whose page-set parameters changed.
+    pub volumes: BTreeSet<usize>,
+    /// Values posted from the page: ((volume, key), value).
+    pub values: Vec<((usize, String), toml::Value)>,
+}
+
+impl Change {
+    pub fn is_empty(&self) -> bool {
+        self.files.is_empty() && self.volumes.is_empty() && self.values.is_empty()
+    }
+    pub fn merge(&mut self, o: Change) {
+        self.files.extend(o.files);
+        self.volumes.extend(o.volumes);
+        self.values.extend(o.values);
+    }
+}
+
+pub struct Session {
+    pub path: PathBuf,
+    dir: PathBuf,
+    /// The scene file's text as last read.
+    text: String,
+    /// Parameter values set from the page: (volume, key) -> value.
+    pub set: BTreeMap<(usize, String), toml::Value>,
+    pub stages: [Stage; 2],
+    /// Per volume, the files it reads (shaders, groups, includes, volume
+    /// files); `global` are the scene file and the other files it names.
+    vol_deps: Vec<BTreeSet<PathBuf>>,
+    global_deps: BTreeSet<PathBuf>,
+    pub controls: Vec<Control>,
+}
+
+/// What a build did.
+pub struct Built {
+    pub compile_ms: f64,
+    /// Volumes rebuilt (`None`: the whole scene).
+    pub rebuilt: Option<Vec<usize>>,
+}
+
+impl Session {
+    pub fn new(path: &Path) -> Session {
+        let path = std::path::absolute(path).unwrap_or_else(|_| path.to_path_buf());
+        let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
+        let preview = Overrides {
+            quality: Some(Quality::Preview),
+            max_side: Some(PREVIEW_MAX_SIDE),
+            field_level: Some(LevelChoice::Auto),
+            ..Overrides::default()
+        };
+        Session {
+            path,
+            dir,
+            text: String::new(),
+            set: BTreeMap::new(),
+            stages: [
+                Stage { name: "preview", ov: preview, scene: None },
+                Stage { name: "final", ov: Overrides::default(), scene: None },
+            ],
+            vol_deps: Vec::new(),
+            global_deps: BTreeSet::new(),
+            controls: Vec::new(),
+        }
+    }
+
+    /// Every file a change of which matters.
+    pub fn watched(&self) -> BTreeSet<PathBuf> {
+        let mut all = self.global_deps.clone();
+        all.insert(canonical(&self.path));
+        for d in &self.vol_deps {
+            all.extend(d.iter().cloned());
+        }
+        all
+    }
+
+    /// Rebuilds what `change` touches (everything on the first call).
+    /// On error the previous scenes stay.
+    pub fn rebuild(&mut self, change: &Change) -> Result<Built, String> {
+        let t0 = Instant::now();
+        let mut change = change.clone();
+        for (k, v) in change.values.drain(..) {
+            change.volumes.insert(k.0);
+            self.set.insert(k, v);
+        }
+        let scene_file = canonical(&self.path);
+        let full = self.stages.iter().any(|s| s.scene.is_none())
+            || change.files.contains(&scene_file)
+            || change.files.iter().any(|f| self.global_deps.contains(f));
+        let text = if full {
+            std::fs::read_to_string(&self.path)
+                .map_err(|e| format!("{}: cannot read scene file: {e}", self.path.display()))?
+        } else {
+            self.text.clone()
+        };
+        let doc: toml::Table = toml::from_str(&text).map_err(|_| {
+            // The loader names the line and key.
+            match parse(&self.path, &text, &Overrides::default()) {
+                Err(e) => e.to_string(),
+                Ok(_) => format!("{}: not a TOML table", self.path.display()),
+            }
+        })?;
+        let nvol = doc.get("volumes").and_then(|v| v.as_array()).map_or(0, |a| a.len());
+        // Page values for volumes or keys that no longer exist are dropped.
+        self.set.retain(|(i, _), _| *i < nvol);
+        // Watch what the new text names even if it does not build.
+        self.refresh_deps(&doc);
+        let mut rebuilt = None;
+        if full || doc.get("render").and_then(|r| r.get("march_step_voxels")).is_some() {
+            let mut new = Vec::new();
+            for st in &self.stages {
+                new.push(self.build_full(&text, &doc, &st.ov)?);
+            }
+            for (st, s) in self.stages.iter_mut().zip(new) {
+                st.scene = Some(s);
+            }
+        } else {
+            let mut vols: BTreeSet<usize> = change.volumes.iter().copied().filter(|&i| i < nvol).collect();
+            for (i, deps) in self.vol_deps.iter().enumerate() {
+                if change.files.iter().any(|f| deps.contains(f)) {
+                    vols.insert(i);
+                }
+            }
+            let mut new = Vec::new();
+            for st in &self.stages {
+                let prev = st.scene.as_ref().expect("built above");
+                if prev.media.len() != nvol {
+                    new.push(self.build_full(&text, &doc, &st.ov)?);
+                    continue;
+                }
+                let mut media = prev.media.clone();
+                for &i in &vols {
+                    media[i] = self.build_volume(&text, &doc, i, &st.ov)?;
+                }
+                new.push(reassemble(prev, media));
+            }
+            for (st, s) in self.stages.iter_mut().zip(new) {
+                st.scene = Some(s);
+            }
+            rebuilt = Some(vols.into_iter().collect());
+        }
+        let compile_ms = t0.elapsed().as_secs_f64() * 1e3;
+        self.text = text;
+        self.controls = params::controls(&self.dir, &doc, &self.set);
+        Ok(Built { compile_ms, rebuilt })
+    }
+
+    /// The scene text with the page's values applied (the file's own text,
+    /// with its line numbers, when there are none).
+    fn build_full(&self, text: &str, doc: &toml::Table, ov: &Overrides) -> Result<Scene, String> {
+        if self.set.is_empty() {
+            return parse(&self.path, text, ov).map_err(|e| e.to_string());
+        }
+        let mut doc = doc.clone();
+        self.apply_set(&mut doc, None);
+        let t = toml::to_string(&doc).map_err(|e| e.to_string())?;
+        parse(&self.path, &t, ov).map_err(|e| {
+            // Name the file's own lines if the file itself is at fault.
+            parse(&self.path, text, ov).err().unwrap_or(e).to_string()
+        })
+    }
+
+    /// Volume `i` built alone: the scene with only that volume.
+    fn build_volume(&self, text: &str, doc: &toml::Table, i: usize, ov: &Overrides) -> Result<Medium, String> {
+        let mut one = doc.clone();
+        self.apply_set(&mut one, Some(i));
+        if let Some(toml::Value::Array(v)) = one.get_mut("volumes") {
+            let keep = v[i].clone();
+            *v = vec![keep];
+        }
+        let t = toml::to_string(&one).map_err(|e| e.to_string())?;
+        match parse(&self.path, &t, ov) {
+            Ok(mut s) if s.media.len() == 1 => Ok(s.media.remove(0)),
+            Ok(_) => Err(format!("{}: volume {} did not build", self.path.display(), i + 1)),
+            Err(e) => Err(self.build_full(text, doc, ov).err().unwrap_or_else(|| e.to_string())),
+        }
+    }
+
+    /// Writes the page's values into `doc`'s `volumes[*].params` (only
+    /// volume `only`, if given).
+    fn apply_set(&self, doc: &mut toml::Table, only: Option<usize>) {
+        let Some(toml::Value::Array(vols)) = doc.get_mut("volumes") else { return };
+        for ((i, key), v) in &self.set {
+            if only.is_some_and(|o| o != *i) {
+                continue;
+            }
+            let Some(toml::Value::Table(t)) = vols.get_mut(*i) else { continue };
+            let p = t.entry("params").or_insert_with(|| toml::Value::Table(toml::Table::new()));
+            if let toml::Value::Table(p) = p {
+                p.insert(key.clone(), v.clone());
+            }
+        }
+    }
+
+    fn refresh_deps(&mut self, doc: &toml::Table) {
+        let vols = doc.get("volumes").and_then(|v| v.as_array()).cloned().unwrap_or_default();
+        self.vol_deps = vols.iter().map(|v| volume_deps(&self.dir, v)).collect();
+        // Meshes, sky textures: any other string naming a file.
+        let mut global = BTreeSet::new();
+        for (k, v) in doc {
+            if k != "volumes" {
+                files_named(&self.dir, v, &mut global);
+            }
+        }
+        self.global_deps = global;
+    }
+}
+
+/// The scene `prev` with `media` in place of its media (lights, BVH, light
+/// selection and octave tables derived again).
+fn reassemble(prev: &Scene, media: Vec<Medium>) -> Scene {
+    let surfaces: Vec<(Shape, _)> = prev
+        .shapes
+        .iter()
+        .zip(&prev.prims)
+        .filter(|(_, p)| p.light.is_none())
+        .map(|(s, p)| (s.clone(), p.material))
+        .collect();
+    Scene::new(prev.settings.clone(), prev.camera.clone(), surfaces, prev.lights.clone(), media)
+}
+
+pub fn canonical(p: &Path) -> PathBuf {
+    std::fs::canonicalize(p).unwrap_or_else(|_| p.to_path_buf())
+}
+
+fn files_named(dir: &Path, v: &toml::Value, out: &mut BTreeSet<PathBuf>) {
+    match v {
+        toml::Value::String(s) => {
+            let p = dir.join(s);
+            if !s.is_empty() && p.is_file() {
+                out.insert(canonical(&p));
+            }
+        }
+        toml::Value::Array(a) => a.iter().for_each(|x| files_named(dir, x, out)),
+        toml::Value::Table(t) => t.values().for_each(|x| files_named(dir, x, out)),
+        _ => {}
+    }
+}
+
+/// The files a `[[volumes]]` table reads: its shader and the files that
+/// includes, or its group and the shader files of its layers, and its
+/// volume file.
+fn volume_deps(dir: &Path, v: &toml::Value) -> BTreeSet<PathBuf> {
+    let mut out = BTreeSet::new();
+    let s = |k: &str| v.get(k).and_then(|x| x.as_str());
+    if let Some(sh) = s("shader")
+        && !nimbus_runtime::volume::compile::is_library_name(sh)
+    {
+        shader_deps(&dir.join(sh), &mut out);
+    }
+    if let Some(g) = s("group") {
+        let path = dir.join(g);
+        out.insert(canonical(&path));
+        let base = path.parent().map(Path::to_path_buf).unwrap_or_default();
+        if let Some(grp) = params::read_group(&path) {
+            for l in &grp.layers {
+                if l.shader.contains('/') || l.shader.contains('\\') || l.shader.ends_with(".osl") {
+                    shader_deps(&base.join(&l.shader), &mut out);
+                }
+            }
+        }
+    }
+    if let Some(f) = s("file") {
+        out.insert(canonical(&dir.join(f)));
+    }
+    out
+}
+
+/// A shader file and every file its preprocessor reads.
+fn shader_deps(path: &Path, out: &mut BTreeSet<PathBuf>) {
+    out.insert(canonical(path));
+    let mut sm = nimbus_lang::span::SourceMap::new();
+    let _ = nimbus_lang::parser::parse_file(&mut sm, path, &nimbus_runtime::volume::compile::front_end_options());
+    for f in &sm.files {
+        let p = Path::new(&f.name);
+        if p.is_file() {
+            out.insert(canonical(p));
+        }
+    }
+}
