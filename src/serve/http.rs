@@ -70,7 +70,7 @@ pub fn allowed_hosts(addr: SocketAddr) -> Vec<String> {
     v
 }
 
-fn header<'a>(req: &'a Request, name: &str) -> Option<&'a str> {
+fn header<'a>(req: &'a Request, name: &'static str) -> Option<&'a str> {
     req.headers().iter().find(|h| h.field.equiv(name)).map(|h| h.value.as_str())
 }
 

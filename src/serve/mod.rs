@@ -147,10 +147,15 @@ impl Shared {
 
     /// Queues a change and cancels the render in flight.
     pub fn submit(&self, c: Change) {
+        self.submit_at(c, Instant::now());
+    }
+
+    /// [`Shared::submit`] of a change first seen at `t`.
+    pub fn submit_at(&self, c: Change, t: Instant) {
         {
             let mut p = self.pending.lock().unwrap_or_else(|e| e.into_inner());
             p.0.merge(c);
-            p.1.get_or_insert_with(Instant::now);
+            p.1.get_or_insert(t);
         }
         self.cancel.lock().unwrap_or_else(|e| e.into_inner()).store(true, Ordering::SeqCst);
         let _st = self.state();

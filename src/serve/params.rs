@@ -188,7 +188,7 @@ pub fn controls(dir: &Path, doc: &toml::Table, set: &BTreeMap<(usize, String), t
                 let md = |n: &str| a.metadata.iter().find(|m| m.name == n).map(|m| &m.value);
                 let num = |l: Option<&Literal>| match l {
                     Some(Literal::Int(i)) => Some(*i as f64),
-                    Some(Literal::Float(x)) => Some(*x as f64),
+                    Some(Literal::Float(x)) => Some(f32_to_f64(*x)),
                     _ => None,
                 };
                 let help = match md("help") {
@@ -219,6 +219,12 @@ pub fn controls(dir: &Path, doc: &toml::Table, set: &BTreeMap<(usize, String), t
     out
 }
 
+/// The f64 with the f32's shortest decimal form (0.8f32 -> 0.8, not
+/// 0.800000011920929), as a person wrote it.
+fn f32_to_f64(x: f32) -> f64 {
+    x.to_string().parse().unwrap_or(x as f64)
+}
+
 fn field_names(path: &Path) -> BTreeSet<String> {
     let mut out = BTreeSet::new();
     if let Ok(f) = nimbus_runtime::io::open(path) {
@@ -244,7 +250,7 @@ fn toml_json(v: &toml::Value) -> Value {
 fn param_json(pv: &ParamValue, kind: Kind) -> Value {
     let v = match pv {
         ParamValue::Ints(v) => json!(v),
-        ParamValue::Floats(v) => json!(v),
+        ParamValue::Floats(v) => json!(v.iter().map(|&x| f32_to_f64(x)).collect::<Vec<_>>()),
         ParamValue::Strings(v) => json!(v),
     };
     match (kind, v) {
@@ -258,8 +264,8 @@ fn param_json(pv: &ParamValue, kind: Kind) -> Value {
 fn literal_json(l: &Literal) -> Value {
     match l {
         Literal::Int(i) => json!(i),
-        Literal::Float(x) => json!(x),
-        Literal::Triple(t) => json!(t),
+        Literal::Float(x) => json!(f32_to_f64(*x)),
+        Literal::Triple(t) => json!(t.map(f32_to_f64)),
         Literal::String(s) => json!(s),
         _ => Value::Null,
     }

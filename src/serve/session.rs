@@ -48,9 +48,6 @@ pub struct Change {
 }
 
 impl Change {
-    pub fn is_empty(&self) -> bool {
-        self.files.is_empty() && self.volumes.is_empty() && self.values.is_empty()
-    }
     pub fn merge(&mut self, o: Change) {
         self.files.extend(o.files);
         self.volumes.extend(o.volumes);

@@ -60,7 +60,7 @@ impl Watcher {
                 if shared.shutdown.load(std::sync::atomic::Ordering::SeqCst) {
                     return;
                 }
-                shared.submit(change);
+                shared.submit_at(change, t0);
             }
         });
         Ok(Watcher { inner, files, dirs: BTreeSet::new() })

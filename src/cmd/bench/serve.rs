@@ -121,7 +121,7 @@ type Times = (Vec<f64>, Vec<f64>, Vec<f64>);
 fn measure(scene: &Path, edits: usize) -> Result<Times, String> {
     let (scene, shader, dir) = prepare(scene)?;
     let running = serve::start(scene, "127.0.0.1:0".parse().expect("an address"), 0)?;
-    let out = (|| {
+    let out: Result<Times, String> = (|| {
         wait_for(&running, |st| st.generation > 0 && !st.busy)?;
         let original = std::fs::read_to_string(&shader).map_err(|e| e.to_string())?;
         let (mut times, mut server, mut compile) = (Vec::new(), Vec::new(), Vec::new());
