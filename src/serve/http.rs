@@ -146,9 +146,10 @@ fn handle(mut req: Request, shared: &Shared, allowed: &[String]) {
             events(req, shared);
             return;
         }
-        (_, "/" | "/index.html" | "/app.js" | "/style.css" | "/api/status" | "/api/image.png" | "/api/events") => {
-            text(405, "method not allowed")
-        }
+        (
+            _,
+            "/" | "/index.html" | "/app.js" | "/style.css" | "/api/status" | "/api/image.png" | "/api/events",
+        ) => text(405, "method not allowed"),
         _ => text(404, "not found"),
     };
     let _ = req.respond(resp.with_header(nocache()));
@@ -221,7 +222,8 @@ fn events(req: Request, shared: &Shared) {
                 if s != last {
                     break Some(s);
                 }
-                let (g, t) = shared.wake.wait_timeout(st, Duration::from_secs(15)).unwrap_or_else(|e| e.into_inner());
+                let (g, t) =
+                    shared.wake.wait_timeout(st, Duration::from_secs(15)).unwrap_or_else(|e| e.into_inner());
                 st = g;
                 if t.timed_out() {
                     break None;

@@ -102,7 +102,9 @@ impl Control {
                 Ok(toml::Value::Array(xs.into_iter().map(|x| toml::Value::Float(x as f32 as f64)).collect()))
             }
             Kind::Str => match v {
-                Value::String(s) if s.len() <= MAX_STRING && !s.contains('\0') => Ok(toml::Value::String(s.clone())),
+                Value::String(s) if s.len() <= MAX_STRING && !s.contains('\0') => {
+                    Ok(toml::Value::String(s.clone()))
+                }
                 _ => Err(format!("`{}`: expected a string of at most {MAX_STRING} bytes", self.id)),
             },
         }
@@ -141,7 +143,8 @@ pub fn controls(dir: &Path, doc: &toml::Table, set: &BTreeMap<(usize, String), t
     let vols = doc.get("volumes").and_then(|v| v.as_array()).cloned().unwrap_or_default();
     for (i, v) in vols.iter().enumerate() {
         let scene_params = v.get("params").and_then(|p| p.as_table()).cloned().unwrap_or_default();
-        let fields = v.get("file").and_then(|f| f.as_str()).map(|f| field_names(&dir.join(f))).unwrap_or_default();
+        let fields =
+            v.get("file").and_then(|f| f.as_str()).map(|f| field_names(&dir.join(f))).unwrap_or_default();
         // (key, module, value from the group file).
         let mut layers: Vec<(String, Module, Vec<(String, ParamValue)>, BTreeSet<String>)> = Vec::new();
         if let Some(sh) = v.get("shader").and_then(|s| s.as_str()) {
@@ -163,8 +166,12 @@ pub fn controls(dir: &Path, doc: &toml::Table, set: &BTreeMap<(usize, String), t
                 let mut r = LibraryResolver::new(&mut sm, &base);
                 let req = ShaderRequest { shader: &l.shader, array_lengths: &[], span: l.span };
                 let Ok(m) = r.resolve(&req) else { continue };
-                let connected =
-                    grp.connections.iter().filter(|c| c.dst_layer == l.name).map(|c| c.dst_param.clone()).collect();
+                let connected = grp
+                    .connections
+                    .iter()
+                    .filter(|c| c.dst_layer == l.name)
+                    .map(|c| c.dst_param.clone())
+                    .collect();
                 let vals = l.values.iter().map(|iv| (iv.param.clone(), iv.value.clone())).collect();
                 layers.push((format!("{}.", l.name), m, vals, connected));
             }
@@ -173,7 +180,11 @@ pub fn controls(dir: &Path, doc: &toml::Table, set: &BTreeMap<(usize, String), t
             let Some(h) = m.shader else { continue };
             let f = &m.functions[h];
             for a in &f.arguments {
-                if a.is_output || connected.contains(&a.name) || fields.contains(&a.name) || a.ty.array.is_some() {
+                if a.is_output
+                    || connected.contains(&a.name)
+                    || fields.contains(&a.name)
+                    || a.ty.array.is_some()
+                {
                     continue;
                 }
                 let kind = match a.ty.base {
@@ -200,7 +211,9 @@ pub fn controls(dir: &Path, doc: &toml::Table, set: &BTreeMap<(usize, String), t
                     .get(&(i, key.clone()))
                     .or_else(|| scene_params.get(&key))
                     .map(toml_json)
-                    .or_else(|| group_vals.iter().find(|(n, _)| n == &a.name).map(|(_, pv)| param_json(pv, kind)))
+                    .or_else(|| {
+                        group_vals.iter().find(|(n, _)| n == &a.name).map(|(_, pv)| param_json(pv, kind))
+                    })
                     .or_else(|| a.default_value.as_ref().map(literal_json))
                     .unwrap_or(Value::Null);
                 out.push(Control {

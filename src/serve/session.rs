@@ -199,7 +199,13 @@ impl Session {
     }
 
     /// Volume `i` built alone: the scene with only that volume.
-    fn build_volume(&self, text: &str, doc: &toml::Table, i: usize, ov: &Overrides) -> Result<Medium, String> {
+    fn build_volume(
+        &self,
+        text: &str,
+        doc: &toml::Table,
+        i: usize,
+        ov: &Overrides,
+    ) -> Result<Medium, String> {
         let mut one = doc.clone();
         self.apply_set(&mut one, Some(i));
         if let Some(toml::Value::Array(v)) = one.get_mut("volumes") {
@@ -308,7 +314,8 @@ fn volume_deps(dir: &Path, v: &toml::Value) -> BTreeSet<PathBuf> {
 fn shader_deps(path: &Path, out: &mut BTreeSet<PathBuf>) {
     out.insert(canonical(path));
     let mut sm = nimbus_lang::span::SourceMap::new();
-    let _ = nimbus_lang::parser::parse_file(&mut sm, path, &nimbus_runtime::volume::compile::front_end_options());
+    let _ =
+        nimbus_lang::parser::parse_file(&mut sm, path, &nimbus_runtime::volume::compile::front_end_options());
     for f in &sm.files {
         let p = Path::new(&f.name);
         if p.is_file() {

@@ -41,7 +41,8 @@ fn serve_edits_rerender_and_broken_edits_keep_the_last_image() {
     edit(&shader, "* mask * breakup;", "* mask * ;");
     let s2 = srv.settled(rev(&s1));
     let err = s2["error"].as_str().unwrap_or_else(|| panic!("no error: {s2}"));
-    let line = std::fs::read_to_string(&shader).unwrap().lines().position(|l| l.contains("* mask * ;")).unwrap() + 1;
+    let line =
+        std::fs::read_to_string(&shader).unwrap().lines().position(|l| l.contains("* mask * ;")).unwrap() + 1;
     assert!(err.contains(&format!("fog_box.osl:{line}:")), "not located at line {line}: {err}");
     assert!(err.contains("* mask * ;"), "no source line: {err}");
     assert_eq!(s2["generation"], s1["generation"], "a broken edit made an image");
@@ -118,7 +119,10 @@ fn serve_parameters_from_metadata_are_validated_and_rerender() {
     // Nothing was taken: no new revision.
     assert_eq!(rev(&srv.status()), rev(&s0));
 
-    let r = srv.post("/api/params", json!({"0:bank.noise_amount": 0.0, "0:bank.noise_octaves": 2}).to_string().as_bytes());
+    let r = srv.post(
+        "/api/params",
+        json!({"0:bank.noise_amount": 0.0, "0:bank.noise_octaves": 2}).to_string().as_bytes(),
+    );
     assert_eq!(r.code, 200, "{}", r.text());
     let s1 = srv.settled(rev(&s0));
     assert!(s1["error"].is_null(), "{s1}");
@@ -177,7 +181,13 @@ fn serve_refuses_foreign_hosts_origins_and_paths() {
         assert!(!r.text().contains("[camera]") && !r.text().contains("root:"), "{path} leaked a file");
         assert!(!secret.is_empty());
     }
-    for (m, p, code) in [("GET", "/", 200), ("GET", "/app.js", 200), ("GET", "/style.css", 200), ("POST", "/api/status", 405), ("DELETE", "/", 405)] {
+    for (m, p, code) in [
+        ("GET", "/", 200),
+        ("GET", "/app.js", 200),
+        ("GET", "/style.css", 200),
+        ("POST", "/api/status", 405),
+        ("DELETE", "/", 405),
+    ] {
         assert_eq!(request(a, m, p, &[("Host", a)], b"").code, code, "{m} {p}");
     }
     // Still serving after all that.

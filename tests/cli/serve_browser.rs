@@ -48,6 +48,15 @@ async fn until(c: &fantoccini::Client, what: &str, js: &str, ok: impl Fn(&Value)
     }
 }
 
+/// With `NIMBUS_SERVE_SCREENSHOTS=DIR`, a screenshot of the page as
+/// `DIR/serve_NAME.png` (to look at the page; not checked).
+async fn shot(c: &fantoccini::Client, name: &str) {
+    if let Some(dir) = std::env::var_os("NIMBUS_SERVE_SCREENSHOTS") {
+        let png = c.screenshot().await.unwrap();
+        std::fs::write(Path::new(&dir).join(format!("serve_{name}.png")), png).unwrap();
+    }
+}
+
 #[tokio::test(flavor = "current_thread")]
 async fn serve_page_in_headless_chromium() {
     if !Path::new(CHROMIUM).exists() || !Path::new(CHROMEDRIVER).exists() {
@@ -118,15 +127,19 @@ async fn serve_page_in_headless_chromium() {
     let s1 = srv.settled(s0["revision"].as_u64().unwrap());
     assert!(s1["error"].is_null(), "{s1}");
     let g1 = s1["generation"].as_u64().unwrap();
-    until(&c, "the edited image on the page", "Number(document.getElementById('image').dataset.generation)", |v| {
-        v.as_u64().is_some_and(|g| g >= g1)
-    })
+    until(
+        &c,
+        "the edited image on the page",
+        "Number(document.getElementById('image').dataset.generation)",
+        |v| v.as_u64().is_some_and(|g| g >= g1),
+    )
     .await;
     let src1 = c.execute("return document.getElementById('image').src;", vec![]).await.unwrap();
     assert_ne!(src0, src1);
 
     // A slider changes a parameter.
-    let slider = c.wait().for_element(Locator::Css("input[type=range][data-id='0:bank.noise_amount']")).await.unwrap();
+    let slider =
+        c.wait().for_element(Locator::Css("input[type=range][data-id='0:bank.noise_amount']")).await.unwrap();
     let before = slider.prop("value").await.unwrap();
     assert_eq!(before.as_deref(), Some("0.8"));
     // Keyboard input on a focused range input fires `input` events, as a
@@ -149,6 +162,8 @@ async fn serve_page_in_headless_chromium() {
     })
     .await;
 
+    shot(&c, "params").await;
+
     // A broken edit shows the located error, and the image stays.
     edit(&shader, "* mask * breakup;", "* mask * ;");
     let s3 = srv.settled(s2["revision"].as_u64().unwrap());
@@ -161,10 +176,14 @@ async fn serve_page_in_headless_chromium() {
     )
     .await;
     assert!(shown.as_str().unwrap().contains("* mask * ;"), "no source line: {shown}");
-    let g = c.execute("return Number(document.getElementById('image').dataset.generation);", vec![]).await.unwrap();
+    let g = c
+        .execute("return Number(document.getElementById('image').dataset.generation);", vec![])
+        .await
+        .unwrap();
     assert_eq!(g.as_u64(), Some(g2.max(s3["generation"].as_u64().unwrap())));
     assert_eq!(s3["generation"], s2["generation"], "a broken edit made an image");
 
+    shot(&c, "error").await;
     c.close().await.unwrap();
     drop(srv);
     let _ = std::fs::remove_dir_all(dir);
