@@ -297,36 +297,49 @@ fn worker(mut session: Session, mut watcher: watch::Watcher, shared: &Shared, th
             // A change arrived meanwhile: take it too, after this build.
             cancel.store(true, Ordering::SeqCst);
         }
-        let built = session.rebuild(&change);
-        watcher.watch(&session.watched());
-        match built {
-            Err(e) => {
-                shared.update(|st| {
-                    st.error = Some(e);
-                    st.controls = session.controls.clone();
-                });
-                continue;
-            }
-            Ok(b) => shared.update(|st| {
-                st.error = None;
-                st.compile_ms = b.compile_ms;
-                st.rebuilt = match &b.rebuilt {
-                    None => "scene".into(),
-                    Some(v) if v.is_empty() => "nothing".into(),
-                    Some(v) => {
-                        let names: Vec<String> = v.iter().map(|i| format!("volume {}", i + 1)).collect();
-                        names.join(", ")
-                    }
-                };
-                st.controls = session.controls.clone();
-            }),
+        if let Err(e) = session.take_change(&change) {
+            shared.update(|st| st.error = Some(e));
+            continue;
         }
+        // Stage by stage: the preview's build and first pass come before
+        // the final stage is built (the first image sooner).
+        let mut compile_ms = 0.0;
         let mut first = true;
-        for stage in &session.stages {
-            let Some(scene) = &stage.scene else { continue };
+        let mut refreshed = false;
+        for k in 0..session.stages.len() {
             if cancel.load(Ordering::SeqCst) {
                 break;
             }
+            if k == 1 {
+                refresh(&mut session, &mut watcher, shared);
+                refreshed = true;
+            }
+            match session.build_stage(k) {
+                Err(e) => {
+                    shared.update(|st| st.error = Some(e));
+                    break;
+                }
+                Ok(b) => {
+                    compile_ms += b.compile_ms;
+                    shared.update(|st| {
+                        st.error = None;
+                        st.compile_ms = compile_ms;
+                        if k == 0 {
+                            st.rebuilt = match &b.rebuilt {
+                                None => "scene".into(),
+                                Some(v) if v.is_empty() => "nothing".into(),
+                                Some(v) => {
+                                    let names: Vec<String> =
+                                        v.iter().map(|i| format!("volume {}", i + 1)).collect();
+                                    names.join(", ")
+                                }
+                            };
+                        }
+                    });
+                }
+            }
+            let stage = &session.stages[k];
+            let Some(scene) = &stage.scene else { continue };
             let mut scene = scene.clone();
             let target = scene.settings.spp;
             let s = &mut scene.settings;
@@ -362,5 +375,15 @@ fn worker(mut session: Session, mut watcher: watch::Watcher, shared: &Shared, th
                 break;
             }
         }
+        if !refreshed {
+            refresh(&mut session, &mut watcher, shared);
+        }
     }
+}
+
+/// Watches the files the scene reads now and publishes its controls.
+fn refresh(session: &mut Session, watcher: &mut watch::Watcher, shared: &Shared) {
+    session.refresh();
+    watcher.watch(&session.watched());
+    shared.update(|st| st.controls = session.controls.clone());
 }

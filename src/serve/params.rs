@@ -113,7 +113,7 @@ impl Control {
 
 /// Validates a posted object of `id: value` against `controls`: all or
 /// nothing. Returns `((volume, key), value)` per entry.
-pub fn validate(controls: &[Control], body: &Value) -> Result<Vec<((usize, String), toml::Value)>, String> {
+pub fn validate(controls: &[Control], body: &Value) -> Result<Vec<super::session::Setting>, String> {
     let Value::Object(m) = body else {
         return Err("expected a JSON object of parameter values".into());
     };
@@ -125,6 +125,18 @@ pub fn validate(controls: &[Control], body: &Value) -> Result<Vec<((usize, Strin
         out.push(((c.volume, c.key.clone()), c.check(v)?));
     }
     Ok(out)
+}
+
+/// A shader whose parameters get controls: a volume's shader, or a
+/// group's layer.
+struct Layer {
+    /// The `params` key prefix: empty, or `layer.`.
+    prefix: String,
+    module: Module,
+    /// Instance values from the group file.
+    values: Vec<(String, ParamValue)>,
+    /// Inputs fed by a connection.
+    connected: BTreeSet<String>,
 }
 
 /// Reads and parses a `.group` file.
@@ -145,8 +157,7 @@ pub fn controls(dir: &Path, doc: &toml::Table, set: &BTreeMap<(usize, String), t
         let scene_params = v.get("params").and_then(|p| p.as_table()).cloned().unwrap_or_default();
         let fields =
             v.get("file").and_then(|f| f.as_str()).map(|f| field_names(&dir.join(f))).unwrap_or_default();
-        // (key, module, value from the group file).
-        let mut layers: Vec<(String, Module, Vec<(String, ParamValue)>, BTreeSet<String>)> = Vec::new();
+        let mut layers: Vec<Layer> = Vec::new();
         if let Some(sh) = v.get("shader").and_then(|s| s.as_str()) {
             use nimbus_runtime::volume::compile;
             let m = if compile::is_library_name(sh) {
@@ -155,7 +166,12 @@ pub fn controls(dir: &Path, doc: &toml::Table, set: &BTreeMap<(usize, String), t
                 compile::compile_path(&dir.join(sh))
             };
             if let Ok(m) = m {
-                layers.push((String::new(), m, Vec::new(), BTreeSet::new()));
+                layers.push(Layer {
+                    prefix: String::new(),
+                    module: m,
+                    values: Vec::new(),
+                    connected: BTreeSet::new(),
+                });
             }
         } else if let Some(g) = v.get("group").and_then(|s| s.as_str()) {
             let path = dir.join(g);
@@ -173,10 +189,10 @@ pub fn controls(dir: &Path, doc: &toml::Table, set: &BTreeMap<(usize, String), t
                     .map(|c| c.dst_param.clone())
                     .collect();
                 let vals = l.values.iter().map(|iv| (iv.param.clone(), iv.value.clone())).collect();
-                layers.push((format!("{}.", l.name), m, vals, connected));
+                layers.push(Layer { prefix: format!("{}.", l.name), module: m, values: vals, connected });
             }
         }
-        for (prefix, m, group_vals, connected) in &layers {
+        for Layer { prefix, module: m, values: group_vals, connected } in &layers {
             let Some(h) = m.shader else { continue };
             let f = &m.functions[h];
             for a in &f.arguments {

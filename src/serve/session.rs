@@ -37,6 +37,9 @@ pub struct Stage {
     pub scene: Option<Scene>,
 }
 
+/// A value set from the page: ((volume, `params` key), value).
+pub type Setting = ((usize, String), toml::Value);
+
 /// What changed since the last build.
 #[derive(Clone, Debug, Default)]
 pub struct Change {
@@ -44,7 +47,7 @@ pub struct Change {
     /// Volumes whose page-set parameters changed.
     pub volumes: BTreeSet<usize>,
     /// Values posted from the page: ((volume, key), value).
-    pub values: Vec<((usize, String), toml::Value)>,
+    pub values: Vec<Setting>,
 }
 
 impl Change {
@@ -58,11 +61,17 @@ impl Change {
 pub struct Session {
     pub path: PathBuf,
     dir: PathBuf,
-    /// The scene file's text as last read.
+    /// The scene file's text as last read, and its table.
     text: String,
+    doc: toml::Table,
+    /// The last read of the scene file failed: read it again next time.
+    stale: bool,
     /// Parameter values set from the page: (volume, key) -> value.
     pub set: BTreeMap<(usize, String), toml::Value>,
     pub stages: [Stage; 2],
+    /// Per stage, what is to be rebuilt before it renders again (a stage
+    /// a new change cancels keeps its share for the next build).
+    dirty: [Dirty; 2],
     /// Per volume, the files it reads (shaders, groups, includes, volume
     /// files); `global` are the scene file and the other files it names.
     vol_deps: Vec<BTreeSet<PathBuf>>,
@@ -70,7 +79,13 @@ pub struct Session {
     pub controls: Vec<Control>,
 }
 
-/// What a build did.
+#[derive(Clone, Debug, Default)]
+struct Dirty {
+    full: bool,
+    vols: BTreeSet<usize>,
+}
+
+/// What a stage's build did.
 pub struct Built {
     pub compile_ms: f64,
     /// Volumes rebuilt (`None`: the whole scene).
@@ -87,15 +102,19 @@ impl Session {
             field_level: Some(LevelChoice::Auto),
             ..Overrides::default()
         };
+        let full = Dirty { full: true, vols: BTreeSet::new() };
         Session {
             path,
             dir,
             text: String::new(),
+            doc: toml::Table::new(),
+            stale: true,
             set: BTreeMap::new(),
             stages: [
                 Stage { name: "preview", ov: preview, scene: None },
                 Stage { name: "final", ov: Overrides::default(), scene: None },
             ],
+            dirty: [full.clone(), full],
             vol_deps: Vec::new(),
             global_deps: BTreeSet::new(),
             controls: Vec::new(),
@@ -112,75 +131,81 @@ impl Session {
         all
     }
 
-    /// Rebuilds what `change` touches (everything on the first call).
-    /// On error the previous scenes stay.
-    pub fn rebuild(&mut self, change: &Change) -> Result<Built, String> {
-        let t0 = Instant::now();
-        let mut change = change.clone();
-        for (k, v) in change.values.drain(..) {
-            change.volumes.insert(k.0);
-            self.set.insert(k, v);
+    /// Takes a change: the page's values, the scene file re-read if it
+    /// changed, and what each stage must rebuild. Cheap (no compiling).
+    pub fn take_change(&mut self, change: &Change) -> Result<(), String> {
+        let mut vols = change.volumes.clone();
+        for (k, v) in &change.values {
+            vols.insert(k.0);
+            self.set.insert(k.clone(), v.clone());
+        }
+        for (i, deps) in self.vol_deps.iter().enumerate() {
+            if change.files.iter().any(|f| deps.contains(f)) {
+                vols.insert(i);
+            }
         }
         let scene_file = canonical(&self.path);
-        let full = self.stages.iter().any(|s| s.scene.is_none())
+        let full = self.stale
             || change.files.contains(&scene_file)
             || change.files.iter().any(|f| self.global_deps.contains(f));
-        let text = if full {
-            std::fs::read_to_string(&self.path)
-                .map_err(|e| format!("{}: cannot read scene file: {e}", self.path.display()))?
-        } else {
-            self.text.clone()
-        };
-        let doc: toml::Table = toml::from_str(&text).map_err(|_| {
-            // The loader names the line and key.
-            match parse(&self.path, &text, &Overrides::default()) {
-                Err(e) => e.to_string(),
-                Ok(_) => format!("{}: not a TOML table", self.path.display()),
-            }
-        })?;
-        let nvol = doc.get("volumes").and_then(|v| v.as_array()).map_or(0, |a| a.len());
-        // Page values for volumes or keys that no longer exist are dropped.
-        self.set.retain(|(i, _), _| *i < nvol);
-        // Watch what the new text names even if it does not build.
-        self.refresh_deps(&doc);
-        let mut rebuilt = None;
-        if full || doc.get("render").and_then(|r| r.get("march_step_voxels")).is_some() {
-            let mut new = Vec::new();
-            for st in &self.stages {
-                new.push(self.build_full(&text, &doc, &st.ov)?);
-            }
-            for (st, s) in self.stages.iter_mut().zip(new) {
-                st.scene = Some(s);
-            }
-        } else {
-            let mut vols: BTreeSet<usize> = change.volumes.iter().copied().filter(|&i| i < nvol).collect();
-            for (i, deps) in self.vol_deps.iter().enumerate() {
-                if change.files.iter().any(|f| deps.contains(f)) {
-                    vols.insert(i);
-                }
-            }
-            let mut new = Vec::new();
-            for st in &self.stages {
-                let prev = st.scene.as_ref().expect("built above");
-                if prev.media.len() != nvol {
-                    new.push(self.build_full(&text, &doc, &st.ov)?);
-                    continue;
-                }
-                let mut media = prev.media.clone();
-                for &i in &vols {
-                    media[i] = self.build_volume(&text, &doc, i, &st.ov)?;
-                }
-                new.push(reassemble(prev, media));
-            }
-            for (st, s) in self.stages.iter_mut().zip(new) {
-                st.scene = Some(s);
-            }
-            rebuilt = Some(vols.into_iter().collect());
+        for d in &mut self.dirty {
+            d.full |= full;
+            d.vols.extend(vols.iter().copied());
         }
-        let compile_ms = t0.elapsed().as_secs_f64() * 1e3;
-        self.text = text;
+        if full {
+            self.stale = true;
+            let text = std::fs::read_to_string(&self.path)
+                .map_err(|e| format!("{}: cannot read scene file: {e}", self.path.display()))?;
+            let doc: toml::Table = toml::from_str(&text).map_err(|_| {
+                // The loader names the line and key.
+                match parse(&self.path, &text, &Overrides::default()) {
+                    Err(e) => e.to_string(),
+                    Ok(_) => format!("{}: not a TOML table", self.path.display()),
+                }
+            })?;
+            self.text = text;
+            self.doc = doc;
+            self.stale = false;
+        }
+        let nvol = self.doc.get("volumes").and_then(|v| v.as_array()).map_or(0, |a| a.len());
+        // Page values for volumes that no longer exist are dropped.
+        self.set.retain(|(i, _), _| *i < nvol);
+        Ok(())
+    }
+
+    /// Rebuilds what stage `k` needs; on error its previous scene stays.
+    pub fn build_stage(&mut self, k: usize) -> Result<Built, String> {
+        let t0 = Instant::now();
+        let (text, doc) = (&self.text, &self.doc);
+        let nvol = doc.get("volumes").and_then(|v| v.as_array()).map_or(0, |a| a.len());
+        let d = &self.dirty[k];
+        let st = &self.stages[k];
+        let whole = d.full
+            || doc.get("render").and_then(|r| r.get("march_step_voxels")).is_some()
+            || st.scene.as_ref().is_none_or(|s| s.media.len() != nvol);
+        let (scene, rebuilt) = if whole {
+            (self.build_full(text, doc, &st.ov)?, None)
+        } else {
+            let prev = st.scene.as_ref().expect("checked above");
+            let vols: Vec<usize> = d.vols.iter().copied().filter(|&i| i < nvol).collect();
+            let mut media = prev.media.clone();
+            for &i in &vols {
+                media[i] = self.build_volume(text, doc, i, &st.ov)?;
+            }
+            let scene = if vols.is_empty() { prev.clone() } else { reassemble(prev, media) };
+            (scene, Some(vols))
+        };
+        self.stages[k].scene = Some(scene);
+        self.dirty[k] = Dirty::default();
+        Ok(Built { compile_ms: t0.elapsed().as_secs_f64() * 1e3, rebuilt })
+    }
+
+    /// The files to watch and the page's controls, from the current text
+    /// (after the first image: it compiles every shader's front end).
+    pub fn refresh(&mut self) {
+        let doc = self.doc.clone();
+        self.refresh_deps(&doc);
         self.controls = params::controls(&self.dir, &doc, &self.set);
-        Ok(Built { compile_ms, rebuilt })
     }
 
     /// The scene text with the page's values applied (the file's own text,
