@@ -49,11 +49,22 @@ pub fn serve(server: &tiny_http::Server, shared: &Arc<Shared>, addr: SocketAddr)
             let _ = req.respond(text(503, "too many connections"));
             continue;
         }
-        let (sh, act, al) = (shared.clone(), active.clone(), allowed.clone());
+        let (sh, al) = (shared.clone(), allowed.clone());
+        let slot = Slot(active.clone());
         std::thread::spawn(move || {
+            let _slot = slot;
             handle(req, &sh, &al);
-            act.fetch_sub(1, Ordering::SeqCst);
         });
+    }
+}
+
+/// A connection's place in [`MAX_CONNECTIONS`], given back on drop (also
+/// if its thread panics).
+struct Slot(Arc<AtomicUsize>);
+
+impl Drop for Slot {
+    fn drop(&mut self) {
+        self.0.fetch_sub(1, Ordering::SeqCst);
     }
 }
 
