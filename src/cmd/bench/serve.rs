@@ -3,8 +3,9 @@
 //!
 //! The example is copied to a temporary folder with its first layer's
 //! library shader (or its `shader`) written beside it as a `.osl` file,
-//! which each edit rewrites (a changed constant in a comment-free line:
-//! the shader recompiles and the image changes). The server runs in this
+//! which each edit rewrites with one more comment line (the file changes,
+//! so its volume is rebuilt and re-rendered; the image itself stays the
+//! same, which does not change the work). The server runs in this
 //! process; the time is from the write to the moment the new image is
 //! published (encoded, what `GET /api/image.png` returns), polled every
 //! 0.5 ms. The server's own figure, from the first file event, is printed
