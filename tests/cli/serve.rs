@@ -55,7 +55,7 @@ fn serve_edits_rerender_and_broken_edits_keep_the_last_image() {
     assert!(s3["generation"].as_u64().unwrap() > s1["generation"].as_u64().unwrap());
 
     // An include is watched too.
-    std::fs::write(&header, "// included by fog_box.osl\n#define UNUSED_BY_THE_SHADER 1\n").unwrap();
+    save(&header, "// included by fog_box.osl\n#define UNUSED_BY_THE_SHADER 1\n");
     let s4 = srv.settled(rev(&s3));
     assert!(s4["error"].is_null(), "{s4}");
     assert_eq!(s4["rebuilt"], "volume 1");

@@ -53,7 +53,15 @@ pub fn fog_bank_copy(name: &str) -> (PathBuf, PathBuf, PathBuf, PathBuf) {
 pub fn edit(path: &Path, from: &str, to: &str) {
     let t = std::fs::read_to_string(path).unwrap();
     assert!(t.contains(from), "{} has no `{from}`", path.display());
-    std::fs::write(path, t.replacen(from, to, 1)).unwrap();
+    save(path, &t.replacen(from, to, 1));
+}
+
+/// Writes the file as editors save: a temporary file renamed over it, so
+/// the server never reads it half written.
+pub fn save(path: &Path, text: &str) {
+    let tmp = path.with_extension("saving");
+    std::fs::write(&tmp, text).unwrap();
+    std::fs::rename(&tmp, path).unwrap();
 }
 
 /// `nimbus serve` on a free port, killed on drop.
