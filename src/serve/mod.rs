@@ -15,7 +15,9 @@
 //! coarse fields, 4 spp) and then the scene's own settings up to its spp.
 //! Every finished pass is a new image: `generation` grows by one. A build
 //! that fails keeps the last good image and sets `error` (the loader's
-//! located diagnostic: `file:line:col`, the source line, the span).
+//! located diagnostic: `file:line:col`, the source line, the span). A
+//! panic in a build or render is caught and shown as an error; the worker
+//! goes on with the next change.
 //!
 //! Crates, and why:
 //! - `tiny_http`: a small, synchronous, maintained HTTP/1.1 server with no
@@ -297,87 +299,110 @@ fn worker(mut session: Session, mut watcher: watch::Watcher, shared: &Shared, th
             // A change arrived meanwhile: take it too, after this build.
             cancel.store(true, Ordering::SeqCst);
         }
-        if let Err(e) = session.take_change(&change) {
-            shared.update(|st| st.error = Some(e));
-            continue;
+        // A panic in a build or a render is reported, not fatal: the
+        // server goes on with the next change.
+        let job = Job { change: &change, since, revision, cancel: &cancel, threads };
+        let run = std::panic::AssertUnwindSafe(|| process(&mut session, &mut watcher, shared, &job));
+        if std::panic::catch_unwind(run).is_err() {
+            shared.update(|st| {
+                st.error = Some("internal error: the build or render panicked (see the terminal)".into())
+            });
         }
-        // Stage by stage: the preview's build and first pass come before
-        // the final stage is built (the first image sooner).
-        let mut compile_ms = 0.0;
-        let mut first = true;
-        let mut refreshed = false;
-        for k in 0..session.stages.len() {
-            if cancel.load(Ordering::SeqCst) {
-                break;
-            }
-            if k == 1 {
-                refresh(&mut session, &mut watcher, shared);
-                refreshed = true;
-            }
-            match session.build_stage(k) {
-                Err(e) => {
-                    shared.update(|st| st.error = Some(e));
-                    break;
-                }
-                Ok(b) => {
-                    compile_ms += b.compile_ms;
-                    shared.update(|st| {
-                        st.error = None;
-                        st.compile_ms = compile_ms;
-                        if k == 0 {
-                            st.rebuilt = match &b.rebuilt {
-                                None => "scene".into(),
-                                Some(v) if v.is_empty() => "nothing".into(),
-                                Some(v) => {
-                                    let names: Vec<String> =
-                                        v.iter().map(|i| format!("volume {}", i + 1)).collect();
-                                    names.join(", ")
-                                }
-                            };
-                        }
-                    });
-                }
-            }
-            let stage = &session.stages[k];
-            let Some(scene) = &stage.scene else { continue };
-            let mut scene = scene.clone();
-            let target = scene.settings.spp;
-            let s = &mut scene.settings;
-            s.threads = threads;
-            s.sampling.target_error = None;
-            s.sampling.time_limit = Some(1e9);
-            s.sampling.max_spp = Some(target);
-            let name = stage.name;
-            let mut on_pass = |film: &Film, spp: u32| {
-                if cancel.load(Ordering::SeqCst) {
-                    return;
-                }
-                let png = Arc::new(encode_png(film));
-                let rel = film.relative_rmse();
-                shared.update(|st| {
-                    st.generation += 1;
-                    st.image_revision = revision;
-                    st.png = png;
-                    st.width = film.width;
-                    st.height = film.height;
-                    st.stage = name;
-                    st.spp = spp;
-                    st.target_spp = target;
-                    st.rel_error = rel;
-                    if first {
-                        st.first_image_ms = Some(since.elapsed().as_secs_f64() * 1e3);
-                    }
-                });
-                first = false;
-            };
-            if let Err(e) = render_with(&scene, Progress::Quiet, &cancel, Some(&mut on_pass)) {
+    }
+}
+
+/// One change to build and render.
+struct Job<'a> {
+    change: &'a Change,
+    since: Instant,
+    revision: u64,
+    cancel: &'a AtomicBool,
+    threads: usize,
+}
+
+/// Takes the change, then builds and renders stage by stage.
+fn process(session: &mut Session, watcher: &mut watch::Watcher, shared: &Shared, job: &Job) {
+    let Job { change, since, revision, cancel, threads } = *job;
+    if let Err(e) = session.take_change(change) {
+        shared.update(|st| st.error = Some(e));
+        return;
+    }
+    // Stage by stage: the preview's build and first pass come before
+    // the final stage is built (the first image sooner).
+    let mut compile_ms = 0.0;
+    let mut first = true;
+    let mut refreshed = false;
+    for k in 0..session.stages.len() {
+        if cancel.load(Ordering::SeqCst) {
+            break;
+        }
+        if k == 1 {
+            refresh(session, watcher, shared);
+            refreshed = true;
+        }
+        match session.build_stage(k) {
+            Err(e) => {
                 shared.update(|st| st.error = Some(e));
                 break;
             }
+            Ok(b) => {
+                compile_ms += b.compile_ms;
+                shared.update(|st| {
+                    st.error = None;
+                    st.compile_ms = compile_ms;
+                    if k == 0 {
+                        st.rebuilt = match &b.rebuilt {
+                            None => "scene".into(),
+                            Some(v) if v.is_empty() => "nothing".into(),
+                            Some(v) => {
+                                let names: Vec<String> =
+                                    v.iter().map(|i| format!("volume {}", i + 1)).collect();
+                                names.join(", ")
+                            }
+                        };
+                    }
+                });
+            }
         }
-        if !refreshed {
-            refresh(&mut session, &mut watcher, shared);
+        let stage = &session.stages[k];
+        let Some(scene) = &stage.scene else { continue };
+        let mut scene = scene.clone();
+        let target = scene.settings.spp;
+        let s = &mut scene.settings;
+        s.threads = threads;
+        s.sampling.target_error = None;
+        s.sampling.time_limit = Some(1e9);
+        s.sampling.max_spp = Some(target);
+        let name = stage.name;
+        let mut on_pass = |film: &Film, spp: u32| {
+            if cancel.load(Ordering::SeqCst) {
+                return;
+            }
+            let png = Arc::new(encode_png(film));
+            let rel = film.relative_rmse();
+            shared.update(|st| {
+                st.generation += 1;
+                st.image_revision = revision;
+                st.png = png;
+                st.width = film.width;
+                st.height = film.height;
+                st.stage = name;
+                st.spp = spp;
+                st.target_spp = target;
+                st.rel_error = rel;
+                if first {
+                    st.first_image_ms = Some(since.elapsed().as_secs_f64() * 1e3);
+                }
+            });
+            first = false;
+        };
+        if let Err(e) = render_with(&scene, Progress::Quiet, cancel, Some(&mut on_pass)) {
+            shared.update(|st| st.error = Some(e));
+            break;
         }
+    }
+    if !refreshed {
+        refresh(session, watcher, shared);
     }
 }
 
