@@ -81,8 +81,9 @@ pub const COARSE_CELLS_LONG: u32 = 16;
 /// smoke column (blackbody at `min_kelvin`) would otherwise stretch it.
 /// Emission outside the grid is left to the free flights' collisions.
 pub const TIGHT_SHARE: f32 = 1e-3;
-/// Probes per cell (3^3 strata, jittered).
-pub const PROBES: u32 = 27;
+/// Probes per cell (2^3 strata, jittered; 27 measured no better on
+/// fire.toml).
+pub const PROBES: u32 = 8;
 /// A cell's weight is at least this share of its largest face
 /// neighbour's (module docs).
 pub const DILATE: f32 = 0.25;

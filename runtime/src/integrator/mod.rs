@@ -36,6 +36,14 @@
 //! [`Strategy`] selects MIS (the default) or one strategy alone; the single
 //! strategies exist so tests can check each estimator against the others.
 //!
+//! Emitting media are a light ([`crate::media_light`], when
+//! `media_lights` is on): surface and medium vertices sample points of
+//! their emission through a light tree over emitting cells, with a
+//! shadow ray to each, MIS-weighted ([`EmissionMis`]) against the
+//! emission their next ray gathers. A tracked ray gathers emission inside
+//! the emitting cells by a ratio estimator ([`track_emission`]) and
+//! elsewhere at its flight's collisions; a marched ray from its table.
+//!
 //! Light selection goes by power ([`crate::light_select`]): the ray
 //! estimator picks among the local lights, every vertex among all lights
 //! (under marching a medium vertex behind the ray estimator skips the
@@ -52,7 +60,8 @@
 //!
 //! Sampler dimensions per vertex: the ray leaving it (after
 //! [`Sampler::start_vertex`]) draws the march jitter (decoupled), the ray
-//! estimator of local lights, then the free flight; the event ending that
+//! estimator of local lights, the emission estimator (scenes with a media
+//! light), then the free flight; the event ending that
 //! ray (after [`Sampler::start_event`]) draws light sampling, phase/BSDF
 //! sampling and Russian roulette from its own dimensions, so their
 //! stratification does not depend on how many collisions came before.
