@@ -226,61 +226,47 @@ pub fn transmittance(
     segs: &mut Vec<MajorantSegment>,
     ctr: &mut Counters,
 ) -> Rgb {
-    let mut tr = Rgb::ONE;
-    let _ = for_each_segment(&scene.media, ray, 0.0, tmax, segs, |seg| {
-        let ctrl = seg.sigma_ctrl;
-        tr *= (-ctrl * (seg.t1 - seg.t0)).exp();
-        let mu = seg.residual_maj;
-        if mu > 0.0 {
-            let mut t = seg.t0;
-            loop {
-                t -= (1.0 - sampler.hashed()).ln() / mu;
-                if !(t < seg.t1) {
-                    break;
-                }
-                let sigma_t = sigma_t_dir(&scene.media, ray.at(t), ray.d, ray.time);
-                ctr.medium_evals += 1;
-                let residual = sigma_t - ctrl;
-                if residual.abs().max_element() > mu * (1.0 + VIOLATION_SLACK) {
-                    ctr.majorant_violations += 1;
-                }
-                tr *= Rgb::ONE - residual / mu;
-                // Russian roulette once the estimate is small keeps the
-                // cost bounded without bias.
-                let m = tr.max_element();
-                if m < 0.1 {
-                    let q = 1.0 - m.max(0.0) / 0.1;
-                    if sampler.hashed() < q {
-                        tr = Rgb::ZERO;
-                        return ControlFlow::Break(());
-                    }
-                    tr /= 1.0 - q;
-                }
-            }
-        }
-        if tr.max_element() <= 0.0 {
-            tr = Rgb::ZERO;
-            return ControlFlow::Break(());
-        }
-        ControlFlow::Continue(())
-    });
-    tr
+    let mut out = [Rgb::ZERO];
+    ratio_track(scene, ray, &[tmax], 1.0, sampler, segs, ctr, &mut out);
+    out[0]
 }
 
 /// How much denser than a shadow ray's the tentative collisions of
 /// [`transmittance_to`] are (ratio tracking is unbiased for any rate; a
 /// higher one lowers its variance, `E[T^2] / T^2 = exp(int sigma^2 / mu)`).
+/// Measured on a camera ray through fire.toml's flame (4 emission
+/// samples): relative standard deviation per path 0.40 at 1, 0.24 at 3,
+/// 0.16 at 8, for 9.5, 12.6 and 20.1 medium evaluations per path.
 pub(super) const EMISSION_WALK_FACTOR: f32 = 6.0;
 
-/// Residual ratio-tracking estimates of the transmittance from `ray.o` to
-/// each of the ascending distances `ts`, into `out`, from one walk to the
-/// last (as [`transmittance`]: the running estimate where the walk passes
-/// a distance is an unbiased estimate of the transmittance there; after
-/// Russian roulette ends the walk, the rest are 0).
+/// Estimates of the transmittance from `ray.o` to each of the ascending
+/// distances `ts`, into `out`, from one ratio-tracking walk to the last,
+/// its collisions [`EMISSION_WALK_FACTOR`] times as dense as a shadow
+/// ray's.
 pub(super) fn transmittance_to(
     scene: &Scene,
     ray: &Ray,
     ts: &[f32],
+    sampler: &mut Sampler,
+    segs: &mut Vec<MajorantSegment>,
+    ctr: &mut Counters,
+    out: &mut [Rgb],
+) {
+    ratio_track(scene, ray, ts, EMISSION_WALK_FACTOR, sampler, segs, ctr, out);
+}
+
+/// Residual ratio tracking from `ray.o` to the last of the ascending
+/// distances `ts`, tentative collisions at `factor` times each segment's
+/// residual majorant: `out[i]` is the running estimate where the walk
+/// passes `ts[i]`, an unbiased estimate of the transmittance there (0 for
+/// the distances after Russian roulette ends the walk, which it does once
+/// the estimate is small, bounding the cost without bias).
+#[allow(clippy::too_many_arguments)]
+fn ratio_track(
+    scene: &Scene,
+    ray: &Ray,
+    ts: &[f32],
+    factor: f32,
     sampler: &mut Sampler,
     segs: &mut Vec<MajorantSegment>,
     ctr: &mut Counters,
@@ -297,7 +283,7 @@ pub(super) fn transmittance_to(
             k += 1;
         }
         let ctrl = seg.sigma_ctrl;
-        let mu = seg.residual_maj * EMISSION_WALK_FACTOR;
+        let mu = seg.residual_maj * factor;
         let mut t = seg.t0;
         loop {
             let next = if mu > 0.0 { t - (1.0 - sampler.hashed()).ln() / mu } else { f32::INFINITY };
