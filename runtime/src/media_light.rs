@@ -11,8 +11,9 @@
 //! [`MediaLight`] samples points `x` of emitting space with a density
 //! `q(x | p)` (per unit volume) that follows the emitted power seen from
 //! the shading point `p`:
-//! - each emitting medium gets a grid of cells over its bounds
-//!   ([`CELLS_LONG`] along its longest axis); a cell's weight is the
+//! - each emitting medium gets a grid of cells ([`CELLS_LONG`] along its
+//!   longest axis) over the box where a coarse pass of probes saw it emit
+//!   ([`TIGHT_SHARE`]); a cell's weight is the
 //!   largest emitted luminance over [`PROBES`] stratified jittered probes
 //!   in it (the shader's own values, at times spread over the shutter),
 //!   raised to [`DILATE`] times its largest face neighbour's, so that
@@ -27,8 +28,9 @@
 //!   (`d` from `p` to the node's centre; the clamp keeps a node that
 //!   contains `p` finite), then is uniform in the leaf's cell. Uniform
 //!   sampling by power alone left the `1/r^2` falloff across a nearby
-//!   emitter in the estimate: 24.6% relative RMSE at 16 spp under the
-//!   glowing sphere of issue 16, against 40.2% for BSDF sampling alone.
+//!   emitter in the estimate: directly under the glowing sphere of issue
+//!   16, 24.6% relative RMSE per 16 samples (10.2% with the tree; BSDF
+//!   sampling alone 26%).
 //!
 //! The integrator connects `x` to `p` by a shadow ray through the media
 //! and evaluates `Le(x)` there (the sum over all media, so overlapping
@@ -52,6 +54,11 @@
 //! side's stays finite, so the power heuristic removes the `1/r^2`
 //! singularity a volume sample has where the shading point sits inside
 //! the emitter (fire lighting the smoke inside it).
+//!
+//! The same grids place emission samples along rays ([`RayEmission`]):
+//! where a cell has weight, the integrator's ratio estimator gathers the
+//! emission a ray crosses ([`MediaLight::along`], [`MediaLight::covers`]),
+//! elsewhere the free flights' collisions do.
 //!
 //! Invariants: a grid's `weight`, `mu` and `leaf` hold one entry per
 //! cell, `leaf` naming the tree's leaf of every cell of positive weight;
