@@ -324,7 +324,7 @@ pub fn trace_path(
         let role = MsRole::of(volume_bounces + 1, ms_depth);
         let tracked_draws = (ray_nee && !decoupled).then(|| RayDraws::new(sampler));
         // Emission along a tracked ray through emitting cells comes from a
-        // track-length estimator ([`track_emission`]); its number is drawn
+        // ratio estimator ([`track_emission`]); its number is drawn
         // before the flight's, like the ray estimator's.
         let emission_u = (!decoupled && scene.media_light.is_some()).then(|| sampler.get1());
         if ray_nee && decoupled {
