@@ -12,9 +12,10 @@
 #   JOBS=N                 render N scenes at once (default 1; each render
 #                          already uses every core)
 #   SPP=N                  override every scene's spp (the committed pictures
-#                          use the scenes' own: 256 for the noise banks, which
-#                          take 0.5-2 min each in a release build, 16 or 32
-#                          for the rest)
+#                          use the scenes' own: 480 px wide or more, 256 spp
+#                          for the noise banks, which take 35 s to 4.5 min
+#                          each in a release build on 2 cores, 32-128 for
+#                          the rest)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
