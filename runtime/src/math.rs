@@ -127,6 +127,13 @@ pub fn smoothstep(a: f32, b: f32, x: f32) -> f32 {
     t * t * (3.0 - 2.0 * t)
 }
 
+/// `integral_0^dt exp(-s x) dx`, stable as `s dt -> 0` (a marched step's
+/// emission and scattering mass; the emission density along rays).
+pub fn exp_integral(s: f32, dt: f32) -> f32 {
+    let x = s * dt;
+    if x < 1e-4 { dt * (1.0 - 0.5 * x) } else { -(-x).exp_m1() / s }
+}
+
 /// A 64-bit mix (splitmix64 finaliser): decorrelates structured inputs such
 /// as (seed, pixel) into sampler seeds.
 pub fn mix64(mut z: u64) -> u64 {

@@ -242,6 +242,19 @@ pub enum Medium {
 }
 
 impl Medium {
+    /// The box the medium lives in: its region's, or a shaded volume's.
+    pub fn bounds(&self) -> Aabb {
+        match self {
+            Medium::Homogeneous(h) => match h.region {
+                MediumRegion::Box(b) => b,
+                MediumRegion::Sphere { center, radius } => {
+                    Aabb::new(center - Vec3::splat(radius), center + Vec3::splat(radius))
+                }
+            },
+            Medium::Shaded(v) => v.bounds(),
+        }
+    }
+
     /// Appends this medium's segments of `ray` within `[tmin, tmax]`.
     pub fn segments(&self, ray: &Ray, tmin: f32, tmax: f32, out: &mut Vec<MajorantSegment>) {
         match self {

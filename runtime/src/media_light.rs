@@ -181,7 +181,7 @@ impl EmissionGrid {
     /// Appends a [`Span`] for each cell `ray` crosses within `[t0, t1]`
     /// (a grid DDA), in order.
     fn spans(&self, ray: &Ray, t0: f32, t1: f32, out: &mut Vec<Span>) {
-        let Some((ta, tb)) = clip_box(self.bounds, ray, t0, t1) else {
+        let Some((ta, tb)) = self.bounds.intersect(ray.o, ray.d.recip(), t0, t1) else {
             return;
         };
         let res = self.res.map(|r| r as i32);
@@ -304,12 +304,6 @@ pub struct RayEmission {
 /// The uniform share of [`RayEmission`]'s density.
 pub const ALONG_FLOOR: f32 = 0.2;
 
-/// `integral_0^len exp(-mu x) dx`, stable as `mu len -> 0`.
-fn decay(mu: f32, len: f32) -> f32 {
-    let x = mu * len;
-    if x < 1e-4 { len * (1.0 - 0.5 * x) } else { -(-x).exp_m1() / mu }
-}
-
 impl RayEmission {
     /// A distance for `u` in [0, 1): `u` below `F` picks the uniform part.
     pub fn sample(&self, u: f32) -> Option<f32> {
@@ -363,18 +357,6 @@ fn probe_point(origin: Vec3, size: Vec3, probes: u32, s: u32, h: u64) -> Vec3 {
     );
     let st = Vec3::new((s % k) as f32, ((s / k) % k) as f32, (s / (k * k)) as f32);
     origin + size * (st + jit) / k as f32
-}
-
-fn bounds_of(m: &Medium) -> Aabb {
-    match m {
-        Medium::Homogeneous(h) => match h.region {
-            crate::media::MediumRegion::Box(b) => b,
-            crate::media::MediumRegion::Sphere { center, radius } => {
-                Aabb::new(center - Vec3::splat(radius), center + Vec3::splat(radius))
-            }
-        },
-        Medium::Shaded(v) => v.bounds(),
-    }
 }
 
 /// Per cell of one grid: (largest emitted luminance, summed emission,
@@ -431,7 +413,7 @@ impl MediaLight {
             // flame at the foot of a tall smoke column gets the grid's
             // resolution rather than a few cells of the column's.
             let salt = mix64(0x6d65_6469_615f_6c74 ^ mi as u64);
-            let Some(coarse) = EmissionGrid::over(bounds_of(m), COARSE_CELLS_LONG) else {
+            let Some(coarse) = EmissionGrid::over(m.bounds(), COARSE_CELLS_LONG) else {
                 continue;
             };
             let seen = probe_cells(m, &coarse, shutter, PROBES, salt ^ 1);
@@ -557,7 +539,7 @@ impl MediaLight {
                 sp.tau0 = tau;
                 let len = sp.t1 - sp.t0;
                 sp.mass_u = sp.weight * len;
-                sp.mass_e = sp.weight * (-tau).exp() * decay(sp.mu, len);
+                sp.mass_e = sp.weight * (-tau).exp() * crate::math::exp_integral(sp.mu, len);
                 tau += sp.mu * len;
             }
         }
@@ -587,26 +569,6 @@ impl MediaLight {
         }
         if prob.is_finite() { prob } else { 0.0 }
     }
-}
-
-/// `ray`'s parameter range inside `b` within `[t0, t1]` (slab test).
-fn clip_box(b: Aabb, ray: &Ray, t0: f32, t1: f32) -> Option<(f32, f32)> {
-    let (mut lo, mut hi) = (t0, t1);
-    for a in 0..3 {
-        let inv = 1.0 / ray.d[a];
-        let (mut n, mut f) = ((b.min[a] - ray.o[a]) * inv, (b.max[a] - ray.o[a]) * inv);
-        if n > f {
-            std::mem::swap(&mut n, &mut f);
-        }
-        // NaN (a ray in the slab's plane) leaves the range as it is.
-        if n > lo {
-            lo = n;
-        }
-        if f < hi {
-            hi = f;
-        }
-    }
-    (hi > lo).then_some((lo, hi))
 }
 
 /// The largest f32 below 1.

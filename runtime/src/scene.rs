@@ -428,16 +428,7 @@ fn scene_radius(shapes: &[Shape], media: &[Medium]) -> f32 {
         }
     }
     for m in media {
-        let mb = match m {
-            Medium::Homogeneous(h) => match h.region {
-                MediumRegion::Box(bx) => bx,
-                MediumRegion::Sphere { center, radius } => {
-                    Aabb::new(center - Vec3::splat(radius), center + Vec3::splat(radius))
-                }
-            },
-            Medium::Shaded(v) => v.bounds(),
-        };
-        b = b.union(&mb);
+        b = b.union(&m.bounds());
     }
     let r = 0.5 * (b.max - b.min).length();
     if r.is_finite() && r > 0.0 { r } else { 1.0 }

@@ -33,7 +33,7 @@
 
 use super::{Counters, EmissionMis};
 use crate::geometry::Ray;
-use crate::math::{Rgb, average};
+use crate::math::{Rgb, average, exp_integral};
 use crate::media::{MajorantSegment, MediumCoefficients, coefficients_dir, merged_segments, sigma_t_dir};
 use crate::scene::Scene;
 
@@ -43,12 +43,6 @@ pub const MAX_STEPS: usize = 1 << 14;
 pub const AUTO_STEPS: f32 = 64.0;
 /// Steps per occupied extent when no step is set (shadow rays).
 pub const AUTO_SHADOW_STEPS: f32 = 32.0;
-
-/// `integral_0^dt exp(-s x) dx`, stable as `s dt -> 0`.
-fn exp_integral(s: f32, dt: f32) -> f32 {
-    let x = s * dt;
-    if x < 1e-4 { dt * (1.0 - 0.5 * x) } else { -(-x).exp_m1() / s }
-}
 
 fn exp_integral_rgb(s: Rgb, dt: f32) -> Rgb {
     Rgb::new(exp_integral(s.x, dt), exp_integral(s.y, dt), exp_integral(s.z, dt))
