@@ -2,6 +2,14 @@
 //! without NaN/Inf samples, at 1 and 2 threads identically, and its mean
 //! RGB matches the stored expectation in `examples_expected.txt`.
 //!
+//! A second, strict record, `examples_hashes.txt`, holds a hash of every
+//! output channel's bits (beauty, alpha, AOVs, error, sample count) per
+//! example. It pins the renderer's output exactly: a refactor that claims
+//! to move code without changing behaviour (issue 21's layout) must leave
+//! it untouched. A legitimate change to what an example renders changes
+//! the hash too; bless both files with `NIMBUS_BLESS=1` and say in the
+//! commit why the image changed.
+//!
 //! The expectations are this renderer's own output (deterministic for a
 //! seed), so the tolerance only absorbs floating-point drift from
 //! legitimate changes (reordered arithmetic, a different libm): 2% of each
@@ -25,7 +33,27 @@ fn examples() -> Vec<PathBuf> {
     v
 }
 
-fn mean_of(scene: &Path, threads: usize) -> [f64; 3] {
+/// FNV-1a over every output channel's name and f32 bits, in
+/// [`nimbus_runtime::film::Film::channels`] order.
+fn hash_channels(channels: &[(String, Vec<f32>)]) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    let mut eat = |bytes: &[u8]| {
+        for b in bytes {
+            h ^= *b as u64;
+            h = h.wrapping_mul(0x0100_0000_01b3);
+        }
+    };
+    for (name, values) in channels {
+        eat(name.as_bytes());
+        for v in values {
+            eat(&v.to_bits().to_le_bytes());
+        }
+    }
+    h
+}
+
+/// The example's mean RGB and the hash of all its output channels.
+fn render_example(scene: &Path, threads: usize) -> ([f64; 3], u64) {
     let ov =
         Overrides { spp: Some(4), resolution: Some((32, 24)), threads: Some(threads), ..Default::default() };
     let mut sc = load(scene, &ov).unwrap_or_else(|e| panic!("{}: {e}", scene.display()));
@@ -37,26 +65,36 @@ fn mean_of(scene: &Path, threads: usize) -> [f64; 3] {
     assert_eq!(stats.samples, 32 * 24 * 4, "{}", scene.display());
     let m = film.mean_rgb();
     assert!(m.iter().all(|c| c.is_finite() && *c >= 0.0), "{}: {m:?}", scene.display());
-    m
+    (m, hash_channels(&film.channels()))
 }
 
 #[test]
 fn every_example_renders_and_matches_its_expected_mean() {
-    let expected_path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/examples_expected.txt");
+    let data = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data");
+    let expected_path = data.join("examples_expected.txt");
+    let hashes_path = data.join("examples_hashes.txt");
     let bless = std::env::var_os("NIMBUS_BLESS").is_some();
     let stored = std::fs::read_to_string(&expected_path).unwrap_or_default();
+    let stored_hashes = std::fs::read_to_string(&hashes_path).unwrap_or_default();
     let mut lines = Vec::new();
+    let mut hash_lines = Vec::new();
     let mut failures = Vec::new();
     let scenes = examples();
     // fog_box, cloud64, cloud64_ms, fog_bank and one per effect (fire, smoke, explosion, ash_cloud).
     assert!(scenes.len() >= 8, "{scenes:?}");
     for scene in &scenes {
         let name = scene.file_name().unwrap().to_str().unwrap().to_string();
-        let m = mean_of(scene, 2);
-        assert_eq!(m, mean_of(scene, 1), "{name}: differs between 1 and 2 threads");
+        let (m, hash) = render_example(scene, 2);
+        assert_eq!((m, hash), render_example(scene, 1), "{name}: differs between 1 and 2 threads");
         lines.push(format!("{name} {:.6} {:.6} {:.6}", m[0], m[1], m[2]));
+        hash_lines.push(format!("{name} {hash:016x}"));
         if bless {
             continue;
+        }
+        match stored_hashes.lines().find_map(|l| l.strip_prefix(&format!("{name} "))) {
+            Some(want) if want == format!("{hash:016x}") => {}
+            Some(want) => failures.push(format!("{name}: output hash {hash:016x} against stored {want}")),
+            None => failures.push(format!("{name}: no stored hash (bless it)")),
         }
         let Some(want) = stored.lines().find_map(|l| l.strip_prefix(&format!("{name} "))) else {
             failures.push(format!("{name}: no stored expectation (bless it)"));
@@ -71,6 +109,7 @@ fn every_example_renders_and_matches_its_expected_mean() {
     }
     if bless {
         std::fs::write(&expected_path, lines.join("\n") + "\n").unwrap();
+        std::fs::write(&hashes_path, hash_lines.join("\n") + "\n").unwrap();
     }
     assert!(failures.is_empty(), "{}", failures.join("\n"));
 }
