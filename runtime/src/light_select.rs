@@ -20,7 +20,7 @@
 //! a distant light, `4 pi^2 r^2 L` for a uniform sky.
 //!
 //! Two tables serve the integrator (module docs of
-//! [`crate::integrator`]): every light (every vertex; a medium vertex
+//! [`crate::transport`]): every light (every vertex; a medium vertex
 //! whose ray ran the ray estimator skips the local lights it picks, which
 //! that estimator has covered) and the local lights (the ray estimator of
 //! equiangular sampling). An emitter hit by a phase- or BSDF-sampled ray

@@ -407,7 +407,7 @@ impl Phase {
     }
 
     /// The phase function of a multiple-scattering octave whose anisotropy
-    /// is scaled by `scale` (`c^i`; `runtime/src/integrator/ms.rs`). HG
+    /// is scaled by `scale` (`c^i`; `runtime/src/transport/ms.rs`). HG
     /// scales its g, as the seed does. Any other kind becomes the HG lobe
     /// of its mean cosine, scaled: the octaves stand for light scattered
     /// several times, whose angular detail beyond the first moment is

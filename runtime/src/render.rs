@@ -3,7 +3,7 @@
 //! the end-of-render summary.
 //!
 //! A render is a sequence of rounds. A plain render is one round of `spp`
-//! samples per pixel. An adaptive render ([`crate::adaptive`]) is rounds in
+//! samples per pixel. An adaptive render ([`crate::film::adaptive`]) is rounds in
 //! which the pixels still above the target error double their samples; a
 //! time-limited render is whole passes over the image until the time is
 //! up. In every round each pixel continues its own sample sequence (image
@@ -33,13 +33,13 @@ use std::time::{Duration, Instant};
 
 use rayon::prelude::*;
 
-use crate::adaptive::{DECISION_SALT, Decision, decision_count, pass_size};
+use crate::build::Scene;
 use crate::camera::CameraSample;
+use crate::film::adaptive::{DECISION_SALT, Decision, decision_count, pass_size};
 use crate::film::{ErrorSum, Film, Pixel};
-use crate::integrator::{Counters, PathSample, Scratch, trace_path};
 use crate::math::luminance;
 use crate::sampler::{MAX_SPP, Sampler};
-use crate::scene::Scene;
+use crate::transport::{Counters, PathSample, Scratch, trace_path};
 
 /// How progress is shown.
 #[derive(Copy, Clone, Debug, PartialEq, Eq)]
@@ -81,10 +81,10 @@ pub struct RenderStats {
     pub stop: StopReason,
     /// Shader evaluations of shaded volumes during this render, and their
     /// safety counters.
-    pub shaders: crate::volume::ShaderStats,
+    pub shaders: crate::media::volume::ShaderStats,
     /// The same counters per shaded volume (the summary names the volumes
     /// whose shaders were guarded, clamped or stopped).
-    pub volumes: Vec<crate::volume::VolumeReport>,
+    pub volumes: Vec<crate::media::volume::VolumeReport>,
 }
 
 /// Why a render stopped.
@@ -414,7 +414,7 @@ impl Ctx<'_> {
 
 /// Renders the scene into a film: one round of `spp` samples, adaptive
 /// rounds when `target_error` is set, progressive passes under a
-/// `time_limit` (see [`crate::adaptive`]).
+/// `time_limit` (see [`crate::film::adaptive`]).
 pub fn render(scene: &Scene, progress: Progress, cancel: &AtomicBool) -> Result<(Film, RenderStats), String> {
     render_with(scene, progress, cancel, None)
 }
@@ -445,7 +445,7 @@ pub fn render_with<'a>(
         }
     }
     let start = Instant::now();
-    let volumes_before = crate::volume::report_of(&scene.media);
+    let volumes_before = crate::media::volume::report_of(&scene.media);
     let npix = st.width as usize * st.height as usize;
     let mut ctx = Ctx {
         scene,
@@ -485,7 +485,8 @@ pub fn render_with<'a>(
     stats.spp_min = counts.clone().min().unwrap_or(0);
     stats.spp_max = counts.max().unwrap_or(0);
     stats.rel_rmse = film.relative_rmse();
-    stats.volumes = crate::volume::report_of(&scene.media).iter().map(|v| v.since(&volumes_before)).collect();
+    stats.volumes =
+        crate::media::volume::report_of(&scene.media).iter().map(|v| v.since(&volumes_before)).collect();
     for v in &stats.volumes {
         stats.shaders.add(&v.stats);
     }
@@ -603,7 +604,7 @@ fn adaptive(ctx: &mut Ctx, film: &mut Film, cancel: &AtomicBool, deadline: Optio
         }
         // Decide, from the decision streams only (the dark-pixel floor
         // too: it scales with the decision streams' mean luminance).
-        let eps = crate::adaptive::decision_floor(&decisions);
+        let eps = crate::film::adaptive::decision_floor(&decisions);
         let mut active = 0u64;
         for i in 0..npix {
             let d = &mut decisions[i];

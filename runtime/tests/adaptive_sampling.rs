@@ -7,13 +7,14 @@ use render_common::*;
 use std::sync::atomic::AtomicBool;
 
 use glam::Vec3;
+use nimbus_runtime::build::Scene;
 use nimbus_runtime::film::Film;
 use nimbus_runtime::geometry::Aabb;
 use nimbus_runtime::lights::Light;
 use nimbus_runtime::math::Rgb;
 use nimbus_runtime::media::{HomogeneousMedium, Medium, MediumRegion};
 use nimbus_runtime::render::{Progress, RenderStats, StopReason, render};
-use nimbus_runtime::scene::{Scene, Strategy};
+use nimbus_runtime::settings::Strategy;
 use nimbus_runtime::sky::Sky;
 
 /// A `w x h` view of a unit sky; a scattering slab (albedo 0.8, optical

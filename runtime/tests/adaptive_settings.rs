@@ -4,12 +4,12 @@
 
 use std::path::Path;
 
-use nimbus_runtime::quality::Quality;
-use nimbus_runtime::scene::{Overrides, parse};
+use nimbus_runtime::build::{Overrides, parse};
+use nimbus_runtime::settings::quality::Quality;
 
 const CAMERA: &str = "[camera]\nposition = [0, 0, 5]\nlook_at = [0, 0, 0]\n";
 
-fn load(render: &str, ov: &Overrides) -> Result<nimbus_runtime::scene::RenderSettings, String> {
+fn load(render: &str, ov: &Overrides) -> Result<nimbus_runtime::settings::RenderSettings, String> {
     let text = format!("[render]\n{render}\n{CAMERA}");
     parse(Path::new("/tmp/s.toml"), &text, ov).map(|s| s.settings).map_err(|e| e.to_string())
 }

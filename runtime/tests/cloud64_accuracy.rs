@@ -72,7 +72,7 @@ fn cloud64_multiple_scattering_matches_mitsuba() {
 /// far below the noise; a biased march would show in both).
 #[test]
 fn cloud64_fine_march_converges_to_the_reference() {
-    use nimbus_runtime::scene::Method;
+    use nimbus_runtime::settings::Method;
     let px = lattice(4, 1);
     let (w, _, r) = reference_image("ref_a0.9_d2.exr");
     let rsub: Vec<[f32; 3]> = px.iter().map(|&(x, y)| r[y as usize * w + x as usize]).collect();

@@ -16,8 +16,8 @@ use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
 
+use nimbus_runtime::build::{Overrides, load};
 use nimbus_runtime::render::{Progress, render};
-use nimbus_runtime::scene::{Overrides, load};
 
 fn repo() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("..")

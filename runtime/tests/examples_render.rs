@@ -19,8 +19,8 @@
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
 
+use nimbus_runtime::build::{Overrides, load};
 use nimbus_runtime::render::{Progress, render};
-use nimbus_runtime::scene::{Overrides, load};
 
 fn examples() -> Vec<PathBuf> {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples");

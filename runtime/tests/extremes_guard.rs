@@ -19,14 +19,15 @@ use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
 
 use glam::Vec3;
+use nimbus_runtime::build::Scene;
 use nimbus_runtime::geometry::Aabb;
 use nimbus_runtime::lights::Light;
 use nimbus_runtime::math::Rgb;
+use nimbus_runtime::media::volume::{ShadedVolume, VolumeOptions, compile};
 use nimbus_runtime::media::{Medium, MediumRegion};
 use nimbus_runtime::render::{Progress, render, summary};
-use nimbus_runtime::scene::{Scene, Strategy};
+use nimbus_runtime::settings::Strategy;
 use nimbus_runtime::sky::Sky;
-use nimbus_runtime::volume::{ShadedVolume, VolumeOptions, compile};
 use render_common::*;
 
 const GOOD: &str = "volume good(float k = 0.5) { Ci = absorption() * k; }";

@@ -19,14 +19,15 @@ mod render_common;
 use render_common::*;
 
 use glam::Vec3;
+use nimbus_runtime::build::Scene;
 use nimbus_runtime::geometry::Aabb;
 use nimbus_runtime::lights::Light;
 use nimbus_runtime::math::{INV_4PI, Rgb};
 use nimbus_runtime::media::{HomogeneousMedium, Medium, MediumRegion};
-use nimbus_runtime::scene::{Scene, Strategy};
+use nimbus_runtime::settings::Strategy;
 
+use nimbus_runtime::media::volume::{ShadedVolume, VolumeOptions, compile};
 use nimbus_runtime::sky::Sky;
-use nimbus_runtime::volume::{ShadedVolume, VolumeOptions, compile};
 
 /// One case: a scene, the pixel to estimate, how many paths, the answer and
 /// the relative tolerance.

@@ -27,17 +27,18 @@ mod transport_common;
 
 use glam::DVec3;
 use nimbus_lang::ir::Literal;
+use nimbus_runtime::build::Scene;
 use nimbus_runtime::field::{Field, FieldData, Interp, Mapping, Precision, SparseField};
 use nimbus_runtime::geometry::Ray;
-use nimbus_runtime::integrator::{Counters, transmittance};
 use nimbus_runtime::io::{self, f3d};
 use nimbus_runtime::lights::Light;
 use nimbus_runtime::math::Rgb;
 use nimbus_runtime::media::Medium;
+use nimbus_runtime::media::volume::{ShadedVolume, VolumeOptions, compile};
 use nimbus_runtime::sampler::Sampler;
-use nimbus_runtime::scene::{Method, Scene};
+use nimbus_runtime::settings::Method;
 use nimbus_runtime::sky::Sky;
-use nimbus_runtime::volume::{ShadedVolume, VolumeOptions, compile};
+use nimbus_runtime::transport::{Counters, transmittance};
 
 const ABSORBER: &str =
     "volume absorber(float density = 0, float k = 1) { Ci = absorption() * (k * density); }";

@@ -4,15 +4,16 @@ mod render_common;
 use render_common::*;
 
 use glam::Vec3;
+use nimbus_runtime::build::Material;
 use nimbus_runtime::geometry::{Aabb, Ray};
-use nimbus_runtime::integrator::{Counters, transmittance};
 use nimbus_runtime::lights::Light;
 use nimbus_runtime::math::{INV_PI, Rgb};
 use nimbus_runtime::media::{HomogeneousMedium, Medium, MediumRegion};
 use nimbus_runtime::sampler::Sampler;
-use nimbus_runtime::scene::{Material, Strategy};
+use nimbus_runtime::settings::Strategy;
 use nimbus_runtime::shapes::Shape;
 use nimbus_runtime::sky::Sky;
+use nimbus_runtime::transport::{Counters, transmittance};
 
 fn slab(sigma_a: Rgb, sigma_s: Rgb, d: f32) -> Medium {
     Medium::Homogeneous(HomogeneousMedium {

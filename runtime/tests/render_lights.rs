@@ -12,11 +12,12 @@ mod render_common;
 use render_common::*;
 
 use glam::Vec3;
+use nimbus_runtime::build::{Material, Scene};
 use nimbus_runtime::geometry::Aabb;
 use nimbus_runtime::lights::Light;
 use nimbus_runtime::math::{INV_PI, PI, Rgb, luminance};
 use nimbus_runtime::media::{HomogeneousMedium, Medium, MediumRegion};
-use nimbus_runtime::scene::{Material, Scene, Strategy};
+use nimbus_runtime::settings::Strategy;
 use nimbus_runtime::shapes::Shape;
 use nimbus_runtime::sky::{Sky, SkyTexture};
 

@@ -5,9 +5,9 @@
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
 
+use nimbus_runtime::build::{Overrides, load, parse};
 use nimbus_runtime::output::{read_exr_channels, write_exr};
 use nimbus_runtime::render::{Progress, render};
-use nimbus_runtime::scene::{Overrides, load, parse};
 
 fn tmpdir(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("nimbus_render_{name}_{}", std::process::id()));

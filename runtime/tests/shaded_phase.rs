@@ -14,10 +14,10 @@ use nimbus_lang::ir::Literal;
 use nimbus_runtime::geometry::Aabb;
 use nimbus_runtime::lights::Light;
 use nimbus_runtime::math::Rgb;
+use nimbus_runtime::media::volume::{ShadedVolume, VolumeOptions, compile};
 use nimbus_runtime::media::{Medium, MediumCoefficients, MediumRegion, Phase};
 use nimbus_runtime::phase::{FfCoeffs, mie_fit};
-use nimbus_runtime::scene::Strategy;
-use nimbus_runtime::volume::{ShadedVolume, VolumeOptions, compile};
+use nimbus_runtime::settings::Strategy;
 use render_common::*;
 
 fn unit_box() -> MediumRegion {

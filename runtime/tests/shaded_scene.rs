@@ -2,12 +2,13 @@
 
 use std::path::Path;
 
+use nimbus_runtime::build::{Overrides, parse};
 use nimbus_runtime::media::Medium;
-use nimbus_runtime::scene::{Overrides, SceneError, parse};
+use nimbus_runtime::scene_file::SceneError;
 
 const HEAD: &str = "[camera]\nposition = [0, 0, 3]\nlook_at = [0, 0, 0]\n\n";
 
-fn scene(dir: &Path, volumes: &str) -> Result<nimbus_runtime::scene::Scene, SceneError> {
+fn scene(dir: &Path, volumes: &str) -> Result<nimbus_runtime::build::Scene, SceneError> {
     parse(&dir.join("s.toml"), &format!("{HEAD}{volumes}"), &Overrides::default())
 }
 
@@ -110,7 +111,7 @@ fn a_group_volume_equals_the_single_shader_volume() {
     .unwrap();
     let (Medium::Shaded(g), Medium::Shaded(s)) = (&g.media[0], &s.media[0]) else { panic!() };
     assert_eq!(g.ms().octaves, 3);
-    let names = |v: &nimbus_runtime::volume::ShadedVolume| -> Vec<String> {
+    let names = |v: &nimbus_runtime::media::volume::ShadedVolume| -> Vec<String> {
         v.bound_fields().iter().map(|b| b.param.clone()).collect()
     };
     assert_eq!(names(g), ["density"]);

@@ -13,9 +13,9 @@ use nimbus_runtime::geometry::{Aabb, Ray};
 use nimbus_runtime::io::{self, f3d};
 use nimbus_runtime::lights::Light;
 use nimbus_runtime::math::Rgb;
+use nimbus_runtime::media::volume::{ShadedVolume, VolumeOptions, compile};
 use nimbus_runtime::media::{HomogeneousMedium, Medium, MediumCoefficients, MediumRegion};
-use nimbus_runtime::scene::Strategy;
-use nimbus_runtime::volume::{ShadedVolume, VolumeOptions, compile};
+use nimbus_runtime::settings::Strategy;
 use render_common::*;
 
 fn tmp(name: &str) -> std::path::PathBuf {

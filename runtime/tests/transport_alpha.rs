@@ -17,12 +17,12 @@ use std::sync::Arc;
 use glam::Vec3;
 use nimbus_lang::ir::Literal;
 use nimbus_runtime::geometry::Ray;
-use nimbus_runtime::integrator::{Counters, PathSample};
 use nimbus_runtime::lights::Light;
 use nimbus_runtime::math::Rgb;
 use nimbus_runtime::media::Medium;
-use nimbus_runtime::scene::{AlphaMethod, Method, RenderSettings};
-use nimbus_runtime::volume::{ShadedVolume, VolumeOptions, compile};
+use nimbus_runtime::media::volume::{ShadedVolume, VolumeOptions, compile};
+use nimbus_runtime::settings::{AlphaMethod, Method, RenderSettings};
+use nimbus_runtime::transport::{Counters, PathSample};
 
 /// The alpha of every sample as a stats record (all three channels).
 fn alpha_stats(v: &[PathSample]) -> Stats {

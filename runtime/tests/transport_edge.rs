@@ -11,7 +11,7 @@ use nimbus_runtime::geometry::Ray;
 use nimbus_runtime::lights::Light;
 use nimbus_runtime::math::Rgb;
 use nimbus_runtime::media::MediumRegion;
-use nimbus_runtime::scene::{Method, MsMode, RenderSettings};
+use nimbus_runtime::settings::{Method, MsMode, RenderSettings};
 use nimbus_runtime::sky::Sky;
 
 const METHODS: [Method; 2] = [Method::Tracking, Method::Decoupled];

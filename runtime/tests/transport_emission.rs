@@ -9,7 +9,7 @@ use glam::Vec3;
 use nimbus_runtime::geometry::Ray;
 use nimbus_runtime::math::Rgb;
 use nimbus_runtime::media::{HomogeneousMedium, Medium, MsParams};
-use nimbus_runtime::scene::{Method, RenderSettings};
+use nimbus_runtime::settings::{Method, RenderSettings};
 
 fn emitter(sigma_a: Rgb, le: Rgb) -> Medium {
     Medium::Homogeneous(HomogeneousMedium {

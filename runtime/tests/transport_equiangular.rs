@@ -8,10 +8,10 @@ use transport_common::*;
 
 use glam::Vec3;
 use nimbus_runtime::geometry::Ray;
-use nimbus_runtime::integrator::Counters;
 use nimbus_runtime::lights::Light;
 use nimbus_runtime::math::{Rgb, average};
-use nimbus_runtime::scene::{Method, RenderSettings};
+use nimbus_runtime::settings::{Method, RenderSettings};
+use nimbus_runtime::transport::Counters;
 
 const SIGMA_A: Rgb = Rgb::new(0.2, 0.4, 0.1);
 const SIGMA_S: Rgb = Rgb::new(0.8, 0.5, 1.2);
@@ -23,7 +23,7 @@ fn single(method: Method, equiangular: bool) -> RenderSettings {
 
 /// The ray starts inside a unit cube of medium and leaves it at t = 1.9;
 /// a point light sits at distance `d` from it.
-fn setup(d: f32, method: Method, equiangular: bool) -> (nimbus_runtime::scene::Scene, Ray, Vec3) {
+fn setup(d: f32, method: Method, equiangular: bool) -> (nimbus_runtime::build::Scene, Ray, Vec3) {
     setup_scaled(d, method, equiangular, 1.0)
 }
 
@@ -33,7 +33,7 @@ fn setup_scaled(
     method: Method,
     equiangular: bool,
     k: f32,
-) -> (nimbus_runtime::scene::Scene, Ray, Vec3) {
+) -> (nimbus_runtime::build::Scene, Ray, Vec3) {
     let x_l = Vec3::new(0.1, d, 0.0);
     let sc = scene(
         single(method, equiangular),
@@ -106,7 +106,7 @@ fn equiangular_variance_is_lower_near_the_light() {
 /// ray is opaque. Equiangular sampling is never worse than distance
 /// sampling alone, by variance times work (medium evaluations plus
 /// shadow rays) per path: its estimator leaves the dense parts of the
-/// ray to the collisions (`eq_share` in [`nimbus_runtime::integrator`]).
+/// ray to the collisions (`eq_share` in [`nimbus_runtime::transport`]).
 /// Measured ratios, distance over equiangular: 0.97 and 0.97, equal
 /// within the estimates' error. The check allows 10% for that error.
 #[test]

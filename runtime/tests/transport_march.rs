@@ -7,13 +7,13 @@
 use std::path::Path;
 
 use glam::Vec3;
+use nimbus_runtime::build::{Overrides, Scene, load};
 use nimbus_runtime::geometry::Ray;
-use nimbus_runtime::integrator::march::MarchTable;
-use nimbus_runtime::integrator::{Counters, transmittance};
 use nimbus_runtime::math::average;
 use nimbus_runtime::media::merged_segments;
 use nimbus_runtime::sampler::Sampler;
-use nimbus_runtime::scene::{Overrides, Scene, load};
+use nimbus_runtime::transport::march::MarchTable;
+use nimbus_runtime::transport::{Counters, transmittance};
 
 fn cloud() -> Scene {
     let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/cloud64.toml");
@@ -96,7 +96,7 @@ fn fine_march_matches_ratio_tracking() {
 /// A decoupled scene around cloud64's density (voxel size 1/64, from the
 /// example's .vdb) with `render` lines added to [render] and `volumes`
 /// (more `[[volumes]]` tables) after the cloud's.
-fn cloud_scene(render: &str, volumes: &str) -> Result<Scene, nimbus_runtime::scene::SceneError> {
+fn cloud_scene(render: &str, volumes: &str) -> Result<Scene, nimbus_runtime::scene_file::SceneError> {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR"));
     let vdb = dir.join("../examples/data/cloud64_density.vdb");
     let text = format!(
@@ -105,7 +105,7 @@ fn cloud_scene(render: &str, volumes: &str) -> Result<Scene, nimbus_runtime::sce
          [[volumes]]\nshader = \"root_volume\"\nfile = \"{}\"\nparams = {{ density_scale = 20.0 }}\n{volumes}",
         vdb.display()
     );
-    nimbus_runtime::scene::parse(&dir.join("march_voxels.toml"), &text, &Overrides::default())
+    nimbus_runtime::build::parse(&dir.join("march_voxels.toml"), &text, &Overrides::default())
 }
 
 /// Steps and tables of the march of `rays()` with `sc`'s own step.
@@ -163,7 +163,7 @@ fn march_step_voxels_takes_the_finest_volume() {
     let text = format!(
         "[render]\nmethod = \"decoupled\"\nmarch_step_voxels = 3\n[camera]\nposition = [0, 0, 2.5]\nlook_at = [0, 0, 0]\n{extra}"
     );
-    let s = nimbus_runtime::scene::parse(&dir.join("coarse.toml"), &text, &Overrides::default()).unwrap();
+    let s = nimbus_runtime::build::parse(&dir.join("coarse.toml"), &text, &Overrides::default()).unwrap();
     assert_eq!(s.settings.march_step, Some(1.5));
 }
 
@@ -181,7 +181,7 @@ fn march_step_voxels_errors_name_file_line_and_keys() {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR"));
     let text = "[render]\nmarch_step_voxels = 1\n[camera]\nposition = [0, 0, 2.5]\nlook_at = [0, 0, 0]\n\
                 [[volumes]]\nshader = \"root_volume\"\nmin = [-1, -1, -1]\nmax = [1, 1, 1]\n";
-    let e = nimbus_runtime::scene::parse(&dir.join("nofield.toml"), text, &Overrides::default())
+    let e = nimbus_runtime::build::parse(&dir.join("nofield.toml"), text, &Overrides::default())
         .map(|_| ())
         .unwrap_err();
     assert_eq!((e.key.as_deref(), e.line), (Some("march_step_voxels"), Some(2)), "{e}");

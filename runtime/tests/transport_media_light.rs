@@ -23,12 +23,13 @@ use transport_common::*;
 use std::sync::Arc;
 
 use glam::Vec3;
+use nimbus_runtime::build::{Material, Scene};
 use nimbus_runtime::geometry::{Aabb, Ray};
 use nimbus_runtime::math::Rgb;
+use nimbus_runtime::media::volume::{ShadedVolume, VolumeOptions, compile};
 use nimbus_runtime::media::{HomogeneousMedium, Medium, MediumRegion, MsParams};
-use nimbus_runtime::scene::{Material, Method, RenderSettings, Scene, Strategy};
+use nimbus_runtime::settings::{Method, RenderSettings, Strategy};
 use nimbus_runtime::shapes::Shape;
-use nimbus_runtime::volume::{ShadedVolume, VolumeOptions, compile};
 
 const CENTER: Vec3 = Vec3::new(0.0, 0.6, 0.0);
 const RADIUS: f32 = 0.4;

@@ -1,5 +1,5 @@
 //! The multiple-scattering approximation (module docs of
-//! `nimbus_runtime::integrator::ms`):
+//! `nimbus_runtime::transport::ms`):
 //! - with one octave it is exactly single scattering (same seed:
 //!   bit-identical samples);
 //! - with the defaults it is energy-bounded: never brighter than the
@@ -23,15 +23,17 @@ use std::sync::Arc;
 
 use glam::Vec3;
 use nimbus_lang::ir::Literal;
+use nimbus_runtime::build::Scene;
+use nimbus_runtime::build::ms_octaves::{MAX_OCTAVES, Octaves};
 use nimbus_runtime::geometry::{Aabb, Ray};
-use nimbus_runtime::integrator::ms::{MAX_OCTAVES, Octaves, transmittance_octaves};
-use nimbus_runtime::integrator::{Counters, transmittance};
 use nimbus_runtime::lights::Light;
 use nimbus_runtime::math::Rgb;
+use nimbus_runtime::media::volume::{ShadedVolume, VolumeOptions, compile};
 use nimbus_runtime::media::{HomogeneousMedium, Medium, MediumRegion, MsParams};
 use nimbus_runtime::sampler::Sampler;
-use nimbus_runtime::scene::{Method, MsMode, RenderSettings, Scene, Strategy};
-use nimbus_runtime::volume::{ShadedVolume, VolumeOptions, compile};
+use nimbus_runtime::settings::{Method, MsMode, RenderSettings, Strategy};
+use nimbus_runtime::transport::ms::transmittance_octaves;
+use nimbus_runtime::transport::{Counters, transmittance};
 
 /// A slab of thickness `d` under the sun, seen from above at an angle.
 fn slab(sigma_t: f32, albedo: Rgb, g: f32, d: f32, ms: MsParams) -> Medium {
@@ -196,8 +198,8 @@ fn camera_indirect_adds_a_bounce() {
 fn cloud64_bound(mode: MsMode, spp: u32) {
     use cloud64_common::*;
     use nimbus_runtime::film::Film;
-    use nimbus_runtime::integrator::Scratch;
     use nimbus_runtime::render::render_pixel;
+    use nimbus_runtime::transport::Scratch;
     let mut s = load_scene("cloud64_ms.toml", spp, 3);
     s.settings.ms = mode;
     let px = lattice(8, 3);
@@ -253,8 +255,8 @@ fn cloud64_camera_indirect_is_energy_bounded_against_brute_force() {
 fn cloud64_noise_is_close_to_single_scattering() {
     use cloud64_common::*;
     use nimbus_runtime::film::Film;
-    use nimbus_runtime::integrator::Scratch;
     use nimbus_runtime::render::render_pixel;
+    use nimbus_runtime::transport::Scratch;
     let run = |scene: &Scene| {
         let px = lattice(16, 5);
         let mut film = Film::new(scene.settings.width, scene.settings.height);

@@ -3,11 +3,12 @@
 
 use std::path::Path;
 
-use nimbus_runtime::scene::{Method, MsMode, Overrides, ShadowMethod, parse};
+use nimbus_runtime::build::{Overrides, parse};
+use nimbus_runtime::settings::{Method, MsMode, ShadowMethod};
 
 const BASE: &str = "[camera]\nposition = [0, 0, 5]\nlook_at = [0, 0, 0]\n";
 
-fn scene(render: &str, volume: &str) -> Result<nimbus_runtime::scene::Scene, String> {
+fn scene(render: &str, volume: &str) -> Result<nimbus_runtime::build::Scene, String> {
     let text =
         format!("[render]\n{render}\n{BASE}[[volumes]]\nmin = [-1, -1, -1]\nmax = [1, 1, 1]\n{volume}\n");
     parse(Path::new("/s/t.toml"), &text, &Overrides::default()).map_err(|e| e.to_string())

@@ -40,10 +40,11 @@ mod transport_common;
 use transport_common::*;
 
 use glam::Vec3;
+use nimbus_runtime::build::Scene;
 use nimbus_runtime::geometry::Ray;
 use nimbus_runtime::lights::Light;
 use nimbus_runtime::math::Rgb;
-use nimbus_runtime::scene::{Method, RenderSettings, Scene, Strategy};
+use nimbus_runtime::settings::{Method, RenderSettings, Strategy};
 
 /// The medium of `dense_sphere.toml`'s core, per channel: grey extinction,
 /// albedo (0.95, 0.8, 0.6), HG g = 0.3.

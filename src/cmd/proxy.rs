@@ -1,6 +1,6 @@
 //! `nimbus proxy FILE -o proxy.obj`: write a geometric proxy of a volume
 //! file's field for layout: its occupied blocks as merged boxes in world
-//! space at shutter open, as OBJ ([`nimbus_runtime::proxy`]).
+//! space at shutter open, as OBJ ([`nimbus_runtime::output::proxy`]).
 //!
 //! The field is `--field NAME` (as `nimbus info` names them: `name:attribute`,
 //! or the attribute or name alone when unambiguous), else the field whose
@@ -13,7 +13,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use nimbus_runtime::io;
-use nimbus_runtime::proxy::Proxy;
+use nimbus_runtime::output::proxy::Proxy;
 
 #[derive(clap::Args)]
 pub struct Args {

@@ -19,11 +19,12 @@ use std::process::ExitCode;
 use std::sync::atomic::Ordering;
 use std::time::Instant;
 
-use nimbus_runtime::field::coarse::{self, LevelChoice};
+use nimbus_runtime::build::{Overrides, load};
+use nimbus_runtime::field::coarse;
+use nimbus_runtime::io::coarse::LevelChoice;
 use nimbus_runtime::media::Medium;
-use nimbus_runtime::quality::Quality;
 use nimbus_runtime::render::{Progress, install_ctrlc, render, summary};
-use nimbus_runtime::scene::{Overrides, load};
+use nimbus_runtime::settings::quality::Quality;
 
 #[derive(clap::Args)]
 pub struct Args {

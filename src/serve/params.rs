@@ -159,7 +159,7 @@ pub fn controls(dir: &Path, doc: &toml::Table, set: &BTreeMap<(usize, String), t
             v.get("file").and_then(|f| f.as_str()).map(|f| field_names(&dir.join(f))).unwrap_or_default();
         let mut layers: Vec<Layer> = Vec::new();
         if let Some(sh) = v.get("shader").and_then(|s| s.as_str()) {
-            use nimbus_runtime::volume::compile;
+            use nimbus_runtime::media::volume::compile;
             let m = if compile::is_library_name(sh) {
                 compile::compile_library(sh)
             } else {

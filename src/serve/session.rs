@@ -19,10 +19,10 @@ use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use nimbus_runtime::field::coarse::LevelChoice;
+use nimbus_runtime::build::{Overrides, Scene, parse};
+use nimbus_runtime::io::coarse::LevelChoice;
 use nimbus_runtime::media::Medium;
-use nimbus_runtime::quality::Quality;
-use nimbus_runtime::scene::{Overrides, Scene, parse};
+use nimbus_runtime::settings::quality::Quality;
 use nimbus_runtime::shapes::Shape;
 
 use super::params::{self, Control};
@@ -313,7 +313,7 @@ fn volume_deps(dir: &Path, v: &toml::Value) -> BTreeSet<PathBuf> {
     let mut out = BTreeSet::new();
     let s = |k: &str| v.get(k).and_then(|x| x.as_str());
     if let Some(sh) = s("shader")
-        && !nimbus_runtime::volume::compile::is_library_name(sh)
+        && !nimbus_runtime::media::volume::compile::is_library_name(sh)
     {
         shader_deps(&dir.join(sh), &mut out);
     }
@@ -339,8 +339,11 @@ fn volume_deps(dir: &Path, v: &toml::Value) -> BTreeSet<PathBuf> {
 fn shader_deps(path: &Path, out: &mut BTreeSet<PathBuf>) {
     out.insert(canonical(path));
     let mut sm = nimbus_lang::span::SourceMap::new();
-    let _ =
-        nimbus_lang::parser::parse_file(&mut sm, path, &nimbus_runtime::volume::compile::front_end_options());
+    let _ = nimbus_lang::parser::parse_file(
+        &mut sm,
+        path,
+        &nimbus_runtime::media::volume::compile::front_end_options(),
+    );
     for f in &sm.files {
         let p = Path::new(&f.name);
         if p.is_file() {

@@ -447,6 +447,24 @@ fn project(m: &DMat4, p: DVec3) -> DVec3 {
     v.truncate() / v.w
 }
 
+/// A camera at `eye` looking at the origin (Field3D screen space, the
+/// camera looks down -Z): (screen-to-world, camera-to-world).
+pub fn frustum_matrices(eye: DVec3, near: f64, far: f64, fov_y: f64) -> (DMat4, DMat4) {
+    let fwd = (-eye).normalize();
+    let right = fwd.cross(DVec3::Y).normalize();
+    let up = right.cross(fwd);
+    let cam_to_world =
+        DMat4::from_cols(right.extend(0.0), up.extend(0.0), (-fwd).extend(0.0), eye.extend(1.0));
+    let fy = 1.0 / (0.5 * fov_y).tan();
+    let cam_to_screen = DMat4::from_cols(
+        DVec4::new(fy, 0.0, 0.0, 0.0),
+        DVec4::new(0.0, fy, 0.0, 0.0),
+        DVec4::new(0.0, 0.0, far / (near - far), -1.0),
+        DVec4::new(0.0, 0.0, near * far / (near - far), 0.0),
+    );
+    (cam_to_world * cam_to_screen.inverse(), cam_to_world)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

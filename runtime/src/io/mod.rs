@@ -22,6 +22,7 @@
 //! against [`crate::field::MAX_VOXELS`] / [`crate::field::MAX_FIELD_BYTES`]
 //! (and against the data actually present) before allocating.
 
+pub mod coarse;
 pub mod f3d;
 pub mod raw;
 pub mod vdb;

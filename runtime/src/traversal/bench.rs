@@ -13,10 +13,11 @@ use std::ops::ControlFlow;
 use std::path::Path;
 use std::time::Instant;
 
-use glam::{DMat4, DVec3, DVec4};
+use glam::DVec3;
 use serde::Serialize;
 
 use super::{Bounded, Ray, Shape, Traversal, TraversalOptions};
+use crate::field::mapping::frustum_matrices;
 use crate::field::{Box3i, Field, FieldData, FrustumMapping, Mapping, Precision, SparseField, ZDistribution};
 use crate::io::FormatReader;
 use crate::io::raw::RawReader;
@@ -70,24 +71,6 @@ pub fn rays_through(lo: DVec3, hi: DVec3, n: usize, seed: u64) -> Vec<Ray> {
 pub fn load_cloud64(path: &Path) -> Result<Field, String> {
     let r = RawReader::open(path).map_err(|e| e.to_string())?;
     r.load(0).map_err(|e| e.to_string())
-}
-
-/// A camera at `eye` looking at the origin (Field3D screen space, the
-/// camera looks down -Z): (screen-to-world, camera-to-world).
-pub fn frustum_matrices(eye: DVec3, near: f64, far: f64, fov_y: f64) -> (DMat4, DMat4) {
-    let fwd = (-eye).normalize();
-    let right = fwd.cross(DVec3::Y).normalize();
-    let up = right.cross(fwd);
-    let cam_to_world =
-        DMat4::from_cols(right.extend(0.0), up.extend(0.0), (-fwd).extend(0.0), eye.extend(1.0));
-    let fy = 1.0 / (0.5 * fov_y).tan();
-    let cam_to_screen = DMat4::from_cols(
-        DVec4::new(fy, 0.0, 0.0, 0.0),
-        DVec4::new(0.0, fy, 0.0, 0.0),
-        DVec4::new(0.0, 0.0, far / (near - far), -1.0),
-        DVec4::new(0.0, 0.0, near * far / (near - far), 0.0),
-    );
-    (cam_to_world * cam_to_screen.inverse(), cam_to_world)
 }
 
 /// A sparse frustum buffer of `res` voxels (blocks of 8^3) whose allocated

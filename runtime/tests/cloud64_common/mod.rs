@@ -5,10 +5,10 @@
 
 use std::path::{Path, PathBuf};
 
+use nimbus_runtime::build::{Overrides, Scene, load};
 use nimbus_runtime::film::Film;
-use nimbus_runtime::integrator::{Counters, Scratch};
 use nimbus_runtime::render::render_pixel;
-use nimbus_runtime::scene::{Overrides, Scene, load};
+use nimbus_runtime::transport::{Counters, Scratch};
 
 /// `shared/reference/<sub>`, from the nearest ancestor holding `shared/`.
 pub fn reference(sub: &str) -> PathBuf {

@@ -2,14 +2,15 @@
 #![allow(dead_code)]
 
 use glam::Vec3;
+use nimbus_runtime::build::{Material, Scene};
 use nimbus_runtime::camera::{Camera, CameraSample};
-use nimbus_runtime::integrator::{Counters, Scratch, trace_path};
 use nimbus_runtime::lights::Light;
 use nimbus_runtime::math::Rgb;
 use nimbus_runtime::media::Medium;
 use nimbus_runtime::sampler::Sampler;
-use nimbus_runtime::scene::{Material, RenderSettings, Scene, Strategy};
+use nimbus_runtime::settings::{RenderSettings, Strategy};
 use nimbus_runtime::shapes::Shape;
+use nimbus_runtime::transport::{Counters, Scratch, trace_path};
 
 /// Per-channel mean and standard error of the mean over independent paths.
 #[derive(Debug, Clone, Copy)]

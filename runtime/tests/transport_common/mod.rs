@@ -2,14 +2,15 @@
 #![allow(dead_code)]
 
 use glam::Vec3;
+use nimbus_runtime::build::Scene;
 use nimbus_runtime::camera::Camera;
 use nimbus_runtime::geometry::{Aabb, Ray};
-use nimbus_runtime::integrator::{Counters, PathSample, Scratch, trace_path};
 use nimbus_runtime::lights::Light;
 use nimbus_runtime::math::Rgb;
 use nimbus_runtime::media::{HomogeneousMedium, Medium, MediumRegion, MsParams};
 use nimbus_runtime::sampler::Sampler;
-use nimbus_runtime::scene::{Method, RenderSettings, Scene};
+use nimbus_runtime::settings::{Method, RenderSettings};
+use nimbus_runtime::transport::{Counters, PathSample, Scratch, trace_path};
 
 /// Mean, standard error of the mean and per-sample variance per channel.
 #[derive(Debug, Clone, Copy)]

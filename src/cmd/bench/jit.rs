@@ -155,10 +155,10 @@ pub fn dump(name: &str) -> ExitCode {
 
 /// The module as a volume compiles it: the constant defaults of every
 /// parameter but the varying one folded in (the renderer folds instance
-/// values and defaults the same way; nimbus_runtime::volume::bind).
+/// values and defaults the same way; nimbus_runtime::media::volume::bind).
 fn specialized(name: &str, m: &ir::Module) -> Result<ir::Module, String> {
     let varying_name = VARYING.iter().find(|(s, _)| *s == name).map(|(_, p)| *p);
-    nimbus_runtime::volume::bind::specialize(m, &[], |p| Some(p) == varying_name)
+    nimbus_runtime::media::volume::bind::specialize(m, &[], |p| Some(p) == varying_name)
 }
 
 /// The options compile time is measured with.

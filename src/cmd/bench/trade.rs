@@ -24,9 +24,9 @@ use std::process::ExitCode;
 use std::sync::atomic::AtomicBool;
 use std::time::Instant;
 
-use nimbus_runtime::quality::Quality;
+use nimbus_runtime::build::{Overrides, load};
 use nimbus_runtime::render::{Progress, render};
-use nimbus_runtime::scene::{Overrides, load};
+use nimbus_runtime::settings::quality::Quality;
 
 use super::volume::{find_up, read_rgb, rms_diff};
 

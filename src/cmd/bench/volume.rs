@@ -29,9 +29,9 @@ use std::process::ExitCode;
 use std::sync::atomic::AtomicBool;
 use std::time::Instant;
 
+use nimbus_runtime::build::{Overrides, load};
 use nimbus_runtime::output::read_exr_channels;
 use nimbus_runtime::render::{Progress, render};
-use nimbus_runtime::scene::{Overrides, load};
 
 /// One rung of the ladder.
 struct Rung {

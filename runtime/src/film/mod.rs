@@ -1,3 +1,6 @@
+//! The film stage: what the integrator's path samples become. This
+//! module holds the pixels; [`adaptive`] the per-pixel stopping rule.
+//!
 //! The film: per-pixel sums of path samples with a box filter (a pixel's
 //! value is the mean of the samples drawn uniformly over its square), and
 //! the per-pixel error estimates the adaptive and time-limited renders use.
@@ -42,14 +45,16 @@
 //! absolute [`LUMINANCE_FLOOR`]. Adaptive decisions use the same relative
 //! floor as the image, taken from the decision streams' mean luminance
 //! rather than the image's, so they never read the image samples (see
-//! [`crate::adaptive::decision_floor`]).
+//! [`crate::film::adaptive::decision_floor`]).
 //!
 //! While a round renders, the progress estimate is summed tile by tile
 //! ([`ErrorSum::add_tile`]) with the floor of the running mean of the
 //! tiles so far; once the round is in the film, [`Film::relative_rmse`] is
 //! exact. The two agree when the tiles' brightness is similar.
 
-use crate::integrator::PathSample;
+pub mod adaptive;
+
+use crate::transport::PathSample;
 
 /// Channel layout of [`Film::channels`], in EXR order of presentation.
 pub const AOV_NAMES: [&str; 4] = ["surfaces", "volume_direct", "volume_indirect", "emission"];

@@ -27,7 +27,7 @@
 //! so a preset can choose it. Under `strategy = "bsdf"`, which the
 //! approximation cannot use, a preset leaves `ms` off.
 
-use crate::scene::{AlphaMethod, Method, MsMode, RenderSettings, Strategy};
+use crate::settings::{AlphaMethod, Method, MsMode, RenderSettings, Strategy};
 
 /// The named presets.
 #[derive(Copy, Clone, Debug, PartialEq, Eq, Hash)]

@@ -36,12 +36,12 @@ use std::ops::ControlFlow;
 use glam::Vec3;
 
 use super::{Accum, Counters, EmissionMis};
+use crate::build::Scene;
 use crate::geometry::Ray;
 use crate::math::{Rgb, average};
 use crate::media::{MajorantSegment, MediumCoefficients, coefficients_dir, for_each_segment, sigma_t_dir};
 use crate::media_light::MediaLight;
 use crate::sampler::Sampler;
-use crate::scene::Scene;
 
 /// Relative slack before a sample counts as above its majorant (f32
 /// rounding of sums of coefficients).

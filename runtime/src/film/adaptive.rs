@@ -1,5 +1,6 @@
-//! Adaptive sampling and time limits: the settings and the per-pixel
-//! stopping rule. [`crate::render`] runs the rounds.
+//! Adaptive sampling and time limits: the per-pixel stopping rule (the
+//! settings are [`crate::settings::sampling::Sampling`]).
+//! [`crate::render`] runs the rounds.
 //!
 //! # Adaptive sampling (`target_error`)
 //!
@@ -37,27 +38,6 @@
 //! count gives, bit for bit. The first pass always completes, so a
 //! time-limited render always writes a complete image. Combined with
 //! `target_error`, the limit cuts the adaptive rounds the same way.
-
-/// Adaptive sampling and time-limit settings (`[render]` keys of the same
-/// names).
-#[derive(Clone, Debug, PartialEq)]
-pub struct Sampling {
-    /// Stop a pixel at this relative error of its mean (e.g. 0.01 = 1%).
-    pub target_error: Option<f32>,
-    /// Samples every pixel takes before the first decision.
-    pub min_spp: u32,
-    /// Cap on a pixel's samples; `None`: `spp` when adaptive, the
-    /// sampler's maximum under a time limit.
-    pub max_spp: Option<u32>,
-    /// Seconds of rendering (progressive passes).
-    pub time_limit: Option<f32>,
-}
-
-impl Default for Sampling {
-    fn default() -> Self {
-        Sampling { target_error: None, min_spp: 16, max_spp: None, time_limit: None }
-    }
-}
 
 /// XORed into the scene seed for the decision stream: any constant gives
 /// an independent scramble, because the sampler hashes its seed.

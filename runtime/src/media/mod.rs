@@ -1,5 +1,6 @@
-//! Participating media: the closed set of medium kinds, their majorant
-//! segments and coefficients (phase functions are in [`crate::phase`]).
+//! Participating media: the closed set of medium kinds (homogeneous here,
+//! shaded volumes in [`volume`]), their majorant segments and coefficients
+//! (phase functions are in [`crate::phase`]).
 //!
 //! The seam to volume transport (pbrt-v4 style): a medium only knows how to
 //! produce, for a ray and `[tmin, tmax]`, a sequence of
@@ -25,6 +26,8 @@
 
 // `!(x > 0.0)` is deliberate throughout: it rejects NaN as well.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
+
+pub mod volume;
 
 use std::ops::ControlFlow;
 
@@ -236,9 +239,9 @@ pub struct HomogeneousMedium {
 #[derive(Clone, Debug, PartialEq)]
 pub enum Medium {
     Homogeneous(HomogeneousMedium),
-    /// A shaded heterogeneous volume ([`crate::volume`]); shared, since
+    /// A shaded heterogeneous volume ([`crate::media::volume`]); shared, since
     /// it owns compiled code and fields.
-    Shaded(std::sync::Arc<crate::volume::ShadedVolume>),
+    Shaded(std::sync::Arc<crate::media::volume::ShadedVolume>),
 }
 
 impl Medium {

@@ -32,10 +32,10 @@
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 use super::{Counters, EmissionMis};
+use crate::build::Scene;
 use crate::geometry::Ray;
 use crate::math::{Rgb, average, exp_integral};
 use crate::media::{MajorantSegment, MediumCoefficients, coefficients_dir, merged_segments, sigma_t_dir};
-use crate::scene::Scene;
 
 /// Most steps one marched ray takes.
 pub const MAX_STEPS: usize = 1 << 14;

@@ -1,3 +1,6 @@
+//! The output stage: files made from a finished film ([`proxy`]: proxy
+//! geometry for layout, made from a field).
+//!
 //! Writing images: multi-channel EXR (f32 or f16) and an sRGB PNG quick
 //! look. Both are written atomically: to a temporary file in the target's
 //! directory, then renamed over the target, so an error never leaves a
@@ -5,6 +8,8 @@
 //!
 //! EXR output is deterministic (single-threaded compression, fixed channel
 //! order, no timestamps), so identical films give byte-identical files.
+
+pub mod proxy;
 
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
