@@ -28,6 +28,8 @@ enum Command {
     Info(cmd::info::Args),
     /// Render a scene file.
     Render(cmd::render::Args),
+    /// Assemble crops of one render (`render --crop`) into the whole image.
+    Merge(cmd::merge::Args),
     /// Run a benchmark and print its table.
     Bench(cmd::bench::Args),
     /// Run shader unit tests (`*_test.osl`) in the interpreter and the JIT.
@@ -48,6 +50,7 @@ fn main() -> ExitCode {
         Command::Shade(a) => cmd::shade::run(a),
         Command::Info(a) => cmd::info::run(a),
         Command::Render(a) => cmd::render::run(a),
+        Command::Merge(a) => cmd::merge::run(a),
         Command::Bench(a) => cmd::bench::run(a),
         Command::TestShaders(a) => cmd::test_shaders::run(a),
         Command::Proxy(a) => cmd::proxy::run(a),

@@ -101,6 +101,7 @@ pub enum StopReason {
     Interrupted,
 }
 
+/// A tile of the rendered window, in window coordinates.
 struct Tile {
     x0: u32,
     y0: u32,
@@ -229,8 +230,10 @@ fn render_tile(
             return res;
         }
         for x in 0..t.w {
-            let (gx, gy) = (t.x0 + x, t.y0 + y);
-            let idx = gy as usize * film.width as usize + gx as usize;
+            // Window coordinates (film, decisions), then image ones (camera).
+            let (wx, wy) = (t.x0 + x, t.y0 + y);
+            let idx = wy as usize * film.width as usize + wx as usize;
+            let (gx, gy) = (film.origin[0] + wx, film.origin[1] + wy);
             let w = work(idx);
             let px = &mut res.pixels[(y * t.w + x) as usize];
             let before = px.count;
@@ -437,16 +440,22 @@ pub fn render_with<'a>(
         .num_threads(threads)
         .build()
         .map_err(|e| format!("cannot start {threads} render threads: {e}"))?;
+    // The window rendered: the crop, or the whole image. Tiles and the
+    // film are in window coordinates; the camera sees image coordinates.
+    let (origin, w, h) = match st.crop {
+        Some(c) => ([c.x0, c.y0], c.width(), c.height()),
+        None => ([0, 0], st.width, st.height),
+    };
     let ts = st.tile_size.max(1);
     let mut tiles = Vec::new();
-    for y0 in (0..st.height).step_by(ts as usize) {
-        for x0 in (0..st.width).step_by(ts as usize) {
-            tiles.push(Tile { x0, y0, w: ts.min(st.width - x0), h: ts.min(st.height - y0) });
+    for y0 in (0..h).step_by(ts as usize) {
+        for x0 in (0..w).step_by(ts as usize) {
+            tiles.push(Tile { x0, y0, w: ts.min(w - x0), h: ts.min(h - y0) });
         }
     }
     let start = Instant::now();
     let volumes_before = crate::media::volume::report_of(&scene.media);
-    let npix = st.width as usize * st.height as usize;
+    let npix = w as usize * h as usize;
     let mut ctx = Ctx {
         scene,
         pool,
@@ -455,7 +464,8 @@ pub fn render_with<'a>(
         reporter: Reporter::new(progress, start),
         on_pass,
     };
-    let mut film = Film::new(st.width, st.height);
+    let mut film = Film::window([st.width, st.height], origin, w, h);
+    film.render_id = scene.render_id;
     // A limit too large to represent as an instant is no limit.
     let deadline = st
         .sampling

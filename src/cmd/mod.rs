@@ -4,6 +4,7 @@ pub mod bench;
 pub mod check;
 pub mod example_fields;
 pub mod info;
+pub mod merge;
 pub mod proxy;
 pub mod render;
 pub mod shade;

@@ -24,6 +24,7 @@ use nimbus_runtime::field::coarse;
 use nimbus_runtime::io::coarse::LevelChoice;
 use nimbus_runtime::media::Medium;
 use nimbus_runtime::render::{Progress, install_ctrlc, render, summary};
+use nimbus_runtime::settings::Crop;
 use nimbus_runtime::settings::quality::Quality;
 
 #[derive(clap::Args)]
@@ -76,6 +77,15 @@ pub struct Args {
     /// default: as stored, or with --preview about a pixel per voxel).
     #[arg(long, value_name = "K", value_parser = clap::value_parser!(u32).range(0..=coarse::MAX_LEVEL as i64))]
     pub field_level: Option<u32>,
+    /// Render only this window, X0,Y0,X1,Y1 in pixels (half-open): its
+    /// pixels are exactly the whole render's, written as an EXR data
+    /// window inside the whole image (`nimbus merge` assembles crops).
+    #[arg(long, value_name = "X0,Y0,X1,Y1", value_parser = Crop::parse)]
+    pub crop: Option<Crop>,
+    /// The frame `$F`, `$F4` and `####` in the scene's paths resolve to
+    /// (replaces `[render] frame`).
+    #[arg(long, allow_negative_numbers = true)]
+    pub frame: Option<i64>,
     /// Progress as plain lines even on a terminal.
     #[arg(long)]
     pub plain: bool,
@@ -162,6 +172,8 @@ pub fn run(args: Args) -> ExitCode {
             (None, false) => None,
         },
         max_side: args.preview.then_some(PREVIEW_MAX_SIDE),
+        frame: args.frame,
+        crop: args.crop,
     };
     if args.preview && ov.quality.is_none() {
         ov.quality = Some(Quality::Preview);
@@ -241,7 +253,11 @@ pub fn run(args: Args) -> ExitCode {
     let t1 = Instant::now();
     let mut failed = false;
     if let Some(p) = &st.exr {
-        match nimbus_runtime::output::write_exr(p, &film, st.half) {
+        let summary_attr = (
+            nimbus_runtime::output::merge::SUMMARY_ATTR,
+            nimbus_runtime::output::merge::summary_attr(&stats),
+        );
+        match nimbus_runtime::output::write_exr_with(p, &film, st.half, &[summary_attr]) {
             Ok(()) => eprintln!("wrote {}", p.display()),
             Err(e) => {
                 eprintln!("error: {e}");

@@ -178,3 +178,49 @@ fn render_rejects_a_bad_scene_with_file_and_line() {
     assert!(err.contains("samples_per_pixle"), "{err}");
     assert!(!scene.with_extension("exr").exists(), "no output on error");
 }
+
+#[test]
+fn crops_rendered_apart_merge_into_the_whole_render() {
+    let scene = fog_box_copy("crops");
+    let dir = scene.parent().unwrap();
+    let path = |n: &str| dir.join(n).to_str().unwrap().to_string();
+    let whole = render(&scene, &["-o", &path("whole.exr")]);
+    assert!(whole.status.success(), "{}", text(&whole.stderr));
+    for (name, crop) in [("top.exr", "0,0,24,5"), ("left.exr", "0,5,9,16"), ("right.exr", "9,5,24,16")] {
+        let out = render(&scene, &["--crop", crop, "-o", &path(name)]);
+        assert!(out.status.success(), "{crop}: {}", text(&out.stderr));
+    }
+    let out = nimbus(&[
+        "merge",
+        &path("left.exr"),
+        &path("top.exr"),
+        &path("right.exr"),
+        "-o",
+        &path("merged.exr"),
+    ]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    assert!(text(&out.stderr).contains("24x16 from 3 crops"), "{}", text(&out.stderr));
+    let read = |n: &str| nimbus_runtime::output::read_exr(&dir.join(n)).unwrap();
+    let (merged, full) = (read("merged.exr"), read("whole.exr"));
+    assert_eq!(merged.window, full.window);
+    for ((n, a, _), (m, b, _)) in merged.channels.iter().zip(&full.channels) {
+        assert_eq!(n, m);
+        assert!(a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits()), "{n} differs");
+    }
+    // The summaries add up to the whole render's.
+    let sum = |img: &nimbus_runtime::output::ExrImage| img.attrs["nimbus/summary"].clone();
+    let words =
+        |s: String| s.split_whitespace().map(str::to_string).collect::<std::collections::BTreeSet<_>>();
+    assert_eq!(words(sum(&merged)), words(sum(&full)));
+
+    // Overlapping crops: exit 1, the files named, nothing written.
+    let out = nimbus(&["merge", &path("top.exr"), &path("whole.exr"), "-o", &path("bad.exr")]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(text(&out.stderr).contains("overlaps"), "{}", text(&out.stderr));
+    assert!(!dir.join("bad.exr").exists());
+    // A crop outside the image is a located error.
+    let out = render(&scene, &["--crop", "0,0,25,4", "-o", &path("x.exr")]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(text(&out.stderr).contains("outside the 24x16 image"), "{}", text(&out.stderr));
+    assert!(!dir.join("x.exr").exists());
+}

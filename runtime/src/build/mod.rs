@@ -33,7 +33,7 @@ use crate::media::Medium;
 use crate::sampler::MAX_SPP;
 use crate::scene_file::checks::{finite3, int_in, one_of, positive};
 use crate::scene_file::{self, FileDef, SceneError, Source};
-use crate::settings::{AlphaMethod, Method, MsMode, RenderSettings, ShadowMethod, Strategy};
+use crate::settings::{AlphaMethod, Crop, Method, MsMode, RenderSettings, ShadowMethod, Strategy};
 use crate::shapes::{Hit, Shape};
 use lights::build_light;
 use surfaces::build_surface;
@@ -90,6 +90,9 @@ pub struct Scene {
     /// light, and over the local lights (the ray estimator).
     pub select_all: LightSelect,
     pub select_local: LightSelect,
+    /// Identifies the image this scene renders ([`render_id`]): crops
+    /// merge only with crops of the same id.
+    pub render_id: u64,
 }
 
 impl Scene {
@@ -161,6 +164,7 @@ impl Scene {
             ms_octaves,
             select_all,
             select_local,
+            render_id: 0,
         }
     }
 
@@ -218,6 +222,10 @@ pub struct Overrides {
     /// Without `resolution`: scale the file's resolution down (keeping the
     /// aspect) so that its longer side is at most this.
     pub max_side: Option<u32>,
+    /// `--frame`: replaces `[render] frame`.
+    pub frame: Option<i64>,
+    /// `--crop`: render only this window (checked against the resolution).
+    pub crop: Option<Crop>,
 }
 
 impl Overrides {
@@ -253,6 +261,32 @@ impl std::ops::Deref for Ctx {
     }
 }
 
+/// Largest frame number accepted (`[render] frame`, `--frame`).
+pub const MAX_FRAME: i64 = 1_000_000_000;
+
+/// `c`, when it lies inside the image and the sampling is fixed: adaptive
+/// sampling decides by a floor over the whole image, and a time limit by
+/// the whole image's speed, so neither gives a crop the whole render's
+/// pixels.
+fn check_crop(ctx: &Ctx, c: Crop, st: &RenderSettings) -> Result<Crop, SceneError> {
+    let err = |message: String| SceneError {
+        file: ctx.file.to_path_buf(),
+        line: None,
+        key: Some("--crop".into()),
+        message,
+    };
+    if !c.fits(st.width, st.height) {
+        return Err(err(format!("the crop {c} is outside the {}x{} image", st.width, st.height)));
+    }
+    if st.sampling.target_error.is_some() || st.sampling.time_limit.is_some() {
+        return Err(err(
+            "a crop needs a fixed sample count: adaptive sampling and time limits depend on the whole image"
+                .into(),
+        ));
+    }
+    Ok(c)
+}
+
 /// Loads and builds a scene file.
 pub fn load(path: &Path, ov: &Overrides) -> Result<Scene, SceneError> {
     let text = std::fs::read_to_string(path).map_err(|e| SceneError {
@@ -266,7 +300,13 @@ pub fn load(path: &Path, ov: &Overrides) -> Result<Scene, SceneError> {
 
 /// Parses scene text as if read from `path` (paths resolve next to it).
 pub fn parse(path: &Path, text: &str, ov: &Overrides) -> Result<Scene, SceneError> {
-    let (src, def) = scene_file::read(path, text, &ov.set)?;
+    let (mut src, def) = scene_file::read(path, text, &ov.set)?;
+    let file_frame = def.render.as_ref().and_then(|r| r.frame.as_ref());
+    src.frame = match (ov.frame, file_frame) {
+        (Some(f), _) => Some(f),
+        (None, Some(f)) => Some(int_in(&src, f, "frame", -MAX_FRAME, MAX_FRAME)?),
+        (None, None) => None,
+    };
     build(&Ctx { src, levels: Default::default() }, def, ov)
 }
 
@@ -418,8 +458,8 @@ fn build(ctx: &Ctx, def: FileDef, ov: &Overrides) -> Result<Scene, SceneError> {
     }
     if let Some(o) = &def.output {
         // Output paths need not exist; they resolve next to the scene.
-        st.exr = o.exr.as_ref().map(|p| ctx.dir.join(p.get_ref()));
-        st.png = o.png.as_ref().map(|p| ctx.dir.join(p.get_ref()));
+        st.exr = o.exr.as_ref().map(|p| ctx.output_path(p, "exr")).transpose()?;
+        st.png = o.png.as_ref().map(|p| ctx.output_path(p, "png")).transpose()?;
         st.half = o.half.unwrap_or(false);
     }
     // Command-line overrides (validated by the caller for range).
@@ -444,11 +484,21 @@ fn build(ctx: &Ctx, def: FileDef, ov: &Overrides) -> Result<Scene, SceneError> {
         st.threads = v;
     }
     if let Some(p) = &ov.output {
+        // `-o` takes frame tokens too, resolved in place (not next to the
+        // scene): `-o out.$F4.exr` with `--frames`.
+        let p =
+            scene_file::frames::resolve(&p.to_string_lossy(), ctx.frame).map(PathBuf::from).map_err(|m| {
+                SceneError { file: ctx.file.to_path_buf(), line: None, key: Some("-o".into()), message: m }
+            })?;
         if p.extension().is_some_and(|e| e.eq_ignore_ascii_case("png")) {
-            st.png = Some(p.clone());
+            st.png = Some(p);
         } else {
-            st.exr = Some(p.clone());
+            st.exr = Some(p);
         }
+    }
+    st.frame = ctx.frame;
+    if let Some(c) = ov.crop {
+        st.crop = Some(check_crop(ctx, c, &st)?);
     }
 
     let Some(cam) = &def.camera else {
@@ -533,5 +583,23 @@ fn build(ctx: &Ctx, def: FileDef, ov: &Overrides) -> Result<Scene, SceneError> {
         };
         st.march_step = Some((f64::from(*k.get_ref()) * voxel) as f32);
     }
-    Ok(Scene::new(st, camera, surfaces, lights, media))
+    let mut scene = Scene::new(st, camera, surfaces, lights, media);
+    scene.render_id = render_id(&ctx.text, &scene.settings);
+    Ok(scene)
+}
+
+/// A hash (FNV-1a) of what decides the image: the scene text as parsed
+/// (after `--set`) and the final settings, less what only says where or
+/// how fast it is made (the crop, the outputs, the thread count). Two
+/// renders with the same id give the same pixels; `nimbus merge` refuses
+/// crops whose ids differ.
+pub fn render_id(text: &str, st: &RenderSettings) -> u64 {
+    let image_settings =
+        RenderSettings { crop: None, exr: None, png: None, half: false, threads: 0, ..st.clone() };
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for b in text.bytes().chain(format!("{image_settings:?}").into_bytes()) {
+        h ^= u64::from(b);
+        h = h.wrapping_mul(0x0100_0000_01b3);
+    }
+    h
 }

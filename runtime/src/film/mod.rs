@@ -207,16 +207,40 @@ impl ErrorSum {
     }
 }
 
+/// A window of `width` x `height` pixels at `origin` of a `display`-sized
+/// image (the whole image unless the render was cropped). Pixel
+/// coordinates of the methods below are the window's own.
 #[derive(Clone, Debug)]
 pub struct Film {
     pub width: u32,
     pub height: u32,
+    /// The window's top-left pixel in the image.
+    pub origin: [u32; 2],
+    /// The whole image's size.
+    pub display: [u32; 2],
+    /// The scene's [`crate::build::render_id`]: which image this is a
+    /// window of (0 when not made by a render).
+    pub render_id: u64,
     pixels: Vec<Pixel>,
 }
 
 impl Film {
+    /// A film of the whole `width` x `height` image.
     pub fn new(width: u32, height: u32) -> Film {
-        Film { width, height, pixels: vec![Pixel::default(); width as usize * height as usize] }
+        Film::window([width, height], [0, 0], width, height)
+    }
+
+    /// A film of the `width` x `height` window at `origin` of a
+    /// `display`-sized image.
+    pub fn window(display: [u32; 2], origin: [u32; 2], width: u32, height: u32) -> Film {
+        Film {
+            width,
+            height,
+            origin,
+            display,
+            render_id: 0,
+            pixels: vec![Pixel::default(); width as usize * height as usize],
+        }
     }
 
     pub fn pixel(&self, x: u32, y: u32) -> &Pixel {

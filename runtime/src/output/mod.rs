@@ -9,8 +9,10 @@
 //! EXR output is deterministic (single-threaded compression, fixed channel
 //! order, no timestamps), so identical films give byte-identical files.
 
+pub mod merge;
 pub mod proxy;
 
+use std::collections::BTreeMap;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 
@@ -41,16 +43,55 @@ pub(crate) fn atomic(
     result.map_err(|e| format!("{}: {e}", path.display()))
 }
 
+/// The header attribute holding the film's [`Film::render_id`] (16 hex
+/// digits): crops merge only with crops of the same render.
+pub const RENDER_ID_ATTR: &str = "nimbus/render_id";
+
 /// Writes the film's channels ([`Film::channels`]) as one EXR layer.
 pub fn write_exr(path: &Path, film: &Film, half: bool) -> Result<(), String> {
-    use exr::prelude::*;
-    let size = (film.width as usize, film.height as usize);
-    let channels: Vec<AnyChannel<FlatSamples>> = film
+    write_exr_with(path, film, half, &[])
+}
+
+/// [`write_exr`] with extra text attributes in the header (the CLI's
+/// deterministic summary figures, [`merge::SUMMARY_ATTR`]).
+pub fn write_exr_with(path: &Path, film: &Film, half: bool, attrs: &[(&str, String)]) -> Result<(), String> {
+    let channels = film
         .channels()
         .into_iter()
         .map(|(name, v)| {
             // The sample count stays f32: f16 is exact only up to 2048.
-            let samples = if half && name != "sample_count" {
+            let half = half && name != "sample_count";
+            (name, v, half)
+        })
+        .collect();
+    let mut attrs: Vec<(&str, String)> = attrs.to_vec();
+    attrs.push((RENDER_ID_ATTR, format!("{:016x}", film.render_id)));
+    let window = ExrWindow { display: film.display, origin: film.origin, size: [film.width, film.height] };
+    write_exr_channels(path, window, channels, &attrs)
+}
+
+/// Where an EXR's pixels lie: its data window (`origin`, `size`) inside
+/// its display window (`display`, from 0).
+#[derive(Copy, Clone, Debug, PartialEq, Eq)]
+pub struct ExrWindow {
+    pub display: [u32; 2],
+    pub origin: [u32; 2],
+    pub size: [u32; 2],
+}
+
+/// Writes channels `(name, values, as f16)` over `window` as one EXR
+/// layer, with text attributes `attrs`.
+pub(crate) fn write_exr_channels(
+    path: &Path,
+    window: ExrWindow,
+    channels: Vec<(String, Vec<f32>, bool)>,
+    attrs: &[(&str, String)],
+) -> Result<(), String> {
+    use exr::prelude::*;
+    let channels: Vec<AnyChannel<FlatSamples>> = channels
+        .into_iter()
+        .map(|(name, v, half)| {
+            let samples = if half {
                 FlatSamples::F16(v.into_iter().map(f16::from_f32).collect())
             } else {
                 FlatSamples::F32(v)
@@ -58,13 +99,24 @@ pub fn write_exr(path: &Path, film: &Film, half: bool) -> Result<(), String> {
             AnyChannel::new(name.as_str(), samples)
         })
         .collect();
+    let size = (window.size[0] as usize, window.size[1] as usize);
+    let layer_attributes = LayerAttributes {
+        layer_position: Vec2(window.origin[0] as i32, window.origin[1] as i32),
+        ..Default::default()
+    };
     let layer = Layer::new(
         size,
-        LayerAttributes::default(),
+        layer_attributes,
         Encoding::SMALL_LOSSLESS,
         AnyChannels::sort(SmallVec::from_vec(channels)),
     );
-    let image = Image::from_layer(layer);
+    let display = (window.display[0] as usize, window.display[1] as usize);
+    let mut attributes = ImageAttributes::new(IntegerBounds::new((0, 0), display));
+    for (k, v) in attrs {
+        let text = Text::new_or_none(v).ok_or_else(|| format!("attribute {k} is not plain text"))?;
+        attributes.other.insert(Text::from(*k), AttributeValue::Text(text));
+    }
+    let image = Image { attributes, layer_data: layer };
     atomic(path, |w| image.write().non_parallel().to_buffered(w).map_err(|e| e.to_string()))
 }
 
@@ -98,8 +150,23 @@ pub fn write_png(path: &Path, film: &Film) -> Result<(), String> {
 pub type ExrChannels = (usize, usize, Vec<(String, Vec<f32>)>);
 
 /// Reads every channel of an EXR's first layer: `(width, height, [(name,
-/// values)])`, names sorted as stored.
+/// values)])` of its data window, names sorted as stored.
 pub fn read_exr_channels(path: &Path) -> Result<ExrChannels, String> {
+    let img = read_exr(path)?;
+    let [w, h] = img.window.size;
+    Ok((w as usize, h as usize, img.channels.into_iter().map(|(n, v, _)| (n, v)).collect()))
+}
+
+/// One EXR's first layer: its window, channels `(name, values, stored as
+/// f16)` and text attributes.
+pub struct ExrImage {
+    pub window: ExrWindow,
+    pub channels: Vec<(String, Vec<f32>, bool)>,
+    pub attrs: BTreeMap<String, String>,
+}
+
+/// Reads an EXR's first layer with its windows and text attributes.
+pub fn read_exr(path: &Path) -> Result<ExrImage, String> {
     use exr::prelude::*;
     let img = read()
         .no_deep_data()
@@ -109,15 +176,45 @@ pub fn read_exr_channels(path: &Path) -> Result<ExrChannels, String> {
         .all_attributes()
         .from_file(path)
         .map_err(|e| format!("{}: {e}", path.display()))?;
+    let bad = |what: &str| format!("{}: {what}", path.display());
+    let dw = img.attributes.display_window;
+    if dw.position.x() != 0 || dw.position.y() != 0 {
+        return Err(bad("display window does not start at 0, 0 (not a Nimbus render)"));
+    }
+    let pos = img.layer_data.attributes.layer_position;
     let size = img.layer_data.size;
-    let ch = img
+    let to_u32 = |v: i64, what: &str| u32::try_from(v).map_err(|_| bad(&format!("{what} {v} out of range")));
+    let window = ExrWindow {
+        display: [
+            to_u32(dw.size.x() as i64, "display width")?,
+            to_u32(dw.size.y() as i64, "display height")?,
+        ],
+        origin: [to_u32(pos.x() as i64, "data window x")?, to_u32(pos.y() as i64, "data window y")?],
+        size: [to_u32(size.x() as i64, "data width")?, to_u32(size.y() as i64, "data height")?],
+    };
+    let channels = img
         .layer_data
         .channel_data
         .list
         .iter()
-        .map(|c| (c.name.to_string(), c.sample_data.values_as_f32().collect()))
+        .map(|c| {
+            let half = matches!(c.sample_data, FlatSamples::F16(_));
+            (c.name.to_string(), c.sample_data.values_as_f32().collect(), half)
+        })
         .collect();
-    Ok((size.width(), size.height(), ch))
+    // A single-part file has one header; the reader files attributes it
+    // does not know under the layer.
+    let attrs = img
+        .attributes
+        .other
+        .iter()
+        .chain(&img.layer_data.attributes.other)
+        .filter_map(|(k, v)| match v {
+            AttributeValue::Text(t) => Some((k.to_string(), t.to_string())),
+            _ => None,
+        })
+        .collect();
+    Ok(ExrImage { window, channels, attrs })
 }
 
 #[cfg(test)]

@@ -39,6 +39,7 @@
 //! min_spp = 16               # adaptive: first pass
 //! max_spp = 1024             # adaptive / time limit: cap (adaptive default: spp)
 //! time_limit = 60            # seconds: progressive whole passes until time runs out
+//! frame = 12                 # the frame `$F`, `$F4`, `####` in any path resolve to (see `frames`)
 //!
 //! [output]
 //! exr = "out.exr"            # beauty RGBA + AOVs
@@ -97,6 +98,7 @@
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 pub(crate) mod checks;
+pub mod frames;
 
 use std::path::{Path, PathBuf};
 
@@ -212,6 +214,7 @@ pub(crate) struct RenderDef {
     pub(crate) min_spp: Option<S<i64>>,
     pub(crate) max_spp: Option<S<i64>>,
     pub(crate) time_limit: Option<S<f32>>,
+    pub(crate) frame: Option<S<i64>>,
 }
 
 #[derive(Deserialize, Debug, Default)]
@@ -318,6 +321,9 @@ pub(crate) struct Source {
     pub(crate) dir: PathBuf,
     /// Spans refer to re-serialised text after `--set`: no line numbers.
     pub(crate) overridden: bool,
+    /// The frame paths resolve for ([`frames`]); set by the build once
+    /// the command line and `[render] frame` are known.
+    pub(crate) frame: Option<i64>,
 }
 
 impl Source {
@@ -342,12 +348,28 @@ impl Source {
         })
     }
 
+    /// An input file's path, resolved next to the scene file and for the
+    /// frame; it must exist.
     pub(crate) fn path(&self, p: &S<String>, key: &str) -> Result<PathBuf, SceneError> {
-        let path = self.dir.join(p.get_ref());
+        let path = self.output_path(p, key)?;
         if !path.is_file() {
-            return self.err(p.span(), key, format!("file not found: {}", path.display()));
+            return match self.frame.filter(|_| frames::has_frame_tokens(p.get_ref())) {
+                Some(f) => {
+                    self.err(p.span(), key, format!("file not found for frame {f}: {}", path.display()))
+                }
+                None => self.err(p.span(), key, format!("file not found: {}", path.display())),
+            };
         }
         Ok(path)
+    }
+
+    /// A path resolved next to the scene file and for the frame, which
+    /// need not exist (an output).
+    pub(crate) fn output_path(&self, p: &S<String>, key: &str) -> Result<PathBuf, SceneError> {
+        match frames::resolve(p.get_ref(), self.frame) {
+            Ok(r) => Ok(self.dir.join(r)),
+            Err(m) => self.err(p.span(), key, m),
+        }
     }
 }
 
@@ -356,7 +378,8 @@ impl Source {
 /// the source their spans refer to.
 pub(crate) fn read(path: &Path, text: &str, set: &[String]) -> Result<(Source, FileDef), SceneError> {
     let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
-    let mut ctx = Source { file: path.to_path_buf(), text: text.to_string(), dir, overridden: false };
+    let mut ctx =
+        Source { file: path.to_path_buf(), text: text.to_string(), dir, overridden: false, frame: None };
     let def: FileDef = toml::from_str(text).map_err(|e| toml_error(&ctx, &e))?;
     if set.is_empty() {
         return Ok((ctx, def));

@@ -116,6 +116,12 @@ pub struct RenderSettings {
     pub exr: Option<PathBuf>,
     pub png: Option<PathBuf>,
     pub half: bool,
+    /// Render only this window of the image ([`Crop`]); its pixels are
+    /// exactly the whole render's.
+    pub crop: Option<Crop>,
+    /// The frame of a sequence (`[render] frame` or `--frame`): `$F`-style
+    /// tokens in the scene's paths resolve to it ([`crate::scene_file::frames`]).
+    pub frame: Option<i64>,
     /// The preset these settings started from, if any.
     pub quality: Option<crate::settings::quality::Quality>,
     /// Adaptive sampling and time limits.
@@ -149,8 +155,75 @@ impl Default for RenderSettings {
             exr: None,
             png: None,
             half: false,
+            crop: None,
+            frame: None,
             quality: None,
             sampling: crate::settings::sampling::Sampling::default(),
         }
+    }
+}
+
+/// A window of the image in pixels, half-open: `x0 <= x < x1`, `y0 <= y <
+/// y1`, row 0 at the top. Sampling depends only on (seed, pixel, sample
+/// index), so a crop's pixels are bit for bit the whole render's, and
+/// crops that tile the image merge into exactly the whole render
+/// ([`crate::output::merge`]).
+#[derive(Copy, Clone, Debug, PartialEq, Eq)]
+pub struct Crop {
+    pub x0: u32,
+    pub y0: u32,
+    pub x1: u32,
+    pub y1: u32,
+}
+
+impl Crop {
+    /// Parses `X0,Y0,X1,Y1`; the window must not be empty.
+    pub fn parse(s: &str) -> Result<Crop, String> {
+        let v: Vec<&str> = s.split(',').map(str::trim).collect();
+        let [x0, y0, x1, y1] = v[..] else {
+            return Err(format!("expected X0,Y0,X1,Y1 (pixels, half-open), got `{s}`"));
+        };
+        let n = |t: &str| t.parse::<u32>().map_err(|_| format!("`{t}` is not a pixel coordinate in `{s}`"));
+        let c = Crop { x0: n(x0)?, y0: n(y0)?, x1: n(x1)?, y1: n(y1)? };
+        if c.x1 <= c.x0 || c.y1 <= c.y0 {
+            return Err(format!("the crop `{s}` is empty (need X0 < X1 and Y0 < Y1)"));
+        }
+        Ok(c)
+    }
+
+    pub fn width(&self) -> u32 {
+        self.x1 - self.x0
+    }
+
+    pub fn height(&self) -> u32 {
+        self.y1 - self.y0
+    }
+
+    /// Whether the window lies inside a `width` x `height` image.
+    pub fn fits(&self, width: u32, height: u32) -> bool {
+        self.x1 <= width && self.y1 <= height
+    }
+}
+
+impl std::fmt::Display for Crop {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{},{},{},{}", self.x0, self.y0, self.x1, self.y1)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn crops_parse_and_reject_bad_windows() {
+        assert_eq!(Crop::parse("0, 2,10,4"), Ok(Crop { x0: 0, y0: 2, x1: 10, y1: 4 }));
+        assert!(Crop::parse("0,0,0,4").unwrap_err().contains("empty"));
+        assert!(Crop::parse("5,0,2,4").unwrap_err().contains("empty"));
+        assert!(Crop::parse("0,0,4").unwrap_err().contains("X0,Y0,X1,Y1"));
+        assert!(Crop::parse("0,-1,4,4").unwrap_err().contains("`-1`"));
+        let c = Crop::parse("2,3,7,9").unwrap();
+        assert_eq!((c.width(), c.height(), c.to_string()), (5, 6, "2,3,7,9".to_string()));
+        assert!(c.fits(7, 9) && !c.fits(6, 9) && !c.fits(7, 8));
     }
 }
