@@ -341,11 +341,26 @@ struct Ctx<'a> {
     reporter: Reporter,
     stats: RenderStats,
     on_pass: Option<&'a mut OnPass<'a>>,
+    on_tile: Option<&'a OnTile<'a>>,
 }
 
 /// Called after each complete pass of a progressive render with the film
 /// so far and its samples per pixel ([`render_with`]).
 pub type OnPass<'a> = dyn FnMut(&Film, u32) + 'a;
+
+/// Where a render is, passed to an observer after each finished tile
+/// ([`render_observed`]).
+#[derive(Copy, Clone, Debug, PartialEq, Eq)]
+pub struct TileProgress {
+    /// Rounds (passes) completed before the current one.
+    pub rounds_done: u32,
+    /// Tiles of the current round finished so far, out of `tiles`.
+    pub done: u64,
+    pub tiles: usize,
+}
+
+/// Called from the render threads after each finished tile.
+pub type OnTile<'a> = dyn Fn(TileProgress) + Sync + 'a;
 
 impl Ctx<'_> {
     /// Runs one round. A round that does not finish is applied only with
@@ -364,6 +379,7 @@ impl Ctx<'_> {
         let done = AtomicU64::new(0);
         let err = Mutex::new(ErrorSum::default());
         let (scene, tiles, reporter, f, d) = (self.scene, &self.tiles, &self.reporter, &*film, &*decisions);
+        let (on_tile, rounds_done) = (self.on_tile, self.stats.passes);
         let results: Vec<TileResult> = self.pool.install(|| {
             tiles
                 .par_iter()
@@ -377,6 +393,9 @@ impl Ctx<'_> {
                         e.rmse()
                     });
                     reporter.tile_done(label, n, total, e);
+                    if let Some(f) = on_tile {
+                        f(TileProgress { rounds_done, done: n, tiles: total });
+                    }
                     r
                 })
                 .collect()
@@ -427,6 +446,18 @@ pub fn render_with<'a>(
     cancel: &AtomicBool,
     on_pass: Option<&'a mut OnPass<'a>>,
 ) -> Result<(Film, RenderStats), String> {
+    render_observed(scene, progress, cancel, on_pass, None)
+}
+
+/// [`render_with`], also calling `on_tile` after every finished tile: the
+/// Python package reports progress from it.
+pub fn render_observed<'a>(
+    scene: &'a Scene,
+    progress: Progress,
+    cancel: &AtomicBool,
+    on_pass: Option<&'a mut OnPass<'a>>,
+    on_tile: Option<&'a OnTile<'a>>,
+) -> Result<(Film, RenderStats), String> {
     let st = &scene.settings;
     let threads = if st.threads == 0 {
         std::thread::available_parallelism().map_or(1, |n| n.get())
@@ -454,6 +485,7 @@ pub fn render_with<'a>(
         tiles,
         reporter: Reporter::new(progress, start),
         on_pass,
+        on_tile,
     };
     let mut film = Film::new(st.width, st.height);
     // A limit too large to represent as an instant is no limit.

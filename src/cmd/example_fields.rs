@@ -48,6 +48,7 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use glam::DVec3;
+use nimbus::volume::write_atomic;
 use nimbus_lang::library::noise::{perlin3, vperlin3};
 use nimbus_runtime::field::{Box3i, Field, FieldData, Mapping, MetaValue, Metadata, Precision, SparseField};
 use nimbus_runtime::io::{f3d, raw};
@@ -210,19 +211,6 @@ fn write_all(dir: &Path) -> Result<(), String> {
         }
     }
     Ok(())
-}
-
-fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), String> {
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-    let tmp = path.with_file_name(format!(".{name}.tmp{}", std::process::id()));
-    let result =
-        std::fs::write(&tmp, bytes).map_err(|e| format!("cannot write {}: {e}", tmp.display())).and_then(
-            |()| std::fs::rename(&tmp, path).map_err(|e| format!("cannot rename to {}: {e}", path.display())),
-        );
-    if result.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    result
 }
 
 /// Samples `spec` at every voxel centre and stores each layer as a sparse

@@ -4,7 +4,7 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use nimbus_runtime::info::{FieldInfo, describe};
+use nimbus_runtime::info::FieldInfo;
 use nimbus_runtime::io;
 
 #[derive(clap::Args)]
@@ -35,16 +35,16 @@ pub fn run(args: Args) -> ExitCode {
             }
         }
     }
-    let fields = describe(&file);
     if args.json {
-        match serde_json::to_string_pretty(&fields) {
+        match nimbus::volume::info_json(&file) {
             Ok(s) => println!("{s}"),
             Err(e) => {
-                eprintln!("nimbus info: cannot encode JSON: {e}");
+                eprintln!("nimbus info: {e}");
                 return ExitCode::FAILURE;
             }
         }
     } else {
+        let fields = nimbus::volume::info(&file);
         print!("{}", table(&args.file, file.format().name(), &fields));
     }
     ExitCode::SUCCESS

@@ -19,11 +19,10 @@ use std::process::ExitCode;
 use std::sync::atomic::Ordering;
 use std::time::Instant;
 
-use nimbus_runtime::field::coarse::{self, LevelChoice};
-use nimbus_runtime::media::Medium;
+use nimbus::render::{Options, SceneSource, field_levels, load, render, write_outputs};
+use nimbus_runtime::field::coarse;
 use nimbus_runtime::quality::Quality;
-use nimbus_runtime::render::{Progress, install_ctrlc, render, summary};
-use nimbus_runtime::scene::{Overrides, load};
+use nimbus_runtime::render::{Progress, install_ctrlc, summary};
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -84,39 +83,7 @@ pub struct Args {
 }
 
 /// `--preview`'s longest image side.
-pub const PREVIEW_MAX_SIDE: u32 = 160;
-
-/// `dir/name.ext` -> `dir/name.preview.ext`.
-fn preview_name(p: &std::path::Path) -> PathBuf {
-    let stem = p.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
-    let name = match p.extension() {
-        Some(e) => format!("{stem}.preview.{}", e.to_string_lossy()),
-        None => format!("{stem}.preview"),
-    };
-    p.with_file_name(name)
-}
-
-/// The level and size of every bound field, e.g. `density level 1
-/// (32x32x32)`.
-fn field_levels(media: &[Medium]) -> Vec<String> {
-    let mut out = Vec::new();
-    for m in media {
-        if let Medium::Shaded(v) = m {
-            for b in v.bound_fields() {
-                let n = b.field.data_window().size().unwrap_or([0; 3]);
-                out.push(format!(
-                    "{} level {} ({}x{}x{})",
-                    b.param,
-                    coarse::level_of(&b.field),
-                    n[0],
-                    n[1],
-                    n[2]
-                ));
-            }
-        }
-    }
-    out
-}
+pub const PREVIEW_MAX_SIDE: u32 = nimbus::render::PREVIEW_MAX_SIDE;
 
 fn parse_quality(s: &str) -> Result<Quality, String> {
     Quality::parse(s).ok_or_else(|| format!("unknown quality `{s}` (expected {})", Quality::names()))
@@ -133,17 +100,13 @@ fn parse_res(s: &str) -> Result<(u32, u32), String> {
     let (w, h) = s.split_once(['x', 'X']).ok_or("expected WxH, e.g. 640x360")?;
     let w: u32 = w.trim().parse().map_err(|_| format!("bad width `{w}`"))?;
     let h: u32 = h.trim().parse().map_err(|_| format!("bad height `{h}`"))?;
-    if w == 0 || h == 0 || w > 65536 || h > 65536 || (w as u64) * (h as u64) > 1 << 28 {
-        return Err(format!(
-            "image size must be between 1x1 and 65536x65536 (at most 2^28 pixels), got {w}x{h}"
-        ));
-    }
+    nimbus::render::check_resolution(w, h)?;
     Ok((w, h))
 }
 
 pub fn run(args: Args) -> ExitCode {
     let t0 = Instant::now();
-    let mut ov = Overrides {
+    let opts = Options {
         spp: args.spp,
         resolution: args.res,
         seed: args.seed,
@@ -155,17 +118,10 @@ pub fn run(args: Args) -> ExitCode {
         min_spp: args.min_spp,
         max_spp: args.max_spp,
         time_limit: args.time_limit,
-        field_level: match (args.field_level, args.preview) {
-            (Some(k), _) => Some(LevelChoice::Fixed(k)),
-            (None, true) => Some(LevelChoice::Auto),
-            (None, false) => None,
-        },
-        max_side: args.preview.then_some(PREVIEW_MAX_SIDE),
+        preview: args.preview,
+        field_level: args.field_level,
     };
-    if args.preview && ov.quality.is_none() {
-        ov.quality = Some(Quality::Preview);
-    }
-    let mut scene = match load(&args.scene, &ov) {
+    let scene = match load(SceneSource::File(&args.scene), &opts) {
         Ok(s) => s,
         Err(e) => {
             eprintln!("error: {e}");
@@ -173,19 +129,6 @@ pub fn run(args: Args) -> ExitCode {
         }
     };
     let t_load = t0.elapsed();
-    if args.preview {
-        // Rename the outputs `-o` did not name (it replaces one of them).
-        let explicit_png =
-            args.output.as_ref().map(|p| p.extension().is_some_and(|e| e.eq_ignore_ascii_case("png")));
-        let st = &mut scene.settings;
-        if explicit_png != Some(false) {
-            st.exr = st.exr.as_deref().map(preview_name);
-        }
-        if explicit_png != Some(true) {
-            st.png = st.png.as_deref().map(preview_name);
-        }
-    }
-    let scene = scene;
     let st = &scene.settings;
     if st.exr.is_none() && st.png.is_none() {
         eprintln!(
@@ -230,7 +173,7 @@ pub fn run(args: Args) -> ExitCode {
     } else {
         Progress::Auto
     };
-    let (film, stats) = match render(&scene, progress, &cancel) {
+    let (film, stats) = match render(&scene, progress, &cancel, None) {
         Ok(r) => r,
         Err(e) => {
             eprintln!("error: {e}");
@@ -239,17 +182,8 @@ pub fn run(args: Args) -> ExitCode {
     };
     let t1 = Instant::now();
     let mut failed = false;
-    if let Some(p) = &st.exr {
-        match nimbus_runtime::output::write_exr(p, &film, st.half) {
-            Ok(()) => eprintln!("wrote {}", p.display()),
-            Err(e) => {
-                eprintln!("error: {e}");
-                failed = true;
-            }
-        }
-    }
-    if let Some(p) = &st.png {
-        match nimbus_runtime::output::write_png(p, &film) {
+    for (p, r) in write_outputs(st, &film) {
+        match r {
             Ok(()) => eprintln!("wrote {}", p.display()),
             Err(e) => {
                 eprintln!("error: {e}");

@@ -38,18 +38,13 @@
 use std::io::{IsTerminal, Write};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-
-use nimbus_jit::{Jit, JitError, JitOptions};
-use nimbus_lang::closure::ClosureValue;
-use nimbus_lang::globals::ShaderGlobals;
-use nimbus_lang::group::{FieldInput, ParamValue};
-use nimbus_lang::interp::{self, InterpOptions, ShaderInputs, Value};
-use nimbus_lang::ir::{self, Literal};
-use nimbus_lang::span::SourceMap;
-use nimbus_lang::types::{BaseType, Type};
-use nimbus_runtime::field::{Field, Interp};
-use serde_json::json;
 use std::sync::Arc;
+
+use nimbus::shade::{
+    FIELDS_NEED_GROUP, FieldSource, LoadError, OutValue, Sample, Shader, closure_json, evaluate, lobes,
+    lobes_text, parse_group_values, parse_point, triple_text,
+};
+use serde_json::json;
 
 /// Largest grid evaluated (pixels); larger requests are refused before
 /// anything is allocated.
@@ -99,269 +94,8 @@ pub struct Args {
     output: Option<PathBuf>,
 }
 
-/// A value printed for one output, independent of the engine.
-#[derive(Clone, Debug, PartialEq)]
-enum OutValue {
-    Int(i32),
-    Float(f32),
-    Triple([f32; 3]),
-    Matrix([f32; 16]),
-    Str(String),
-    Closure(Box<ClosureValue>),
-    List(Vec<OutValue>),
-}
-
-impl OutValue {
-    fn from_value(v: &Value) -> OutValue {
-        match v {
-            Value::Int(i) => OutValue::Int(*i),
-            Value::Float(f) => OutValue::Float(*f),
-            Value::Triple(t) => OutValue::Triple(*t),
-            Value::Matrix(m) => OutValue::Matrix(*m),
-            Value::String(s) => OutValue::Str(s.clone()),
-            Value::Closure(c) => OutValue::Closure(Box::new(*c)),
-            Value::Aggregate(a) => OutValue::List(a.iter().map(OutValue::from_value).collect()),
-        }
-    }
-
-    fn from_literal(v: &Literal) -> OutValue {
-        match v {
-            Literal::Int(i) => OutValue::Int(*i),
-            Literal::Float(f) => OutValue::Float(*f),
-            Literal::Triple(t) => OutValue::Triple(*t),
-            Literal::Matrix(m) => OutValue::Matrix(*m),
-            Literal::String(s) => OutValue::Str(s.clone()),
-            Literal::NullClosure => OutValue::Closure(Box::new(ClosureValue::NULL)),
-            Literal::Aggregate(a) => OutValue::List(a.iter().map(OutValue::from_literal).collect()),
-        }
-    }
-
-    fn to_json(&self) -> serde_json::Value {
-        match self {
-            OutValue::Int(i) => json!(i),
-            OutValue::Float(f) => json!(f),
-            OutValue::Triple(t) => json!(t),
-            OutValue::Matrix(m) => json!(m.to_vec()),
-            OutValue::Str(s) => json!(s),
-            OutValue::Closure(c) => closure_json(c),
-            OutValue::List(l) => serde_json::Value::Array(l.iter().map(OutValue::to_json).collect()),
-        }
-    }
-
-    fn to_text(&self) -> String {
-        match self {
-            OutValue::Int(i) => i.to_string(),
-            OutValue::Float(f) => f.to_string(),
-            OutValue::Triple(t) => triple_text(t),
-            OutValue::Matrix(m) => {
-                format!("({})", m.iter().map(|x| x.to_string()).collect::<Vec<_>>().join(" "))
-            }
-            OutValue::Str(s) => format!("{s:?}"),
-            OutValue::Closure(c) => closure_text(c),
-            OutValue::List(l) => {
-                format!("{{{}}}", l.iter().map(OutValue::to_text).collect::<Vec<_>>().join(", "))
-            }
-        }
-    }
-}
-
-fn triple_text(t: &[f32; 3]) -> String {
-    format!("{} {} {}", t[0], t[1], t[2])
-}
-
-fn lobes(c: &ClosureValue) -> &[nimbus_lang::closure::Lobe] {
-    let n = (c.lobe_count as usize).min(c.lobes.len());
-    &c.lobes[..n]
-}
-
-fn closure_json(c: &ClosureValue) -> serde_json::Value {
-    json!({
-        "sigma_a": c.sigma_a,
-        "sigma_s": c.sigma_s(),
-        "lobes": lobes(c).iter().map(lobe_json).collect::<Vec<_>>(),
-        "emission": c.emission,
-    })
-}
-
-/// A lobe's JSON: `sigma_s` and `g`, plus `phase` and `param` for a
-/// phase function other than HG (see `nimbus_lang::closure`).
-fn lobe_json(l: &nimbus_lang::closure::Lobe) -> serde_json::Value {
-    match phase_name(l) {
-        None => json!({"sigma_s": l.sigma_s, "g": l.g}),
-        Some(p) => json!({"sigma_s": l.sigma_s, "phase": p, "g": l.g, "param": l.param}),
-    }
-}
-
-/// The closure name of a lobe's phase function, `None` for HG.
-fn phase_name(l: &nimbus_lang::closure::Lobe) -> Option<&'static str> {
-    use nimbus_lang::closure::phase;
-    match l.kind {
-        phase::HG => None,
-        phase::RAYLEIGH => Some("rayleigh"),
-        phase::DRAINE => Some("draine"),
-        phase::FOURNIER_FORAND => Some("fournier_forand"),
-        _ => Some("unknown"),
-    }
-}
-
-fn lobe_text(l: &nimbus_lang::closure::Lobe) -> String {
-    let s = triple_text(&l.sigma_s);
-    match phase_name(l) {
-        None => format!("[{s} g={}]", l.g),
-        Some("rayleigh") => format!("[{s} rayleigh]"),
-        Some("draine") => format!("[{s} draine g={} alpha={}]", l.g, l.param),
-        Some("fournier_forand") => format!("[{s} fournier_forand B={} IOR={}]", l.g, l.param),
-        Some(p) => format!("[{s} {p}]"),
-    }
-}
-
-fn closure_text(c: &ClosureValue) -> String {
-    format!(
-        "sigma_a={} sigma_s={} lobes={} emission={}",
-        triple_text(&c.sigma_a),
-        triple_text(&c.sigma_s()),
-        lobes_text(c),
-        triple_text(&c.emission)
-    )
-}
-
-fn lobes_text(c: &ClosureValue) -> String {
-    let l = lobes(c);
-    if l.is_empty() {
-        return "-".into();
-    }
-    l.iter().map(lobe_text).collect::<Vec<_>>().join(" ")
-}
-
-/// The result of one evaluation, engine-independent.
-struct Sample {
-    p: [f32; 3],
-    pixel: Option<(u64, u64)>,
-    outputs: Vec<(String, OutValue)>,
-    ci: ClosureValue,
-}
-
-#[derive(Default)]
-struct Totals {
-    index_clamps: u64,
-    budget_stops: u64,
-    nonfinite: u64,
-}
-
 /// A command-line error: printed, exit 2.
 struct UsageError(String);
-
-fn parse_floats(s: &str) -> Result<Vec<f32>, String> {
-    s.split(',')
-        .map(|t| {
-            let t = t.trim();
-            t.parse::<f32>().map_err(|_| format!("`{t}` is not a number"))
-        })
-        .collect()
-}
-
-fn parse_point(what: &str, s: &str) -> Result<[f32; 3], UsageError> {
-    let v = parse_floats(s).map_err(|e| UsageError(format!("{what} `{s}`: {e}; expected x,y,z")))?;
-    match v[..] {
-        [x, y, z] if v.iter().all(|c| c.is_finite()) => Ok([x, y, z]),
-        [_, _, _] => Err(UsageError(format!("{what} `{s}`: coordinates must be finite"))),
-        _ => Err(UsageError(format!("{what} `{s}`: expected three numbers x,y,z, got {}", v.len()))),
-    }
-}
-
-/// What a `--param` value of type `ty` must look like.
-fn expected_form(ty: Type) -> String {
-    let scalar = |b: BaseType| match b {
-        BaseType::Int => "an integer".to_string(),
-        BaseType::Float => "a number".to_string(),
-        b if b.is_triple() => format!("a {} as a,b,c or one number", b.name()),
-        BaseType::String => "a string".to_string(),
-        BaseType::Matrix => "a matrix as 16 numbers or one number".to_string(),
-        b => format!("a {} (not settable from the command line)", b.name()),
-    };
-    match ty.array {
-        Some(n) => format!("{ty}: {n} comma-separated elements, each {}", scalar(ty.base)),
-        None => format!("{ty}: {}", scalar(ty.base)),
-    }
-}
-
-/// Parses a `--param` value by the parameter's type.
-fn parse_param_value(ty: Type, text: &str) -> Option<Literal> {
-    if let Some(n) = ty.array {
-        let et = ty.element();
-        let parts: Vec<&str> = text.split(',').collect();
-        let per = if et.base.is_triple() {
-            3
-        } else if et.base == BaseType::Matrix {
-            16
-        } else {
-            1
-        };
-        if et.base == BaseType::String {
-            if parts.len() != n as usize {
-                return None;
-            }
-            return Some(Literal::Aggregate(parts.iter().map(|p| Literal::String(p.to_string())).collect()));
-        }
-        if parts.len() != n as usize * per {
-            return None;
-        }
-        let elems =
-            parts.chunks(per).map(|c| parse_param_value(et, &c.join(","))).collect::<Option<Vec<_>>>()?;
-        return Some(Literal::Aggregate(elems));
-    }
-    match ty.base {
-        BaseType::Int => text.trim().parse::<i32>().ok().map(Literal::Int),
-        BaseType::Float => text.trim().parse::<f32>().ok().map(Literal::Float),
-        b if b.is_triple() => match parse_floats(text).ok()?[..] {
-            [x] => Some(Literal::Triple([x; 3])),
-            [x, y, z] => Some(Literal::Triple([x, y, z])),
-            _ => None,
-        },
-        BaseType::Matrix => {
-            let v = parse_floats(text).ok()?;
-            match v.len() {
-                1 => {
-                    let mut m = [0.0; 16];
-                    for k in 0..4 {
-                        m[5 * k] = v[0];
-                    }
-                    Some(Literal::Matrix(m))
-                }
-                16 => Some(Literal::Matrix(std::array::from_fn(|k| v[k]))),
-                _ => None,
-            }
-        }
-        BaseType::String => Some(Literal::String(text.to_string())),
-        _ => None,
-    }
-}
-
-/// Resolves every `--param NAME=VALUE` against the shader's parameters:
-/// one entry per argument, `None` for those left to their default.
-fn parse_params(f: &ir::Function, params: &[String]) -> Result<Vec<Option<Literal>>, UsageError> {
-    let mut out = vec![None; f.arguments.len()];
-    for p in params {
-        let Some((name, text)) = p.split_once('=') else {
-            return Err(UsageError(format!("--param `{p}`: expected NAME=VALUE")));
-        };
-        let name = name.trim();
-        let Some(i) = f.arguments.iter().position(|a| a.name == name) else {
-            let names = f.arguments.iter().map(|a| a.name.as_str()).collect::<Vec<_>>().join(", ");
-            return Err(UsageError(format!(
-                "--param {name}: shader `{}` has no parameter `{name}` (its parameters: {})",
-                f.name,
-                if names.is_empty() { "none" } else { &names }
-            )));
-        };
-        let ty = f.arguments[i].ty;
-        let v = parse_param_value(ty, text).ok_or_else(|| {
-            UsageError(format!("--param {name}: cannot parse `{text}`; expected {}", expected_form(ty)))
-        })?;
-        out[i] = Some(v);
-    }
-    Ok(out)
-}
 
 /// The points to evaluate, with their grid pixel when on a grid.
 /// A point to evaluate and its grid pixel (when on a grid).
@@ -379,8 +113,11 @@ fn points(args: &Args) -> Result<(Vec<Point>, Option<GridSize>), UsageError> {
         if args.at.is_empty() {
             return Ok((vec![([0.0; 3], None)], None));
         }
-        let pts =
-            args.at.iter().map(|s| parse_point("--at", s).map(|p| (p, None))).collect::<Result<_, _>>()?;
+        let pts = args
+            .at
+            .iter()
+            .map(|s| parse_point("--at", s).map(|p| (p, None)).map_err(UsageError))
+            .collect::<Result<_, _>>()?;
         return Ok((pts, None));
     };
     if !args.at.is_empty() {
@@ -396,7 +133,7 @@ fn points(args: &Args) -> Result<(Vec<Point>, Option<GridSize>), UsageError> {
         return Err(UsageError(format!("--size {}: must be a positive number", args.size)));
     }
     let origin = match &args.origin {
-        Some(s) => parse_point("--origin", s)?,
+        Some(s) => parse_point("--origin", s).map_err(UsageError)?,
         None => [0.0; 3],
     };
     let (a, b) = match args.plane.as_str() {
@@ -416,21 +153,17 @@ fn points(args: &Args) -> Result<(Vec<Point>, Option<GridSize>), UsageError> {
     Ok((pts, Some((w, h))))
 }
 
-fn globals_at(p: [f32; 3], time: f32) -> ShaderGlobals {
-    ShaderGlobals { P: p, Ps: p, time, ..ShaderGlobals::default() }
-}
-
 pub fn run(args: Args) -> ExitCode {
-    let opts = crate::cmd::check::front_end_options(&args.include);
+    let opts = nimbus::compile::front_end_options(&args.include);
     let color = std::io::stderr().is_terminal();
     let file = args.file.display().to_string();
 
-    let loaded = if crate::cmd::check::is_group_file(&args.file) {
+    let loaded = if nimbus::compile::is_group_file(&args.file) {
         load_group(&args, &opts, color)
     } else {
         load_shader(&args, &opts, color)
     };
-    let (sm, module, params, bound, (pts, grid)) = match loaded {
+    let (shader, (pts, grid)) = match loaded {
         Ok(Some(x)) => x,
         Ok(None) => return ExitCode::FAILURE,
         Err(UsageError(m)) => {
@@ -438,100 +171,23 @@ pub fn run(args: Args) -> ExitCode {
             return ExitCode::from(2);
         }
     };
-    // The parameters of one point: the fixed ones plus the bound fields
-    // sampled at the point (field k is argument k of a group function).
-    let params_at = |p: [f32; 3]| -> Vec<Option<Literal>> {
-        let mut out = params.clone();
-        for (k, f) in bound.iter().enumerate() {
-            let v = f.sample_world(
-                glam::DVec3::new(p[0] as f64, p[1] as f64, p[2] as f64),
-                args.time as f64,
-                Interp::Linear,
-            );
-            out[k] = Some(if f.components() == 1 { Literal::Float(v[0]) } else { Literal::Triple(v) });
+    let points: Vec<[f32; 3]> = pts.iter().map(|p| p.0).collect();
+    let pixels: Vec<Option<(u64, u64)>> = pts.iter().map(|p| p.1).collect();
+    let ev = match evaluate(&shader, &file, &points, args.time, args.interp) {
+        Ok(ev) => ev,
+        Err(e) => {
+            for m in e.messages.iter().chain(&e.lines) {
+                eprintln!("{m}");
+            }
+            return ExitCode::FAILURE;
         }
-        out
     };
-
-    let mut totals = Totals::default();
-    let mut samples = Vec::with_capacity(pts.len());
-    if args.interp {
-        let iopts = InterpOptions::default();
-        for &(p, pixel) in &pts {
-            let mut inputs = ShaderInputs::defaults();
-            inputs.params = params_at(p).iter().map(|p| p.as_ref().map(Value::from_literal)).collect();
-            match interp::run_shader(&module, &inputs, &globals_at(p, args.time), &iopts) {
-                Ok(r) => {
-                    totals.index_clamps += r.stats.index_clamps;
-                    totals.budget_stops += u64::from(r.stats.budget_stopped);
-                    totals.nonfinite += r.stats.nan_results;
-                    for m in &r.stats.messages {
-                        eprintln!("{}: {:?}: {}", m.shader, m.kind, m.text.trim_end());
-                    }
-                    if r.stats.messages_dropped > 0 {
-                        eprintln!("({} more messages dropped)", r.stats.messages_dropped);
-                    }
-                    samples.push(Sample {
-                        p,
-                        pixel,
-                        outputs: r
-                            .outputs
-                            .iter()
-                            .map(|(n, v)| (n.clone(), OutValue::from_value(v)))
-                            .collect(),
-                        ci: r.ci,
-                    });
-                }
-                Err(e) => {
-                    let place = match sm.location(e.span.lo) {
-                        Some((id, line, col)) => format!("{}:{line}:{col}", sm.file(id).name),
-                        None => file.clone(),
-                    };
-                    eprintln!("{place}: evaluation failed at P = ({}): {e}", triple_text(&p));
-                    return ExitCode::FAILURE;
-                }
-            }
-        }
-    } else {
-        let compiled = match Jit::compile(&module, &JitOptions::default()) {
-            Ok(c) => c,
-            Err(JitError::Unsupported(m)) => {
-                eprintln!("{file}: the JIT cannot compile this shader: {m}");
-                eprintln!("note: run with --interp to use the reference interpreter");
-                return ExitCode::FAILURE;
-            }
-            Err(e) => {
-                eprintln!("{file}: {e}");
-                eprintln!("note: this is a JIT bug; --interp runs the reference interpreter");
-                return ExitCode::FAILURE;
-            }
-        };
-        for &(p, pixel) in &pts {
-            match compiled.run(&globals_at(p, args.time), &params_at(p), interp::DEFAULT_LOOP_BUDGET) {
-                Ok(r) => {
-                    totals.index_clamps += r.stats.index_clamps;
-                    totals.budget_stops += r.stats.budget_stops;
-                    totals.nonfinite += r.stats.nonfinite_results;
-                    samples.push(Sample {
-                        p,
-                        pixel,
-                        outputs: r
-                            .outputs
-                            .iter()
-                            .map(|(n, v)| (n.clone(), OutValue::from_literal(v)))
-                            .collect(),
-                        ci: r.ci,
-                    });
-                }
-                Err(e) => {
-                    eprintln!("{file}: {e}");
-                    return ExitCode::FAILURE;
-                }
-            }
-        }
+    for m in &ev.messages {
+        eprintln!("{m}");
     }
+    let (samples, totals) = (ev.samples, ev.totals);
 
-    let printed = if args.json { print_json(&samples) } else { print_table(&samples) };
+    let printed = if args.json { print_json(&samples, &pixels) } else { print_table(&samples) };
     if let Err(e) = printed
         && e.kind() != std::io::ErrorKind::BrokenPipe
     {
@@ -556,9 +212,30 @@ pub fn run(args: Args) -> ExitCode {
     ExitCode::SUCCESS
 }
 
-/// What evaluation needs: the source map, the module, the fixed parameter
-/// values, the bound fields (group arguments 0..n), and the points.
-type Loaded = (SourceMap, ir::Module, Vec<Option<Literal>>, Vec<Arc<Field>>, (Vec<Point>, Option<GridSize>));
+/// What evaluation needs: the ready shader and the points.
+type Loaded = (Shader, (Vec<Point>, Option<GridSize>));
+
+/// Prints a load failure; `Err` for a usage error (exit 2).
+fn failed(e: LoadError) -> Result<Option<Loaded>, UsageError> {
+    match e {
+        LoadError::Usage(m) => Err(UsageError(m)),
+        LoadError::Diagnostics => Ok(None),
+        LoadError::Failed(m) => {
+            eprintln!("{m}");
+            Ok(None)
+        }
+    }
+}
+
+/// Prints a compile's diagnostics and, on errors, their count.
+fn reporter(
+    file: &Path,
+    color: bool,
+) -> impl FnMut(&nimbus_lang::span::SourceMap, &[nimbus_lang::diagnostics::Diagnostic]) {
+    move |sm, diags| {
+        crate::cmd::check::report(file, diags, sm, color);
+    }
+}
 
 fn load_shader(
     args: &Args,
@@ -566,34 +243,15 @@ fn load_shader(
     color: bool,
 ) -> Result<Option<Loaded>, UsageError> {
     if !args.fields.is_empty() {
-        return Err(UsageError(
-            "--field binds fields to shader-group parameters; use it with a .group file (a shader reads fields with texture3d)".into(),
-        ));
+        return Err(UsageError(FIELDS_NEED_GROUP.into()));
     }
-    let file = args.file.display().to_string();
-    let Some((sm, module)) = crate::cmd::check::compile_file(&args.file, opts, color) else {
-        return Ok(None);
-    };
-    let Some(entry) = module.shader.filter(|h| h.index() < module.functions.len()) else {
-        eprintln!("{file}: no shader to evaluate (declare a `volume`, `shader` or other shader function)");
-        return Ok(None);
-    };
-    let params = parse_params(&module.functions[entry], &args.params)?;
+    let shader =
+        match nimbus::shade::load_shader(&args.file, opts, &args.params, &mut reporter(&args.file, color)) {
+            Ok(s) => s,
+            Err(e) => return failed(e),
+        };
     let pts = points(args)?;
-    Ok(Some((sm, module, params, Vec::new(), pts)))
-}
-
-/// `--param LAYER.PARAM=VALUE` as an instance value: numbers (ints if all
-/// are integers) or one string.
-fn group_value(text: &str) -> ParamValue {
-    let parts: Vec<&str> = text.split(',').map(str::trim).collect();
-    if let Ok(ints) = parts.iter().map(|p| p.parse::<i32>()).collect::<Result<Vec<_>, _>>() {
-        return ParamValue::Ints(ints);
-    }
-    if let Ok(fs) = parts.iter().map(|p| p.parse::<f32>()).collect::<Result<Vec<_>, _>>() {
-        return ParamValue::Floats(fs);
-    }
-    ParamValue::Strings(vec![text.to_string()])
+    Ok(Some((shader, pts)))
 }
 
 fn load_group(
@@ -601,21 +259,9 @@ fn load_group(
     opts: &nimbus_lang::parser::FrontEndOptions,
     color: bool,
 ) -> Result<Option<Loaded>, UsageError> {
-    let mut values = Vec::new();
-    for p in &args.params {
-        let Some((name, text)) = p.split_once('=') else {
-            return Err(UsageError(format!("--param `{p}`: expected LAYER.PARAM=VALUE")));
-        };
-        let Some((layer, param)) = name.trim().split_once('.') else {
-            return Err(UsageError(format!(
-                "--param `{p}`: on a group, name the layer too: LAYER.PARAM=VALUE"
-            )));
-        };
-        values.push((layer.to_string(), param.to_string(), group_value(text)));
-    }
+    let values = parse_group_values(&args.params).map_err(UsageError)?;
     // Open every --field file (directories only: voxels load on demand).
-    let mut offered = Vec::new();
-    let mut sources = Vec::new();
+    let mut offered: Vec<(String, FieldSource)> = Vec::new();
     for spec in &args.fields {
         let Some((name, rest)) = spec.split_once('=') else {
             return Err(UsageError(format!("--field `{spec}`: expected NAME=FILE[:GRID]")));
@@ -624,7 +270,7 @@ fn load_group(
         if name.is_empty() || rest.is_empty() {
             return Err(UsageError(format!("--field `{spec}`: expected NAME=FILE[:GRID]")));
         }
-        if offered.iter().any(|f: &FieldInput| f.name == name) {
+        if offered.iter().any(|(n, _)| n == name) {
             return Err(UsageError(format!("--field {name}: given twice")));
         }
         let (path, grid) = match rest.rsplit_once(':') {
@@ -645,42 +291,31 @@ fn load_group(
                 return Ok(None);
             }
         };
-        offered.push(FieldInput { name: name.to_string(), components: vf.fields()[index].components as u32 });
-        sources.push((vf, index));
+        offered.push((name.to_string(), FieldSource::File(Arc::new(vf), index)));
     }
-    let Some((sm, linked)) = crate::cmd::check::compile_group(&args.file, opts, &values, &offered, color)
-    else {
-        return Ok(None);
+    let shader = match nimbus::shade::load_group(
+        &args.file,
+        opts,
+        &values,
+        &offered,
+        &mut reporter(&args.file, color),
+    ) {
+        Ok(s) => s,
+        Err(e) => return failed(e),
     };
-    let mut bound = Vec::new();
-    for name in &linked.field_params {
-        let k = offered.iter().position(|f| &f.name == name).expect("bound fields were offered");
-        match sources[k].0.load_index(sources[k].1) {
-            Ok(f) => bound.push(f),
-            Err(e) => {
-                eprintln!("error: --field {name}: {e}");
-                return Ok(None);
-            }
-        }
+    for f in &shader.unused_fields {
+        eprintln!("note: --field {f}: no parameter of the group reads it; not loaded");
     }
-    for f in offered.iter().filter(|f| !linked.field_params.contains(&f.name)) {
-        eprintln!("note: --field {}: no parameter of the group reads it; not loaded", f.name);
-    }
-    let n = module_args(&linked.module);
     let pts = points(args)?;
-    Ok(Some((sm, linked.module, vec![None; n], bound, pts)))
+    Ok(Some((shader, pts)))
 }
 
-fn module_args(m: &ir::Module) -> usize {
-    m.shader.filter(|h| h.index() < m.functions.len()).map_or(0, |h| m.functions[h].arguments.len())
-}
-
-fn print_json(samples: &[Sample]) -> std::io::Result<()> {
+fn print_json(samples: &[Sample], pixels: &[Option<(u64, u64)>]) -> std::io::Result<()> {
     let mut out = std::io::BufWriter::new(std::io::stdout().lock());
-    for s in samples {
+    for (s, pixel) in samples.iter().zip(pixels) {
         let mut obj = serde_json::Map::new();
         obj.insert("P".into(), json!(s.p));
-        if let Some((i, j)) = s.pixel {
+        if let Some((i, j)) = pixel {
             obj.insert("pixel".into(), json!([i, j]));
         }
         let outputs: serde_json::Map<String, serde_json::Value> =

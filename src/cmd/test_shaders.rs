@@ -336,7 +336,7 @@ pub fn run(args: Args) -> ExitCode {
         eprintln!("nimbus test-shaders: no `*_test.osl` files under {roots}");
         return ExitCode::FAILURE;
     }
-    let opts = crate::cmd::check::front_end_options(&args.include);
+    let opts = nimbus::compile::front_end_options(&args.include);
     let color = std::io::stderr().is_terminal();
     let mut sum = Summary::default();
     for t in &tests {

@@ -190,7 +190,7 @@ fn print_table(rows: &[Row], points: usize) {
 
 /// Every `.osl` file of the shader library that defines a shader, checked.
 pub fn library_modules() -> Result<Vec<(String, ir::Module)>, String> {
-    let opts = crate::cmd::check::front_end_options(&[]);
+    let opts = nimbus::compile::front_end_options(&[]);
     let mut out = Vec::new();
     for (file, text) in nimbus_shaders::SOURCES {
         let Some(stem) = file.strip_suffix(".osl") else { continue };

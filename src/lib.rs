@@ -1,0 +1,19 @@
+//! The `nimbus` library: the command-level logic that the `nimbus` command
+//! line (`src/main.rs`, `src/cmd/`) and the Python package (`python/`)
+//! share, so that both do one thing one way.
+//!
+//! - [`compile`]: the front end over files, source text and groups, with
+//!   the diagnostics returned rather than printed;
+//! - [`shade`]: evaluating a shader or group at points (`nimbus shade`);
+//! - [`render`]: loading a scene (a file or TOML text) with the command
+//!   line's overrides, rendering it with progress and cancellation, writing
+//!   its EXR/PNG outputs, and the summary's figures (`nimbus render`);
+//! - [`volume`]: volume files as `nimbus info --json` describes them, and
+//!   writing Field3D files atomically.
+//!
+//! Nothing here prints or exits; errors are values.
+
+pub mod compile;
+pub mod render;
+pub mod shade;
+pub mod volume;

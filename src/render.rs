@@ -1,0 +1,303 @@
+//! Rendering a scene as `nimbus render` does: the overrides, loading (a
+//! scene file, or TOML text such as the Python package's scene dicts),
+//! rendering with progress and cancellation, the outputs, and the
+//! summary's figures.
+//!
+//! `preview` is the quick look: the `preview` quality preset unless a
+//! quality is given, the longer image side scaled down to
+//! [`PREVIEW_MAX_SIDE`], every bound field at the coarse level whose voxels
+//! are about a pixel (`field::coarse`), and outputs renamed
+//! `NAME.preview.EXT` so the full render's files are never overwritten.
+//! Explicit options (quality, spp, resolution, field level, output) win.
+//!
+//! Invariants: the same [`Options`] and scene give the same [`Scene`]
+//! whichever caller loads it, and rendering goes through
+//! `nimbus_runtime::render` only, so the CLI's EXR and the Python
+//! package's arrays hold the same film bit for bit.
+
+use std::path::{Path, PathBuf};
+use std::sync::atomic::AtomicBool;
+use std::time::Duration;
+
+use nimbus_runtime::field::coarse::{self, LevelChoice};
+use nimbus_runtime::film::Film;
+use nimbus_runtime::media::Medium;
+use nimbus_runtime::quality::Quality;
+use nimbus_runtime::render::{OnTile, Progress, RenderStats, StopReason, TileProgress, render_observed};
+use nimbus_runtime::scene::{Overrides, RenderSettings, Scene, SceneError};
+use serde::Serialize;
+
+/// `preview`'s longest image side.
+pub const PREVIEW_MAX_SIDE: u32 = 160;
+
+/// Largest samples per pixel an override may ask for.
+pub const MAX_SPP: u32 = 65536;
+
+/// What the command line (or a Python call) sets on top of the scene.
+#[derive(Clone, Debug, Default)]
+pub struct Options {
+    pub spp: Option<u32>,
+    pub resolution: Option<(u32, u32)>,
+    pub seed: Option<u64>,
+    pub threads: Option<usize>,
+    /// Replaces the EXR output (or the PNG one when it ends in `.png`).
+    pub output: Option<PathBuf>,
+    /// `key.path=value` overrides of any scene key.
+    pub set: Vec<String>,
+    pub quality: Option<Quality>,
+    pub target_error: Option<f32>,
+    pub min_spp: Option<u32>,
+    pub max_spp: Option<u32>,
+    pub time_limit: Option<f32>,
+    pub preview: bool,
+    pub field_level: Option<u32>,
+}
+
+impl Options {
+    /// The scene loader's overrides.
+    pub fn overrides(&self) -> Overrides {
+        let mut ov = Overrides {
+            spp: self.spp,
+            resolution: self.resolution,
+            seed: self.seed,
+            threads: self.threads,
+            output: self.output.clone(),
+            set: self.set.clone(),
+            quality: self.quality,
+            target_error: self.target_error,
+            min_spp: self.min_spp,
+            max_spp: self.max_spp,
+            time_limit: self.time_limit,
+            field_level: match (self.field_level, self.preview) {
+                (Some(k), _) => Some(LevelChoice::Fixed(k)),
+                (None, true) => Some(LevelChoice::Auto),
+                (None, false) => None,
+            },
+            max_side: self.preview.then_some(PREVIEW_MAX_SIDE),
+        };
+        if self.preview && ov.quality.is_none() {
+            ov.quality = Some(Quality::Preview);
+        }
+        ov
+    }
+}
+
+/// An image size is 1x1 to 65536x65536 and at most 2^28 pixels.
+pub fn check_resolution(w: u32, h: u32) -> Result<(), String> {
+    if w == 0 || h == 0 || w > 65536 || h > 65536 || (w as u64) * (h as u64) > 1 << 28 {
+        return Err(format!(
+            "image size must be between 1x1 and 65536x65536 (at most 2^28 pixels), got {w}x{h}"
+        ));
+    }
+    Ok(())
+}
+
+/// Where a scene comes from.
+#[derive(Copy, Clone, Debug)]
+pub enum SceneSource<'a> {
+    File(&'a Path),
+    /// TOML text read as if from the file `name` (paths resolve next to
+    /// it; a bare name resolves them in the working directory).
+    Text {
+        name: &'a Path,
+        text: &'a str,
+    },
+}
+
+/// `dir/name.ext` -> `dir/name.preview.ext`.
+pub fn preview_name(p: &Path) -> PathBuf {
+    let stem = p.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+    let name = match p.extension() {
+        Some(e) => format!("{stem}.preview.{}", e.to_string_lossy()),
+        None => format!("{stem}.preview"),
+    };
+    p.with_file_name(name)
+}
+
+/// Loads and builds the scene with `opts` applied (preview renames
+/// included).
+pub fn load(src: SceneSource, opts: &Options) -> Result<Scene, SceneError> {
+    let ov = opts.overrides();
+    let mut scene = match src {
+        SceneSource::File(p) => nimbus_runtime::scene::load(p, &ov)?,
+        SceneSource::Text { name, text } => nimbus_runtime::scene::parse(name, text, &ov)?,
+    };
+    if opts.preview {
+        // Rename the outputs the explicit output did not name (it replaces
+        // one of them).
+        let explicit_png =
+            opts.output.as_ref().map(|p| p.extension().is_some_and(|e| e.eq_ignore_ascii_case("png")));
+        let st = &mut scene.settings;
+        if explicit_png != Some(false) {
+            st.exr = st.exr.as_deref().map(preview_name);
+        }
+        if explicit_png != Some(true) {
+            st.png = st.png.as_deref().map(preview_name);
+        }
+    }
+    Ok(scene)
+}
+
+/// The fraction of a render done at `tp`, for progress reports: tiles of
+/// the one round of a plain render; for an adaptive render, rounds out of
+/// the most it can take (samples double per round from `min_spp` to
+/// `max_spp`); for a time-limited one, the time used of the limit. It
+/// never reaches 1 before the render returns.
+pub fn fraction_done(st: &RenderSettings, tp: TileProgress, elapsed: Duration) -> f64 {
+    let round = tp.done as f64 / tp.tiles.max(1) as f64;
+    let sp = &st.sampling;
+    let f = match (sp.target_error, sp.time_limit) {
+        (Some(_), _) => {
+            let max = sp.max_spp.unwrap_or(st.spp).max(1);
+            let min = sp.min_spp.clamp(1, max);
+            let rounds = (max as f64 / min as f64).log2().ceil() + 1.0;
+            (tp.rounds_done as f64 + round) / rounds
+        }
+        (None, Some(t)) => elapsed.as_secs_f64() / t.max(1e-3) as f64,
+        (None, None) => round,
+    };
+    f.clamp(0.0, 0.999)
+}
+
+/// Renders `scene` ([`nimbus_runtime::render`]); `on_tile` is called from
+/// the render threads after each finished tile.
+pub fn render(
+    scene: &Scene,
+    progress: Progress,
+    cancel: &AtomicBool,
+    on_tile: Option<&OnTile>,
+) -> Result<(Film, RenderStats), String> {
+    render_observed(scene, progress, cancel, None, on_tile)
+}
+
+/// Writes one image: `.png` as the sRGB quick look, anything else as the
+/// multi-channel EXR (f16 channels with `half`).
+pub fn write_image(path: &Path, film: &Film, half: bool) -> Result<(), String> {
+    if path.extension().is_some_and(|e| e.eq_ignore_ascii_case("png")) {
+        nimbus_runtime::output::write_png(path, film)
+    } else {
+        nimbus_runtime::output::write_exr(path, film, half)
+    }
+}
+
+/// Writes the scene's outputs (the EXR, then the PNG); one result per
+/// output the scene names.
+pub fn write_outputs(st: &RenderSettings, film: &Film) -> Vec<(PathBuf, Result<(), String>)> {
+    let mut out = Vec::new();
+    if let Some(p) = &st.exr {
+        out.push((p.clone(), nimbus_runtime::output::write_exr(p, film, st.half)));
+    }
+    if let Some(p) = &st.png {
+        out.push((p.clone(), nimbus_runtime::output::write_png(p, film)));
+    }
+    out
+}
+
+/// The level and size of every bound field, e.g. `density level 1
+/// (32x32x32)`.
+pub fn field_levels(media: &[Medium]) -> Vec<String> {
+    let mut out = Vec::new();
+    for m in media {
+        if let Medium::Shaded(v) = m {
+            for b in v.bound_fields() {
+                let n = b.field.data_window().size().unwrap_or([0; 3]);
+                out.push(format!(
+                    "{} level {} ({}x{}x{})",
+                    b.param,
+                    coarse::level_of(&b.field),
+                    n[0],
+                    n[1],
+                    n[2]
+                ));
+            }
+        }
+    }
+    out
+}
+
+/// The figures of the end-of-render summary
+/// ([`nimbus_runtime::render::summary`]), as numbers.
+#[derive(Clone, Debug, Serialize)]
+pub struct Figures {
+    /// Seconds per phase (`load+build`, `render`, ...).
+    pub times: Vec<(String, f64)>,
+    pub threads: usize,
+    pub tiles_done: usize,
+    pub tiles_total: usize,
+    pub interrupted: bool,
+    /// `done`, `converged`, `time_limit` or `interrupted`.
+    pub stop: &'static str,
+    pub samples: u64,
+    pub samples_per_second: f64,
+    pub spp_min: u32,
+    pub spp_max: u32,
+    pub spp_mean: f64,
+    pub passes: u32,
+    pub decision_samples: u64,
+    pub converged_pixels: u64,
+    pub pixels: u64,
+    /// Estimated relative RMSE (`None` below 2 samples per pixel).
+    pub rel_rmse: Option<f64>,
+    pub camera_rays: u64,
+    pub indirect_rays: u64,
+    pub shadow_rays: u64,
+    pub medium_evals: u64,
+    pub real_collisions: u64,
+    pub null_collisions: u64,
+    pub shader_evals: u64,
+    pub extinction_evals: u64,
+    pub guarded: u64,
+    pub nonfinite_results: u64,
+    pub budget_stops: u64,
+    pub index_clamps: u64,
+    pub nan_samples: u64,
+    pub majorant_violations: u64,
+    pub peak_memory_bytes: Option<u64>,
+    /// The summary as `nimbus render` prints it.
+    pub text: String,
+}
+
+/// The summary's figures for `stats` and the timed `phases`.
+pub fn figures(stats: &RenderStats, phases: &[(&str, Duration)]) -> Figures {
+    let c = &stats.counters;
+    let sh = &stats.shaders;
+    Figures {
+        times: phases.iter().map(|(n, d)| (n.to_string(), d.as_secs_f64())).collect(),
+        threads: stats.threads,
+        tiles_done: stats.tiles_done,
+        tiles_total: stats.tiles_total,
+        interrupted: stats.interrupted,
+        stop: match stats.stop {
+            StopReason::Done => "done",
+            StopReason::Converged => "converged",
+            StopReason::TimeLimit => "time_limit",
+            StopReason::Interrupted => "interrupted",
+        },
+        samples: stats.samples,
+        samples_per_second: stats.samples as f64 / stats.render_time.as_secs_f64().max(1e-9),
+        spp_min: stats.spp_min,
+        spp_max: stats.spp_max,
+        spp_mean: stats.samples as f64 / stats.pixels.max(1) as f64,
+        passes: stats.passes,
+        decision_samples: stats.decision_samples,
+        converged_pixels: stats.converged_pixels,
+        pixels: stats.pixels,
+        rel_rmse: stats.rel_rmse,
+        camera_rays: c.camera_rays,
+        indirect_rays: c.indirect_rays,
+        shadow_rays: c.shadow_rays,
+        medium_evals: c.medium_evals,
+        real_collisions: c.real_collisions,
+        null_collisions: c.null_collisions,
+        shader_evals: sh.evals,
+        extinction_evals: sh.extinction_evals,
+        guarded: sh.guarded,
+        nonfinite_results: sh.nonfinite_results,
+        budget_stops: sh.budget_stops,
+        index_clamps: sh.index_clamps,
+        nan_samples: stats.nan_samples,
+        majorant_violations: c.majorant_violations,
+        peak_memory_bytes: nimbus_runtime::render::peak_memory_bytes(),
+        text: nimbus_runtime::render::summary(stats, phases),
+    }
+}
