@@ -208,7 +208,7 @@ fn crops_rendered_apart_merge_into_the_whole_render() {
         assert!(a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits()), "{n} differs");
     }
     // The summaries add up to the whole render's.
-    let sum = |img: &nimbus_runtime::output::ExrImage| img.attrs["nimbus/summary"].clone();
+    let sum = |img: &nimbus_runtime::output::ExrImage| img.attrs["nimbus/render"].clone();
     let words =
         |s: String| s.split_whitespace().map(str::to_string).collect::<std::collections::BTreeSet<_>>();
     assert_eq!(words(sum(&merged)), words(sum(&full)));

@@ -2,7 +2,7 @@
 //!
 //! A crop's EXR holds its pixels as its data window inside the whole
 //! image's display window, and the header names the render it is a window
-//! of ([`super::RENDER_ID_ATTR`]). Every pixel of a crop is exactly the
+//! of (`render_id` in [`RENDER_ATTR`]). Every pixel of a crop is exactly the
 //! whole render's pixel (sampling depends only on seed, pixel and sample
 //! index), and every output channel is per pixel, so placing the crops'
 //! channel values side by side gives the whole render's channels bit for
@@ -14,24 +14,21 @@
 //! so a refused merge leaves nothing behind.
 //!
 //! Summaries: each crop's header carries the deterministic figures of its
-//! render summary ([`SUMMARY_ATTR`], `key=value` words); the merge sums
-//! them (`spp_min` and `spp_max` take the minimum and maximum) into the
-//! output's header.
+//! render summary (`key=value` words after the id in [`RENDER_ATTR`]); the
+//! merge sums them (`spp_min` and `spp_max` take the minimum and maximum)
+//! into the output's header.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use super::{ExrImage, ExrWindow, RENDER_ID_ATTR, read_exr, write_exr_channels};
+use super::{ExrImage, ExrWindow, RENDER_ATTR, read_exr, write_exr_channels};
 use crate::render::RenderStats;
-
-/// The header attribute holding a render's summary figures.
-pub const SUMMARY_ATTR: &str = "nimbus/summary";
 
 /// Most pixels a merged image may have (the scene file's own limit).
 const MAX_PIXELS: u64 = 1 << 28;
 
 /// The deterministic figures of a render's summary, as `key=value` words
-/// for [`SUMMARY_ATTR`] (no times: identical renders write identical
+/// for [`RENDER_ATTR`] (no times: identical renders write identical
 /// files).
 pub fn summary_attr(stats: &RenderStats) -> String {
     let c = &stats.counters;
@@ -69,8 +66,8 @@ pub fn merge(inputs: &[PathBuf], output: &Path) -> Result<MergeReport, String> {
     };
     let first = read_exr(first_path)?;
     let id_of = |img: &ExrImage, p: &Path| {
-        img.attrs.get(RENDER_ID_ATTR).cloned().ok_or_else(|| {
-            format!("{}: no {RENDER_ID_ATTR} attribute (not written by nimbus render)", p.display())
+        render_words(img).find_map(|(k, v)| (k == "render_id").then(|| v.to_string())).ok_or_else(|| {
+            format!("{}: no render id in {RENDER_ATTR} (not written by nimbus render)", p.display())
         })
     };
     let id = id_of(&first, first_path)?;
@@ -124,9 +121,7 @@ pub fn merge(inputs: &[PathBuf], output: &Path) -> Result<MergeReport, String> {
                 dst[row..row + cw as usize].copy_from_slice(&values[src..src + cw as usize]);
             }
         }
-        let summary = img.attrs.get(SUMMARY_ATTR).map(String::as_str).unwrap_or("");
-        for word in summary.split_whitespace() {
-            let Some((key, v)) = word.split_once('=') else { continue };
+        for (key, v) in render_words(img).filter(|(k, _)| *k != "render_id") {
             let Ok(v) = v.parse::<u64>() else { continue };
             let e = sums.entry(key.to_string()).or_insert(match key {
                 "spp_min" => u64::MAX,
@@ -151,6 +146,12 @@ pub fn merge(inputs: &[PathBuf], output: &Path) -> Result<MergeReport, String> {
     let channels =
         layout.iter().zip(full).map(|((name, half), values)| (name.to_string(), values, *half)).collect();
     let window = ExrWindow { display: [w, h], origin: [0, 0], size: [w, h] };
-    write_exr_channels(output, window, channels, &[(RENDER_ID_ATTR, id), (SUMMARY_ATTR, summary.clone())])?;
+    let render = format!("render_id={id} {summary}");
+    write_exr_channels(output, window, channels, Some(render.trim_end()))?;
     Ok(MergeReport { width: w, height: h, crops: inputs.len(), summary })
+}
+
+/// The `key=value` words of an image's [`RENDER_ATTR`].
+fn render_words(img: &ExrImage) -> impl Iterator<Item = (&str, &str)> {
+    img.attrs.get(RENDER_ATTR).map_or("", String::as_str).split_whitespace().filter_map(|w| w.split_once('='))
 }

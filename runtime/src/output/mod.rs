@@ -43,18 +43,22 @@ pub(crate) fn atomic(
     result.map_err(|e| format!("{}: {e}", path.display()))
 }
 
-/// The header attribute holding the film's [`Film::render_id`] (16 hex
-/// digits): crops merge only with crops of the same render.
-pub const RENDER_ID_ATTR: &str = "nimbus/render_id";
+/// The header attribute describing the render: `render_id=HEX` (the
+/// film's [`Film::render_id`]: crops merge only with crops of the same
+/// render), then the summary's `key=value` figures when given
+/// ([`merge::summary_attr`]). One attribute, because the EXR writer keeps
+/// extra attributes in a hash map, whose order would make identical
+/// renders write different files.
+pub const RENDER_ATTR: &str = "nimbus/render";
 
 /// Writes the film's channels ([`Film::channels`]) as one EXR layer.
 pub fn write_exr(path: &Path, film: &Film, half: bool) -> Result<(), String> {
-    write_exr_with(path, film, half, &[])
+    write_exr_with(path, film, half, "")
 }
 
-/// [`write_exr`] with extra text attributes in the header (the CLI's
-/// deterministic summary figures, [`merge::SUMMARY_ATTR`]).
-pub fn write_exr_with(path: &Path, film: &Film, half: bool, attrs: &[(&str, String)]) -> Result<(), String> {
+/// [`write_exr`] with the render's summary figures (`key=value` words) in
+/// the header's [`RENDER_ATTR`].
+pub fn write_exr_with(path: &Path, film: &Film, half: bool, summary: &str) -> Result<(), String> {
     let channels = film
         .channels()
         .into_iter()
@@ -64,10 +68,9 @@ pub fn write_exr_with(path: &Path, film: &Film, half: bool, attrs: &[(&str, Stri
             (name, v, half)
         })
         .collect();
-    let mut attrs: Vec<(&str, String)> = attrs.to_vec();
-    attrs.push((RENDER_ID_ATTR, format!("{:016x}", film.render_id)));
+    let render = format!("render_id={:016x} {summary}", film.render_id);
     let window = ExrWindow { display: film.display, origin: film.origin, size: [film.width, film.height] };
-    write_exr_channels(path, window, channels, &attrs)
+    write_exr_channels(path, window, channels, Some(render.trim_end()))
 }
 
 /// Where an EXR's pixels lie: its data window (`origin`, `size`) inside
@@ -80,12 +83,12 @@ pub struct ExrWindow {
 }
 
 /// Writes channels `(name, values, as f16)` over `window` as one EXR
-/// layer, with text attributes `attrs`.
+/// layer, with `render` as its [`RENDER_ATTR`].
 pub(crate) fn write_exr_channels(
     path: &Path,
     window: ExrWindow,
     channels: Vec<(String, Vec<f32>, bool)>,
-    attrs: &[(&str, String)],
+    render: Option<&str>,
 ) -> Result<(), String> {
     use exr::prelude::*;
     let channels: Vec<AnyChannel<FlatSamples>> = channels
@@ -112,9 +115,10 @@ pub(crate) fn write_exr_channels(
     );
     let display = (window.display[0] as usize, window.display[1] as usize);
     let mut attributes = ImageAttributes::new(IntegerBounds::new((0, 0), display));
-    for (k, v) in attrs {
-        let text = Text::new_or_none(v).ok_or_else(|| format!("attribute {k} is not plain text"))?;
-        attributes.other.insert(Text::from(*k), AttributeValue::Text(text));
+    if let Some(v) = render {
+        let text =
+            Text::new_or_none(v).ok_or_else(|| format!("attribute {RENDER_ATTR} is not plain text"))?;
+        attributes.other.insert(Text::from(RENDER_ATTR), AttributeValue::Text(text));
     }
     let image = Image { attributes, layer_data: layer };
     atomic(path, |w| image.write().non_parallel().to_buffered(w).map_err(|e| e.to_string()))
