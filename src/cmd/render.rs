@@ -4,6 +4,13 @@
 //! Exit status: 0 on success, 1 on a scene or output error, 130 when
 //! interrupted by Ctrl-C (after writing what was done).
 //!
+//! Sequences and farms: `--frames A-B[xSTEP]` renders each frame in turn
+//! (a frame that fails is reported and the others still render; the exit
+//! status is then 1). `--print-tasks [--tiles N]` renders nothing: it
+//! prints, as JSON, one command line per frame and tile, and per frame
+//! the `nimbus merge` command that assembles the tiles: what a Deadline,
+//! Tractor or OpenCue job template needs ([`nimbus::tasks`]).
+//!
 //! `--preview` is a quick look: the `preview` quality preset (4 spp, one
 //! volume bounce with the multiple-scattering approximation on camera
 //! vertices, or the scene's own single scattering), the longer image side
@@ -20,6 +27,7 @@ use std::sync::atomic::Ordering;
 use std::time::Instant;
 
 use nimbus::render::{Options, SceneSource, field_levels, load, render, write_outputs};
+use nimbus::tasks;
 use nimbus_runtime::field::coarse;
 use nimbus_runtime::render::{Progress, install_ctrlc, summary};
 use nimbus_runtime::settings::Crop;
@@ -82,8 +90,19 @@ pub struct Args {
     pub crop: Option<Crop>,
     /// The frame `$F`, `$F4` and `####` in the scene's paths resolve to
     /// (replaces `[render] frame`).
-    #[arg(long, allow_negative_numbers = true)]
+    #[arg(long, allow_negative_numbers = true, conflicts_with = "frames")]
     pub frame: Option<i64>,
+    /// Render frames A to B (every STEPth): `--frames 1-24`, `1-24x2`.
+    #[arg(long, value_name = "A-B[xSTEP]", allow_hyphen_values = true)]
+    pub frames: Option<String>,
+    /// Print the farm tasks (one command per frame and tile, and the merge
+    /// commands) as JSON instead of rendering.
+    #[arg(long)]
+    pub print_tasks: bool,
+    /// With --print-tasks: split each frame into this many crops (bands of
+    /// rows).
+    #[arg(long, value_name = "N", requires = "print_tasks", value_parser = clap::value_parser!(u32).range(1..=65536))]
+    pub tiles: Option<u32>,
     /// Progress as plain lines even on a terminal.
     #[arg(long)]
     pub plain: bool,
@@ -114,9 +133,53 @@ fn parse_res(s: &str) -> Result<(u32, u32), String> {
     Ok((w, h))
 }
 
+/// How one frame's render ended.
+#[derive(Copy, Clone, PartialEq, Eq)]
+enum Outcome {
+    Done,
+    Failed,
+    Interrupted,
+}
+
 pub fn run(args: Args) -> ExitCode {
-    let t0 = Instant::now();
-    let opts = Options {
+    let frames: Vec<Option<i64>> = match &args.frames {
+        Some(s) => match tasks::parse_frames(s) {
+            Ok(f) => f.into_iter().map(Some).collect(),
+            Err(e) => {
+                eprintln!("error: --frames: {e}");
+                return ExitCode::FAILURE;
+            }
+        },
+        None => vec![args.frame],
+    };
+    if args.print_tasks {
+        return print_tasks(&args, &frames);
+    }
+    let mut failed = Vec::new();
+    let mut written = std::collections::HashSet::new();
+    for (i, &frame) in frames.iter().enumerate() {
+        if let (Some(f), true) = (frame, frames.len() > 1) {
+            eprintln!("frame {f} ({}/{})", i + 1, frames.len());
+        }
+        match render_frame(&args, frame, &mut written) {
+            Outcome::Done => {}
+            Outcome::Failed => failed.push(frame),
+            Outcome::Interrupted => return ExitCode::from(130),
+        }
+    }
+    if failed.is_empty() {
+        return ExitCode::SUCCESS;
+    }
+    if frames.len() > 1 {
+        let list: Vec<String> = failed.iter().flatten().map(i64::to_string).collect();
+        eprintln!("error: {} of {} frames failed: {}", failed.len(), frames.len(), list.join(", "));
+    }
+    ExitCode::FAILURE
+}
+
+/// The command line's options for `frame` (or the file's own frame).
+fn options(args: &Args, frame: Option<i64>) -> Options {
+    Options {
         spp: args.spp,
         resolution: args.res,
         seed: args.seed,
@@ -130,16 +193,38 @@ pub fn run(args: Args) -> ExitCode {
         time_limit: args.time_limit,
         preview: args.preview,
         field_level: args.field_level,
-        frame: args.frame,
+        frame,
         crop: args.crop,
-    };
+    }
+}
+
+/// Renders one frame. `written` holds the outputs earlier frames of this
+/// run wrote: a frame whose output would overwrite one is refused (its
+/// path needs a frame token).
+fn render_frame(
+    args: &Args,
+    frame: Option<i64>,
+    written: &mut std::collections::HashSet<PathBuf>,
+) -> Outcome {
+    let t0 = Instant::now();
+    let opts = options(args, frame);
     let scene = match load(SceneSource::File(&args.scene), &opts) {
         Ok(s) => s,
         Err(e) => {
             eprintln!("error: {e}");
-            return ExitCode::FAILURE;
+            return Outcome::Failed;
         }
     };
+    for p in scene.settings.exr.iter().chain(&scene.settings.png) {
+        if !written.insert(p.clone()) {
+            eprintln!(
+                "error: frame {}: {} was written by an earlier frame (put $F4 or #### in the output path)",
+                frame.map_or("-".into(), |f| f.to_string()),
+                p.display()
+            );
+            return Outcome::Failed;
+        }
+    }
     let t_load = t0.elapsed();
     let st = &scene.settings;
     if st.exr.is_none() && st.png.is_none() {
@@ -147,7 +232,7 @@ pub fn run(args: Args) -> ExitCode {
             "error: {}: no output: set [output] exr/png in the scene or pass -o FILE",
             args.scene.display()
         );
-        return ExitCode::FAILURE;
+        return Outcome::Failed;
     }
     if !args.quiet {
         let sp = &st.sampling;
@@ -189,7 +274,7 @@ pub fn run(args: Args) -> ExitCode {
         Ok(r) => r,
         Err(e) => {
             eprintln!("error: {e}");
-            return ExitCode::FAILURE;
+            return Outcome::Failed;
         }
     };
     let t1 = Instant::now();
@@ -220,10 +305,93 @@ pub fn run(args: Args) -> ExitCode {
         );
     }
     if failed {
-        ExitCode::FAILURE
+        Outcome::Failed
     } else if stats.interrupted || cancel.load(Ordering::Relaxed) {
-        ExitCode::from(130)
+        Outcome::Interrupted
     } else {
-        ExitCode::SUCCESS
+        Outcome::Done
     }
+}
+
+/// The command-line words that pass through to every task: the scene's
+/// own options, less those a task sets itself.
+fn passthrough_args() -> Vec<String> {
+    let own = ["--frame", "--frames", "--tiles", "-o", "--output", "--crop"];
+    let mut out = Vec::new();
+    let mut words = std::env::args().skip(2).peekable();
+    while let Some(w) = words.next() {
+        if w == "--print-tasks" {
+            continue;
+        }
+        if own.contains(&w.as_str()) {
+            words.next();
+            continue;
+        }
+        if own.iter().any(|o| w.starts_with(&format!("{o}="))) {
+            continue;
+        }
+        out.push(w);
+    }
+    out
+}
+
+/// `--print-tasks`: the farm tasks as JSON (module docs). Each frame's
+/// scene is loaded to learn its resolution and resolved output.
+fn print_tasks(args: &Args, frames: &[Option<i64>]) -> ExitCode {
+    let exe = std::env::current_exe().map(|p| p.display().to_string()).unwrap_or_else(|_| "nimbus".into());
+    let base = passthrough_args();
+    let mut task_list = Vec::new();
+    let mut merges = Vec::new();
+    for &frame in frames {
+        let scene = match load(SceneSource::File(&args.scene), &options(args, frame)) {
+            Ok(s) => s,
+            Err(e) => {
+                eprintln!("error: {e}");
+                return ExitCode::FAILURE;
+            }
+        };
+        let st = &scene.settings;
+        let Some(output) = st.exr.clone() else {
+            eprintln!(
+                "error: {}: farm tasks need an EXR output ([output] exr or -o FILE.exr)",
+                args.scene.display()
+            );
+            return ExitCode::FAILURE;
+        };
+        let command = |extra: Vec<String>| {
+            let mut c = vec![exe.clone(), "render".to_string()];
+            c.extend(base.iter().cloned());
+            if let Some(f) = frame {
+                c.extend(["--frame".to_string(), f.to_string()]);
+            }
+            c.extend(extra);
+            c
+        };
+        match args.tiles.filter(|&n| n > 1) {
+            None => task_list.push(serde_json::json!({
+                "frame": frame, "crop": null, "output": output.display().to_string(),
+                "command": command(vec!["-o".into(), output.display().to_string()]),
+            })),
+            Some(n) => {
+                let mut tile_paths = Vec::new();
+                for (i, c) in tasks::tile_crops(st.width, st.height, n).iter().enumerate() {
+                    let p = tasks::tile_output(&output, i).display().to_string();
+                    task_list.push(serde_json::json!({
+                        "frame": frame, "crop": c.to_string(), "output": p,
+                        "command": command(vec!["--crop".into(), c.to_string(), "-o".into(), p.clone()]),
+                    }));
+                    tile_paths.push(p);
+                }
+                let mut m = vec![exe.clone(), "merge".to_string()];
+                m.extend(tile_paths.iter().cloned());
+                m.extend(["-o".to_string(), output.display().to_string()]);
+                merges.push(serde_json::json!({
+                    "frame": frame, "inputs": tile_paths, "output": output.display().to_string(), "command": m,
+                }));
+            }
+        }
+    }
+    let doc = serde_json::json!({ "scene": args.scene.display().to_string(), "tasks": task_list, "merges": merges });
+    println!("{}", serde_json::to_string_pretty(&doc).unwrap_or_default());
+    ExitCode::SUCCESS
 }

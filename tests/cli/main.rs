@@ -224,3 +224,160 @@ fn crops_rendered_apart_merge_into_the_whole_render() {
     assert!(text(&out.stderr).contains("outside the 24x16 image"), "{}", text(&out.stderr));
     assert!(!dir.join("x.exr").exists());
 }
+
+/// A dense 6^3 density field of constant `value` over [-1, 1]^3.
+fn constant_density(value: f64) -> nimbus_runtime::field::Field {
+    use nimbus_runtime::field::{Box3i, DenseField, Field, FieldData, Mapping, Precision};
+    let b = Box3i::from_res([6, 6, 6]);
+    let mut d = DenseField::zeros(b, b, 1, Precision::F32).unwrap();
+    for k in 0..6 {
+        for j in 0..6 {
+            for i in 0..6 {
+                d.set_voxel([i, j, k], 0, value).unwrap();
+            }
+        }
+    }
+    let m = Mapping::world_box(glam::DVec3::splat(-1.0), glam::DVec3::splat(1.0)).unwrap();
+    Field::new("density", "density", m, FieldData::Dense(d))
+}
+
+/// A shot whose volume file changes per frame (`smoke.$F4.f3d`), frames
+/// 1 to 3 on disk.
+fn sequence_shot(name: &str) -> PathBuf {
+    let dir = temp_dir(name);
+    for (f, v) in [(1, 0.5), (2, 2.0), (3, 5.0)] {
+        nimbus_runtime::io::f3d::write(dir.join(format!("smoke.{f:04}.f3d")), &[&constant_density(v)])
+            .unwrap();
+    }
+    let scene = dir.join("shot.toml");
+    std::fs::write(
+        &scene,
+        r#"
+[render]
+resolution = [20, 14]
+spp = 2
+[camera]
+position = [0, 0, 5]
+look_at = [0, 0, 0]
+fov = 40
+[[lights]]
+type = "distant"
+direction = [0.3, -1, -0.2]
+irradiance = 3
+[[volumes]]
+shader = "root_volume"
+file = "smoke.$F4.f3d"
+"#,
+    )
+    .unwrap();
+    scene
+}
+
+fn channels_of(p: &Path) -> Vec<(String, Vec<f32>, bool)> {
+    nimbus_runtime::output::read_exr(p).unwrap_or_else(|e| panic!("{e}")).channels
+}
+
+fn same_bits(a: &[(String, Vec<f32>, bool)], b: &[(String, Vec<f32>, bool)]) -> bool {
+    a.len() == b.len()
+        && a.iter()
+            .zip(b)
+            .all(|((n, x, _), (m, y, _))| n == m && x.iter().zip(y).all(|(p, q)| p.to_bits() == q.to_bits()))
+}
+
+#[test]
+fn a_frame_range_renders_each_frame_as_a_single_frame_render() {
+    let scene = sequence_shot("frames");
+    let dir = scene.parent().unwrap();
+    let s = scene.to_str().unwrap();
+    let pattern = dir.join("seq.$F4.exr");
+    let out = nimbus(&["render", s, "--frames", "1-3", "-q", "-o", pattern.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let mut means = Vec::new();
+    for f in 1..=3 {
+        let one = dir.join(format!("one{f}.exr"));
+        let o = nimbus(&["render", s, "--frame", &f.to_string(), "-q", "-o", one.to_str().unwrap()]);
+        assert!(o.status.success(), "{}", text(&o.stderr));
+        let seq = channels_of(&dir.join(format!("seq.{f:04}.exr")));
+        assert!(same_bits(&seq, &channels_of(&one)), "frame {f} differs from its single-frame render");
+        means.push(seq[1].1.iter().sum::<f32>());
+    }
+    assert!(means[0] != means[1] && means[1] != means[2], "each frame reads its own file: {means:?}");
+    // A missing frame: the others still render, the error names it, exit 1.
+    let out = nimbus(&["render", s, "--frames", "2-4", "-q", "-o", dir.join("m.#.exr").to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(1));
+    let err = text(&out.stderr);
+    assert!(
+        err.contains("frame 4") && err.contains("smoke.0004.f3d") && err.contains("1 of 3 frames failed"),
+        "{err}"
+    );
+    assert!(dir.join("m.2.exr").is_file() && dir.join("m.3.exr").is_file() && !dir.join("m.4.exr").exists());
+    // An output without a frame token would be overwritten: refused.
+    let out = nimbus(&["render", s, "--frames", "1-2", "-q", "-o", dir.join("same.exr").to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(text(&out.stderr).contains("written by an earlier frame"), "{}", text(&out.stderr));
+    // A bad range and a bad token are clear errors.
+    let out = nimbus(&["render", s, "--frames", "3-1", "-q"]);
+    assert!(text(&out.stderr).contains("ends before it starts"), "{}", text(&out.stderr));
+    let out = nimbus(&["render", s, "--frame", "1", "-q", "-o", dir.join("bad.$F8.exr").to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(text(&out.stderr).contains("`$F8`"), "{}", text(&out.stderr));
+}
+
+#[test]
+fn printed_tasks_run_as_given_and_merge_into_the_whole_frames() {
+    let scene = sequence_shot("tasks");
+    let dir = scene.parent().unwrap();
+    let s = scene.to_str().unwrap();
+    let pattern = dir.join("shot.$F4.exr");
+    let out = nimbus(&[
+        "render",
+        s,
+        "--frames",
+        "1-2",
+        "--print-tasks",
+        "--tiles",
+        "3",
+        "--spp",
+        "3",
+        "-o",
+        pattern.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let doc: serde_json::Value = serde_json::from_slice(&out.stdout).expect("the tasks are JSON");
+    let tasks = doc["tasks"].as_array().unwrap();
+    let merges = doc["merges"].as_array().unwrap();
+    assert_eq!((tasks.len(), merges.len()), (6, 2), "{doc}");
+    let run = |cmd: &serde_json::Value| {
+        let words: Vec<String> =
+            cmd.as_array().unwrap().iter().map(|w| w.as_str().unwrap().to_string()).collect();
+        assert!(words.iter().any(|w| w == "--spp"), "options pass through: {words:?}");
+        let o = Command::new(&words[0]).args(&words[1..]).output().unwrap();
+        assert!(o.status.success(), "{words:?}: {}", text(&o.stderr));
+    };
+    for t in tasks {
+        run(&t["command"]);
+    }
+    for m in merges {
+        let words: Vec<String> =
+            m["command"].as_array().unwrap().iter().map(|w| w.as_str().unwrap().to_string()).collect();
+        let o = Command::new(&words[0]).args(&words[1..]).output().unwrap();
+        assert!(o.status.success(), "{words:?}: {}", text(&o.stderr));
+    }
+    for f in 1..=2 {
+        let whole = dir.join(format!("whole{f}.exr"));
+        let o = nimbus(&[
+            "render",
+            s,
+            "--frame",
+            &f.to_string(),
+            "--spp",
+            "3",
+            "-q",
+            "-o",
+            whole.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{}", text(&o.stderr));
+        let merged = dir.join(format!("shot.{f:04}.exr"));
+        assert!(same_bits(&channels_of(&merged), &channels_of(&whole)), "frame {f}: merged tiles differ");
+    }
+}
