@@ -94,6 +94,10 @@ pub fn global_offset(g: ir::Global) -> Option<u32> {
         ir::Global::Dtime => offset_of!(ShaderGlobals, dtime),
         ir::Global::DPdtime => offset_of!(ShaderGlobals, dPdtime),
         ir::Global::Ps => offset_of!(ShaderGlobals, Ps),
+        ir::Global::DPdx => offset_of!(ShaderGlobals, dPdx),
+        ir::Global::DPdy => offset_of!(ShaderGlobals, dPdy),
+        ir::Global::DPdz => offset_of!(ShaderGlobals, dPdz),
+        ir::Global::RayType => offset_of!(ShaderGlobals, raytype),
         ir::Global::Ci => return None,
     };
     Some(o as u32)

@@ -176,15 +176,9 @@ pub static UNSUPPORTED: &[(&str, &str)] = &[
     ("setmessage", "message passing between shaders is not supported; connect layers instead"),
     ("raylevel", "ray-type dependent shading is not supported; volumes shade every ray type the same"),
     ("fprintf", "shaders cannot write files; use `printf`, which goes to the render log"),
-    ("Du", "derivatives are not computed in Nimbus volume shaders"),
-    ("Dv", "derivatives are not computed in Nimbus volume shaders"),
-    ("Dx", "derivatives are not computed in Nimbus volume shaders"),
-    ("Dy", "derivatives are not computed in Nimbus volume shaders"),
-    ("Dz", "derivatives are not computed in Nimbus volume shaders"),
-    ("filterwidth", "derivatives are not computed in Nimbus volume shaders"),
-    ("area", "derivatives are not computed in Nimbus volume shaders"),
-    ("calculatenormal", "derivatives are not computed in Nimbus volume shaders"),
-    ("aastep", "derivatives are not computed in Nimbus volume shaders; use `step`"),
+    ("Du", "a volume has no surface parameters u, v; use `Dx`, `Dy`, `Dz` or `filterwidth`"),
+    ("Dv", "a volume has no surface parameters u, v; use `Dx`, `Dy`, `Dz` or `filterwidth`"),
+    ("aastep", "not provided yet; `smoothstep(edge - w, edge + w, x)` with `w = filterwidth(x)` does the same"),
     ("texture", "2D texture lookups are not supported; use `texture3d(fieldname, P)` for fields"),
     ("environment", "environment lookups are not supported in volume shaders"),
     ("gettextureinfo", "texture queries are not supported; use `getattribute`"),
@@ -457,6 +451,22 @@ pub static TABLE: &[Builtin] = &[
     pure("psnoise", PNOISE),
     pure("cellnoise", NOISE),
     pure("hashnoise", NOISE),
+    // --- derivatives (OSL's), expanded by `crate::deriv` at the end of
+    // checking, so no later phase sees them ---
+    pure("Dx", T_T),
+    pure("Dy", T_T),
+    pure("Dz", T_T),
+    pure("filterwidth", &[o(&["float"], "float"), o(&["point"], "vector"), o(&["vector"], "vector")]),
+    pure("area", &[o(&["point"], "float")]),
+    pure("calculatenormal", &[o(&["point"], "normal")]),
+    // The directional derivatives of the noises, which `crate::deriv`
+    // emits: `__dnoise(args..., d_args...)` is the derivative of
+    // `noise(args...)` along `d_args` (one per non-string argument; the
+    // periods' are ignored). Not for shader code.
+    pure("__dnoise", &[o(&["?..."], "?")]),
+    pure("__dsnoise", &[o(&["?..."], "?")]),
+    pure("__dpnoise", &[o(&["?..."], "?")]),
+    pure("__dpsnoise", &[o(&["?..."], "?")]),
     pure("spline", SPLINE),
     pure("splineinverse", SPLINEINVERSE),
     // --- strings ---

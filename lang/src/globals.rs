@@ -10,8 +10,13 @@
 //! - All positions and directions are in "common" space, which Nimbus
 //!   defines to be world space.
 //! - `N` and `Ng` are zero for volume samples (there is no surface).
-//! - Derivatives (`dPdu`, `dPdv`) are zero unless the renderer supplies
-//!   them; Nimbus does not yet compute ray differentials.
+//! - `dPdu`, `dPdv` are zero (a volume has no surface parameters).
+//!   `dPdx`, `dPdy`, `dPdz` are the ray differentials: the change of P per
+//!   pixel step right and up on the image and per footprint step along the
+//!   ray (the renderer's footprint function fills them; zero means no
+//!   derivatives, and every `Dx` is then 0).
+//! - `raytype` holds the calling ray's type bits
+//!   ([`crate::builtins::RAY_TYPES`]); 0 outside a render.
 
 /// The globals of one shader evaluation (see the module docs).
 #[allow(non_snake_case)]
@@ -40,6 +45,12 @@ pub struct ShaderGlobals {
     pub dPdtime: [f32; 3],
     /// Ray origin of the sample (point).
     pub Ps: [f32; 3],
+    /// Ray differentials of P (see the module docs).
+    pub dPdx: [f32; 3],
+    pub dPdy: [f32; 3],
+    pub dPdz: [f32; 3],
+    /// The calling ray's type bits.
+    pub raytype: i32,
 }
 
 impl Default for ShaderGlobals {
@@ -60,6 +71,10 @@ impl Default for ShaderGlobals {
             dtime: 0.0,
             dPdtime: [0.0; 3],
             Ps: [0.0; 3],
+            dPdx: [0.0; 3],
+            dPdy: [0.0; 3],
+            dPdz: [0.0; 3],
+            raytype: 0,
         }
     }
 }
@@ -70,8 +85,9 @@ mod tests {
 
     #[test]
     fn layout_is_the_documented_abi() {
-        // 8 triples and 4 floats, no padding.
-        assert_eq!(std::mem::size_of::<ShaderGlobals>(), (8 * 3 + 4) * 4);
+        // 11 triples, 4 floats and an int, no padding.
+        assert_eq!(std::mem::size_of::<ShaderGlobals>(), (11 * 3 + 5) * 4);
+        assert_eq!(std::mem::offset_of!(ShaderGlobals, raytype), 148);
         assert_eq!(std::mem::offset_of!(ShaderGlobals, u), 48);
         assert_eq!(std::mem::offset_of!(ShaderGlobals, time), 80);
         assert_eq!(std::mem::offset_of!(ShaderGlobals, Ps), 100);

@@ -353,10 +353,19 @@ pub enum Global {
     Ps,
     /// The output closure (read-write).
     Ci,
+    /// Change of P per pixel step right (x) and up (y) on the image, and
+    /// per footprint step along the ray (z): the ray differentials the
+    /// renderer seeds derivatives from (see `crate::deriv`).
+    DPdx,
+    DPdy,
+    DPdz,
+    /// The calling ray's type bits (`crate::builtins::RAY_TYPES`); read by
+    /// `raytype()` and the `is*ray` family, not nameable in source.
+    RayType,
 }
 
 impl Global {
-    pub const ALL: [Global; 13] = [
+    pub const ALL: [Global; 17] = [
         Global::P,
         Global::I,
         Global::N,
@@ -370,6 +379,10 @@ impl Global {
         Global::DPdtime,
         Global::Ps,
         Global::Ci,
+        Global::DPdx,
+        Global::DPdy,
+        Global::DPdz,
+        Global::RayType,
     ];
     pub fn name(self) -> &'static str {
         match self {
@@ -386,12 +399,23 @@ impl Global {
             Global::DPdtime => "dPdtime",
             Global::Ps => "Ps",
             Global::Ci => "Ci",
+            Global::DPdx => "dPdx",
+            Global::DPdy => "dPdy",
+            Global::DPdz => "dPdz",
+            Global::RayType => "__raytype",
         }
     }
     pub fn ty(self) -> Type {
         match self {
             Global::P | Global::Ps => Type::POINT,
-            Global::I | Global::DPdu | Global::DPdv | Global::DPdtime => Type::VECTOR,
+            Global::I
+            | Global::DPdu
+            | Global::DPdv
+            | Global::DPdtime
+            | Global::DPdx
+            | Global::DPdy
+            | Global::DPdz => Type::VECTOR,
+            Global::RayType => Type::INT,
             Global::N | Global::Ng => Type::NORMAL,
             Global::U | Global::V | Global::Time | Global::Dtime => Type::FLOAT,
             Global::Ci => Type::CLOSURE,
@@ -401,7 +425,7 @@ impl Global {
         self == Global::Ci
     }
     pub fn from_name(name: &str) -> Option<Global> {
-        Global::ALL.into_iter().find(|g| g.name() == name)
+        Global::ALL.into_iter().find(|g| g.name() == name && *g != Global::RayType)
     }
 }
 

@@ -17,6 +17,7 @@ pub mod ast;
 pub mod builtins;
 pub mod check;
 pub mod closure;
+pub mod deriv;
 pub mod diagnostics;
 pub mod dump;
 pub mod globals;

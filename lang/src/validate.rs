@@ -215,7 +215,7 @@ fn sig_base(word: &str) -> Option<Type> {
 /// Checks a builtin call's argument types (and, for `out` parameters,
 /// pointer-ness) against its overload in [`TABLE`]. Returns a message for
 /// the first mismatch.
-fn check_signature(
+pub(crate) fn check_signature(
     b: crate::builtins::BuiltinRef,
     args: &[(Type, bool)],
     result: Option<Type>,

@@ -53,7 +53,14 @@ pub fn check(unit: &ast::TranslationUnit) -> (Option<ir::Module>, Vec<Diagnostic
     // A function lowered for several array lengths reports its errors once.
     let mut seen = std::collections::HashSet::new();
     diags.retain(|d| seen.insert((d.message.clone(), d.primary_span())));
-    if diags.iter().any(|d| d.is_error()) { (None, diags) } else { (Some(ck.module), diags) }
+    if diags.iter().any(|d| d.is_error()) {
+        return (None, diags);
+    }
+    // Derivative calls become ordinary IR here, so that every consumer
+    // sees none (a module without them is left as it is).
+    let mut module = ck.module;
+    crate::deriv::expand(&mut module);
+    (Some(module), diags)
 }
 
 /// A user function's declaration as seen by callers.

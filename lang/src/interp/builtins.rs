@@ -209,6 +209,7 @@ pub fn call_pure_builtin(name: &str, args: &[Value], result: Type) -> Result<Val
         ("noise" | "snoise" | "cellnoise" | "hashnoise" | "pnoise" | "psnoise", _) => {
             noise(name, args, result)?
         }
+        ("__dnoise" | "__dsnoise" | "__dpnoise" | "__dpsnoise", _) => dnoise(&name[3..], args, result)?,
         ("spline", _) => spline(args, result)?,
         ("luminance", 1) => Value::Float(crate::library::color::luminance(t(0)?)),
         ("blackbody", 1) => Value::Triple(crate::library::color::blackbody(fl(0)?)),
@@ -317,6 +318,62 @@ pub fn call_pure_builtin(name: &str, args: &[Value], result: Type) -> Result<Val
             return Err(format!("builtin `{name}` is not implemented by the interpreter"));
         }
     })
+}
+
+/// The directional derivative of noise `name` (`noise`, `snoise`,
+/// `pnoise`, `psnoise`): `args` are the noise's arguments followed by one
+/// derivative per non-string argument (see `crate::deriv`).
+fn dnoise(name: &str, args: &[Value], result: Type) -> Result<Value, String> {
+    use crate::library::noise::NoiseKind;
+    use crate::library::noise::deriv::{Coords, dnoise};
+    let bad = || format!("builtin `__d{name}`: malformed arguments");
+    let (kind, rest) = match args.first() {
+        Some(Value::String(k)) => {
+            (NoiseKind::from_name(k).ok_or_else(|| format!("{name}: unknown noise type \"{k}\""))?, &args[1..])
+        }
+        _ => (if name.contains("snoise") { NoiseKind::Perlin } else { NoiseKind::UPerlin }, args),
+    };
+    if rest.len() % 2 != 0 {
+        return Err(bad());
+    }
+    let n = rest.len() / 2;
+    let (vals, ds) = rest.split_at(n);
+    let periodic = name.starts_with('p');
+    let npos = if periodic { n / 2 } else { n };
+    let flat = |vs: &[Value]| -> Option<Vec<f32>> {
+        let mut out = Vec::new();
+        for v in vs {
+            match v {
+                Value::Float(x) => out.push(*x),
+                Value::Int(i) => out.push(*i as f32),
+                Value::Triple(t) => out.extend_from_slice(t),
+                _ => return None,
+            }
+        }
+        Some(out)
+    };
+    let coords = |v: Vec<f32>| -> Option<Coords> {
+        if v.is_empty() || v.len() > 4 {
+            return None;
+        }
+        let mut x = [0.0; 4];
+        x[..v.len()].copy_from_slice(&v);
+        Some(Coords { n: v.len(), x })
+    };
+    let x = coords(flat(&vals[..npos]).ok_or_else(bad)?).ok_or_else(bad)?;
+    let dx = coords(flat(&ds[..npos]).ok_or_else(bad)?).ok_or_else(bad)?;
+    let periods = if periodic {
+        let p = flat(&vals[npos..]).ok_or_else(bad)?;
+        let mut pp = [1.0; 4];
+        for (i, v) in p.iter().take(4).enumerate() {
+            pp[i] = *v;
+        }
+        Some(pp)
+    } else {
+        None
+    };
+    let d = dnoise(kind, x, dx, periods);
+    Ok(if result.is_triple() { Value::Triple(d) } else { Value::Float(d[0]) })
 }
 
 /// The noise family through `crate::library::noise`. The kind comes from

@@ -453,6 +453,10 @@ impl<'a> Machine<'a> {
             Global::Dtime => Value::Float(gl.dtime),
             Global::DPdtime => Value::Triple(gl.dPdtime),
             Global::Ps => Value::Triple(gl.Ps),
+            Global::DPdx => Value::Triple(gl.dPdx),
+            Global::DPdy => Value::Triple(gl.dPdy),
+            Global::DPdz => Value::Triple(gl.dPdz),
+            Global::RayType => Value::Int(gl.raytype),
             Global::Ci => Value::Closure(self.ci),
         }
     }

@@ -26,6 +26,8 @@
 //! - Periods of the periodic variants are `max(floor(period), 1)` per
 //!   dimension, as in OSL.
 
+pub mod deriv;
+
 /// The noise kinds of OSL's generic `noise(name, ...)` and `pnoise(name, ...)`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum NoiseKind {

@@ -185,7 +185,7 @@ fn block_at<'a>(root: &'a mut Block, path: &[usize]) -> &'a mut Block {
 
 /// Inlines calls in the shader's body (see the module docs). Returns true
 /// if any call was inlined.
-pub(super) fn inline_calls(module: &Module, func: &mut Function, stats: &mut OptStats) -> bool {
+pub(crate) fn inline_calls(module: &Module, func: &mut Function, stats: &mut OptStats) -> bool {
     let mut changed = false;
     while stats.inlined_calls < MAX_INLINED_CALLS {
         let mut path = Vec::new();

@@ -57,7 +57,7 @@ mod forward;
 pub mod inline;
 mod specialize;
 pub mod unroll;
-mod walk;
+pub(crate) mod walk;
 
 pub use specialize::specialize;
 

@@ -5,10 +5,10 @@
 
 use crate::ir::{Block, Expression, Function, Handle, Statement};
 
-pub(super) type H = Handle<Expression>;
+pub(crate) type H = Handle<Expression>;
 
 /// Rewrites every operand handle of `e` through `f`.
-pub(super) fn map_operands(e: &mut Expression, f: &mut impl FnMut(H) -> H) {
+pub(crate) fn map_operands(e: &mut Expression, f: &mut impl FnMut(H) -> H) {
     match e {
         Expression::Literal(_)
         | Expression::Local(_)
@@ -49,7 +49,7 @@ pub(super) fn map_operands(e: &mut Expression, f: &mut impl FnMut(H) -> H) {
 /// The expressions statement `s` itself uses (not those of nested blocks;
 /// an `Emit` range is an evaluation, not a use). Call results count as
 /// uses, so a call keeps its result expression.
-pub(super) fn stmt_uses(s: &Statement) -> Vec<H> {
+pub(crate) fn stmt_uses(s: &Statement) -> Vec<H> {
     match s {
         Statement::Emit(_)
         | Statement::Block(_)
@@ -67,7 +67,7 @@ pub(super) fn stmt_uses(s: &Statement) -> Vec<H> {
 }
 
 /// Rewrites the expression uses of `s` (not nested blocks) through `f`.
-pub(super) fn map_stmt_uses(s: &mut Statement, f: &mut impl FnMut(H) -> H) {
+pub(crate) fn map_stmt_uses(s: &mut Statement, f: &mut impl FnMut(H) -> H) {
     match s {
         Statement::Emit(_) | Statement::Block(_) | Statement::Break | Statement::Continue => {}
         Statement::If { condition, .. } => *condition = f(*condition),
@@ -95,7 +95,7 @@ pub(super) fn map_stmt_uses(s: &mut Statement, f: &mut impl FnMut(H) -> H) {
 }
 
 /// The nested blocks of a statement.
-pub(super) fn sub_blocks(s: &Statement) -> Vec<&Block> {
+pub(crate) fn sub_blocks(s: &Statement) -> Vec<&Block> {
     match s {
         Statement::Block(b) => vec![b],
         Statement::If { accept, reject, .. } => vec![accept, reject],
@@ -104,7 +104,7 @@ pub(super) fn sub_blocks(s: &Statement) -> Vec<&Block> {
     }
 }
 
-pub(super) fn sub_blocks_mut(s: &mut Statement) -> Vec<&mut Block> {
+pub(crate) fn sub_blocks_mut(s: &mut Statement) -> Vec<&mut Block> {
     match s {
         Statement::Block(b) => vec![b],
         Statement::If { accept, reject, .. } => vec![accept, reject],
@@ -115,7 +115,7 @@ pub(super) fn sub_blocks_mut(s: &mut Statement) -> Vec<&mut Block> {
 
 /// Calls `f` on every statement of `block`, nested ones included, parents
 /// before children.
-pub(super) fn visit_stmts<'a>(block: &'a Block, f: &mut impl FnMut(&'a Statement)) {
+pub(crate) fn visit_stmts<'a>(block: &'a Block, f: &mut impl FnMut(&'a Statement)) {
     for s in &block.stmts {
         f(s);
         for b in sub_blocks(s) {
@@ -125,7 +125,7 @@ pub(super) fn visit_stmts<'a>(block: &'a Block, f: &mut impl FnMut(&'a Statement
 }
 
 /// Calls `f` on every statement of the function (defaults, then body).
-pub(super) fn visit_function<'a>(func: &'a Function, f: &mut impl FnMut(&'a Statement)) {
+pub(crate) fn visit_function<'a>(func: &'a Function, f: &mut impl FnMut(&'a Statement)) {
     for a in &func.arguments {
         if let Some(d) = &a.default {
             visit_stmts(d, f);
@@ -136,7 +136,7 @@ pub(super) fn visit_function<'a>(func: &'a Function, f: &mut impl FnMut(&'a Stat
 
 /// Calls `f` on every block of the function, nested ones included,
 /// children before parents (so a pass sees simplified children).
-pub(super) fn visit_blocks_mut(func: &mut Function, f: &mut impl FnMut(&mut Block)) {
+pub(crate) fn visit_blocks_mut(func: &mut Function, f: &mut impl FnMut(&mut Block)) {
     fn rec(block: &mut Block, f: &mut impl FnMut(&mut Block)) {
         for s in &mut block.stmts {
             for b in sub_blocks_mut(s) {
@@ -155,7 +155,7 @@ pub(super) fn visit_blocks_mut(func: &mut Function, f: &mut impl FnMut(&mut Bloc
 
 /// Rewrites every expression handle of the function (operands and
 /// statement uses) through `f`. Emit ranges are not touched.
-pub(super) fn remap_all(func: &mut Function, f: &mut impl FnMut(H) -> H) {
+pub(crate) fn remap_all(func: &mut Function, f: &mut impl FnMut(H) -> H) {
     for i in 0..func.expressions.len() {
         map_operands(&mut func.expressions[Handle::from_index(i)], f);
     }
@@ -168,7 +168,7 @@ pub(super) fn remap_all(func: &mut Function, f: &mut impl FnMut(H) -> H) {
 
 /// The root (`Local`, `Argument` or `Global` expression) of a pointer
 /// chain, or `None` if `h` is not a pointer.
-pub(super) fn pointer_root(func: &Function, h: H) -> Option<H> {
+pub(crate) fn pointer_root(func: &Function, h: H) -> Option<H> {
     let mut cur = h;
     loop {
         match &func.expressions[cur] {
