@@ -117,10 +117,11 @@ pub static CLOSURES: &[(&str, crate::ir::ClosureKind, &[&str])] = &[
     ("transparent", crate::ir::ClosureKind::Transparent, &[]),
 ];
 
-/// A renderer query: a function whose answer the renderer knows, and which
-/// has one well-defined answer for every volume sample in Nimbus. The
+/// A renderer query: a function whose answer the renderer knows. The
 /// checker folds each call to its answer (after evaluating the arguments),
-/// so the interpreter and the JIT need nothing for them. A user function of
+/// so the interpreter and the JIT need nothing for them; the ray-type
+/// queries (`raytype`, `is*ray`) instead test the calling ray's type bits
+/// (`ir::Global::RayType`). A user function of
 /// the same name hides the query, as for builtins.
 #[derive(Copy, Clone, Debug)]
 pub struct RendererQuery {
@@ -134,8 +135,32 @@ pub struct RendererQuery {
     pub why: &'static str,
 }
 
-const RAY: &str = "Nimbus shades a volume point once for every ray that reaches it (camera, shadow and \
-scattered rays share the result), so no ray type is the calling one: every ray-type test is 0";
+const RAY: &str = "the calling ray's type, from the renderer (`ShaderGlobals::raytype`, bits of `RAY_TYPES`)";
+
+/// OSL's ray type names and the bits `ShaderGlobals::raytype` holds for
+/// them. The renderer sets `camera` on camera rays, `shadow` on shadow
+/// rays, `volume_scatter` (with `indirect`) on rays leaving a medium
+/// scattering event, and `diffuse` and `reflection` (with `indirect`) on
+/// rays leaving a diffuse surface. `raytype(name)` is 1 if the calling
+/// ray has the type; an unknown name is 0.
+pub static RAY_TYPES: &[(&str, i32)] = &[
+    ("camera", 1),
+    ("shadow", 2),
+    ("reflection", 4),
+    ("refraction", 8),
+    ("diffuse", 16),
+    ("glossy", 32),
+    ("singular", 64),
+    ("transparent", 128),
+    ("volume_scatter", 256),
+    ("subsurface", 512),
+    ("indirect", 1024),
+];
+
+/// The bit of ray type `name` (0 for a name the renderer never sets).
+pub fn ray_type_bit(name: &str) -> i32 {
+    RAY_TYPES.iter().find(|(n, _)| *n == name).map_or(0, |(_, b)| *b)
+}
 
 const fn rq(
     name: &'static str,

@@ -782,18 +782,59 @@ impl Lower<'_, '_> {
             return None;
         }
         let mut ok = true;
+        let mut vals = Vec::new();
         for (a, p) in args.iter().zip(q.params) {
             let t = base_of(p).map(Type::scalar).unwrap_or(Type::FLOAT);
-            ok &= self.coerce_expr(a, t, "argument").is_some();
+            let v = self.coerce_expr(a, t, "argument");
+            ok &= v.is_some();
+            vals.extend(v);
         }
         if !ok {
             return None;
+        }
+        if q.name == "raytype" || q.why.starts_with("as `raytype") {
+            return self.ray_type_test(q, args, &vals, span);
         }
         Some(if q.ret == "int" {
             self.literal(Literal::Int(q.value as i32), Type::INT, span)
         } else {
             self.literal(Literal::Float(q.value), Type::FLOAT, span)
         })
+    }
+
+    /// `raytype(name)` / `iscameraray()` ...: `(raytype_bits & bit) != 0`,
+    /// the bit from the name (a constant name folds to its bit; another
+    /// string picks its bit at run time by comparing with each name).
+    fn ray_type_test(&mut self, q: &builtins::RendererQuery, args: &[Expr], vals: &[Val], span: Span) -> Option<Val> {
+        use ir::BinaryOp;
+        let bit = if q.name == "raytype" {
+            let a = &args[0];
+            if let ExprKind::StringLit(name) = &a.kind {
+                self.literal(Literal::Int(builtins::ray_type_bit(name)), Type::INT, span)
+            } else {
+                let s = *vals.first()?;
+                let mut acc = self.literal(Literal::Int(0), Type::INT, span);
+                for (name, b) in builtins::RAY_TYPES.iter().rev() {
+                    let n = self.literal(Literal::String(name.to_string()), Type::STRING, span);
+                    let eq = self.value(Expression::Binary { op: BinaryOp::Eq, left: s.h, right: n.h }, Type::INT, span);
+                    let bv = self.literal(Literal::Int(*b), Type::INT, span);
+                    acc = self.value(
+                        Expression::Select { condition: eq.h, accept: bv.h, reject: acc.h },
+                        Type::INT,
+                        span,
+                    );
+                }
+                acc
+            }
+        } else {
+            let name = q.why.trim_start_matches("as `raytype(\"").split('"').next().unwrap_or("");
+            self.literal(Literal::Int(builtins::ray_type_bit(name)), Type::INT, span)
+        };
+        let g = self.add(Expression::Global(ir::Global::RayType), Type::INT, span, true);
+        let bits = self.load(Val { h: g, ty: Type::INT, ptr: true }, span);
+        let and = self.value(Expression::Binary { op: BinaryOp::BitAnd, left: bits.h, right: bit.h }, Type::INT, span);
+        let zero = self.literal(Literal::Int(0), Type::INT, span);
+        Some(self.value(Expression::Binary { op: BinaryOp::Ne, left: and.h, right: zero.h }, Type::INT, span))
     }
 
     fn isconnected(&mut self, a: &Expr, span: Span) -> Option<Val> {
