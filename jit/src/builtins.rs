@@ -254,6 +254,7 @@ shims! {
     nimbus_vpnoise2(Ptr, I32, F32, F32, F32, F32),
     nimbus_vpnoise3(Ptr, I32, F32, F32, F32, F32, F32, F32),
     nimbus_vpnoise4(Ptr, I32, F32, F32, F32, F32, F32, F32, F32, F32),
+    nimbus_dnoise(Ptr, I32, I32, Ptr, Ptr, Ptr),
     nimbus_perlin3(F32, F32, F32) -> F32,
     nimbus_uperlin3(F32, F32, F32) -> F32,
     nimbus_perlin4(F32, F32, F32, F32) -> F32,

@@ -195,6 +195,35 @@ noise_shims! {
         => pnoise4 / vpnoise4 ([x, y, z], t, [px, py, pz], pt);
 }
 
+/// The derivative of noise of kind code `k` in `n` (1 to 4) dimensions at
+/// `x` along `dx` (`nimbus_lang::library::noise::deriv::dnoise`), per
+/// channel; `periods` (`n` floats) for the periodic forms, else null.
+///
+/// # Safety
+/// `out` points to 3 writable `f32`s; `x` and `dx` to `n` readable ones,
+/// and `periods` too unless it is null.
+pub unsafe extern "C" fn nimbus_dnoise(out: *mut f32, k: i32, n: i32, x: *const f32, dx: *const f32, periods: *const f32) {
+    use nimbus_lang::library::noise::deriv::{Coords, dnoise};
+    let n = n.clamp(1, 4) as usize;
+    let read = |p: *const f32, pad: f32| {
+        let mut v = [pad; 4];
+        for (i, v) in v.iter_mut().enumerate().take(n) {
+            // SAFETY: see the function docs.
+            *v = unsafe { p.add(i).read_unaligned() };
+        }
+        v
+    };
+    let r = match kind(k) {
+        Some(kind) => {
+            let periods = (!periods.is_null()).then(|| read(periods, 1.0));
+            dnoise(kind, Coords { n, x: read(x, 0.0) }, Coords { n, x: read(dx, 0.0) }, periods)
+        }
+        None => [0.0; 3],
+    };
+    // SAFETY: see the function docs.
+    unsafe { put3(out, r) }
+}
+
 // Hot paths with the kind fixed, so the common `snoise(p)`/`noise(p)` of
 // an fBm loop is one direct call with no kind dispatch.
 

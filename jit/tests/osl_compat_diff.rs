@@ -29,13 +29,26 @@ fn front_end(name: &str, text: &str) -> Module {
     module.unwrap_or_else(|| panic!("{name}: check failed: {diags:?}"))
 }
 
+/// Points, times, ray differentials (none, or a footprint that grows
+/// with the point) and ray types (none, camera, shadow, volume scatter).
 fn grid() -> Vec<ShaderGlobals> {
     let mut out = Vec::new();
+    let mut k = 0usize;
     for &x in &[-2.75f32, -0.6, 0.0, 0.3, 1.5, 4.125] {
         for &y in &[-0.5f32, 0.0, 0.7, 2.0] {
             for &z in &[-1.25f32, 0.0, 0.45] {
                 for &t in &[0.0f32, 0.5] {
-                    out.push(ShaderGlobals { P: [x, y, z], time: t, ..ShaderGlobals::default() });
+                    k += 1;
+                    let w = if k % 3 == 0 { 0.0 } else { 0.01 * (1.0 + x.abs() + z.abs()) };
+                    out.push(ShaderGlobals {
+                        P: [x, y, z],
+                        time: t,
+                        dPdx: [w, 0.1 * w, 0.0],
+                        dPdy: [-0.2 * w, w, 0.3 * w],
+                        dPdz: [0.0, 0.5 * w, w],
+                        raytype: [0, 1, 2, 256 | 1024][k % 4],
+                        ..ShaderGlobals::default()
+                    });
                 }
             }
         }

@@ -131,6 +131,7 @@ impl Lower<'_, '_, '_> {
             ("noise" | "snoise" | "pnoise" | "psnoise" | "cellnoise" | "hashnoise", _) => {
                 self.noise(name, args, &tys, rty)?
             }
+            ("__dnoise" | "__dsnoise" | "__dpnoise" | "__dpsnoise", _) => self.dnoise(name, args, &tys, rty)?,
             ("spline" | "splineinverse", _) => self.spline(name, args, &tys, rty)?,
             ("blackbody", [t]) => {
                 let t = self.arg_float(*t)?;
@@ -453,6 +454,76 @@ impl Lower<'_, '_, '_> {
         let mut call = vec![kind];
         call.extend(flat);
         if triple_out { self.triple_call(sym, &call) } else { Ok(Rv::S(self.scalar_call(sym, &call)?)) }
+    }
+
+    /// `__d<noise>(args..., d_args...)`, the directional derivative the
+    /// derivative pass emits (`nimbus_lang::deriv`): one shim call,
+    /// `nimbus_dnoise`, with the coordinates, their derivatives and the
+    /// periods in stack slots.
+    fn dnoise(
+        &mut self,
+        name: &'static str,
+        args: &[Handle<Expression>],
+        tys: &[Type],
+        rty: Type,
+    ) -> Result<Rv, JitError> {
+        let base = &name[3..];
+        let named = tys.first().is_some_and(|t| t.base == BaseType::String && t.array.is_none());
+        let (kind, rest, rest_tys) = if named {
+            let kind = self.name_code(
+                args[0],
+                |k| {
+                    NoiseKind::from_name(k)
+                        .map(noise_code)
+                        .ok_or_else(|| format!("unknown noise type \"{k}\""))
+                },
+                "nimbus_noise_kind",
+            )?;
+            (kind, &args[1..], &tys[1..])
+        } else {
+            let k = if base.contains("snoise") { NoiseKind::Perlin } else { NoiseKind::UPerlin };
+            (self.b.ins().iconst(types::I32, noise_code(k) as i64), args, tys)
+        };
+        if rest.len() % 2 != 0 {
+            return Err(unsupported(format!("builtin `{name}` with {} arguments", args.len())));
+        }
+        let n = rest.len() / 2;
+        let npos = if base.starts_with('p') { n / 2 } else { n };
+        let mut flat = |this: &mut Self, hs: &[Handle<Expression>], ts: &[Type]| -> Result<Vec<Value>, JitError> {
+            let mut out = Vec::new();
+            for (a, t) in hs.iter().zip(ts) {
+                if t.is_triple() {
+                    out.extend(this.arg_triple(*a)?);
+                } else {
+                    out.push(this.arg_float(*a)?);
+                }
+            }
+            Ok(out)
+        };
+        let x = flat(self, &rest[..npos], &rest_tys[..npos])?;
+        let dx = flat(self, &rest[n..n + npos], &rest_tys[n..n + npos])?;
+        let periods = flat(self, &rest[npos..n], &rest_tys[npos..n])?;
+        if x.is_empty() || x.len() > 4 || dx.len() != x.len() {
+            return Err(unsupported(format!("builtin `{name}` with {} arguments", args.len())));
+        }
+        let mut in_memory = |this: &mut Self, vs: &[Value]| {
+            let (s, a) = this.slot(16);
+            for (i, v) in vs.iter().enumerate() {
+                this.b.ins().stack_store(PTR, *v, s, 4 * i as i32);
+            }
+            a
+        };
+        let xp = in_memory(self, &x);
+        let dxp = in_memory(self, &dx);
+        let pp = if periods.is_empty() { self.b.ins().iconst(PTR, 0) } else { in_memory(self, &periods) };
+        let dims = self.b.ins().iconst(types::I32, x.len() as i64);
+        let r = self.triple_call("nimbus_dnoise", &[kind, dims, xp, dxp, pp])?;
+        if rty.is_triple() {
+            Ok(r)
+        } else {
+            let Rv::T([c0, _, _]) = r else { unreachable!("triple_call gives a triple") };
+            Ok(Rv::S(c0))
+        }
     }
 
     fn spline(
