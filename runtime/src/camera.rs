@@ -133,6 +133,13 @@ impl Camera {
         })
     }
 
+    /// The ray differentials' frame (`crate::volume::ray`): the world-space
+    /// right and up axes and the angular size of a pixel at the image
+    /// centre, `2 tan(fov_x / 2) / width`.
+    pub fn pixel_frame(&self) -> (Vec3, Vec3, f32) {
+        (self.right, self.up, 2.0 * self.tan_half_fov / self.width.max(1) as f32)
+    }
+
     /// Camera-space direction (not normalised, z = -1) through a raster point.
     pub fn camera_direction(&self, raster: [f32; 2]) -> Vec3 {
         let (w, h) = (self.width as f32, self.height as f32);

@@ -48,6 +48,35 @@ float nimbus_fbm(point p, float t, int octaves, float lacunarity, float gain)
     return norm > 0.0 ? sum / norm : 0.0;
 }
 
+// Band-limited fBm: nimbus_fbm with each octave faded out as its
+// frequency nears what the sampling footprint `fw` (in p's units, e.g.
+// filterwidth(p)) can resolve. Perlin noise of lattice frequency f has
+// its energy around f / 2 cycles per unit (one bump per lattice cell), so
+// samples fw apart resolve it while fw * f < 1 (Nyquist): an octave has
+// full weight for fw * f <= 0.5, none from fw * f >= 1, smoothly between. A faded octave
+// contributes its mean, 0, and the normalization is nimbus_fbm's, so the
+// mean and the range stay those of nimbus_fbm; with fw = 0 it is
+// nimbus_fbm exactly. Octaves that are entirely faded are not evaluated.
+float nimbus_fbm_filtered(point p, float t, int octaves, float lacunarity, float gain, float fw)
+{
+    float sum = 0.0;
+    float amp = 1.0;
+    float norm = 0.0;
+    float f = 1.0;
+    point pp = p;
+    int n = nimbus_octaves(octaves);
+    for (int i = 0; i < n; i++) {
+        float w = 1.0 - smoothstep(0.5, 1.0, fw * f);
+        if (w > 0.0)
+            sum += w * amp * snoise(pp, t + 7.31 * i);
+        norm += amp;
+        amp *= gain;
+        pp *= lacunarity;
+        f *= lacunarity;
+    }
+    return norm > 0.0 ? sum / norm : 0.0;
+}
+
 // Turbulence (Perlin): sum of |signed noise|, normalized; in [0, 1].
 // Creases where the noise crosses zero, rounded tops: billowy smoke.
 float nimbus_turbulence(point p, float t, int octaves, float lacunarity, float gain)

@@ -489,7 +489,7 @@ impl Lower<'_, '_, '_> {
         }
         let n = rest.len() / 2;
         let npos = if base.starts_with('p') { n / 2 } else { n };
-        let mut flat = |this: &mut Self, hs: &[Handle<Expression>], ts: &[Type]| -> Result<Vec<Value>, JitError> {
+        let flat = |this: &mut Self, hs: &[Handle<Expression>], ts: &[Type]| -> Result<Vec<Value>, JitError> {
             let mut out = Vec::new();
             for (a, t) in hs.iter().zip(ts) {
                 if t.is_triple() {
@@ -506,7 +506,7 @@ impl Lower<'_, '_, '_> {
         if x.is_empty() || x.len() > 4 || dx.len() != x.len() {
             return Err(unsupported(format!("builtin `{name}` with {} arguments", args.len())));
         }
-        let mut in_memory = |this: &mut Self, vs: &[Value]| {
+        let in_memory = |this: &mut Self, vs: &[Value]| {
             let (s, a) = this.slot(16);
             for (i, v) in vs.iter().enumerate() {
                 this.b.ins().stack_store(PTR, *v, s, 4 * i as i32);

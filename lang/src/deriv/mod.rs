@@ -43,10 +43,11 @@
 //!
 //! # Choices (where OSL has no single answer or Nimbus differs)
 //!
-//! - Shader parameters, `I`, `time` and every global but `P` have zero
-//!   derivatives (a parameter is a value: an instance value, a bound
-//!   field's sample, or a connection, whose derivatives do not cross
-//!   layers). So does a field lookup (`texture3d`) and any `CallBuiltin`
+//! - `I`, `time` and every global but `P` have zero derivatives. A shader
+//!   parameter has the derivatives of its default when the default runs
+//!   (`point position = P` differentiates as `P`); given a value (an
+//!   instance value, a bound field's sample, or a connection, whose
+//!   derivatives do not cross layers) its derivatives are zero. So does a field lookup (`texture3d`) and any `CallBuiltin`
 //!   result (`transform` included; in Nimbus every space a volume shader
 //!   names is world space, so a transformed `P` is `P` itself: use `P`).
 //! - Builtins without a rule below have zero derivatives: the rounding
@@ -164,11 +165,28 @@ fn stores(f: &Function) -> (Vec<(H, H)>, Vec<H>) {
     (st, outs)
 }
 
+/// The storage slot a pointer names: local `l` is slot `l`, argument `i`
+/// is slot `locals + i` (a parameter's default may compute it from `P`,
+/// and then it carries derivatives, as in OSL).
 fn root_local(f: &Function, p: H) -> Option<usize> {
-    match pointer_root(f, p).map(|r| &f.expressions[r]) {
-        Some(Expression::Local(l)) => Some(l.index()),
+    slot_of(f, pointer_root(f, p)?)
+}
+
+fn slot_of(f: &Function, root: H) -> Option<usize> {
+    match &f.expressions[root] {
+        Expression::Local(l) => Some(l.index()),
+        Expression::Argument(i) => Some(f.locals.len() + *i as usize),
         _ => None,
     }
+}
+
+/// The type of storage slot `s`.
+fn slot_type(f: &Function, s: usize) -> Type {
+    if s < f.locals.len() { f.locals[Handle::from_index(s)].ty } else { f.arguments[s - f.locals.len()].ty }
+}
+
+fn slot_count(f: &Function) -> usize {
+    f.locals.len() + f.arguments.len()
 }
 
 fn analyse(f: &Function) -> Analysis {
@@ -176,16 +194,14 @@ fn analyse(f: &Function) -> Analysis {
     let (st, _) = stores(f);
     // Forward: depends on P.
     let mut var = vec![false; n];
-    let mut var_local = vec![false; f.locals.len()];
+    let mut var_local = vec![false; slot_count(f)];
     loop {
         let mut changed = false;
         for (h, e) in f.expressions.iter() {
             let v = match e {
                 Expression::Global(Global::P) => true,
-                Expression::Local(l) => var_local[l.index()],
-                Expression::Literal(_) | Expression::Argument(_) | Expression::Global(_) | Expression::CallResult => {
-                    false
-                }
+                Expression::Local(_) | Expression::Argument(_) => slot_of(f, h).is_some_and(|s| var_local[s]),
+                Expression::Literal(_) | Expression::Global(_) | Expression::CallResult => false,
                 other => other.operands().iter().any(|o| var[o.index()]),
             };
             if v && !var[h.index()] {
@@ -208,7 +224,7 @@ fn analyse(f: &Function) -> Analysis {
     }
     // Backward: a derivative call depends on it.
     let mut need = vec![false; n];
-    let mut need_local = vec![false; f.locals.len()];
+    let mut need_local = vec![false; slot_count(f)];
     for (_, e) in f.expressions.iter() {
         if let Some((_, a)) = op_of(e) {
             need[a.index()] = true;
@@ -224,10 +240,10 @@ fn analyse(f: &Function) -> Analysis {
             if op_of(e).is_some() {
                 continue;
             }
-            if let Expression::Local(l) = e
-                && !need_local[l.index()]
+            if let Some(s) = slot_of(f, Handle::from_index(i))
+                && !need_local[s]
             {
-                need_local[l.index()] = true;
+                need_local[s] = true;
                 changed = true;
             }
             for o in e.operands() {
@@ -250,9 +266,8 @@ fn analyse(f: &Function) -> Analysis {
             break;
         }
     }
-    let local: Vec<bool> = (0..f.locals.len())
-        .map(|i| var_local[i] && need_local[i] && carries(f.locals[Handle::from_index(i)].ty))
-        .collect();
+    let local: Vec<bool> =
+        (0..slot_count(f)).map(|i| var_local[i] && need_local[i] && carries(slot_type(f, i))).collect();
     let expr = (0..n).map(|i| var[i] && need[i]).collect();
     Analysis { expr, local }
 }
@@ -282,15 +297,18 @@ impl<'a> Expander<'a> {
         let mut new = old.clone();
         new.expressions = crate::ir::Arena::new();
         new.expr_types = Vec::new();
-        let mut comp_local = vec![None; old.locals.len()];
+        let mut comp_local = vec![None; slot_count(old)];
         for (i, slot) in comp_local.iter_mut().enumerate() {
             if an.local[i] {
-                let l = &old.locals[Handle::from_index(i)];
+                let (name, ty, span) = if i < old.locals.len() {
+                    let l = &old.locals[Handle::from_index(i)];
+                    (l.name.clone(), l.ty, l.span)
+                } else {
+                    let a = &old.arguments[i - old.locals.len()];
+                    (a.name.clone(), a.ty, a.span)
+                };
                 let mk = |d: &str, new: &mut Function| {
-                    new.locals.append(
-                        LocalVariable { name: format!("{}.{d}", l.name), ty: l.ty, span: l.span },
-                        l.span,
-                    )
+                    new.locals.append(LocalVariable { name: format!("{name}.{d}"), ty, span }, span)
                 };
                 *slot = Some([mk("dx", &mut new), mk("dy", &mut new), mk("dz", &mut new)]);
             }
@@ -408,8 +426,8 @@ impl<'a> Expander<'a> {
         let c = |x: &Self, o: H| x.comp[o.index()][d];
         match old {
             Expression::Global(Global::P) => Some(self.push(Expression::Global(SEEDS[d]), Type::VECTOR)),
-            Expression::Local(l) => {
-                let cl = self.comp_local[l.index()]?[d];
+            Expression::Local(_) | Expression::Argument(_) => {
+                let cl = self.comp_local[slot_of(self.old, h)?]?[d];
                 Some(self.push(Expression::Local(cl), ty))
             }
             Expression::Access { base, .. } | Expression::AccessIndex { base, .. } => {

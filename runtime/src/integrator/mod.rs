@@ -86,6 +86,7 @@ use crate::media::{MajorantSegment, MediumCoefficients, coefficients_dir, merged
 use crate::media_light::MediaLight;
 use crate::sampler::{EV_LOBE, EV_PHASE, EV_RR, Sampler};
 use crate::scene::{AlphaMethod, Material, Method, Scene, ShadowMethod, Strategy};
+use crate::volume::ray as ray_context;
 use equiangular::Equiangular;
 use march::MarchTable;
 use ms::{MAX_OCTAVES, Octaves};
@@ -253,6 +254,10 @@ pub fn trace_path(
     let mut prev: Option<Prev> = None;
     let (mut surface_bounces, mut volume_bounces) = (0u32, 0u32);
     ctr.camera_rays += 1;
+    // The calling ray of the shader evaluations along this path
+    // (`volume::ray`): the camera ray, then each scattered ray.
+    let (right, up, spread) = scene.camera.pixel_frame();
+    let _ray_scope = ray_context::scope(ray_context::RayContext::camera(ray.o, spread, right, up));
     loop {
         sampler.start_vertex(acc.vertex);
         let hit = scene.intersect(&ray, 0.0, f32::INFINITY);
@@ -473,6 +478,7 @@ pub fn trace_path(
                 beta *= f / pdf;
                 prev = Some(Prev { p, pdf, light_only: role != MsRole::None, ray_nee });
                 ray = Ray::new(p, w, ray.time);
+                ray_context::set(ray_context::current().continued(ray_context::volume_scatter_kind(), p));
             }
             Flight::Through => {
                 let Some(h) = hit else {
@@ -537,6 +543,7 @@ pub fn trace_path(
                         beta *= albedo;
                         prev = Some(Prev { p: h.p, pdf: cos * INV_PI, light_only: false, ray_nee: false });
                         ray = Ray::new(offset_origin(h.p, n, w), w, ray.time);
+                        ray_context::set(ray_context::current().continued(ray_context::diffuse_kind(), ray.o));
                     }
                 }
             }
@@ -1093,6 +1100,7 @@ fn shadow_transmittance(
     let Some((tmax, method)) = shadow_setup(scene, ray, dist, light, ctr) else {
         return Rgb::ZERO;
     };
+    let _shadow = ray_context::scope(ray_context::current().continued(ray_context::shadow_kind(), ray.o));
     match method {
         ShadowMethod::Ratio => transmittance(scene, ray, tmax, sampler, segs, ctr),
         ShadowMethod::March => {
@@ -1122,6 +1130,7 @@ fn ms_shadow(
     let Some((tmax, method)) = shadow_setup(scene, ray, dist, light, ctr) else {
         return Rgb::ZERO;
     };
+    let _shadow = ray_context::scope(ray_context::current().continued(ray_context::shadow_kind(), ray.o));
     let mut tr = [Rgb::ZERO; MAX_OCTAVES];
     match method {
         ShadowMethod::Ratio => ms::transmittance_octaves(scene, ray, tmax, oct, sampler, segs, ctr, &mut tr),

@@ -15,7 +15,8 @@
 //! nothing (no shader call). Inside, the prepared block is copied into a
 //! per-thread buffer, each bound field is sampled at `P` (world space, its
 //! mapping at the ray's time) and written at its parameter's offset, and the
-//! shader runs with `ShaderGlobals { P, I = ray direction, time }`. Its
+//! shader runs with `ShaderGlobals { P, I = ray direction, time }` plus the
+//! calling ray's type and differentials ([`ray`]: the integrator sets them). Its
 //! `Ci` becomes [`MediumCoefficients`]: `absorption()` weight -> sigma_a,
 //! each phase lobe -> (sigma_s, phase function: `Phase::from_closure`
 //! derives what evaluation needs from the lobe's kind and parameters, e.g.
@@ -47,6 +48,7 @@
 pub mod bind;
 pub mod compile;
 pub mod majorant;
+pub mod ray;
 
 use std::cell::RefCell;
 use std::ops::ControlFlow;
@@ -548,6 +550,7 @@ impl ShadedVolume {
         }
         let g = &mut vt.globals;
         (g.P, g.I, g.time) = (p.to_array(), dir.to_array(), time);
+        ray::fill_globals(g, p, dir);
         let slot = &*vt.slot;
         match (entry, self.shader.extinction_function()) {
             (Entry::Extinction, Some(ext)) => {
