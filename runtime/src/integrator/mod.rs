@@ -1030,7 +1030,9 @@ fn sample_light(
     }
     let wi = v / dist;
     ctr.medium_evals += 1;
-    // Seen along the ray from x toward p, as a flight through x sees it.
+    // Seen along the ray from x toward p, as a flight through x sees it;
+    // the shadow ray to p is the calling ray.
+    let _shadow = ray_context::scope(ray_context::current().continued(ray_context::shadow_kind(), p));
     let li = coefficients_dir(&scene.media, x, -wi, time).emission;
     if !(li.max_element() > 0.0) {
         return None;
