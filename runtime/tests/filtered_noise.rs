@@ -157,3 +157,76 @@ fn without_differentials_filtered_fbm_is_fbm_fog() {
         assert_eq!(d(&a), d(&b), "at {p:?}");
     }
 }
+
+/// What derivatives cost (a measurement, printed, not asserted; run with
+/// `--ignored`): JIT compile time, optimized IR size and evaluation time
+/// of `fbm_fog` against `filtered_fbm` (same fog), the latter without
+/// differentials (every octave evaluated, plus the derivative arithmetic)
+/// and at distance 12 (octaves dropped).
+#[test]
+#[ignore]
+fn cost_of_derivatives() {
+    use std::time::Instant;
+    let s = setup();
+    let mut fog = compile_library("fbm_fog").unwrap();
+    let mut filt = compile_library("filtered_fbm").unwrap();
+    let exprs = |m: &nimbus_lang::ir::Module| m.functions.iter().map(|(_, f)| f.expressions.len()).sum::<usize>();
+    let (fog_checked, filt_checked) = (exprs(&fog), exprs(&filt));
+    nimbus_lang::opt::optimize(&mut fog);
+    nimbus_lang::opt::optimize(&mut filt);
+    println!(
+        "IR expressions as checked / optimized: fbm_fog {fog_checked} / {}, filtered_fbm {filt_checked} / {}",
+        exprs(&fog),
+        exprs(&filt)
+    );
+    let best_compile = |m: &nimbus_lang::ir::Module| {
+        (0..5)
+            .map(|_| {
+                let t = Instant::now();
+                let _ = Jit::compile(m, &JitOptions::default()).unwrap();
+                t.elapsed().as_secs_f64() * 1e3
+            })
+            .fold(f64::INFINITY, f64::min)
+    };
+    println!("JIT compile ms: fbm_fog {:.2}, filtered_fbm {:.2}", best_compile(&fog), best_compile(&filt));
+    let fog_c = Jit::compile(&fog, &JitOptions::default()).unwrap();
+    let filt_c = Jit::compile(&filt, &JitOptions::default()).unwrap();
+    let time = |c: &CompiledShader, params: &[Option<Literal>], dist: Option<f32>| {
+        let mut gs = Vec::new();
+        for k in 0..2000u32 {
+            let raster = [(k % N) as f32 + 0.5, ((k / N) % N) as f32 + 0.5];
+            let ray = s.camera.generate_ray(&CameraSample { raster, lens: [0.5; 2], time: 0.0 });
+            let (right, up, spread) = s.camera.pixel_frame();
+            let p = ray.o + ray.d * dist.unwrap_or(12.0);
+            let mut g = ShaderGlobals { P: p.to_array(), ..ShaderGlobals::default() };
+            if dist.is_some() {
+                let [dx, dy, dz] = footprint(&RayContext::camera(ray.o, spread, right, up), p, ray.d);
+                (g.dPdx, g.dPdy, g.dPdz) = (dx.to_array(), dy.to_array(), dz.to_array());
+            }
+            gs.push(g);
+        }
+        (0..5)
+            .map(|_| {
+                let t = Instant::now();
+                for g in &gs {
+                    std::hint::black_box(c.run(g, params, 1_000_000).unwrap());
+                }
+                t.elapsed().as_secs_f64() * 1e9 / gs.len() as f64
+            })
+            .fold(f64::INFINITY, f64::min)
+    };
+    let mut fog_params = vec![None; fog_c.layout().args.len()];
+    for (i, a) in fog_c.layout().args.iter().enumerate() {
+        if a.name == "octaves" {
+            fog_params[i] = Some(Literal::Int(8));
+        } else if a.name == "gain" {
+            fog_params[i] = Some(Literal::Float(0.6));
+        }
+    }
+    println!(
+        "ns per evaluation (CompiledShader::run): fbm_fog {:.0}, filtered_fbm without differentials {:.0}, at distance 12 {:.0}",
+        time(&fog_c, &fog_params, None),
+        time(&filt_c, &s.params, None),
+        time(&filt_c, &s.params, Some(12.0))
+    );
+}
