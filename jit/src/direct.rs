@@ -202,7 +202,14 @@ noise_shims! {
 /// # Safety
 /// `out` points to 3 writable `f32`s; `x` and `dx` to `n` readable ones,
 /// and `periods` too unless it is null.
-pub unsafe extern "C" fn nimbus_dnoise(out: *mut f32, k: i32, n: i32, x: *const f32, dx: *const f32, periods: *const f32) {
+pub unsafe extern "C" fn nimbus_dnoise(
+    out: *mut f32,
+    k: i32,
+    n: i32,
+    x: *const f32,
+    dx: *const f32,
+    periods: *const f32,
+) {
     use nimbus_lang::library::noise::deriv::{Coords, dnoise};
     let n = n.clamp(1, 4) as usize;
     let read = |p: *const f32, pad: f32| {

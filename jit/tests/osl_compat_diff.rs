@@ -39,7 +39,7 @@ fn grid() -> Vec<ShaderGlobals> {
             for &z in &[-1.25f32, 0.0, 0.45] {
                 for &t in &[0.0f32, 0.5] {
                     k += 1;
-                    let w = if k % 3 == 0 { 0.0 } else { 0.01 * (1.0 + x.abs() + z.abs()) };
+                    let w = if k.is_multiple_of(3) { 0.0 } else { 0.01 * (1.0 + x.abs() + z.abs()) };
                     out.push(ShaderGlobals {
                         P: [x, y, z],
                         time: t,

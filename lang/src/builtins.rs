@@ -203,7 +203,10 @@ pub static UNSUPPORTED: &[(&str, &str)] = &[
     ("fprintf", "shaders cannot write files; use `printf`, which goes to the render log"),
     ("Du", "a volume has no surface parameters u, v; use `Dx`, `Dy`, `Dz` or `filterwidth`"),
     ("Dv", "a volume has no surface parameters u, v; use `Dx`, `Dy`, `Dz` or `filterwidth`"),
-    ("aastep", "not provided yet; `smoothstep(edge - w, edge + w, x)` with `w = filterwidth(x)` does the same"),
+    (
+        "aastep",
+        "not provided yet; `smoothstep(edge - w, edge + w, x)` with `w = filterwidth(x)` does the same",
+    ),
     ("texture", "2D texture lookups are not supported; use `texture3d(fieldname, P)` for fields"),
     ("environment", "environment lookups are not supported in volume shaders"),
     ("gettextureinfo", "texture queries are not supported; use `getattribute`"),

@@ -89,8 +89,11 @@ const BATTERY: &[(&str, &str)] = &[
     ("", "luminance(color(noise(P * 2)) * color(0.2, 0.7, 0.1))"),
     ("", "length(normalize(P) * P[0]) + dot(cross(P, vector(1, 2, 3)), vector(0.3, 0.1, 0.2))"),
     ("", "P[0] > 0.5 ? P[1] * P[1] : -P[2]"),
-    ("float s = 0; float fr = 1;
-      for (int i = 0; i < 4; i++) { s += noise(P * fr) / fr; fr *= 2.03; }", "s"),
+    (
+        "float s = 0; float fr = 1;
+      for (int i = 0; i < 4; i++) { s += noise(P * fr) / fr; fr *= 2.03; }",
+        "s",
+    ),
     ("float s = 0; if (P[1] > 0) s = P[0] * P[0]; else s = P[2]; s += 1;", "s * s"),
     ("vector q = P * 2; q[1] += P[0]; color c = color(P[0], 0.5, P[2]);", "q[1] * q.x + c[2] * c.r"),
     ("", "twice(P[0] * P[1])"),
@@ -107,7 +110,10 @@ fn derivatives_match_finite_differences() {
             for (k, dir) in [DX, DY, DZ].into_iter().enumerate() {
                 let (d, want) = (f(&got[k]), fd(&m, p, dir));
                 let tol = 3e-3 * want.abs().max(1.0);
-                assert!((d - want).abs() <= tol, "{e} at {p:?}, direction {k}: {d} vs finite difference {want}");
+                assert!(
+                    (d - want).abs() <= tol,
+                    "{e} at {p:?}, direction {k}: {d} vs finite difference {want}"
+                );
             }
         }
     }

@@ -22,6 +22,7 @@
 //! - distance 24 (footprint 0.36): aliasing error 0.0192 -> 0.0144
 //!   (-25%), roughness 0.00426 -> 0.00221 (-48%);
 //! - distance 3 and 6: -23% / -31% error, -31% / -35% roughness.
+//!
 //! Near (distance 0.8) the two agree closely (asserted below 0.01 RMS).
 
 use glam::Vec3;
@@ -103,7 +104,9 @@ impl Setup {
             let img: Vec<f64> = (0..N * N)
                 .map(|k| self.density([(k % N) as f32 + 0.5, (k / N) as f32 + 0.5], dist, filtered) as f64)
                 .collect();
-            let err = (img.iter().zip(&reference).map(|(a, b)| (a - b).powi(2)).sum::<f64>() / img.len() as f64).sqrt();
+            let err = (img.iter().zip(&reference).map(|(a, b)| (a - b).powi(2)).sum::<f64>()
+                / img.len() as f64)
+                .sqrt();
             let mut rough = 0.0;
             let mut n = 0;
             for y in 0..N {
@@ -170,7 +173,8 @@ fn cost_of_derivatives() {
     let s = setup();
     let mut fog = compile_library("fbm_fog").unwrap();
     let mut filt = compile_library("filtered_fbm").unwrap();
-    let exprs = |m: &nimbus_lang::ir::Module| m.functions.iter().map(|(_, f)| f.expressions.len()).sum::<usize>();
+    let exprs =
+        |m: &nimbus_lang::ir::Module| m.functions.iter().map(|(_, f)| f.expressions.len()).sum::<usize>();
     let (fog_checked, filt_checked) = (exprs(&fog), exprs(&filt));
     nimbus_lang::opt::optimize(&mut fog);
     nimbus_lang::opt::optimize(&mut filt);

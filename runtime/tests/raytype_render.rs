@@ -37,7 +37,8 @@ fn shaded(file: &str, src: &str, min: Vec3, max: Vec3) -> Medium {
 
 /// Glow on the right (emission gated by `gate`), scatterer on the left.
 fn glow_scene(gate: &str) -> Scene {
-    let glow = format!("volume glow() {{ float on = {gate}; Ci = on * 4 * emission() + 0.5 * absorption(); }}");
+    let glow =
+        format!("volume glow() {{ float on = {gate}; Ci = on * 4 * emission() + 0.5 * absorption(); }}");
     let (w, h) = (20, 8);
     let mut st = settings(w, h, Strategy::Mis);
     st.spp = 32;
@@ -73,7 +74,9 @@ fn emission_gated_by_the_camera_ray_type_is_seen_but_lights_nothing() {
     let (glow_u, white_u) = (box_mean(&ungated, true), box_mean(&ungated, false));
     let (glow_c, white_c) = (box_mean(&camera_only, true), box_mean(&camera_only, false));
     let (glow_i, white_i) = (box_mean(&indirect_only, true), box_mean(&indirect_only, false));
-    println!("ungated: glow {glow_u}, white {white_u}; camera only: {glow_c}, {white_c}; not camera: {glow_i}, {white_i}");
+    println!(
+        "ungated: glow {glow_u}, white {white_u}; camera only: {glow_c}, {white_c}; not camera: {glow_i}, {white_i}"
+    );
     assert!(glow_u > 1.0 && white_u > 0.02, "the ungated glow is seen and lights the scatterer");
     // Seen directly: the same camera rays, the same emission.
     assert!((glow_c - glow_u).abs() < 0.05 * glow_u, "{glow_c} vs {glow_u}");

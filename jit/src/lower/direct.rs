@@ -131,7 +131,9 @@ impl Lower<'_, '_, '_> {
             ("noise" | "snoise" | "pnoise" | "psnoise" | "cellnoise" | "hashnoise", _) => {
                 self.noise(name, args, &tys, rty)?
             }
-            ("__dnoise" | "__dsnoise" | "__dpnoise" | "__dpsnoise", _) => self.dnoise(name, args, &tys, rty)?,
+            ("__dnoise" | "__dsnoise" | "__dpnoise" | "__dpsnoise", _) => {
+                self.dnoise(name, args, &tys, rty)?
+            }
             ("spline" | "splineinverse", _) => self.spline(name, args, &tys, rty)?,
             ("blackbody", [t]) => {
                 let t = self.arg_float(*t)?;
@@ -489,17 +491,18 @@ impl Lower<'_, '_, '_> {
         }
         let n = rest.len() / 2;
         let npos = if base.starts_with('p') { n / 2 } else { n };
-        let flat = |this: &mut Self, hs: &[Handle<Expression>], ts: &[Type]| -> Result<Vec<Value>, JitError> {
-            let mut out = Vec::new();
-            for (a, t) in hs.iter().zip(ts) {
-                if t.is_triple() {
-                    out.extend(this.arg_triple(*a)?);
-                } else {
-                    out.push(this.arg_float(*a)?);
+        let flat =
+            |this: &mut Self, hs: &[Handle<Expression>], ts: &[Type]| -> Result<Vec<Value>, JitError> {
+                let mut out = Vec::new();
+                for (a, t) in hs.iter().zip(ts) {
+                    if t.is_triple() {
+                        out.extend(this.arg_triple(*a)?);
+                    } else {
+                        out.push(this.arg_float(*a)?);
+                    }
                 }
-            }
-            Ok(out)
-        };
+                Ok(out)
+            };
         let x = flat(self, &rest[..npos], &rest_tys[..npos])?;
         let dx = flat(self, &rest[n..n + npos], &rest_tys[n..n + npos])?;
         let periods = flat(self, &rest[npos..n], &rest_tys[npos..n])?;

@@ -805,7 +805,13 @@ impl Lower<'_, '_> {
     /// `raytype(name)` / `iscameraray()` ...: `(raytype_bits & bit) != 0`,
     /// the bit from the name (a constant name folds to its bit; another
     /// string picks its bit at run time by comparing with each name).
-    fn ray_type_test(&mut self, q: &builtins::RendererQuery, args: &[Expr], vals: &[Val], span: Span) -> Option<Val> {
+    fn ray_type_test(
+        &mut self,
+        q: &builtins::RendererQuery,
+        args: &[Expr],
+        vals: &[Val],
+        span: Span,
+    ) -> Option<Val> {
         use ir::BinaryOp;
         let bit = if q.name == "raytype" {
             let a = &args[0];
@@ -816,7 +822,11 @@ impl Lower<'_, '_> {
                 let mut acc = self.literal(Literal::Int(0), Type::INT, span);
                 for (name, b) in builtins::RAY_TYPES.iter().rev() {
                     let n = self.literal(Literal::String(name.to_string()), Type::STRING, span);
-                    let eq = self.value(Expression::Binary { op: BinaryOp::Eq, left: s.h, right: n.h }, Type::INT, span);
+                    let eq = self.value(
+                        Expression::Binary { op: BinaryOp::Eq, left: s.h, right: n.h },
+                        Type::INT,
+                        span,
+                    );
                     let bv = self.literal(Literal::Int(*b), Type::INT, span);
                     acc = self.value(
                         Expression::Select { condition: eq.h, accept: bv.h, reject: acc.h },
@@ -832,7 +842,11 @@ impl Lower<'_, '_> {
         };
         let g = self.add(Expression::Global(ir::Global::RayType), Type::INT, span, true);
         let bits = self.load(Val { h: g, ty: Type::INT, ptr: true }, span);
-        let and = self.value(Expression::Binary { op: BinaryOp::BitAnd, left: bits.h, right: bit.h }, Type::INT, span);
+        let and = self.value(
+            Expression::Binary { op: BinaryOp::BitAnd, left: bits.h, right: bit.h },
+            Type::INT,
+            span,
+        );
         let zero = self.literal(Literal::Int(0), Type::INT, span);
         Some(self.value(Expression::Binary { op: BinaryOp::Ne, left: and.h, right: zero.h }, Type::INT, span))
     }

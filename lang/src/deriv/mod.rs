@@ -361,7 +361,9 @@ impl<'a> Expander<'a> {
         match e {
             Expression::Access { base, .. }
             | Expression::AccessIndex { base, .. }
-            | Expression::AccessMatrix { base, .. } => !self.emitted[base.index()] && self.is_pointer_new(*base),
+            | Expression::AccessMatrix { base, .. } => {
+                !self.emitted[base.index()] && self.is_pointer_new(*base)
+            }
             _ => false,
         }
     }
@@ -381,7 +383,11 @@ impl<'a> Expander<'a> {
         if let Some(&h) = self.zeros.get(&ty) {
             return h;
         }
-        let lit = if ty.is_triple() { crate::ir::Literal::Triple([0.0; 3]) } else { crate::ir::Literal::Float(0.0) };
+        let lit = if ty.is_triple() {
+            crate::ir::Literal::Triple([0.0; 3])
+        } else {
+            crate::ir::Literal::Float(0.0)
+        };
         let h = self.push(Expression::Literal(lit), ty);
         self.zeros.insert(ty, h);
         h
@@ -406,9 +412,9 @@ impl<'a> Expander<'a> {
             let p = self.push(ne.clone(), ty);
             let active_ptr = root_local(self.old, h).is_some_and(|l| self.an.local[l]);
             if self.an.expr[h.index()] || active_ptr || matches!(e, Expression::Global(Global::P)) {
-                for d in 0..3 {
+                for (d, c) in comp.iter_mut().enumerate() {
                     if self.dirs[d] {
-                        comp[d] = self.companion(h, &ne, p, ty, d);
+                        *c = self.companion(h, &ne, p, ty, d);
                     }
                 }
             }
@@ -481,7 +487,11 @@ impl<'a> Expander<'a> {
                 let dx = rules::relabel(self, dx, Type::VECTOR);
                 let dy = rules::relabel(self, dy, Type::VECTOR);
                 let n = rules::call(self, "cross", vec![dx, dy], Type::VECTOR);
-                if op == Op::Area { rules::call(self, "length", vec![n], Type::FLOAT) } else { rules::relabel(self, n, ty) }
+                if op == Op::Area {
+                    rules::call(self, "length", vec![n], Type::FLOAT)
+                } else {
+                    rules::relabel(self, n, ty)
+                }
             }
         }
     }
@@ -537,7 +547,10 @@ impl<'a> Expander<'a> {
                     out.push(Statement::Loop { body: bd, continuing: ct, break_if: bi }, span);
                 }
                 Statement::Store { pointer, value } => {
-                    out.push(Statement::Store { pointer: self.map_h(*pointer), value: self.map_h(*value) }, span);
+                    out.push(
+                        Statement::Store { pointer: self.map_h(*pointer), value: self.map_h(*value) },
+                        span,
+                    );
                     if root_local(self.old, *pointer).is_some_and(|l| self.an.local[l]) {
                         for d in (0..3).filter(|&d| dirs[d]) {
                             let Some(cp) = self.comp_ptr(*pointer, d) else { continue };
@@ -556,7 +569,9 @@ impl<'a> Expander<'a> {
                     map_stmt_uses(&mut ns, &mut |h| map[h.index()]);
                     out.push(ns, span);
                     // Output arguments written by a call get zero derivatives.
-                    if let Statement::Call { arguments, .. } | Statement::CallBuiltin { arguments, .. } = other {
+                    if let Statement::Call { arguments, .. } | Statement::CallBuiltin { arguments, .. } =
+                        other
+                    {
                         for a in arguments {
                             if !root_local(self.old, *a).is_some_and(|l| self.an.local[l]) {
                                 continue;

@@ -3,6 +3,8 @@
 //! operands' companions along one direction (`None`: zero), the
 //! companion of its result. Every companion has the primal's type.
 
+use std::f32::consts::FRAC_2_SQRT_PI;
+
 use super::Expander;
 use crate::builtins::{BuiltinRef, TABLE};
 use crate::ir::{BinaryOp, Expression, Literal, UnaryOp};
@@ -95,7 +97,8 @@ pub(super) fn rule(x: &mut Expander<'_>, ne: &Expression, p: H, ty: Type, ops: &
         }
         Expression::Convert { operand, to } => {
             let from = x.ty(*operand);
-            let ok = (from == Type::FLOAT || from.is_triple()) && (to.is_triple() || *to == Type::FLOAT && from == Type::FLOAT);
+            let ok = (from == Type::FLOAT || from.is_triple())
+                && (to.is_triple() || *to == Type::FLOAT && from == Type::FLOAT);
             if ok {
                 let c = ops[0]?;
                 Some(relabel(x, c, *to))
@@ -231,7 +234,7 @@ fn builtin(x: &mut Expander<'_>, name: &str, args: &[H], p: H, ty: Type, ops: &[
             let aa = mul(x, a, a);
             let na = neg(x, aa);
             let e = call(x, "exp", vec![na], ty);
-            let k = konst(x, if name == "erf" { 1.128_379_2 } else { -1.128_379_2 }, ty);
+            let k = konst(x, if name == "erf" { FRAC_2_SQRT_PI } else { -FRAC_2_SQRT_PI }, ty);
             mul(x, k, e)
         }),
         // d(a^b) = b a^(b-1) da + a^b ln(a) db.

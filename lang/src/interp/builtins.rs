@@ -328,9 +328,10 @@ fn dnoise(name: &str, args: &[Value], result: Type) -> Result<Value, String> {
     use crate::library::noise::deriv::{Coords, dnoise};
     let bad = || format!("builtin `__d{name}`: malformed arguments");
     let (kind, rest) = match args.first() {
-        Some(Value::String(k)) => {
-            (NoiseKind::from_name(k).ok_or_else(|| format!("{name}: unknown noise type \"{k}\""))?, &args[1..])
-        }
+        Some(Value::String(k)) => (
+            NoiseKind::from_name(k).ok_or_else(|| format!("{name}: unknown noise type \"{k}\""))?,
+            &args[1..],
+        ),
         _ => (if name.contains("snoise") { NoiseKind::Perlin } else { NoiseKind::UPerlin }, args),
     };
     if rest.len() % 2 != 0 {

@@ -543,7 +543,9 @@ pub fn trace_path(
                         beta *= albedo;
                         prev = Some(Prev { p: h.p, pdf: cos * INV_PI, light_only: false, ray_nee: false });
                         ray = Ray::new(offset_origin(h.p, n, w), w, ray.time);
-                        ray_context::set(ray_context::current().continued(ray_context::diffuse_kind(), ray.o));
+                        ray_context::set(
+                            ray_context::current().continued(ray_context::diffuse_kind(), ray.o),
+                        );
                     }
                 }
             }

@@ -45,8 +45,14 @@ pub struct RayContext {
 }
 
 impl RayContext {
-    pub const NONE: RayContext =
-        RayContext { kind: 0, origin: Vec3::ZERO, path_length: 0.0, spread: 0.0, right: Vec3::ZERO, up: Vec3::ZERO };
+    pub const NONE: RayContext = RayContext {
+        kind: 0,
+        origin: Vec3::ZERO,
+        path_length: 0.0,
+        spread: 0.0,
+        right: Vec3::ZERO,
+        up: Vec3::ZERO,
+    };
 
     /// A camera ray from `origin`.
     pub fn camera(origin: Vec3, spread: f32, right: Vec3, up: Vec3) -> RayContext {

@@ -183,7 +183,8 @@ mod tests {
             assert!((dv as f64 - fd).abs() < 2e-3, "{p:?}: {dv} vs {fd}");
         }
         // Periodic: the same lattice wrapped.
-        let (v, _) = perlin_with_derivative(c(&[0.3, 4.6, -1.2]), c(&[1.0, 0.0, 0.0]), Some([4.0, 4.0, 4.0, 1.0]));
+        let (v, _) =
+            perlin_with_derivative(c(&[0.3, 4.6, -1.2]), c(&[1.0, 0.0, 0.0]), Some([4.0, 4.0, 4.0, 1.0]));
         assert!((v - super::super::pperlin3([0.3, 4.6, -1.2], [4.0; 3])).abs() < 1e-5);
     }
 }
