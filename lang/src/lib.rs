@@ -4,7 +4,8 @@
 //!
 //! Phases, one module each, in order: [`preprocess`] (includes, macros,
 //! conditionals) -> [`lexer`] -> [`parser`] ([`ast`]) -> [`check`]
-//! (names, types, overloads; lowers to [`ir`]) -> [`validate`] -> [`interp`]
+//! (names, types, overloads; lowers to [`ir`]; [`deriv`] expands derivative
+//! calls into dual-number IR at its end) -> [`validate`] -> [`interp`]
 //! (the reference interpreter); [`opt`] specializes and optimizes IR. [`builtins`] is the one table of builtin
 //! functions; [`library`] holds their numeric implementations (noise,
 //! splines, color), shared by the interpreter and the JIT. [`closure`] is the
