@@ -433,8 +433,10 @@ fn builtin_reference() -> String {
     use nimbus_lang::builtins::{CLOSURES, RENDERER_QUERIES, TABLE, UNSUPPORTED};
     let mut s = String::new();
     s.push_str("### Functions\n\n");
-    s.push_str(&format!("{} functions, with every overload.\n\n", TABLE.len()));
-    for b in TABLE {
+    let shown = TABLE.iter().filter(|b| !b.name.starts_with("__")).count();
+    s.push_str(&format!("{shown} functions, with every overload.\n\n"));
+    // `__`-names are the compiler's own (the derivative pass emits them).
+    for b in TABLE.iter().filter(|b| !b.name.starts_with("__")) {
         let sigs: Vec<String> =
             b.overloads.iter().map(|o| format!("`{} {}({})`", o.ret, b.name, o.params.join(", "))).collect();
         s.push_str(&format!("- **{}**: {}\n", b.name, sigs.join("; ")));
