@@ -491,10 +491,10 @@ pub static TABLE: &[Builtin] = &[
     // emits: `__dnoise(args..., d_args...)` is the derivative of
     // `noise(args...)` along `d_args` (one per non-string argument; the
     // periods' are ignored). Not for shader code.
-    pure("__dnoise", &[o(&["?..."], "?")]),
-    pure("__dsnoise", &[o(&["?..."], "?")]),
-    pure("__dpnoise", &[o(&["?..."], "?")]),
-    pure("__dpsnoise", &[o(&["?..."], "?")]),
+    pure("__dnoise", &[o(&["?..."], "T")]),
+    pure("__dsnoise", &[o(&["?..."], "T")]),
+    pure("__dpnoise", &[o(&["?..."], "T")]),
+    pure("__dpsnoise", &[o(&["?..."], "T")]),
     pure("spline", SPLINE),
     pure("splineinverse", SPLINEINVERSE),
     // --- strings ---

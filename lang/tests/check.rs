@@ -853,6 +853,23 @@ fn every_builtin_resolves_with_osl_signatures() {
         }
     }
     used.insert("arraylength"); // folded to a literal by the checker
+    // Expanded by the derivative pass at the end of checking (its tests:
+    // lang/tests/derivatives.rs), and the directional noise derivatives
+    // it emits.
+    for d in [
+        "Dx",
+        "Dy",
+        "Dz",
+        "filterwidth",
+        "area",
+        "calculatenormal",
+        "__dnoise",
+        "__dsnoise",
+        "__dpnoise",
+        "__dpsnoise",
+    ] {
+        used.insert(d);
+    }
     let missing: Vec<&str> =
         nimbus_lang::builtins::TABLE.iter().map(|b| b.name).filter(|n| !used.contains(n)).collect();
     assert!(missing.is_empty(), "builtins never resolved: {missing:?}");

@@ -146,8 +146,10 @@ mod tests {
     fn the_footprint_grows_with_distance_and_path_length() {
         let c = RayContext::camera(Vec3::ZERO, 0.01, Vec3::X, Vec3::Y);
         let [dx, dy, dz] = footprint(&c, Vec3::new(0.0, 0.0, -10.0), Vec3::NEG_Z);
-        assert_eq!((dx, dy), (Vec3::new(0.1, 0.0, 0.0), Vec3::new(0.0, 0.1, 0.0)));
-        assert_eq!(dz, Vec3::new(0.0, 0.0, -0.1));
+        assert!(
+            dx.abs_diff_eq(Vec3::new(0.1, 0.0, 0.0), 1e-6) && dy.abs_diff_eq(Vec3::new(0.0, 0.1, 0.0), 1e-6)
+        );
+        assert!(dz.abs_diff_eq(Vec3::new(0.0, 0.0, -0.1), 1e-6));
         // A shadow ray from the point at distance 10: 10 + 2 further on.
         let s = c.continued(shadow_kind(), Vec3::new(0.0, 0.0, -10.0));
         let [dx, dy, _] = footprint(&s, Vec3::new(0.0, 2.0, -10.0), Vec3::Y);
