@@ -117,10 +117,11 @@ pub static CLOSURES: &[(&str, crate::ir::ClosureKind, &[&str])] = &[
     ("transparent", crate::ir::ClosureKind::Transparent, &[]),
 ];
 
-/// A renderer query: a function whose answer the renderer knows, and which
-/// has one well-defined answer for every volume sample in Nimbus. The
+/// A renderer query: a function whose answer the renderer knows. The
 /// checker folds each call to its answer (after evaluating the arguments),
-/// so the interpreter and the JIT need nothing for them. A user function of
+/// so the interpreter and the JIT need nothing for them; the ray-type
+/// queries (`raytype`, `is*ray`) instead test the calling ray's type bits
+/// (`ir::Global::RayType`). A user function of
 /// the same name hides the query, as for builtins.
 #[derive(Copy, Clone, Debug)]
 pub struct RendererQuery {
@@ -134,8 +135,32 @@ pub struct RendererQuery {
     pub why: &'static str,
 }
 
-const RAY: &str = "Nimbus shades a volume point once for every ray that reaches it (camera, shadow and \
-scattered rays share the result), so no ray type is the calling one: every ray-type test is 0";
+const RAY: &str = "the calling ray's type, from the renderer (`ShaderGlobals::raytype`, bits of `RAY_TYPES`)";
+
+/// OSL's ray type names and the bits `ShaderGlobals::raytype` holds for
+/// them. The renderer sets `camera` on camera rays, `shadow` on shadow
+/// rays, `volume_scatter` (with `indirect`) on rays leaving a medium
+/// scattering event, and `diffuse` and `reflection` (with `indirect`) on
+/// rays leaving a diffuse surface. `raytype(name)` is 1 if the calling
+/// ray has the type; an unknown name is 0.
+pub static RAY_TYPES: &[(&str, i32)] = &[
+    ("camera", 1),
+    ("shadow", 2),
+    ("reflection", 4),
+    ("refraction", 8),
+    ("diffuse", 16),
+    ("glossy", 32),
+    ("singular", 64),
+    ("transparent", 128),
+    ("volume_scatter", 256),
+    ("subsurface", 512),
+    ("indirect", 1024),
+];
+
+/// The bit of ray type `name` (0 for a name the renderer never sets).
+pub fn ray_type_bit(name: &str) -> i32 {
+    RAY_TYPES.iter().find(|(n, _)| *n == name).map_or(0, |(_, b)| *b)
+}
 
 const fn rq(
     name: &'static str,
@@ -176,15 +201,12 @@ pub static UNSUPPORTED: &[(&str, &str)] = &[
     ("setmessage", "message passing between shaders is not supported; connect layers instead"),
     ("raylevel", "ray-type dependent shading is not supported; volumes shade every ray type the same"),
     ("fprintf", "shaders cannot write files; use `printf`, which goes to the render log"),
-    ("Du", "derivatives are not computed in Nimbus volume shaders"),
-    ("Dv", "derivatives are not computed in Nimbus volume shaders"),
-    ("Dx", "derivatives are not computed in Nimbus volume shaders"),
-    ("Dy", "derivatives are not computed in Nimbus volume shaders"),
-    ("Dz", "derivatives are not computed in Nimbus volume shaders"),
-    ("filterwidth", "derivatives are not computed in Nimbus volume shaders"),
-    ("area", "derivatives are not computed in Nimbus volume shaders"),
-    ("calculatenormal", "derivatives are not computed in Nimbus volume shaders"),
-    ("aastep", "derivatives are not computed in Nimbus volume shaders; use `step`"),
+    ("Du", "a volume has no surface parameters u, v; use `Dx`, `Dy`, `Dz` or `filterwidth`"),
+    ("Dv", "a volume has no surface parameters u, v; use `Dx`, `Dy`, `Dz` or `filterwidth`"),
+    (
+        "aastep",
+        "not provided yet; `smoothstep(edge - w, edge + w, x)` with `w = filterwidth(x)` does the same",
+    ),
     ("texture", "2D texture lookups are not supported; use `texture3d(fieldname, P)` for fields"),
     ("environment", "environment lookups are not supported in volume shaders"),
     ("gettextureinfo", "texture queries are not supported; use `getattribute`"),
@@ -457,6 +479,22 @@ pub static TABLE: &[Builtin] = &[
     pure("psnoise", PNOISE),
     pure("cellnoise", NOISE),
     pure("hashnoise", NOISE),
+    // --- derivatives (OSL's), expanded by `crate::deriv` at the end of
+    // checking, so no later phase sees them ---
+    pure("Dx", T_T),
+    pure("Dy", T_T),
+    pure("Dz", T_T),
+    pure("filterwidth", &[o(&["float"], "float"), o(&["point"], "vector"), o(&["vector"], "vector")]),
+    pure("area", &[o(&["point"], "float")]),
+    pure("calculatenormal", &[o(&["point"], "normal")]),
+    // The directional derivatives of the noises, which `crate::deriv`
+    // emits: `__dnoise(args..., d_args...)` is the derivative of
+    // `noise(args...)` along `d_args` (one per non-string argument; the
+    // periods' are ignored). Not for shader code.
+    pure("__dnoise", &[o(&["?..."], "T")]),
+    pure("__dsnoise", &[o(&["?..."], "T")]),
+    pure("__dpnoise", &[o(&["?..."], "T")]),
+    pure("__dpsnoise", &[o(&["?..."], "T")]),
     pure("spline", SPLINE),
     pure("splineinverse", SPLINEINVERSE),
     // --- strings ---

@@ -16,6 +16,7 @@ use crate::geometry::Ray;
 use crate::light_select::LightSelect;
 use crate::lights::LightSample;
 use crate::math::{Rgb, power_heuristic};
+use crate::media::volume::ray as ray_context;
 use crate::media::{MajorantSegment, MediumCoefficients, coefficients_dir};
 use crate::media_light::MediaLight;
 use crate::sampler::Sampler;
@@ -101,7 +102,9 @@ pub(super) fn sample_light(
     }
     let wi = v / dist;
     ctr.medium_evals += 1;
-    // Seen along the ray from x toward p, as a flight through x sees it.
+    // Seen along the ray from x toward p, as a flight through x sees it;
+    // the shadow ray to p is the calling ray.
+    let _shadow = ray_context::scope(ray_context::current().continued(ray_context::shadow_kind(), p));
     let li = coefficients_dir(&scene.media, x, -wi, time).emission;
     if !(li.max_element() > 0.0) {
         return None;
@@ -171,6 +174,7 @@ pub(super) fn shadow_transmittance(
     let Some((tmax, method)) = shadow_setup(scene, ray, dist, light, ctr) else {
         return Rgb::ZERO;
     };
+    let _shadow = ray_context::scope(ray_context::current().continued(ray_context::shadow_kind(), ray.o));
     match method {
         ShadowMethod::Ratio => transmittance(scene, ray, tmax, sampler, segs, ctr),
         ShadowMethod::March => {
@@ -200,6 +204,7 @@ pub(super) fn ms_shadow(
     let Some((tmax, method)) = shadow_setup(scene, ray, dist, light, ctr) else {
         return Rgb::ZERO;
     };
+    let _shadow = ray_context::scope(ray_context::current().continued(ray_context::shadow_kind(), ray.o));
     let mut tr = [Rgb::ZERO; MAX_OCTAVES];
     match method {
         ShadowMethod::Ratio => ms::transmittance_octaves(scene, ray, tmax, oct, sampler, segs, ctr, &mut tr),

@@ -85,6 +85,7 @@ use glam::Vec3;
 use crate::build::{Material, Scene};
 use crate::geometry::{Ray, offset_origin};
 use crate::math::{INV_PI, Rgb, average, from_local, power_heuristic, sample_cosine_hemisphere};
+use crate::media::volume::ray as ray_context;
 use crate::media::{MajorantSegment, MediumCoefficients, coefficients_dir, merged_segments};
 use crate::sampler::{EV_LOBE, EV_PHASE, EV_RR, Sampler};
 use crate::settings::{AlphaMethod, Method, Strategy};
@@ -259,6 +260,10 @@ pub fn trace_path(
     let mut prev: Option<Prev> = None;
     let (mut surface_bounces, mut volume_bounces) = (0u32, 0u32);
     ctr.camera_rays += 1;
+    // The calling ray of the shader evaluations along this path
+    // (`volume::ray`): the camera ray, then each scattered ray.
+    let (right, up, spread) = scene.camera.pixel_frame();
+    let _ray_scope = ray_context::scope(ray_context::RayContext::camera(ray.o, spread, right, up));
     loop {
         sampler.start_vertex(acc.vertex);
         let hit = scene.intersect(&ray, 0.0, f32::INFINITY);
@@ -479,6 +484,7 @@ pub fn trace_path(
                 beta *= f / pdf;
                 prev = Some(Prev { p, pdf, light_only: role != MsRole::None, ray_nee });
                 ray = Ray::new(p, w, ray.time);
+                ray_context::set(ray_context::current().continued(ray_context::volume_scatter_kind(), p));
             }
             Flight::Through => {
                 let Some(h) = hit else {
@@ -543,6 +549,9 @@ pub fn trace_path(
                         beta *= albedo;
                         prev = Some(Prev { p: h.p, pdf: cos * INV_PI, light_only: false, ray_nee: false });
                         ray = Ray::new(offset_origin(h.p, n, w), w, ray.time);
+                        ray_context::set(
+                            ray_context::current().continued(ray_context::diffuse_kind(), ray.o),
+                        );
                     }
                 }
             }
