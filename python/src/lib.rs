@@ -1,6 +1,39 @@
+//! `nimbus._nimbus`: the Python bindings. Every function here converts
+//! Python values to the `nimbus` crate's inputs, calls the crate (the same
+//! functions the CLI calls), and converts the results back; nothing of
+//! rendering, shading or file handling is implemented here.
+//!
+//! Invariants:
+//! - Bad input raises a Python exception naming the argument and what was
+//!   expected (`TypeError` for a wrong type or dtype, `ValueError` for a
+//!   wrong shape or value, `FileNotFoundError` for a missing file,
+//!   `nimbus.ShaderError` / `nimbus.SceneError` with located diagnostics);
+//!   no input panics or aborts the interpreter.
+//! - Long work (rendering, shading, loading fields) runs with the GIL
+//!   released.
+//! - Arrays out are new numpy arrays owned by Python; arrays in are read
+//!   (converted to contiguous copies where needed) and never kept.
+
 use pyo3::prelude::*;
 
+mod convert;
+mod errors;
+mod render;
+mod shader;
+mod volume;
+
 #[pymodule]
-fn _nimbus(_m: &Bound<'_, PyModule>) -> PyResult<()> {
+fn _nimbus(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    let py = m.py();
+    m.add("ShaderError", py.get_type::<errors::ShaderError>())?;
+    m.add("SceneError", py.get_type::<errors::SceneError>())?;
+    m.add_class::<errors::Diagnostic>()?;
+    m.add_class::<render::Image>()?;
+    m.add_class::<shader::Shader>()?;
+    m.add_class::<volume::VolumeFile>()?;
+    m.add_function(wrap_pyfunction!(render::render, m)?)?;
+    m.add_function(wrap_pyfunction!(volume::open_volume, m)?)?;
+    m.add_function(wrap_pyfunction!(volume::write_f3d, m)?)?;
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

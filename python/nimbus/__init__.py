@@ -1,0 +1,31 @@
+"""Nimbus: a volume shading language and path-traced volume renderer.
+
+The bindings live in the compiled extension ``nimbus._nimbus``, over the same
+Rust crates as the ``nimbus`` command line; this file only re-exports them.
+See the README's "Python package" section for the API.
+"""
+
+from ._nimbus import (
+    Diagnostic,
+    Image,
+    SceneError,
+    Shader,
+    ShaderError,
+    VolumeFile,
+    __version__,
+    open_volume,
+    render,
+    write_f3d,
+)
+
+__all__ = [
+    "Diagnostic",
+    "Image",
+    "SceneError",
+    "Shader",
+    "ShaderError",
+    "VolumeFile",
+    "open_volume",
+    "render",
+    "write_f3d",
+]
