@@ -14,6 +14,7 @@ from ._nimbus import (
     VolumeFile,
     __version__,
     open_volume,
+    read_exr,
     render,
     write_f3d,
 )
@@ -26,6 +27,7 @@ __all__ = [
     "ShaderError",
     "VolumeFile",
     "open_volume",
+    "read_exr",
     "render",
     "write_f3d",
 ]

@@ -15,7 +15,8 @@ pub fn to_toml(v: &Bound<'_, PyAny>, what: &str) -> PyResult<toml::Value> {
         return Ok(toml::Value::Boolean(v.extract()?));
     }
     if v.is_instance_of::<PyInt>() {
-        let i: i64 = v.extract().map_err(|_| PyValueError::new_err(format!("{what}: integer out of range")))?;
+        let i: i64 =
+            v.extract().map_err(|_| PyValueError::new_err(format!("{what}: integer out of range")))?;
         return Ok(toml::Value::Integer(i));
     }
     if v.is_instance_of::<PyFloat>() {
@@ -27,8 +28,9 @@ pub fn to_toml(v: &Bound<'_, PyAny>, what: &str) -> PyResult<toml::Value> {
     if let Ok(d) = v.cast::<PyDict>() {
         let mut t = toml::Table::new();
         for (k, x) in d.iter() {
-            let k: String =
-                k.extract().map_err(|_| PyTypeError::new_err(format!("{what}: keys must be strings, got {k:?}")))?;
+            let k: String = k
+                .extract()
+                .map_err(|_| PyTypeError::new_err(format!("{what}: keys must be strings, got {k:?}")))?;
             let sub = format!("{what}.{k}");
             t.insert(k, to_toml(&x, &sub)?);
         }
@@ -130,7 +132,8 @@ pub fn f64_values(a: &Bound<'_, PyUntypedArray>, what: &str, ints: bool) -> PyRe
     let (kind, name) = dtype_of(a)?;
     let ok = kind == b'f' || (ints && (kind == b'i' || kind == b'u'));
     if !ok {
-        let expect = if ints { "a float or integer array" } else { "a float array (float16, float32 or float64)" };
+        let expect =
+            if ints { "a float or integer array" } else { "a float array (float16, float32 or float64)" };
         return Err(PyTypeError::new_err(format!("{what}: expected {expect}, got dtype {name}")));
     }
     let py = a.py();
@@ -140,6 +143,10 @@ pub fn f64_values(a: &Bound<'_, PyUntypedArray>, what: &str, ints: bool) -> PyRe
 }
 
 /// A new array of `shape` over `data` (C order).
-pub fn array<'py, T: numpy::Element>(py: Python<'py>, data: Vec<T>, shape: &[usize]) -> PyResult<Bound<'py, PyAny>> {
+pub fn array<'py, T: numpy::Element>(
+    py: Python<'py>,
+    data: Vec<T>,
+    shape: &[usize],
+) -> PyResult<Bound<'py, PyAny>> {
     Ok(PyArray1::from_vec(py, data).reshape(shape.to_vec())?.into_any())
 }

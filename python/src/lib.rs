@@ -32,6 +32,7 @@ fn _nimbus(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<shader::Shader>()?;
     m.add_class::<volume::VolumeFile>()?;
     m.add_function(wrap_pyfunction!(render::render, m)?)?;
+    m.add_function(wrap_pyfunction!(render::read_exr, m)?)?;
     m.add_function(wrap_pyfunction!(volume::open_volume, m)?)?;
     m.add_function(wrap_pyfunction!(volume::write_f3d, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;

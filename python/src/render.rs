@@ -94,8 +94,9 @@ impl Image {
 }
 
 fn quality(q: &str) -> PyResult<Quality> {
-    Quality::parse(q)
-        .ok_or_else(|| PyValueError::new_err(format!("quality: unknown `{q}` (expected {})", Quality::names())))
+    Quality::parse(q).ok_or_else(|| {
+        PyValueError::new_err(format!("quality: unknown `{q}` (expected {})", Quality::names()))
+    })
 }
 
 /// `set` as the CLI's `--set key.path=value` strings (values as TOML).
@@ -128,7 +129,10 @@ pub fn render(
     let mut opts = Options::default();
     if let Some(s) = spp {
         if !(1..=nimbus::render::MAX_SPP as i64).contains(&s) {
-            return Err(PyValueError::new_err(format!("spp: must be 1..={}, got {s}", nimbus::render::MAX_SPP)));
+            return Err(PyValueError::new_err(format!(
+                "spp: must be 1..={}, got {s}",
+                nimbus::render::MAX_SPP
+            )));
         }
         opts.spp = Some(s as u32);
     }
@@ -137,7 +141,8 @@ pub fn render(
             (Ok(w), Ok(h)) => (w, h),
             _ => return Err(PyValueError::new_err(format!("resolution: got ({w}, {h})"))),
         };
-        nimbus::render::check_resolution(w, h).map_err(|e| PyValueError::new_err(format!("resolution: {e}")))?;
+        nimbus::render::check_resolution(w, h)
+            .map_err(|e| PyValueError::new_err(format!("resolution: {e}")))?;
         opts.resolution = Some((w, h));
     }
     opts.seed = seed;
@@ -271,7 +276,13 @@ pub fn render(
     if let Some(v) = get("sample_count") {
         aovs.set_item("sample_count", convert::array(py, v.to_vec(), &[h, w])?)?;
     }
-    Ok(Image { settings: scene.settings.clone(), film, beauty, aovs: aovs.unbind(), summary: summary.unbind() })
+    Ok(Image {
+        settings: scene.settings.clone(),
+        film,
+        beauty,
+        aovs: aovs.unbind(),
+        summary: summary.unbind(),
+    })
 }
 
 /// The summary's figures as a dict (through JSON, so it holds exactly the
@@ -283,4 +294,24 @@ fn figures_dict<'py>(py: Python<'py>, f: &nimbus::render::Figures) -> PyResult<B
     v["times"] = serde_json::Value::Object(times);
     let text = serde_json::to_string(&v).map_err(|e| PyValueError::new_err(e.to_string()))?;
     Ok(py.import("json")?.call_method1("loads", (text,))?.cast_into::<PyDict>()?)
+}
+
+/// Reads every channel of an EXR's first layer: a dict of channel name to
+/// an (H, W) float32 array (f16 channels widened exactly), as Nimbus's own
+/// tests read images.
+#[pyfunction]
+pub fn read_exr<'py>(py: Python<'py>, path: PathBuf) -> PyResult<Bound<'py, PyDict>> {
+    if !path.is_file() {
+        return Err(pyo3::exceptions::PyFileNotFoundError::new_err(format!(
+            "EXR file not found: {}",
+            path.display()
+        )));
+    }
+    let (w, h, channels) =
+        py.detach(|| nimbus_runtime::output::read_exr_channels(&path)).map_err(PyOSError::new_err)?;
+    let out = PyDict::new(py);
+    for (name, v) in channels {
+        out.set_item(name, convert::array(py, v, &[h, w])?)?;
+    }
+    Ok(out)
 }

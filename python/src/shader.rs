@@ -106,7 +106,8 @@ fn result_dict<'py>(py: Python<'py>, samples: &[shade::Sample]) -> PyResult<Boun
                     convert::array(py, v, &[n])?
                 }
                 OutValue::Float(_) => {
-                    let v: Vec<f32> = vals.map(|v| if let OutValue::Float(f) = v { *f } else { 0.0 }).collect();
+                    let v: Vec<f32> =
+                        vals.map(|v| if let OutValue::Float(f) = v { *f } else { 0.0 }).collect();
                     convert::array(py, v, &[n])?
                 }
                 OutValue::Triple(_) => {
@@ -158,7 +159,9 @@ fn points(p: &Bound<'_, PyAny>) -> PyResult<Vec<[f32; 3]>> {
     use numpy::PyUntypedArrayMethods;
     let shape = a.shape().to_vec();
     if shape.len() != 2 || shape[1] != 3 {
-        return Err(PyValueError::new_err(format!("P: expected an (N, 3) array of points, got shape {shape:?}")));
+        return Err(PyValueError::new_err(format!(
+            "P: expected an (N, 3) array of points, got shape {shape:?}"
+        )));
     }
     let v = convert::f64_values(&a, "P", true)?;
     let mut out = Vec::with_capacity(shape[0]);
@@ -232,7 +235,8 @@ impl Shader {
                 let name = p.display().to_string();
                 // Link once, so that errors raise here.
                 load(py, &name, |report| shade::load_group(&p, &opts, &[], &[], report))?;
-                let infos = shade::group_params(&p, &opts).map_err(|e| errors::shader_failure(py, &name, &e))?;
+                let infos =
+                    shade::group_params(&p, &opts).map_err(|e| errors::shader_failure(py, &name, &e))?;
                 Ok(Shader { source: Source::Group(p), name, opts, infos })
             }
             Some(p) => {
@@ -291,7 +295,8 @@ impl Shader {
         let mut offered = Vec::new();
         if let Some(f) = fields {
             for (k, v) in f.iter() {
-                let k: String = k.extract().map_err(|_| PyTypeError::new_err("fields: keys must be strings"))?;
+                let k: String =
+                    k.extract().map_err(|_| PyTypeError::new_err("fields: keys must be strings"))?;
                 let src = field_source(&k, &v)?;
                 offered.push((k, src));
             }
@@ -322,17 +327,18 @@ impl Shader {
                     shade::load_group(Path::new(path), &self.opts, &values, &offered, report)
                 })?;
                 for f in &relinked.unused_fields {
-                    let msg = std::ffi::CString::new(format!("fields[{f:?}]: no parameter of the group reads it"))
-                        .unwrap_or_default();
+                    let msg =
+                        std::ffi::CString::new(format!("fields[{f:?}]: no parameter of the group reads it"))
+                            .unwrap_or_default();
                     PyErr::warn(py, &py.get_type::<pyo3::exceptions::PyUserWarning>(), &msg, 1)?;
                 }
                 &relinked
             }
         };
         let name = self.name.clone();
-        let ev = py
-            .detach(|| shade::evaluate(sh, &name, &pts, time as f32, interp))
-            .map_err(|e| PyRuntimeError::new_err(e.messages.iter().chain(&e.lines).cloned().collect::<Vec<_>>().join("\n")))?;
+        let ev = py.detach(|| shade::evaluate(sh, &name, &pts, time as f32, interp)).map_err(|e| {
+            PyRuntimeError::new_err(e.messages.iter().chain(&e.lines).cloned().collect::<Vec<_>>().join("\n"))
+        })?;
         if !ev.messages.is_empty() {
             let sys = py.import("sys")?;
             let stderr = sys.getattr("stderr")?;

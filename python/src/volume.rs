@@ -57,19 +57,22 @@ impl VolumeFile {
     fn load<'py>(&self, py: Python<'py>, name: &str) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
         let i = self.file.find(name).map_err(|e| PyValueError::new_err(e.to_string()))?;
         let file = self.file.clone();
-        let (field, values) = py.detach(move || {
-            let f = file.load_index(i)?;
-            let v = nimbus::volume::voxels(&f);
-            Ok::<_, nimbus_runtime::io::FileError>((f, v))
-        })
-        .map_err(|e| PyOSError::new_err(e.to_string()))?;
+        let (field, values) = py
+            .detach(move || {
+                let f = file.load_index(i)?;
+                let v = nimbus::volume::voxels(&f);
+                Ok::<_, nimbus_runtime::io::FileError>((f, v))
+            })
+            .map_err(|e| PyOSError::new_err(e.to_string()))?;
         let s = field.data_window().size().map_err(|e| PyValueError::new_err(e.0))?;
         let mut shape = vec![s[2] as usize, s[1] as usize, s[0] as usize];
         if field.components() == 3 {
             shape.push(3);
         }
         let arr = match field.precision() {
-            Precision::F16 => convert::array(py, values.iter().map(|&x| half::f16::from_f64(x)).collect(), &shape)?,
+            Precision::F16 => {
+                convert::array(py, values.iter().map(|&x| half::f16::from_f64(x)).collect(), &shape)?
+            }
             Precision::F32 => convert::array(py, values.iter().map(|&x| x as f32).collect(), &shape)?,
             Precision::F64 => convert::array(py, values, &shape)?,
         };
@@ -168,7 +171,9 @@ pub fn field_from_spec(key: &str, spec: &Bound<'_, PyAny>, what: &str) -> PyResu
             let lo = triple(&t[0], &format!("{what} box min"))?;
             let hi = triple(&t[1], &format!("{what} box max"))?;
             if !(0..3).all(|a| hi[a] > lo[a]) {
-                return Err(PyValueError::new_err(format!("{what}: box max {hi:?} must exceed min {lo:?} on every axis")));
+                return Err(PyValueError::new_err(format!(
+                    "{what}: box max {hi:?} must exceed min {lo:?} on every axis"
+                )));
             }
             Mapping::world_box(glam::DVec3::from_array(lo), glam::DVec3::from_array(hi))
                 .map_err(|e| PyValueError::new_err(format!("{what}: {}", e.0)))?
@@ -176,10 +181,11 @@ pub fn field_from_spec(key: &str, spec: &Bound<'_, PyAny>, what: &str) -> PyResu
         (None, Some(m)) => {
             let a = convert::as_array(&m, &format!("{what} matrix"))?;
             let v = convert::f64_values(&a, &format!("{what} matrix"), true)?;
-            let m: [f64; 16] = v
-                .try_into()
-                .map_err(|_| PyValueError::new_err(format!("{what}: matrix must hold 16 numbers (Imath order)")))?;
-            let mm = MatrixMapping::fixed(from_imath(&m)).map_err(|e| PyValueError::new_err(format!("{what}: {}", e.0)))?;
+            let m: [f64; 16] = v.try_into().map_err(|_| {
+                PyValueError::new_err(format!("{what}: matrix must hold 16 numbers (Imath order)"))
+            })?;
+            let mm = MatrixMapping::fixed(from_imath(&m))
+                .map_err(|e| PyValueError::new_err(format!("{what}: {}", e.0)))?;
             Mapping::Matrix(mm)
         }
         _ => return Err(PyValueError::new_err(format!("{what}: give exactly one of box and matrix"))),
@@ -191,7 +197,15 @@ pub fn field_from_spec(key: &str, spec: &Bound<'_, PyAny>, what: &str) -> PyResu
         Precision::F64 => Voxels::F64(values),
     };
     let r = if sparse {
-        nimbus::volume::sparse_field((name, attribute), mapping, window, components, precision, order, &voxels)
+        nimbus::volume::sparse_field(
+            (name, attribute),
+            mapping,
+            window,
+            components,
+            precision,
+            order,
+            &voxels,
+        )
     } else {
         nimbus::volume::dense_field((name, attribute), mapping, window, components, voxels)
     };
