@@ -13,3 +13,12 @@ if ! [ -x /usr/bin/chromium ] || ! [ -x /usr/bin/chromedriver ]; then
   $SUDO apt-get update -qq
   $SUDO apt-get install -y -qq chromium chromium-driver
 fi
+# Python's venv and ensurepip for the Python package's tests
+# (tests/cli/python_package.rs builds the wheel in a fresh venv).
+if ! python3 -c "import venv, ensurepip" >/dev/null 2>&1; then
+  SUDO=""
+  if [ "$(id -u)" != 0 ]; then SUDO="sudo"; fi
+  export DEBIAN_FRONTEND=noninteractive
+  $SUDO apt-get update -qq
+  $SUDO apt-get install -y -qq python3 python3-venv
+fi
