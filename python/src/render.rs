@@ -54,22 +54,18 @@ impl Image {
     /// the EXR otherwise. Returns the paths written.
     #[pyo3(signature = (path=None))]
     fn write(&self, py: Python<'_>, path: Option<PathBuf>) -> PyResult<Vec<String>> {
-        let results = match path {
+        if self.settings.exr.is_none() && self.settings.png.is_none() && path.is_none() {
+            return Err(PyValueError::new_err(
+                "the scene names no output ([output] exr/png); pass a path to write()",
+            ));
+        }
+        let results = py.detach(|| match path {
             Some(p) => {
                 let r = nimbus::render::write_image(&p, &self.film, self.settings.half);
                 vec![(p, r)]
             }
-            None => {
-                let r = nimbus::render::write_outputs(&self.settings, &self.film);
-                if r.is_empty() {
-                    return Err(PyValueError::new_err(
-                        "the scene names no output ([output] exr/png); pass a path to write()",
-                    ));
-                }
-                r
-            }
-        };
-        let _ = py;
+            None => nimbus::render::write_outputs(&self.settings, &self.film),
+        });
         let mut written = Vec::new();
         for (p, r) in results {
             r.map_err(PyOSError::new_err)?;
