@@ -24,7 +24,6 @@ use nimbus_runtime::field::coarse;
 use nimbus_runtime::film::Film;
 use nimbus_runtime::io::coarse::LevelChoice;
 use nimbus_runtime::media::Medium;
-use nimbus_runtime::output::merge;
 use nimbus_runtime::render::{OnTile, Progress, RenderStats, StopReason, TileProgress, render_observed};
 use nimbus_runtime::scene_file::SceneError;
 use nimbus_runtime::settings::quality::Quality;
@@ -181,28 +180,24 @@ pub fn render(
 }
 
 /// Writes one image: `.png` as the sRGB quick look, anything else as the
-/// multi-channel EXR (f16 channels with `half`).
-pub fn write_image(path: &Path, film: &Film, half: bool) -> Result<(), String> {
+/// multi-channel EXR (f16 channels with `half`) with `summary`, the
+/// render's [`nimbus_runtime::output::merge::summary_attr`], in its header.
+pub fn write_image(path: &Path, film: &Film, half: bool, summary: &str) -> Result<(), String> {
     if path.extension().is_some_and(|e| e.eq_ignore_ascii_case("png")) {
         nimbus_runtime::output::write_png(path, film)
     } else {
-        nimbus_runtime::output::write_exr(path, film, half)
+        nimbus_runtime::output::write_exr_with(path, film, half, summary)
     }
 }
 
 /// Writes the scene's outputs (the EXR, then the PNG); one result per
-/// output the scene names.
-pub fn write_outputs(
-    st: &RenderSettings,
-    film: &Film,
-    stats: &RenderStats,
-) -> Vec<(PathBuf, Result<(), String>)> {
+/// output the scene names. `summary` is the render's
+/// [`nimbus_runtime::output::merge::summary_attr`]: its deterministic figures ride in the EXR's
+/// header, so that `nimbus merge` can add up the crops'.
+pub fn write_outputs(st: &RenderSettings, film: &Film, summary: &str) -> Vec<(PathBuf, Result<(), String>)> {
     let mut out = Vec::new();
     if let Some(p) = &st.exr {
-        // The summary's deterministic figures ride in the header, so that
-        // `nimbus merge` can add up the crops'.
-        let summary = merge::summary_attr(stats);
-        out.push((p.clone(), nimbus_runtime::output::write_exr_with(p, film, st.half, &summary)));
+        out.push((p.clone(), nimbus_runtime::output::write_exr_with(p, film, st.half, summary)));
     }
     if let Some(p) = &st.png {
         out.push((p.clone(), nimbus_runtime::output::write_png(p, film)));

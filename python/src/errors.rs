@@ -89,7 +89,7 @@ pub fn shader_failure(py: Python<'_>, file: &str, message: &str) -> PyErr {
 
 /// `SceneError` from the scene loader's error. `from_dict`: the scene was
 /// a dict, so its line numbers (of the generated TOML) are dropped.
-pub fn scene_error(py: Python<'_>, e: &nimbus_runtime::scene::SceneError, from_dict: bool) -> PyErr {
+pub fn scene_error(py: Python<'_>, e: &nimbus_runtime::scene_file::SceneError, from_dict: bool) -> PyErr {
     let mut e = e.clone();
     if from_dict {
         e.line = None;

@@ -19,9 +19,9 @@ use std::time::{Duration, Instant};
 
 use nimbus::render::{Options, SceneSource};
 use nimbus_runtime::film::Film;
-use nimbus_runtime::quality::Quality;
 use nimbus_runtime::render::{Progress, TileProgress};
-use nimbus_runtime::scene::RenderSettings;
+use nimbus_runtime::settings::RenderSettings;
+use nimbus_runtime::settings::quality::Quality;
 use pyo3::exceptions::{PyOSError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyString};
@@ -39,6 +39,9 @@ const TICK: Duration = Duration::from_millis(50);
 pub struct Image {
     film: Film,
     settings: RenderSettings,
+    /// The render's summary figures for the EXR header, as the CLI writes
+    /// them (`merge::summary_attr`), so `write` gives the CLI's bytes.
+    header_summary: String,
     #[pyo3(get)]
     beauty: Py<PyAny>,
     #[pyo3(get)]
@@ -61,10 +64,10 @@ impl Image {
         }
         let results = py.detach(|| match path {
             Some(p) => {
-                let r = nimbus::render::write_image(&p, &self.film, self.settings.half);
+                let r = nimbus::render::write_image(&p, &self.film, self.settings.half, &self.header_summary);
                 vec![(p, r)]
             }
-            None => nimbus::render::write_outputs(&self.settings, &self.film),
+            None => nimbus::render::write_outputs(&self.settings, &self.film, &self.header_summary),
         });
         let mut written = Vec::new();
         for (p, r) in results {
@@ -273,6 +276,7 @@ pub fn render(
         aovs.set_item("sample_count", convert::array(py, v.to_vec(), &[h, w])?)?;
     }
     Ok(Image {
+        header_summary: nimbus_runtime::output::merge::summary_attr(&stats),
         settings: scene.settings.clone(),
         film,
         beauty,

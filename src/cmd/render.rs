@@ -29,6 +29,7 @@ use std::time::Instant;
 use nimbus::render::{Options, SceneSource, field_levels, load, render, write_outputs};
 use nimbus::tasks;
 use nimbus_runtime::field::coarse;
+use nimbus_runtime::output::merge;
 use nimbus_runtime::render::{Progress, install_ctrlc, summary};
 use nimbus_runtime::settings::Crop;
 use nimbus_runtime::settings::quality::Quality;
@@ -279,7 +280,7 @@ fn render_frame(
     };
     let t1 = Instant::now();
     let mut failed = false;
-    for (p, r) in write_outputs(st, &film, &stats) {
+    for (p, r) in write_outputs(st, &film, &merge::summary_attr(&stats)) {
         match r {
             Ok(()) => eprintln!("wrote {}", p.display()),
             Err(e) => {
