@@ -22,9 +22,10 @@ export NIMBUS_BIN=${NIMBUS_BIN:-$target/debug/nimbus}
 rm -rf "$venv"
 python3 -m venv "$venv"
 "$venv/bin/python" -m pip install -q --disable-pip-version-check pytest
-# The package's one install command, with the build's profile and target.
+# The package's install command with the `farm` extra (Ray, for
+# python/tests/test_farm.py), with the build's profile and target.
 CARGO_TARGET_DIR="$target" MATURIN_PEP517_ARGS="--profile $profile" \
-  "$venv/bin/python" -m pip install -q --disable-pip-version-check "$root/python"
+  "$venv/bin/python" -m pip install -q --disable-pip-version-check "$root/python[farm]"
 # From python/tests, so `import nimbus` finds the installed package and
 # not the source folder python/nimbus.
 cd "$root/python/tests"

@@ -33,6 +33,12 @@ fn _nimbus(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<volume::VolumeFile>()?;
     m.add_function(wrap_pyfunction!(render::render, m)?)?;
     m.add_function(wrap_pyfunction!(render::read_exr, m)?)?;
+    m.add_function(wrap_pyfunction!(render::scene_info, m)?)?;
+    m.add_function(wrap_pyfunction!(render::merge, m)?)?;
+    m.add_function(wrap_pyfunction!(render::parse_frames, m)?)?;
+    m.add_function(wrap_pyfunction!(render::tile_crops, m)?)?;
+    m.add_function(wrap_pyfunction!(render::tile_output, m)?)?;
+    m.add_function(wrap_pyfunction!(render::resolve_frame, m)?)?;
     m.add_function(wrap_pyfunction!(volume::open_volume, m)?)?;
     m.add_function(wrap_pyfunction!(volume::write_f3d, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;

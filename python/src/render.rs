@@ -18,10 +18,11 @@ use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
 use nimbus::render::{Options, SceneSource};
+use nimbus_runtime::build::Scene;
 use nimbus_runtime::film::Film;
 use nimbus_runtime::render::{Progress, TileProgress};
-use nimbus_runtime::settings::RenderSettings;
 use nimbus_runtime::settings::quality::Quality;
+use nimbus_runtime::settings::{Crop, RenderSettings};
 use pyo3::exceptions::{PyOSError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyString};
@@ -112,7 +113,7 @@ fn set_strings(set: &Bound<'_, PyDict>) -> PyResult<Vec<String>> {
 /// Renders a scene: a path to a scene TOML, or a dict of the same
 /// structure (paths in it relative to the working directory).
 #[pyfunction]
-#[pyo3(signature = (scene, *, spp=None, resolution=None, seed=None, threads=None, quality=None, set=None, progress=None))]
+#[pyo3(signature = (scene, *, spp=None, resolution=None, seed=None, threads=None, quality=None, set=None, progress=None, frame=None, crop=None))]
 #[allow(clippy::too_many_arguments)]
 pub fn render(
     py: Python<'_>,
@@ -124,8 +125,44 @@ pub fn render(
     quality: Option<&str>,
     set: Option<&Bound<'_, PyDict>>,
     progress: Option<Py<PyAny>>,
+    frame: Option<i64>,
+    crop: Option<(i64, i64, i64, i64)>,
 ) -> PyResult<Image> {
+    let opts = options(spp, resolution, seed, threads, quality, set, frame, crop)?;
+    if let Some(p) = &progress
+        && !p.bind(py).is_callable()
+    {
+        return Err(PyTypeError::new_err("progress: expected a callable taking the fraction done"));
+    }
+    let t0 = Instant::now();
+    let scene = load_scene(py, scene, &opts)?;
+    let t_load = t0.elapsed();
+    render_loaded(py, scene, progress, t_load)
+}
+
+/// The options of a call (the CLI's overrides), checked.
+#[allow(clippy::too_many_arguments)]
+fn options(
+    spp: Option<i64>,
+    resolution: Option<(i64, i64)>,
+    seed: Option<u64>,
+    threads: Option<usize>,
+    quality: Option<&str>,
+    set: Option<&Bound<'_, PyDict>>,
+    frame: Option<i64>,
+    crop: Option<(i64, i64, i64, i64)>,
+) -> PyResult<Options> {
     let mut opts = Options::default();
+    if let Some(f) = frame {
+        if !(-nimbus_runtime::build::MAX_FRAME..=nimbus_runtime::build::MAX_FRAME).contains(&f) {
+            return Err(PyValueError::new_err(format!("frame: {f} is out of range")));
+        }
+        opts.frame = Some(f);
+    }
+    if let Some((x0, y0, x1, y1)) = crop {
+        let text = format!("{x0},{y0},{x1},{y1}");
+        opts.crop = Some(Crop::parse(&text).map_err(|e| PyValueError::new_err(format!("crop: {e}")))?);
+    }
     if let Some(s) = spp {
         if !(1..=nimbus::render::MAX_SPP as i64).contains(&s) {
             return Err(PyValueError::new_err(format!(
@@ -150,15 +187,12 @@ pub fn render(
     if let Some(s) = set {
         opts.set = set_strings(s)?;
     }
-    if let Some(p) = &progress
-        && !p.bind(py).is_callable()
-    {
-        return Err(PyTypeError::new_err("progress: expected a callable taking the fraction done"));
-    }
+    Ok(opts)
+}
 
-    // The scene: a file, or a dict as TOML text named so that its paths
-    // resolve in the working directory.
-    let t0 = Instant::now();
+/// Loads a scene (a path, or a dict as TOML text named so that its paths
+/// resolve in the working directory) with `opts`, the GIL released.
+fn load_scene(py: Python<'_>, scene: &Bound<'_, PyAny>, opts: &Options) -> PyResult<Scene> {
     let from_dict = scene.is_instance_of::<PyDict>();
     let name = PathBuf::from("<scene dict>");
     let (path, text) = if from_dict {
@@ -185,11 +219,47 @@ pub fn render(
             Some(p) => SceneSource::File(p),
             None => SceneSource::Text { name: &name, text: &text },
         };
-        nimbus::render::load(src, &opts)
+        nimbus::render::load(src, opts)
     });
-    let scene = loaded.map_err(|e| errors::scene_error(py, &e, from_dict))?;
-    let t_load = t0.elapsed();
+    loaded.map_err(|e| errors::scene_error(py, &e, from_dict))
+}
 
+/// What the farm needs to cut a scene into tasks: its image size and its
+/// outputs, for `frame` and the overrides (the scene is loaded, so a
+/// missing frame's file is a `SceneError` here).
+#[pyfunction]
+#[pyo3(signature = (scene, *, spp=None, resolution=None, seed=None, set=None, frame=None))]
+pub fn scene_info<'py>(
+    py: Python<'py>,
+    scene: &Bound<'py, PyAny>,
+    spp: Option<i64>,
+    resolution: Option<(i64, i64)>,
+    seed: Option<u64>,
+    set: Option<&Bound<'py, PyDict>>,
+    frame: Option<i64>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let opts = options(spp, resolution, seed, None, None, set, frame, None)?;
+    let scene = load_scene(py, scene, &opts)?;
+    let st = &scene.settings;
+    let d = PyDict::new(py);
+    d.set_item("width", st.width)?;
+    d.set_item("height", st.height)?;
+    d.set_item("spp", st.spp)?;
+    d.set_item("frame", st.frame)?;
+    d.set_item("exr", st.exr.as_ref().map(|p| p.display().to_string()))?;
+    d.set_item("png", st.png.as_ref().map(|p| p.display().to_string()))?;
+    d.set_item("render_id", format!("{:016x}", scene.render_id))?;
+    Ok(d)
+}
+
+/// Renders a loaded scene on a worker thread while this one handles
+/// signals and progress.
+fn render_loaded(
+    py: Python<'_>,
+    scene: Scene,
+    progress: Option<Py<PyAny>>,
+    t_load: Duration,
+) -> PyResult<Image> {
     // Render on a worker; this thread handles signals and progress.
     let cancel = AtomicBool::new(false);
     let fraction = AtomicU64::new(0f64.to_bits());
@@ -314,4 +384,47 @@ pub fn read_exr<'py>(py: Python<'py>, path: PathBuf) -> PyResult<Bound<'py, PyDi
         out.set_item(name, convert::array(py, v, &[h, w])?)?;
     }
     Ok(out)
+}
+
+/// Assembles crops of one render into the whole image at `output`
+/// (`nimbus merge`): bit-identical to rendering it whole; overlaps, gaps
+/// and crops of other renders raise `ValueError` and write nothing.
+#[pyfunction]
+pub fn merge<'py>(py: Python<'py>, inputs: Vec<PathBuf>, output: PathBuf) -> PyResult<Bound<'py, PyDict>> {
+    let r = py
+        .detach(|| nimbus_runtime::output::merge::merge(&inputs, &output))
+        .map_err(PyValueError::new_err)?;
+    let d = PyDict::new(py);
+    d.set_item("width", r.width)?;
+    d.set_item("height", r.height)?;
+    d.set_item("crops", r.crops)?;
+    d.set_item("summary", r.summary)?;
+    Ok(d)
+}
+
+/// The frames of `A-B[xSTEP]` (`nimbus render --frames`).
+#[pyfunction]
+pub fn parse_frames(frames: &str) -> PyResult<Vec<i64>> {
+    nimbus::tasks::parse_frames(frames).map_err(PyValueError::new_err)
+}
+
+/// `n` crops `(x0, y0, x1, y1)` that tile a `width` x `height` image
+/// exactly (`nimbus render --print-tasks --tiles N`).
+#[pyfunction]
+pub fn tile_crops(width: u32, height: u32, n: u32) -> Vec<(u32, u32, u32, u32)> {
+    nimbus::tasks::tile_crops(width, height, n).iter().map(|c| (c.x0, c.y0, c.x1, c.y1)).collect()
+}
+
+/// Where tile `i` of the image `output` goes (`NAME.tileI.exr` beside it).
+#[pyfunction]
+pub fn tile_output(output: PathBuf, i: usize) -> String {
+    nimbus::tasks::tile_output(&output, i).display().to_string()
+}
+
+/// `path` with its frame tokens (`$F`, `$F2`..`$F6`, `####`) for `frame`,
+/// as scene paths resolve.
+#[pyfunction]
+#[pyo3(signature = (path, frame))]
+pub fn resolve_frame(path: &str, frame: Option<i64>) -> PyResult<String> {
+    nimbus_runtime::scene_file::frames::resolve(path, frame).map_err(PyValueError::new_err)
 }
