@@ -43,9 +43,7 @@ def _render_task(scene, frame, crop, output, overrides, kill_marker):
     if kill_marker is not None and not os.path.exists(kill_marker):
         open(kill_marker, "w").close()
         os._exit(1)
-    import nimbus as nb
-
-    img = nb.render(scene, frame=frame, crop=crop, threads=1, **overrides)
+    img = nimbus.render(scene, frame=frame, crop=crop, threads=1, **overrides)
     img.write(output)
     return output
 
