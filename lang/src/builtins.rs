@@ -143,7 +143,7 @@ const RAY: &str = "the calling ray's type, from the renderer (`ShaderGlobals::ra
 /// scattering event, and `diffuse` and `reflection` (with `indirect`) on
 /// rays leaving a diffuse surface. `raytype(name)` is 1 if the calling
 /// ray has the type; an unknown name is 0.
-pub static RAY_TYPES: &[(&str, i32)] = &[
+pub const RAY_TYPES: &[(&str, i32)] = &[
     ("camera", 1),
     ("shadow", 2),
     ("reflection", 4),
@@ -158,8 +158,25 @@ pub static RAY_TYPES: &[(&str, i32)] = &[
 ];
 
 /// The bit of ray type `name` (0 for a name the renderer never sets).
-pub fn ray_type_bit(name: &str) -> i32 {
-    RAY_TYPES.iter().find(|(n, _)| *n == name).map_or(0, |(_, b)| *b)
+pub const fn ray_type_bit(name: &str) -> i32 {
+    // A loop of byte compares, so that the renderer can look its bits up
+    // at compile time.
+    let n = name.as_bytes();
+    let mut i = 0;
+    while i < RAY_TYPES.len() {
+        let t = RAY_TYPES[i].0.as_bytes();
+        if t.len() == n.len() {
+            let mut j = 0;
+            while j < n.len() && t[j] == n[j] {
+                j += 1;
+            }
+            if j == n.len() {
+                return RAY_TYPES[i].1;
+            }
+        }
+        i += 1;
+    }
+    0
 }
 
 const fn rq(

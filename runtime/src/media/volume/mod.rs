@@ -222,6 +222,10 @@ pub struct ShadedVolume {
     ms: MsParams,
     loop_budget: u64,
     slots: Mutex<Vec<Arc<Slot>>>,
+    /// Whether the shader reads the ray differentials or the ray type
+    /// ([`ray::reads_ray`]); a shader that does not is not handed them, so
+    /// it pays nothing for them.
+    reads_ray: bool,
 }
 
 impl std::fmt::Debug for ShadedVolume {
@@ -286,7 +290,9 @@ impl ShadedVolume {
         }
         let shader_name =
             module.shader.map_or_else(|| opts.name.clone(), |h| module.functions[h].name.clone());
+        let reads_ray = ray::reads_ray(module);
         let mut v = ShadedVolume {
+            reads_ray,
             id: NEXT_ID.fetch_add(1, Ordering::Relaxed),
             name: opts.name.clone(),
             shader_name,
@@ -550,7 +556,9 @@ impl ShadedVolume {
         }
         let g = &mut vt.globals;
         (g.P, g.I, g.time) = (p.to_array(), dir.to_array(), time);
-        ray::fill_globals(g, p, dir);
+        if self.reads_ray {
+            ray::fill_globals(g, p, dir);
+        }
         let slot = &*vt.slot;
         match (entry, self.shader.extinction_function()) {
             (Entry::Extinction, Some(ext)) => {

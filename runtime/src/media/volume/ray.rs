@@ -56,7 +56,7 @@ impl RayContext {
 
     /// A camera ray from `origin`.
     pub fn camera(origin: Vec3, spread: f32, right: Vec3, up: Vec3) -> RayContext {
-        RayContext { kind: ray_type_bit("camera"), origin, path_length: 0.0, spread, right, up }
+        RayContext { kind: CAMERA, origin, path_length: 0.0, spread, right, up }
     }
 
     /// A ray of type bits `kind` leaving `origin`, continuing this ray's
@@ -75,15 +75,33 @@ impl RayContext {
 
 /// Ray types the integrator gives the rays it starts.
 pub fn shadow_kind() -> i32 {
-    ray_type_bit("shadow")
+    SHADOW
 }
 /// A ray leaving a medium scattering event.
 pub fn volume_scatter_kind() -> i32 {
-    ray_type_bit("volume_scatter") | ray_type_bit("indirect")
+    VOLUME_SCATTER
 }
 /// A ray leaving a diffuse surface.
 pub fn diffuse_kind() -> i32 {
-    ray_type_bit("diffuse") | ray_type_bit("reflection") | ray_type_bit("indirect")
+    DIFFUSE
+}
+
+// The ray kinds' bits, looked up once at compile time (shadow rays open a
+// scope each, so no name lookup per ray).
+const CAMERA: i32 = ray_type_bit("camera");
+const SHADOW: i32 = ray_type_bit("shadow");
+const VOLUME_SCATTER: i32 = ray_type_bit("volume_scatter") | ray_type_bit("indirect");
+const DIFFUSE: i32 = ray_type_bit("diffuse") | ray_type_bit("reflection") | ray_type_bit("indirect");
+
+/// Whether `module` reads `dPdx`, `dPdy`, `dPdz` or the ray type (the
+/// derivative pass and `raytype()` lower to these globals).
+pub fn reads_ray(module: &nimbus_lang::ir::Module) -> bool {
+    use nimbus_lang::ir::{Expression, Global};
+    module.functions.iter().any(|(_, f)| {
+        f.expressions.iter().any(|(_, e)| {
+            matches!(e, Expression::Global(Global::DPdx | Global::DPdy | Global::DPdz | Global::RayType))
+        })
+    })
 }
 
 thread_local! {
