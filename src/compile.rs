@@ -52,21 +52,10 @@ impl std::fmt::Display for CompileError {
 }
 
 /// The front-end options every command uses: the user's include folders,
-/// then the shader library (on disk when the source tree is there, and
-/// always as embedded files); `stdosl.h` is included implicitly, as `oslc`
-/// does.
+/// then the shader library, `stdosl.h` included implicitly, as `oslc`
+/// does (the group resolver's own options).
 pub fn front_end_options(include: &[PathBuf]) -> FrontEndOptions {
-    let mut include_paths = include.to_vec();
-    let lib = nimbus_shaders::library_dir();
-    if lib.is_dir() {
-        include_paths.push(lib);
-    }
-    FrontEndOptions {
-        include_paths,
-        virtual_files: nimbus_shaders::SOURCES.iter().map(|(n, s)| (n.to_string(), s.to_string())).collect(),
-        defines: Vec::new(),
-        implicit_includes: vec!["stdosl.h".into()],
-    }
+    nimbus_lang::group::resolve::library_front_end(include)
 }
 
 /// True for a shader-group file (`.group`).

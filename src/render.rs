@@ -26,8 +26,8 @@ use nimbus_runtime::io::coarse::LevelChoice;
 use nimbus_runtime::media::Medium;
 use nimbus_runtime::render::{OnTile, Progress, RenderStats, StopReason, TileProgress, render_observed};
 use nimbus_runtime::scene_file::SceneError;
+use nimbus_runtime::settings::RenderSettings;
 use nimbus_runtime::settings::quality::Quality;
-use nimbus_runtime::settings::{Crop, RenderSettings};
 use serde::Serialize;
 
 /// `preview`'s longest image side.
@@ -36,53 +36,30 @@ pub const PREVIEW_MAX_SIDE: u32 = 160;
 /// Largest samples per pixel an override may ask for.
 pub const MAX_SPP: u32 = 65536;
 
-/// What the command line (or a Python call) sets on top of the scene.
+/// What the command line (or a Python call) sets on top of the scene:
+/// the loader's [`Overrides`], and `preview` and `field_level`, which
+/// [`Options::overrides`] turns into the overrides' field levels, size
+/// cap and preset.
 #[derive(Clone, Debug, Default)]
 pub struct Options {
-    pub spp: Option<u32>,
-    pub resolution: Option<(u32, u32)>,
-    pub seed: Option<u64>,
-    pub threads: Option<usize>,
-    /// Replaces the EXR output (or the PNG one when it ends in `.png`).
-    pub output: Option<PathBuf>,
-    /// `key.path=value` overrides of any scene key.
-    pub set: Vec<String>,
-    pub quality: Option<Quality>,
-    pub target_error: Option<f32>,
-    pub min_spp: Option<u32>,
-    pub max_spp: Option<u32>,
-    pub time_limit: Option<f32>,
+    /// Everything but the preview's choices (`field_level` and `max_side`
+    /// here are replaced by [`Options::overrides`]).
+    pub overrides: Overrides,
     pub preview: bool,
     pub field_level: Option<u32>,
-    /// The frame paths resolve for (replaces `[render] frame`).
-    pub frame: Option<i64>,
-    /// Render only this window of the image.
-    pub crop: Option<Crop>,
 }
 
 impl Options {
     /// The scene loader's overrides.
     pub fn overrides(&self) -> Overrides {
         let mut ov = Overrides {
-            spp: self.spp,
-            resolution: self.resolution,
-            seed: self.seed,
-            threads: self.threads,
-            output: self.output.clone(),
-            set: self.set.clone(),
-            quality: self.quality,
-            target_error: self.target_error,
-            min_spp: self.min_spp,
-            max_spp: self.max_spp,
-            time_limit: self.time_limit,
             field_level: match (self.field_level, self.preview) {
                 (Some(k), _) => Some(LevelChoice::Fixed(k)),
                 (None, true) => Some(LevelChoice::Auto),
                 (None, false) => None,
             },
             max_side: self.preview.then_some(PREVIEW_MAX_SIDE),
-            frame: self.frame,
-            crop: self.crop,
+            ..self.overrides.clone()
         };
         if self.preview && ov.quality.is_none() {
             ov.quality = Some(Quality::Preview);
@@ -134,8 +111,11 @@ pub fn load(src: SceneSource, opts: &Options) -> Result<Scene, SceneError> {
     if opts.preview {
         // Rename the outputs the explicit output did not name (it replaces
         // one of them).
-        let explicit_png =
-            opts.output.as_ref().map(|p| p.extension().is_some_and(|e| e.eq_ignore_ascii_case("png")));
+        let explicit_png = opts
+            .overrides
+            .output
+            .as_ref()
+            .map(|p| p.extension().is_some_and(|e| e.eq_ignore_ascii_case("png")));
         let st = &mut scene.settings;
         if explicit_png != Some(false) {
             st.exr = st.exr.as_deref().map(preview_name);

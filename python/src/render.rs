@@ -157,11 +157,12 @@ fn options(
         if !(-nimbus_runtime::build::MAX_FRAME..=nimbus_runtime::build::MAX_FRAME).contains(&f) {
             return Err(PyValueError::new_err(format!("frame: {f} is out of range")));
         }
-        opts.frame = Some(f);
+        opts.overrides.frame = Some(f);
     }
     if let Some((x0, y0, x1, y1)) = crop {
         let text = format!("{x0},{y0},{x1},{y1}");
-        opts.crop = Some(Crop::parse(&text).map_err(|e| PyValueError::new_err(format!("crop: {e}")))?);
+        opts.overrides.crop =
+            Some(Crop::parse(&text).map_err(|e| PyValueError::new_err(format!("crop: {e}")))?);
     }
     if let Some(s) = spp {
         if !(1..=nimbus::render::MAX_SPP as i64).contains(&s) {
@@ -170,7 +171,7 @@ fn options(
                 nimbus::render::MAX_SPP
             )));
         }
-        opts.spp = Some(s as u32);
+        opts.overrides.spp = Some(s as u32);
     }
     if let Some((w, h)) = resolution {
         let (w, h) = match (u32::try_from(w), u32::try_from(h)) {
@@ -179,13 +180,13 @@ fn options(
         };
         nimbus::render::check_resolution(w, h)
             .map_err(|e| PyValueError::new_err(format!("resolution: {e}")))?;
-        opts.resolution = Some((w, h));
+        opts.overrides.resolution = Some((w, h));
     }
-    opts.seed = seed;
-    opts.threads = threads;
-    opts.quality = quality.map(self::quality).transpose()?;
+    opts.overrides.seed = seed;
+    opts.overrides.threads = threads;
+    opts.overrides.quality = quality.map(self::quality).transpose()?;
     if let Some(s) = set {
-        opts.set = set_strings(s)?;
+        opts.overrides.set = set_strings(s)?;
     }
     Ok(opts)
 }

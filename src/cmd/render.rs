@@ -28,6 +28,7 @@ use std::time::Instant;
 
 use nimbus::render::{Options, SceneSource, field_levels, load, render, write_outputs};
 use nimbus::tasks;
+use nimbus_runtime::build::Overrides;
 use nimbus_runtime::field::coarse;
 use nimbus_runtime::output::merge;
 use nimbus_runtime::render::{Progress, install_ctrlc, summary};
@@ -180,7 +181,7 @@ pub fn run(args: Args) -> ExitCode {
 
 /// The command line's options for `frame` (or the file's own frame).
 fn options(args: &Args, frame: Option<i64>) -> Options {
-    Options {
+    let overrides = Overrides {
         spp: args.spp,
         resolution: args.res,
         seed: args.seed,
@@ -192,11 +193,11 @@ fn options(args: &Args, frame: Option<i64>) -> Options {
         min_spp: args.min_spp,
         max_spp: args.max_spp,
         time_limit: args.time_limit,
-        preview: args.preview,
-        field_level: args.field_level,
         frame,
         crop: args.crop,
-    }
+        ..Default::default()
+    };
+    Options { overrides, preview: args.preview, field_level: args.field_level }
 }
 
 /// Renders one frame. `written` holds the outputs earlier frames of this
