@@ -8,6 +8,8 @@
 //! - [`render`]: loading a scene (a file or TOML text) with the command
 //!   line's overrides, rendering it with progress and cancellation, writing
 //!   its EXR/PNG outputs, and the summary's figures (`nimbus render`);
+//! - [`sim`]: running a solver preset and writing its frames as a
+//!   VDB or Field3D sequence (`nimbus sim`);
 //! - [`tasks`]: cutting a shot into farm tasks (frame ranges, crops, tile
 //!   outputs);
 //! - [`volume`]: volume files as `nimbus info --json` describes them, and
@@ -18,5 +20,6 @@
 pub mod compile;
 pub mod render;
 pub mod shade;
+pub mod sim;
 pub mod tasks;
 pub mod volume;

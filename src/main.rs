@@ -36,6 +36,8 @@ enum Command {
     TestShaders(cmd::test_shaders::Args),
     /// Write a geometric proxy (OBJ boxes) of a volume file's field.
     Proxy(cmd::proxy::Args),
+    /// Run a smoke and fire simulation preset and write its frames (VDB or Field3D).
+    Sim(cmd::sim::Args),
     /// Write the example scenes' generated fields (examples/data/*.f3d).
     MakeExampleFields(cmd::example_fields::Args),
     /// Live shader editing: serve the scene's image in a browser, re-rendered
@@ -54,6 +56,7 @@ fn main() -> ExitCode {
         Command::Bench(a) => cmd::bench::run(a),
         Command::TestShaders(a) => cmd::test_shaders::run(a),
         Command::Proxy(a) => cmd::proxy::run(a),
+        Command::Sim(a) => cmd::sim::run(a),
         Command::MakeExampleFields(a) => cmd::example_fields::run(a),
         Command::Serve(a) => serve::run(a),
     }

@@ -8,4 +8,5 @@ pub mod merge;
 pub mod proxy;
 pub mod render;
 pub mod shade;
+pub mod sim;
 pub mod test_shaders;
