@@ -112,4 +112,143 @@ color nimbus_fire_emission(float kelvin, float ref_kelvin, float intensity, floa
     return hue * tint * brightness * max(intensity, 0.0);
 }
 
+// Erosion of a density by a detail signal n in [-1, 1] (mean 0, e.g.
+// nimbus_flow_fbm): the density is multiplied by max(1 + amount * n, 0),
+// fully where it is thin (at or below `edge_width`'s start, the cloud's
+// edge) and by `core_amount` of that deep inside (density >= edge_width),
+// smoothly between. Multiplying keeps empty space empty (0 stays 0) and,
+// for amount <= 1, keeps the mean; n = 0 or amount = 0 is the identity.
+float nimbus_erode(float density, float n, float amount, float edge_width, float core_amount)
+{
+    if (!(density > 0.0))
+        return 0.0;
+    float edge = 1.0 - smoothstep(0.0, max(edge_width, 1.0e-6), density);
+    float mask = mix(clamp(core_amount, 0.0, 1.0), 1.0, edge);
+    return density * max(1.0 + max(amount, 0.0) * n * mask, 0.0);
+}
+
+// Ember sparkle at p (in ember units: one clump per unit or so): 0.1
+// (the glow between embers) to 1 (an ember), from Perlin noise through a
+// smoothstep, so embers are soft round clumps that vary continuously with
+// p. (A cellnoise threshold here gave one hard-edged voxel-like square
+// per unit cell: the blocky squares along the ash plume's lit base.)
+float nimbus_embers(point p)
+{
+    return mix(0.1, 1.0, smoothstep(0.62, 0.78, noise(p)));
+}
+
+// Pyro emission (after Houdini's Pyro shader's fire): a grid temperature
+// is remapped from [t_min, t_max] to u in [0, 1]; u maps linearly onto
+// [kelvin_min, kelvin_max]; the colour is that temperature's blackbody
+// hue, white-balanced; the brightness rises from exactly 0 at t_min to 1
+// at t_max. Works for a kelvin grid (t_min 300, t_max 2500) and a
+// normalized one (t_min 0, t_max 1) alike.
+
+// The normalized temperature u of grid value t: 0 at t_min, 1 at t_max,
+// linear and unclamped (u <= 0 emits nothing).
+float nimbus_pyro_remap(float t, float t_min, float t_max)
+{
+    return (t - t_min) / max(t_max - t_min, 1.0e-6);
+}
+
+// The kelvin temperature of u (clamped to [0, 1]) on [kelvin_min, kelvin_max].
+float nimbus_pyro_kelvin(float u, float kelvin_min, float kelvin_max)
+{
+    return mix(kelvin_min, kelvin_max, clamp(u, 0.0, 1.0));
+}
+
+// The CIE XYZ colour (Y = 1) of a blackbody at `kelvin`, from Krystek's
+// (1985) rational fit of the Planckian locus in CIE 1960 (u, v), valid
+// over 1000-15000 K (clamped to that range): unclipped, unlike the
+// rendering-space `blackbody()` (which clips to the gamut, so a fire's
+// blackbody has no blue at all below about 1900 K).
+color nimbus_planck_xyz(float kelvin)
+{
+    float T = clamp(kelvin, 1000.0, 15000.0);
+    float u = (0.860117757 + 1.54118254e-4 * T + 1.28641212e-7 * T * T)
+            / (1.0 + 8.42420235e-4 * T + 7.08145163e-7 * T * T);
+    float v = (0.317398726 + 4.22806245e-5 * T + 4.20481691e-8 * T * T)
+            / (1.0 - 2.89741816e-5 * T + 1.61456053e-7 * T * T);
+    float d = 2.0 * u - 8.0 * v + 4.0;
+    float x = 3.0 * u / d;
+    float y = 2.0 * v / d;
+    return color(x / y, 1.0, (1.0 - x - y) / y);
+}
+
+// Bradford's cone responses (LMS) of an XYZ colour, and back.
+color nimbus_xyz_to_lms(color x)
+{
+    return color(0.8951 * x[0] + 0.2664 * x[1] - 0.1614 * x[2],
+                 -0.7502 * x[0] + 1.7135 * x[1] + 0.0367 * x[2],
+                 0.0389 * x[0] - 0.0685 * x[1] + 1.0296 * x[2]);
+}
+
+color nimbus_lms_to_xyz(color l)
+{
+    return color(0.9869929 * l[0] - 0.1470543 * l[1] + 0.1599627 * l[2],
+                 0.4323053 * l[0] + 0.5183603 * l[1] + 0.0492912 * l[2],
+                 -0.0085287 * l[0] + 0.0400428 * l[1] + 0.9684867 * l[2]);
+}
+
+// The blackbody hue at `kelvin` (luminance 1), white-balanced towards
+// `adapt_kelvin`: a von Kries adaptation in Bradford's cone space, the
+// cone responses of the (unclipped) blackbody multiplied by
+// (white's / adapt_kelvin's blackbody's)^adaptation, then clipped to the
+// gamut. adaptation 0 is `blackbody()`'s own hue (fire reads orange-red);
+// 1 makes a fire at adapt_kelvin read neutral grey (white), cooler parts
+// orange, hotter ones bluish; between, a partial balance. 0 at or below
+// 0 K.
+color nimbus_blackbody_adapted(float kelvin, float adapt_kelvin, float adaptation)
+{
+    if (!(kelvin > 0.0))
+        return color(0.0);
+    float a = clamp(adaptation, 0.0, 1.0);
+    color c = color(0.0);
+    if (a > 0.0) {
+        color white = nimbus_xyz_to_lms(transformc("XYZ", color(1.0)));
+        color w = nimbus_xyz_to_lms(nimbus_planck_xyz(max(adapt_kelvin, 1.0)));
+        color gain = pow(white / max(w, color(1.0e-6)), a);
+        color lms = nimbus_xyz_to_lms(nimbus_planck_xyz(kelvin)) * gain;
+        c = max(transformc("XYZ", "rgb", nimbus_lms_to_xyz(lms)), color(0.0));
+    } else {
+        c = blackbody(kelvin);
+    }
+    float l = luminance(c);
+    return l > 0.0 ? c / l : color(0.0);
+}
+
+// The brightness of u in [0, 1]: the blackbody luminance at its kelvin
+// temperature, rescaled so it is 0 at kelvin_min (u = 0) and 1 at
+// kelvin_max (u >= 1), raised to `contrast` (< 1 brightens the cool parts,
+// > 1 darkens them; 0 gives 1 wherever u > 0). Non-decreasing in u; 0 for
+// u <= 0.
+float nimbus_pyro_brightness(float u, float kelvin_min, float kelvin_max, float contrast)
+{
+    if (!(u > 0.0))
+        return 0.0;
+    float x = clamp(u, 0.0, 1.0);
+    float l0 = luminance(blackbody(max(kelvin_min, 1.0)));
+    float l1 = luminance(blackbody(max(kelvin_max, 1.0)));
+    float b = x;
+    if (l1 > l0) {
+        float l = luminance(blackbody(max(nimbus_pyro_kelvin(x, kelvin_min, kelvin_max), 1.0)));
+        b = clamp((l - l0) / (l1 - l0), 0.0, 1.0);
+    }
+    return pow(b, max(contrast, 0.0));
+}
+
+// Pyro emission at normalized temperature u: intensity * brightness * the
+// adapted blackbody hue (luminance 1), so luminance(emission) is
+// intensity * nimbus_pyro_brightness(u, ...): 0 for u <= 0, `intensity`
+// at u >= 1, monotone between.
+color nimbus_pyro_emission(float u, float kelvin_min, float kelvin_max, float intensity, float contrast,
+                           float adapt_kelvin, float adaptation)
+{
+    float b = nimbus_pyro_brightness(u, kelvin_min, kelvin_max, contrast);
+    if (!(b > 0.0))
+        return color(0.0);
+    float k = nimbus_pyro_kelvin(u, kelvin_min, kelvin_max);
+    return nimbus_blackbody_adapted(k, adapt_kelvin, adaptation) * b * max(intensity, 0.0);
+}
+
 #endif

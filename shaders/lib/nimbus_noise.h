@@ -16,6 +16,7 @@
 //   nimbus_billow      [0, 1]    (softened |n|: sqrt(n^2 + s^2) - s, rescaled)
 //   nimbus_ridged      [0, 1]    (Musgrave's ridged multifractal over its maximum)
 //   nimbus_worley      F1 in [0, sqrt(3)], F2 in [F1, sqrt(6)]
+//   nimbus_flow_fbm    [-1, 1]   (two advected nimbus_fbm_filtered layers, weights summing to 1)
 // Octave counts are clamped to [1, 16] so a bad parameter cannot run away.
 
 #pragma once
@@ -75,6 +76,53 @@ float nimbus_fbm_filtered(point p, float t, int octaves, float lacunarity, float
         f *= lacunarity;
     }
     return norm > 0.0 ? sum / norm : 0.0;
+}
+
+// Two-phase flow noise (Neyret's advected textures, the "flow map" trick):
+// detail that moves with a velocity field `vel` without a rest field.
+// Each of two layers looks noise up at p - vel * age, where the layer's
+// age = phase * period grows with time t and wraps to 0 every `period`;
+// the layers' phases are half a period apart, and a triangle weight (0
+// where a layer wraps, 1 half a period later) cross-fades them, so the
+// wrap is never seen and the detail never stretches further than one
+// period's advection. t and period are in vel's time unit (e.g. seconds
+// for a velocity in units per second).
+
+// The phase in [0, 1) of flow layer `layer` (0 or 1) at time t.
+float nimbus_flow_phase(float t, float period, int layer)
+{
+    float x = t / max(period, 1.0e-4) + 0.5 * layer;
+    return x - floor(x);
+}
+
+// The cross-fade weight of a flow layer at `phase`: a triangle, 0 at phase
+// 0 and 1 (where the layer wraps), 1 at 0.5. The two layers' weights
+// (phases half a period apart) sum to 1 at every time.
+float nimbus_flow_weight(float phase)
+{
+    return 1.0 - fabs(2.0 * phase - 1.0);
+}
+
+// Advected band-limited fBm, in [-1, 1] (mean 0): the two flow layers of
+// nimbus_fbm_filtered (frequency `frequency` at the advected lookup
+// points, evolution time `evolve`), cross-faded. `fw` is the footprint in
+// noise units (frequency times the world footprint): octaves finer than it
+// fade to the mean, so a huge fw gives 0. With vel = 0 both layers read the
+// same point and the noise is static: nimbus_fbm_filtered(p * frequency).
+float nimbus_flow_fbm(point p, vector vel, float t, float period, float frequency, float evolve,
+                      int octaves, float lacunarity, float gain, float fw)
+{
+    float per = max(period, 1.0e-4);
+    float sum = 0.0;
+    for (int k = 0; k < 2; k++) {
+        float phase = nimbus_flow_phase(t, per, k);
+        float w = nimbus_flow_weight(phase);
+        if (w > 0.0) {
+            point q = (p - vel * (phase * per)) * frequency;
+            sum += w * nimbus_fbm_filtered(q, evolve, octaves, lacunarity, gain, fw);
+        }
+    }
+    return sum;
 }
 
 // Turbulence (Perlin): sum of |signed noise|, normalized; in [0, 1].

@@ -4,7 +4,7 @@
 // `!(x > 0.0)` is deliberate throughout: it rejects NaN as well.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use super::Ctx;
 use crate::math::Rgb;
@@ -254,10 +254,15 @@ fn link_group(
     fields: &[nimbus_lang::group::FieldInput],
 ) -> Result<(nimbus_lang::ir::Module, MsParams), SceneError> {
     use nimbus_lang::group::{self, InstanceValue, LibraryResolver, LinkOptions, ParamValue};
-    let path = ctx.path(g, "group")?;
-    let text = match std::fs::read_to_string(&path) {
-        Ok(t) => t,
-        Err(e) => return ctx.err(g.span(), "group", format!("cannot read {}: {e}", path.display())),
+    let (path, text) = match library_group(ctx, g)? {
+        Some(found) => found,
+        None => {
+            let path = ctx.path(g, "group")?;
+            match std::fs::read_to_string(&path) {
+                Ok(t) => (path, t),
+                Err(e) => return ctx.err(g.span(), "group", format!("cannot read {}: {e}", path.display())),
+            }
+        }
     };
     let mut sm = nimbus_lang::span::SourceMap::new();
     let id = match sm.add(path.display().to_string(), text) {
@@ -313,6 +318,18 @@ fn link_group(
         Ok(linked) => Ok((linked.module, ms)),
         Err(diags) => ctx.err(g.span(), "group", nimbus_lang::report::render(&diags, &sm, false)),
     }
+}
+
+/// The library group `g` names (`group = "pyro"` or `"pyro.group"`,
+/// `shaders/groups/pyro.group`, embedded in the binary) when no file of
+/// that name is next to the scene: its path (for messages) and text.
+fn library_group(ctx: &Ctx, g: &S<String>) -> Result<Option<(PathBuf, String)>, SceneError> {
+    let name = g.get_ref();
+    if !crate::media::volume::compile::is_library_name(name) || ctx.output_path(g, "group")?.is_file() {
+        return Ok(None);
+    }
+    let file = if name.ends_with(".group") { name.clone() } else { format!("{name}.group") };
+    Ok(nimbus_shaders::group_source(&file).map(|t| (nimbus_shaders::groups_dir().join(&file), t.to_string())))
 }
 
 /// The scalars of a TOML-made literal as a group instance value: strings,
