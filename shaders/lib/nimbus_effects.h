@@ -113,28 +113,31 @@ color nimbus_fire_emission(float kelvin, float ref_kelvin, float intensity, floa
 }
 
 // Erosion of a density by a detail signal n in [-1, 1] (mean 0, e.g.
-// nimbus_flow_fbm): the density is multiplied by max(1 + amount * n, 0),
-// fully where it is thin (at or below `edge_width`'s start, the cloud's
-// edge) and by `core_amount` of that deep inside (density >= edge_width),
-// smoothly between. Multiplying keeps empty space empty (0 stays 0) and,
-// for amount <= 1, keeps the mean; n = 0 or amount = 0 is the identity.
+// nimbus_flow_fbm): the density is multiplied by
+// clamp(1 + amount * n * mask, 0, 1), where the mask is 1 where the density
+// is thin (the cloud's edge) and `core_amount` deep inside (density >=
+// edge_width), smoothly between. The factor never exceeds 1: the noise
+// only carves (empty space stays empty, and the density field stays a
+// bound of the result, so its majorants hold); n = 0 or amount = 0 is the
+// identity.
 float nimbus_erode(float density, float n, float amount, float edge_width, float core_amount)
 {
     if (!(density > 0.0))
         return 0.0;
     float edge = 1.0 - smoothstep(0.0, max(edge_width, 1.0e-6), density);
     float mask = mix(clamp(core_amount, 0.0, 1.0), 1.0, edge);
-    return density * max(1.0 + max(amount, 0.0) * n * mask, 0.0);
+    return density * clamp(1.0 + max(amount, 0.0) * n * mask, 0.0, 1.0);
 }
 
 // Ember sparkle at p (in ember units: one clump per unit or so): 0.1
 // (the glow between embers) to 1 (an ember), from Perlin noise through a
 // smoothstep, so embers are soft round clumps that vary continuously with
-// p. (A cellnoise threshold here gave one hard-edged voxel-like square
-// per unit cell: the blocky squares along the ash plume's lit base.)
+// p. Its mean, 0.25, is that of the cellnoise threshold it replaces (15%
+// of cells at 1, the rest at 0.1), which gave one hard-edged square per
+// unit cell: the blocky squares along the ash plume's glowing base.
 float nimbus_embers(point p)
 {
-    return mix(0.1, 1.0, smoothstep(0.62, 0.78, noise(p)));
+    return mix(0.1, 1.0, smoothstep(0.57, 0.7, noise(p)));
 }
 
 // Pyro emission (after Houdini's Pyro shader's fire): a grid temperature
