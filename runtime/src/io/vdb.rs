@@ -1,5 +1,7 @@
 //! OpenVDB `.vdb` reader: file format versions 222 (per-grid compression and
 //! mask-compressed nodes) to 224 (the current format; OpenVDB 10 writes it).
+//! The writer ([`encode`], [`write`]; `vdb/write.rs`) writes format 224 from
+//! fields, and this reader reads its files back voxel for voxel.
 //!
 //! Written from OpenVDB's sources (`io/Archive.cc`, `io/File.cc`,
 //! `io/GridDescriptor.cc`, `io/Compression.{h,cc}`, `tree/*Node.h`,
@@ -33,6 +35,7 @@ mod input;
 mod metadata;
 mod transform;
 mod tree;
+mod write;
 
 pub use compression::VdbValue;
 pub use error::VdbError;
@@ -40,6 +43,7 @@ pub use import::{VdbReader, open};
 pub use metadata::{MetaValue, Metadata};
 pub use transform::{Map, Mat4, Transform};
 pub use tree::{Internal, Leaf, Mask, Node, Node4, Node5, RootTile, Tree};
+pub use write::{WriteCodec, WriteOptions, encode, encode_with, index_to_world, write, write_with};
 
 use compression::{COMPRESS_ACTIVE_MASK, COMPRESS_BLOSC, COMPRESS_ZIP, Codec};
 use error::Problem;
