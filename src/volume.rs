@@ -1,6 +1,6 @@
 //! Volume files as tools see them: the description `nimbus info --json`
 //! prints, fields built from flat voxel arrays, a field's voxels read back
-//! as a flat array, and Field3D files written atomically.
+//! as a flat array, and Field3D and OpenVDB files written atomically.
 //!
 //! Flat arrays hold the data window x fastest, then y, then z, with the
 //! components of a vector voxel interleaved: Field3D's own order, and a C
@@ -12,15 +12,16 @@
 //!   field's precision.
 //! - A sparse field built by [`sparse_field`] allocates exactly the blocks
 //!   holding a non-zero value; the others read as their empty value 0.
-//! - [`write_f3d`] writes to a temporary file in the target's folder and
-//!   renames it, so a reader never sees a half-written file.
+//! - [`write_f3d`] and [`write_vdb`] write to a temporary file in the
+//!   target's folder and rename it, so a reader never sees a half-written
+//!   file.
 
 use std::path::Path;
 
 use nimbus_runtime::field::sparse::MAX_ORDER;
 use nimbus_runtime::field::{Box3i, DenseField, Field, FieldData, Mapping, Precision, SparseField, Voxels};
 use nimbus_runtime::info::{FieldInfo, describe};
-use nimbus_runtime::io::{VolumeFile, f3d};
+use nimbus_runtime::io::{VolumeFile, f3d, vdb};
 
 /// What `nimbus info --json` reports for `file`.
 pub fn info(file: &VolumeFile) -> Vec<FieldInfo> {
@@ -139,6 +140,14 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), String> {
 /// Writes `fields` as a Field3D file (atomically); returns its size.
 pub fn write_f3d(path: &Path, fields: &[&Field]) -> Result<usize, String> {
     let bytes = f3d::encode(fields).map_err(|e| format!("{}: {e}", path.display()))?;
+    write_atomic(path, &bytes)?;
+    Ok(bytes.len())
+}
+
+/// Writes `fields` as an OpenVDB file (atomically; one grid per field, see
+/// `nimbus_runtime::io::vdb::encode`); returns its size.
+pub fn write_vdb(path: &Path, fields: &[&Field]) -> Result<usize, String> {
+    let bytes = vdb::encode(fields).map_err(|e| format!("{}: {e}", path.display()))?;
     write_atomic(path, &bytes)?;
     Ok(bytes.len())
 }

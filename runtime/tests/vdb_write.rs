@@ -491,6 +491,10 @@ fn dense_field_across_node_boundaries() {
 /// `scripts/check_vdb_write.py` checks names, types, values, active counts
 /// and transforms. Run with `cargo test -p nimbus-runtime --test vdb_write
 /// -- --ignored` on a machine with `/usr/bin/python3 -c "import pyopenvdb"`.
+/// With `NIMBUS_VDB_REWRITE` naming a build of `scripts/vdb_rewrite.cpp`,
+/// OpenVDB's C++ library also reads every file (double grids too, which
+/// pyopenvdb lacks) and writes it again with OpenVDB's own writer, and that
+/// file must read back here voxel for voxel.
 #[test]
 #[ignore]
 fn real_openvdb_reads_the_files() {
@@ -499,6 +503,9 @@ fn real_openvdb_reads_the_files() {
     let density = scattered(Precision::F32, 1, 31);
     let mut vel = scattered(Precision::F16, 3, 32);
     vel.attribute = "vel".into();
+    let dbl = scattered(Precision::F64, 1, 33);
+    let mut vel64 = scattered(Precision::F64, 3, 34);
+    vel64.attribute = "vel".into();
     let mut dense_data = DenseField::zeros(EXTENTS, EXTENTS, 1, Precision::F32).unwrap();
     dense_data.set_voxel([3, 4, 5], 0, 1.5).unwrap();
     dense_data.set_voxel([-2, 0, 1], 0, -0.75).unwrap();
@@ -512,10 +519,12 @@ fn real_openvdb_reads_the_files() {
         ("zip.vdb", vec![&density, &vel], WriteOptions::default()),
         ("none.vdb", vec![&density, &vel], WriteOptions { codec: WriteCodec::None, ..Default::default() }),
         ("nomask.vdb", vec![&density, &vel], WriteOptions { active_mask: false, ..Default::default() }),
-        // pyopenvdb registers only bool, float and vec3s grids, so double
-        // grids are checked by the reader alone.
+        // pyopenvdb registers only bool, float and vec3s grids: double
+        // grids go through vdb_rewrite alone.
         ("scaled.vdb", vec![&scaled], WriteOptions::default()),
+        ("double.vdb", vec![&dbl, &vel64], WriteOptions::default()),
     ];
+    let rewrite = std::env::var_os("NIMBUS_VDB_REWRITE");
     let script = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../scripts/check_vdb_write.py");
     for (name, fields, o) in cases {
         let path = dir.join(name);
@@ -545,6 +554,23 @@ fn real_openvdb_reads_the_files() {
                 "index_123_world": [w.x, w.y, w.z],
             }));
             drop(file);
+        }
+        if let Some(tool) = &rewrite {
+            let again = dir.join(format!("rewritten_{name}"));
+            let out = std::process::Command::new(tool).arg(&path).arg(&again).output().unwrap();
+            assert!(out.status.success(), "{name}: {}", String::from_utf8_lossy(&out.stderr));
+            print!("{}", String::from_utf8_lossy(&out.stdout));
+            let file = io::open(&again).unwrap();
+            for f in &fields {
+                let g = file.load(&f.attribute).unwrap();
+                assert_eq!(g.precision(), f.precision(), "{name}");
+                assert_voxels_equal(f, &g, &format!("{name} rewritten by OpenVDB"));
+                let (lo, hi) = interior(f);
+                assert_samples_equal(f, &g, lo, hi, 200, name);
+            }
+        }
+        if name == "double.vdb" {
+            continue;
         }
         let json = dir.join(format!("{name}.json"));
         std::fs::write(&json, serde_json::to_string(&expect).unwrap()).unwrap();
