@@ -72,12 +72,16 @@ use glam::{DMat4, DVec3};
 use half::f16;
 
 use super::compression::{COMPRESS_ACTIVE_MASK, COMPRESS_ZIP};
-use super::{MAX_FILE_VERSION, MetaValue, NAME_SEP};
+use super::{MetaValue, NAME_SEP};
 use crate::field::mapping::to_imath;
 use crate::field::{Field, FieldData, Mapping, MetaValue as FieldMeta, Precision};
 use crate::io::FileError;
 
 const MAGIC: i64 = 0x5644_4220;
+/// The file format written (OpenVDB 6..12 write 224); its own constant, not
+/// the reader's newest accepted version, so reading a newer format one day
+/// does not change what is written.
+const FILE_VERSION: u32 = 224;
 /// The library version written in the header (OpenVDB 10.0 writes format 224).
 const LIBRARY_VERSION: (u32, u32) = (10, 0);
 const UUID_LEN: usize = 36;
@@ -316,7 +320,7 @@ fn label(f: &Field) -> String {
 fn encode_for(path: &Path, fields: &[&Field], options: &WriteOptions) -> Result<Vec<u8>, FileError> {
     let mut out = Vec::new();
     out.extend_from_slice(&MAGIC.to_le_bytes());
-    put_u32(&mut out, MAX_FILE_VERSION);
+    put_u32(&mut out, FILE_VERSION);
     put_u32(&mut out, LIBRARY_VERSION.0);
     put_u32(&mut out, LIBRARY_VERSION.1);
     out.push(1); // has grid offsets
