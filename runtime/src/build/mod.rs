@@ -251,6 +251,9 @@ struct Ctx {
     src: Source,
     /// The field level policy, set once the camera is known.
     levels: std::cell::Cell<Option<crate::io::coarse::LevelPolicy>>,
+    /// The camera's shutter, set once the camera is built (velocity blur
+    /// reaches over it).
+    shutter: std::cell::Cell<[f32; 2]>,
 }
 
 /// A building context reads as its source: `ctx.err(...)`, `ctx.path(...)`.
@@ -307,7 +310,7 @@ pub fn parse(path: &Path, text: &str, ov: &Overrides) -> Result<Scene, SceneErro
         (None, Some(f)) => Some(int_in(&src, f, "frame", -MAX_FRAME, MAX_FRAME)?),
         (None, None) => None,
     };
-    build(&Ctx { src, levels: Default::default() }, def, ov)
+    build(&Ctx { src, levels: Default::default(), shutter: Default::default() }, def, ov)
 }
 
 fn build(ctx: &Ctx, def: FileDef, ov: &Overrides) -> Result<Scene, SceneError> {
@@ -545,6 +548,7 @@ fn build(ctx: &Ctx, def: FileDef, ov: &Overrides) -> Result<Scene, SceneError> {
         ctx.err(span, key, e.to_string())
     })?;
 
+    ctx.shutter.set(camera.shutter);
     let mut lights = Vec::new();
     for l in &def.lights {
         lights.push(build_light(ctx, l)?);

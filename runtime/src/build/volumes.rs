@@ -49,7 +49,12 @@ pub(super) fn build_volume(ctx: &Ctx, sv: &S<VolumeDef>) -> Result<Medium, Scene
         }
     }
     if !shaded {
-        only(ctx, "homogeneous volume", &given!(v, file, params, majorant_scale), &[])?;
+        only(
+            ctx,
+            "homogeneous volume",
+            &given!(v, file, params, majorant_scale, velocity, velocity_scale),
+            &[],
+        )?;
     } else {
         only(
             ctx,
@@ -210,12 +215,22 @@ fn build_shaded_volume(
             Err(e) => return ctx.err(sh.span(), "shader", e),
         }
     };
-    let opts = VolumeOptions { name: name.clone(), region, majorant_scale, ms, ..VolumeOptions::default() };
+    let velocity = velocity_options(ctx, sv, file.as_ref().map(|(_, f)| f))?;
+    let opts = VolumeOptions {
+        name: name.clone(),
+        region,
+        majorant_scale,
+        ms,
+        velocity,
+        ..VolumeOptions::default()
+    };
     match ShadedVolume::new(&module, &instance, file.as_ref().map(|(_, f)| f), &opts) {
         Ok(vol) => Ok(std::sync::Arc::new(vol)),
         Err(e) => {
             // Blame the key the message is about.
-            let (span, key) = if e.contains("parameter `") && !e.contains("field '") {
+            let (span, key) = if let (Some(vel), true) = (&v.velocity, e.contains(": velocity: ")) {
+                (vel.span(), "velocity")
+            } else if e.contains("parameter `") && !e.contains("field '") {
                 (v.params.as_ref().map_or(sh.span(), |p| p.span()), "params")
             } else if let Some((f, _)) = &file {
                 (f.span(), "file")
@@ -225,6 +240,46 @@ fn build_shaded_volume(
             ctx.err(span, key, e)
         }
     }
+}
+
+/// The velocity blur of a shaded volume (`velocity`, `velocity_scale`;
+/// [`crate::media::volume::velocity`]), checked here so the errors name
+/// the key: no file, a missing grid (the file's fields listed), a grid
+/// that is not a vector grid, a non-finite scale.
+fn velocity_options(
+    ctx: &Ctx,
+    sv: &S<VolumeDef>,
+    file: Option<&crate::io::VolumeFile>,
+) -> Result<Option<crate::media::volume::VelocityOptions>, SceneError> {
+    let v = sv.get_ref();
+    let Some(grid) = &v.velocity else {
+        if let Some(s) = &v.velocity_scale {
+            return ctx.err(s.span(), "velocity_scale", "needs `velocity` (the vector grid to blur by)");
+        }
+        return Ok(None);
+    };
+    let scale = match &v.velocity_scale {
+        Some(s) if !s.get_ref().is_finite() => {
+            return ctx.err(s.span(), "velocity_scale", format!("must be finite, got {}", s.get_ref()));
+        }
+        Some(s) => *s.get_ref(),
+        None => 1.0,
+    };
+    let Some(file) = file else {
+        return ctx.err(
+            grid.span(),
+            "velocity",
+            format!("velocity '{}' needs a volume file (`file`) to read the grid from", grid.get_ref()),
+        );
+    };
+    if let Err(e) = crate::media::volume::velocity::find_grid(file, grid.get_ref()) {
+        return ctx.err(grid.span(), "velocity", e);
+    }
+    Ok(Some(crate::media::volume::VelocityOptions {
+        grid: grid.get_ref().clone(),
+        scale,
+        shutter: ctx.shutter.get(),
+    }))
 }
 
 /// The fields of a volume file as group inputs, under the names

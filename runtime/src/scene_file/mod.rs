@@ -88,8 +88,19 @@
 //! file = "smoke.vdb"         # optional; its fields bind to params by name
 //! params = { density_scale = 20.0, anisotropy = 0.5 }   # instance values
 //! majorant_scale = 1.0       # multiplies the majorants
+//! velocity = "vel"           # velocity motion blur: a vector grid of `file` (VDB Tree_vec3s, Field3D vector layer)
+//! velocity_scale = 1.0       # multiplies the velocities (finite; default 1)
 //! # shape/min/max/center/radius: required without `file`; clip with it
 //! ```
+//!
+//! Velocity blur (see [`crate::media::volume::velocity`]): over `[camera]
+//! shutter`, at a ray's time `t` every bound field is read at
+//! `x - velocity_scale * v(x) * t` (Eulerian, first order, as Arnold and
+//! Cycles; `v` in world units per unit of scene time, time 0 the frame's
+//! own). A Houdini cache's `vel` is in units per second: with a shutter in
+//! frames use `velocity_scale = 1/fps`, e.g. `shutter = [-0.25, 0.25]` and
+//! `velocity_scale = 0.041667` at 24 fps. A zero-width shutter renders the
+//! fields unmoved.
 //!
 //! or, instead of `shader`, `group = "file.group"` (a shader group, see
 //! `nimbus_lang::group`; its fields bind by name the same way).
@@ -310,6 +321,10 @@ pub(crate) struct VolumeDef {
     pub(crate) file: Option<S<String>>,
     /// Multiplies the shaded volume's majorants.
     pub(crate) majorant_scale: Option<S<f32>>,
+    /// Velocity motion blur: a vector grid of `file`.
+    pub(crate) velocity: Option<S<String>>,
+    /// Multiplies the velocities (default 1).
+    pub(crate) velocity_scale: Option<S<f32>>,
 }
 
 /// A scene file's text and where it came from: what an error needs to

@@ -180,6 +180,62 @@ impl BlockGrid {
         Ok(BlockGrid { origin, size: f64::from(1u32 << stats.order()), res, hi, majorant })
     }
 
+    /// This grid grown by `r[a]` blocks on both sides of each axis `a`,
+    /// each block's majorant the largest of the original blocks within
+    /// `r` of it per axis (a separable box max): a bound of the field
+    /// displaced by up to `r[a] * size` voxels along axis `a` (velocity
+    /// motion blur, `crate::media::volume::velocity`). The grown grid's
+    /// max corner is `hi + r * size`; `None` if it would hold more than
+    /// `max_blocks` blocks.
+    pub fn dilated(&self, r: [u32; 3], max_blocks: u64) -> Option<BlockGrid> {
+        let mut res2 = [0u32; 3];
+        for a in 0..3 {
+            res2[a] = r[a].checked_mul(2).and_then(|x| x.checked_add(self.res[a]))?;
+        }
+        if res2.iter().map(|&x| u64::from(x)).product::<u64>() > max_blocks {
+            return None;
+        }
+        // Pad with empty blocks, then a box max per axis in turn.
+        let idx = |res: &[u32; 3], b: [usize; 3]| (b[2] * res[1] as usize + b[1]) * res[0] as usize + b[0];
+        let mut cur = vec![0.0f64; res2.iter().map(|&x| x as usize).product()];
+        for k in 0..self.res[2] as usize {
+            for j in 0..self.res[1] as usize {
+                for i in 0..self.res[0] as usize {
+                    let o = [i + r[0] as usize, j + r[1] as usize, k + r[2] as usize];
+                    cur[idx(&res2, o)] = self.majorant[idx(&self.res, [i, j, k])];
+                }
+            }
+        }
+        for a in 0..3 {
+            if r[a] == 0 {
+                continue;
+            }
+            let ra = r[a] as i64;
+            let n = res2[a] as i64;
+            let mut next = vec![0.0f64; cur.len()];
+            for k in 0..res2[2] as usize {
+                for j in 0..res2[1] as usize {
+                    for i in 0..res2[0] as usize {
+                        let b = [i, j, k];
+                        let c = b[a] as i64;
+                        let mut m = 0.0f64;
+                        for q in (c - ra).max(0)..=(c + ra).min(n - 1) {
+                            let mut bq = b;
+                            bq[a] = q as usize;
+                            // NaN-free by construction (infinite stays infinite).
+                            m = m.max(cur[idx(&res2, bq)]);
+                        }
+                        next[idx(&res2, b)] = m;
+                    }
+                }
+            }
+            cur = next;
+        }
+        let origin = std::array::from_fn(|a| self.origin[a] - f64::from(r[a]) * self.size);
+        let hi = std::array::from_fn(|a| self.hi[a] + f64::from(r[a]) * self.size);
+        Some(BlockGrid { origin, size: self.size, res: res2, hi, majorant: cur })
+    }
+
     /// Flat index of block `b` (x fastest); `b` must be inside the grid.
     #[inline]
     pub fn index(&self, b: [u32; 3]) -> usize {

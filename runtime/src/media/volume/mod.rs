@@ -16,7 +16,9 @@
 //! per-thread buffer, each bound field is sampled at `P` (world space, its
 //! mapping at the ray's time) and written at its parameter's offset, and the
 //! shader runs with `ShaderGlobals { P, I = ray direction, time }` plus the
-//! calling ray's type and differentials ([`ray`]: the integrator sets them). Its
+//! calling ray's type and differentials ([`ray`]: the integrator sets them);
+//! with velocity blur ([`velocity`]) the fields are sampled at the point
+//! displaced back along the velocity instead (`P` stays). Its
 //! `Ci` becomes [`MediumCoefficients`]: `absorption()` weight -> sigma_a,
 //! each phase lobe -> (sigma_s, phase function: `Phase::from_closure`
 //! derives what evaluation needs from the lobe's kind and parameters, e.g.
@@ -49,6 +51,7 @@ pub mod bind;
 pub mod compile;
 pub mod majorant;
 pub mod ray;
+pub mod velocity;
 
 use std::cell::RefCell;
 use std::ops::ControlFlow;
@@ -67,6 +70,7 @@ use crate::media::{Lobe, MAX_LOBES, MajorantSegment, MediumCoefficients, MediumR
 
 pub use bind::{BoundField, CONSTANT_PARAMS};
 pub use majorant::{DEFAULT_SAFETY, FieldMajorant, GridMajorant};
+pub use velocity::{Velocity, VelocityOptions};
 
 /// How a shaded volume is built.
 #[derive(Clone, Debug, PartialEq)]
@@ -88,6 +92,9 @@ pub struct VolumeOptions {
     /// scene reads them from the group). `None`: from the instance values
     /// or the shader's defaults.
     pub ms: Option<MsParams>,
+    /// Velocity motion blur ([`velocity`]): the vector grid of the file
+    /// that moves every bound field over the shutter.
+    pub velocity: Option<VelocityOptions>,
 }
 
 impl Default for VolumeOptions {
@@ -99,6 +106,7 @@ impl Default for VolumeOptions {
             safety: DEFAULT_SAFETY,
             loop_budget: ExecContext::DEFAULT_LOOP_BUDGET,
             ms: None,
+            velocity: None,
         }
     }
 }
@@ -173,6 +181,8 @@ struct VolumeThread {
     /// seen (`None`: static field, or not resolved yet). A ray has one
     /// time, so a ray's lookups resolve the mapping once.
     moving: Vec<Option<(f32, bind::VoxelMap)>>,
+    /// The velocity field's map at the last time seen, when it moves.
+    velocity_map: Option<(f32, bind::VoxelMap)>,
 }
 
 /// Every volume's [`VolumeThread`] on this thread (usually one or two, so
@@ -213,11 +223,15 @@ pub struct ShadedVolume {
     shader: CompiledShader,
     block: Vec<u32>,
     fields: Vec<BoundField>,
-    /// Explicit region (clips everything), if any.
+    /// Explicit region (clips everything), if any; with velocity blur it
+    /// clips the content instead, at the displaced point
+    /// ([`Velocity::holds`]), and this is `None`.
     region: Option<MediumRegion>,
     /// Where the shader is evaluated: the region's box, or the driver
-    /// field's world bounds.
+    /// field's world bounds (grown by the velocity's reach with blur).
     bounds: Aabb,
+    /// Velocity motion blur, when something moves over the shutter.
+    velocity: Option<Velocity>,
     majorants: Majorants,
     ms: MsParams,
     loop_budget: u64,
@@ -236,6 +250,7 @@ impl std::fmt::Debug for ShadedVolume {
             .field("fields", &self.fields.iter().map(|b| b.param.as_str()).collect::<Vec<_>>())
             .field("region", &self.region)
             .field("bounds", &self.bounds)
+            .field("velocity", &self.velocity.as_ref().map(|v| (v.field.name.as_str(), v.scale, v.reach)))
             .field("ms", &self.ms)
             .finish()
     }
@@ -291,6 +306,10 @@ impl ShadedVolume {
         let shader_name =
             module.shader.map_or_else(|| opts.name.clone(), |h| module.functions[h].name.clone());
         let reads_ray = ray::reads_ray(module);
+        let velocity = match &opts.velocity {
+            Some(vo) => Velocity::load(file, vo).map_err(|e| format!("{}: velocity: {e}", opts.name))?,
+            None => None,
+        };
         let mut v = ShadedVolume {
             reads_ray,
             id: NEXT_ID.fetch_add(1, Ordering::Relaxed),
@@ -301,6 +320,7 @@ impl ShadedVolume {
             fields: b.fields,
             region: opts.region,
             bounds: Aabb::new(Vec3::ZERO, Vec3::ZERO),
+            velocity,
             // Replaced below once the volume can evaluate itself.
             majorants: Majorants::Field(FieldMajorant {
                 traversal: crate::traversal::Traversal::Bounded(
@@ -324,6 +344,8 @@ impl ShadedVolume {
             }
         });
         if v.fields.is_empty() {
+            // (Not reachable with velocity: a file without bound fields is
+            // an error above, and velocity needs a file.)
             let Some(bounds) = region_box else {
                 return Err(format!("{}: a volume without fields needs a region (box or sphere)", opts.name));
             };
@@ -344,8 +366,14 @@ impl ShadedVolume {
                 Some(r) => Aabb::new(r.min.max(fb.min), r.max.min(fb.max)),
                 None => fb,
             };
+            // Velocity blur: the content (bounds and region) is checked at
+            // the displaced point; the volume reaches `D` further.
+            if let Some(vel) = &mut v.velocity {
+                (vel.content, vel.region) = (v.bounds, v.region.take());
+                v.bounds = vel.grow(v.bounds);
+            }
             let topts = crate::traversal::TraversalOptions::default();
-            let traversal = match majorant::occupancy_order(&field) {
+            let mut traversal = match majorant::occupancy_order(&field) {
                 Some(order) => crate::traversal::Traversal::refined_for_field(&field, &topts, order),
                 None => crate::traversal::Traversal::for_field(&field, &topts),
             }
@@ -354,6 +382,11 @@ impl ShadedVolume {
             let field_max = maxes[driver];
             if !field_max.is_finite() {
                 return Err(format!("{}: field '{}' holds NaN or infinite values", opts.name, field.name));
+            }
+            if let (Some(vel), Some(vo)) = (&v.velocity, &opts.velocity) {
+                traversal = vel
+                    .grow_traversal(traversal, &field, field_max, v.bounds, vo.shutter)
+                    .map_err(|e| format!("{}: velocity: {e}", opts.name))?;
             }
             let probes = majorant::probe_points(v.bounds);
             let mut table = Vec::with_capacity(majorant::LEVELS + 1);
@@ -402,6 +435,12 @@ impl ShadedVolume {
 
     pub fn majorants(&self) -> &Majorants {
         &self.majorants
+    }
+
+    /// The velocity blur, when the volume has one and something moves
+    /// over the shutter.
+    pub fn velocity(&self) -> Option<&Velocity> {
+        self.velocity.as_ref()
     }
 
     /// Where the shader is evaluated.
@@ -517,11 +556,11 @@ impl ShadedVolume {
         STATE.with(|st| match st.try_borrow_mut() {
             Ok(mut st) => {
                 let vt = self.thread_state(&mut st.volumes);
-                Some(self.eval_on(vt, entry, p, dir, time, f))
+                self.eval_on(vt, entry, p, dir, time, f)
             }
             // Only a shader calling back into a volume could get here, and
             // none can; a fresh state keeps it correct regardless.
-            Err(_) => Some(self.eval_on(&mut self.new_thread_state(), entry, p, dir, time, f)),
+            Err(_) => self.eval_on(&mut self.new_thread_state(), entry, p, dir, time, f),
         })
     }
 
@@ -534,7 +573,19 @@ impl ShadedVolume {
         dir: Vec3,
         time: f32,
         f: impl FnOnce(&ClosureValue, &mut u64) -> R,
-    ) -> R {
+    ) -> Option<R> {
+        // Velocity blur: every field is read at the displaced point, the
+        // velocity once, before them; none at the frame's own time.
+        let q = match &self.velocity {
+            Some(vel) if time != 0.0 => {
+                let q = vel.displaced(p, time, &mut vt.velocity_map);
+                if !vel.holds(q) {
+                    return None;
+                }
+                q
+            }
+            _ => p,
+        };
         {
             // SAFETY: viewing the u32 buffer as bytes.
             let bytes = unsafe {
@@ -551,7 +602,7 @@ impl ShadedVolume {
                         &cached.get_or_insert_with(|| (time, b.map_at(time))).1
                     }
                 };
-                b.write_voxel(bytes, map.apply(p));
+                b.write_voxel(bytes, map.apply(q));
             }
         }
         let g = &mut vt.globals;
@@ -580,7 +631,7 @@ impl ShadedVolume {
         if guarded > 0 {
             bump(&slot.guarded, guarded);
         }
-        r
+        Some(r)
     }
 
     /// The coefficients at `p` (seen along direction `dir` at `time`);
@@ -666,6 +717,7 @@ impl ShadedVolume {
             ctx: ExecContext::new(self.loop_budget),
             slot,
             moving: vec![None; self.fields.len()],
+            velocity_map: None,
         }
     }
 
@@ -702,7 +754,7 @@ fn guard3(v: [f32; 3], guarded: &mut u64) -> Rgb {
 
 /// Upper bound of a field's magnitude (0 for an empty field; infinite if
 /// it holds NaN).
-fn field_max(f: &crate::field::Field) -> f64 {
+pub(crate) fn field_max(f: &crate::field::Field) -> f64 {
     match crate::traversal::BlockGrid::from_field(f, 1.0) {
         Ok(g) => g.majorant.iter().fold(0.0f64, |a, &m| if m.is_nan() { f64::INFINITY } else { a.max(m) }),
         Err(_) => f64::INFINITY,
