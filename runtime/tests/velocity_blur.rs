@@ -28,13 +28,16 @@
 //!    density and heat alike; unmoved at `t = 0`; nothing where `x'`
 //!    leaves the content.
 //! 5. Errors name the scene file, the line and the key.
+//! 6. A moving container (two motion samples of its mapping) with a
+//!    velocity inside: equal to the 16-time average of static fields
+//!    translated by both motions, as in 2.
 
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
 
-use glam::{DVec3, Vec3};
+use glam::{DMat4, DVec3, Vec3};
 use nimbus_runtime::build::{Overrides, parse};
-use nimbus_runtime::field::{Box3i, DenseField, Field, FieldData, Interp, Mapping, Precision};
+use nimbus_runtime::field::{Box3i, DenseField, Field, FieldData, Interp, Mapping, MatrixMapping, Precision};
 use nimbus_runtime::film::Film;
 use nimbus_runtime::io::f3d;
 use nimbus_runtime::media::volume::{ShadedVolume, VelocityOptions, VolumeOptions, compile};
@@ -418,4 +421,46 @@ fn errors_name_the_file_line_and_key() {
     println!("{e}");
     assert_eq!(e.key.as_deref(), Some("velocity"), "{e}");
     assert!(e.line.is_some() && e.to_string().contains("needs a volume file"), "{e}");
+}
+
+#[test]
+fn moving_container_with_internal_velocity() {
+    // The container's mapping moves by `u t` (two motion samples) and the
+    // velocity inside it is `v`: at time t the fields are read at
+    // `x - v t` through the mapping at t, so the content sits at
+    // `(u + v) t`: the reference translates static fields by that.
+    let dir = tmp("container");
+    let (u, v) = (DVec3::new(0.4, 0.0, 0.0), DVec3::new(0.0, 0.6, 0.0));
+    let shutter = [-0.5f32, 0.5];
+    let moving = |f: &Field| {
+        let (lo, hi) = f.world_bounds(0.0);
+        let (lo, hi) = (DVec3::from_array(lo), DVec3::from_array(hi));
+        let at = |t: f64| DMat4::from_translation(lo + u * t) * DMat4::from_scale(hi - lo);
+        let m = MatrixMapping::new(vec![(-0.5, at(-0.5)), (0.5, at(0.5))]).unwrap();
+        let mut f = f.clone();
+        f.mapping = Mapping::Matrix(m);
+        f
+    };
+    let mut fields = blob_fields(DVec3::ZERO);
+    fields.push(velocity_like(&fields[0], "vel", |_| v));
+    let fields: Vec<Field> = fields.iter().map(moving).collect();
+    let file = write(&dir, "moving.f3d", &fields);
+    let (blur, stats) =
+        render_text(&dir, &scene(&dir, &file, shutter, "tracking", 128, 21, "velocity = \"vel\""));
+    let refs = sixteen(shutter, |t, i| {
+        let f = write(&dir, &format!("ref_{i}.f3d"), &blob_fields((u + v) * t));
+        render_text(&dir, &scene(&dir, &f, [0.0, 0.0], "tracking", 32, 300 + i, "")).0
+    });
+    let (b, r) = (blocks(std::slice::from_ref(&blur)), blocks(&refs));
+    let (zmax, chi2) = z_stats(&b, &r);
+    let dof = b.len() as f64;
+    println!(
+        "moving container: blur 128 spp vs 16 x 32 spp: {} blocks, max |z| {zmax:.2}, chi2 {chi2:.1} \
+         (dof {dof}); majorant violations {}",
+        b.len(),
+        stats.counters.majorant_violations
+    );
+    assert_eq!(stats.counters.majorant_violations, 0);
+    assert!(zmax < 4.5, "max |z| {zmax}");
+    assert!(chi2 < dof + 5.0 * (2.0 * dof).sqrt(), "chi2 {chi2} for {dof} blocks");
 }

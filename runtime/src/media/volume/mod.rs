@@ -357,7 +357,11 @@ impl ShadedVolume {
         } else {
             let driver = driver_index(&v.fields);
             let field = v.fields[driver].field.clone();
-            let (lo, hi) = field.world_bounds(0.0);
+            let (lo, hi) = match (&v.velocity, &opts.velocity) {
+                // A moving container under blur: its bounds over the shutter.
+                (Some(_), Some(vo)) => velocity::world_bounds_over(&field, vo.shutter),
+                _ => field.world_bounds(0.0),
+            };
             let fb = Aabb::new(
                 Vec3::new(lo[0] as f32, lo[1] as f32, lo[2] as f32),
                 Vec3::new(hi[0] as f32, hi[1] as f32, hi[2] as f32),

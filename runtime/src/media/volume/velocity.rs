@@ -22,6 +22,10 @@
 //! frames, `velocity_scale = 1 / fps` (e.g. `shutter = [-0.25, 0.25]` and
 //! `velocity_scale = 0.041667` at 24 fps: a centred 180-degree shutter).
 //!
+//! For a moving container the content's bounds are taken over the whole
+//! shutter ([`world_bounds_over`]), and the occupancy grid's growth is
+//! measured with the mapping's world-to-voxel map at every time of it.
+//!
 //! # Majorants stay bounds
 //!
 //! A point moves by at most `D = |velocity_scale| * max|v| * max(|open|,
@@ -116,6 +120,34 @@ pub fn find_grid(file: &VolumeFile, grid: &str) -> Result<usize, String> {
         ));
     }
     Ok(i)
+}
+
+/// The world bounds of `field`'s data window over `shutter`: at time 0
+/// for a static mapping; for a moving one the union over the shutter's
+/// ends, [`MAP_TIMES`] times between and the mapping's own samples inside
+/// it (exact for matrix mappings, whose corners move linearly between
+/// samples). The unblurred volume takes its bounds at time 0 only, which
+/// clips a moving container at other times; under blur the content check
+/// at the displaced point uses these.
+pub fn world_bounds_over(field: &Field, shutter: [f32; 2]) -> ([f64; 3], [f64; 3]) {
+    if field.mapping.time_samples() <= 1 {
+        return field.world_bounds(0.0);
+    }
+    let (a, b) = (f64::from(shutter[0]), f64::from(shutter[1]));
+    let mut times: Vec<f64> =
+        (0..MAP_TIMES).map(|i| a + (b - a) * f64::from(i) / f64::from(MAP_TIMES - 1)).collect();
+    if let Mapping::Matrix(m) = &field.mapping {
+        times.extend(m.samples().iter().map(|s| s.0).filter(|t| (a..=b).contains(t)));
+    }
+    let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
+    for t in times {
+        let (l, h) = field.world_bounds(t);
+        for k in 0..3 {
+            lo[k] = lo[k].min(l[k]);
+            hi[k] = hi[k].max(h[k]);
+        }
+    }
+    (lo, hi)
 }
 
 impl Velocity {
