@@ -10,7 +10,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use nimbus_runtime::field::Field;
-use nimbus_runtime::io::f3d;
+use nimbus_runtime::io::{f3d, vdb};
 use nimbus_runtime::scene_file::frames;
 use nimbus_sim::{Sim, StepStats, presets::Preset};
 
@@ -39,7 +39,8 @@ pub struct SimOptions {
     pub preset: Preset,
     /// Cells across x (None: the preset's).
     pub res: Option<usize>,
-    /// Frames to write, `first..=last` (1-based; None: 1..=the preset's count).
+    /// Frames to write, `first..=last` (1-based; None: 1..=the preset's
+    /// count). The preset's preroll frames (0, -1, ...) run first, unwritten.
     pub frames: Option<(i64, i64)>,
     /// Output path with a frame token.
     pub output: String,
@@ -62,7 +63,7 @@ pub struct FrameReport {
 pub fn encode(format: Format, fields: &[&Field]) -> Result<Vec<u8>, String> {
     match format {
         Format::F3d => f3d::encode(fields).map_err(|e| e.to_string()),
-        Format::Vdb => Err("writing .vdb is not available yet".into()),
+        Format::Vdb => vdb::encode(fields).map_err(|e| e.to_string()),
     }
 }
 
@@ -81,7 +82,8 @@ pub fn run(opts: &SimOptions, mut on_frame: impl FnMut(&FrameReport)) -> Result<
         return Err(format!("frames {first}-{last}: a range within 1..=100000 is expected"));
     }
     let mut sim = Sim::new(opts.preset.clone(), opts.res)?;
-    for frame in 1..=last {
+    let preroll = i64::from(opts.preset.preroll);
+    for frame in 1 - preroll..=last {
         let t0 = Instant::now();
         let steps = sim.frame();
         let seconds = t0.elapsed().as_secs_f64();

@@ -239,3 +239,56 @@ pub fn vorticity_confinement(vel: &mut Velocity, cells: CellBox, dt: f32, h: f32
         });
     }
 }
+
+/// A turbulent force where the gas is hot (Houdini's "disturbance"): OSL's
+/// vector Perlin noise `amplitude vnoise(p frequency, t speed)` (m/s^2,
+/// signed) times `min(T, 1)`, so flames lick and break up while cool air
+/// stays calm. Evaluated at cell centres and added to each cell's low
+/// faces (half a cell off, immaterial for a noise force); cells below
+/// T = 0.02 cost nothing.
+#[allow(clippy::too_many_arguments)]
+pub fn disturbance(
+    vel: &mut Velocity,
+    cells: CellBox,
+    dt: f32,
+    temperature: &Array3,
+    origin: [f32; 3],
+    h: f32,
+    time: f32,
+    t: Turbulence,
+) {
+    if t.amplitude <= 0.0 {
+        return;
+    }
+    for axis in 0..3 {
+        let a = &mut vel.c[axis];
+        let nx = a.n[0];
+        for_slices(a, cells.lo[2], cells.hi[2], |k, s| {
+            for j in cells.lo[1]..cells.hi[1] {
+                for i in cells.lo[0]..cells.hi[0] {
+                    let temp = temperature.at(i, j, k);
+                    if temp < 0.02 || (axis == 1 && j == 0) {
+                        continue;
+                    }
+                    let w = [i as f32 + 0.5, j as f32 + 0.5, k as f32 + 0.5];
+                    let p = [0, 1, 2].map(|c| (origin[c] + w[c] * h) * t.frequency);
+                    // One noise channel per axis: decorrelated offsets.
+                    let q = [p[0] + 31.7 * axis as f32, p[1] - 17.3 * axis as f32, p[2] + 5.1 * axis as f32];
+                    let n = nimbus_lang::library::noise::perlin4(q, time * t.speed);
+                    s[j * nx + i] += dt * t.amplitude * temp.min(1.0) * n;
+                }
+            }
+        });
+    }
+}
+
+/// [`disturbance`]'s controls.
+#[derive(Copy, Clone, Debug, PartialEq)]
+pub struct Turbulence {
+    /// m/s^2 at T = 1.
+    pub amplitude: f32,
+    /// 1/m.
+    pub frequency: f32,
+    /// 1/s.
+    pub speed: f32,
+}

@@ -23,7 +23,8 @@
 //!    divergence source, which makes explosions bloom); heat cools, smoke
 //!    dissipates.
 //! 5. **Forces**: buoyancy (up with heat, down with smoke), vorticity
-//!    confinement, a relaxation toward a wind.
+//!    confinement, a noise disturbance where the gas is hot, a relaxation
+//!    toward a wind.
 //! 6. **Projection** (`pressure`): MGPCG to a relative residual of 1e-4;
 //!    the floor is a wall, the other sides are open.
 //!
@@ -190,6 +191,7 @@ impl Sim {
             &self.density,
         );
         forces::vorticity_confinement(&mut self.vel, b, dt, self.h, p.vorticity);
+        forces::disturbance(&mut self.vel, b, dt, &self.temperature, self.origin, self.h, time, p.turbulence);
         forces::wind(&mut self.vel, b, dt, p.wind, p.wind_rate);
         let t2 = Instant::now();
         let floor = b.lo[1] == 0;

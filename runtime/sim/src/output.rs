@@ -5,10 +5,11 @@
 //! - `density`, `temperature`, `fuel`, `flame`: values below [`CUTOFF`] are
 //!   written as 0, and a block is stored only when one of its voxels is
 //!   non-zero, so empty air costs nothing in the file.
-//! - `vel` (3 components, m/s, the mean of each cell's faces): stored in the
-//!   blocks where any scalar is, grown by one block, so a renderer blurring
-//!   by it finds the velocity wherever there is something to move, and a
-//!   little beyond.
+//! - `vel` (3 components, m/s): at half the resolution (each voxel the mean
+//!   of 2^3 cells' face-averaged velocities; its own mapping over the same
+//!   world box), stored in the blocks that touch a scalar's block, grown by
+//!   one, so a renderer blurring by it finds the velocity wherever there is
+//!   something to move, and a little beyond.
 //!
 //! Every field's metadata names the generator, the preset, the frame, the
 //! frame rate and the voxel size.
@@ -81,24 +82,38 @@ pub fn frame_fields(sim: &Sim, frame: i64) -> Result<Vec<Field>, String> {
         fields
             .push(Field::new(name, name, mapping.clone(), FieldData::Sparse(s)).with_metadata(meta.clone()));
     }
-    // Velocity: where anything is, grown by a block.
-    let mut vs = SparseField::new(window, window, 3, Precision::F16, BLOCK_ORDER).map_err(ferr("vel"))?;
+    // Velocity at half resolution (each voxel the mean of 2^3 cells, as
+    // production caches often store it: blur needs the flow, not its finest
+    // detail), in the half-resolution blocks that touch an occupied block,
+    // grown by one.
+    let hn = n.map(|v| v / 2);
+    let hwindow = Box3i::from_res(hn.map(|v| v as u32));
+    let hbr = hn.map(|v| v.div_ceil(bs));
+    let mut vs = SparseField::new(hwindow, hwindow, 3, Precision::F16, BLOCK_ORDER).map_err(ferr("vel"))?;
     let mut vblock = vec![0.0f32; 3 * bs * bs * bs];
-    for bk in 0..br[2] {
-        for bj in 0..br[1] {
-            for bi in 0..br[0] {
-                let near = (bk.saturating_sub(1)..(bk + 2).min(br[2])).any(|k| {
-                    (bj.saturating_sub(1)..(bj + 2).min(br[1])).any(|j| {
-                        (bi.saturating_sub(1)..(bi + 2).min(br[0]))
-                            .any(|i| occupied[(k * br[1] + j) * br[0] + i])
-                    })
+    for bk in 0..hbr[2] {
+        for bj in 0..hbr[1] {
+            for bi in 0..hbr[0] {
+                // Full-resolution blocks 2b - 1 ..= 2b + 2 per axis.
+                let span = |b: usize, max: usize| (2 * b).saturating_sub(1)..(2 * b + 3).min(max);
+                let near = span(bk, br[2]).any(|k| {
+                    span(bj, br[1]).any(|j| span(bi, br[0]).any(|i| occupied[(k * br[1] + j) * br[0] + i]))
                 });
                 if !near {
                     continue;
                 }
                 for m in 0..bs * bs * bs {
                     let (i, j, k) = (bi * bs + (m & 7), bj * bs + ((m >> 3) & 7), bk * bs + (m >> 6));
-                    let v = sim.vel.at_cell(i, j, k);
+                    let mut v = [0.0f32; 3];
+                    if i < hn[0] && j < hn[1] && k < hn[2] {
+                        for d in 0..8 {
+                            let c =
+                                sim.vel.at_cell(2 * i + (d & 1), 2 * j + ((d >> 1) & 1), 2 * k + (d >> 2));
+                            for a in 0..3 {
+                                v[a] += 0.125 * c[a];
+                            }
+                        }
+                    }
                     vblock[3 * m..3 * m + 3].copy_from_slice(&v);
                 }
                 vs.set_block([bi as u32, bj as u32, bk as u32], &vblock).map_err(ferr("vel"))?;

@@ -7,7 +7,7 @@
 //! smoke per unit of the shader's extinction, `fuel` and `flame` are in
 //! [0, 1] (flame: the burn intensity).
 
-use crate::forces::{Combustion, Decay};
+use crate::forces::{Combustion, Decay, Turbulence};
 
 /// Where an emitter injects.
 #[derive(Copy, Clone, Debug, PartialEq)]
@@ -48,6 +48,9 @@ pub struct Preset {
     pub res: usize,
     pub fps: f32,
     pub substeps: u32,
+    /// Frames simulated before frame 1 (not written), so the shot starts
+    /// with the effect established.
+    pub preroll: u32,
     pub frames: u32,
     pub emitters: Vec<Emitter>,
     pub combustion: Combustion,
@@ -56,6 +59,7 @@ pub struct Preset {
     /// unit density (m/s^2).
     pub buoyancy: [f32; 2],
     pub vorticity: f32,
+    pub turbulence: Turbulence,
     pub wind: [f32; 3],
     /// Rate (1/s) at which the air relaxes to `wind` (0: no wind).
     pub wind_rate: f32,
@@ -85,6 +89,7 @@ pub fn fire() -> Preset {
         res: 128,
         fps: 24.0,
         substeps: 2,
+        preroll: 12,
         frames: 48,
         emitters: vec![Emitter {
             shape: Shape::Sphere { center: [0.0, 0.05, 0.0], radius: 0.32 },
@@ -101,7 +106,8 @@ pub fn fire() -> Preset {
         combustion: Combustion { ignition: 0.3, burn_rate: 5.0, heat: 1.2, soot: 0.35, expansion: 0.6 },
         decay: Decay { cooling: 1.6, dissipation: 0.15, fuel: 0.5 },
         buoyancy: [4.0, 0.4],
-        vorticity: 0.35,
+        vorticity: 0.6,
+        turbulence: Turbulence { amplitude: 30.0, frequency: 3.5, speed: 3.0 },
         wind: [0.0; 3],
         wind_rate: 0.0,
     }
@@ -117,6 +123,7 @@ pub fn smoke() -> Preset {
         res: 128,
         fps: 24.0,
         substeps: 1,
+        preroll: 24,
         frames: 48,
         emitters: vec![Emitter {
             shape: Shape::Sphere { center: [0.0, 0.12, 0.0], radius: 0.28 },
@@ -133,7 +140,8 @@ pub fn smoke() -> Preset {
         combustion: NO_BURN,
         decay: Decay { cooling: 0.4, dissipation: 0.02, fuel: 0.0 },
         buoyancy: [2.5, 0.15],
-        vorticity: 0.5,
+        vorticity: 0.6,
+        turbulence: Turbulence { amplitude: 6.0, frequency: 2.0, speed: 1.0 },
         wind: [0.0; 3],
         wind_rate: 0.0,
     }
@@ -150,6 +158,7 @@ pub fn explosion() -> Preset {
         res: 128,
         fps: 24.0,
         substeps: 2,
+        preroll: 0,
         frames: 48,
         emitters: vec![Emitter {
             shape: Shape::Sphere { center: [0.0, 0.35, 0.0], radius: 0.45 },
@@ -166,7 +175,8 @@ pub fn explosion() -> Preset {
         combustion: Combustion { ignition: 0.3, burn_rate: 6.0, heat: 1.0, soot: 0.9, expansion: 2.5 },
         decay: Decay { cooling: 0.9, dissipation: 0.03, fuel: 0.3 },
         buoyancy: [3.0, 0.25],
-        vorticity: 0.45,
+        vorticity: 0.6,
+        turbulence: Turbulence { amplitude: 12.0, frequency: 1.5, speed: 2.0 },
         wind: [0.0; 3],
         wind_rate: 0.0,
     }
@@ -183,6 +193,7 @@ pub fn ash() -> Preset {
         res: 160,
         fps: 24.0,
         substeps: 1,
+        preroll: 48,
         frames: 48,
         emitters: vec![Emitter {
             shape: Shape::Sphere { center: [-3.2, 0.2, 0.0], radius: 0.55 },
@@ -199,7 +210,8 @@ pub fn ash() -> Preset {
         combustion: NO_BURN,
         decay: Decay { cooling: 0.35, dissipation: 0.01, fuel: 0.0 },
         buoyancy: [2.2, 0.2],
-        vorticity: 0.6,
+        vorticity: 0.7,
+        turbulence: Turbulence { amplitude: 5.0, frequency: 0.8, speed: 0.8 },
         wind: [2.0, 0.0, 0.0],
         wind_rate: 0.35,
     }

@@ -154,10 +154,19 @@ fn frames_read_back_as_written() {
                     "density at {i} {j} {k}"
                 );
                 if d > 0.01 {
-                    let v = sim.vel.at_cell(i, j, k);
-                    for (c, vc) in v.iter().enumerate() {
-                        let got = vel.voxel_f64([i as i32, j as i32, k as i32], c) as f32;
-                        assert_eq!(got, half::f16::from_f32(*vc).to_f32(), "vel.{c} at {i} {j} {k}");
+                    // Half resolution: the voxel holding this cell is the mean
+                    // of its 2^3 cells.
+                    let (hi, hj, hk) = (i / 2, j / 2, k / 2);
+                    let mut want = [0.0f32; 3];
+                    for m in 0..8 {
+                        let c = sim.vel.at_cell(2 * hi + (m & 1), 2 * hj + ((m >> 1) & 1), 2 * hk + (m >> 2));
+                        for a in 0..3 {
+                            want[a] += 0.125 * c[a];
+                        }
+                    }
+                    for (c, w) in want.iter().enumerate() {
+                        let got = vel.voxel_f64([hi as i32, hj as i32, hk as i32], c) as f32;
+                        assert_eq!(got, half::f16::from_f32(*w).to_f32(), "vel.{c} at {hi} {hj} {hk}");
                     }
                     checked += 1;
                 }
@@ -173,4 +182,38 @@ fn frames_read_back_as_written() {
     let d = density.voxel_f64([i as i32, j as i32, k as i32], 0) as f32;
     assert!((s[0] - d).abs() <= 1e-3 * d.max(1e-3), "{} vs {d}", s[0]);
     std::fs::remove_dir_all(&dir).ok();
+}
+
+/// Density-weighted mean x and z of the smoke, relative to the domain's
+/// centre, in cells.
+fn smoke_centre_xz(sim: &Sim) -> (f64, f64) {
+    let n = sim.n;
+    let (mut m, mut mx, mut mz) = (0.0f64, 0.0f64, 0.0f64);
+    for k in 0..n[2] {
+        for j in 0..n[1] {
+            for i in 0..n[0] {
+                let d = f64::from(sim.density.at(i, j, k));
+                m += d;
+                mx += d * (i as f64 + 0.5 - n[0] as f64 / 2.0);
+                mz += d * (k as f64 + 0.5 - n[2] as f64 / 2.0);
+            }
+        }
+    }
+    (mx / m, mz / m)
+}
+
+#[test]
+fn a_symmetric_source_stays_centred() {
+    // No noise anywhere: the problem is mirror-symmetric in x and z, so the
+    // smoke's centre stays on the axis; a staggering or stencil offset
+    // error would push it sideways.
+    let mut p = presets::smoke();
+    p.emitters[0].noise_amount = 0.0;
+    p.turbulence.amplitude = 0.0;
+    let mut sim = Sim::new(p, Some(32)).unwrap();
+    for _ in 0..24 {
+        sim.frame();
+    }
+    let (x, z) = smoke_centre_xz(&sim);
+    assert!(x.abs() < 0.05 && z.abs() < 0.05, "centre off the axis by ({x}, {z}) cells");
 }
