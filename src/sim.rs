@@ -44,6 +44,9 @@ pub struct SimOptions {
     pub frames: Option<(i64, i64)>,
     /// Output path with a frame token.
     pub output: String,
+    /// Scalars below this are written as 0 (`nimbus_sim::output::CUTOFF`
+    /// by default).
+    pub cutoff: f32,
 }
 
 /// One written frame.
@@ -90,7 +93,7 @@ pub fn run(opts: &SimOptions, mut on_frame: impl FnMut(&FrameReport)) -> Result<
         let mut report = FrameReport { frame, last, seconds, steps, path: None, bytes: 0 };
         if frame >= first {
             let path = PathBuf::from(frames::resolve(&opts.output, Some(frame))?);
-            let fields = nimbus_sim::output::frame_fields(&sim, frame)?;
+            let fields = nimbus_sim::output::frame_fields(&sim, frame, opts.cutoff)?;
             let refs: Vec<&Field> = fields.iter().collect();
             let bytes = encode(format, &refs).map_err(|e| format!("{}: {e}", path.display()))?;
             if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {

@@ -25,6 +25,10 @@ pub struct Args {
     /// Frames to write, `A-B` or `N` (1..=N); the run simulates from 1.
     #[arg(long)]
     frames: Option<String>,
+    /// Scalars below this are written as 0 (larger: smaller files, fewer
+    /// faint wisps).
+    #[arg(long, default_value_t = nimbus_sim::output::CUTOFF)]
+    cutoff: f32,
     /// Worker threads (0: all cores). The frames are the same bits at any count.
     #[arg(long, default_value_t = 0)]
     threads: usize,
@@ -52,7 +56,10 @@ pub fn run_cmd(args: Args) -> Result<(), (String, u8)> {
     let frames = args.frames.as_deref().map(parse_frames).transpose().map_err(|e| (e, 2))?;
     let output = args.output.unwrap_or_else(|| format!("{}.$F4.vdb", preset.name));
     nimbus::sim::Format::of(&output).map_err(|e| (e, 2))?;
-    let opts = SimOptions { preset, res: args.res, frames, output };
+    if !(args.cutoff >= 0.0 && args.cutoff.is_finite()) {
+        return Err((format!("--cutoff {}: a finite value >= 0 is expected", args.cutoff), 2));
+    }
+    let opts = SimOptions { preset, res: args.res, frames, output, cutoff: args.cutoff };
     let pool =
         rayon::ThreadPoolBuilder::new().num_threads(args.threads).build().map_err(|e| (e.to_string(), 1))?;
     let started = std::time::Instant::now();

@@ -2,8 +2,8 @@
 //! fields of 8^3 blocks (an OpenVDB leaf each) over the whole domain, with a
 //! matrix mapping that puts the voxels in metres.
 //!
-//! - `density`, `temperature`, `fuel`, `flame`: values below [`CUTOFF`] are
-//!   written as 0, and a block is stored only when one of its voxels is
+//! - `density`, `temperature`, `fuel`, `flame`: values below a cutoff
+//!   ([`CUTOFF`] by default) are written as 0, and a block is stored only when one of its voxels is
 //!   non-zero, so empty air costs nothing in the file.
 //! - `vel` (3 components, m/s): at half the resolution (each voxel the mean
 //!   of 2^3 cells' face-averaged velocities; its own mapping over the same
@@ -22,7 +22,8 @@ use nimbus_runtime::field::{
 use crate::Sim;
 use crate::grid::Array3;
 
-/// Scalars below this are written as 0.
+/// Scalars below this are written as 0 by default ([`frame_fields`] takes
+/// another).
 pub const CUTOFF: f32 = 1e-4;
 /// Block order of the written fields (8^3, OpenVDB's leaf).
 pub const BLOCK_ORDER: u32 = 3;
@@ -34,8 +35,10 @@ fn ferr(name: &str) -> impl Fn(FieldError) -> String + '_ {
     move |e| format!("field '{name}': {}", e.0)
 }
 
-/// The fields of the simulation's current state, as frame `frame`.
-pub fn frame_fields(sim: &Sim, frame: i64) -> Result<Vec<Field>, String> {
+/// The fields of the simulation's current state, as frame `frame`, with
+/// scalars below `cutoff` written as 0 (a larger cutoff drops faint wisps
+/// and makes smaller files).
+pub fn frame_fields(sim: &Sim, frame: i64, cutoff: f32) -> Result<Vec<Field>, String> {
     let n = sim.n;
     let res = n.map(|v| v as u32);
     let window = Box3i::from_res(res);
@@ -69,7 +72,7 @@ pub fn frame_fields(sim: &Sim, frame: i64) -> Result<Vec<Field>, String> {
                     for (m, slot) in block.iter_mut().enumerate() {
                         let (i, j, k) = (bi * bs + (m & 7), bj * bs + ((m >> 3) & 7), bk * bs + (m >> 6));
                         let v = arr.at(i, j, k);
-                        *slot = if v >= CUTOFF { v } else { 0.0 };
+                        *slot = if v >= cutoff { v } else { 0.0 };
                         any |= *slot > 0.0;
                     }
                     if any {

@@ -20,7 +20,7 @@ fn run(preset: presets::Preset, res: usize, frames: u32, threads: usize) -> Sim 
 }
 
 fn encode(sim: &Sim, frame: i64) -> Vec<u8> {
-    let fields = output::frame_fields(sim, frame).unwrap();
+    let fields = output::frame_fields(sim, frame, output::CUTOFF).unwrap();
     let refs: Vec<&Field> = fields.iter().collect();
     f3d::encode(&refs).unwrap()
 }
