@@ -3,7 +3,8 @@
 //! of work):
 //!
 //! - every image the guide links exists under `docs/images/`, is a PNG, and
-//!   has alt text; the images total at most 3 MB;
+//!   has alt text; the images total at most 3.5 MiB (3 MiB until the
+//!   Cycles side by side of docs/side_by_side.md added its three);
 //! - every scene `docs/pictures/NAME.toml` loads (scene, group, shader
 //!   compile, fields) and renders at 8x8 and 1 spp without NaN/Inf, and it
 //!   writes `docs/images/NAME.png`, which the guide links;
@@ -80,7 +81,7 @@ fn every_linked_image_exists_and_the_images_stay_small() {
         .iter()
         .map(|p| std::fs::metadata(p).unwrap().len())
         .sum();
-    assert!(total <= 3 << 20, "docs/images/ holds {total} bytes of PNG; keep it under 3 MB");
+    assert!(total <= 7 << 19, "docs/images/ holds {total} bytes of PNG; keep it under 3.5 MiB");
 }
 
 #[test]
