@@ -197,6 +197,15 @@ impl Velocity {
         [self.c[0].sample(p), self.c[1].sample(p), self.c[2].sample(p)]
     }
 
+    /// The net outflow of cell `(i, j, k)` (world units per second; its
+    /// divergence times the cell size).
+    #[inline]
+    pub fn outflow(&self, i: usize, j: usize, k: usize) -> f32 {
+        let [u, v, w] = &self.c;
+        u.at(i + 1, j, k) - u.at(i, j, k) + v.at(i, j + 1, k) - v.at(i, j, k) + w.at(i, j, k + 1)
+            - w.at(i, j, k)
+    }
+
     /// The velocity at cell `(i, j, k)`'s centre: the mean of its faces.
     #[inline]
     pub fn at_cell(&self, i: usize, j: usize, k: usize) -> [f32; 3] {

@@ -334,10 +334,7 @@ pub fn project(
             for j in 0..n[1] {
                 for i in 0..n[0] {
                     let (gi, gj) = (lo[0] + i, lo[1] + j);
-                    let div = v.c[0].at(gi + 1, gj, k) - v.c[0].at(gi, gj, k) + v.c[1].at(gi, gj + 1, k)
-                        - v.c[1].at(gi, gj, k)
-                        + v.c[2].at(gi, gj, k + 1)
-                        - v.c[2].at(gi, gj, k);
+                    let div = v.outflow(gi, gj, k);
                     let src = source.map_or(0.0, |a| a.at(gi, gj, k));
                     s[j * n[0] + i] = -h * div + h * h * src;
                 }
@@ -388,10 +385,7 @@ mod tests {
         for k in cells.lo[2]..cells.hi[2] {
             for j in cells.lo[1]..cells.hi[1] {
                 for i in cells.lo[0]..cells.hi[0] {
-                    let d = vel.c[0].at(i + 1, j, k) - vel.c[0].at(i, j, k) + vel.c[1].at(i, j + 1, k)
-                        - vel.c[1].at(i, j, k)
-                        + vel.c[2].at(i, j, k + 1)
-                        - vel.c[2].at(i, j, k);
+                    let d = vel.outflow(i, j, k);
                     m = m.max(d.abs());
                 }
             }

@@ -90,10 +90,7 @@ fn a_warm_plume_rises_and_stays_divergence_free() {
     for k in b.lo[2]..b.hi[2] {
         for j in b.lo[1]..b.hi[1] {
             for i in b.lo[0]..b.hi[0] {
-                let d = v.c[0].at(i + 1, j, k) - v.c[0].at(i, j, k) + v.c[1].at(i, j + 1, k)
-                    - v.c[1].at(i, j, k)
-                    + v.c[2].at(i, j, k + 1)
-                    - v.c[2].at(i, j, k);
+                let d = v.outflow(i, j, k);
                 worst = worst.max(d.abs());
                 scale = scale.max(v.c[1].at(i, j, k).abs());
             }
