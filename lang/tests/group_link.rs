@@ -283,6 +283,8 @@ fn library_groups_link_and_agree() {
             "fire.group" => assert_eq!(l.field_params, ["density", "heat"]),
             "smoke.group" => assert_eq!(l.field_params, ["density"]),
             "fog_fbm.group" => assert!(l.field_params.is_empty()),
+            // upres takes density, pyro the heat (of the grids offered here).
+            "pyro.group" => assert_eq!(l.field_params, ["density", "heat"]),
             other => panic!("unexpected library group {other}"),
         }
     }

@@ -188,9 +188,12 @@ fn error_key_not_for_this_type() {
 
 #[test]
 fn error_missing_group_file() {
-    let e =
-        err_of(&format!("{GOOD}\n[[volumes]]\ngroup = \"smoke.group\"\nmin = [0, 0, 0]\nmax = [1, 1, 1]\n"));
-    assert_eq!(e, "/scenes/bad.toml:10: key `group`: file not found: /scenes/smoke.group");
+    // (A library group's name, such as `smoke.group`, finds the library's
+    // group when no file of that name is beside the scene.)
+    let e = err_of(&format!(
+        "{GOOD}\n[[volumes]]\ngroup = \"my_smoke.group\"\nmin = [0, 0, 0]\nmax = [1, 1, 1]\n"
+    ));
+    assert_eq!(e, "/scenes/bad.toml:10: key `group`: file not found: /scenes/my_smoke.group");
 }
 
 #[test]

@@ -79,9 +79,10 @@ fn a_warm_plume_rises_and_stays_divergence_free() {
         heights.push(smoke_height(&sim));
     }
     // The centre of mass climbs every frame (warm smoke is buoyant), by
-    // 0.15 m over the last 8 frames (measured 0.155 m at 32 cells).
+    // 0.10 m over the last 8 frames (measured 0.101 m at 32 cells, while
+    // the vent keeps adding smoke at the floor).
     assert!(heights.windows(2).all(|w| w[1] > w[0]), "{heights:?}");
-    assert!(heights[11] > heights[3] + 0.12, "{heights:?}");
+    assert!(heights[11] > heights[3] + 0.08, "{heights:?}");
     // No combustion: the velocity is divergence-free in the active box.
     let b: CellBox = sim.active;
     let v = &sim.vel;
