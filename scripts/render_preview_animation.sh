@@ -16,7 +16,8 @@ work=target/preview
 mkdir -p "$work" docs/shots
 "$NIMBUS" sim fire --res 64 --frames 17-40 -o "$work/fire.\$F4.vdb"
 "$NIMBUS" render examples/fire.toml --frames 17-40 --res 320x180 --spp "$SPP" --plain -q \
-  --set "volumes.0.file=\"$PWD/$work/fire.\$F4.vdb\"" -o "$PWD/$work/fire.\$F4.png"
+  --set "volumes.0.file=\"$PWD/$work/fire.\$F4.vdb\"" --set "output.exr=\"$PWD/$work/fire.\$F4.exr\"" \
+  -o "$PWD/$work/fire.\$F4.png"
 python3 - "$work" <<'PY'
 import glob, sys
 from PIL import Image
