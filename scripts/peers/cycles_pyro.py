@@ -600,7 +600,7 @@ def main():
     import numpy as np
     target = os.environ.get("CARGO_TARGET_DIR", os.path.join(ROOT, "target"))
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
-    ap.add_argument("vdb", help="the frame, e.g. /tmp/prov/fire.0048.vdb")
+    ap.add_argument("vdb", help="the frame, e.g. examples/data/sim/fire.0040.vdb")
     ap.add_argument("--res", default="320x400", help="WxH")
     ap.add_argument("--spp", type=int, default=32)
     ap.add_argument("--cycles-spp", type=int, default=None, help="default: --spp")
