@@ -83,6 +83,11 @@ fn bad_arguments_are_refused_with_a_reason_and_nothing_written() {
             vec!["sim".into(), "fire".into(), "--cutoff".into(), "NaN".into(), "-o".into(), p("f.$F4.vdb")],
             "--cutoff",
         ),
+        // Refused before anything is allocated (it would need about 30 GiB).
+        (
+            vec!["sim".into(), "ash".into(), "--res".into(), "1024".into(), "-o".into(), p("a.$F4.vdb")],
+            "at most 64 M cells",
+        ),
     ];
     for (args, want) in cases {
         let a: Vec<&str> = args.iter().map(String::as_str).collect();

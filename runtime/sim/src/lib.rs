@@ -54,6 +54,11 @@ use pressure::{Poisson, SolveOptions, SolveStats};
 /// Alignment of the active box (cells): four exact multigrid halvings.
 pub const ALIGN: usize = 16;
 
+/// Most cells a simulation takes (about 6 GiB of state).
+pub const MAX_CELLS: usize = 64 << 20;
+/// Memory a cell costs, roughly (see [`Sim::new`]).
+const BYTES_PER_CELL: u64 = 92;
+
 /// What one step did and cost.
 #[derive(Clone, Debug, Default)]
 pub struct StepStats {
@@ -102,8 +107,19 @@ impl Sim {
         let h = size[0] / res as f32;
         let n = [0, 1, 2].map(|a| (((size[a] / h).round() as usize).max(1)).div_ceil(ALIGN) * ALIGN);
         let cells: usize = n.iter().product();
-        if cells > 256 * 1024 * 1024 {
-            return Err(format!("{} x {} x {} cells is too many", n[0], n[1], n[2]));
+        // About 23 arrays of 4 bytes a cell (scalars, three velocities and
+        // their scratch copies, traces): checked before anything is
+        // allocated, so a large --res fails with a reason, not an abort.
+        let bytes = cells as u64 * BYTES_PER_CELL;
+        if cells > MAX_CELLS {
+            return Err(format!(
+                "{} x {} x {} cells would need about {:.1} GiB; at most {} M cells are simulated",
+                n[0],
+                n[1],
+                n[2],
+                bytes as f64 / f64::from(1u32 << 30),
+                MAX_CELLS >> 20
+            ));
         }
         Ok(Sim {
             origin: preset.min,
