@@ -10,11 +10,10 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use nimbus_runtime::field::Field;
-use nimbus_runtime::io::{f3d, vdb};
 use nimbus_runtime::scene_file::frames;
 use nimbus_sim::{Sim, StepStats, presets::Preset};
 
-use crate::volume::write_atomic;
+use crate::volume::{write_f3d, write_vdb};
 
 /// A cache file format, chosen by the output path's extension.
 #[derive(Copy, Clone, Debug, PartialEq, Eq)]
@@ -62,14 +61,6 @@ pub struct FrameReport {
     pub bytes: usize,
 }
 
-/// Encodes `fields` in `format`.
-pub fn encode(format: Format, fields: &[&Field]) -> Result<Vec<u8>, String> {
-    match format {
-        Format::F3d => f3d::encode(fields).map_err(|e| e.to_string()),
-        Format::Vdb => vdb::encode(fields).map_err(|e| e.to_string()),
-    }
-}
-
 /// Runs the simulation, calling `on_frame` after each frame; stops at the
 /// first error (a frame that cannot be written), naming the file.
 pub fn run(opts: &SimOptions, mut on_frame: impl FnMut(&FrameReport)) -> Result<Sim, String> {
@@ -95,12 +86,13 @@ pub fn run(opts: &SimOptions, mut on_frame: impl FnMut(&FrameReport)) -> Result<
             let path = PathBuf::from(frames::resolve(&opts.output, Some(frame))?);
             let fields = nimbus_sim::output::frame_fields(&sim, frame, opts.cutoff)?;
             let refs: Vec<&Field> = fields.iter().collect();
-            let bytes = encode(format, &refs).map_err(|e| format!("{}: {e}", path.display()))?;
             if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
                 std::fs::create_dir_all(dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
             }
-            write_atomic(&path, &bytes)?;
-            report.bytes = bytes.len();
+            report.bytes = match format {
+                Format::F3d => write_f3d(&path, &refs)?,
+                Format::Vdb => write_vdb(&path, &refs)?,
+            };
             report.path = Some(path);
         }
         on_frame(&report);

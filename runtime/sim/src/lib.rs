@@ -332,28 +332,33 @@ impl Sim {
         }
         let (origin, h) = (self.origin, self.h);
         let world = move |p: [f32; 3]| [0, 1, 2].map(|a| origin[a] + p[a] * h);
-        let set = |arr: &mut Array3, value: f32| {
-            if value <= 0.0 {
-                return;
-            }
-            let nx = arr.n[0];
-            for_slices(arr, b.lo[2], b.hi[2], |k, s| {
-                for j in b.lo[1]..b.hi[1] {
-                    for i in b.lo[0]..b.hi[0] {
-                        let wgt = Sim::emit_weight(
-                            e,
-                            world([i as f32 + 0.5, j as f32 + 0.5, k as f32 + 0.5]),
-                            time,
-                        );
-                        let x = &mut s[j * nx + i];
-                        *x = x.max(wgt * value);
+        // The scalars share one weight per cell (one noise evaluation).
+        {
+            use rayon::prelude::*;
+            let (nx, sl) = (self.n[0], self.n[0] * self.n[1]);
+            let range = b.lo[2] * sl..b.hi[2] * sl;
+            let values = [e.fuel, e.temperature, e.density];
+            self.fuel.data[range.clone()]
+                .par_chunks_mut(sl)
+                .zip(self.temperature.data[range.clone()].par_chunks_mut(sl))
+                .zip(self.density.data[range].par_chunks_mut(sl))
+                .enumerate()
+                .for_each(|(dk, ((f, t), d))| {
+                    let k = b.lo[2] + dk;
+                    for j in b.lo[1]..b.hi[1] {
+                        for i in b.lo[0]..b.hi[0] {
+                            let c = [i as f32 + 0.5, j as f32 + 0.5, k as f32 + 0.5];
+                            let wgt = Sim::emit_weight(e, world(c), time);
+                            for (arr, &value) in [&mut *f, &mut *t, &mut *d].into_iter().zip(&values) {
+                                if value > 0.0 {
+                                    let x = &mut arr[j * nx + i];
+                                    *x = x.max(wgt * value);
+                                }
+                            }
+                        }
                     }
-                }
-            });
-        };
-        set(&mut self.fuel, e.fuel);
-        set(&mut self.temperature, e.temperature);
-        set(&mut self.density, e.density);
+                });
+        }
         let Shape::Sphere { center, .. } = e.shape;
         for axis in 0..3 {
             let arr = &mut self.vel.c[axis];

@@ -81,6 +81,20 @@ impl VoxelMap {
     }
 }
 
+/// A moving mapping's map at `time`, through `cache` (the map at the last
+/// time seen): a ray has one time, so its lookups resolve the mapping once.
+#[inline]
+pub fn map_at_cached(
+    cache: &mut Option<(f32, VoxelMap)>,
+    time: f32,
+    make: impl FnOnce() -> VoxelMap,
+) -> &VoxelMap {
+    if cache.as_ref().is_some_and(|(t, _)| t.to_bits() != time.to_bits()) {
+        *cache = None;
+    }
+    &cache.get_or_insert_with(|| (time, make())).1
+}
+
 /// The affine f32 form of a world-to-voxel matrix, if it is affine and
 /// finite. f32 is enough: voxel coordinates are used in f32 by every
 /// sampler, and the f64 product is rounded once per coefficient here.

@@ -599,12 +599,7 @@ impl ShadedVolume {
                 // By reference: a frustum map is hundreds of bytes.
                 let map = match (&b.static_map, cached) {
                     (Some(m), _) => m,
-                    (None, cached) => {
-                        if cached.as_ref().is_some_and(|(t, _)| t.to_bits() != time.to_bits()) {
-                            *cached = None;
-                        }
-                        &cached.get_or_insert_with(|| (time, b.map_at(time))).1
-                    }
+                    (None, cached) => bind::map_at_cached(cached, time, || b.map_at(time)),
                 };
                 b.write_voxel(bytes, map.apply(q));
             }

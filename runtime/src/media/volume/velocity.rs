@@ -204,11 +204,8 @@ impl Velocity {
         let map = match &self.static_map {
             Some(m) => m,
             None => {
-                if cache.as_ref().is_some_and(|(t, _)| t.to_bits() != time.to_bits()) {
-                    *cache = None;
-                }
                 let f = &self.field;
-                &cache.get_or_insert_with(|| (time, VoxelMap::new(f.mapping_at(f64::from(time))))).1
+                super::bind::map_at_cached(cache, time, || VoxelMap::new(f.mapping_at(f64::from(time))))
             }
         };
         let v = Vec3::from_array(self.field.sample(map.apply(p), Interp::Linear));
