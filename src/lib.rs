@@ -13,9 +13,13 @@
 //! - [`tasks`]: cutting a shot into farm tasks (frame ranges, crops, tile
 //!   outputs);
 //! - [`volume`]: volume files as `nimbus info --json` describes them, and
-//!   writing Field3D files atomically.
+//!   writing Field3D files atomically;
+//! - [`serve`]: the live shader editor (`nimbus serve`): the edited
+//!   scene, its partial rebuilds, the page's controls and the HTTP server.
 //!
-//! Nothing here prints or exits; errors are values.
+//! Nothing here exits, and nothing prints but the live editor's warning
+//! about a folder it cannot watch; errors are values. A module imports
+//! only the modules listed before it.
 
 pub mod compile;
 pub mod render;
@@ -23,3 +27,4 @@ pub mod shade;
 pub mod sim;
 pub mod tasks;
 pub mod volume;
+pub mod serve;

@@ -1,11 +1,13 @@
-//! The `nimbus` command line: one subcommand per job, each in `cmd/`.
+//! The `nimbus` command line: one subcommand per job, each in `cmd/`. A
+//! command parses its arguments, calls the `nimbus` library, and prints;
+//! the developer commands (benchmarks, generators) are `nimbus-dev`'s
+//! (`dev/`).
 
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
 mod cmd;
-mod serve;
 
 #[derive(Parser)]
 #[command(
@@ -30,19 +32,15 @@ enum Command {
     Render(cmd::render::Args),
     /// Assemble crops of one render (`render --crop`) into the whole image.
     Merge(cmd::merge::Args),
-    /// Run a benchmark and print its table.
-    Bench(cmd::bench::Args),
     /// Run shader unit tests (`*_test.osl`) in the interpreter and the JIT.
     TestShaders(cmd::test_shaders::Args),
     /// Write a geometric proxy (OBJ boxes) of a volume file's field.
     Proxy(cmd::proxy::Args),
     /// Run a smoke and fire simulation preset and write its frames (VDB or Field3D).
     Sim(cmd::sim::Args),
-    /// Write the example scenes' generated fields (examples/data/*.f3d).
-    MakeExampleFields(cmd::example_fields::Args),
     /// Live shader editing: serve the scene's image in a browser, re-rendered
     /// whenever a file it reads is saved or a parameter is moved.
-    Serve(serve::Args),
+    Serve(cmd::serve::Args),
 }
 
 fn main() -> ExitCode {
@@ -53,11 +51,9 @@ fn main() -> ExitCode {
         Command::Info(a) => cmd::info::run(a),
         Command::Render(a) => cmd::render::run(a),
         Command::Merge(a) => cmd::merge::run(a),
-        Command::Bench(a) => cmd::bench::run(a),
         Command::TestShaders(a) => cmd::test_shaders::run(a),
         Command::Proxy(a) => cmd::proxy::run(a),
         Command::Sim(a) => cmd::sim::run(a),
-        Command::MakeExampleFields(a) => cmd::example_fields::run(a),
-        Command::Serve(a) => serve::run(a),
+        Command::Serve(a) => cmd::serve::run(a),
     }
 }

@@ -1,6 +1,7 @@
 //! Rendering a scene as `nimbus render` does: the overrides, loading (a
 //! scene file, or TOML text such as the Python package's scene dicts),
-//! rendering with progress and cancellation, the outputs, and the
+//! rebuilding some of its volumes ([`with_media`]), rendering with
+//! progress and cancellation or pass by pass, the outputs, and the
 //! summary's figures.
 //!
 //! `preview` is the quick look: the `preview` quality preset unless a
@@ -24,10 +25,13 @@ use nimbus_runtime::field::coarse;
 use nimbus_runtime::film::Film;
 use nimbus_runtime::io::coarse::LevelChoice;
 use nimbus_runtime::media::Medium;
-use nimbus_runtime::render::{OnTile, Progress, RenderStats, StopReason, TileProgress, render_observed};
+use nimbus_runtime::render::{
+    OnPass, OnTile, Progress, RenderStats, StopReason, TileProgress, render_observed, render_with,
+};
 use nimbus_runtime::scene_file::SceneError;
 use nimbus_runtime::settings::RenderSettings;
 use nimbus_runtime::settings::quality::Quality;
+use nimbus_runtime::shapes::Shape;
 use serde::Serialize;
 
 /// `preview`'s longest image side.
@@ -148,6 +152,32 @@ pub fn fraction_done(st: &RenderSettings, tp: TileProgress, elapsed: Duration) -
     f.clamp(0.0, 0.999)
 }
 
+/// The scene `prev` with `media` in place of its media, the rest kept
+/// (lights, BVH, light selection and octave tables derived again): the
+/// partial rebuild of `nimbus serve`, which builds only the volumes an
+/// edit touched (each through [`load`]) and puts them back in their slots.
+pub fn with_media(prev: &Scene, media: Vec<Medium>) -> Scene {
+    let surfaces: Vec<(Shape, _)> = prev
+        .shapes
+        .iter()
+        .zip(&prev.prims)
+        .filter(|(_, p)| p.light.is_none())
+        .map(|(s, p)| (s.clone(), p.material))
+        .collect();
+    Scene::new(prev.settings.clone(), prev.camera.clone(), surfaces, prev.lights.clone(), media)
+}
+
+/// Renders `scene` quietly as progressive passes (its settings say how
+/// many), calling `on_pass` with the film and its samples per pixel after
+/// every complete pass: `nimbus serve` shows each.
+pub fn render_passes<'a>(
+    scene: &'a Scene,
+    cancel: &AtomicBool,
+    on_pass: &'a mut OnPass<'a>,
+) -> Result<(Film, RenderStats), String> {
+    render_with(scene, Progress::Quiet, cancel, Some(on_pass))
+}
+
 /// Renders `scene` ([`nimbus_runtime::render`]); `on_tile` is called from
 /// the render threads after each finished tile.
 pub fn render(
@@ -168,6 +198,27 @@ pub fn write_image(path: &Path, film: &Film, half: bool, summary: &str) -> Resul
     } else {
         nimbus_runtime::output::write_exr_with(path, film, half, summary)
     }
+}
+
+/// The film's beauty as PNG bytes (8-bit sRGB, the values `nimbus render`
+/// writes), encoded for speed over size: `nimbus serve` sends one after
+/// every pass.
+pub fn png_bytes(film: &Film) -> Vec<u8> {
+    let mut data = Vec::with_capacity(film.width as usize * film.height as usize * 3);
+    for y in 0..film.height {
+        for x in 0..film.width {
+            data.extend(film.rgb(x, y).map(nimbus_runtime::output::srgb8));
+        }
+    }
+    let mut out = Vec::new();
+    let mut enc = png::Encoder::new(&mut out, film.width, film.height);
+    enc.set_color(png::ColorType::Rgb);
+    enc.set_depth(png::BitDepth::Eight);
+    enc.set_compression(png::Compression::Fast);
+    if let Ok(mut w) = enc.write_header() {
+        let _ = w.write_image_data(&data);
+    }
+    out
 }
 
 /// Writes the scene's outputs (the EXR, then the PNG); one result per

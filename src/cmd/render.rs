@@ -14,7 +14,7 @@
 //! `--preview` is a quick look: the `preview` quality preset (4 spp, one
 //! volume bounce with the multiple-scattering approximation on camera
 //! vertices, or the scene's own single scattering), the longer image side
-//! scaled down to [`PREVIEW_MAX_SIDE`], every bound field loaded at the
+//! scaled down to [`nimbus::render::PREVIEW_MAX_SIDE`], every bound field loaded at the
 //! coarse level whose voxels are about a pixel (`field::coarse`), and
 //! outputs renamed `NAME.preview.EXT` so the full render's files are never
 //! overwritten. Explicit options (`--quality`, `--spp`, `--res`,
@@ -112,9 +112,6 @@ pub struct Args {
     #[arg(long, short)]
     pub quiet: bool,
 }
-
-/// `--preview`'s longest image side.
-pub const PREVIEW_MAX_SIDE: u32 = nimbus::render::PREVIEW_MAX_SIDE;
 
 fn parse_quality(s: &str) -> Result<Quality, String> {
     Quality::parse(s).ok_or_else(|| format!("unknown quality `{s}` (expected {})", Quality::names()))

@@ -19,8 +19,9 @@ use std::time::Duration;
 use serde_json::{Value, json};
 use tiny_http::{Header, Method, Request, Response};
 
-use super::Shared;
+use super::params;
 use super::session::Change;
+use super::state::Shared;
 
 /// Largest request body accepted.
 pub const MAX_BODY: usize = 64 * 1024;
@@ -187,7 +188,7 @@ pub fn apply_params(shared: &Shared, body: &[u8]) -> (u16, Value) {
     };
     let vals = {
         let st = shared.state();
-        super::params::validate(&st.controls, &v)
+        params::validate(&st.controls, &v)
     };
     match vals {
         Err(e) => (400, json!({ "error": e })),

@@ -1,7 +1,8 @@
-//! `nimbus serve SCENE.toml [--port P] [--host H]`: live shader editing in
-//! a browser. A local HTTP server shows the scene's image, refined
-//! progressively, re-rendered the moment a file the scene reads is saved
-//! or a parameter is moved on the page.
+//! The live shader editor behind `nimbus serve` (the command,
+//! `src/cmd/serve.rs`, parses its arguments and calls [`start`]): a local
+//! HTTP server shows the scene's image, refined progressively, re-rendered
+//! the moment a file the scene reads is saved or a parameter is moved on
+//! the page.
 //!
 //! Threads: the HTTP server (`http`), a file watcher (`watch`), and one
 //! render worker (here) that owns the [`Session`](session::Session). They
@@ -35,152 +36,30 @@
 //! its own address (DNS rebinding) or whose `Origin`, when present, is not
 //! its own; posted values are validated by type and range; bodies are
 //! limited to [`http::MAX_BODY`]; bad JSON is a 400 (`http` has the tests).
+//!
+//! Imports: the scene goes through [`crate::render`] (loading with the
+//! preview's options, the partial rebuild [`crate::render::with_media`],
+//! the passes, the PNG); the children import one another in the order
+//! declared here (`params`, `session`, `state`, `watch`, `http`), and none
+//! imports this file.
 
-pub mod http;
 pub mod params;
 pub mod session;
+pub mod state;
 pub mod watch;
+pub mod http;
 
 use std::net::SocketAddr;
 use std::path::PathBuf;
-use std::process::ExitCode;
+use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::{Arc, Condvar, Mutex, MutexGuard};
-use std::time::{Duration, Instant};
+use std::time::Instant;
 
 use nimbus_runtime::film::Film;
-use nimbus_runtime::render::{Progress, render_with};
-use serde_json::{Value, json};
 
+use crate::render::{png_bytes, render_passes};
 use session::{Change, Session};
-
-#[derive(clap::Args)]
-pub struct Args {
-    /// The scene file (TOML).
-    pub scene: PathBuf,
-    /// Port (0: any free port; the URL is printed).
-    #[arg(long, default_value_t = 8080)]
-    pub port: u16,
-    /// Address to bind. Anything but the loopback exposes the server to
-    /// the network: only with care.
-    #[arg(long, default_value = "127.0.0.1")]
-    pub host: std::net::IpAddr,
-    /// Render threads (0 = all cores).
-    #[arg(long, default_value_t = 0)]
-    pub threads: usize,
-}
-
-/// What the page reads (`GET /api/status`, the event stream, the image).
-#[derive(Clone, Debug, Default)]
-pub struct State {
-    /// Grows by one with every new image.
-    pub generation: u64,
-    /// Grows by one with every change taken (a save, posted values).
-    pub revision: u64,
-    /// The revision the current image was rendered from.
-    pub image_revision: u64,
-    pub png: Arc<Vec<u8>>,
-    pub width: u32,
-    pub height: u32,
-    /// `preview` or `final`, and their samples per pixel so far / goal.
-    pub stage: &'static str,
-    pub spp: u32,
-    pub target_spp: u32,
-    /// Estimated relative RMSE of the current image.
-    pub rel_error: Option<f64>,
-    /// Time of the last build (compile, link, JIT, fields).
-    pub compile_ms: f64,
-    /// What the last build rebuilt, for the status line.
-    pub rebuilt: String,
-    /// The last build's error (rendered diagnostic), if it failed.
-    pub error: Option<String>,
-    /// True while the worker builds or renders.
-    pub busy: bool,
-    pub controls: Vec<params::Control>,
-    /// Milliseconds from the change to its first image, last revision.
-    pub first_image_ms: Option<f64>,
-}
-
-impl State {
-    pub fn status_json(&self) -> Value {
-        json!({
-            "generation": self.generation,
-            "revision": self.revision,
-            "image_revision": self.image_revision,
-            "width": self.width,
-            "height": self.height,
-            "stage": self.stage,
-            "spp": self.spp,
-            "target_spp": self.target_spp,
-            "rel_error": self.rel_error,
-            "compile_ms": self.compile_ms,
-            "rebuilt": self.rebuilt,
-            "error": self.error,
-            "busy": self.busy,
-            "first_image_ms": self.first_image_ms,
-        })
-    }
-}
-
-/// State shared by the server, the watcher and the worker.
-pub struct Shared {
-    state: Mutex<State>,
-    /// Wakes the worker (a change) and the event streams (a new state).
-    pub wake: Condvar,
-    pending: Mutex<(Change, Option<Instant>)>,
-    cancel: Mutex<Arc<AtomicBool>>,
-    pub shutdown: AtomicBool,
-}
-
-impl Shared {
-    fn new() -> Shared {
-        Shared {
-            state: Mutex::new(State { stage: "starting", ..State::default() }),
-            wake: Condvar::new(),
-            pending: Mutex::new((Change::default(), None)),
-            cancel: Mutex::new(Arc::new(AtomicBool::new(false))),
-            shutdown: AtomicBool::new(false),
-        }
-    }
-
-    pub fn state(&self) -> MutexGuard<'_, State> {
-        self.state.lock().unwrap_or_else(|e| e.into_inner())
-    }
-
-    /// Queues a change and cancels the render in flight.
-    pub fn submit(&self, c: Change) {
-        self.submit_at(c, Instant::now());
-    }
-
-    /// [`Shared::submit`] of a change first seen at `t`.
-    pub fn submit_at(&self, c: Change, t: Instant) {
-        {
-            let mut p = self.pending.lock().unwrap_or_else(|e| e.into_inner());
-            p.0.merge(c);
-            p.1.get_or_insert(t);
-        }
-        self.cancel.lock().unwrap_or_else(|e| e.into_inner()).store(true, Ordering::SeqCst);
-        let _st = self.state();
-        self.wake.notify_all();
-    }
-
-    fn take(&self) -> Option<(Change, Instant)> {
-        let mut p = self.pending.lock().unwrap_or_else(|e| e.into_inner());
-        let t = p.1.take()?;
-        Some((std::mem::take(&mut p.0), t))
-    }
-
-    fn has_pending(&self) -> bool {
-        self.pending.lock().unwrap_or_else(|e| e.into_inner()).1.is_some()
-    }
-
-    /// Changes the state and wakes the event streams.
-    pub fn update(&self, f: impl FnOnce(&mut State)) {
-        let mut st = self.state();
-        f(&mut st);
-        self.wake.notify_all();
-    }
-}
+pub use state::{Shared, State};
 
 /// A running server: its address, and the handle to stop it.
 pub struct Running {
@@ -228,51 +107,6 @@ pub fn start(scene: PathBuf, addr: SocketAddr, threads: usize) -> Result<Running
     Ok(Running { addr, shared, threads: handles, server })
 }
 
-pub fn run(args: Args) -> ExitCode {
-    if !args.scene.is_file() {
-        eprintln!("error: {}: no such scene file", args.scene.display());
-        return ExitCode::FAILURE;
-    }
-    let running = match start(args.scene.clone(), SocketAddr::new(args.host, args.port), args.threads) {
-        Ok(r) => r,
-        Err(e) => {
-            eprintln!("error: {e}");
-            return ExitCode::FAILURE;
-        }
-    };
-    if !args.host.is_loopback() {
-        eprintln!("warning: serving on {}, which other machines may reach", args.host);
-    }
-    // Tests read this line for the port.
-    println!("nimbus serve: {} on {}", args.scene.display(), running.url());
-    let cancel = nimbus_runtime::render::install_ctrlc();
-    while !cancel.load(Ordering::Relaxed) {
-        std::thread::sleep(Duration::from_millis(100));
-    }
-    running.stop();
-    ExitCode::SUCCESS
-}
-
-/// PNG bytes of the film's beauty (8-bit sRGB, as `nimbus render` writes).
-fn encode_png(film: &Film) -> Vec<u8> {
-    let mut data = Vec::with_capacity(film.width as usize * film.height as usize * 3);
-    for y in 0..film.height {
-        for x in 0..film.width {
-            data.extend(film.rgb(x, y).map(nimbus_runtime::output::srgb8));
-        }
-    }
-    let mut out = Vec::new();
-    let mut enc = png::Encoder::new(&mut out, film.width, film.height);
-    enc.set_color(png::ColorType::Rgb);
-    enc.set_depth(png::BitDepth::Eight);
-    // Speed over size: the image is re-sent after every pass.
-    enc.set_compression(png::Compression::Fast);
-    if let Ok(mut w) = enc.write_header() {
-        let _ = w.write_image_data(&data);
-    }
-    out
-}
-
 /// The render worker: waits for a change, rebuilds, renders both stages.
 fn worker(mut session: Session, mut watcher: watch::Watcher, shared: &Shared, threads: usize) {
     loop {
@@ -294,7 +128,7 @@ fn worker(mut session: Session, mut watcher: watch::Watcher, shared: &Shared, th
             }
         };
         let cancel = Arc::new(AtomicBool::new(false));
-        *shared.cancel.lock().unwrap_or_else(|e| e.into_inner()) = cancel.clone();
+        shared.set_cancel(cancel.clone());
         if shared.has_pending() {
             // A change arrived meanwhile: take it too, after this build.
             cancel.store(true, Ordering::SeqCst);
@@ -378,7 +212,7 @@ fn process(session: &mut Session, watcher: &mut watch::Watcher, shared: &Shared,
             if cancel.load(Ordering::SeqCst) {
                 return;
             }
-            let png = Arc::new(encode_png(film));
+            let png = Arc::new(png_bytes(film));
             let rel = film.relative_rmse();
             shared.update(|st| {
                 st.generation += 1;
@@ -396,7 +230,7 @@ fn process(session: &mut Session, watcher: &mut watch::Watcher, shared: &Shared,
             });
             first = false;
         };
-        if let Err(e) = render_with(&scene, Progress::Quiet, cancel, Some(&mut on_pass)) {
+        if let Err(e) = render_passes(&scene, cancel, &mut on_pass) {
             shared.update(|st| st.error = Some(e));
             break;
         }

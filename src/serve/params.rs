@@ -111,9 +111,18 @@ impl Control {
     }
 }
 
+/// A value set from the page: volume `volume`'s `params` key `key`
+/// (`name`, or `layer.name` in a group) is `value`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Setting {
+    pub volume: usize,
+    pub key: String,
+    pub value: toml::Value,
+}
+
 /// Validates a posted object of `id: value` against `controls`: all or
-/// nothing. Returns `((volume, key), value)` per entry.
-pub fn validate(controls: &[Control], body: &Value) -> Result<Vec<super::session::Setting>, String> {
+/// nothing. Returns one [`Setting`] per entry.
+pub fn validate(controls: &[Control], body: &Value) -> Result<Vec<Setting>, String> {
     let Value::Object(m) = body else {
         return Err("expected a JSON object of parameter values".into());
     };
@@ -122,7 +131,7 @@ pub fn validate(controls: &[Control], body: &Value) -> Result<Vec<super::session
         let Some(c) = controls.iter().find(|c| &c.id == id) else {
             return Err(format!("no parameter `{id}`"));
         };
-        out.push(((c.volume, c.key.clone()), c.check(v)?));
+        out.push(Setting { volume: c.volume, key: c.key.clone(), value: c.check(v)? });
     }
     Ok(out)
 }

@@ -19,26 +19,25 @@ use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use nimbus_runtime::build::{Overrides, Scene, parse};
-use nimbus_runtime::io::coarse::LevelChoice;
+use nimbus_runtime::build::Scene;
 use nimbus_runtime::media::Medium;
-use nimbus_runtime::settings::quality::Quality;
-use nimbus_runtime::shapes::Shape;
 
-use super::params::{self, Control};
-
-/// `--preview`'s longest side, as `nimbus render --preview`.
-const PREVIEW_MAX_SIDE: u32 = crate::cmd::render::PREVIEW_MAX_SIDE;
+use super::params::{self, Control, Setting};
+use crate::render::{Options, SceneSource, load, with_media};
 
 /// One of the two renders of an edit.
 pub struct Stage {
     pub name: &'static str,
-    ov: Overrides,
+    /// The loader's options: `preview` as `nimbus render --preview`, or
+    /// none (the scene's own settings).
+    opts: Options,
     pub scene: Option<Scene>,
 }
 
-/// A value set from the page: ((volume, `params` key), value).
-pub type Setting = ((usize, String), toml::Value);
+/// The scene text `text`, read as the file `path`, loaded with `opts`.
+fn parse(path: &Path, text: &str, opts: &Options) -> Result<Scene, nimbus_runtime::scene_file::SceneError> {
+    load(SceneSource::Text { name: path, text }, opts)
+}
 
 /// What changed since the last build.
 #[derive(Clone, Debug, Default)]
@@ -46,7 +45,7 @@ pub struct Change {
     pub files: BTreeSet<PathBuf>,
     /// Volumes whose page-set parameters changed.
     pub volumes: BTreeSet<usize>,
-    /// Values posted from the page: ((volume, key), value).
+    /// Values posted from the page.
     pub values: Vec<Setting>,
 }
 
@@ -96,12 +95,7 @@ impl Session {
     pub fn new(path: &Path) -> Session {
         let path = std::path::absolute(path).unwrap_or_else(|_| path.to_path_buf());
         let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
-        let preview = Overrides {
-            quality: Some(Quality::Preview),
-            max_side: Some(PREVIEW_MAX_SIDE),
-            field_level: Some(LevelChoice::Auto),
-            ..Overrides::default()
-        };
+        let preview = Options { preview: true, ..Options::default() };
         let full = Dirty { full: true, vols: BTreeSet::new() };
         Session {
             path,
@@ -111,8 +105,8 @@ impl Session {
             stale: true,
             set: BTreeMap::new(),
             stages: [
-                Stage { name: "preview", ov: preview, scene: None },
-                Stage { name: "final", ov: Overrides::default(), scene: None },
+                Stage { name: "preview", opts: preview, scene: None },
+                Stage { name: "final", opts: Options::default(), scene: None },
             ],
             dirty: [full.clone(), full],
             vol_deps: Vec::new(),
@@ -135,9 +129,9 @@ impl Session {
     /// changed, and what each stage must rebuild. Cheap (no compiling).
     pub fn take_change(&mut self, change: &Change) -> Result<(), String> {
         let mut vols = change.volumes.clone();
-        for (k, v) in &change.values {
-            vols.insert(k.0);
-            self.set.insert(k.clone(), v.clone());
+        for v in &change.values {
+            vols.insert(v.volume);
+            self.set.insert((v.volume, v.key.clone()), v.value.clone());
         }
         for (i, deps) in self.vol_deps.iter().enumerate() {
             if change.files.iter().any(|f| deps.contains(f)) {
@@ -158,7 +152,7 @@ impl Session {
                 .map_err(|e| format!("{}: cannot read scene file: {e}", self.path.display()))?;
             let doc: toml::Table = toml::from_str(&text).map_err(|_| {
                 // The loader names the line and key.
-                match parse(&self.path, &text, &Overrides::default()) {
+                match parse(&self.path, &text, &Options::default()) {
                     Err(e) => e.to_string(),
                     Ok(_) => format!("{}: not a TOML table", self.path.display()),
                 }
@@ -184,15 +178,15 @@ impl Session {
             || doc.get("render").and_then(|r| r.get("march_step_voxels")).is_some()
             || st.scene.as_ref().is_none_or(|s| s.media.len() != nvol);
         let (scene, rebuilt) = if whole {
-            (self.build_full(text, doc, &st.ov)?, None)
+            (self.build_full(text, doc, &st.opts)?, None)
         } else {
             let prev = st.scene.as_ref().expect("checked above");
             let vols: Vec<usize> = d.vols.iter().copied().filter(|&i| i < nvol).collect();
             let mut media = prev.media.clone();
             for &i in &vols {
-                media[i] = self.build_volume(text, doc, i, &st.ov)?;
+                media[i] = self.build_volume(text, doc, i, &st.opts)?;
             }
-            let scene = if vols.is_empty() { prev.clone() } else { reassemble(prev, media) };
+            let scene = if vols.is_empty() { prev.clone() } else { with_media(prev, media) };
             (scene, Some(vols))
         };
         self.stages[k].scene = Some(scene);
@@ -210,16 +204,16 @@ impl Session {
 
     /// The scene text with the page's values applied (the file's own text,
     /// with its line numbers, when there are none).
-    fn build_full(&self, text: &str, doc: &toml::Table, ov: &Overrides) -> Result<Scene, String> {
+    fn build_full(&self, text: &str, doc: &toml::Table, opts: &Options) -> Result<Scene, String> {
         if self.set.is_empty() {
-            return parse(&self.path, text, ov).map_err(|e| e.to_string());
+            return parse(&self.path, text, opts).map_err(|e| e.to_string());
         }
         let mut doc = doc.clone();
         self.apply_set(&mut doc, None);
         let t = toml::to_string(&doc).map_err(|e| e.to_string())?;
-        parse(&self.path, &t, ov).map_err(|e| {
+        parse(&self.path, &t, opts).map_err(|e| {
             // Name the file's own lines if the file itself is at fault.
-            parse(&self.path, text, ov).err().unwrap_or(e).to_string()
+            parse(&self.path, text, opts).err().unwrap_or(e).to_string()
         })
     }
 
@@ -229,7 +223,7 @@ impl Session {
         text: &str,
         doc: &toml::Table,
         i: usize,
-        ov: &Overrides,
+        opts: &Options,
     ) -> Result<Medium, String> {
         let mut one = doc.clone();
         self.apply_set(&mut one, Some(i));
@@ -238,10 +232,10 @@ impl Session {
             *v = vec![keep];
         }
         let t = toml::to_string(&one).map_err(|e| e.to_string())?;
-        match parse(&self.path, &t, ov) {
+        match parse(&self.path, &t, opts) {
             Ok(mut s) if s.media.len() == 1 => Ok(s.media.remove(0)),
             Ok(_) => Err(format!("{}: volume {} did not build", self.path.display(), i + 1)),
-            Err(e) => Err(self.build_full(text, doc, ov).err().unwrap_or_else(|| e.to_string())),
+            Err(e) => Err(self.build_full(text, doc, opts).err().unwrap_or_else(|| e.to_string())),
         }
     }
 
@@ -273,19 +267,6 @@ impl Session {
         }
         self.global_deps = global;
     }
-}
-
-/// The scene `prev` with `media` in place of its media (lights, BVH, light
-/// selection and octave tables derived again).
-fn reassemble(prev: &Scene, media: Vec<Medium>) -> Scene {
-    let surfaces: Vec<(Shape, _)> = prev
-        .shapes
-        .iter()
-        .zip(&prev.prims)
-        .filter(|(_, p)| p.light.is_none())
-        .map(|(s, p)| (s.clone(), p.material))
-        .collect();
-    Scene::new(prev.settings.clone(), prev.camera.clone(), surfaces, prev.lights.clone(), media)
 }
 
 pub fn canonical(p: &Path) -> PathBuf {

@@ -14,8 +14,8 @@ use std::time::{Duration, Instant};
 
 use notify::{EventKind, RecursiveMode, Watcher as _};
 
-use super::Shared;
 use super::session::Change;
+use super::state::Shared;
 
 /// How long events are gathered after the first.
 pub const DEBOUNCE: Duration = Duration::from_millis(15);

@@ -4,11 +4,8 @@
 //! parameters are validated; foreign hosts, path traversal and bad bodies
 //! are refused. Every wait polls `/api/status` (no fixed sleeps).
 
-#[path = "serve_util.rs"]
-mod serve_util;
-
+use super::serve_util::*;
 use serde_json::{Value, json};
-use serve_util::*;
 
 fn rev(s: &Value) -> u64 {
     s["revision"].as_u64().unwrap()

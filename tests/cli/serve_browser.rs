@@ -8,16 +8,13 @@
 //! Without Chromium the test fails under CI (`CI` set) and says so
 //! loudly elsewhere; it never passes silently in CI.
 
-#[path = "serve_util.rs"]
-mod serve_util;
-
 use std::path::Path;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
+use super::serve_util::*;
 use fantoccini::{ClientBuilder, Locator};
 use serde_json::{Value, json};
-use serve_util::*;
 
 const CHROMIUM: &str = "/usr/bin/chromium";
 const CHROMEDRIVER: &str = "/usr/bin/chromedriver";
@@ -55,6 +52,28 @@ async fn shot(c: &fantoccini::Client, name: &str) {
         let png = c.screenshot().await.unwrap();
         std::fs::write(Path::new(&dir).join(format!("serve_{name}.png")), png).unwrap();
     }
+}
+
+/// The image's box is inside the viewport, the status line below it and
+/// in view, and the image at most 3 times (app.js's `MAX_UPSCALE`) its own
+/// width.
+async fn assert_fits(c: &fantoccini::Client, window: &str) {
+    let js = "const r = (id) => document.getElementById(id).getBoundingClientRect();\
+              const i = r('image'), s = r('status');\
+              return [i.left, i.top, i.right, i.bottom, s.top, s.bottom, innerWidth, innerHeight,\
+                      document.getElementById('image').naturalWidth];";
+    let v = c.execute(js, vec![]).await.unwrap();
+    let n: Vec<f64> = v.as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
+    let [left, top, right, bottom, status_top, status_bottom, vw, vh, natural] = n[..] else { panic!("{v}") };
+    assert!(
+        left >= 0.0 && top >= 0.0 && right <= vw && bottom <= vh,
+        "{window}: image outside the viewport: {v}"
+    );
+    assert!(
+        status_top >= bottom - 0.5 && status_bottom <= vh,
+        "{window}: the status line is out of view: {v}"
+    );
+    assert!(right - left <= 3.0 * natural + 0.5, "{window}: the image is scaled past 3x: {v}");
 }
 
 #[tokio::test(flavor = "current_thread")]
@@ -120,6 +139,13 @@ async fn serve_page_in_headless_chromium() {
     })
     .await;
     assert_eq!(w, s0["width"]);
+    // The image fits the window with the status line in view, and is not
+    // blown up past app.js's MAX_UPSCALE; also in a window too short for
+    // the image at that scale.
+    assert_fits(&c, "1000x700").await;
+    c.set_window_size(1000, 200).await.unwrap();
+    assert_fits(&c, "1000x200").await;
+    c.set_window_size(1000, 700).await.unwrap();
     let src0 = c.execute("return document.getElementById('image').src;", vec![]).await.unwrap();
 
     // Saving the shader updates the image on the page.

@@ -1,10 +1,4 @@
 //! End-to-end tests of `nimbus shade`, running the built binary.
-//!
-//! This is an integration test of the root package (declared as a
-//! `[[test]]` in the root `Cargo.toml`, because the root `tests/` folder is
-//! the nimbus-tests crate), so Cargo builds the `nimbus` binary first and
-//! gives its path in `CARGO_BIN_EXE_nimbus`; `cargo test --workspace` on a
-//! clean clone needs nothing else.
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};

@@ -6,6 +6,12 @@ const $ = (id) => document.getElementById(id);
 let shown = -1;
 let loading = false;
 let want = 0;
+// The image is shown at most this many times its size (the page fits it
+// to the window, but a small render is not blown up to a blur), counted
+// from the largest image so far, so the preview and the final image show
+// at one size.
+const MAX_UPSCALE = 3;
+let widest = 0;
 
 function loadImage(gen) {
   want = Math.max(want, gen);
@@ -17,6 +23,10 @@ function loadImage(gen) {
     const el = $("image");
     el.src = img.src;
     el.dataset.generation = String(g);
+    if (img.naturalWidth > widest) {
+      widest = img.naturalWidth;
+      el.style.maxWidth = MAX_UPSCALE * widest + "px";
+    }
     shown = g;
     loading = false;
     if (want > shown) loadImage(want);

@@ -1,4 +1,4 @@
-//! `nimbus make-example-fields [DIR]`: writes the small simulation-like
+//! `nimbus-dev make-example-fields [DIR]`: writes the small simulation-like
 //! fields the example scenes read (`examples/data/*.f3d`): a fire plume,
 //! a smoke column, an explosion and an ash cloud; and the dense cumulus
 //! heap of `examples/dense_sphere.toml` as a raw volume
@@ -34,7 +34,7 @@
 //!   the arguments' bits), never a libm transcendental (`exp`, `powf`,
 //!   `sin`), whose last bit may differ between platforms; the Field3D
 //!   writer is deterministic. So the same binary writes the same bytes on
-//!   any machine, and a test (`tests/cli/example_fields.rs`) regenerates the
+//!   any machine, and a test (`dev/tests/example_fields.rs`) regenerates the
 //!   files and compares them with the committed ones.
 //! - Every value is finite and non-negative; `heat` and `fuel` lie in
 //!   [0, 1]; `density` is positive wherever `heat` is (the renderer walks
@@ -52,6 +52,11 @@ use nimbus::volume::write_atomic;
 use nimbus_lang::library::noise::{perlin3, vperlin3};
 use nimbus_runtime::field::{Box3i, Field, FieldData, Mapping, MetaValue, Metadata, Precision, SparseField};
 use nimbus_runtime::io::{f3d, raw};
+
+/// The `generator` the files record. It keeps the command's name from when
+/// it shipped in `nimbus` (`nimbus make-example-fields`): it is part of the
+/// committed files' bytes, which the generator reproduces exactly.
+const GENERATOR: &str = "nimbus make-example-fields";
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -167,7 +172,7 @@ pub fn encode_raw(ex: &RawExample) -> Result<[(String, Vec<u8>); 2], String> {
         &ex.values,
         DVec3::from_array(ex.min),
         DVec3::from_array(ex.max),
-        "nimbus make-example-fields",
+        GENERATOR,
     )
     .map_err(|e| format!("{}: {e}", ex.stem))?;
     Ok([(format!("{}.raw", ex.stem), data), (format!("{}.json", ex.stem), json.into_bytes())])
@@ -177,7 +182,7 @@ pub fn run(args: Args) -> ExitCode {
     match write_all(&args.dir) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("nimbus make-example-fields: {e}");
+            eprintln!("nimbus-dev make-example-fields: {e}");
             ExitCode::FAILURE
         }
     }
@@ -235,7 +240,7 @@ fn build(spec: &Spec) -> Result<ExampleFile, String> {
     let size = DVec3::new(nx as f64, ny as f64, nz as f64) * spec.voxel;
     let mapping = Mapping::world_box(min, min + size).map_err(err)?;
     let mut meta = Metadata::new();
-    meta.insert("generator".into(), MetaValue::Str("nimbus make-example-fields".into()));
+    meta.insert("generator".into(), MetaValue::Str(GENERATOR.into()));
     let bs = 1usize << BLOCK_ORDER;
     let mut fields = Vec::new();
     for (layer, attribute) in spec.layers.iter().enumerate() {

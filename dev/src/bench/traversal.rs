@@ -1,4 +1,4 @@
-//! `nimbus bench traversal`: segments per ray, fraction of ray length
+//! `nimbus-dev bench traversal`: segments per ray, fraction of ray length
 //! skipped against marching the bounding box, and rays/second for the DDA
 //! and kd-tree paths on cloud64 and a synthetic sparse frustum buffer
 //! ([`nimbus_runtime::traversal::bench`]).
@@ -15,7 +15,7 @@ pub fn run(json: bool, rays: usize, cloud64: &Path) -> ExitCode {
                 match serde_json::to_string_pretty(&rows) {
                     Ok(s) => println!("{s}"),
                     Err(e) => {
-                        eprintln!("nimbus bench traversal: {e}");
+                        eprintln!("nimbus-dev bench traversal: {e}");
                         return ExitCode::FAILURE;
                     }
                 }
@@ -25,7 +25,7 @@ pub fn run(json: bool, rays: usize, cloud64: &Path) -> ExitCode {
             ExitCode::SUCCESS
         }
         Err(e) => {
-            eprintln!("nimbus bench traversal: {e}");
+            eprintln!("nimbus-dev bench traversal: {e}");
             ExitCode::FAILURE
         }
     }

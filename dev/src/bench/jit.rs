@@ -1,4 +1,4 @@
-//! `nimbus bench jit [--json]`: for every shader of the library (and any
+//! `nimbus-dev bench jit [--json]`: for every shader of the library (and any
 //! other `(name, ir::Module)` list, e.g. linked groups), the JIT compile
 //! time and the evaluation cost per sample of the JIT, the reference
 //! interpreter and, where one exists, a hand-written Rust version
@@ -60,7 +60,7 @@ pub fn run(json: bool, repeats: usize, points: usize, only: Option<&str>) -> Exi
     let modules = match library_modules() {
         Ok(m) => m,
         Err(e) => {
-            eprintln!("nimbus bench jit: {e}");
+            eprintln!("nimbus-dev bench jit: {e}");
             return ExitCode::FAILURE;
         }
     };
@@ -70,7 +70,7 @@ pub fn run(json: bool, repeats: usize, points: usize, only: Option<&str>) -> Exi
         match bench_one(name, m, &pts, repeats.max(9)) {
             Ok(r) => rows.push(r),
             Err(e) => {
-                eprintln!("nimbus bench jit: {name}: {e}");
+                eprintln!("nimbus-dev bench jit: {name}: {e}");
                 return ExitCode::FAILURE;
             }
         }
@@ -95,7 +95,7 @@ pub fn run(json: bool, repeats: usize, points: usize, only: Option<&str>) -> Exi
         match serde_json::to_string_pretty(&v) {
             Ok(s) => println!("{s}"),
             Err(e) => {
-                eprintln!("nimbus bench jit: {e}");
+                eprintln!("nimbus-dev bench jit: {e}");
                 return ExitCode::FAILURE;
             }
         }
@@ -111,19 +111,19 @@ pub fn dump(name: &str) -> ExitCode {
     let modules = match library_modules() {
         Ok(m) => m,
         Err(e) => {
-            eprintln!("nimbus bench jit: {e}");
+            eprintln!("nimbus-dev bench jit: {e}");
             return ExitCode::FAILURE;
         }
     };
     let Some((_, m)) = modules.iter().find(|(n, _)| n == name) else {
         let names: Vec<&str> = modules.iter().map(|(n, _)| n.as_str()).collect();
-        eprintln!("nimbus bench jit: no row `{name}` (rows: {})", names.join(", "));
+        eprintln!("nimbus-dev bench jit: no row `{name}` (rows: {})", names.join(", "));
         return ExitCode::FAILURE;
     };
     let m = match specialized(name, m) {
         Ok(m) => m,
         Err(e) => {
-            eprintln!("nimbus bench jit: {name}: {e}");
+            eprintln!("nimbus-dev bench jit: {name}: {e}");
             return ExitCode::FAILURE;
         }
     };
@@ -147,7 +147,7 @@ pub fn dump(name: &str) -> ExitCode {
             ExitCode::SUCCESS
         }
         Err(e) => {
-            eprintln!("nimbus bench jit: {name}: {e}");
+            eprintln!("nimbus-dev bench jit: {name}: {e}");
             ExitCode::FAILURE
         }
     }

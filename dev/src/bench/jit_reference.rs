@@ -1,4 +1,4 @@
-//! Hand-written Rust versions of library shaders, for `nimbus bench jit`:
+//! Hand-written Rust versions of library shaders, for `nimbus-dev bench jit`:
 //! the same computation as the `.osl` source with its default parameters,
 //! written as a Rust programmer would, calling `nimbus_lang::library`
 //! directly (the same noise, spline and colour code the JIT calls). rustc

@@ -1,4 +1,4 @@
-//! `nimbus bench volume`: the speed/accuracy trade of volume transport on
+//! `nimbus-dev bench volume`: the speed/accuracy trade of volume transport on
 //! cloud64 (issue 7's report).
 //!
 //! Two scenes, each with its Mitsuba reference: single scattering
@@ -60,7 +60,7 @@ struct Row {
     null_per_real: f64,
 }
 
-/// The same figures for the code before issue 15 (`nimbus bench volume
+/// The same figures for the code before issue 15 (`nimbus-dev bench volume
 /// --quick`, release, the ms and ss tracking rows at 16 spp, 2 threads, on
 /// this machine): (case, evals per path, ns per eval, null per real).
 pub const BEFORE: [(&str, f64, f64, f64); 2] = [("ss", 21.5, 550.0, f64::NAN), ("ms", 28.0, 490.0, f64::NAN)];
@@ -181,7 +181,7 @@ pub fn run(json: bool, quick: bool, scene_dir: Option<PathBuf>, reference_dir: O
             ExitCode::SUCCESS
         }
         Err(e) => {
-            eprintln!("nimbus bench volume: {e}");
+            eprintln!("nimbus-dev bench volume: {e}");
             ExitCode::FAILURE
         }
     }
@@ -320,6 +320,6 @@ fn print_json(rows: &[Row]) {
         .collect();
     match serde_json::to_string_pretty(&v) {
         Ok(s) => println!("{s}"),
-        Err(e) => eprintln!("nimbus bench volume: {e}"),
+        Err(e) => eprintln!("nimbus-dev bench volume: {e}"),
     }
 }

@@ -1,4 +1,4 @@
-//! `nimbus bench emission`: next-event estimation toward emitting media
+//! `nimbus-dev bench emission`: next-event estimation toward emitting media
 //! (issue 16's report).
 //!
 //! Two scenes, each rendered with `render.media_lights` on (the emission
@@ -54,7 +54,7 @@ pub fn run(json: bool, quick: bool, scene_dir: Option<PathBuf>) -> ExitCode {
             ExitCode::SUCCESS
         }
         Err(e) => {
-            eprintln!("nimbus bench emission: {e}");
+            eprintln!("nimbus-dev bench emission: {e}");
             ExitCode::FAILURE
         }
     }
@@ -147,6 +147,6 @@ fn print_json(rows: &[Row]) {
         .collect();
     match serde_json::to_string_pretty(&v) {
         Ok(s) => println!("{s}"),
-        Err(e) => eprintln!("nimbus bench emission: {e}"),
+        Err(e) => eprintln!("nimbus-dev bench emission: {e}"),
     }
 }

@@ -1,6 +1,6 @@
 //! The generated example fields (`examples/data/{fire,smoke,explosion,
 //! ash_cloud}.f3d` and the raw `density_dense_sphere.{raw,json}`, written
-//! by `nimbus make-example-fields`):
+//! by `nimbus-dev make-example-fields`):
 //!
 //! - the binary regenerates them byte for byte (so the committed files are
 //!   reproducible and the generator cannot rot unnoticed), within the size
@@ -12,13 +12,8 @@
 //!   shell, a wide flat ash plume, density wherever there is heat; the
 //!   dense heap of `dense_sphere.toml` with its light just outside it).
 //!
-//! The generator module is compiled into this test as well (`#[path]`), so
-//! the test compares against the in-memory fields without a copy of the
-//! shapes.
-
-#[path = "../../src/cmd/example_fields.rs"]
-#[allow(dead_code)] // `Args` and `run` serve the binary, not this test.
-mod example_fields;
+//! The test calls the generator (`nimbus_dev::example_fields`) as well, so
+//! it compares against the in-memory fields without a copy of the shapes.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -26,13 +21,14 @@ use std::process::Command;
 use glam::DVec3;
 use nimbus_runtime::field::{Field, FieldKind, Precision};
 
-use example_fields::{ExampleFile, generate, generate_raw};
+use nimbus_dev::example_fields::{ExampleFile, generate, generate_raw};
 
 const FILES: [&str; 4] = ["fire.f3d", "smoke.f3d", "explosion.f3d", "ash_cloud.f3d"];
 const RAW_FILES: [&str; 2] = ["density_dense_sphere.raw", "density_dense_sphere.json"];
 
 fn data_dir() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/data")
+    // This crate sits in `dev/` of the repository.
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/data")
 }
 
 fn layer<'a>(ex: &'a ExampleFile, attribute: &str) -> &'a Field {
@@ -82,10 +78,10 @@ fn support(f: &Field, threshold: f64) -> (DVec3, DVec3) {
 fn the_binary_regenerates_the_committed_files_byte_for_byte() {
     let dir = std::env::temp_dir().join(format!("nimbus-example-fields-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
-    let out = Command::new(env!("CARGO_BIN_EXE_nimbus"))
+    let out = Command::new(env!("CARGO_BIN_EXE_nimbus-dev"))
         .args(["make-example-fields", dir.to_str().unwrap()])
         .output()
-        .expect("run nimbus");
+        .expect("run nimbus-dev");
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(out.status.success(), "stderr:\n{}", String::from_utf8_lossy(&out.stderr));
     let mut total = 0;
@@ -95,7 +91,7 @@ fn the_binary_regenerates_the_committed_files_byte_for_byte() {
         assert!(
             fresh == committed,
             "{name}: the regenerated file ({} bytes) differs from examples/data/{name} ({} bytes); \
-             if the change is intended, run `nimbus make-example-fields` and commit the result",
+             if the change is intended, run `nimbus-dev make-example-fields` and commit the result",
             fresh.len(),
             committed.len()
         );

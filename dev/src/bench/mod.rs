@@ -1,4 +1,4 @@
-//! `nimbus bench <name> [--json]`: runs a benchmark and prints its table.
+//! `nimbus-dev bench <name> [--json]`: runs a benchmark and prints its table.
 //!
 //! One file per benchmark; this one only parses the arguments and
 //! dispatches.

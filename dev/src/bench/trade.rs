@@ -1,4 +1,4 @@
-//! `nimbus bench trade`: the speed/accuracy trade as a user sees it, knob
+//! `nimbus-dev bench trade`: the speed/accuracy trade as a user sees it, knob
 //! by knob (issue 9's report).
 //!
 //! Scenes and their references:
@@ -137,7 +137,7 @@ pub fn run(json: bool, quick: bool, plot: Option<PathBuf>) -> ExitCode {
             }
             if let Some(p) = plot {
                 if let Err(e) = write_plot(&p, &rows) {
-                    eprintln!("nimbus bench trade: {}: {e}", p.display());
+                    eprintln!("nimbus-dev bench trade: {}: {e}", p.display());
                     return ExitCode::FAILURE;
                 }
                 eprintln!("wrote {}", p.display());
@@ -145,7 +145,7 @@ pub fn run(json: bool, quick: bool, plot: Option<PathBuf>) -> ExitCode {
             ExitCode::SUCCESS
         }
         Err(e) => {
-            eprintln!("nimbus bench trade: {e}");
+            eprintln!("nimbus-dev bench trade: {e}");
             ExitCode::FAILURE
         }
     }
@@ -230,7 +230,7 @@ fn print_json(rows: &[Row]) {
         .collect();
     match serde_json::to_string_pretty(&v) {
         Ok(s) => println!("{s}"),
-        Err(e) => eprintln!("nimbus bench trade: {e}"),
+        Err(e) => eprintln!("nimbus-dev bench trade: {e}"),
     }
 }
 

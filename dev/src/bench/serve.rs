@@ -1,4 +1,4 @@
-//! `nimbus bench serve`: from saving a shader file to the first refreshed
+//! `nimbus-dev bench serve`: from saving a shader file to the first refreshed
 //! image of `nimbus serve`, on a temporary copy of a library example.
 //!
 //! The example is copied to a temporary folder with its first layer's
@@ -15,7 +15,7 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
-use crate::serve;
+use nimbus::serve;
 
 /// A temporary copy of `scene` whose first shader is a local file; returns
 /// (scene path, shader path, folder).

@@ -1,0 +1,3 @@
+//! The `nimbus-dev` crate's tests, one binary (a module per command).
+
+mod example_fields;
