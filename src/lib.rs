@@ -5,6 +5,10 @@
 //! - [`compile`]: the front end over files, source text and groups, with
 //!   the diagnostics returned rather than printed;
 //! - [`shade`]: evaluating a shader or group at points (`nimbus shade`);
+//! - [`shader_tests`]: shader unit tests (`*_test.osl`) in the
+//!   interpreter and the JIT (`nimbus test-shaders`);
+//! - [`volume`]: volume files as `nimbus info --json` describes them, and
+//!   writing Field3D files atomically;
 //! - [`render`]: loading a scene (a file or TOML text) with the command
 //!   line's overrides, rendering it with progress and cancellation, writing
 //!   its EXR/PNG outputs, and the summary's figures (`nimbus render`);
@@ -12,8 +16,6 @@
 //!   VDB or Field3D sequence (`nimbus sim`);
 //! - [`tasks`]: cutting a shot into farm tasks (frame ranges, crops, tile
 //!   outputs);
-//! - [`volume`]: volume files as `nimbus info --json` describes them, and
-//!   writing Field3D files atomically;
 //! - [`serve`]: the live shader editor (`nimbus serve`): the edited
 //!   scene, its partial rebuilds, the page's controls and the HTTP server.
 //!
@@ -22,9 +24,10 @@
 //! only the modules listed before it.
 
 pub mod compile;
-pub mod render;
 pub mod shade;
+pub mod shader_tests;
+pub mod volume;
+pub mod render;
 pub mod sim;
 pub mod tasks;
-pub mod volume;
 pub mod serve;

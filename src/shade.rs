@@ -649,3 +649,142 @@ pub fn group_params(file: &Path, opts: &FrontEndOptions) -> Result<Vec<ParamInfo
     }
     Ok(out)
 }
+
+/// The plane of a grid of points, named by its two axes (A, B): xy = (X,
+/// Y), xz = (X, Z), yz = (Y, Z).
+#[derive(Copy, Clone, Debug, PartialEq, Eq)]
+pub enum Plane {
+    Xy,
+    Xz,
+    Yz,
+}
+
+impl Plane {
+    /// `xy`, `xz` or `yz`.
+    pub fn parse(s: &str) -> Option<Plane> {
+        match s {
+            "xy" => Some(Plane::Xy),
+            "xz" => Some(Plane::Xz),
+            "yz" => Some(Plane::Yz),
+            _ => None,
+        }
+    }
+
+    /// The indices of the axes A and B.
+    fn axes(self) -> (usize, usize) {
+        match self {
+            Plane::Xy => (0, 1),
+            Plane::Xz => (0, 2),
+            Plane::Yz => (1, 2),
+        }
+    }
+}
+
+/// The points of a `w` x `h` grid over a square of side `size` on `plane`
+/// with its corner (the minimum of both axes) at `origin`, in row-major
+/// pixel order. Pixel (i, j), i in 0..w left to right and j in 0..h top to
+/// bottom, is the centre of its cell,
+/// `origin + ((i + 0.5) / w) * size * A + (1 - (j + 0.5) / h) * size * B`:
+/// rows go down the image and up the second axis, so the image looks like
+/// the plane seen from its positive normal side.
+pub fn grid_points(w: u64, h: u64, plane: Plane, origin: [f32; 3], size: f32) -> Vec<[f32; 3]> {
+    let (a, b) = plane.axes();
+    let mut pts = Vec::with_capacity((w * h) as usize);
+    for j in 0..h {
+        for i in 0..w {
+            let mut p = origin;
+            p[a] += ((i as f64 + 0.5) / w as f64 * size as f64) as f32;
+            p[b] += ((1.0 - (j as f64 + 0.5) / h as f64) * size as f64) as f32;
+            pts.push(p);
+        }
+    }
+    pts
+}
+
+/// Adds one channel: its name and how to read it from a sample.
+type AddChannel<'a> = dyn FnMut(String, &dyn Fn(&Sample) -> f32) + 'a;
+
+/// EXR channels of the grid: each int/float output as `name`, each triple
+/// output (of any triple type) as `name.R/G/B`, and `Ci.sigma_a.*`, `Ci.sigma_s.*`, `Ci.emission.*`, plus
+/// `Ci.lobeK.sigma_s.*` and `Ci.lobeK.g` for every lobe any pixel uses.
+/// Arrays, strings, matrices and closure outputs have no channel. Samples
+/// are in row-major pixel order (row 0 at the top).
+pub fn grid_channels(samples: &[Sample]) -> Vec<(String, Vec<f32>)> {
+    let mut chans: Vec<(String, Vec<f32>)> = Vec::new();
+    let n = samples.len();
+    let mut add = |name: String, get: &dyn Fn(&Sample) -> f32| {
+        chans.push((name, samples.iter().map(get).collect()));
+    };
+    if let Some(first) = samples.first() {
+        for (k, (name, v)) in first.outputs.iter().enumerate() {
+            match v {
+                OutValue::Int(_) | OutValue::Float(_) => {
+                    add(name.clone(), &|s: &Sample| match s.outputs[k].1 {
+                        OutValue::Int(i) => i as f32,
+                        OutValue::Float(f) => f,
+                        _ => 0.0,
+                    })
+                }
+                OutValue::Triple(_) => {
+                    for (c, suffix) in ["R", "G", "B"].iter().enumerate() {
+                        add(format!("{name}.{suffix}"), &|s: &Sample| match &s.outputs[k].1 {
+                            OutValue::Triple(t) => t[c],
+                            _ => 0.0,
+                        });
+                    }
+                }
+                _ => {}
+            }
+        }
+    }
+    let triple = |add: &mut AddChannel, base: &str, get: &dyn Fn(&Sample) -> [f32; 3]| {
+        for (c, suffix) in ["R", "G", "B"].iter().enumerate() {
+            add(format!("{base}.{suffix}"), &|s: &Sample| get(s)[c]);
+        }
+    };
+    triple(&mut add, "Ci.sigma_a", &|s| s.ci.sigma_a);
+    triple(&mut add, "Ci.sigma_s", &|s| s.ci.sigma_s());
+    triple(&mut add, "Ci.emission", &|s| s.ci.emission);
+    let max_lobes = samples.iter().map(|s| lobes(&s.ci).len()).max().unwrap_or(0);
+    for l in 0..max_lobes {
+        triple(&mut add, &format!("Ci.lobe{l}.sigma_s"), &|s| {
+            lobes(&s.ci).get(l).map_or([0.0; 3], |x| x.sigma_s)
+        });
+        add(format!("Ci.lobe{l}.g"), &|s: &Sample| lobes(&s.ci).get(l).map_or(0.0, |x| x.g));
+    }
+    debug_assert!(chans.iter().all(|(_, v)| v.len() == n));
+    chans
+}
+
+/// Writes a grid's samples ([`grid_points`] order) as a single-layer EXR
+/// of [`grid_channels`] (32-bit float channels, ZIP compression), through
+/// a temporary file in the same folder renamed into place, so a reader
+/// never sees a half-written image.
+pub fn write_grid_exr(path: &Path, w: usize, h: usize, samples: &[Sample]) -> Result<(), String> {
+    use exr::prelude::*;
+    let mut channels: Vec<AnyChannel<FlatSamples>> = grid_channels(samples)
+        .into_iter()
+        .map(|(name, data)| AnyChannel::new(name.as_str(), FlatSamples::F32(data)))
+        .collect();
+    channels.sort_by(|a, b| a.name.cmp(&b.name));
+    let layer = Layer::new(
+        (w, h),
+        LayerAttributes::named("nimbus shade"),
+        Encoding::SMALL_LOSSLESS,
+        AnyChannels::sort(SmallVec::from_vec(channels)),
+    );
+    let image = Image::from_layer(layer);
+    let file_name = path.file_name().ok_or("the output path has no file name")?;
+    let mut tmp_name = std::ffi::OsString::from(".");
+    tmp_name.push(file_name);
+    tmp_name.push(format!(".tmp{}", std::process::id()));
+    let tmp = path.with_file_name(tmp_name);
+    if let Err(e) = image.write().to_file(&tmp) {
+        let _ = std::fs::remove_file(&tmp);
+        return Err(format!("writing EXR: {e}"));
+    }
+    std::fs::rename(&tmp, path).map_err(|e| {
+        let _ = std::fs::remove_file(&tmp);
+        format!("moving {} into place: {e}", tmp.display())
+    })
+}

@@ -1,5 +1,6 @@
 //! Cutting a shot into farm tasks: frame ranges, the crops one frame is
-//! split into, and where each crop's image goes. `nimbus render
+//! split into, where each crop's image goes, and the tasks and merge of a
+//! frame as JSON. `nimbus render
 //! --print-tasks` prints these as command lines for a farm manager, and a
 //! cluster runner renders them the same way.
 //!
@@ -10,6 +11,7 @@
 use std::path::{Path, PathBuf};
 
 use nimbus_runtime::settings::Crop;
+use serde_json::{Value, json};
 
 /// Most frames one range may name.
 pub const MAX_FRAMES: usize = 100_000;
@@ -64,6 +66,46 @@ pub fn tile_crops(width: u32, height: u32, n: u32) -> Vec<Crop> {
 pub fn tile_output(output: &Path, i: usize) -> PathBuf {
     let stem = output.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "image".into());
     output.with_file_name(format!("{stem}.tile{i}.exr"))
+}
+
+/// One frame's farm tasks as `nimbus render --print-tasks` prints them:
+/// the tasks (`frame`, `crop`, `output`, `command`), one per crop of
+/// [`tile_crops`] when `tiles` is more than 1, else one for the whole
+/// image; and then the merge (`frame`, `inputs`, `output`, `command`) that
+/// assembles the crops into `output`. `render_command(options)` is the
+/// command line that renders this frame with a task's own `options`
+/// (`--crop`, `-o`); `exe` is the `nimbus` executable the merge runs.
+pub fn frame_tasks(
+    frame: Option<i64>,
+    output: &Path,
+    (width, height): (u32, u32),
+    tiles: Option<u32>,
+    exe: &str,
+    render_command: &dyn Fn(Vec<String>) -> Vec<String>,
+) -> (Vec<Value>, Option<Value>) {
+    let out = output.display().to_string();
+    let Some(n) = tiles.filter(|&n| n > 1) else {
+        let task = json!({
+            "frame": frame, "crop": null, "output": out,
+            "command": render_command(vec!["-o".into(), out.clone()]),
+        });
+        return (vec![task], None);
+    };
+    let mut tasks = Vec::new();
+    let mut tile_paths = Vec::new();
+    for (i, c) in tile_crops(width, height, n).iter().enumerate() {
+        let p = tile_output(output, i).display().to_string();
+        tasks.push(json!({
+            "frame": frame, "crop": c.to_string(), "output": p,
+            "command": render_command(vec!["--crop".into(), c.to_string(), "-o".into(), p.clone()]),
+        }));
+        tile_paths.push(p);
+    }
+    let mut m = vec![exe.to_string(), "merge".to_string()];
+    m.extend(tile_paths.iter().cloned());
+    m.extend(["-o".to_string(), out.clone()]);
+    let merge = json!({ "frame": frame, "inputs": tile_paths, "output": out, "command": m });
+    (tasks, Some(merge))
 }
 
 #[cfg(test)]

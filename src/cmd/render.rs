@@ -366,29 +366,10 @@ fn print_tasks(args: &Args, frames: &[Option<i64>]) -> ExitCode {
             c.extend(extra);
             c
         };
-        match args.tiles.filter(|&n| n > 1) {
-            None => task_list.push(serde_json::json!({
-                "frame": frame, "crop": null, "output": output.display().to_string(),
-                "command": command(vec!["-o".into(), output.display().to_string()]),
-            })),
-            Some(n) => {
-                let mut tile_paths = Vec::new();
-                for (i, c) in tasks::tile_crops(st.width, st.height, n).iter().enumerate() {
-                    let p = tasks::tile_output(&output, i).display().to_string();
-                    task_list.push(serde_json::json!({
-                        "frame": frame, "crop": c.to_string(), "output": p,
-                        "command": command(vec!["--crop".into(), c.to_string(), "-o".into(), p.clone()]),
-                    }));
-                    tile_paths.push(p);
-                }
-                let mut m = vec![exe.clone(), "merge".to_string()];
-                m.extend(tile_paths.iter().cloned());
-                m.extend(["-o".to_string(), output.display().to_string()]);
-                merges.push(serde_json::json!({
-                    "frame": frame, "inputs": tile_paths, "output": output.display().to_string(), "command": m,
-                }));
-            }
-        }
+        let (tasks, merge) =
+            tasks::frame_tasks(frame, &output, (st.width, st.height), args.tiles, &exe, &command);
+        task_list.extend(tasks);
+        merges.extend(merge);
     }
     let doc = serde_json::json!({ "scene": args.scene.display().to_string(), "tasks": task_list, "merges": merges });
     println!("{}", serde_json::to_string_pretty(&doc).unwrap_or_default());

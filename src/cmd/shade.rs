@@ -9,12 +9,8 @@
 //! `--time` (default 0), `dtime` = 0, `N` = `Ng` = 0 (volumes have no
 //! surface).
 //!
-//! Grid layout: pixel (i, j), i in 0..W left to right and j in 0..H top to
-//! bottom, is evaluated at the centre of its cell,
-//! `origin + ((i + 0.5) / W) * size * A + (1 - (j + 0.5) / H) * size * B`,
-//! where (A, B) are the plane's axes: xy = (X, Y), xz = (X, Z),
-//! yz = (Y, Z). Rows go down the image and up the second axis, so the EXR
-//! looks like the plane seen from its positive normal side.
+//! Grid layout: [`nimbus::shade::grid_points`]; `-o` writes the grid's
+//! outputs as EXR channels ([`nimbus::shade::grid_channels`]).
 //!
 //! Output: per point, the point, every output parameter, and the volume
 //! sample of `Ci` (sigma_a, sigma_s, the phase lobes as (sigma_s, g), and
@@ -41,8 +37,8 @@ use std::process::ExitCode;
 use std::sync::Arc;
 
 use nimbus::shade::{
-    FIELDS_NEED_GROUP, FieldSource, LoadError, OutValue, Sample, Shader, closure_json, evaluate, lobes,
-    lobes_text, parse_group_values, parse_point, triple_text,
+    FIELDS_NEED_GROUP, FieldSource, LoadError, Plane, Sample, Shader, closure_json, evaluate, grid_points,
+    lobes_text, parse_group_values, parse_point, triple_text, write_grid_exr,
 };
 use serde_json::json;
 
@@ -136,20 +132,9 @@ fn points(args: &Args) -> Result<(Vec<Point>, Option<GridSize>), UsageError> {
         Some(s) => parse_point("--origin", s).map_err(UsageError)?,
         None => [0.0; 3],
     };
-    let (a, b) = match args.plane.as_str() {
-        "xz" => (0, 2),
-        "yz" => (1, 2),
-        _ => (0, 1),
-    };
-    let mut pts = Vec::with_capacity((w * h) as usize);
-    for j in 0..h {
-        for i in 0..w {
-            let mut p = origin;
-            p[a] += ((i as f64 + 0.5) / w as f64 * args.size as f64) as f32;
-            p[b] += ((1.0 - (j as f64 + 0.5) / h as f64) * args.size as f64) as f32;
-            pts.push((p, Some((i, j))));
-        }
-    }
+    let plane = Plane::parse(&args.plane).unwrap_or(Plane::Xy);
+    let pixels = (0..h).flat_map(|j| (0..w).map(move |i| Some((i, j))));
+    let pts = grid_points(w, h, plane, origin, args.size).into_iter().zip(pixels).collect();
     Ok((pts, Some((w, h))))
 }
 
@@ -204,7 +189,7 @@ pub fn run(args: Args) -> ExitCode {
         eprintln!("{file}: {} NaN or infinite result components", totals.nonfinite);
     }
     if let (Some(out), Some((w, h))) = (&args.output, grid)
-        && let Err(e) = write_exr(out, w as usize, h as usize, &samples)
+        && let Err(e) = write_grid_exr(out, w as usize, h as usize, &samples)
     {
         eprintln!("{}: {e}", out.display());
         return ExitCode::FAILURE;
@@ -353,91 +338,4 @@ fn print_table(samples: &[Sample]) -> std::io::Result<()> {
         writeln!(out, "{}", line.trim_end())?;
     }
     out.flush()
-}
-
-/// Adds one channel: its name and how to read it from a sample.
-type AddChannel<'a> = dyn FnMut(String, &dyn Fn(&Sample) -> f32) + 'a;
-
-/// EXR channels of the grid: each int/float output as `name`, each triple
-/// output (of any triple type) as `name.R/G/B`, and `Ci.sigma_a.*`, `Ci.sigma_s.*`, `Ci.emission.*`, plus
-/// `Ci.lobeK.sigma_s.*` and `Ci.lobeK.g` for every lobe any pixel uses.
-/// Arrays, strings, matrices and closure outputs have no channel. Samples
-/// are in row-major pixel order (row 0 at the top).
-fn grid_channels(samples: &[Sample]) -> Vec<(String, Vec<f32>)> {
-    let mut chans: Vec<(String, Vec<f32>)> = Vec::new();
-    let n = samples.len();
-    let mut add = |name: String, get: &dyn Fn(&Sample) -> f32| {
-        chans.push((name, samples.iter().map(get).collect()));
-    };
-    if let Some(first) = samples.first() {
-        for (k, (name, v)) in first.outputs.iter().enumerate() {
-            match v {
-                OutValue::Int(_) | OutValue::Float(_) => {
-                    add(name.clone(), &|s: &Sample| match s.outputs[k].1 {
-                        OutValue::Int(i) => i as f32,
-                        OutValue::Float(f) => f,
-                        _ => 0.0,
-                    })
-                }
-                OutValue::Triple(_) => {
-                    for (c, suffix) in ["R", "G", "B"].iter().enumerate() {
-                        add(format!("{name}.{suffix}"), &|s: &Sample| match &s.outputs[k].1 {
-                            OutValue::Triple(t) => t[c],
-                            _ => 0.0,
-                        });
-                    }
-                }
-                _ => {}
-            }
-        }
-    }
-    let triple = |add: &mut AddChannel, base: &str, get: &dyn Fn(&Sample) -> [f32; 3]| {
-        for (c, suffix) in ["R", "G", "B"].iter().enumerate() {
-            add(format!("{base}.{suffix}"), &|s: &Sample| get(s)[c]);
-        }
-    };
-    triple(&mut add, "Ci.sigma_a", &|s| s.ci.sigma_a);
-    triple(&mut add, "Ci.sigma_s", &|s| s.ci.sigma_s());
-    triple(&mut add, "Ci.emission", &|s| s.ci.emission);
-    let max_lobes = samples.iter().map(|s| lobes(&s.ci).len()).max().unwrap_or(0);
-    for l in 0..max_lobes {
-        triple(&mut add, &format!("Ci.lobe{l}.sigma_s"), &|s| {
-            lobes(&s.ci).get(l).map_or([0.0; 3], |x| x.sigma_s)
-        });
-        add(format!("Ci.lobe{l}.g"), &|s: &Sample| lobes(&s.ci).get(l).map_or(0.0, |x| x.g));
-    }
-    debug_assert!(chans.iter().all(|(_, v)| v.len() == n));
-    chans
-}
-
-/// Writes the grid as a single-layer EXR (32-bit float channels, ZIP
-/// compression), through a temporary file in the same folder renamed into
-/// place, so a reader never sees a half-written image.
-fn write_exr(path: &Path, w: usize, h: usize, samples: &[Sample]) -> Result<(), String> {
-    use exr::prelude::*;
-    let mut channels: Vec<AnyChannel<FlatSamples>> = grid_channels(samples)
-        .into_iter()
-        .map(|(name, data)| AnyChannel::new(name.as_str(), FlatSamples::F32(data)))
-        .collect();
-    channels.sort_by(|a, b| a.name.cmp(&b.name));
-    let layer = Layer::new(
-        (w, h),
-        LayerAttributes::named("nimbus shade"),
-        Encoding::SMALL_LOSSLESS,
-        AnyChannels::sort(SmallVec::from_vec(channels)),
-    );
-    let image = Image::from_layer(layer);
-    let file_name = path.file_name().ok_or("the output path has no file name")?;
-    let mut tmp_name = std::ffi::OsString::from(".");
-    tmp_name.push(file_name);
-    tmp_name.push(format!(".tmp{}", std::process::id()));
-    let tmp = path.with_file_name(tmp_name);
-    if let Err(e) = image.write().to_file(&tmp) {
-        let _ = std::fs::remove_file(&tmp);
-        return Err(format!("writing EXR: {e}"));
-    }
-    std::fs::rename(&tmp, path).map_err(|e| {
-        let _ = std::fs::remove_file(&tmp);
-        format!("moving {} into place: {e}", tmp.display())
-    })
 }

@@ -480,7 +480,7 @@ fn the_builtin_reference_in_the_docs_is_up_to_date() {
     assert!(
         doc == want,
         "docs/shaders.md's builtin reference is out of date with lang/src/builtins.rs; \
-         run NIMBUS_BLESS=1 cargo test --test cli_library and review the diff"
+         run NIMBUS_BLESS=1 cargo test -p nimbus --test cli library:: and review the diff"
     );
 }
 
