@@ -14,6 +14,11 @@
 //!
 //! A one-volume build that fails is re-run as a build of the whole file
 //! so the error names the scene's own lines.
+//!
+//! Every build goes through the library's loader ([`crate::render::load`],
+//! with `nimbus render --preview`'s options for the preview stage) and
+//! [`crate::render::with_media`]; of its siblings this imports `params`
+//! only (the page's values and controls).
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};

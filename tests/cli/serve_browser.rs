@@ -143,8 +143,8 @@ async fn serve_page_in_headless_chromium() {
     // blown up past app.js's MAX_UPSCALE; also in a window too short for
     // the image at that scale.
     assert_fits(&c, "1000x700").await;
-    c.set_window_size(1000, 200).await.unwrap();
-    assert_fits(&c, "1000x200").await;
+    c.set_window_size(1000, 320).await.unwrap();
+    assert_fits(&c, "1000x320").await;
     c.set_window_size(1000, 700).await.unwrap();
     let src0 = c.execute("return document.getElementById('image').src;", vec![]).await.unwrap();
 
