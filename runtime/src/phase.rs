@@ -1,7 +1,7 @@
 //! Phase functions: the closed set a medium's lobes use ([`Phase`]), each
 //! with evaluation, sampling and its mean cosine.
 //!
-//! - Henyey-Greenstein (DESIGN appendix), the `henyey_greenstein`,
+//! - Henyey-Greenstein (docs/architecture.md, "Henyey-Greenstein"), the `henyey_greenstein`,
 //!   `isotropic`, `anisotropic_vdf` and `medium_vdf` closures;
 //! - Rayleigh, `3 / (16 pi) (1 + cos^2)` (Cycles' `rayleigh()`);
 //! - Draine (2003), `HG(g) (1 + alpha cos^2) / (1 + alpha (1 + 2 g^2) / 3)`
@@ -48,7 +48,7 @@ use nimbus_lang::closure::{limits, phase};
 
 use crate::math::{INV_4PI, PI, from_local, safe_sqrt};
 
-/// Henyey-Greenstein phase function (DESIGN appendix):
+/// Henyey-Greenstein phase function (docs/architecture.md, "Henyey-Greenstein"):
 /// `p = (1 - g^2) / (4 pi (1 + g^2 - 2 g cos)^(3/2))`, with `cos` the cosine
 /// between the propagation directions before and after scattering.
 pub fn hg_eval(g: f32, cos_theta: f32) -> f32 {

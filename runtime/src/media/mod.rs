@@ -56,7 +56,7 @@ impl Lobe {
     }
 }
 
-/// The multiple-scattering approximation's controls (DESIGN §7; Wrenninge,
+/// The multiple-scattering approximation's controls (docs/architecture.md, "The multiple-scattering approximation"; Wrenninge,
 /// Kulla, Lundqvist 2013): octave `i` of `octaves` scales the shadow ray's
 /// extinction by `attenuation^i` and the anisotropy by `eccentricity^i`,
 /// and contributes `contribution^i`. `octaves == 1` is single scattering.

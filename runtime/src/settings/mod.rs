@@ -43,7 +43,7 @@ pub enum ShadowMethod {
     March,
 }
 
-/// Where the multiple-scattering approximation (DESIGN §7) applies.
+/// Where the multiple-scattering approximation (docs/architecture.md, "The multiple-scattering approximation") applies.
 #[derive(Copy, Clone, Debug, PartialEq, Eq)]
 pub enum MsMode {
     /// Plain transport (single and brute-force multiple scattering).

@@ -1,5 +1,5 @@
 //! Binding a compiled shader's parameters: instance values and fields bound
-//! by name (DESIGN §4).
+//! by name (docs/architecture.md, "Shader groups and binding").
 //!
 //! Precedence per parameter: field bound by name > instance value >
 //! default. (Connections come first in a shader group; a linked group's

@@ -1,5 +1,5 @@
 //! Shaded heterogeneous volumes: a region (a box or a sphere, or the bounds
-//! of its fields) + a compiled shader + bindings (DESIGN §4).
+//! of its fields) + a compiled shader + bindings (docs/architecture.md, "Shader groups and binding").
 //!
 //! A [`ShadedVolume`] is built from *an `ir::Module` + instance values +
 //! the available fields* ([`ShadedVolume::new`]): a single shader today, a
