@@ -314,7 +314,8 @@ impl Light {
         )
     }
 
-    /// The point equiangular sampling aims at (docs/architecture.md, "Equiangular sampling"): the
+    /// The point equiangular sampling aims at (docs/architecture.md,
+    /// "Equiangular sampling"): the
     /// position of a point or spot light, a uniformly sampled point of a
     /// quad or disk (which [`Self::sample_li_toward`] then uses as the
     /// light sample, so the distance pdf follows that point's 1/r^2), the

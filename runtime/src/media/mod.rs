@@ -56,8 +56,9 @@ impl Lobe {
     }
 }
 
-/// The multiple-scattering approximation's controls (docs/architecture.md, "The multiple-scattering approximation"; Wrenninge,
-/// Kulla, Lundqvist 2013): octave `i` of `octaves` scales the shadow ray's
+/// The multiple-scattering approximation's controls (Wrenninge, Kulla,
+/// Lundqvist 2013; docs/architecture.md, "The multiple-scattering
+/// approximation"): octave `i` of `octaves` scales the shadow ray's
 /// extinction by `attenuation^i` and the anisotropy by `eccentricity^i`,
 /// and contributes `contribution^i`. `octaves == 1` is single scattering.
 #[derive(Copy, Clone, Debug, PartialEq)]

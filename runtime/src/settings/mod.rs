@@ -43,7 +43,8 @@ pub enum ShadowMethod {
     March,
 }
 
-/// Where the multiple-scattering approximation (docs/architecture.md, "The multiple-scattering approximation") applies.
+/// Where the multiple-scattering approximation applies (docs/architecture.md,
+/// "The multiple-scattering approximation").
 #[derive(Copy, Clone, Debug, PartialEq, Eq)]
 pub enum MsMode {
     /// Plain transport (single and brute-force multiple scattering).
