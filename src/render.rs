@@ -1,7 +1,8 @@
 //! Rendering a scene as `nimbus render` does: the overrides, loading (a
 //! scene file, or TOML text such as the Python package's scene dicts),
 //! rendering with progress and cancellation, the outputs, and the
-//! summary's figures.
+//! summary's figures; and [`Flags`], the per-frame `nimbus render` flags
+//! that the Python farm accepts too.
 //!
 //! `preview` is the quick look: the `preview` quality preset unless a
 //! quality is given, the longer image side scaled down to
@@ -26,8 +27,8 @@ use nimbus_runtime::io::coarse::LevelChoice;
 use nimbus_runtime::media::Medium;
 use nimbus_runtime::render::{OnTile, Progress, RenderStats, StopReason, TileProgress, render_observed};
 use nimbus_runtime::scene_file::SceneError;
-use nimbus_runtime::settings::RenderSettings;
 use nimbus_runtime::settings::quality::Quality;
+use nimbus_runtime::settings::{Crop, RenderSettings};
 use serde::Serialize;
 
 /// `preview`'s longest image side.
@@ -66,6 +67,112 @@ impl Options {
         }
         ov
     }
+}
+
+/// The `nimbus render` options that apply to each frame's render, as the
+/// command line reads them: `nimbus render` flattens them into its own
+/// arguments, and the Python farm (`python -m nimbus.farm render`) parses
+/// its pass-through words with them, so both take the same flags with the
+/// same meanings and the same errors.
+#[derive(clap::Args, Clone, Debug, Default)]
+pub struct Flags {
+    /// Samples per pixel (1..=65536).
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=65536))]
+    pub spp: Option<u32>,
+    /// Image size, WxH (e.g. 640x360).
+    #[arg(long, value_parser = parse_res)]
+    pub res: Option<(u32, u32)>,
+    /// Random seed.
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Render threads (0 = all cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Output file: `.png` replaces the PNG output, anything else the EXR.
+    #[arg(short = 'o', long = "output")]
+    pub output: Option<PathBuf>,
+    /// Override any scene key: `--set render.spp=64`,
+    /// `--set lights.0.intensity=[1,2,3]`.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+    /// Quality preset: preview, draft, production or reference (explicit
+    /// options such as --spp override it).
+    #[arg(long, value_parser = parse_quality)]
+    pub quality: Option<Quality>,
+    /// Adaptive sampling: stop each pixel when its estimated relative error
+    /// falls below this (e.g. 0.02 = 2%).
+    #[arg(long, value_parser = parse_positive)]
+    pub target_error: Option<f32>,
+    /// Adaptive sampling: samples every pixel takes first.
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=65536))]
+    pub min_spp: Option<u32>,
+    /// Cap on samples per pixel for adaptive and time-limited renders
+    /// (adaptive default: --spp).
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=65536))]
+    pub max_spp: Option<u32>,
+    /// Render whole progressive passes for this many seconds and keep the
+    /// last complete one (the first pass always completes).
+    #[arg(long, value_name = "SECONDS", value_parser = parse_positive)]
+    pub time_limit: Option<f32>,
+    /// Quick look: preview preset, longer side at most 160, coarse fields,
+    /// output NAME.preview.exr/png (explicit options still win).
+    #[arg(long)]
+    pub preview: bool,
+    /// Load every field at this coarse level (voxels 2^K times as large;
+    /// default: as stored, or with --preview about a pixel per voxel).
+    #[arg(long, value_name = "K", value_parser = clap::value_parser!(u32).range(0..=coarse::MAX_LEVEL as i64))]
+    pub field_level: Option<u32>,
+    /// Render only this window, X0,Y0,X1,Y1 in pixels (half-open): its
+    /// pixels are exactly the whole render's, written as an EXR data
+    /// window inside the whole image (`nimbus merge` assembles crops).
+    #[arg(long, value_name = "X0,Y0,X1,Y1", value_parser = Crop::parse)]
+    pub crop: Option<Crop>,
+}
+
+impl Flags {
+    /// The render options these flags give for `frame` (`None`: the
+    /// scene's own frame).
+    pub fn options(&self, frame: Option<i64>) -> Options {
+        let overrides = Overrides {
+            spp: self.spp,
+            resolution: self.res,
+            seed: self.seed,
+            threads: self.threads,
+            output: self.output.clone(),
+            set: self.set.clone(),
+            quality: self.quality,
+            target_error: self.target_error,
+            min_spp: self.min_spp,
+            max_spp: self.max_spp,
+            time_limit: self.time_limit,
+            frame,
+            crop: self.crop,
+            ..Default::default()
+        };
+        Options { overrides, preview: self.preview, field_level: self.field_level }
+    }
+}
+
+/// `--quality`: a preset's name.
+pub fn parse_quality(s: &str) -> Result<Quality, String> {
+    Quality::parse(s).ok_or_else(|| format!("unknown quality `{s}` (expected {})", Quality::names()))
+}
+
+/// `--target-error`, `--time-limit`: a positive, finite number.
+pub fn parse_positive(s: &str) -> Result<f32, String> {
+    match s.trim().parse::<f32>() {
+        Ok(v) if v > 0.0 && v.is_finite() => Ok(v),
+        _ => Err(format!("expected a positive number, got `{s}`")),
+    }
+}
+
+/// `--res WxH`, checked by [`check_resolution`].
+pub fn parse_res(s: &str) -> Result<(u32, u32), String> {
+    let (w, h) = s.split_once(['x', 'X']).ok_or("expected WxH, e.g. 640x360")?;
+    let w: u32 = w.trim().parse().map_err(|_| format!("bad width `{w}`"))?;
+    let h: u32 = h.trim().parse().map_err(|_| format!("bad height `{h}`"))?;
+    check_resolution(w, h)?;
+    Ok((w, h))
 }
 
 /// An image size is 1x1 to 65536x65536 and at most 2^28 pixels.
@@ -168,6 +275,12 @@ pub fn write_image(path: &Path, film: &Film, half: bool, summary: &str) -> Resul
     } else {
         nimbus_runtime::output::write_exr_with(path, film, half, summary)
     }
+}
+
+/// The PNG `nimbus render` writes for `film` (the sRGB quick look), as
+/// bytes: what the Python package's `Image._repr_png_` shows.
+pub fn png_bytes(film: &Film) -> Result<Vec<u8>, String> {
+    nimbus_runtime::output::encode_png(film)
 }
 
 /// Writes the scene's outputs (the EXR, then the PNG); one result per

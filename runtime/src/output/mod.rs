@@ -131,23 +131,31 @@ pub fn srgb8(x: f32) -> u8 {
     (s * 255.0 + 0.5) as u8
 }
 
-/// Writes the beauty as an 8-bit sRGB PNG (clamped).
+/// Writes the beauty as an 8-bit sRGB PNG (clamped): [`encode_png`]'s
+/// bytes.
 pub fn write_png(path: &Path, film: &Film) -> Result<(), String> {
+    let bytes = encode_png(film)?;
+    atomic(path, |w| w.write_all(&bytes).map_err(|e| e.to_string()))
+}
+
+/// The beauty as the bytes of an 8-bit sRGB PNG (clamped), as
+/// [`write_png`] writes it (the Python package's `Image._repr_png_`).
+pub fn encode_png(film: &Film) -> Result<Vec<u8>, String> {
     let mut data = Vec::with_capacity(film.width as usize * film.height as usize * 3);
     for y in 0..film.height {
         for x in 0..film.width {
             data.extend(film.rgb(x, y).map(srgb8));
         }
     }
-    atomic(path, |w| {
-        let mut enc = png::Encoder::new(w, film.width, film.height);
-        enc.set_color(png::ColorType::Rgb);
-        enc.set_depth(png::BitDepth::Eight);
-        enc.set_source_srgb(png::SrgbRenderingIntent::Perceptual);
-        let mut wr = enc.write_header().map_err(|e| e.to_string())?;
-        wr.write_image_data(&data).map_err(|e| e.to_string())?;
-        wr.finish().map_err(|e| e.to_string())
-    })
+    let mut bytes = Vec::new();
+    let mut enc = png::Encoder::new(&mut bytes, film.width, film.height);
+    enc.set_color(png::ColorType::Rgb);
+    enc.set_depth(png::BitDepth::Eight);
+    enc.set_source_srgb(png::SrgbRenderingIntent::Perceptual);
+    let mut wr = enc.write_header().map_err(|e| e.to_string())?;
+    wr.write_image_data(&data).map_err(|e| e.to_string())?;
+    wr.finish().map_err(|e| e.to_string())?;
+    Ok(bytes)
 }
 
 /// `(width, height, [(channel name, values)])`.
