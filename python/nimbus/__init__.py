@@ -2,7 +2,9 @@
 
 The bindings live in the compiled extension ``nimbus._nimbus``, over the same
 Rust crates as the ``nimbus`` command line; this file only re-exports them.
-See the README's "Python package" section for the API.
+Every function and class documents itself (``help(nimbus.render)``), and
+the package ships type stubs (``__init__.pyi``, ``_nimbus.pyi``, ``py.typed``)
+for IDEs and type checkers. See docs/python.md for a tour.
 """
 
 from ._nimbus import (

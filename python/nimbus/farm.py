@@ -7,6 +7,19 @@ exactly the whole render (every pixel of a crop is the whole render's).
 The scheduling is Ray's: without ``--address`` Ray starts a local cluster
 of ``--workers`` CPUs on this machine, with it the job joins that cluster.
 
+The options are ``nimbus render``'s, with the same names, meanings and
+error messages (the command line is parsed by the same definitions,
+``nimbus::render::Flags``): ``--spp``, ``--res``, ``--seed``,
+``--threads``, ``-o``, ``--set``, ``--quality``, ``--target-error``,
+``--min-spp``, ``--max-spp``, ``--time-limit``, ``--preview``,
+``--field-level``, ``--crop``, ``--frame``, ``--frames``, ``--tiles``,
+``--plain`` and ``--quiet``; each frame renders as ``nimbus render`` with
+those options would render it. The farm's own: ``--workers`` and
+``--address``. ``--threads N`` (default 1) is each task's render threads,
+and the task reserves N of the cluster's CPUs (``0``, all the cores of the
+task's machine, reserves one). ``--crop`` renders that window of each
+frame (it does not combine with ``--tiles``).
+
 A task whose worker dies is retried by Ray (``max_retries``); a retried
 task renders the same pixels (the render depends only on the scene, the
 seed, the pixel and the sample index), so the output is bit-identical to
@@ -16,26 +29,28 @@ a run without failures. Ray is an optional extra: ``pip install
 Usage::
 
     python -m nimbus.farm render shot.toml --frames 1-24 --tiles 4 \\
-        --workers 8 -o renders/shot.$F4.exr
+        --res 1280x720 --spp 64 --workers 8 -o renders/shot.$F4.exr
 
-``-o`` may hold frame tokens (``$F``, ``$F4``, ``####``); without ``-o`` the
-scene's own ``[output] exr`` is used. Progress is one line per finished
-task (frame and tile) and per merged frame.
+``-o`` may hold frame tokens (``$F``, ``$F4``, ``####``) and must name an
+EXR (the farm writes EXR frames); without ``-o`` the scene's own
+``[output] exr`` is used. Progress is one line per finished task (frame
+and tile) and per merged frame; ``--quiet`` prints only errors.
 """
 
-import argparse
 import os
 import sys
 import time
 
 import nimbus
+from nimbus import _nimbus
 
 # How many times Ray re-runs a task whose worker died.
 MAX_RETRIES = 3
 
 
-def _render_task(scene, frame, crop, output, overrides, kill_marker):
-    """One task: render `frame` (or its `crop`) and write it to `output`.
+def _render_task(scene, frame, crop, output, kwargs, kill_marker):
+    """One task: render `frame` (or its `crop`) with the render keyword
+    arguments `kwargs` and write it to `output`.
 
     `kill_marker` is fault injection for the retry test: the first task to
     find that file missing creates it and kills its own worker process.
@@ -43,74 +58,87 @@ def _render_task(scene, frame, crop, output, overrides, kill_marker):
     if kill_marker is not None and not os.path.exists(kill_marker):
         open(kill_marker, "w").close()
         os._exit(1)
-    img = nimbus.render(scene, frame=frame, crop=crop, threads=1, **overrides)
+    img = nimbus.render(scene, frame=frame, crop=crop, **kwargs)
     img.write(output)
     return output
 
 
-def _tasks(args, overrides):
+class JobError(Exception):
+    """A job that cannot run, with the message to print."""
+
+
+def _frames(job):
+    """The frames to render: `--frames`, else `--frame` (or the scene's)."""
+    if job["frames"] is None:
+        return [job["frame"]]
+    try:
+        return nimbus.parse_frames(job["frames"])
+    except ValueError as e:
+        raise JobError(f"error: --frames: {e}") from None
+
+
+def _plan(job, scene, kwargs, crop):
     """The job, per frame: (frame, [(frame, crop, tile output)], output)."""
-    frames = nimbus.parse_frames(args.frames) if args.frames else [None]
     plan = []
-    for frame in frames:
-        info = nimbus.scene_info(args.scene, frame=frame, **overrides)
-        if args.output is not None:
-            out = nimbus.resolve_frame(args.output, frame)
-        else:
-            out = info["exr"]
+    written = set()
+    for frame in _frames(job):
+        info = nimbus.scene_info(scene, frame=frame, crop=crop, **kwargs)
+        out = info["exr"]
         if out is None:
-            raise SystemExit(f"error: {args.scene}: no EXR output (pass -o or set [output] exr)")
-        if args.tiles > 1:
-            crops = nimbus.tile_crops(info["width"], info["height"], args.tiles)
+            raise JobError(f"error: {job['scene']}: farm tasks need an EXR output ([output] exr or -o FILE.exr)")
+        if out in written:
+            raise JobError(
+                f"error: frame {frame if frame is not None else '-'}: {out} was written by an earlier frame "
+                "(put $F4 or #### in the output path)"
+            )
+        written.add(out)
+        if job["tiles"] > 1:
+            crops = nimbus.tile_crops(info["width"], info["height"], job["tiles"])
             parts = [(frame, c, nimbus.tile_output(out, i)) for i, c in enumerate(crops)]
         else:
-            parts = [(frame, None, out)]
+            parts = [(frame, crop, out)]
         plan.append((frame, parts, out))
     return plan
 
 
-def _set_item(kv):
-    """`KEY=VALUE` as `nimbus render --set` reads it: the value as JSON
-    (numbers, booleans, arrays), else as a bare string."""
-    import json
-
-    key, _, value = kv.partition("=")
-    try:
-        return key, json.loads(value)
-    except ValueError:
-        return key, value
-
-
-def render(args):
+def render(job):
+    """Runs a parsed `render` job (`_nimbus._farm_args`); the exit status."""
     import ray
 
-    overrides = {}
-    if args.spp is not None:
-        overrides["spp"] = args.spp
-    if args.seed is not None:
-        overrides["seed"] = args.seed
-    if args.set:
-        overrides["set"] = dict(_set_item(kv) for kv in args.set)
-    scene = os.path.abspath(args.scene)
-    args.scene = scene
-    if args.output is not None:
-        args.output = os.path.abspath(args.output)
+    kwargs = dict(job["render"])
+    # Ray's workers need not share this working directory.
+    scene = os.path.abspath(job["scene"])
+    if "output" in kwargs:
+        if kwargs["output"].lower().endswith(".png"):
+            print(f"error: -o {kwargs['output']}: the farm writes EXR frames (-o FILE.exr)", file=sys.stderr)
+            return 1
+        kwargs["output"] = os.path.abspath(kwargs["output"])
+    crop = kwargs.pop("crop", None)
+    if crop is not None and job["tiles"] > 1:
+        print("error: --crop and --tiles do not combine (the tiles are crops)", file=sys.stderr)
+        return 1
+    kwargs.setdefault("threads", 1)
+    cpus = max(kwargs["threads"], 1)
+    say = (lambda *a: None) if job["quiet"] else (lambda m: print(m, file=sys.stderr))
     try:
-        plan = _tasks(args, overrides)
-    except (nimbus.SceneError, ValueError) as e:
+        plan = _plan(job, scene, kwargs, crop)
+    except JobError as e:
+        print(e, file=sys.stderr)
+        return 1
+    except (nimbus.SceneError, ValueError, TypeError, OSError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 1
 
-    if args.address:
-        ray.init(address=args.address, include_dashboard=False, log_to_driver=False)
+    if job["address"]:
+        ray.init(address=job["address"], include_dashboard=False, log_to_driver=False)
     else:
-        ray.init(num_cpus=args.workers, include_dashboard=False, log_to_driver=False)
-    task = ray.remote(num_cpus=1, max_retries=MAX_RETRIES)(_render_task)
+        ray.init(num_cpus=job["workers"] or os.cpu_count(), include_dashboard=False, log_to_driver=False)
+    task = ray.remote(num_cpus=cpus, max_retries=MAX_RETRIES)(_render_task)
     started = time.time()
     pending = {}
-    for frame, parts, _ in plan:
-        for i, (f, crop, out) in enumerate(parts):
-            ref = task.remote(scene, f, crop, out, overrides, args.kill_one_worker)
+    for _, parts, _ in plan:
+        for i, (f, c, out) in enumerate(parts):
+            ref = task.remote(scene, f, c, out, kwargs, job["kill_one_worker"])
             pending[ref] = (f, i, len(parts))
     failed = []
     while pending:
@@ -120,7 +148,7 @@ def render(args):
             label = f"frame {f}" if f is not None else "image"
             try:
                 ray.get(ref)
-                print(f"{label} tile {i + 1}/{n} done ({time.time() - started:.1f} s)", file=sys.stderr)
+                say(f"{label} tile {i + 1}/{n} done ({time.time() - started:.1f} s)")
             except Exception as e:  # the task's own error, after Ray's retries
                 failed.append(f)
                 print(f"error: {label} tile {i + 1}/{n}: {e}", file=sys.stderr)
@@ -132,29 +160,21 @@ def render(args):
         for p in inputs:
             os.remove(p)
         label = f"frame {frame}" if frame is not None else "image"
-        print(f"{label}: merged {report['crops']} tiles into {out}", file=sys.stderr)
+        say(f"{label}: merged {report['crops']} tiles into {out}")
     ray.shutdown()
     return 1 if failed else 0
 
 
 def main(argv=None):
-    p = argparse.ArgumentParser(prog="python -m nimbus.farm", description=__doc__.split("\n")[0])
-    sub = p.add_subparsers(dest="command", required=True)
-    r = sub.add_parser("render", help="render a scene's frames and tiles on Ray")
-    r.add_argument("scene")
-    r.add_argument("--frames", help="A-B[xSTEP]")
-    r.add_argument("--tiles", type=int, default=1, help="crops per frame (bands of rows)")
-    r.add_argument("--workers", type=int, default=os.cpu_count(), help="CPUs of a local cluster")
-    r.add_argument("--address", help="join this Ray cluster instead of starting one")
-    r.add_argument("-o", "--output", help="the EXR per frame (frame tokens allowed)")
-    r.add_argument("--spp", type=int)
-    r.add_argument("--seed", type=int)
-    r.add_argument("--set", action="append", metavar="KEY=VALUE", help="as nimbus render --set")
-    r.add_argument("--kill-one-worker", metavar="MARKER", help=argparse.SUPPRESS)
-    args = p.parse_args(argv)
-    if args.tiles < 1:
-        p.error("--tiles must be at least 1")
-    return render(args)
+    """`python -m nimbus.farm ARGS`: parses `argv` (default: the command
+    line) as `nimbus render` parses its flags, runs the job; the exit
+    status (2 for a command-line error, as `nimbus render`)."""
+    job = _nimbus._farm_args(list(sys.argv[1:] if argv is None else argv))
+    if "exit" in job:
+        stream = sys.stderr if job["stderr"] else sys.stdout
+        stream.write(job["message"] if job["message"].endswith("\n") else job["message"] + "\n")
+        return job["exit"]
+    return render(job)
 
 
 if __name__ == "__main__":

@@ -9,19 +9,53 @@ use pyo3::exceptions::PyException;
 use pyo3::prelude::*;
 use pyo3::types::PyList;
 
-create_exception!(nimbus, ShaderError, PyException, "A shader or group that does not compile.");
-create_exception!(nimbus, SceneError, PyException, "A scene that does not load.");
+create_exception!(
+    nimbus,
+    ShaderError,
+    PyException,
+    "A shader or group that does not compile or link (``Shader.compile``,
+``Shader.shade`` of a group).
 
-/// One problem: where (`file`, 1-based `line` and `col`, `None` when not
-/// known), what (`message`) and how bad (`severity`: "error" or
-/// "warning").
+``str()`` is the diagnostic text ``nimbus check`` prints; ``diagnostics``
+is a list of ``nimbus.Diagnostic``, one per problem, with its place."
+);
+create_exception!(
+    nimbus,
+    SceneError,
+    PyException,
+    "A scene that does not load (``nimbus.render``, ``nimbus.scene_info``).
+
+``str()`` is the message ``nimbus render`` prints; ``diagnostics`` is a
+list with one ``nimbus.Diagnostic``: the scene file, the line (None for a
+scene dict) and the message, naming the key."
+);
+
+/// One problem found in a shader or scene: where, what and how bad.
+///
+/// Attributes
+/// ----------
+/// file : str | None
+///     The file (or the name given to source text).
+/// line : int | None
+///     The 1-based line, None when not known.
+/// col : int | None
+///     The 1-based column, None when not known.
+/// message : str
+///     What is wrong.
+/// severity : str
+///     ``"error"`` or ``"warning"``.
 #[pyclass(module = "nimbus", frozen, get_all)]
 #[derive(Clone)]
 pub struct Diagnostic {
+    /// The file (or the name given to source text), None when not known.
     pub file: Option<String>,
+    /// The 1-based line, None when not known.
     pub line: Option<usize>,
+    /// The 1-based column, None when not known.
     pub col: Option<usize>,
+    /// What is wrong.
     pub message: String,
+    /// ``"error"`` or ``"warning"``.
     pub severity: String,
 }
 

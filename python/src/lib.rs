@@ -18,27 +18,34 @@ use pyo3::prelude::*;
 
 mod convert;
 mod errors;
+mod options;
+mod farm;
+mod image;
 mod render;
-mod shader;
 mod volume;
+mod shader;
+mod tasks;
 
+/// The compiled half of the ``nimbus`` package: ``import nimbus`` re-exports
+/// everything public here (see ``help(nimbus)``).
 #[pymodule]
 fn _nimbus(m: &Bound<'_, PyModule>) -> PyResult<()> {
     let py = m.py();
     m.add("ShaderError", py.get_type::<errors::ShaderError>())?;
     m.add("SceneError", py.get_type::<errors::SceneError>())?;
     m.add_class::<errors::Diagnostic>()?;
-    m.add_class::<render::Image>()?;
+    m.add_class::<image::Image>()?;
     m.add_class::<shader::Shader>()?;
     m.add_class::<volume::VolumeFile>()?;
     m.add_function(wrap_pyfunction!(render::render, m)?)?;
-    m.add_function(wrap_pyfunction!(render::read_exr, m)?)?;
+    m.add_function(wrap_pyfunction!(image::read_exr, m)?)?;
     m.add_function(wrap_pyfunction!(render::scene_info, m)?)?;
-    m.add_function(wrap_pyfunction!(render::merge, m)?)?;
-    m.add_function(wrap_pyfunction!(render::parse_frames, m)?)?;
-    m.add_function(wrap_pyfunction!(render::tile_crops, m)?)?;
-    m.add_function(wrap_pyfunction!(render::tile_output, m)?)?;
-    m.add_function(wrap_pyfunction!(render::resolve_frame, m)?)?;
+    m.add_function(wrap_pyfunction!(tasks::merge, m)?)?;
+    m.add_function(wrap_pyfunction!(tasks::parse_frames, m)?)?;
+    m.add_function(wrap_pyfunction!(tasks::tile_crops, m)?)?;
+    m.add_function(wrap_pyfunction!(tasks::tile_output, m)?)?;
+    m.add_function(wrap_pyfunction!(tasks::resolve_frame, m)?)?;
+    m.add_function(wrap_pyfunction!(farm::farm_args, m)?)?;
     m.add_function(wrap_pyfunction!(volume::open_volume, m)?)?;
     m.add_function(wrap_pyfunction!(volume::write_f3d, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;

@@ -1,9 +1,10 @@
-//! `nimbus.render` and `nimbus.Image`.
+//! `nimbus.render` and `nimbus.scene_info`.
 //!
 //! The scene loads and renders through `nimbus::render` exactly as `nimbus
 //! render` does, so at the same settings `Image.beauty` holds the EXR's
 //! `R G B A` channels bit for bit (f32 EXRs; a `half` EXR holds them
-//! rounded to f16).
+//! rounded to f16). The keyword arguments are `nimbus render`'s flags
+//! (`crate::options`).
 //!
 //! Threads: the render runs on its own thread with the GIL released; the
 //! calling thread wakes every [`TICK`] to run Python's signal handlers
@@ -19,116 +20,157 @@ use std::time::{Duration, Instant};
 
 use nimbus::render::{Options, SceneSource};
 use nimbus_runtime::build::Scene;
-use nimbus_runtime::film::Film;
 use nimbus_runtime::render::{Progress, TileProgress};
-use nimbus_runtime::settings::quality::Quality;
-use nimbus_runtime::settings::{Crop, RenderSettings};
-use pyo3::exceptions::{PyOSError, PyTypeError, PyValueError};
+use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyString};
 
 use crate::convert;
 use crate::errors;
+use crate::image::Image;
+use crate::options::RenderKwargs;
 
 /// How often the calling thread checks signals and reports progress.
 const TICK: Duration = Duration::from_millis(50);
 
-/// A rendered image: `.beauty` (H, W, 4) float32 RGBA, `.aovs` (name to
-/// (H, W, 3) arrays, plus `sample_count` (H, W)), `.summary` (the CLI
-/// summary's figures) and `.write(path)`.
-#[pyclass(module = "nimbus", frozen)]
-pub struct Image {
-    film: Film,
-    settings: RenderSettings,
-    /// The render's summary figures for the EXR header, as the CLI writes
-    /// them (`merge::summary_attr`), so `write` gives the CLI's bytes.
-    header_summary: String,
-    #[pyo3(get)]
-    beauty: Py<PyAny>,
-    #[pyo3(get)]
-    aovs: Py<PyDict>,
-    #[pyo3(get)]
-    summary: Py<PyDict>,
-}
-
-#[pymethods]
-impl Image {
-    /// Writes the image as the CLI does: with no path, the scene's
-    /// `[output]` files (EXR and/or PNG); with a path, a PNG for `.png` and
-    /// the EXR otherwise. Returns the paths written.
-    #[pyo3(signature = (path=None))]
-    fn write(&self, py: Python<'_>, path: Option<PathBuf>) -> PyResult<Vec<String>> {
-        if self.settings.exr.is_none() && self.settings.png.is_none() && path.is_none() {
-            return Err(PyValueError::new_err(
-                "the scene names no output ([output] exr/png); pass a path to write()",
-            ));
-        }
-        let results = py.detach(|| match path {
-            Some(p) => {
-                let r = nimbus::render::write_image(&p, &self.film, self.settings.half, &self.header_summary);
-                vec![(p, r)]
-            }
-            None => nimbus::render::write_outputs(&self.settings, &self.film, &self.header_summary),
-        });
-        let mut written = Vec::new();
-        for (p, r) in results {
-            r.map_err(PyOSError::new_err)?;
-            written.push(p.display().to_string());
-        }
-        Ok(written)
-    }
-
-    #[getter]
-    fn width(&self) -> u32 {
-        self.film.width
-    }
-
-    #[getter]
-    fn height(&self) -> u32 {
-        self.film.height
-    }
-
-    fn __repr__(&self) -> String {
-        format!("<nimbus.Image {}x{}>", self.film.width, self.film.height)
-    }
-}
-
-fn quality(q: &str) -> PyResult<Quality> {
-    Quality::parse(q).ok_or_else(|| {
-        PyValueError::new_err(format!("quality: unknown `{q}` (expected {})", Quality::names()))
-    })
-}
-
-/// `set` as the CLI's `--set key.path=value` strings (values as TOML).
-fn set_strings(set: &Bound<'_, PyDict>) -> PyResult<Vec<String>> {
-    let mut out = Vec::new();
-    for (k, v) in set.iter() {
-        let k: String = k.extract().map_err(|_| PyTypeError::new_err("set: keys must be strings"))?;
-        let v = convert::to_toml(&v, &format!("set[{k:?}]"))?;
-        out.push(format!("{k}={v}"));
-    }
-    Ok(out)
-}
-
-/// Renders a scene: a path to a scene TOML, or a dict of the same
-/// structure (paths in it relative to the working directory).
+/// Renders a scene as ``nimbus render`` does and returns the image.
+///
+/// The scene loads and renders through the same library as the command
+/// line, so at the same settings ``Image.beauty`` holds the R, G, B, A
+/// channels of the EXR ``nimbus render`` writes, bit for bit. Each keyword
+/// argument but ``progress`` is a ``nimbus render`` flag with the flag's
+/// meaning and range (``resolution`` is ``--res``; the others are the
+/// flag's name with ``_`` for ``-``); ``None``, the default, keeps the
+/// scene's own value. The render runs with the GIL released.
+///
+/// Parameters
+/// ----------
+/// scene : str | os.PathLike | dict
+///     A scene TOML file, or a dict of the same structure (its relative
+///     paths then resolve in the working directory).
+/// spp : int, optional
+///     Samples per pixel, 1 to 65536 (``--spp``).
+/// resolution : tuple[int, int], optional
+///     Image size ``(width, height)``: 1x1 to 65536x65536 and at most
+///     2**28 pixels (``--res WxH``).
+/// seed : int, optional
+///     Random seed (``--seed``).
+/// threads : int, optional
+///     Render threads; 0 for all cores (``--threads``).
+/// quality : str, optional
+///     Quality preset: ``"preview"``, ``"draft"``, ``"production"`` or
+///     ``"reference"`` (``--quality``); explicit arguments such as ``spp``
+///     override it.
+/// set : dict | list[str], optional
+///     Override any scene key (``--set``): a dict of ``"key.path"`` to
+///     value, e.g. ``{"render.spp": 64, "lights.0.intensity": [1, 2, 3]}``,
+///     or ``"KEY=VALUE"`` strings as ``--set`` takes them (the value read
+///     as TOML, else as a bare string).
+/// progress : callable, optional
+///     Called on the calling thread with the fraction done, a float rising
+///     from 0 to 1.0 (the last call); an exception it raises stops the
+///     render and is raised here.
+/// frame : int, optional
+///     The frame ``$F``, ``$F4`` and ``####`` in the scene's paths resolve
+///     to (``--frame``; replaces ``[render] frame``).
+/// crop : tuple[int, int, int, int], optional
+///     Render only the window ``(x0, y0, x1, y1)`` in pixels, half-open
+///     (``--crop``): its pixels are exactly the whole render's, and
+///     ``nimbus.merge`` assembles crops written as EXRs.
+/// target_error : float, optional
+///     Adaptive sampling: stop each pixel when its estimated relative error
+///     falls below this, e.g. 0.02 for 2% (``--target-error``).
+/// min_spp : int, optional
+///     Adaptive sampling: samples every pixel takes first, 1 to 65536
+///     (``--min-spp``).
+/// max_spp : int, optional
+///     Cap on samples per pixel for adaptive and time-limited renders, 1
+///     to 65536 (``--max-spp``; adaptive default: ``spp``).
+/// time_limit : float, optional
+///     Seconds: render whole progressive passes for this long and keep the
+///     last complete one; the first pass always completes
+///     (``--time-limit``).
+/// preview : bool, default False
+///     Quick look (``--preview``): the preview preset, the longer side at
+///     most 160 pixels, coarse fields, outputs renamed
+///     ``NAME.preview.EXT``; explicit arguments still win.
+/// field_level : int, optional
+///     Load every field at this coarse level, 0 to 10: voxels 2**K times
+///     as large (``--field-level``).
+/// output : str | os.PathLike, optional
+///     Replaces the scene's EXR output, or its PNG output for a ``.png``,
+///     that ``Image.write()`` writes (``-o``; frame tokens allowed).
+///
+/// Returns
+/// -------
+/// Image
+///     The rendered film: ``beauty``, ``aovs``, ``summary``, ``write()``.
+///
+/// Raises
+/// ------
+/// FileNotFoundError
+///     The scene file does not exist.
+/// SceneError
+///     The scene does not load; ``.diagnostics`` locates the problem.
+/// TypeError
+///     An argument of the wrong type (``progress`` not callable, ...).
+/// ValueError
+///     An argument out of range, or the render failed.
+/// KeyboardInterrupt
+///     Ctrl-C during the render (raised once the tiles in flight finish).
+///
+/// Example
+/// -------
+/// >>> img = nimbus.render("examples/fog_box.toml", spp=16, resolution=(320, 180))
+/// >>> img.beauty.shape
+/// (180, 320, 4)
+/// >>> img.write("fog_box.exr")
+/// ['fog_box.exr']
 #[pyfunction]
-#[pyo3(signature = (scene, *, spp=None, resolution=None, seed=None, threads=None, quality=None, set=None, progress=None, frame=None, crop=None))]
+#[pyo3(signature = (
+    scene, *, spp=None, resolution=None, seed=None, threads=None, quality=None, set=None, progress=None,
+    frame=None, crop=None, target_error=None, min_spp=None, max_spp=None, time_limit=None, preview=false,
+    field_level=None, output=None,
+))]
 #[allow(clippy::too_many_arguments)]
-pub fn render(
-    py: Python<'_>,
-    scene: &Bound<'_, PyAny>,
+pub fn render<'py>(
+    py: Python<'py>,
+    scene: &Bound<'py, PyAny>,
     spp: Option<i64>,
     resolution: Option<(i64, i64)>,
     seed: Option<u64>,
     threads: Option<usize>,
-    quality: Option<&str>,
-    set: Option<&Bound<'_, PyDict>>,
+    quality: Option<String>,
+    set: Option<Bound<'py, PyAny>>,
     progress: Option<Py<PyAny>>,
     frame: Option<i64>,
     crop: Option<(i64, i64, i64, i64)>,
+    target_error: Option<f64>,
+    min_spp: Option<i64>,
+    max_spp: Option<i64>,
+    time_limit: Option<f64>,
+    preview: bool,
+    field_level: Option<i64>,
+    output: Option<PathBuf>,
 ) -> PyResult<Image> {
-    let opts = options(spp, resolution, seed, threads, quality, set, frame, crop)?;
+    let kwargs = RenderKwargs {
+        spp,
+        resolution,
+        seed,
+        threads,
+        quality,
+        set,
+        frame,
+        crop,
+        target_error,
+        min_spp,
+        max_spp,
+        time_limit,
+        preview,
+        field_level,
+        output,
+    };
+    let opts = kwargs.options()?;
     if let Some(p) = &progress
         && !p.bind(py).is_callable()
     {
@@ -140,55 +182,91 @@ pub fn render(
     render_loaded(py, scene, progress, t_load)
 }
 
-/// The options of a call (the CLI's overrides), checked.
+/// What a farm needs to cut a scene into tasks, without rendering it.
+///
+/// Loads the scene as ``nimbus.render`` would with the same arguments (so
+/// a frame whose files are missing raises here) and reports its image
+/// size and resolved outputs.
+///
+/// Parameters
+/// ----------
+/// scene : str | os.PathLike | dict
+///     A scene TOML file, or a dict of the same structure.
+/// spp, resolution, seed, threads, quality, set, frame, crop, target_error, min_spp, max_spp, time_limit, preview, field_level, output
+///     As for ``nimbus.render`` (the ``nimbus render`` flags).
+///
+/// Returns
+/// -------
+/// dict
+///     ``width``, ``height`` (the whole image, before any crop), ``spp``,
+///     ``frame`` (None when the scene has none), ``exr`` and ``png`` (the
+///     resolved output paths, or None) and ``render_id`` (16 hex digits
+///     naming the render's pixels, as ``nimbus merge`` checks them).
+///
+/// Raises
+/// ------
+/// FileNotFoundError, SceneError, TypeError, ValueError
+///     As for ``nimbus.render``.
+///
+/// Example
+/// -------
+/// >>> nimbus.scene_info("shot.toml", frame=12, resolution=(640, 360))["exr"]
+/// 'renders/shot.0012.exr'
+#[pyfunction]
+#[pyo3(signature = (
+    scene, *, spp=None, resolution=None, seed=None, threads=None, quality=None, set=None, frame=None,
+    crop=None, target_error=None, min_spp=None, max_spp=None, time_limit=None, preview=false,
+    field_level=None, output=None,
+))]
 #[allow(clippy::too_many_arguments)]
-fn options(
+pub fn scene_info<'py>(
+    py: Python<'py>,
+    scene: &Bound<'py, PyAny>,
     spp: Option<i64>,
     resolution: Option<(i64, i64)>,
     seed: Option<u64>,
     threads: Option<usize>,
-    quality: Option<&str>,
-    set: Option<&Bound<'_, PyDict>>,
+    quality: Option<String>,
+    set: Option<Bound<'py, PyAny>>,
     frame: Option<i64>,
     crop: Option<(i64, i64, i64, i64)>,
-) -> PyResult<Options> {
-    let mut opts = Options::default();
-    if let Some(f) = frame {
-        if !(-nimbus_runtime::build::MAX_FRAME..=nimbus_runtime::build::MAX_FRAME).contains(&f) {
-            return Err(PyValueError::new_err(format!("frame: {f} is out of range")));
-        }
-        opts.overrides.frame = Some(f);
-    }
-    if let Some((x0, y0, x1, y1)) = crop {
-        let text = format!("{x0},{y0},{x1},{y1}");
-        opts.overrides.crop =
-            Some(Crop::parse(&text).map_err(|e| PyValueError::new_err(format!("crop: {e}")))?);
-    }
-    if let Some(s) = spp {
-        if !(1..=nimbus::render::MAX_SPP as i64).contains(&s) {
-            return Err(PyValueError::new_err(format!(
-                "spp: must be 1..={}, got {s}",
-                nimbus::render::MAX_SPP
-            )));
-        }
-        opts.overrides.spp = Some(s as u32);
-    }
-    if let Some((w, h)) = resolution {
-        let (w, h) = match (u32::try_from(w), u32::try_from(h)) {
-            (Ok(w), Ok(h)) => (w, h),
-            _ => return Err(PyValueError::new_err(format!("resolution: got ({w}, {h})"))),
-        };
-        nimbus::render::check_resolution(w, h)
-            .map_err(|e| PyValueError::new_err(format!("resolution: {e}")))?;
-        opts.overrides.resolution = Some((w, h));
-    }
-    opts.overrides.seed = seed;
-    opts.overrides.threads = threads;
-    opts.overrides.quality = quality.map(self::quality).transpose()?;
-    if let Some(s) = set {
-        opts.overrides.set = set_strings(s)?;
-    }
-    Ok(opts)
+    target_error: Option<f64>,
+    min_spp: Option<i64>,
+    max_spp: Option<i64>,
+    time_limit: Option<f64>,
+    preview: bool,
+    field_level: Option<i64>,
+    output: Option<PathBuf>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let kwargs = RenderKwargs {
+        spp,
+        resolution,
+        seed,
+        threads,
+        quality,
+        set,
+        frame,
+        crop,
+        target_error,
+        min_spp,
+        max_spp,
+        time_limit,
+        preview,
+        field_level,
+        output,
+    };
+    let opts = kwargs.options()?;
+    let scene = load_scene(py, scene, &opts)?;
+    let st = &scene.settings;
+    let d = PyDict::new(py);
+    d.set_item("width", st.width)?;
+    d.set_item("height", st.height)?;
+    d.set_item("spp", st.spp)?;
+    d.set_item("frame", st.frame)?;
+    d.set_item("exr", st.exr.as_ref().map(|p| p.display().to_string()))?;
+    d.set_item("png", st.png.as_ref().map(|p| p.display().to_string()))?;
+    d.set_item("render_id", format!("{:016x}", scene.render_id))?;
+    Ok(d)
 }
 
 /// Loads a scene (a path, or a dict as TOML text named so that its paths
@@ -223,34 +301,6 @@ fn load_scene(py: Python<'_>, scene: &Bound<'_, PyAny>, opts: &Options) -> PyRes
         nimbus::render::load(src, opts)
     });
     loaded.map_err(|e| errors::scene_error(py, &e, from_dict))
-}
-
-/// What the farm needs to cut a scene into tasks: its image size and its
-/// outputs, for `frame` and the overrides (the scene is loaded, so a
-/// missing frame's file is a `SceneError` here).
-#[pyfunction]
-#[pyo3(signature = (scene, *, spp=None, resolution=None, seed=None, set=None, frame=None))]
-pub fn scene_info<'py>(
-    py: Python<'py>,
-    scene: &Bound<'py, PyAny>,
-    spp: Option<i64>,
-    resolution: Option<(i64, i64)>,
-    seed: Option<u64>,
-    set: Option<&Bound<'py, PyDict>>,
-    frame: Option<i64>,
-) -> PyResult<Bound<'py, PyDict>> {
-    let opts = options(spp, resolution, seed, None, None, set, frame, None)?;
-    let scene = load_scene(py, scene, &opts)?;
-    let st = &scene.settings;
-    let d = PyDict::new(py);
-    d.set_item("width", st.width)?;
-    d.set_item("height", st.height)?;
-    d.set_item("spp", st.spp)?;
-    d.set_item("frame", st.frame)?;
-    d.set_item("exr", st.exr.as_ref().map(|p| p.display().to_string()))?;
-    d.set_item("png", st.png.as_ref().map(|p| p.display().to_string()))?;
-    d.set_item("render_id", format!("{:016x}", scene.render_id))?;
-    Ok(d)
 }
 
 /// Renders a loaded scene on a worker thread while this one handles
@@ -318,42 +368,7 @@ fn render_loaded(
 
     let figures = nimbus::render::figures(&stats, &[("load+build", t_load), ("render", stats.render_time)]);
     let summary = figures_dict(py, &figures)?;
-    let (w, h) = (film.width as usize, film.height as usize);
-    let channels = film.channels();
-    let get = |name: &str| channels.iter().find(|(n, _)| n == name).map(|(_, v)| v.as_slice());
-    let mut rgba = vec![0f32; w * h * 4];
-    for (c, n) in ["R", "G", "B", "A"].iter().enumerate() {
-        if let Some(v) = get(n) {
-            for (i, x) in v.iter().enumerate() {
-                rgba[i * 4 + c] = *x;
-            }
-        }
-    }
-    let beauty = convert::array(py, rgba, &[h, w, 4])?.unbind();
-    let aovs = PyDict::new(py);
-    for (name, _) in &channels {
-        let Some(base) = name.strip_suffix(".R") else { continue };
-        let mut rgb = vec![0f32; w * h * 3];
-        for (c, n) in ["R", "G", "B"].iter().enumerate() {
-            if let Some(v) = get(&format!("{base}.{n}")) {
-                for (i, x) in v.iter().enumerate() {
-                    rgb[i * 3 + c] = *x;
-                }
-            }
-        }
-        aovs.set_item(base, convert::array(py, rgb, &[h, w, 3])?)?;
-    }
-    if let Some(v) = get("sample_count") {
-        aovs.set_item("sample_count", convert::array(py, v.to_vec(), &[h, w])?)?;
-    }
-    Ok(Image {
-        header_summary: nimbus_runtime::output::merge::summary_attr(&stats),
-        settings: scene.settings.clone(),
-        film,
-        beauty,
-        aovs: aovs.unbind(),
-        summary: summary.unbind(),
-    })
+    Image::new(py, film, scene.settings.clone(), &stats, summary)
 }
 
 /// The summary's figures as a dict (through JSON, so it holds exactly the
@@ -365,67 +380,4 @@ fn figures_dict<'py>(py: Python<'py>, f: &nimbus::render::Figures) -> PyResult<B
     v["times"] = serde_json::Value::Object(times);
     let text = serde_json::to_string(&v).map_err(|e| PyValueError::new_err(e.to_string()))?;
     Ok(py.import("json")?.call_method1("loads", (text,))?.cast_into::<PyDict>()?)
-}
-
-/// Reads every channel of an EXR's first layer: a dict of channel name to
-/// an (H, W) float32 array (f16 channels widened exactly), as Nimbus's own
-/// tests read images.
-#[pyfunction]
-pub fn read_exr<'py>(py: Python<'py>, path: PathBuf) -> PyResult<Bound<'py, PyDict>> {
-    if !path.is_file() {
-        return Err(pyo3::exceptions::PyFileNotFoundError::new_err(format!(
-            "EXR file not found: {}",
-            path.display()
-        )));
-    }
-    let (w, h, channels) =
-        py.detach(|| nimbus_runtime::output::read_exr_channels(&path)).map_err(PyOSError::new_err)?;
-    let out = PyDict::new(py);
-    for (name, v) in channels {
-        out.set_item(name, convert::array(py, v, &[h, w])?)?;
-    }
-    Ok(out)
-}
-
-/// Assembles crops of one render into the whole image at `output`
-/// (`nimbus merge`): bit-identical to rendering it whole; overlaps, gaps
-/// and crops of other renders raise `ValueError` and write nothing.
-#[pyfunction]
-pub fn merge<'py>(py: Python<'py>, inputs: Vec<PathBuf>, output: PathBuf) -> PyResult<Bound<'py, PyDict>> {
-    let r = py
-        .detach(|| nimbus_runtime::output::merge::merge(&inputs, &output))
-        .map_err(PyValueError::new_err)?;
-    let d = PyDict::new(py);
-    d.set_item("width", r.width)?;
-    d.set_item("height", r.height)?;
-    d.set_item("crops", r.crops)?;
-    d.set_item("summary", r.summary)?;
-    Ok(d)
-}
-
-/// The frames of `A-B[xSTEP]` (`nimbus render --frames`).
-#[pyfunction]
-pub fn parse_frames(frames: &str) -> PyResult<Vec<i64>> {
-    nimbus::tasks::parse_frames(frames).map_err(PyValueError::new_err)
-}
-
-/// `n` crops `(x0, y0, x1, y1)` that tile a `width` x `height` image
-/// exactly (`nimbus render --print-tasks --tiles N`).
-#[pyfunction]
-pub fn tile_crops(width: u32, height: u32, n: u32) -> Vec<(u32, u32, u32, u32)> {
-    nimbus::tasks::tile_crops(width, height, n).iter().map(|c| (c.x0, c.y0, c.x1, c.y1)).collect()
-}
-
-/// Where tile `i` of the image `output` goes (`NAME.tileI.exr` beside it).
-#[pyfunction]
-pub fn tile_output(output: PathBuf, i: usize) -> String {
-    nimbus::tasks::tile_output(&output, i).display().to_string()
-}
-
-/// `path` with its frame tokens (`$F`, `$F2`..`$F6`, `####`) for `frame`,
-/// as scene paths resolve.
-#[pyfunction]
-#[pyo3(signature = (path, frame))]
-pub fn resolve_frame(path: &str, frame: Option<i64>) -> PyResult<String> {
-    nimbus_runtime::scene_file::frames::resolve(path, frame).map_err(PyValueError::new_err)
 }

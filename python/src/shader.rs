@@ -29,7 +29,27 @@ enum Source {
     Group(PathBuf),
 }
 
-/// A compiled shader or shader group.
+/// A compiled OSL shader or shader group, evaluated at points as
+/// ``nimbus shade`` evaluates it.
+///
+/// Made by ``Shader.compile`` (from a ``.osl`` file, OSL source text or a
+/// ``.group`` file); ``shade`` evaluates it at an array of points and
+/// returns its outputs and its closure ``Ci`` as numpy arrays, bit for bit
+/// the values ``nimbus shade --json`` prints.
+///
+/// Attributes
+/// ----------
+/// name : str
+///     The shader's file path, or the name given to source text.
+/// params : list[dict]
+///     The parameters (see the ``params`` property).
+///
+/// Example
+/// -------
+/// >>> sh = nimbus.Shader.compile("shaders/cloud.osl")
+/// >>> out = sh.shade(numpy.zeros((4, 3), numpy.float32), params={"density": 2.0})
+/// >>> out["sigma_a"].shape
+/// (4, 3)
 #[pyclass(module = "nimbus", frozen)]
 pub struct Shader {
     source: Source,
@@ -212,9 +232,45 @@ fn field_source(name: &str, v: &Bound<'_, PyAny>) -> PyResult<FieldSource> {
 
 #[pymethods]
 impl Shader {
-    /// Compiles a `.osl` file, OSL source text, or a `.group` file.
-    /// `include`: extra `#include` folders (searched before the shader
-    /// library); `name`: the file name source text is given in messages.
+    /// Compiles a ``.osl`` file, OSL source text, or a ``.group`` file.
+    ///
+    /// A shader compiles once (its JIT code is made per ``shade`` call); a
+    /// group is linked once here, so that its errors raise now, and
+    /// relinked per ``shade`` call with that call's values and fields.
+    ///
+    /// Parameters
+    /// ----------
+    /// path_or_source : str | os.PathLike
+    ///     A path-like object, or a one-line string ending in ``.osl`` or
+    ///     ``.group``: the file to compile. Any other string is OSL source
+    ///     text.
+    /// include : list[str | os.PathLike], optional
+    ///     Extra ``#include`` folders, searched before the shader library
+    ///     (``nimbus check -I``).
+    /// name : str, optional
+    ///     The file name source text is given in messages and
+    ///     diagnostics (default ``"<source>"``).
+    ///
+    /// Returns
+    /// -------
+    /// Shader
+    ///     The compiled shader or linked group.
+    ///
+    /// Raises
+    /// ------
+    /// FileNotFoundError
+    ///     The named file does not exist.
+    /// ShaderError
+    ///     It does not compile or link; ``.diagnostics`` locates each
+    ///     problem, and ``str()`` is the text ``nimbus check`` prints.
+    /// TypeError
+    ///     ``path_or_source`` is neither a path nor a string.
+    ///
+    /// Example
+    /// -------
+    /// >>> sh = nimbus.Shader.compile("volume v(float k = 1) { Ci = k * emission(); }")
+    /// >>> [p["name"] for p in sh.params]
+    /// ['k']
     #[staticmethod]
     #[pyo3(signature = (path_or_source, *, include=None, name=None))]
     fn compile(
@@ -255,9 +311,11 @@ impl Shader {
         }
     }
 
-    /// Each parameter: `name` (`layer.name` in a group), `type`,
-    /// `default` (None when computed), `output`, `metadata` (a dict), and
-    /// for groups `connected`.
+    /// The parameters, one dict each: ``name`` (``layer.name`` in a
+    /// group), ``type`` (the OSL type, e.g. ``"float"``, ``"color"``),
+    /// ``default`` (None when computed), ``output`` (bool), ``metadata``
+    /// (a dict of the ``[[ ... ]]`` metadata), and for groups
+    /// ``connected`` (bool).
     #[getter]
     fn params<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyList>> {
         let group = matches!(self.source, Source::Group(_));
@@ -265,17 +323,64 @@ impl Shader {
         PyList::new(py, items)
     }
 
+    /// The shader's file path, or the name given to source text.
     #[getter]
     fn name(&self) -> &str {
         &self.name
     }
 
-    /// Evaluates at each point of `P` (N, 3), as `nimbus shade` does.
-    /// Returns a dict: each output parameter (N values, (N, 3) for
-    /// triples, (N, 4, 4) for matrices, a list for strings and arrays),
-    /// `sigma_a` and `emission` (N, 3), and the lobes as `sigma_s`
-    /// (N, L, 3) and `g` (N, L), L the most lobes of any point (zeros
-    /// past a point's own).
+    /// Evaluates the shader at each point, as ``nimbus shade`` does.
+    ///
+    /// The values are bit for bit those ``nimbus shade --json`` prints for
+    /// the same points, parameters and fields. The evaluation runs with
+    /// the GIL released; the shader's ``printf``/``warning`` messages go to
+    /// ``sys.stderr``.
+    ///
+    /// Parameters
+    /// ----------
+    /// P : numpy.typing.ArrayLike
+    ///     (N, 3) points (float or integer), all finite.
+    /// params : dict[str, object], optional
+    ///     Parameter values by name (``layer.name`` in a group), as
+    ///     ``--param NAME=VALUE``: int, float, a sequence of three numbers
+    ///     for a triple (or one number), str, sequences for arrays.
+    /// fields : dict[str, object], optional
+    ///     Groups only: fields bound to the parameters of that name (as
+    ///     ``--field``): a ``VolumeFile`` (its grid of that name), a
+    ///     ``(VolumeFile, grid)`` tuple, or a field spec (``(array, box)``
+    ///     or a dict with ``data`` and ``box`` or ``matrix``; see
+    ///     ``write_f3d``). A field no parameter reads warns.
+    /// time : float, default 0.0
+    ///     The shutter time of every sample (``--time``).
+    /// interp : bool, default False
+    ///     Run the reference interpreter instead of the JIT (``--interp``).
+    ///
+    /// Returns
+    /// -------
+    /// dict[str, numpy.ndarray | list]
+    ///     Each output parameter (N values; (N, 3) for triples, (N, 4, 4)
+    ///     for matrices, a list for strings and arrays); ``sigma_a`` and
+    ///     ``emission`` (N, 3) float32; the lobes as ``sigma_s`` (N, L, 3)
+    ///     and ``g`` (N, L), L the most lobes of any point (zeros past a
+    ///     point's own).
+    ///
+    /// Raises
+    /// ------
+    /// TypeError
+    ///     A wrong type (``P`` not numeric, a bool parameter, ...).
+    /// ValueError
+    ///     A wrong shape, a non-finite point or time, an unknown
+    ///     parameter, or fields given to a plain shader.
+    /// ShaderError
+    ///     A group that does not link with these values and fields.
+    /// RuntimeError
+    ///     The evaluation failed (e.g. a shader ``error()``).
+    ///
+    /// Example
+    /// -------
+    /// >>> out = sh.shade([[0, 0, 0], [0.5, 0, 0]], params={"k": 2.0})
+    /// >>> out["emission"].shape
+    /// (2, 3)
     #[pyo3(signature = (P, *, params=None, fields=None, time=0.0, interp=false))]
     #[allow(non_snake_case)]
     fn shade<'py>(

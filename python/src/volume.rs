@@ -26,8 +26,25 @@ use pyo3::types::{PyDict, PyTuple};
 
 use crate::convert;
 
-/// An opened volume file (.f3d, .vdb, .raw): its directory is read,
-/// voxels load on `load`.
+/// An opened volume file (.f3d, .vdb, or .raw with its .json sidecar).
+///
+/// Opening reads the file's directory of fields; voxels load on
+/// ``load``. Made by ``nimbus.open_volume``; a ``VolumeFile`` (or
+/// ``(VolumeFile, grid)``) can be bound to a group's parameters in
+/// ``Shader.shade(fields=...)``.
+///
+/// Attributes
+/// ----------
+/// path : str
+///     The file's path.
+/// fields : list[dict]
+///     One dict per field, as ``nimbus info --json`` reports it.
+///
+/// Example
+/// -------
+/// >>> vf = nimbus.open_volume("examples/data/smoke.f3d")
+/// >>> [f["name"] for f in vf.fields]
+/// >>> density, info = vf.load("density")
 #[pyclass(module = "nimbus", frozen)]
 pub struct VolumeFile {
     pub file: Arc<nimbus_runtime::io::VolumeFile>,
@@ -39,21 +56,49 @@ fn json_loads<'py>(py: Python<'py>, text: &str) -> PyResult<Bound<'py, PyAny>> {
 
 #[pymethods]
 impl VolumeFile {
-    /// One dict per field, exactly what `nimbus info --json` reports.
+    /// One dict per field, exactly what ``nimbus info --json`` reports:
+    /// its name, attribute, type, precision, windows, mapping
+    /// (``mapping.local_to_world``), sizes and so on.
     #[getter]
     fn fields<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
         let text = nimbus::volume::info_json(&self.file).map_err(PyValueError::new_err)?;
         json_loads(py, &text)
     }
 
+    /// The file's path.
     #[getter]
     fn path(&self) -> String {
         self.file.path().display().to_string()
     }
 
-    /// Loads field `name` (`name:attribute`, or the attribute or name
-    /// alone when unambiguous): `(array over the data window, info)`, the
-    /// array in the stored precision, `info` the field's `fields` entry.
+    /// Loads one field's voxels.
+    ///
+    /// Parameters
+    /// ----------
+    /// name : str
+    ///     The field as ``name:attribute``, or its attribute or name alone
+    ///     when that is unambiguous.
+    ///
+    /// Returns
+    /// -------
+    /// tuple[numpy.ndarray, dict]
+    ///     The voxels over the field's data window, indexed ``[k, j, i]``
+    ///     (z, y, x): shape (nz, ny, nx) for a scalar field, (nz, ny, nx,
+    ///     3) for a vector one, in the stored precision (float16, float32
+    ///     or float64); and the field's ``fields`` entry.
+    ///
+    /// Raises
+    /// ------
+    /// ValueError
+    ///     No such field, or an ambiguous name.
+    /// OSError
+    ///     The voxels could not be read.
+    ///
+    /// Example
+    /// -------
+    /// >>> density, info = vf.load("density")
+    /// >>> density.shape
+    /// (64, 64, 64)
     fn load<'py>(&self, py: Python<'py>, name: &str) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
         let i = self.file.find(name).map_err(|e| PyValueError::new_err(e.to_string()))?;
         let file = self.file.clone();
@@ -86,6 +131,31 @@ impl VolumeFile {
 }
 
 /// Opens a volume file (.f3d, .vdb, or .raw with its .json sidecar).
+///
+/// Reads its directory of fields (names, types, windows, mappings); the
+/// voxels load with ``VolumeFile.load``.
+///
+/// Parameters
+/// ----------
+/// path : str | os.PathLike
+///     The volume file.
+///
+/// Returns
+/// -------
+/// VolumeFile
+///     The opened file.
+///
+/// Raises
+/// ------
+/// FileNotFoundError
+///     The file does not exist.
+/// OSError
+///     It is not a volume file Nimbus reads.
+///
+/// Example
+/// -------
+/// >>> vf = nimbus.open_volume("smoke.0001.vdb")
+/// >>> vf.fields[0]["name"]
 #[pyfunction]
 pub fn open_volume(py: Python<'_>, path: PathBuf) -> PyResult<VolumeFile> {
     if !path.is_file() {
@@ -212,8 +282,40 @@ pub fn field_from_spec(key: &str, spec: &Bound<'_, PyAny>, what: &str) -> PyResu
     r.map_err(|e| PyValueError::new_err(format!("{what}: {e}")))
 }
 
-/// Writes `fields` (a dict of `attribute` or `name:attribute` to a field
-/// spec) to a Field3D file that Nimbus and Field3D read.
+/// Writes fields to a Field3D file that Nimbus and Field3D read.
+///
+/// The file is written atomically (never left half-written).
+///
+/// Parameters
+/// ----------
+/// path : str | os.PathLike
+///     The ``.f3d`` file to write.
+/// fields : dict[str, object]
+///     ``attribute`` or ``name:attribute`` to a field spec: a tuple
+///     ``(array, box)``, or a dict with ``data`` (the array), one of
+///     ``box`` (``(min, max)`` world corners) or ``matrix``
+///     (local-to-world, 16 numbers in Imath order), and optionally
+///     ``sparse`` (bool, default False) and ``block_order`` (int, default
+///     4: 16^3 blocks). The array is (nz, ny, nx) or (nz, ny, nx, 3),
+///     float16, float32 or float64, stored at that precision.
+///
+/// Returns
+/// -------
+/// None
+///
+/// Raises
+/// ------
+/// TypeError
+///     A spec or dtype of the wrong type.
+/// ValueError
+///     No fields, a wrong shape, an empty array or a bad box or matrix.
+/// OSError
+///     The file could not be written.
+///
+/// Example
+/// -------
+/// >>> density = numpy.full((8, 8, 8), 0.5, numpy.float32)
+/// >>> nimbus.write_f3d("cube.f3d", {"density": (density, ((-1, -1, -1), (1, 1, 1)))})
 #[pyfunction]
 pub fn write_f3d(py: Python<'_>, path: PathBuf, fields: &Bound<'_, PyDict>) -> PyResult<()> {
     if fields.is_empty() {

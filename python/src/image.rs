@@ -1,0 +1,242 @@
+//! `nimbus.Image` (a finished render as numpy arrays, written and shown as
+//! the CLI writes it) and `nimbus.read_exr`.
+//!
+//! `Image.beauty` holds the film's `R G B A` channels bit for bit, `write`
+//! writes the CLI's bytes, and `_repr_png_` (what Jupyter shows) is the
+//! CLI's PNG (`nimbus::render::png_bytes`), so a notebook shows exactly
+//! the quick look `nimbus render` writes.
+
+use std::path::PathBuf;
+
+use nimbus_runtime::film::Film;
+use nimbus_runtime::render::RenderStats;
+use nimbus_runtime::settings::RenderSettings;
+use pyo3::exceptions::{PyOSError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::{PyBytes, PyDict};
+
+use crate::convert;
+
+/// A rendered image, as `nimbus.render` returns it.
+///
+/// Attributes
+/// ----------
+/// beauty : numpy.ndarray
+///     (height, width, 4) float32: the linear R, G, B, A channels, bit for
+///     bit those of the EXR ``nimbus render`` writes.
+/// aovs : dict[str, numpy.ndarray]
+///     Each AOV by name as a (height, width, 3) float32 array, and
+///     ``sample_count`` as (height, width): the samples each pixel took.
+/// summary : dict
+///     The figures of the summary ``nimbus render`` prints (``samples``,
+///     ``spp_min``, ``rel_rmse``, ``times``, ... and ``text``, the summary
+///     itself).
+/// width, height : int
+///     The image size in pixels (of the crop, for a cropped render).
+///
+/// In a notebook the image shows itself (``_repr_png_``) as the sRGB PNG
+/// ``nimbus render`` writes; ``write()`` writes the CLI's files.
+///
+/// Example
+/// -------
+/// >>> img = nimbus.render("examples/fog_box.toml", spp=4)
+/// >>> img.width, img.height
+/// (320, 200)
+/// >>> img.write("fog_box.png")
+/// ['fog_box.png']
+#[pyclass(module = "nimbus", frozen)]
+pub struct Image {
+    film: Film,
+    settings: RenderSettings,
+    /// The render's summary figures for the EXR header, as the CLI writes
+    /// them (`merge::summary_attr`), so `write` gives the CLI's bytes.
+    header_summary: String,
+    /// (height, width, 4) float32 RGBA, the EXR's channels bit for bit.
+    #[pyo3(get)]
+    beauty: Py<PyAny>,
+    /// AOV name to a (height, width, 3) float32 array, and
+    /// ``sample_count`` (height, width).
+    #[pyo3(get)]
+    aovs: Py<PyDict>,
+    /// The summary's figures (``nimbus render``'s end-of-render summary).
+    #[pyo3(get)]
+    summary: Py<PyDict>,
+}
+
+impl Image {
+    /// The image of a finished render: its film as arrays, `summary` the
+    /// figures' dict.
+    pub fn new(
+        py: Python<'_>,
+        film: Film,
+        settings: RenderSettings,
+        stats: &RenderStats,
+        summary: Bound<'_, PyDict>,
+    ) -> PyResult<Image> {
+        let (w, h) = (film.width as usize, film.height as usize);
+        let channels = film.channels();
+        let get = |name: &str| channels.iter().find(|(n, _)| n == name).map(|(_, v)| v.as_slice());
+        let mut rgba = vec![0f32; w * h * 4];
+        for (c, n) in ["R", "G", "B", "A"].iter().enumerate() {
+            if let Some(v) = get(n) {
+                for (i, x) in v.iter().enumerate() {
+                    rgba[i * 4 + c] = *x;
+                }
+            }
+        }
+        let beauty = convert::array(py, rgba, &[h, w, 4])?.unbind();
+        let aovs = PyDict::new(py);
+        for (name, _) in &channels {
+            let Some(base) = name.strip_suffix(".R") else { continue };
+            let mut rgb = vec![0f32; w * h * 3];
+            for (c, n) in ["R", "G", "B"].iter().enumerate() {
+                if let Some(v) = get(&format!("{base}.{n}")) {
+                    for (i, x) in v.iter().enumerate() {
+                        rgb[i * 3 + c] = *x;
+                    }
+                }
+            }
+            aovs.set_item(base, convert::array(py, rgb, &[h, w, 3])?)?;
+        }
+        if let Some(v) = get("sample_count") {
+            aovs.set_item("sample_count", convert::array(py, v.to_vec(), &[h, w])?)?;
+        }
+        Ok(Image {
+            header_summary: nimbus_runtime::output::merge::summary_attr(stats),
+            settings,
+            film,
+            beauty,
+            aovs: aovs.unbind(),
+            summary: summary.unbind(),
+        })
+    }
+}
+
+#[pymethods]
+impl Image {
+    /// Writes the image as ``nimbus render`` writes it; returns the paths
+    /// written.
+    ///
+    /// Parameters
+    /// ----------
+    /// path : str | os.PathLike, optional
+    ///     Where to write: a ``.png`` path gets the 8-bit sRGB quick look,
+    ///     any other the multi-channel EXR (f16 channels when the scene
+    ///     says ``half``) with the summary's figures in its header. Without
+    ///     a path: the scene's ``[output]`` files (EXR and/or PNG, or
+    ///     ``output=`` of the render).
+    ///
+    /// Returns
+    /// -------
+    /// list[str]
+    ///     The files written, byte for byte the CLI's.
+    ///
+    /// Raises
+    /// ------
+    /// ValueError
+    ///     No path, and the scene names no output.
+    /// OSError
+    ///     A file could not be written (nothing is left half-written).
+    ///
+    /// Example
+    /// -------
+    /// >>> img.write("out.exr")
+    /// ['out.exr']
+    #[pyo3(signature = (path=None))]
+    fn write(&self, py: Python<'_>, path: Option<PathBuf>) -> PyResult<Vec<String>> {
+        if self.settings.exr.is_none() && self.settings.png.is_none() && path.is_none() {
+            return Err(PyValueError::new_err(
+                "the scene names no output ([output] exr/png); pass a path to write()",
+            ));
+        }
+        let results = py.detach(|| match path {
+            Some(p) => {
+                let r = nimbus::render::write_image(&p, &self.film, self.settings.half, &self.header_summary);
+                vec![(p, r)]
+            }
+            None => nimbus::render::write_outputs(&self.settings, &self.film, &self.header_summary),
+        });
+        let mut written = Vec::new();
+        for (p, r) in results {
+            r.map_err(PyOSError::new_err)?;
+            written.push(p.display().to_string());
+        }
+        Ok(written)
+    }
+
+    /// The image as PNG bytes, for Jupyter and IPython to display.
+    ///
+    /// Exactly the bytes of the PNG ``nimbus render`` writes for this
+    /// render (``write("x.png")``): the beauty clamped to [0, 1] and
+    /// encoded 8-bit sRGB, no other tone mapping.
+    ///
+    /// Returns
+    /// -------
+    /// bytes
+    ///     A PNG of ``width`` x ``height`` RGB pixels.
+    fn _repr_png_<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyBytes>> {
+        let bytes = py.detach(|| nimbus::render::png_bytes(&self.film)).map_err(PyValueError::new_err)?;
+        Ok(PyBytes::new(py, &bytes))
+    }
+
+    /// The image width in pixels.
+    #[getter]
+    fn width(&self) -> u32 {
+        self.film.width
+    }
+
+    /// The image height in pixels.
+    #[getter]
+    fn height(&self) -> u32 {
+        self.film.height
+    }
+
+    fn __repr__(&self) -> String {
+        format!("<nimbus.Image {}x{}>", self.film.width, self.film.height)
+    }
+}
+
+/// Reads every channel of an EXR's first layer.
+///
+/// As Nimbus's own tests read images: each channel of the data window as
+/// a float32 array, f16 channels widened exactly.
+///
+/// Parameters
+/// ----------
+/// path : str | os.PathLike
+///     The EXR file.
+///
+/// Returns
+/// -------
+/// dict[str, numpy.ndarray]
+///     Channel name (``R``, ``G``, ``B``, ``A``, ``emission.R``,
+///     ``sample_count``, ...) to a (height, width) float32 array.
+///
+/// Raises
+/// ------
+/// FileNotFoundError
+///     The file does not exist.
+/// OSError
+///     The file is not a readable EXR.
+///
+/// Example
+/// -------
+/// >>> ch = nimbus.read_exr("out.exr")
+/// >>> ch["R"].shape
+/// (180, 320)
+#[pyfunction]
+pub fn read_exr<'py>(py: Python<'py>, path: PathBuf) -> PyResult<Bound<'py, PyDict>> {
+    if !path.is_file() {
+        return Err(pyo3::exceptions::PyFileNotFoundError::new_err(format!(
+            "EXR file not found: {}",
+            path.display()
+        )));
+    }
+    let (w, h, channels) =
+        py.detach(|| nimbus_runtime::output::read_exr_channels(&path)).map_err(PyOSError::new_err)?;
+    let out = PyDict::new(py);
+    for (name, v) in channels {
+        out.set_item(name, convert::array(py, v, &[h, w])?)?;
+    }
+    Ok(out)
+}
