@@ -21,7 +21,9 @@ export NIMBUS_BIN=${NIMBUS_BIN:-$target/debug/nimbus}
 
 rm -rf "$venv"
 python3 -m venv "$venv"
-"$venv/bin/python" -m pip install -q --disable-pip-version-check pytest
+# mypy: python/tests/test_stubs.py type-checks a usage file against the
+# package's stubs.
+"$venv/bin/python" -m pip install -q --disable-pip-version-check pytest mypy
 # The package's install command with the `farm` extra (Ray, for
 # python/tests/test_farm.py), with the build's profile and target.
 CARGO_TARGET_DIR="$target" MATURIN_PEP517_ARGS="--profile $profile" \

@@ -10,6 +10,7 @@ use std::path::PathBuf;
 use nimbus::render::{Flags, MAX_SPP, Options};
 use nimbus_runtime::field::coarse;
 use nimbus_runtime::settings::Crop;
+use nimbus_runtime::settings::quality::Quality;
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList, PyTuple};
@@ -44,6 +45,13 @@ fn spp_count(name: &str, v: Option<i64>) -> PyResult<Option<u32>> {
         Some(s) if (1..=MAX_SPP as i64).contains(&s) => Ok(Some(s as u32)),
         Some(s) => Err(PyValueError::new_err(format!("{name}: must be 1..={MAX_SPP}, got {s}"))),
     }
+}
+
+/// A quality preset by name.
+fn quality(q: &str) -> PyResult<Quality> {
+    Quality::parse(q).ok_or_else(|| {
+        PyValueError::new_err(format!("quality: unknown `{q}` (expected {})", Quality::names()))
+    })
 }
 
 /// A positive, finite number of `--target-error` / `--time-limit`.
@@ -107,12 +115,7 @@ impl RenderKwargs<'_> {
         }
         ov.seed = self.seed;
         ov.threads = self.threads;
-        ov.quality = self
-            .quality
-            .as_deref()
-            .map(nimbus::render::parse_quality)
-            .transpose()
-            .map_err(|e| PyValueError::new_err(format!("quality: {e}")))?;
+        ov.quality = self.quality.as_deref().map(quality).transpose()?;
         if let Some(s) = &self.set {
             ov.set = set_strings(s)?;
         }

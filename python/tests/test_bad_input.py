@@ -110,3 +110,21 @@ def test_bad_volume_file_and_field_name(tmp_path, root):
     vf = nimbus.open_volume(root / "examples" / "data" / "fire.f3d")
     with pytest.raises(ValueError, match="no such field; the file holds"):
         vf.load("temperature")
+
+
+@pytest.mark.parametrize(
+    "kwargs, error, text",
+    [
+        ({"target_error": 0.0}, ValueError, "target_error: expected a positive number, got 0"),
+        ({"time_limit": float("inf")}, ValueError, "time_limit: expected a positive number, got inf"),
+        ({"min_spp": 0}, ValueError, "min_spp: must be 1..=65536, got 0"),
+        ({"max_spp": 65537}, ValueError, "max_spp: must be 1..=65536, got 65537"),
+        ({"field_level": 11}, ValueError, "field_level: must be 0..=10, got 11"),
+        ({"set": "render.spp=4"}, TypeError, 'set: expected a dict of key to value or a list of "KEY=VALUE"'),
+        ({"set": ["render.spp"]}, nimbus.SceneError, "expected key.path=value"),
+    ],
+)
+def test_bad_render_flags(root, kwargs, error, text):
+    with pytest.raises(error) as e:
+        nimbus.render(root / "examples" / "fog_box.toml", resolution=(8, 8), spp=1, **kwargs)
+    assert text in str(e.value)

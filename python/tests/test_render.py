@@ -133,3 +133,73 @@ def test_exception_in_progress_stops_the_render(root):
 
     with pytest.raises(Stop):
         nimbus.render(root / "examples" / "fog_box.toml", spp=4096, resolution=(320, 200), progress=progress)
+
+
+def png_size(data):
+    """(width, height) of a PNG, from its IHDR, after checking it decodes:
+    the zlib stream of its IDAT chunks holds height rows of 1 + 3 * width
+    bytes (8-bit RGB)."""
+    import struct
+    import zlib
+
+    assert data[:8] == b"\x89PNG\r\n\x1a\n"
+    pos, idat, ihdr = 8, b"", None
+    while pos < len(data):
+        (n,) = struct.unpack(">I", data[pos : pos + 4])
+        kind, body = data[pos + 4 : pos + 8], data[pos + 8 : pos + 8 + n]
+        if kind == b"IHDR":
+            ihdr = struct.unpack(">IIBB", body[:10])
+        elif kind == b"IDAT":
+            idat += body
+        pos += 12 + n
+    w, h, depth, color = ihdr
+    assert (depth, color) == (8, 2), "8-bit RGB"
+    assert len(zlib.decompress(idat)) == h * (1 + 3 * w)
+    return w, h
+
+
+@pytest.mark.parametrize("crop", [None, (8, 4, 30, 20)])
+def test_repr_png_is_the_cli_png(root, run_cli, tmp_path, crop):
+    scene = root / "examples" / "fog_box.toml"
+    args = ["--spp", 2, "--res", "40x24", "--seed", 3]
+    if crop:
+        args += ["--crop", ",".join(map(str, crop))]
+    run_cli("render", scene, "-q", "-o", tmp_path / "cli.png", *args)
+    img = nimbus.render(scene, spp=2, resolution=(40, 24), seed=3, crop=crop)
+    png = img._repr_png_()
+    assert isinstance(png, bytes)
+    assert png == (tmp_path / "cli.png").read_bytes()
+    assert png_size(png) == (img.width, img.height) == (img.beauty.shape[1], img.beauty.shape[0])
+
+
+def test_every_render_flag_means_what_the_cli_flag_means(root, run_cli, tmp_path):
+    # Adaptive sampling, a preset, --set as KEY=VALUE strings and the
+    # field level: each keyword argument is its flag.
+    scene = root / "examples" / "cloud64.toml"
+    flags = ["--res", "24x16", "--seed", 5, "--quality", "draft", "--target-error", 0.2, "--min-spp", 2,
+             "--max-spp", 8, "--field-level", 1, "--set", "render.max_volume_bounces=2"]
+    ch = cli_exr(run_cli, tmp_path, scene, *flags)
+    img = nimbus.render(scene, resolution=(24, 16), seed=5, quality="draft", target_error=0.2, min_spp=2,
+                        max_spp=8, field_level=1, set=["render.max_volume_bounces=2"])
+    for c, name in enumerate(RGBA):
+        assert np.array_equal(bits(img.beauty[..., c]), bits(ch[name])), name
+    assert np.array_equal(bits(img.aovs["sample_count"]), bits(ch["sample_count"]))
+    assert img.aovs["sample_count"].min() >= 2 and img.aovs["sample_count"].max() <= 8
+
+
+def test_preview_and_output_as_the_cli(root, run_cli, tmp_path):
+    scene = root / "examples" / "fog_box.toml"
+    # The same `set` for both (the scene's keys name the render).
+    png = tmp_path / "quick.png"
+    run_cli("render", scene, "-q", "--preview", "--spp", 1, "-o", tmp_path / "cli.$F4.exr", "--frame", 7,
+            "--set", f"output.png={png}")
+    cli_png = (tmp_path / "quick.preview.png").read_bytes()
+    img = nimbus.render(scene, preview=True, spp=1, output=tmp_path / "py.$F4.exr", frame=7,
+                        set={"output.png": str(png)})
+    assert max(img.width, img.height) == 160
+    # The explicit EXR keeps its name; the scene's PNG is renamed.
+    assert img.write() == [str(tmp_path / "py.0007.exr"), str(tmp_path / "quick.preview.png")]
+    assert (tmp_path / "py.0007.exr").read_bytes() == (tmp_path / "cli.0007.exr").read_bytes()
+    assert (tmp_path / "quick.preview.png").read_bytes() == cli_png
+    info = nimbus.scene_info(scene, preview=True, output=tmp_path / "x.png")
+    assert info["png"] == str(tmp_path / "x.png") and (info["width"], info["height"]) == (img.width, img.height)
