@@ -13,6 +13,17 @@
 //!   released.
 //! - Arrays out are new numpy arrays owned by Python; arrays in are read
 //!   (converted to contiguous copies where needed) and never kept.
+//! - Every public function, class and method has a docstring (the `///`
+//!   comments here) naming each parameter, and a signature `help()`
+//!   shows; `nimbus/_nimbus.pyi` types them (python/tests/test_stubs.py
+//!   and test_docs.py hold both to the module).
+//!
+//! Modules, each importing only those above it: `convert` (values both
+//! ways), `errors` (the exceptions), `options` (the render keyword
+//! arguments: `nimbus render`'s flags), `farm` (the farm's command line),
+//! `image` (`Image`, `read_exr`), `render` (`render`, `scene_info`),
+//! `volume` (`open_volume`, `VolumeFile`, `write_f3d`), `shader`
+//! (`Shader`) and `tasks` (`merge` and the farm's task helpers).
 
 use pyo3::prelude::*;
 

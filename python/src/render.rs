@@ -210,8 +210,9 @@ pub fn render<'py>(
 ///
 /// Example
 /// -------
-/// >>> nimbus.scene_info("shot.toml", frame=12, resolution=(640, 360))["exr"]
-/// 'renders/shot.0012.exr'
+/// >>> info = nimbus.scene_info("examples/fog_box.toml", preview=True)
+/// >>> info["width"], info["height"], info["exr"]
+/// (160, 100, 'examples/fog_box.preview.exr')
 #[pyfunction]
 #[pyo3(signature = (
     scene, *, spp=None, resolution=None, seed=None, threads=None, quality=None, set=None, frame=None,

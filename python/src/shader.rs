@@ -46,8 +46,8 @@ enum Source {
 ///
 /// Example
 /// -------
-/// >>> sh = nimbus.Shader.compile("shaders/cloud.osl")
-/// >>> out = sh.shade(numpy.zeros((4, 3), numpy.float32), params={"density": 2.0})
+/// >>> sh = nimbus.Shader.compile("shaders/lib/fog_box.osl")
+/// >>> out = sh.shade(numpy.zeros((4, 3), numpy.float32))
 /// >>> out["sigma_a"].shape
 /// (4, 3)
 #[pyclass(module = "nimbus", frozen)]

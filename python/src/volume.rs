@@ -43,8 +43,11 @@ use crate::convert;
 /// Example
 /// -------
 /// >>> vf = nimbus.open_volume("examples/data/smoke.f3d")
-/// >>> [f["name"] for f in vf.fields]
+/// >>> [(f["name"], f["attribute"]) for f in vf.fields]
+/// [('smoke', 'density')]
 /// >>> density, info = vf.load("density")
+/// >>> density.shape, density.dtype
+/// ((48, 64, 48), dtype('float16'))
 #[pyclass(module = "nimbus", frozen)]
 pub struct VolumeFile {
     pub file: Arc<nimbus_runtime::io::VolumeFile>,
@@ -96,9 +99,9 @@ impl VolumeFile {
     ///
     /// Example
     /// -------
-    /// >>> density, info = vf.load("density")
+    /// >>> density, info = nimbus.open_volume("examples/data/smoke.f3d").load("density")
     /// >>> density.shape
-    /// (64, 64, 64)
+    /// (48, 64, 48)
     fn load<'py>(&self, py: Python<'py>, name: &str) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
         let i = self.file.find(name).map_err(|e| PyValueError::new_err(e.to_string()))?;
         let file = self.file.clone();
@@ -154,8 +157,9 @@ impl VolumeFile {
 ///
 /// Example
 /// -------
-/// >>> vf = nimbus.open_volume("smoke.0001.vdb")
+/// >>> vf = nimbus.open_volume("examples/data/cloud64_density.vdb")
 /// >>> vf.fields[0]["name"]
+/// 'density'
 #[pyfunction]
 pub fn open_volume(py: Python<'_>, path: PathBuf) -> PyResult<VolumeFile> {
     if !path.is_file() {
