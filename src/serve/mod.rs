@@ -57,7 +57,7 @@ use std::time::Instant;
 
 use nimbus_runtime::film::Film;
 
-use crate::render::{png_bytes, render_passes};
+use crate::render::{png_bytes_fast, render_passes};
 use session::{Change, Session};
 pub use state::{Shared, State};
 
@@ -212,7 +212,7 @@ fn process(session: &mut Session, watcher: &mut watch::Watcher, shared: &Shared,
             if cancel.load(Ordering::SeqCst) {
                 return;
             }
-            let png = Arc::new(png_bytes(film));
+            let png = Arc::new(png_bytes_fast(film));
             let rel = film.relative_rmse();
             shared.update(|st| {
                 st.generation += 1;
