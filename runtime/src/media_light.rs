@@ -77,6 +77,7 @@ use rayon::prelude::*;
 use crate::geometry::{Aabb, Ray};
 use crate::math::{PI, Rgb, luminance, mix64};
 use crate::media::Medium;
+use crate::media::volume::ray::RayContext;
 
 /// Cells along a grid's longest axis.
 pub const CELLS_LONG: u32 = 32;
@@ -379,7 +380,7 @@ fn probe_cells(
                 let p = probe_point(origin, size, probes, s, h);
                 let tu = ((h >> 48) & 0xffff) as f32 / 65536.0;
                 let time = shutter[0] + tu * (shutter[1] - shutter[0]);
-                let Some(c) = m.coefficients_dir(p, Vec3::NEG_Z, time) else {
+                let Some(c) = m.coefficients_dir(p, Vec3::NEG_Z, time, &RayContext::NONE) else {
                     continue;
                 };
                 let e = c.emission.max(Rgb::ZERO);

@@ -39,7 +39,7 @@ use crate::film::adaptive::{DECISION_SALT, Decision, decision_count, pass_size};
 use crate::film::{ErrorSum, Film, Pixel};
 use crate::math::luminance;
 use crate::sampler::{MAX_SPP, Sampler};
-use crate::transport::{Counters, PathSample, Scratch, trace_path};
+use crate::transport::{Counters, PathSample, Scratch, Tracer};
 
 /// How progress is shown.
 #[derive(Copy, Clone, Debug, PartialEq, Eq)]
@@ -150,7 +150,7 @@ fn camera_sample(
     };
     let cs = CameraSample { raster: [x as f32 + j[0], y as f32 + j[1]], lens, time };
     let ray = scene.camera.generate_ray(&cs);
-    trace_path(scene, ray, &mut sampler, scratch, ctr)
+    Tracer::new(scene, &mut sampler, scratch, ctr).trace_path(ray)
 }
 
 /// Renders one pixel's samples `range` into `px`; returns how many were

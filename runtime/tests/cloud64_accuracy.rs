@@ -114,7 +114,13 @@ fn cloud64_scene_binds_density_by_name() {
         .expect("the cloud has density above 0.2 in its middle slice");
     let d = density(p);
     let mut c = nimbus_runtime::media::MediumCoefficients::default();
-    v.add_coefficients(p, glam::Vec3::NEG_Z, 0.0, &mut c);
+    v.add_coefficients(
+        p,
+        glam::Vec3::NEG_Z,
+        0.0,
+        &nimbus_runtime::media::volume::ray::RayContext::NONE,
+        &mut c,
+    );
     let st = c.sigma_t();
     assert!((st.x - 20.0 * d).abs() < 1e-4 * st.x, "sigma_t {st} for density {d}");
     assert!((c.sigma_s().x / st.x - 0.9).abs() < 1e-5);

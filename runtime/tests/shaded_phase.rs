@@ -14,6 +14,7 @@ use nimbus_lang::ir::Literal;
 use nimbus_runtime::geometry::Aabb;
 use nimbus_runtime::lights::Light;
 use nimbus_runtime::math::Rgb;
+use nimbus_runtime::media::volume::ray::RayContext;
 use nimbus_runtime::media::volume::{ShadedVolume, VolumeOptions, compile};
 use nimbus_runtime::media::{Medium, MediumCoefficients, MediumRegion, Phase};
 use nimbus_runtime::phase::{FfCoeffs, mie_fit};
@@ -32,7 +33,7 @@ fn volume(src: &str, inst: &[(&str, Literal)]) -> ShadedVolume {
 }
 
 fn coeffs(v: &ShadedVolume) -> MediumCoefficients {
-    v.coefficients(Vec3::new(0.1, 0.2, -0.3), Vec3::NEG_Z, 0.0).expect("inside")
+    v.coefficients(Vec3::new(0.1, 0.2, -0.3), Vec3::NEG_Z, 0.0, &RayContext::NONE).expect("inside")
 }
 
 #[test]

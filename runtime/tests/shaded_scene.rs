@@ -4,6 +4,7 @@ use std::path::Path;
 
 use nimbus_runtime::build::{Overrides, parse};
 use nimbus_runtime::media::Medium;
+use nimbus_runtime::media::volume::ray::RayContext;
 use nimbus_runtime::scene_file::SceneError;
 
 const HEAD: &str = "[camera]\nposition = [0, 0, 3]\nlook_at = [0, 0, 0]\n\n";
@@ -30,7 +31,7 @@ fn a_library_shader_over_a_box_builds_a_shaded_volume() {
     let Medium::Shaded(v) = &s.media[0] else { panic!("{:?}", s.media[0]) };
     assert_eq!(v.ms().octaves, 2);
     let mut c = nimbus_runtime::media::MediumCoefficients::default();
-    v.add_coefficients(glam::Vec3::ZERO, glam::Vec3::NEG_Z, 0.0, &mut c);
+    v.add_coefficients(glam::Vec3::ZERO, glam::Vec3::NEG_Z, 0.0, &RayContext::NONE, &mut c);
     let want = glam::Vec3::new(1.0, 1.2, 1.4);
     assert!((c.sigma_s() - want).abs().max_element() < 1e-6, "{c:?}");
 }
@@ -121,8 +122,8 @@ fn a_group_volume_equals_the_single_shader_volume() {
         let t = i as f32 / 400.0;
         let p = glam::Vec3::new(-0.45 + 0.9 * t, 0.3 * (7.0 * t).sin(), 0.2 * (3.0 * t).cos());
         let (mut a, mut b) = Default::default();
-        g.add_coefficients(p, glam::Vec3::NEG_Z, 0.0, &mut a);
-        s.add_coefficients(p, glam::Vec3::NEG_Z, 0.0, &mut b);
+        g.add_coefficients(p, glam::Vec3::NEG_Z, 0.0, &RayContext::NONE, &mut a);
+        s.add_coefficients(p, glam::Vec3::NEG_Z, 0.0, &RayContext::NONE, &mut b);
         let (a, b): (nimbus_runtime::media::MediumCoefficients, nimbus_runtime::media::MediumCoefficients) =
             (a, b);
         assert!(

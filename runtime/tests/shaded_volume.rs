@@ -13,6 +13,7 @@ use nimbus_runtime::geometry::{Aabb, Ray};
 use nimbus_runtime::io::{self, f3d};
 use nimbus_runtime::lights::Light;
 use nimbus_runtime::math::Rgb;
+use nimbus_runtime::media::volume::ray::RayContext;
 use nimbus_runtime::media::volume::{ShadedVolume, VolumeOptions, compile};
 use nimbus_runtime::media::{HomogeneousMedium, Medium, MediumCoefficients, MediumRegion};
 use nimbus_runtime::settings::Strategy;
@@ -45,7 +46,7 @@ fn unit_box() -> MediumRegion {
 
 fn coeffs(v: &ShadedVolume, p: Vec3) -> MediumCoefficients {
     let mut c = MediumCoefficients::default();
-    v.add_coefficients(p, Vec3::NEG_Z, 0.0, &mut c);
+    v.add_coefficients(p, Vec3::NEG_Z, 0.0, &RayContext::NONE, &mut c);
     c
 }
 

@@ -11,8 +11,10 @@ use nimbus_runtime::build::{Overrides, Scene, load};
 use nimbus_runtime::geometry::Ray;
 use nimbus_runtime::math::average;
 use nimbus_runtime::media::merged_segments;
+use nimbus_runtime::media::volume::ray::RayContext;
 use nimbus_runtime::sampler::Sampler;
-use nimbus_runtime::transport::march::MarchTable;
+use nimbus_runtime::transport::Walker;
+use nimbus_runtime::transport::march::{MarchTable, Steps};
 use nimbus_runtime::transport::{Counters, transmittance};
 
 fn cloud() -> Scene {
@@ -38,7 +40,9 @@ fn march(sc: &Scene, ray: &Ray, h: f32, u: f32) -> (f64, f64) {
     let mut segs = Vec::new();
     merged_segments(&sc.media, ray, 0.0, f32::INFINITY, &mut segs);
     let mut t = MarchTable::default();
-    t.build(sc, ray, &segs, Some(h), u, None, &mut Counters::default());
+    let (mut smp, mut scratch, mut ctr) = (Sampler::new(0, 0, 0, 0), Vec::new(), Counters::default());
+    let mut w = Walker::new(sc, &mut smp, &mut scratch, &mut ctr);
+    t.build(&mut w, ray, &RayContext::NONE, &segs, Steps { step: Some(h), u }, None);
     (average(t.tr_end) as f64, t.total as f64)
 }
 
@@ -116,7 +120,10 @@ fn tables(sc: &Scene) -> Vec<(usize, f32, f32)> {
             let mut segs = Vec::new();
             merged_segments(&sc.media, r, 0.0, f32::INFINITY, &mut segs);
             let mut t = MarchTable::default();
-            t.build(sc, r, &segs, sc.settings.march_step, 0.37, None, &mut Counters::default());
+            let (mut smp, mut scratch, mut ctr) = (Sampler::new(0, 0, 0, 0), Vec::new(), Counters::default());
+            let mut w = Walker::new(sc, &mut smp, &mut scratch, &mut ctr);
+            let steps = Steps { step: sc.settings.march_step, u: 0.37 };
+            t.build(&mut w, r, &RayContext::NONE, &segs, steps, None);
             (t.steps.len(), average(t.tr_end), t.total)
         })
         .collect()

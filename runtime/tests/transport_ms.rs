@@ -28,11 +28,12 @@ use nimbus_runtime::build::ms_octaves::{MAX_OCTAVES, Octaves};
 use nimbus_runtime::geometry::{Aabb, Ray};
 use nimbus_runtime::lights::Light;
 use nimbus_runtime::math::Rgb;
+use nimbus_runtime::media::volume::ray::RayContext;
 use nimbus_runtime::media::volume::{ShadedVolume, VolumeOptions, compile};
 use nimbus_runtime::media::{HomogeneousMedium, Medium, MediumRegion, MsParams};
 use nimbus_runtime::sampler::Sampler;
 use nimbus_runtime::settings::{Method, MsMode, RenderSettings, Strategy};
-use nimbus_runtime::transport::ms::transmittance_octaves;
+use nimbus_runtime::transport::Walker;
 use nimbus_runtime::transport::{Counters, transmittance};
 
 /// A slab of thickness `d` under the sun, seen from above at an angle.
@@ -335,7 +336,13 @@ fn octave_ratio_tracking_matches_exp_for_every_octave() {
     let mut tr = [Rgb::ZERO; MAX_OCTAVES];
     for k in 0..n {
         let mut smp = Sampler::new(5, 0, 0, k);
-        transmittance_octaves(&sc, &ray, 10.0, &oct, &mut smp, &mut segs, &mut ctr, &mut tr);
+        Walker::new(&sc, &mut smp, &mut segs, &mut ctr).transmittance_octaves(
+            &ray,
+            &RayContext::NONE,
+            10.0,
+            &oct,
+            &mut tr,
+        );
         for i in 0..8 {
             for c in 0..3 {
                 sum[i][c] += tr[i][c] as f64;
@@ -371,7 +378,13 @@ fn one_octave_ratio_tracking_is_the_transmittance_estimator() {
             Ray::new(Vec3::new(0.0, 0.0, -3.0), Vec3::new(0.1 * (k % 7) as f32, 0.05, 1.0).normalize(), 0.0);
         let mut a = Sampler::new(9, 1, 2, k);
         let mut b = a.clone();
-        transmittance_octaves(&sc, &ray, 10.0, &one, &mut a, &mut segs, &mut ctr, &mut tr);
+        Walker::new(&sc, &mut a, &mut segs, &mut ctr).transmittance_octaves(
+            &ray,
+            &RayContext::NONE,
+            10.0,
+            &one,
+            &mut tr,
+        );
         let want = transmittance(&sc, &ray, 10.0, &mut b, &mut segs, &mut ctr);
         assert_eq!(tr[0].to_array().map(f32::to_bits), want.to_array().map(f32::to_bits), "ray {k}");
         assert_eq!(a.get1().to_bits(), b.get1().to_bits(), "ray {k}: different random streams");

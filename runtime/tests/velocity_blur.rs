@@ -40,6 +40,7 @@ use nimbus_runtime::build::{Overrides, parse};
 use nimbus_runtime::field::{Box3i, DenseField, Field, FieldData, Interp, Mapping, MatrixMapping, Precision};
 use nimbus_runtime::film::Film;
 use nimbus_runtime::io::f3d;
+use nimbus_runtime::media::volume::ray::RayContext;
 use nimbus_runtime::media::volume::{ShadedVolume, VelocityOptions, VolumeOptions, compile};
 use nimbus_runtime::render::{Progress, RenderStats, render};
 
@@ -363,7 +364,7 @@ fn swirl_reads_fields_at_the_displaced_point() {
             let h = (j * 7 + k * 13) as f32;
             let p = Vec3::new(-0.9 + 0.045 * h % 1.4, -0.6 + (0.031 * h) % 1.1, -0.5 + (0.017 * h) % 1.0);
             let q = p.as_dvec3() - swirl(p.as_dvec3()) * f64::from(scale) * f64::from(t);
-            let got = vol.coefficients(p, Vec3::NEG_Z, t).expect("inside");
+            let got = vol.coefficients(p, Vec3::NEG_Z, t, &RayContext::NONE).expect("inside");
             let (d, e) = (at(&reloaded[0], q), at(&reloaded[1], q));
             let (want_a, want_e) = (0.5 * d, 1.5 * e);
             let tol = |w: f32| 2e-4 * w.abs() + 1e-5;
@@ -387,7 +388,7 @@ fn swirl_reads_fields_at_the_displaced_point() {
     assert!(vol.bounds().contains(edge));
     let q = edge.as_dvec3() - swirl(edge.as_dvec3()) * f64::from(scale) * 0.5;
     assert!(q.y > 1.0 || q.x > 1.5 || q.x < -1.5, "the test point must leave: {q}");
-    assert!(vol.coefficients(edge, Vec3::NEG_Z, 0.5).is_none());
+    assert!(vol.coefficients(edge, Vec3::NEG_Z, 0.5, &RayContext::NONE).is_none());
 }
 
 #[test]

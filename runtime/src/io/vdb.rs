@@ -32,6 +32,7 @@ mod compression;
 mod error;
 pub mod import;
 mod input;
+mod mask;
 mod metadata;
 mod transform;
 mod tree;
@@ -40,9 +41,10 @@ mod write;
 pub use compression::VdbValue;
 pub use error::VdbError;
 pub use import::{VdbReader, open};
+pub use mask::Mask;
 pub use metadata::{MetaValue, Metadata};
 pub use transform::{Map, Mat4, Transform};
-pub use tree::{Internal, Leaf, Mask, Node, Node4, Node5, RootTile, Tree};
+pub use tree::{Internal, Leaf, Node, Node4, Node5, RootTile, Tree};
 pub use write::{WriteCodec, WriteOptions, encode, encode_with, index_to_world, write, write_with};
 
 use compression::{COMPRESS_ACTIVE_MASK, COMPRESS_BLOSC, COMPRESS_ZIP, Codec};
@@ -347,7 +349,8 @@ impl VdbFile {
             let desc = self.parse_at(pos, self.len, read_descriptor).map_err(|p| {
                 err(None, Problem { message: format!("grid descriptor {gi}: {}", p.message), ..p })
             })?;
-            let (name, grid_type, parent, [gp, bp, ep], after) = desc;
+            let Descriptor { name, grid_type, parent, grid_pos: gp, block_pos: bp, end_pos: ep, after } =
+                desc;
             let gerr = |p| VdbError::from_problem(&self.path, Some(&name), p);
             // An instance stores no tree, and OpenVDB writes its block position as 0.
             let instance = !parent.is_empty();
@@ -528,7 +531,21 @@ fn read_header(inp: &mut Input) -> Result<(Header, u64, usize), Problem> {
     Ok((Header { file_version, library_version, uuid, metadata }, inp.offset(), count))
 }
 
-type Descriptor = (String, String, String, [u64; 3], u64);
+/// A grid's entry in the file's directory (OpenVDB `GridDescriptor`).
+struct Descriptor {
+    /// The grid's unique name (with OpenVDB's `NAME_SEP` suffix for repeated names).
+    name: String,
+    /// The grid type string, e.g. `Tree_float_5_4_3` (with `_HalfFloat` when saved as half).
+    grid_type: String,
+    /// The grid this one instances; empty for a grid with its own tree.
+    parent: String,
+    /// Where the grid's head, its tree's buffers and its end are in the file.
+    grid_pos: u64,
+    block_pos: u64,
+    end_pos: u64,
+    /// Where the descriptor itself ends.
+    after: u64,
+}
 
 fn read_descriptor(inp: &mut Input) -> Result<Descriptor, Problem> {
     let name = inp.string("grid name")?;
@@ -540,7 +557,8 @@ fn read_descriptor(inp: &mut Input) -> Result<Descriptor, Problem> {
         let v = inp.i64("grid offset")?;
         *o = u64::try_from(v).map_err(|_| Problem::at(at, format!("negative grid offset {v}")))?;
     }
-    Ok((name, grid_type, parent, offs, inp.offset()))
+    let [grid_pos, block_pos, end_pos] = offs;
+    Ok(Descriptor { name, grid_type, parent, grid_pos, block_pos, end_pos, after: inp.offset() })
 }
 
 struct GridHead {

@@ -35,6 +35,7 @@ use glam::Vec3;
 
 use crate::geometry::{Aabb, Ray};
 use crate::math::{Rgb, average};
+use volume::ray::RayContext;
 
 /// Most phase lobes a point can carry (overlapping media add lobes).
 pub const MAX_LOBES: usize = 4;
@@ -281,23 +282,38 @@ impl Medium {
     /// Shaded volumes see `I` = (0, 0, -1); use
     /// [`Self::add_coefficients_dir`] to give them the ray direction.
     pub fn add_coefficients(&self, p: Vec3, time: f32, acc: &mut MediumCoefficients) {
-        self.add_coefficients_dir(p, Vec3::NEG_Z, time, acc)
+        self.add_coefficients_dir(p, Vec3::NEG_Z, time, &RayContext::NONE, acc)
     }
 
     /// Adds this medium's coefficients at `p`, seen along unit direction
-    /// `dir` (a shader's `I`) at time `time`, into `acc`.
-    pub fn add_coefficients_dir(&self, p: Vec3, dir: Vec3, time: f32, acc: &mut MediumCoefficients) {
-        if let Some(c) = self.coefficients_dir(p, dir, time) {
+    /// `dir` (a shader's `I`) at time `time` by the calling ray `ray`, into
+    /// `acc`.
+    pub fn add_coefficients_dir(
+        &self,
+        p: Vec3,
+        dir: Vec3,
+        time: f32,
+        ray: &RayContext,
+        acc: &mut MediumCoefficients,
+    ) {
+        if let Some(c) = self.coefficients_dir(p, dir, time, ray) {
             acc.add(&c);
         }
     }
 
     /// This medium's coefficients at `p`, seen along unit direction `dir`
-    /// at time `time`; `None` outside it.
+    /// at time `time` by the calling ray `ray` (its type and differentials,
+    /// [`volume::ray`]); `None` outside it.
     #[inline]
-    pub fn coefficients_dir(&self, p: Vec3, dir: Vec3, time: f32) -> Option<MediumCoefficients> {
+    pub fn coefficients_dir(
+        &self,
+        p: Vec3,
+        dir: Vec3,
+        time: f32,
+        ray: &RayContext,
+    ) -> Option<MediumCoefficients> {
         match self {
-            Medium::Shaded(v) => v.coefficients(p, dir, time),
+            Medium::Shaded(v) => v.coefficients(p, dir, time, ray),
             Medium::Homogeneous(m) => m.region.contains(p).then(|| {
                 let mut c = MediumCoefficients {
                     sigma_a: m.sigma_a,
@@ -315,9 +331,9 @@ impl Medium {
     /// The extinction at `p` (zero outside), equal to the `sigma_t()` of
     /// [`Self::coefficients_dir`] without building the coefficients.
     #[inline]
-    pub fn sigma_t_dir(&self, p: Vec3, dir: Vec3, time: f32) -> Rgb {
+    pub fn sigma_t_dir(&self, p: Vec3, dir: Vec3, time: f32, ray: &RayContext) -> Rgb {
         match self {
-            Medium::Shaded(v) => v.sigma_t(p, dir, time),
+            Medium::Shaded(v) => v.sigma_t(p, dir, time, ray),
             Medium::Homogeneous(m) if m.region.contains(p) => m.sigma_a + (Rgb::ZERO + m.sigma_s),
             Medium::Homogeneous(_) => Rgb::ZERO,
         }
@@ -415,20 +431,27 @@ pub fn merged_segments(media: &[Medium], ray: &Ray, tmin: f32, tmax: f32, out: &
 /// Sum of the coefficients of every medium at `p` (shaded volumes see
 /// `I` = (0, 0, -1); see [`coefficients_dir`]).
 pub fn coefficients_at(media: &[Medium], p: Vec3, time: f32) -> MediumCoefficients {
-    coefficients_dir(media, p, Vec3::NEG_Z, time)
+    coefficients_dir(media, p, Vec3::NEG_Z, time, &RayContext::NONE)
 }
 
 /// Sum of the coefficients of every medium at `p` seen along unit
-/// direction `dir` (the ray's direction: a shader's `I`).
+/// direction `dir` (the ray's direction: a shader's `I`) by the calling
+/// ray `ray`.
 #[inline]
-pub fn coefficients_dir(media: &[Medium], p: Vec3, dir: Vec3, time: f32) -> MediumCoefficients {
+pub fn coefficients_dir(
+    media: &[Medium],
+    p: Vec3,
+    dir: Vec3,
+    time: f32,
+    ray: &RayContext,
+) -> MediumCoefficients {
     if let [m] = media {
         // One medium (the common case): its coefficients as they are.
-        return m.coefficients_dir(p, dir, time).unwrap_or_default();
+        return m.coefficients_dir(p, dir, time, ray).unwrap_or_default();
     }
     let mut c = MediumCoefficients::default();
     for m in media {
-        m.add_coefficients_dir(p, dir, time, &mut c);
+        m.add_coefficients_dir(p, dir, time, ray, &mut c);
     }
     c
 }
@@ -438,11 +461,11 @@ pub fn coefficients_dir(media: &[Medium], p: Vec3, dir: Vec3, time: f32) -> Medi
 /// building coefficients. With one medium it equals
 /// `coefficients_dir(..).sigma_t()` bit for bit.
 #[inline]
-pub fn sigma_t_dir(media: &[Medium], p: Vec3, dir: Vec3, time: f32) -> Rgb {
+pub fn sigma_t_dir(media: &[Medium], p: Vec3, dir: Vec3, time: f32, ray: &RayContext) -> Rgb {
     if let [m] = media {
-        return m.sigma_t_dir(p, dir, time);
+        return m.sigma_t_dir(p, dir, time, ray);
     }
-    media.iter().fold(Rgb::ZERO, |a, m| a + m.sigma_t_dir(p, dir, time))
+    media.iter().fold(Rgb::ZERO, |a, m| a + m.sigma_t_dir(p, dir, time, ray))
 }
 
 #[cfg(test)]

@@ -31,11 +31,13 @@
 // `!(x > 0.0)` is deliberate throughout: it rejects NaN as well.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
-use super::{Counters, EmissionMis};
-use crate::build::Scene;
+use super::mis::EmissionMis;
+use super::path::{Flight, Path, Walker};
 use crate::geometry::Ray;
 use crate::math::{Rgb, average, exp_integral};
+use crate::media::volume::ray::RayContext;
 use crate::media::{MajorantSegment, MediumCoefficients, coefficients_dir, merged_segments, sigma_t_dir};
+use crate::sampler::Sampler;
 
 /// Most steps one marched ray takes.
 pub const MAX_STEPS: usize = 1 << 14;
@@ -46,6 +48,15 @@ pub const AUTO_SHADOW_STEPS: f32 = 32.0;
 
 fn exp_integral_rgb(s: Rgb, dt: f32) -> Rgb {
     Rgb::new(exp_integral(s.x, dt), exp_integral(s.y, dt), exp_integral(s.z, dt))
+}
+
+/// The step of a march and its jitter: `step` if set (else from the
+/// occupied extent, module docs), and `u` in [0, 1), the offset of the
+/// first step boundary in steps.
+#[derive(Copy, Clone, Debug)]
+pub struct Steps {
+    pub step: Option<f32>,
+    pub u: f32,
 }
 
 /// One step of the table.
@@ -112,20 +123,21 @@ fn choose_step(segs: &[MajorantSegment], step: Option<f32>, auto: f32) -> Option
 }
 
 impl MarchTable {
-    /// Marches `ray` over `segs` (its merged segments) with jitter `u`;
-    /// each step's emission is weighted by `emis` at its midpoint (against
-    /// the media light's samples).
-    #[allow(clippy::too_many_arguments)]
+    /// Marches `ray` (calling ray `ctx`) over `segs` (its merged segments)
+    /// by `steps`; each step's emission is weighted by `emis` at its
+    /// midpoint (against the media light's samples). Uses the walker's
+    /// scene and counters.
     pub fn build(
         &mut self,
-        scene: &Scene,
+        w: &mut Walker,
         ray: &Ray,
+        ctx: &RayContext,
         segs: &[MajorantSegment],
-        step: Option<f32>,
-        u: f32,
+        steps: Steps,
         emis: Option<&EmissionMis>,
-        ctr: &mut Counters,
     ) {
+        let (scene, ctr) = (w.scene, &mut *w.ctr);
+        let Steps { step, u } = steps;
         self.steps.clear();
         self.total = 0.0;
         self.tr_end = Rgb::ONE;
@@ -139,7 +151,7 @@ impl MarchTable {
         for seg in segs.iter().filter(|s| s.sigma_maj > 0.0) {
             for_steps(seg, h, u, |a, b| {
                 let mid = ray.at(0.5 * (a + b));
-                let c = coefficients_dir(&scene.media, mid, ray.d, ray.time);
+                let c = coefficients_dir(&scene.media, mid, ray.d, ray.time, ctx);
                 ctr.medium_evals += 1;
                 let sigma_t = c.sigma_t();
                 let dt = b - a;
@@ -229,45 +241,75 @@ impl MarchTable {
     }
 }
 
-/// Marched transmittance of `ray` on `[0, tmax]`: `exp(-tau)` with `tau`
-/// from [`marched_depth`].
-pub(super) fn marched_transmittance(
-    scene: &Scene,
-    ray: &Ray,
-    tmax: f32,
-    step: Option<f32>,
-    u: f32,
-    segs: &mut Vec<MajorantSegment>,
-    ctr: &mut Counters,
-) -> Rgb {
-    (-marched_depth(scene, ray, tmax, step, u, segs, ctr)).exp()
+impl MarchTable {
+    /// The free flight of the path's ray from this table (its march): emission
+    /// along the whole ray, then a scattering event with probability `1 -
+    /// avg(T_end)` at a distance from the table, or passage to the end.
+    pub(crate) fn flight(&self, sampler: &mut Sampler, path: &mut Path) -> Flight {
+        let (ray, beta, acc) = (&path.ray, &mut path.beta, &mut path.acc);
+        if self.emission != Rgb::ZERO {
+            acc.add(*beta * self.emission);
+        }
+        let p_s = if self.total > 0.0 { (1.0 - average(self.tr_end)).clamp(0.0, 1.0) } else { 0.0 };
+        let xi = sampler.get1();
+        if xi < p_s {
+            let (u, u2) = (sampler.get1(), sampler.get1());
+            let Some((t, pdf)) = self.sample(u, u2) else {
+                return Flight::Absorbed;
+            };
+            let Some(step) = self.step_at(t) else {
+                return Flight::Absorbed;
+            };
+            *beta *= step.c.sigma_s() * self.transmittance_at(t) / (p_s * pdf);
+            if !(beta.max_element() > 0.0) {
+                return Flight::Absorbed;
+            }
+            Flight::Scatter(ray.at(t), step.c, t)
+        } else {
+            *beta *= self.tr_end / (1.0 - p_s);
+            if !(beta.max_element() > 0.0) {
+                return Flight::Absorbed;
+            }
+            Flight::Through
+        }
+    }
 }
 
-/// Marched optical depth of `ray` on `[0, tmax]`, per channel: `sum
-/// sigma_t(mid_k) dt_k` over the occupied segments, jitter `u`. One march
-/// serves every multiple-scattering octave (`T_i = exp(-a^i tau)`).
-pub(super) fn marched_depth(
-    scene: &Scene,
-    ray: &Ray,
-    tmax: f32,
-    step: Option<f32>,
-    u: f32,
-    segs: &mut Vec<MajorantSegment>,
-    ctr: &mut Counters,
-) -> Rgb {
-    merged_segments(&scene.media, ray, 0.0, tmax, segs);
-    let Some(h) = choose_step(segs, step, AUTO_SHADOW_STEPS) else {
-        return Rgb::ZERO;
-    };
-    let mut tau = Rgb::ZERO;
-    for seg in segs.iter().filter(|s| s.sigma_maj > 0.0) {
-        for_steps(seg, h, u, |a, b| {
-            let sigma_t = sigma_t_dir(&scene.media, ray.at(0.5 * (a + b)), ray.d, ray.time);
-            ctr.medium_evals += 1;
-            tau += sigma_t * (b - a);
-        });
+impl Walker<'_> {
+    /// Marched transmittance of `ray` (calling ray `ctx`) on `[0, tmax]`:
+    /// `exp(-tau)` with `tau` from [`Self::marched_depth`].
+    pub(crate) fn marched_transmittance(
+        &mut self,
+        ray: &Ray,
+        ctx: &RayContext,
+        tmax: f32,
+        steps: Steps,
+    ) -> Rgb {
+        (-self.marched_depth(ray, ctx, tmax, steps)).exp()
     }
-    tau
+
+    /// Marched optical depth of `ray` (calling ray `ctx`) on `[0, tmax]`,
+    /// per channel: `sum sigma_t(mid_k) dt_k` over the occupied segments,
+    /// by `steps`. One march serves every multiple-scattering octave (`T_i
+    /// = exp(-a^i tau)`).
+    pub(crate) fn marched_depth(&mut self, ray: &Ray, ctx: &RayContext, tmax: f32, steps: Steps) -> Rgb {
+        let scene = self.scene;
+        let segs = &mut *self.segs;
+        merged_segments(&scene.media, ray, 0.0, tmax, segs);
+        let Some(h) = choose_step(segs, steps.step, AUTO_SHADOW_STEPS) else {
+            return Rgb::ZERO;
+        };
+        let u = steps.u;
+        let mut tau = Rgb::ZERO;
+        for seg in segs.iter().filter(|s| s.sigma_maj > 0.0) {
+            for_steps(seg, h, u, |a, b| {
+                let sigma_t = sigma_t_dir(&scene.media, ray.at(0.5 * (a + b)), ray.d, ray.time, ctx);
+                self.ctr.medium_evals += 1;
+                tau += sigma_t * (b - a);
+            });
+        }
+        tau
+    }
 }
 
 #[cfg(test)]

@@ -60,14 +60,14 @@
 use std::borrow::Cow;
 use std::ops::ControlFlow;
 
-use super::Counters;
+use super::path::Walker;
 use super::tracking::VIOLATION_SLACK;
 use crate::build::Scene;
 use crate::build::ms_octaves::{MAX_OCTAVES, Octaves};
 use crate::geometry::Ray;
 use crate::math::Rgb;
-use crate::media::{MajorantSegment, MsParams, for_each_segment, sigma_t_dir};
-use crate::sampler::Sampler;
+use crate::media::volume::ray::RayContext;
+use crate::media::{MsParams, for_each_segment, sigma_t_dir};
 
 /// The prepared table for `ms` (from [`Scene::ms_octaves`]; built here when
 /// the scene was assembled without it), or `None` for single scattering.
@@ -79,72 +79,72 @@ pub fn octaves_for<'a>(scene: &'a Scene, ms: &MsParams) -> Option<Cow<'a, Octave
     if o.is_single() { None } else { Some(o) }
 }
 
-/// Residual ratio tracking of every octave at once along `ray` on `[0,
-/// tmax]`, into `out[..oct.n]`: octave 0's tentative points (rate
-/// `residual_maj`) serve every octave, since octave `i`'s residual
-/// `a^i (sigma_t - sigma_ctrl)` is bounded by the same majorant, and its
-/// control part is `exp(-a^i sigma_ctrl len)` in closed form. Each estimate
-/// is unbiased. Russian roulette (one decision for all octaves, on the
-/// largest estimate) keeps the estimates unbiased. With `n = 1` this is
-/// [`super::tracking::transmittance`] operation for operation, so bit for
-/// bit.
-#[allow(clippy::too_many_arguments)]
-pub fn transmittance_octaves(
-    scene: &Scene,
-    ray: &Ray,
-    tmax: f32,
-    oct: &Octaves,
-    sampler: &mut Sampler,
-    segs: &mut Vec<MajorantSegment>,
-    ctr: &mut Counters,
-    out: &mut [Rgb],
-) {
-    let n = oct.n;
-    let out = &mut out[..n];
-    out.fill(Rgb::ONE);
-    let mut ctrl = [Rgb::ZERO; MAX_OCTAVES];
-    let _ = for_each_segment(&scene.media, ray, 0.0, tmax, segs, |seg| {
-        for i in 0..n {
-            ctrl[i] = seg.sigma_ctrl * oct.sigma_scale[i];
-            out[i] *= (-ctrl[i] * (seg.t1 - seg.t0)).exp();
-        }
-        let mu = seg.residual_maj;
-        if mu > 0.0 {
-            let mut t = seg.t0;
-            loop {
-                t -= (1.0 - sampler.hashed()).ln() / mu;
-                if !(t < seg.t1) {
-                    break;
-                }
-                let sigma_t = sigma_t_dir(&scene.media, ray.at(t), ray.d, ray.time);
-                ctr.medium_evals += 1;
-                let residual0 = sigma_t - ctrl[0];
-                if residual0.abs().max_element() > mu * (1.0 + VIOLATION_SLACK) {
-                    ctr.majorant_violations += 1;
-                }
-                out[0] *= Rgb::ONE - residual0 / mu;
-                let mut m = out[0].max_element();
-                for i in 1..n {
-                    let residual = sigma_t * oct.sigma_scale[i] - ctrl[i];
-                    out[i] *= Rgb::ONE - residual / mu;
-                    m = m.max(out[i].max_element());
-                }
-                if m < 0.1 {
-                    let q = 1.0 - m.max(0.0) / 0.1;
-                    if sampler.hashed() < q {
-                        out.fill(Rgb::ZERO);
-                        return ControlFlow::Break(());
+impl Walker<'_> {
+    /// Residual ratio tracking of every octave at once along `ray` (calling
+    /// ray `ctx`) on `[0, tmax]`, into `out[..oct.n]`: octave 0's tentative points (rate
+    /// `residual_maj`) serve every octave, since octave `i`'s residual
+    /// `a^i (sigma_t - sigma_ctrl)` is bounded by the same majorant, and its
+    /// control part is `exp(-a^i sigma_ctrl len)` in closed form. Each estimate
+    /// is unbiased. Russian roulette (one decision for all octaves, on the
+    /// largest estimate) keeps the estimates unbiased. With `n = 1` this is
+    /// [`Walker::transmittance`] operation for operation, so bit for bit.
+    pub fn transmittance_octaves(
+        &mut self,
+        ray: &Ray,
+        ctx: &RayContext,
+        tmax: f32,
+        oct: &Octaves,
+        out: &mut [Rgb],
+    ) {
+        let scene = self.scene;
+        let (sampler, ctr) = (&mut *self.sampler, &mut *self.ctr);
+        let n = oct.n;
+        let out = &mut out[..n];
+        out.fill(Rgb::ONE);
+        let mut ctrl = [Rgb::ZERO; MAX_OCTAVES];
+        let _ = for_each_segment(&scene.media, ray, 0.0, tmax, self.segs, |seg| {
+            for i in 0..n {
+                ctrl[i] = seg.sigma_ctrl * oct.sigma_scale[i];
+                out[i] *= (-ctrl[i] * (seg.t1 - seg.t0)).exp();
+            }
+            let mu = seg.residual_maj;
+            if mu > 0.0 {
+                let mut t = seg.t0;
+                loop {
+                    t -= (1.0 - sampler.hashed()).ln() / mu;
+                    if !(t < seg.t1) {
+                        break;
                     }
-                    for x in out.iter_mut() {
-                        *x /= 1.0 - q;
+                    let sigma_t = sigma_t_dir(&scene.media, ray.at(t), ray.d, ray.time, ctx);
+                    ctr.medium_evals += 1;
+                    let residual0 = sigma_t - ctrl[0];
+                    if residual0.abs().max_element() > mu * (1.0 + VIOLATION_SLACK) {
+                        ctr.majorant_violations += 1;
+                    }
+                    out[0] *= Rgb::ONE - residual0 / mu;
+                    let mut m = out[0].max_element();
+                    for i in 1..n {
+                        let residual = sigma_t * oct.sigma_scale[i] - ctrl[i];
+                        out[i] *= Rgb::ONE - residual / mu;
+                        m = m.max(out[i].max_element());
+                    }
+                    if m < 0.1 {
+                        let q = 1.0 - m.max(0.0) / 0.1;
+                        if sampler.hashed() < q {
+                            out.fill(Rgb::ZERO);
+                            return ControlFlow::Break(());
+                        }
+                        for x in out.iter_mut() {
+                            *x /= 1.0 - q;
+                        }
                     }
                 }
             }
-        }
-        if out.iter().all(|x| x.max_element() <= 0.0) {
-            out.fill(Rgb::ZERO);
-            return ControlFlow::Break(());
-        }
-        ControlFlow::Continue(())
-    });
+            if out.iter().all(|x| x.max_element() <= 0.0) {
+                out.fill(Rgb::ZERO);
+                return ControlFlow::Break(());
+            }
+            ControlFlow::Continue(())
+        });
+    }
 }

@@ -33,13 +33,13 @@
 
 use std::ops::ControlFlow;
 
-use glam::Vec3;
-
-use super::{Accum, Counters, EmissionMis};
+use super::mis::EmissionMis;
+use super::path::{Counters, Flight, Path, Walker};
 use crate::build::Scene;
 use crate::geometry::Ray;
 use crate::math::{Rgb, average};
-use crate::media::{MajorantSegment, MediumCoefficients, coefficients_dir, for_each_segment, sigma_t_dir};
+use crate::media::volume::ray::RayContext;
+use crate::media::{MajorantSegment, coefficients_dir, for_each_segment, sigma_t_dir};
 use crate::media_light::MediaLight;
 use crate::sampler::Sampler;
 
@@ -47,23 +47,13 @@ use crate::sampler::Sampler;
 /// rounding of sums of coefficients).
 pub(super) const VIOLATION_SLACK: f32 = 1e-5;
 
-/// How a free flight ended.
-pub(super) enum Flight {
-    /// A real scattering collision at distance `t`, the point `ray.at(t)`,
-    /// with these coefficients.
-    Scatter(Vec3, MediumCoefficients, f32),
-    /// The path ended (absorbed, or a zero throughput).
-    Absorbed,
-    /// No collision before the end of the segments.
-    Through,
-}
-
 /// Where a free flight finds its segments: a list made already, or the
-/// media, walked as the flight goes (it stops at its real collision, so
-/// the rest of the ray is never traversed).
-pub(super) enum Segments<'a> {
+/// media up to `t_end`, walked as the flight goes into the walker's
+/// scratch list (it stops at its real collision, so the rest of the ray
+/// is never traversed).
+pub(crate) enum Segments<'a> {
     List(&'a [MajorantSegment]),
-    Walk { t_end: f32, scratch: &'a mut Vec<MajorantSegment> },
+    Walk { t_end: f32 },
 }
 
 /// What a free flight saw, for the ray estimator of local lights
@@ -77,10 +67,10 @@ pub(super) enum Segments<'a> {
 /// order: a deterministic function of `t` that both of the ray's
 /// estimators of local lights can read for their weights.
 #[derive(Default)]
-pub(super) struct FlightTrace {
-    pub(super) start: f32,
-    pub(super) end: f32,
-    pub(super) nulls: Vec<(f32, Rgb)>,
+pub struct FlightTrace {
+    pub(crate) start: f32,
+    pub(crate) end: f32,
+    pub(crate) nulls: Vec<(f32, Rgb)>,
     majorants: Vec<(f32, f32)>,
 }
 
@@ -94,130 +84,131 @@ impl FlightTrace {
 
     /// The majorant at `t`, for `t` inside a segment the flight entered
     /// (0 elsewhere).
-    pub(super) fn majorant_at(&self, t: f32) -> f32 {
+    pub(crate) fn majorant_at(&self, t: f32) -> f32 {
         let i = self.majorants.partition_point(|&(t1, _)| t1 < t);
         self.majorants.get(i).map_or(0.0, |&(_, mu)| mu)
     }
 
     /// The throughput at `t` of a flight that began with `beta0` (for `t`
     /// before [`Self::end`]).
-    pub(super) fn beta_at(&self, beta0: Rgb, t: f32) -> Rgb {
+    pub(crate) fn beta_at(&self, beta0: Rgb, t: f32) -> Rgb {
         let i = self.nulls.partition_point(|&(tn, _)| tn < t);
         if i == 0 { beta0 } else { self.nulls[i - 1].1 }
     }
 }
 
-/// Delta-tracks `ray` through its segments, updating `beta` and adding
-/// emission into `acc` (weighted by `emis` against the media light's
-/// samples; none inside the emitting cells of `skip`, whose emission the
-/// track-length estimator gathers); records what it saw into `trace`
-/// when given.
-#[allow(clippy::too_many_arguments)]
-pub(super) fn free_flight(
-    scene: &Scene,
-    ray: &Ray,
-    segs: Segments,
-    sampler: &mut Sampler,
-    beta: &mut Rgb,
-    acc: &mut Accum,
-    emis: Option<&EmissionMis>,
-    skip: Option<&MediaLight>,
-    ctr: &mut Counters,
-    mut trace: Option<&mut FlightTrace>,
-) -> Flight {
-    if let Some(tr) = trace.as_deref_mut() {
-        tr.clear();
-    }
-    // The first tentative collision's two numbers come from the sequence
-    // (stratified where it matters: is the first thing along the ray hit
-    // or not); later ones from the cheap hashed stream.
-    let mut first = true;
-    let next = |sampler: &mut Sampler, first: bool| if first { sampler.get1() } else { sampler.hashed() };
-    let mut end = Flight::Through;
-    let mut visit = |seg: &MajorantSegment| -> ControlFlow<()> {
-        let mu = seg.sigma_maj;
+impl Walker<'_> {
+    /// Delta-tracks the path's ray through its segments, updating the path's
+    /// throughput and adding emission into its sample (weighted by `emis`
+    /// against the media light's samples; none inside the emitting cells of
+    /// `skip`, whose emission the track-length estimator gathers); records
+    /// what it saw into `trace` when given.
+    pub(crate) fn free_flight(
+        &mut self,
+        path: &mut Path,
+        segs: Segments,
+        emis: Option<&EmissionMis>,
+        skip: Option<&MediaLight>,
+        mut trace: Option<&mut FlightTrace>,
+    ) -> Flight {
+        let scene = self.scene;
+        let (ray, ctx, beta, acc) = (&path.ray, &path.ctx, &mut path.beta, &mut path.acc);
+        let (sampler, ctr) = (&mut *self.sampler, &mut *self.ctr);
         if let Some(tr) = trace.as_deref_mut() {
-            tr.majorants.push((seg.t1, mu.max(0.0)));
+            tr.clear();
         }
-        if !(mu > 0.0) {
-            return ControlFlow::Continue(());
-        }
-        let mut t = seg.t0;
-        if let Some(tr) = trace.as_deref_mut() {
-            tr.start = tr.start.min(seg.t0);
-            tr.end = seg.t1;
-        }
-        loop {
-            t -= (1.0 - next(sampler, first)).ln() / mu;
-            if !(t < seg.t1) {
+        // The first tentative collision's two numbers come from the sequence
+        // (stratified where it matters: is the first thing along the ray hit
+        // or not); later ones from the cheap hashed stream.
+        let mut first = true;
+        let next = |sampler: &mut Sampler, first: bool| if first { sampler.get1() } else { sampler.hashed() };
+        let mut end = Flight::Through;
+        let mut visit = |seg: &MajorantSegment| -> ControlFlow<()> {
+            let mu = seg.sigma_maj;
+            if let Some(tr) = trace.as_deref_mut() {
+                tr.majorants.push((seg.t1, mu.max(0.0)));
+            }
+            if !(mu > 0.0) {
                 return ControlFlow::Continue(());
             }
-            let p = ray.at(t);
-            let c = coefficients_dir(&scene.media, p, ray.d, ray.time);
-            ctr.medium_evals += 1;
-            if c.emission != Rgb::ZERO && !skip.is_some_and(|m| m.covers(p)) {
-                let w = emis.map_or(1.0, |e| e.weight(p));
-                acc.add(*beta * c.emission * (w / mu));
-            }
-            let sigma_s = c.sigma_s();
-            let sigma_t = c.sigma_a + sigma_s;
-            if sigma_t.max_element() > mu * (1.0 + VIOLATION_SLACK) {
-                ctr.majorant_violations += 1;
-            }
-            // Real or null collision; a real one always scatters, with
-            // the albedo in the weight (absorption is left to Russian
-            // roulette in the path loop).
-            let p_real = (average(sigma_t) / mu).clamp(0.0, 1.0);
-            let u_real = next(sampler, first);
-            first = false;
+            let mut t = seg.t0;
             if let Some(tr) = trace.as_deref_mut() {
-                // Whatever happens here, the flight's throughput changes
-                // at t or the flight ends at t.
-                tr.end = t;
-            }
-            if u_real < p_real {
-                ctr.real_collisions += 1;
-                *beta *= sigma_s / (mu * p_real);
-                end = if beta.max_element() > 0.0 { Flight::Scatter(p, c, t) } else { Flight::Absorbed };
-                return ControlFlow::Break(());
-            }
-            ctr.null_collisions += 1;
-            if !(p_real < 1.0) {
-                end = Flight::Absorbed;
-                return ControlFlow::Break(());
-            }
-            let w = (Rgb::splat(mu) - sigma_t) / (mu * (1.0 - p_real));
-            *beta *= w;
-            if beta.max_element() <= 0.0 {
-                end = Flight::Absorbed;
-                return ControlFlow::Break(());
-            }
-            if let Some(tr) = trace.as_deref_mut() {
+                tr.start = tr.start.min(seg.t0);
                 tr.end = seg.t1;
-                if w != Rgb::ONE {
-                    tr.nulls.push((t, *beta));
+            }
+            loop {
+                t -= (1.0 - next(sampler, first)).ln() / mu;
+                if !(t < seg.t1) {
+                    return ControlFlow::Continue(());
+                }
+                let p = ray.at(t);
+                let c = coefficients_dir(&scene.media, p, ray.d, ray.time, ctx);
+                ctr.medium_evals += 1;
+                if c.emission != Rgb::ZERO && !skip.is_some_and(|m| m.covers(p)) {
+                    let w = emis.map_or(1.0, |e| e.weight(p));
+                    acc.add(*beta * c.emission * (w / mu));
+                }
+                let sigma_s = c.sigma_s();
+                let sigma_t = c.sigma_a + sigma_s;
+                if sigma_t.max_element() > mu * (1.0 + VIOLATION_SLACK) {
+                    ctr.majorant_violations += 1;
+                }
+                // Real or null collision; a real one always scatters, with
+                // the albedo in the weight (absorption is left to Russian
+                // roulette in the path loop).
+                let p_real = (average(sigma_t) / mu).clamp(0.0, 1.0);
+                let u_real = next(sampler, first);
+                first = false;
+                if let Some(tr) = trace.as_deref_mut() {
+                    // Whatever happens here, the flight's throughput changes
+                    // at t or the flight ends at t.
+                    tr.end = t;
+                }
+                if u_real < p_real {
+                    ctr.real_collisions += 1;
+                    *beta *= sigma_s / (mu * p_real);
+                    end = if beta.max_element() > 0.0 { Flight::Scatter(p, c, t) } else { Flight::Absorbed };
+                    return ControlFlow::Break(());
+                }
+                ctr.null_collisions += 1;
+                if !(p_real < 1.0) {
+                    end = Flight::Absorbed;
+                    return ControlFlow::Break(());
+                }
+                let w = (Rgb::splat(mu) - sigma_t) / (mu * (1.0 - p_real));
+                *beta *= w;
+                if beta.max_element() <= 0.0 {
+                    end = Flight::Absorbed;
+                    return ControlFlow::Break(());
+                }
+                if let Some(tr) = trace.as_deref_mut() {
+                    tr.end = seg.t1;
+                    if w != Rgb::ONE {
+                        tr.nulls.push((t, *beta));
+                    }
                 }
             }
-        }
-    };
-    match segs {
-        Segments::List(list) => {
-            for seg in list {
-                if visit(seg).is_break() {
-                    break;
+        };
+        match segs {
+            Segments::List(list) => {
+                for seg in list {
+                    if visit(seg).is_break() {
+                        break;
+                    }
                 }
             }
+            Segments::Walk { t_end } => {
+                let _ = for_each_segment(&scene.media, ray, 0.0, t_end, self.segs, visit);
+            }
         }
-        Segments::Walk { t_end, scratch } => {
-            let _ = for_each_segment(&scene.media, ray, 0.0, t_end, scratch, visit);
-        }
+        end
     }
-    end
 }
 
 /// Unbiased transmittance estimate of the media along `ray` on `[0, tmax]`
-/// (residual ratio tracking; see the module docs). Segments are walked as
-/// the estimate goes, so Russian roulette ends the traversal too.
+/// (residual ratio tracking; see the module docs), for a lookup outside a
+/// path (no calling ray: [`RayContext::NONE`]). Segments are walked as the
+/// estimate goes, so Russian roulette ends the traversal too.
 pub fn transmittance(
     scene: &Scene,
     ray: &Ray,
@@ -226,102 +217,96 @@ pub fn transmittance(
     segs: &mut Vec<MajorantSegment>,
     ctr: &mut Counters,
 ) -> Rgb {
-    let mut out = [Rgb::ZERO];
-    ratio_track(scene, ray, &[tmax], 1.0, sampler, segs, ctr, &mut out);
-    out[0]
+    Walker::new(scene, sampler, segs, ctr).transmittance(ray, &RayContext::NONE, tmax)
 }
 
 /// How much denser than a shadow ray's the tentative collisions of
-/// [`transmittance_to`] are (ratio tracking is unbiased for any rate; a
-/// higher one lowers its variance, `E[T^2] / T^2 = exp(int sigma^2 / mu)`).
-/// Measured on a camera ray through fire.toml's flame (4 emission
+/// [`Walker::transmittance_to`] are (ratio tracking is unbiased for any
+/// rate; a higher one lowers its variance, `E[T^2] / T^2 = exp(int sigma^2
+/// / mu)`). Measured on a camera ray through fire.toml's flame (4 emission
 /// samples): relative standard deviation per path 0.40 at 1, 0.24 at 3,
 /// 0.16 at 8, for 9.5, 12.6 and 20.1 medium evaluations per path.
-pub(super) const EMISSION_WALK_FACTOR: f32 = 6.0;
+pub(crate) const EMISSION_WALK_FACTOR: f32 = 6.0;
 
-/// Estimates of the transmittance from `ray.o` to each of the ascending
-/// distances `ts`, into `out`, from one ratio-tracking walk to the last,
-/// its collisions [`EMISSION_WALK_FACTOR`] times as dense as a shadow
-/// ray's.
-pub(super) fn transmittance_to(
-    scene: &Scene,
-    ray: &Ray,
-    ts: &[f32],
-    sampler: &mut Sampler,
-    segs: &mut Vec<MajorantSegment>,
-    ctr: &mut Counters,
-    out: &mut [Rgb],
-) {
-    ratio_track(scene, ray, ts, EMISSION_WALK_FACTOR, sampler, segs, ctr, out);
-}
+impl Walker<'_> {
+    /// Unbiased transmittance estimate of the media along `ray` (calling
+    /// ray `ctx`) on `[0, tmax]` (residual ratio tracking; see the module
+    /// docs). Segments are walked as the estimate goes, so Russian roulette
+    /// ends the traversal too.
+    pub fn transmittance(&mut self, ray: &Ray, ctx: &RayContext, tmax: f32) -> Rgb {
+        let mut out = [Rgb::ZERO];
+        self.ratio_track(ray, ctx, &[tmax], 1.0, &mut out);
+        out[0]
+    }
 
-/// Residual ratio tracking from `ray.o` to the last of the ascending
-/// distances `ts`, tentative collisions at `factor` times each segment's
-/// residual majorant: `out[i]` is the running estimate where the walk
-/// passes `ts[i]`, an unbiased estimate of the transmittance there (0 for
-/// the distances after Russian roulette ends the walk, which it does once
-/// the estimate is small, bounding the cost without bias).
-#[allow(clippy::too_many_arguments)]
-fn ratio_track(
-    scene: &Scene,
-    ray: &Ray,
-    ts: &[f32],
-    factor: f32,
-    sampler: &mut Sampler,
-    segs: &mut Vec<MajorantSegment>,
-    ctr: &mut Counters,
-    out: &mut [Rgb],
-) {
-    let Some(&tmax) = ts.last() else {
-        return;
-    };
-    let mut tr = Rgb::ONE;
-    let mut k = 0;
-    let _ = for_each_segment(&scene.media, ray, 0.0, tmax, segs, |seg| {
-        while k < ts.len() && ts[k] <= seg.t0 {
-            out[k] = tr;
-            k += 1;
-        }
-        let ctrl = seg.sigma_ctrl;
-        let mu = seg.residual_maj * factor;
-        let mut t = seg.t0;
-        loop {
-            let next = if mu > 0.0 { t - (1.0 - sampler.hashed()).ln() / mu } else { f32::INFINITY };
-            let stop = next.min(seg.t1);
-            while k < ts.len() && ts[k] <= stop {
-                out[k] = tr * (-ctrl * (ts[k] - t)).exp();
+    /// Estimates of the transmittance from `ray.o` to each of the ascending
+    /// distances `ts`, into `out`, from one ratio-tracking walk to the last,
+    /// its collisions [`EMISSION_WALK_FACTOR`] times as dense as a shadow
+    /// ray's.
+    pub(crate) fn transmittance_to(&mut self, ray: &Ray, ctx: &RayContext, ts: &[f32], out: &mut [Rgb]) {
+        self.ratio_track(ray, ctx, ts, EMISSION_WALK_FACTOR, out);
+    }
+
+    /// Residual ratio tracking from `ray.o` to the last of the ascending
+    /// distances `ts`, tentative collisions at `factor` times each segment's
+    /// residual majorant: `out[i]` is the running estimate where the walk
+    /// passes `ts[i]`, an unbiased estimate of the transmittance there (0 for
+    /// the distances after Russian roulette ends the walk, which it does once
+    /// the estimate is small, bounding the cost without bias).
+    fn ratio_track(&mut self, ray: &Ray, ctx: &RayContext, ts: &[f32], factor: f32, out: &mut [Rgb]) {
+        let Some(&tmax) = ts.last() else {
+            return;
+        };
+        let scene = self.scene;
+        let (sampler, ctr) = (&mut *self.sampler, &mut *self.ctr);
+        let mut tr = Rgb::ONE;
+        let mut k = 0;
+        let _ = for_each_segment(&scene.media, ray, 0.0, tmax, self.segs, |seg| {
+            while k < ts.len() && ts[k] <= seg.t0 {
+                out[k] = tr;
                 k += 1;
             }
-            if !(next < seg.t1) {
-                tr *= (-ctrl * (seg.t1 - t)).exp();
-                break;
-            }
-            tr *= (-ctrl * (next - t)).exp();
-            t = next;
-            let sigma_t = sigma_t_dir(&scene.media, ray.at(t), ray.d, ray.time);
-            ctr.medium_evals += 1;
-            let residual = sigma_t - ctrl;
-            if residual.abs().max_element() > mu * (1.0 + VIOLATION_SLACK) {
-                ctr.majorant_violations += 1;
-            }
-            tr *= Rgb::ONE - residual / mu;
-            let m = tr.max_element();
-            if m < 0.1 {
-                let q = 1.0 - m.max(0.0) / 0.1;
-                if sampler.hashed() < q {
-                    tr = Rgb::ZERO;
-                    return ControlFlow::Break(());
+            let ctrl = seg.sigma_ctrl;
+            let mu = seg.residual_maj * factor;
+            let mut t = seg.t0;
+            loop {
+                let next = if mu > 0.0 { t - (1.0 - sampler.hashed()).ln() / mu } else { f32::INFINITY };
+                let stop = next.min(seg.t1);
+                while k < ts.len() && ts[k] <= stop {
+                    out[k] = tr * (-ctrl * (ts[k] - t)).exp();
+                    k += 1;
                 }
-                tr /= 1.0 - q;
+                if !(next < seg.t1) {
+                    tr *= (-ctrl * (seg.t1 - t)).exp();
+                    break;
+                }
+                tr *= (-ctrl * (next - t)).exp();
+                t = next;
+                let sigma_t = sigma_t_dir(&scene.media, ray.at(t), ray.d, ray.time, ctx);
+                ctr.medium_evals += 1;
+                let residual = sigma_t - ctrl;
+                if residual.abs().max_element() > mu * (1.0 + VIOLATION_SLACK) {
+                    ctr.majorant_violations += 1;
+                }
+                tr *= Rgb::ONE - residual / mu;
+                let m = tr.max_element();
+                if m < 0.1 {
+                    let q = 1.0 - m.max(0.0) / 0.1;
+                    if sampler.hashed() < q {
+                        tr = Rgb::ZERO;
+                        return ControlFlow::Break(());
+                    }
+                    tr /= 1.0 - q;
+                }
             }
+            if tr.max_element() <= 0.0 {
+                tr = Rgb::ZERO;
+                return ControlFlow::Break(());
+            }
+            ControlFlow::Continue(())
+        });
+        for o in &mut out[k..] {
+            *o = tr;
         }
-        if tr.max_element() <= 0.0 {
-            tr = Rgb::ZERO;
-            return ControlFlow::Break(());
-        }
-        ControlFlow::Continue(())
-    });
-    for o in &mut out[k..] {
-        *o = tr;
     }
 }

@@ -10,7 +10,7 @@ use nimbus_runtime::media::Medium;
 use nimbus_runtime::sampler::Sampler;
 use nimbus_runtime::settings::{RenderSettings, Strategy};
 use nimbus_runtime::shapes::Shape;
-use nimbus_runtime::transport::{Counters, Scratch, trace_path};
+use nimbus_runtime::transport::{Counters, Scratch, Tracer};
 
 /// Per-channel mean and standard error of the mean over independent paths.
 #[derive(Debug, Clone, Copy)]
@@ -52,7 +52,7 @@ pub fn estimate(scene: &Scene, raster: [f32; 2], n: u32, seed: u64) -> Estimate 
         let lens = s.get2();
         let time = s.get1();
         let ray = scene.camera.generate_ray(&CameraSample { raster: [px + j[0], py + j[1]], lens, time });
-        let r = trace_path(scene, ray, &mut s, &mut scratch, &mut ctr);
+        let r = Tracer::new(scene, &mut s, &mut scratch, &mut ctr).trace_path(ray);
         assert!(r.is_finite(), "non-finite sample {r:?}");
         for c in 0..3 {
             let v = r.l[c] as f64;

@@ -10,7 +10,7 @@ use nimbus_runtime::math::Rgb;
 use nimbus_runtime::media::{HomogeneousMedium, Medium, MediumRegion, MsParams};
 use nimbus_runtime::sampler::Sampler;
 use nimbus_runtime::settings::{Method, RenderSettings};
-use nimbus_runtime::transport::{Counters, PathSample, Scratch, trace_path};
+use nimbus_runtime::transport::{Counters, PathSample, Scratch, Tracer};
 
 /// Mean, standard error of the mean and per-sample variance per channel.
 #[derive(Debug, Clone, Copy)]
@@ -60,7 +60,7 @@ pub fn samples_counted(scene: &Scene, ray: Ray, n: u32, seed: u64, ctr: &mut Cou
         .map(|i| {
             let mut s = Sampler::new(seed, 0, 0, i);
             s.set_dimension(6);
-            trace_path(scene, ray, &mut s, &mut scratch, ctr)
+            Tracer::new(scene, &mut s, &mut scratch, ctr).trace_path(ray)
         })
         .collect()
 }

@@ -20,7 +20,7 @@
 use super::blosc;
 use super::error::Problem;
 use super::input::Input;
-use super::tree::Mask;
+use super::mask::Mask;
 use std::io::Read;
 
 pub(crate) const COMPRESS_ZIP: u32 = 0x1;

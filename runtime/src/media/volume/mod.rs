@@ -72,6 +72,19 @@ pub use bind::{BoundField, CONSTANT_PARAMS};
 pub use majorant::{DEFAULT_SAFETY, FieldMajorant, GridMajorant};
 pub use velocity::{Velocity, VelocityOptions};
 
+use ray::RayContext;
+
+/// One evaluation's question: the point, the direction it is seen along
+/// (the shader's `I`), the time, and the calling ray (its type and
+/// differentials).
+#[derive(Copy, Clone)]
+struct Lookup<'a> {
+    p: Vec3,
+    dir: Vec3,
+    time: f32,
+    ray: &'a RayContext,
+}
+
 /// How a shaded volume is built.
 #[derive(Clone, Debug, PartialEq)]
 pub struct VolumeOptions {
@@ -542,29 +555,22 @@ impl ShadedVolume {
         }
     }
 
-    /// Runs the shader at `p` (seen along unit `dir` at `time`) with this
-    /// thread's state for the volume and hands `Ci` to `f` with the guard
+    /// Runs the shader at `at.p` (seen along unit `at.dir` at `at.time`, asked
+    /// by the ray `at.ray`) with this thread's state for the volume and hands `Ci` to `f` with the guard
     /// counter; `None` outside the volume (no shader call).
     #[inline]
-    fn eval<R>(
-        &self,
-        entry: Entry,
-        p: Vec3,
-        dir: Vec3,
-        time: f32,
-        f: impl FnOnce(&ClosureValue, &mut u64) -> R,
-    ) -> Option<R> {
-        if !self.inside(p) {
+    fn eval<R>(&self, entry: Entry, at: Lookup, f: impl FnOnce(&ClosureValue, &mut u64) -> R) -> Option<R> {
+        if !self.inside(at.p) {
             return None;
         }
         STATE.with(|st| match st.try_borrow_mut() {
             Ok(mut st) => {
                 let vt = self.thread_state(&mut st.volumes);
-                self.eval_on(vt, entry, p, dir, time, f)
+                self.eval_on(vt, entry, at, f)
             }
             // Only a shader calling back into a volume could get here, and
             // none can; a fresh state keeps it correct regardless.
-            Err(_) => self.eval_on(&mut self.new_thread_state(), entry, p, dir, time, f),
+            Err(_) => self.eval_on(&mut self.new_thread_state(), entry, at, f),
         })
     }
 
@@ -573,11 +579,10 @@ impl ShadedVolume {
         &self,
         vt: &mut VolumeThread,
         entry: Entry,
-        p: Vec3,
-        dir: Vec3,
-        time: f32,
+        at: Lookup,
         f: impl FnOnce(&ClosureValue, &mut u64) -> R,
     ) -> Option<R> {
+        let Lookup { p, dir, time, ray: calling } = at;
         // Velocity blur: every field is read at the displaced point, the
         // velocity once, before them; none at the frame's own time.
         let q = match &self.velocity {
@@ -607,7 +612,7 @@ impl ShadedVolume {
         let g = &mut vt.globals;
         (g.P, g.I, g.time) = (p.to_array(), dir.to_array(), time);
         if self.reads_ray {
-            ray::fill_globals(g, p, dir);
+            ray::fill_globals(g, calling, p, dir);
         }
         let slot = &*vt.slot;
         match (entry, self.shader.extinction_function()) {
@@ -633,28 +638,42 @@ impl ShadedVolume {
         Some(r)
     }
 
-    /// The coefficients at `p` (seen along direction `dir` at `time`);
-    /// `None` outside the volume.
-    pub fn coefficients(&self, p: Vec3, dir: Vec3, time: f32) -> Option<MediumCoefficients> {
-        self.eval(Entry::Full, p, dir, time, |ci, guarded| self.convert(ci, guarded))
+    /// The coefficients at `p` (seen along direction `dir` at `time`, for
+    /// the calling ray `ray`: its type and differentials, [`ray`]); `None`
+    /// outside the volume.
+    pub fn coefficients(
+        &self,
+        p: Vec3,
+        dir: Vec3,
+        time: f32,
+        ray: &RayContext,
+    ) -> Option<MediumCoefficients> {
+        self.eval(Entry::Full, Lookup { p, dir, time, ray }, |ci, guarded| self.convert(ci, guarded))
     }
 
-    /// Adds the coefficients at `p` (seen along direction `dir` at `time`)
-    /// into `acc`; nothing outside the volume.
-    pub fn add_coefficients(&self, p: Vec3, dir: Vec3, time: f32, acc: &mut MediumCoefficients) {
-        if let Some(c) = self.coefficients(p, dir, time) {
+    /// Adds the coefficients at `p` (seen along direction `dir` at `time`,
+    /// for the calling ray `ray`) into `acc`; nothing outside the volume.
+    pub fn add_coefficients(
+        &self,
+        p: Vec3,
+        dir: Vec3,
+        time: f32,
+        ray: &RayContext,
+        acc: &mut MediumCoefficients,
+    ) {
+        if let Some(c) = self.coefficients(p, dir, time, ray) {
             acc.add(&c);
         }
     }
 
     /// The extinction at `p`, bit-identical to
-    /// `self.coefficients(p, dir, time)`'s `sigma_t()` (zero outside),
+    /// `self.coefficients(p, dir, time, ray)`'s `sigma_t()` (zero outside),
     /// without building the coefficients, through the shader's
     /// extinction-only entry (`nimbus_jit::extinction`): what transmittance
     /// estimates need. Its guard counts only what that entry computes (not
     /// emission).
-    pub fn sigma_t(&self, p: Vec3, dir: Vec3, time: f32) -> Rgb {
-        self.eval(Entry::Extinction, p, dir, time, |ci, guarded| {
+    pub fn sigma_t(&self, p: Vec3, dir: Vec3, time: f32, ray: &RayContext) -> Rgb {
+        self.eval(Entry::Extinction, Lookup { p, dir, time, ray }, |ci, guarded| {
             let n = (ci.lobe_count as usize).min(MAX_LOBES).min(nimbus_lang::closure::MAX_LOBES);
             let mut s = Rgb::ZERO;
             for l in &ci.lobes[..n] {

@@ -2,10 +2,11 @@
 //! (OSL's `raytype()`) and its differentials (the seeds of `Dx`, `Dy`,
 //! `Dz`; `nimbus_lang::deriv`).
 //!
-//! The integrator sets the calling ray's [`RayContext`] in a thread-local
-//! ([`scope`]) when it starts a path vertex's ray or a shadow ray, and
-//! [`fill_globals`] writes it into `ShaderGlobals` at every evaluation, so
-//! the media API (`coefficients(p, dir, time)`) stays as it is.
+//! The integrator makes the calling ray's [`RayContext`] when it starts a
+//! path vertex's ray or a shadow ray and passes it with every medium
+//! lookup (`coefficients_dir(media, p, dir, time, ray)`); [`fill_globals`]
+//! writes it into `ShaderGlobals` at the evaluations of shaders that read
+//! it. Lookups outside a render pass [`RayContext::NONE`].
 //!
 //! # The footprint
 //!
@@ -21,8 +22,6 @@
 //! diffuse or phase-function bounce really causes (a renderer choice; OSL
 //! leaves it to the renderer). Outside a render (tools, majorant builds)
 //! the context is empty: no ray type, zero differentials.
-
-use std::cell::Cell;
 
 use glam::Vec3;
 use nimbus_lang::builtins::ray_type_bit;
@@ -86,8 +85,8 @@ pub fn diffuse_kind() -> i32 {
     DIFFUSE
 }
 
-// The ray kinds' bits, looked up once at compile time (shadow rays open a
-// scope each, so no name lookup per ray).
+// The ray kinds' bits, looked up once at compile time (every shadow ray
+// makes a context, so no name lookup per ray).
 const CAMERA: i32 = ray_type_bit("camera");
 const SHADOW: i32 = ray_type_bit("shadow");
 const VOLUME_SCATTER: i32 = ray_type_bit("volume_scatter") | ray_type_bit("indirect");
@@ -104,37 +103,6 @@ pub fn reads_ray(module: &nimbus_lang::ir::Module) -> bool {
     })
 }
 
-thread_local! {
-    static RAY: Cell<RayContext> = const { Cell::new(RayContext::NONE) };
-}
-
-/// The calling ray of this thread.
-pub fn current() -> RayContext {
-    RAY.with(Cell::get)
-}
-
-/// Makes `c` the calling ray until the returned guard drops (which puts
-/// back the previous one).
-pub fn scope(c: RayContext) -> Scope {
-    Scope { prev: RAY.with(|r| r.replace(c)) }
-}
-
-/// Replaces the calling ray (inside an enclosing [`scope`]).
-pub fn set(c: RayContext) {
-    RAY.with(|r| r.set(c));
-}
-
-/// Restores the previous calling ray when dropped.
-pub struct Scope {
-    prev: RayContext,
-}
-
-impl Drop for Scope {
-    fn drop(&mut self) {
-        RAY.with(|r| r.set(self.prev));
-    }
-}
-
 /// `dPdx`, `dPdy`, `dPdz` at `p` seen along unit `dir` (module docs).
 pub fn footprint(c: &RayContext, p: Vec3, dir: Vec3) -> [Vec3; 3] {
     let w = c.spread * (c.path_length + (p - c.origin).length());
@@ -148,11 +116,10 @@ pub fn footprint(c: &RayContext, p: Vec3, dir: Vec3) -> [Vec3; 3] {
     [r * w, u * w, dir * w]
 }
 
-/// Writes the calling ray's type and differentials at `p` into `g`.
+/// Writes the calling ray `c`'s type and differentials at `p` into `g`.
 #[inline]
-pub fn fill_globals(g: &mut ShaderGlobals, p: Vec3, dir: Vec3) {
-    let c = current();
-    let [dx, dy, dz] = footprint(&c, p, dir);
+pub fn fill_globals(g: &mut ShaderGlobals, c: &RayContext, p: Vec3, dir: Vec3) {
+    let [dx, dy, dz] = footprint(c, p, dir);
     (g.dPdx, g.dPdy, g.dPdz, g.raytype) = (dx.to_array(), dy.to_array(), dz.to_array(), c.kind);
 }
 
@@ -174,20 +141,5 @@ mod tests {
         assert!((dx.length() - 0.12).abs() < 1e-6 && (dy.length() - 0.12).abs() < 1e-6);
         assert!(dx.dot(Vec3::Y).abs() < 1e-6 && dy.dot(Vec3::Y).abs() < 1e-6);
         assert_eq!(s.kind, 2);
-    }
-
-    #[test]
-    fn a_scope_restores_the_previous_ray() {
-        assert_eq!(current(), RayContext::NONE);
-        {
-            let _s = scope(RayContext::camera(Vec3::ONE, 0.5, Vec3::X, Vec3::Y));
-            assert_eq!(current().kind, 1);
-            {
-                let _t = scope(current().continued(shadow_kind(), Vec3::ZERO));
-                assert_eq!(current().kind, 2);
-            }
-            assert_eq!(current().kind, 1);
-        }
-        assert_eq!(current(), RayContext::NONE);
     }
 }
