@@ -1,7 +1,7 @@
 //! Error estimates, adaptive sampling and time limits, end to end through
 //! `render::render`.
 
-mod render_common;
+use crate::render_common;
 use render_common::*;
 
 use std::sync::atomic::AtomicBool;

@@ -19,7 +19,7 @@
 //!
 //! The reference's own noise (2048 spp) is negligible against these.
 
-mod cloud64_common;
+use crate::cloud64_common;
 
 use cloud64_common::*;
 
@@ -35,9 +35,9 @@ fn check(scene: &str, reference_file: &str, spp: u32, want_mean: f64, mitsuba_rm
     let rsub: Vec<[f32; 3]> = px.iter().map(|&(x, y)| r[y as usize * w + x as usize]).collect();
     // The README's figure is the mean over all pixels; ours is compared
     // with the reference over the same pixels.
-    assert!((mean(&r) - want_mean).abs() < 1e-4, "reference mean {} (README {want_mean})", mean(&r));
-    let (m, mr) = (mean(&img), mean(&rsub));
-    let e = rmse(&img, &rsub);
+    assert!((mean_rgb(&r) - want_mean).abs() < 1e-4, "reference mean {} (README {want_mean})", mean_rgb(&r));
+    let (m, mr) = (mean_rgb(&img), mean_rgb(&rsub));
+    let e = rmse_rgb(&img, &rsub);
     println!("{scene}: mean {m:.5} (reference {mr:.5}), RMSE {e:.4} (Mitsuba {mitsuba_rmse}), {ctr:?}");
     assert!((m - mr).abs() <= 0.005 * mr, "{scene}: mean {m} vs reference {mr}");
     assert!(e <= rmse_factor * mitsuba_rmse, "{scene}: RMSE {e} above {rmse_factor} x {mitsuba_rmse}");
@@ -83,9 +83,9 @@ fn cloud64_fine_march_converges_to_the_reference() {
     march.settings.march_step = Some(1.0 / 256.0);
     march.settings.shadow_step = Some(1.0 / 256.0);
     let (img_m, _) = render_pixels(&march, &px);
-    let mr = mean(&rsub);
-    let (mt, mm) = (mean(&img_t), mean(&img_m));
-    let (et, em) = (rmse(&img_t, &rsub), rmse(&img_m, &rsub));
+    let mr = mean_rgb(&rsub);
+    let (mt, mm) = (mean_rgb(&img_t), mean_rgb(&img_m));
+    let (et, em) = (rmse_rgb(&img_t, &rsub), rmse_rgb(&img_m, &rsub));
     println!("fine march: mean {mm:.5} RMSE {em:.4}; tracking: mean {mt:.5} RMSE {et:.4}; reference {mr:.5}");
     assert!((mm - mr).abs() <= 0.005 * mr, "march mean {mm} vs reference {mr}");
     assert!(em <= 1.15 * et, "march RMSE {em} vs tracking's {et}");
@@ -149,9 +149,9 @@ fn probe() {
             "{scene}: {} px {spp} spp {:?}: mean {:.5} ref {:.5} rmse {:.4} violations {} evals {}",
             px.len(),
             t.elapsed(),
-            mean(&img),
-            mean(&rsub),
-            rmse(&img, &rsub),
+            mean_rgb(&img),
+            mean_rgb(&rsub),
+            rmse_rgb(&img, &rsub),
             ctr.majorant_violations,
             ctr.medium_evals
         );

@@ -26,10 +26,7 @@ const W: u32 = 24;
 const H: u32 = 18;
 
 fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("nimbus_crops_{}_{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+    nimbus_tests::fresh_dir(&format!("crops-{name}"))
 }
 
 /// A scene with something in every AOV: a procedural fog (shaded volume)

@@ -21,7 +21,7 @@ use nimbus_runtime::build::{Overrides, load};
 use nimbus_runtime::render::{Progress, render};
 
 fn repo() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
+    nimbus_tests::repo()
 }
 
 fn files_with_ext(dir: &Path, ext: &str) -> Vec<PathBuf> {

@@ -23,7 +23,7 @@ use nimbus_runtime::build::{Overrides, load};
 use nimbus_runtime::render::{Progress, render};
 
 fn examples() -> Vec<PathBuf> {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples");
+    let dir = nimbus_tests::examples();
     let mut v: Vec<PathBuf> = std::fs::read_dir(&dir)
         .expect("examples/")
         .map(|e| e.unwrap().path())
@@ -36,20 +36,12 @@ fn examples() -> Vec<PathBuf> {
 /// FNV-1a over every output channel's name and f32 bits, in
 /// [`nimbus_runtime::film::Film::channels`] order.
 fn hash_channels(channels: &[(String, Vec<f32>)]) -> u64 {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    let mut eat = |bytes: &[u8]| {
-        for b in bytes {
-            h ^= *b as u64;
-            h = h.wrapping_mul(0x0100_0000_01b3);
-        }
-    };
+    let mut h = nimbus_tests::Fnv1a::new();
     for (name, values) in channels {
-        eat(name.as_bytes());
-        for v in values {
-            eat(&v.to_bits().to_le_bytes());
-        }
+        h.write(name.as_bytes());
+        h.write_f32s(values);
     }
-    h
+    h.finish()
 }
 
 /// The example's mean RGB and the hash of all its output channels.

@@ -13,7 +13,7 @@
 //! Tolerance: 4.5 standard errors of the pixel (from the film's own error
 //! estimate) plus 1e-3 relative for the chord spread.
 
-mod render_common;
+use crate::render_common;
 
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;

@@ -15,7 +15,7 @@
 //! again with its medium replaced by a constant-coefficient shader (the
 //! same analytic answer), plus shaded rows with a closed-form profile.
 
-mod render_common;
+use crate::render_common;
 use render_common::*;
 
 use glam::Vec3;

@@ -22,8 +22,8 @@
 //! tracked camera ray is a binary estimate (2048 paths) and catches only
 //! errors in transmittance above about 18%.
 
-mod field_common;
-mod transport_common;
+use crate::field_common;
+use crate::transport_common;
 
 use glam::DVec3;
 use nimbus_lang::ir::Literal;

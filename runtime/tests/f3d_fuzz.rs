@@ -3,7 +3,7 @@
 //! frustum layers) at a few hundred offsets never panics; truncations are
 //! always refused with an error naming the file.
 
-mod field_common;
+use crate::field_common;
 
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::path::Path;

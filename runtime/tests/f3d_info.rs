@@ -1,6 +1,6 @@
 //! `info::describe`: what `nimbus info` prints, from the directory only.
 
-mod field_common;
+use crate::field_common;
 
 use field_common::*;
 use nimbus_runtime::field::{Field, FieldKind, Precision};

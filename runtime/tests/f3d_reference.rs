@@ -10,12 +10,7 @@ use nimbus_runtime::io::{self, Format};
 /// crate that has `shared/` (worktrees and the main checkout sit at
 /// different depths).
 fn reference(name: &str) -> PathBuf {
-    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
-    dir.ancestors()
-        .map(|a| a.join("shared/reference/field3d"))
-        .find(|p| p.is_dir())
-        .expect("shared/reference/field3d not found above the crate")
-        .join(name)
+    nimbus_tests::reference("field3d").join(name)
 }
 
 /// Sum of every voxel of the data window in f64.

@@ -1,7 +1,7 @@
 //! Every storage x precision x components x mapping combination written as
 //! .f3d and read back bit-exactly; plus many fields in one file.
 
-mod field_common;
+use crate::field_common;
 
 use field_common::*;
 use nimbus_runtime::field::Field;

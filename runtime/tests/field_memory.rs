@@ -2,7 +2,7 @@
 //! per active voxel; opening a multi-field file reads no voxel data and
 //! loading one field leaves the others unread.
 
-mod field_common;
+use crate::field_common;
 
 use field_common::*;
 use nimbus_runtime::field::{Box3i, DenseField, Field, FieldData, Mapping, Precision, SparseField};

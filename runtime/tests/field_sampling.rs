@@ -5,7 +5,7 @@
 
 #![allow(clippy::needless_range_loop)]
 
-mod field_common;
+use crate::field_common;
 
 use field_common::*;
 use glam::{DVec3, Vec3};

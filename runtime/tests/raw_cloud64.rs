@@ -2,7 +2,7 @@
 //! its world bounds: sampling at a voxel centre gives that voxel's raw
 //! value; corrupt or mismatched data is refused with a clear error.
 
-mod field_common;
+use crate::field_common;
 
 use field_common::*;
 use glam::{DVec3, Vec3};

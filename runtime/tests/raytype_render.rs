@@ -12,7 +12,7 @@
 //! media light, and its directly seen emission comes from the flights'
 //! own estimator instead, equal in expectation.)
 
-mod render_common;
+use crate::render_common;
 
 use std::sync::Arc;
 

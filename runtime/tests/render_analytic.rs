@@ -1,6 +1,6 @@
 //! Analytic known-answer tests of the integrator frame.
 
-mod render_common;
+use crate::render_common;
 use render_common::*;
 
 use glam::Vec3;

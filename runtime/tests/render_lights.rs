@@ -8,7 +8,7 @@
 //! channel (false-alarm probability about 1e-5 per comparison for the
 //! near-normal means of >= 2048 paths).
 
-mod render_common;
+use crate::render_common;
 use render_common::*;
 
 use glam::Vec3;

@@ -4,7 +4,7 @@
 //! header), and a single-scattering render through a Rayleigh and a
 //! Draine medium matches an f64 quadrature of the same integral.
 
-mod render_common;
+use crate::render_common;
 
 use std::sync::Arc;
 

@@ -14,9 +14,7 @@ fn scene(dir: &Path, volumes: &str) -> Result<nimbus_runtime::build::Scene, Scen
 }
 
 fn tmp(name: &str) -> std::path::PathBuf {
-    let d = std::env::temp_dir().join(format!("nimbus_shaded_scene_{}_{name}", std::process::id()));
-    std::fs::create_dir_all(&d).unwrap();
-    d
+    nimbus_tests::scratch_dir(&format!("shaded-scene-{name}"))
 }
 
 #[test]

@@ -2,7 +2,7 @@
 //! transport through shaded media against analytic answers and the
 //! built-in homogeneous medium.
 
-mod render_common;
+use crate::render_common;
 
 use std::sync::Arc;
 
@@ -20,9 +20,7 @@ use nimbus_runtime::settings::Strategy;
 use render_common::*;
 
 fn tmp(name: &str) -> std::path::PathBuf {
-    let d = std::env::temp_dir().join(format!("nimbus_shaded_{}_{name}", std::process::id()));
-    std::fs::create_dir_all(&d).unwrap();
-    d
+    nimbus_tests::scratch_dir(&format!("shaded-volume-{name}"))
 }
 
 /// A constant dense 8^3 scalar field named `name` over [-1, 1]^3.

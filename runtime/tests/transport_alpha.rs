@@ -9,7 +9,7 @@
 //! false alarm has probability about 1e-5 per check; the marched alpha is
 //! biased by its step and gets 0.5% on top.
 
-mod transport_common;
+use crate::transport_common;
 use transport_common::*;
 
 use std::sync::Arc;

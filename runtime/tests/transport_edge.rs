@@ -3,7 +3,7 @@
 //! checked), and results within tolerance of analytic or cross-method
 //! values.
 
-mod transport_common;
+use crate::transport_common;
 use transport_common::*;
 
 use glam::Vec3;

@@ -2,7 +2,7 @@
 //! box seen through its depth d gives L = Le / sigma_a (1 - exp(-sigma_a d)),
 //! per channel, with each method.
 
-mod transport_common;
+use crate::transport_common;
 use transport_common::*;
 
 use glam::Vec3;

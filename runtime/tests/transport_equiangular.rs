@@ -3,7 +3,7 @@
 //! sampling, for every local light type, and of lower variance near the
 //! light.
 
-mod transport_common;
+use crate::transport_common;
 use transport_common::*;
 
 use glam::Vec3;

@@ -17,7 +17,7 @@
 //! relative) and 2% of the reference per channel: a false alarm has
 //! probability ~1e-5 per comparison for these near-normal means.
 
-mod transport_common;
+use crate::transport_common;
 use transport_common::*;
 
 use std::sync::Arc;

@@ -15,8 +15,8 @@
 //! with probability 0.13% per channel; the measured ones sit well below).
 //! Seeds are fixed, so every test is deterministic.
 
-mod cloud64_common;
-mod transport_common;
+use crate::cloud64_common;
+use crate::transport_common;
 use transport_common::*;
 
 use std::sync::Arc;
@@ -220,7 +220,7 @@ fn cloud64_bound(mode: MsMode, spp: u32) {
     let sub = |file: &str| {
         let (w, _, r) = reference_image(file);
         let v: Vec<[f32; 3]> = px.iter().map(|&(x, y)| r[y as usize * w + x as usize]).collect();
-        mean(&v)
+        mean_rgb(&v)
     };
     let (brute, single) = (sub("ref_a0.9_d64.exr"), sub("ref_a0.9_d2.exr"));
     println!(

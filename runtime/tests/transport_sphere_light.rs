@@ -36,7 +36,7 @@
 //! 0.01 dist sigma_t near the light, 0.4% here, below the test's reach
 //! and, at the real margin of 1e-4, 0.004%.
 
-mod transport_common;
+use crate::transport_common;
 use transport_common::*;
 
 use glam::Vec3;

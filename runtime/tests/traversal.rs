@@ -5,7 +5,7 @@
 //!
 //! All rays and fields are seeded (SplitMix64), so failures reproduce.
 
-mod field_common;
+use crate::field_common;
 
 use field_common::{DATA_WINDOW, EXTENTS, Rng, mappings};
 use glam::{DVec3, Vec3};

@@ -9,7 +9,7 @@
 //! voxels are compared between the border voxels' centres, and fields whose
 //! border is background everywhere.
 
-mod field_common;
+use crate::field_common;
 
 use field_common::{DATA_WINDOW, EXTENTS, Rng, all_data, mappings, metadata, value_for};
 use glam::{DMat4, DQuat, DVec3};
@@ -23,9 +23,7 @@ use nimbus_runtime::io::{self, Format};
 use std::path::PathBuf;
 
 fn tmp(name: &str) -> PathBuf {
-    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("vdb_write");
-    std::fs::create_dir_all(&dir).unwrap();
-    dir.join(name)
+    nimbus_tests::scratch_dir("vdb-write").join(name)
 }
 
 /// Rotation, non-cubic scale and translation.

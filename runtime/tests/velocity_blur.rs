@@ -49,9 +49,7 @@ const SHADER: &str = "volume blur(float density = 0.0, float heat = 0.0) {
 }";
 
 fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("nimbus_velocity_{}_{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
+    let d = nimbus_tests::fresh_dir(&format!("velocity-{name}"));
     std::fs::write(d.join("blur.osl"), SHADER).unwrap();
     d
 }

@@ -1,26 +1,20 @@
-//! Shared helpers for the cloud64 accuracy tests (included with `mod`):
+//! Shared helpers for the cloud64 accuracy tests:
 //! the example scenes, the Mitsuba reference images, and renders of a
 //! strided subset of pixels.
 #![allow(dead_code)]
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use nimbus_runtime::build::{Overrides, Scene, load};
 use nimbus_runtime::film::Film;
 use nimbus_runtime::render::render_pixel;
 use nimbus_runtime::transport::{Counters, Scratch};
 
-/// `shared/reference/<sub>`, from the nearest ancestor holding `shared/`.
-pub fn reference(sub: &str) -> PathBuf {
-    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
-    dir.ancestors()
-        .map(|a| a.join("shared/reference").join(sub))
-        .find(|p| p.exists())
-        .unwrap_or_else(|| panic!("shared/reference/{sub} not found above the crate"))
-}
+pub use nimbus_tests::reference;
+pub use nimbus_tests::{mean_rgb, rmse_rgb};
 
 pub fn example(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples").join(name)
+    nimbus_tests::examples().join(name)
 }
 
 pub fn load_scene(name: &str, spp: u32, seed: u64) -> Scene {
@@ -80,16 +74,4 @@ pub fn render_pixels(scene: &Scene, pixels: &[(u32, u32)]) -> (Vec<[f32; 3]>, Co
     let mut out = a.0;
     out.extend(b.0);
     (out, ctr)
-}
-
-/// Mean over pixels and channels.
-pub fn mean(img: &[[f32; 3]]) -> f64 {
-    img.iter().map(|p| p.iter().map(|&v| v as f64).sum::<f64>()).sum::<f64>() / (3 * img.len()) as f64
-}
-
-/// RMSE over pixels and channels.
-pub fn rmse(a: &[[f32; 3]], b: &[[f32; 3]]) -> f64 {
-    let s: f64 =
-        a.iter().zip(b).map(|(p, q)| (0..3).map(|c| (p[c] as f64 - q[c] as f64).powi(2)).sum::<f64>()).sum();
-    (s / (3 * a.len()) as f64).sqrt()
 }

@@ -3,8 +3,6 @@
 
 #![allow(dead_code)]
 
-use std::path::PathBuf;
-
 use glam::{DMat4, DQuat, DVec3};
 use half::f16;
 use nimbus_runtime::field::{
@@ -12,34 +10,9 @@ use nimbus_runtime::field::{
     Metadata, Precision, SparseField, ZDistribution,
 };
 
-/// `shared/reference/<sub>`, from the nearest ancestor holding `shared/`.
-pub fn reference(sub: &str) -> PathBuf {
-    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
-    dir.ancestors()
-        .map(|a| a.join("shared/reference").join(sub))
-        .find(|p| p.exists())
-        .unwrap_or_else(|| panic!("shared/reference/{sub} not found above the crate"))
-}
-
-/// A small deterministic generator (SplitMix64).
-pub struct Rng(pub u64);
-
-impl Rng {
-    pub fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-    /// Uniform in [0, 1).
-    pub fn f64(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
-    }
-    pub fn range(&mut self, lo: f64, hi: f64) -> f64 {
-        lo + (hi - lo) * self.f64()
-    }
-}
+/// The tests' deterministic generator.
+pub use nimbus_tests::SplitMix64 as Rng;
+pub use nimbus_tests::reference;
 
 /// A value exactly representable in `p` (so round trips compare bits).
 pub fn value_for(rng: &mut Rng, p: Precision) -> f64 {

@@ -11,6 +11,7 @@ use nimbus_runtime::sampler::Sampler;
 use nimbus_runtime::settings::{RenderSettings, Strategy};
 use nimbus_runtime::shapes::Shape;
 use nimbus_runtime::transport::{Counters, Scratch, Tracer};
+use nimbus_tests::Moments;
 
 /// Per-channel mean and standard error of the mean over independent paths.
 #[derive(Debug, Clone, Copy)]
@@ -41,8 +42,7 @@ pub fn scene(
 /// Traces `n` camera paths through raster point `raster` (jittered over the
 /// pixel containing it), sample indices 0..n with `seed`.
 pub fn estimate(scene: &Scene, raster: [f32; 2], n: u32, seed: u64) -> Estimate {
-    let mut sum = [0.0f64; 3];
-    let mut sum2 = [0.0f64; 3];
+    let mut m = Moments::<3>::new();
     let mut scratch = Scratch::default();
     let mut ctr = Counters::default();
     let (px, py) = (raster[0].floor(), raster[1].floor());
@@ -54,24 +54,10 @@ pub fn estimate(scene: &Scene, raster: [f32; 2], n: u32, seed: u64) -> Estimate 
         let ray = scene.camera.generate_ray(&CameraSample { raster: [px + j[0], py + j[1]], lens, time });
         let r = Tracer::new(scene, &mut s, &mut scratch, &mut ctr).trace_path(ray);
         assert!(r.is_finite(), "non-finite sample {r:?}");
-        for c in 0..3 {
-            let v = r.l[c] as f64;
-            sum[c] += v;
-            sum2[c] += v * v;
-        }
+        m.add(r.l.to_array().map(f64::from));
     }
-    let nf = n as f64;
-    let mean = sum.map(|s| s / nf);
-    let var: Vec<f64> =
-        (0..3).map(|c| (sum2[c] / nf - mean[c] * mean[c]).max(0.0) * nf / (nf - 1.0)).collect();
-    Estimate {
-        mean: Rgb::new(mean[0] as f32, mean[1] as f32, mean[2] as f32),
-        stderr: Rgb::new(
-            (var[0] / nf).sqrt() as f32,
-            (var[1] / nf).sqrt() as f32,
-            (var[2] / nf).sqrt() as f32,
-        ),
-    }
+    let rgb = |x: [f64; 3]| Rgb::new(x[0] as f32, x[1] as f32, x[2] as f32);
+    Estimate { mean: rgb(m.mean()), stderr: rgb(m.std_error()) }
 }
 
 /// Asserts two independent estimates agree: |a - b| <= z * sqrt(se_a^2 +

@@ -11,6 +11,7 @@ use nimbus_runtime::media::{HomogeneousMedium, Medium, MediumRegion, MsParams};
 use nimbus_runtime::sampler::Sampler;
 use nimbus_runtime::settings::{Method, RenderSettings};
 use nimbus_runtime::transport::{Counters, PathSample, Scratch, Tracer};
+use nimbus_tests::Moments;
 
 /// Mean, standard error of the mean and per-sample variance per channel.
 #[derive(Debug, Clone, Copy)]
@@ -66,25 +67,13 @@ pub fn samples_counted(scene: &Scene, ray: Ray, n: u32, seed: u64, ctr: &mut Cou
 }
 
 pub fn stats(v: &[PathSample]) -> Stats {
-    let n = v.len() as f64;
-    let mut sum = [0.0f64; 3];
-    let mut sum2 = [0.0f64; 3];
+    let mut m = Moments::<3>::new();
     for s in v {
         assert!(s.is_finite(), "non-finite sample {s:?}");
-        for c in 0..3 {
-            let x = s.l[c] as f64;
-            sum[c] += x;
-            sum2[c] += x * x;
-        }
+        m.add(s.l.to_array().map(f64::from));
     }
-    let mean = sum.map(|x| x / n);
-    let var: Vec<f64> =
-        (0..3).map(|c| ((sum2[c] / n - mean[c] * mean[c]) * n / (n - 1.0)).max(0.0)).collect();
-    Stats {
-        mean: Rgb::new(mean[0] as f32, mean[1] as f32, mean[2] as f32),
-        var: Rgb::new(var[0] as f32, var[1] as f32, var[2] as f32),
-        stderr: Rgb::new((var[0] / n).sqrt() as f32, (var[1] / n).sqrt() as f32, (var[2] / n).sqrt() as f32),
-    }
+    let rgb = |x: [f64; 3]| Rgb::new(x[0] as f32, x[1] as f32, x[2] as f32);
+    Stats { mean: rgb(m.mean()), var: rgb(m.variance()), stderr: rgb(m.std_error()) }
 }
 
 pub fn ray_stats(scene: &Scene, ray: Ray, n: u32, seed: u64) -> Stats {
