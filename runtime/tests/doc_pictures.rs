@@ -129,7 +129,7 @@ fn every_library_volume_and_pattern_shader_has_a_picture() {
     let scenes: BTreeSet<String> =
         files_with_ext(&repo().join("docs/pictures"), "toml").iter().map(|p| stem(p)).collect();
     let mut shown = 0;
-    for osl in files_with_ext(&repo().join("shaders/lib"), "osl") {
+    for osl in files_with_ext(&nimbus_tests::shader_library(), "osl") {
         let src = std::fs::read_to_string(&osl).unwrap();
         let name = stem(&osl);
         match shader_kind(&src) {

@@ -16,7 +16,7 @@ fn tmpdir(name: &str) -> PathBuf {
 }
 
 fn example() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/fog_box.toml")
+    nimbus_tests::examples().join("fog_box.toml")
 }
 
 fn small(threads: usize) -> Overrides {

@@ -89,7 +89,7 @@ fn errors_name_the_line_and_the_key() {
 #[test]
 fn a_group_volume_equals_the_single_shader_volume() {
     let dir = tmp("group");
-    let vdb = Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/data/cloud64_density.vdb");
+    let vdb = nimbus_tests::examples().join("data/cloud64_density.vdb");
     std::fs::copy(&vdb, dir.join("cloud.vdb")).unwrap();
     std::fs::write(
         dir.join("cloud.group"),

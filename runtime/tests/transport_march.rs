@@ -18,7 +18,7 @@ use nimbus_runtime::transport::march::{MarchTable, Steps};
 use nimbus_runtime::transport::{Counters, transmittance};
 
 fn cloud() -> Scene {
-    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/cloud64.toml");
+    let p = nimbus_tests::examples().join("cloud64.toml");
     load(&p, &Overrides::default()).unwrap_or_else(|e| panic!("{e}"))
 }
 

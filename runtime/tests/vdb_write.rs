@@ -523,7 +523,7 @@ fn real_openvdb_reads_the_files() {
         ("double.vdb", vec![&dbl, &vel64], WriteOptions::default()),
     ];
     let rewrite = std::env::var_os("NIMBUS_VDB_REWRITE");
-    let script = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../scripts/check_vdb_write.py");
+    let script = nimbus_tests::repo().join("scripts/check_vdb_write.py");
     for (name, fields, o) in cases {
         let path = dir.join(name);
         vdb::write_with(&path, &fields, &o).unwrap();

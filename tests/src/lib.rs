@@ -17,7 +17,7 @@ pub mod stats;
 pub mod temp;
 
 pub use hash::Fnv1a;
-pub use paths::{examples, reference, repo};
+pub use paths::{examples, reference, repo, shader_library};
 pub use rng::SplitMix64;
 pub use stats::{Moments, mean_rgb, rmse_rgb};
 pub use temp::{fresh_dir, scratch_dir};

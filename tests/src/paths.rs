@@ -16,6 +16,11 @@ pub fn examples() -> PathBuf {
     repo().join("examples")
 }
 
+/// The shader library, `shaders/lib/` of the repository.
+pub fn shader_library() -> PathBuf {
+    repo().join("shaders/lib")
+}
+
 /// `shared/reference/<sub>`, from the nearest ancestor of the repository
 /// holding it. Panics when there is none: a test that needs reference data
 /// cannot pass without it.
