@@ -2,7 +2,7 @@
 //! transport through shaded media against analytic answers and the
 //! built-in homogeneous medium.
 
-mod render_common;
+use crate::render_common;
 
 use std::sync::Arc;
 
@@ -13,15 +13,14 @@ use nimbus_runtime::geometry::{Aabb, Ray};
 use nimbus_runtime::io::{self, f3d};
 use nimbus_runtime::lights::Light;
 use nimbus_runtime::math::Rgb;
+use nimbus_runtime::media::volume::ray::RayContext;
 use nimbus_runtime::media::volume::{ShadedVolume, VolumeOptions, compile};
 use nimbus_runtime::media::{HomogeneousMedium, Medium, MediumCoefficients, MediumRegion};
 use nimbus_runtime::settings::Strategy;
 use render_common::*;
 
 fn tmp(name: &str) -> std::path::PathBuf {
-    let d = std::env::temp_dir().join(format!("nimbus_shaded_{}_{name}", std::process::id()));
-    std::fs::create_dir_all(&d).unwrap();
-    d
+    nimbus_tests::scratch_dir(&format!("shaded-volume-{name}"))
 }
 
 /// A constant dense 8^3 scalar field named `name` over [-1, 1]^3.
@@ -45,7 +44,7 @@ fn unit_box() -> MediumRegion {
 
 fn coeffs(v: &ShadedVolume, p: Vec3) -> MediumCoefficients {
     let mut c = MediumCoefficients::default();
-    v.add_coefficients(p, Vec3::NEG_Z, 0.0, &mut c);
+    v.add_coefficients(p, Vec3::NEG_Z, 0.0, &RayContext::NONE, &mut c);
     c
 }
 

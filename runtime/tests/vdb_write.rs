@@ -9,7 +9,7 @@
 //! voxels are compared between the border voxels' centres, and fields whose
 //! border is background everywhere.
 
-mod field_common;
+use crate::field_common;
 
 use field_common::{DATA_WINDOW, EXTENTS, Rng, all_data, mappings, metadata, value_for};
 use glam::{DMat4, DQuat, DVec3};
@@ -23,9 +23,7 @@ use nimbus_runtime::io::{self, Format};
 use std::path::PathBuf;
 
 fn tmp(name: &str) -> PathBuf {
-    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("vdb_write");
-    std::fs::create_dir_all(&dir).unwrap();
-    dir.join(name)
+    nimbus_tests::scratch_dir("vdb-write").join(name)
 }
 
 /// Rotation, non-cubic scale and translation.
@@ -525,7 +523,7 @@ fn real_openvdb_reads_the_files() {
         ("double.vdb", vec![&dbl, &vel64], WriteOptions::default()),
     ];
     let rewrite = std::env::var_os("NIMBUS_VDB_REWRITE");
-    let script = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../scripts/check_vdb_write.py");
+    let script = nimbus_tests::repo().join("scripts/check_vdb_write.py");
     for (name, fields, o) in cases {
         let path = dir.join(name);
         vdb::write_with(&path, &fields, &o).unwrap();

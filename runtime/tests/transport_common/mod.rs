@@ -10,7 +10,8 @@ use nimbus_runtime::math::Rgb;
 use nimbus_runtime::media::{HomogeneousMedium, Medium, MediumRegion, MsParams};
 use nimbus_runtime::sampler::Sampler;
 use nimbus_runtime::settings::{Method, RenderSettings};
-use nimbus_runtime::transport::{Counters, PathSample, Scratch, trace_path};
+use nimbus_runtime::transport::{Counters, PathSample, Scratch, Tracer};
+use nimbus_tests::Moments;
 
 /// Mean, standard error of the mean and per-sample variance per channel.
 #[derive(Debug, Clone, Copy)]
@@ -60,31 +61,19 @@ pub fn samples_counted(scene: &Scene, ray: Ray, n: u32, seed: u64, ctr: &mut Cou
         .map(|i| {
             let mut s = Sampler::new(seed, 0, 0, i);
             s.set_dimension(6);
-            trace_path(scene, ray, &mut s, &mut scratch, ctr)
+            Tracer::new(scene, &mut s, &mut scratch, ctr).trace_path(ray)
         })
         .collect()
 }
 
 pub fn stats(v: &[PathSample]) -> Stats {
-    let n = v.len() as f64;
-    let mut sum = [0.0f64; 3];
-    let mut sum2 = [0.0f64; 3];
+    let mut m = Moments::<3>::new();
     for s in v {
         assert!(s.is_finite(), "non-finite sample {s:?}");
-        for c in 0..3 {
-            let x = s.l[c] as f64;
-            sum[c] += x;
-            sum2[c] += x * x;
-        }
+        m.add(s.l.to_array().map(f64::from));
     }
-    let mean = sum.map(|x| x / n);
-    let var: Vec<f64> =
-        (0..3).map(|c| ((sum2[c] / n - mean[c] * mean[c]) * n / (n - 1.0)).max(0.0)).collect();
-    Stats {
-        mean: Rgb::new(mean[0] as f32, mean[1] as f32, mean[2] as f32),
-        var: Rgb::new(var[0] as f32, var[1] as f32, var[2] as f32),
-        stderr: Rgb::new((var[0] / n).sqrt() as f32, (var[1] / n).sqrt() as f32, (var[2] / n).sqrt() as f32),
-    }
+    let rgb = |x: [f64; 3]| Rgb::new(x[0] as f32, x[1] as f32, x[2] as f32);
+    Stats { mean: rgb(m.mean()), var: rgb(m.variance()), stderr: rgb(m.std_error()) }
 }
 
 pub fn ray_stats(scene: &Scene, ray: Ray, n: u32, seed: u64) -> Stats {
