@@ -38,12 +38,13 @@
 //! The file writers are deterministic, so the files are too (a test checks
 //! both).
 
-pub mod advect;
-pub mod forces;
+// In stage order: each module names only the ones above it.
 pub mod grid;
-pub mod output;
-pub mod presets;
+pub mod advect;
 pub mod pressure;
+pub mod forces;
+pub mod presets;
+pub mod output;
 
 use std::time::Instant;
 
