@@ -263,7 +263,7 @@ fn declared_modules(code: &str) -> Vec<String> {
             let l = l.trim();
             let after = l
                 .strip_prefix("mod ")
-                .or_else(|| l.split_once(" mod ").map(|(v, r)| r).filter(|_| l.starts_with("pub")))?;
+                .or_else(|| l.split_once(" mod ").map(|(_, r)| r).filter(|_| l.starts_with("pub")))?;
             after.strip_suffix(';').map(|n| n.trim().to_string())
         })
         .filter(|n| !n.is_empty() && n.chars().all(|c| c.is_ascii_alphanumeric() || c == '_'))
