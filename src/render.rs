@@ -26,9 +26,8 @@ use nimbus_runtime::field::coarse;
 use nimbus_runtime::film::Film;
 use nimbus_runtime::io::coarse::LevelChoice;
 use nimbus_runtime::media::Medium;
-use nimbus_runtime::render::{
-    OnPass, OnTile, Progress, RenderStats, StopReason, TileProgress, render_observed, render_with,
-};
+pub use nimbus_runtime::render::{Observer, Silent, TileProgress};
+use nimbus_runtime::render::{OnPass, RenderStats, StopReason, render_with};
 use nimbus_runtime::scene_file::SceneError;
 use nimbus_runtime::settings::quality::Quality;
 use nimbus_runtime::settings::{Crop, RenderSettings};
@@ -282,18 +281,18 @@ pub fn render_passes<'a>(
     cancel: &AtomicBool,
     on_pass: &'a mut OnPass<'a>,
 ) -> Result<(Film, RenderStats), String> {
-    render_with(scene, Progress::Quiet, cancel, Some(on_pass))
+    render_with(scene, &Silent, cancel, Some(on_pass))
 }
 
-/// Renders `scene` ([`nimbus_runtime::render`]); `on_tile` is called from
-/// the render threads after each finished tile.
+/// Renders `scene` ([`nimbus_runtime::render`]), reporting its progress
+/// to `observer` from the render threads; setting `cancel` stops it (what
+/// is done is kept, see [`StopReason`]).
 pub fn render(
     scene: &Scene,
-    progress: Progress,
+    observer: &dyn Observer,
     cancel: &AtomicBool,
-    on_tile: Option<&OnTile>,
 ) -> Result<(Film, RenderStats), String> {
-    render_observed(scene, progress, cancel, None, on_tile)
+    nimbus_runtime::render::render(scene, observer, cancel)
 }
 
 /// Writes one image: `.png` as the sRGB quick look, anything else as the

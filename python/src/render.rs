@@ -20,7 +20,7 @@ use std::time::{Duration, Instant};
 
 use nimbus::render::{Options, SceneSource};
 use nimbus_runtime::build::Scene;
-use nimbus_runtime::render::{Progress, TileProgress};
+use nimbus_runtime::render::{Observer, TileProgress};
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyString};
@@ -304,6 +304,21 @@ fn load_scene(py: Python<'_>, scene: &Bound<'_, PyAny>, opts: &Options) -> PyRes
     loaded.map_err(|e| errors::scene_error(py, &e, from_dict))
 }
 
+/// The fraction of a render done, kept as f64 bits for the thread that
+/// reports it to Python ([`nimbus::render::fraction_done`]).
+struct Fraction<'a> {
+    settings: &'a nimbus_runtime::settings::RenderSettings,
+    start: Instant,
+    fraction: &'a AtomicU64,
+}
+
+impl Observer for Fraction<'_> {
+    fn tile_done(&self, _label: &str, tp: TileProgress) {
+        let f = nimbus::render::fraction_done(self.settings, tp, self.start.elapsed());
+        self.fraction.fetch_max(f.to_bits(), Ordering::Relaxed);
+    }
+}
+
 /// Renders a loaded scene on a worker thread while this one handles
 /// signals and progress.
 fn render_loaded(
@@ -316,17 +331,14 @@ fn render_loaded(
     let cancel = AtomicBool::new(false);
     let fraction = AtomicU64::new(0f64.to_bits());
     let start = Instant::now();
-    let observe = |tp: TileProgress| {
-        let f = nimbus::render::fraction_done(&scene.settings, tp, start.elapsed());
-        fraction.fetch_max(f.to_bits(), Ordering::Relaxed);
-    };
+    let observe = Fraction { settings: &scene.settings, start, fraction: &fraction };
     let mut failure: Option<PyErr> = None;
     let mut last = -1.0f64;
     let result = py.detach(|| {
         let caller = std::thread::current();
         std::thread::scope(|s| {
             let worker = s.spawn(|| {
-                let r = nimbus::render::render(&scene, Progress::Quiet, &cancel, Some(&observe));
+                let r = nimbus::render::render(&scene, &observe, &cancel);
                 caller.unpark();
                 r
             });

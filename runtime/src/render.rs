@@ -1,6 +1,11 @@
 //! Running a render: rounds of tiles over a rayon pool, progress with the
-//! estimated error, adaptive sampling and time limits, cancellation and
-//! the end-of-render summary.
+//! estimated error reported to an [`Observer`], adaptive sampling and time
+//! limits, cancellation and the end-of-render summary.
+//!
+//! Showing progress and catching Ctrl-C are the caller's: the command
+//! line draws a bar and sets the cancel flag from a signal handler
+//! (`src/cmd/terminal.rs`), the Python package calls back into Python and
+//! checks its signals. This module only reports and polls.
 //!
 //! A render is a sequence of rounds. A plain render is one round of `spp`
 //! samples per pixel. An adaptive render ([`crate::film::adaptive`]) is rounds in
@@ -17,16 +22,14 @@
 //! per-pixel data, so the film is identical at any thread count (for a time
 //! limit: at the same number of passes, which the summary reports).
 //!
-//! Cancellation: a shared flag (set by Ctrl-C, see [`install_ctrlc`]) is
+//! Cancellation: a shared flag (the command line sets it on Ctrl-C) is
 //! checked before each tile and each pixel row. In a single-round render
 //! finished tiles are kept and the rest are left empty (sample count 0); in
 //! a multi-round render the unfinished round is discarded, leaving the
 //! previous rounds' complete image. Either way the render reports itself
 //! as interrupted so the caller still writes what is done.
 
-use std::io::IsTerminal;
 use std::ops::Range;
-use std::sync::Arc;
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::{Duration, Instant};
@@ -41,15 +44,24 @@ use crate::math::luminance;
 use crate::sampler::{MAX_SPP, Sampler};
 use crate::transport::{Counters, PathSample, Scratch, Tracer};
 
-/// How progress is shown.
-#[derive(Copy, Clone, Debug, PartialEq, Eq)]
-pub enum Progress {
-    /// A bar with ETA on a terminal, plain periodic lines otherwise.
-    Auto,
-    /// Plain lines every few seconds on stderr.
-    Plain,
-    Quiet,
+/// What a render reports as it goes, to whoever shows it. The methods are
+/// called from the render threads and default to doing nothing.
+pub trait Observer: Sync {
+    /// A round of `tiles` tiles starts. `label` names the round of a
+    /// multi-round render (`"pass 3"`, `"round 2"`); it is empty for a
+    /// plain render.
+    fn round_started(&self, _label: &str, _tiles: usize) {}
+    /// A tile of the round `label` finished.
+    fn tile_done(&self, _label: &str, _progress: TileProgress) {}
+    /// A round of a multi-round render finished; `line` says what it did
+    /// (`"pass 3: 4 spp, rel. RMSE 2.10%"`).
+    fn round_done(&self, _line: &str) {}
 }
+
+/// An observer that shows nothing.
+pub struct Silent;
+
+impl Observer for Silent {}
 
 /// What a render did.
 #[derive(Clone, Debug, Default)]
@@ -259,111 +271,32 @@ fn render_tile(
     res
 }
 
-/// Progress display shared by the rounds.
-struct Reporter {
-    bar: Option<indicatif::ProgressBar>,
-    plain: bool,
-    start: Instant,
-    last_print: Mutex<Instant>,
-}
-
-impl Reporter {
-    fn new(progress: Progress, start: Instant) -> Reporter {
-        let bar = match progress {
-            Progress::Auto if std::io::stderr().is_terminal() => {
-                let b = indicatif::ProgressBar::new(0);
-                b.set_style(
-                    indicatif::ProgressStyle::with_template(
-                        "render {bar:40} {pos}/{len} tiles  {elapsed_precise} eta {eta}  {msg}",
-                    )
-                    .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
-                );
-                Some(b)
-            }
-            _ => None,
-        };
-        let plain =
-            matches!(progress, Progress::Plain) || (matches!(progress, Progress::Auto) && bar.is_none());
-        // The first plain line comes after 5 s, as the later ones.
-        Reporter { bar, plain, start, last_print: Mutex::new(start) }
-    }
-
-    fn start_round(&self, label: &str, tiles: usize) {
-        if let Some(b) = &self.bar {
-            b.set_length(tiles as u64);
-            b.set_position(0);
-            b.reset_eta();
-            b.set_message(label.to_string());
-        }
-    }
-
-    /// A tile of a round finished: `n` of `total` so far, `err` the
-    /// running error of the pixels finished so far.
-    fn tile_done(&self, label: &str, n: u64, total: usize, err: Option<f64>) {
-        if let Some(b) = &self.bar {
-            b.inc(1);
-            if let Some(e) = err {
-                b.set_message(format!("{label} rel. RMSE {:.2}%", 100.0 * e));
-            }
-        } else if self.plain
-            && let Ok(mut lp) = self.last_print.lock()
-            && lp.elapsed() >= Duration::from_secs(5)
-        {
-            *lp = Instant::now();
-            let el = self.start.elapsed().as_secs_f64();
-            let eta = el * (total as f64 - n as f64) / n as f64;
-            let e = err.map_or(String::new(), |e| format!(", rel. RMSE {:.2}%", 100.0 * e));
-            eprintln!(
-                "render: {label}{:5.1}% ({n}/{total} tiles), elapsed {el:.1}s, eta {eta:.1}s{e}",
-                100.0 * n as f64 / total as f64
-            );
-        }
-    }
-
-    /// A round of a multi-round render finished.
-    fn round_done(&self, line: &str) {
-        if let Some(b) = &self.bar {
-            b.set_message(line.to_string());
-        } else if self.plain {
-            eprintln!("render: {line}, elapsed {:.1}s", self.start.elapsed().as_secs_f64());
-        }
-    }
-
-    fn finish(self) {
-        if let Some(b) = self.bar {
-            b.finish_and_clear();
-        }
-    }
-}
-
 /// Shared state of a render.
 struct Ctx<'a> {
     scene: &'a Scene,
     pool: rayon::ThreadPool,
     tiles: Vec<Tile>,
-    reporter: Reporter,
+    observer: &'a dyn Observer,
     stats: RenderStats,
     on_pass: Option<&'a mut OnPass<'a>>,
-    on_tile: Option<&'a OnTile<'a>>,
 }
 
 /// Called after each complete pass of a progressive render with the film
 /// so far and its samples per pixel ([`render_with`]).
 pub type OnPass<'a> = dyn FnMut(&Film, u32) + 'a;
 
-/// Where a render is, passed to an observer after each finished tile
-/// ([`render_observed`]).
-#[derive(Copy, Clone, Debug, PartialEq, Eq)]
+/// Where a render is, passed to its [`Observer`] after each finished tile.
+#[derive(Copy, Clone, Debug, PartialEq)]
 pub struct TileProgress {
     /// Rounds (passes) completed before the current one.
     pub rounds_done: u32,
     /// Tiles of the current round finished so far, out of `tiles`.
     pub done: u64,
     pub tiles: usize,
+    /// The estimated relative RMSE of the round's pixels finished so far,
+    /// once there is one.
+    pub rel_rmse: Option<f64>,
 }
-
-/// Called from the render threads after each finished tile.
-pub type OnTile<'a> = dyn Fn(TileProgress) + Sync + 'a;
 
 impl Ctx<'_> {
     /// Runs one round. A round that does not finish is applied only with
@@ -378,11 +311,11 @@ impl Ctx<'_> {
         keep_partial: bool,
     ) -> bool {
         let total = self.tiles.len();
-        self.reporter.start_round(label, total);
+        self.observer.round_started(label, total);
         let done = AtomicU64::new(0);
         let err = Mutex::new(ErrorSum::default());
-        let (scene, tiles, reporter, f, d) = (self.scene, &self.tiles, &self.reporter, &*film, &*decisions);
-        let (on_tile, rounds_done) = (self.on_tile, self.stats.passes);
+        let (scene, tiles, observer, f, d) = (self.scene, &self.tiles, self.observer, &*film, &*decisions);
+        let rounds_done = self.stats.passes;
         let results: Vec<TileResult> = self.pool.install(|| {
             tiles
                 .par_iter()
@@ -395,10 +328,8 @@ impl Ctx<'_> {
                         }
                         e.rmse()
                     });
-                    reporter.tile_done(label, n, total, e);
-                    if let Some(f) = on_tile {
-                        f(TileProgress { rounds_done, done: n, tiles: total });
-                    }
+                    observer
+                        .tile_done(label, TileProgress { rounds_done, done: n, tiles: total, rel_rmse: e });
                     r
                 })
                 .collect()
@@ -437,29 +368,21 @@ impl Ctx<'_> {
 /// Renders the scene into a film: one round of `spp` samples, adaptive
 /// rounds when `target_error` is set, progressive passes under a
 /// `time_limit` (see [`crate::film::adaptive`]).
-pub fn render(scene: &Scene, progress: Progress, cancel: &AtomicBool) -> Result<(Film, RenderStats), String> {
-    render_with(scene, progress, cancel, None)
+pub fn render(
+    scene: &Scene,
+    observer: &dyn Observer,
+    cancel: &AtomicBool,
+) -> Result<(Film, RenderStats), String> {
+    render_with(scene, observer, cancel, None)
 }
 
 /// [`render`], calling `on_pass` after every complete pass of a
 /// progressive (`time_limit`) render: `nimbus serve` shows each pass.
 pub fn render_with<'a>(
     scene: &'a Scene,
-    progress: Progress,
+    observer: &'a dyn Observer,
     cancel: &AtomicBool,
     on_pass: Option<&'a mut OnPass<'a>>,
-) -> Result<(Film, RenderStats), String> {
-    render_observed(scene, progress, cancel, on_pass, None)
-}
-
-/// [`render_with`], also calling `on_tile` after every finished tile: the
-/// Python package reports progress from it.
-pub fn render_observed<'a>(
-    scene: &'a Scene,
-    progress: Progress,
-    cancel: &AtomicBool,
-    on_pass: Option<&'a mut OnPass<'a>>,
-    on_tile: Option<&'a OnTile<'a>>,
 ) -> Result<(Film, RenderStats), String> {
     let st = &scene.settings;
     let threads = if st.threads == 0 {
@@ -492,9 +415,8 @@ pub fn render_observed<'a>(
         pool,
         stats: RenderStats { tiles_total: tiles.len(), threads, pixels: npix as u64, ..Default::default() },
         tiles,
-        reporter: Reporter::new(progress, start),
+        observer,
         on_pass,
-        on_tile,
     };
     let mut film = Film::window([st.width, st.height], origin, w, h);
     film.render_id = scene.render_id;
@@ -520,8 +442,7 @@ pub fn render_observed<'a>(
         );
         ctx.stats.stop = if ok { StopReason::Done } else { StopReason::Interrupted };
     }
-    let Ctx { reporter, mut stats, .. } = ctx;
-    reporter.finish();
+    let Ctx { mut stats, .. } = ctx;
     stats.interrupted = stats.stop == StopReason::Interrupted;
     let counts = film.pixels().iter().map(|p| p.count);
     stats.spp_min = counts.clone().min().unwrap_or(0);
@@ -589,7 +510,7 @@ fn progressive(
             f(film, n);
         }
         let e = film.relative_rmse().map_or(String::new(), |e| format!(", rel. RMSE {:.2}%", 100.0 * e));
-        ctx.reporter.round_done(&format!("pass {}: {n} spp{e}", ctx.stats.passes));
+        ctx.observer.round_done(&format!("pass {}: {n} spp{e}", ctx.stats.passes));
     }
 }
 
@@ -663,7 +584,7 @@ fn adaptive(ctx: &mut Ctx, film: &mut Film, cancel: &AtomicBool, deadline: Optio
             }
         }
         let e = film.relative_rmse().map_or(String::new(), |e| format!(", rel. RMSE {:.2}%", 100.0 * e));
-        ctx.reporter.round_done(&format!("round {round}: {active}/{npix} pixels still sampling{e}"));
+        ctx.observer.round_done(&format!("round {round}: {active}/{npix} pixels still sampling{e}"));
         if active == 0 {
             ctx.stats.stop = StopReason::Converged;
             break;
@@ -676,27 +597,6 @@ pub fn peak_memory_bytes() -> Option<u64> {
     let line = s.lines().find(|l| l.starts_with("VmHWM:"))?;
     let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
     Some(kb * 1024)
-}
-
-/// Sets `flag` on Ctrl-C (once per process; later calls reuse the first
-/// handler's flag and return it).
-pub fn install_ctrlc() -> Arc<AtomicBool> {
-    static FLAG: std::sync::OnceLock<Arc<AtomicBool>> = std::sync::OnceLock::new();
-    FLAG.get_or_init(|| {
-        let f = Arc::new(AtomicBool::new(false));
-        let g = f.clone();
-        // If a handler cannot be installed, Ctrl-C keeps its default
-        // meaning (terminate); rendering still works.
-        let _ = ctrlc::set_handler(move || {
-            if g.swap(true, Ordering::SeqCst) {
-                // Second Ctrl-C: the user insists.
-                std::process::exit(130);
-            }
-            eprintln!("\ninterrupted: finishing the tiles in flight, then writing what is done (Ctrl-C again to abort)");
-        });
-        f
-    })
-    .clone()
 }
 
 /// The end-of-render summary, one fact per line.

@@ -13,7 +13,7 @@ use nimbus_runtime::geometry::Aabb;
 use nimbus_runtime::lights::Light;
 use nimbus_runtime::math::Rgb;
 use nimbus_runtime::media::{HomogeneousMedium, Medium, MediumRegion};
-use nimbus_runtime::render::{Progress, RenderStats, StopReason, render};
+use nimbus_runtime::render::{RenderStats, Silent, StopReason, render};
 use nimbus_runtime::settings::Strategy;
 use nimbus_runtime::sky::Sky;
 
@@ -41,7 +41,7 @@ fn slab_scene(w: u32, h: u32, x_min: f32) -> Scene {
 }
 
 fn run(sc: &Scene) -> (Film, RenderStats) {
-    render(sc, Progress::Quiet, &AtomicBool::new(false)).unwrap()
+    render(sc, &Silent, &AtomicBool::new(false)).unwrap()
 }
 
 /// The film's standard-error estimate against the spread of the pixel

@@ -19,7 +19,7 @@ use nimbus_runtime::film::Film;
 use nimbus_runtime::io::f3d;
 use nimbus_runtime::output::merge::merge;
 use nimbus_runtime::output::{read_exr, write_exr};
-use nimbus_runtime::render::{Progress, render};
+use nimbus_runtime::render::{Silent, render};
 use nimbus_runtime::settings::Crop;
 
 const W: u32 = 24;
@@ -63,7 +63,7 @@ max = [1, 1.2, 1]
 
 fn film_of(text: &str, ov: &Overrides) -> Film {
     let scene = parse(Path::new("crops.toml"), text, ov).unwrap_or_else(|e| panic!("{e}"));
-    render(&scene, Progress::Quiet, &AtomicBool::new(false)).unwrap().0
+    render(&scene, &Silent, &AtomicBool::new(false)).unwrap().0
 }
 
 /// Every channel of `crop` equals the window of `whole` it covers, bit
@@ -270,8 +270,8 @@ fn a_sequence_reads_each_frames_own_files() {
         let one = dir.join(format!("frame{frame}.toml"));
         std::fs::write(&one, sequence_scene(&format!("smoke.{frame:04}.f3d"), "")).unwrap();
         let single = load(&one, &Overrides::default()).unwrap();
-        let a = render(&seq, Progress::Quiet, &AtomicBool::new(false)).unwrap().0;
-        let b = render(&single, Progress::Quiet, &AtomicBool::new(false)).unwrap().0;
+        let a = render(&seq, &Silent, &AtomicBool::new(false)).unwrap().0;
+        let b = render(&single, &Silent, &AtomicBool::new(false)).unwrap().0;
         let same = a
             .channels()
             .iter()

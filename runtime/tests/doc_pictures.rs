@@ -18,7 +18,7 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
 
 use nimbus_runtime::build::{Overrides, load};
-use nimbus_runtime::render::{Progress, render};
+use nimbus_runtime::render::{Silent, render};
 
 fn repo() -> PathBuf {
     nimbus_tests::repo()
@@ -103,7 +103,7 @@ fn every_picture_scene_loads_renders_tiny_and_is_linked() {
             "{name}.toml: png outside docs/images/"
         );
         assert!(sc.settings.exr.is_none(), "{name}.toml: the docs need only the PNG");
-        let (film, stats) = render(&sc, Progress::Quiet, &AtomicBool::new(false)).unwrap();
+        let (film, stats) = render(&sc, &Silent, &AtomicBool::new(false)).unwrap();
         assert_eq!(stats.nan_samples, 0, "{name}: NaN/Inf samples");
         let m = film.mean_rgb();
         assert!(m.iter().all(|c| c.is_finite() && *c >= 0.0), "{name}: mean {m:?}");

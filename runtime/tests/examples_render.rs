@@ -20,7 +20,7 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
 
 use nimbus_runtime::build::{Overrides, load};
-use nimbus_runtime::render::{Progress, render};
+use nimbus_runtime::render::{Silent, render};
 
 fn examples() -> Vec<PathBuf> {
     let dir = nimbus_tests::examples();
@@ -52,7 +52,7 @@ fn render_example(scene: &Path, threads: usize) -> ([f64; 3], u64) {
     // Never write the example's outputs from a test.
     sc.settings.exr = None;
     sc.settings.png = None;
-    let (film, stats) = render(&sc, Progress::Quiet, &AtomicBool::new(false)).unwrap();
+    let (film, stats) = render(&sc, &Silent, &AtomicBool::new(false)).unwrap();
     assert_eq!(stats.nan_samples, 0, "{}: NaN/Inf samples", scene.display());
     assert_eq!(stats.samples, 32 * 24 * 4, "{}", scene.display());
     let m = film.mean_rgb();

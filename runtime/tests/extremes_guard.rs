@@ -25,7 +25,7 @@ use nimbus_runtime::lights::Light;
 use nimbus_runtime::math::Rgb;
 use nimbus_runtime::media::volume::{ShadedVolume, VolumeOptions, compile};
 use nimbus_runtime::media::{Medium, MediumRegion};
-use nimbus_runtime::render::{Progress, render, summary};
+use nimbus_runtime::render::{Silent, render, summary};
 use nimbus_runtime::settings::Strategy;
 use nimbus_runtime::sky::Sky;
 use render_common::*;
@@ -69,7 +69,7 @@ fn two_boxes(threads: usize) -> Scene {
 fn a_bad_shader_is_guarded_counted_and_named_and_the_other_volume_is_unaffected() {
     let cancel = AtomicBool::new(false);
     let sc = two_boxes(2);
-    let (film, stats) = render(&sc, Progress::Quiet, &cancel).unwrap();
+    let (film, stats) = render(&sc, &Silent, &cancel).unwrap();
 
     // Finite everywhere, nothing dropped.
     assert_eq!(stats.nan_samples, 0);
@@ -126,7 +126,7 @@ fn a_bad_shader_is_guarded_counted_and_named_and_the_other_volume_is_unaffected(
     }
 
     // Deterministic at any thread count: the same image and the same counts.
-    let (film1, stats1) = render(&two_boxes(1), Progress::Quiet, &cancel).unwrap();
+    let (film1, stats1) = render(&two_boxes(1), &Silent, &cancel).unwrap();
     assert_eq!(film1.channels(), film.channels());
     let counts =
         |s: &nimbus_runtime::render::RenderStats| s.volumes.iter().map(|v| v.stats).collect::<Vec<_>>();

@@ -359,7 +359,7 @@ fn relative_rmse_is_the_same_at_any_brightness() {
         let mut sc = sphere_scene(1.0, Vec3::Z * 4.0, Vec3::ZERO, l, 0.5, 1.0, 0.3);
         sc.settings.spp = 16;
         let (film, stats) =
-            nimbus_runtime::render::render(&sc, nimbus_runtime::render::Progress::Quiet, &cancel).unwrap();
+            nimbus_runtime::render::render(&sc, &nimbus_runtime::render::Silent, &cancel).unwrap();
         assert!(film.channels().iter().all(|(_, c)| c.iter().all(|v| v.is_finite())));
         assert_eq!(stats.rel_rmse, film.relative_rmse());
         stats.rel_rmse.unwrap()

@@ -7,7 +7,7 @@ use std::sync::atomic::AtomicBool;
 
 use nimbus_runtime::build::{Overrides, load, parse};
 use nimbus_runtime::output::{read_exr_channels, write_exr};
-use nimbus_runtime::render::{Progress, render};
+use nimbus_runtime::render::{Silent, render};
 
 fn tmpdir(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("nimbus_render_{name}_{}", std::process::id()));
@@ -32,7 +32,7 @@ fn example_is_deterministic_across_threads() {
     for threads in [1, 2] {
         let mut sc = load(&example(), &small(threads)).unwrap();
         sc.settings.tile_size = 5; // ragged tiles on purpose
-        let (film, stats) = render(&sc, Progress::Quiet, &AtomicBool::new(false)).unwrap();
+        let (film, stats) = render(&sc, &Silent, &AtomicBool::new(false)).unwrap();
         assert!(!stats.interrupted && stats.samples == 24 * 16 * 2);
         let p = dir.join(format!("t{threads}.exr"));
         write_exr(&p, &film, false).unwrap();
@@ -45,7 +45,7 @@ fn example_is_deterministic_across_threads() {
 #[test]
 fn aovs_sum_to_beauty() {
     let sc = load(&example(), &small(2)).unwrap();
-    let (film, _) = render(&sc, Progress::Quiet, &AtomicBool::new(false)).unwrap();
+    let (film, _) = render(&sc, &Silent, &AtomicBool::new(false)).unwrap();
     let dir = tmpdir("aov");
     let p = dir.join("aov.exr");
     write_exr(&p, &film, true).unwrap();
@@ -257,7 +257,7 @@ fn sky_texture_loads_from_exr() {
 #[test]
 fn cancelled_render_reports_interrupted() {
     let sc = load(&example(), &small(1)).unwrap();
-    let (film, stats) = render(&sc, Progress::Quiet, &AtomicBool::new(true)).unwrap();
+    let (film, stats) = render(&sc, &Silent, &AtomicBool::new(true)).unwrap();
     assert!(stats.interrupted && stats.tiles_done == 0 && stats.samples == 0);
     assert!(film.channels().iter().find(|c| c.0 == "sample_count").unwrap().1.iter().all(|&n| n == 0.0));
 }

@@ -42,7 +42,7 @@ use nimbus_runtime::film::Film;
 use nimbus_runtime::io::f3d;
 use nimbus_runtime::media::volume::ray::RayContext;
 use nimbus_runtime::media::volume::{ShadedVolume, VelocityOptions, VolumeOptions, compile};
-use nimbus_runtime::render::{Progress, RenderStats, render};
+use nimbus_runtime::render::{RenderStats, Silent, render};
 
 const SHADER: &str = "volume blur(float density = 0.0, float heat = 0.0) {
     Ci = absorption() * (0.5 * density) + isotropic() * (2.0 * density) + emission() * (1.5 * heat);
@@ -158,7 +158,7 @@ file = "{}"
 
 fn render_text(dir: &Path, text: &str) -> (Film, RenderStats) {
     let s = parse(&dir.join("scene.toml"), text, &Overrides::default()).unwrap_or_else(|e| panic!("{e}"));
-    render(&s, Progress::Quiet, &AtomicBool::new(false)).unwrap()
+    render(&s, &Silent, &AtomicBool::new(false)).unwrap()
 }
 
 fn assert_bits_equal(a: &Film, b: &Film, what: &str) {

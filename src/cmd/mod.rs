@@ -1,4 +1,7 @@
 //! One module per subcommand. Each has `Args` (clap) and `run(Args) -> ExitCode`.
+//! [`terminal`] is what they share on the terminal: progress and Ctrl-C.
+
+pub mod terminal;
 
 pub mod check;
 pub mod info;

@@ -29,7 +29,9 @@ use std::time::Instant;
 use nimbus::render::{Flags, Options, SceneSource, field_levels, load, render, write_outputs};
 use nimbus::tasks;
 use nimbus_runtime::output::merge;
-use nimbus_runtime::render::{Progress, install_ctrlc, summary};
+use nimbus_runtime::render::summary;
+
+use super::terminal::{Mode, ProgressDisplay, install_ctrlc};
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -176,14 +178,16 @@ fn render_frame(
         );
     }
     let cancel = install_ctrlc();
-    let progress = if args.quiet {
-        Progress::Quiet
+    let progress = ProgressDisplay::new(if args.quiet {
+        Mode::Quiet
     } else if args.plain {
-        Progress::Plain
+        Mode::Plain
     } else {
-        Progress::Auto
-    };
-    let (film, stats) = match render(&scene, progress, &cancel, None) {
+        Mode::Auto
+    });
+    let rendered = render(&scene, &progress, &cancel);
+    progress.finish();
+    let (film, stats) = match rendered {
         Ok(r) => r,
         Err(e) => {
             eprintln!("error: {e}");

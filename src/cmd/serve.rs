@@ -44,7 +44,7 @@ pub fn run(args: Args) -> ExitCode {
     }
     // Tests read this line for the port.
     println!("nimbus serve: {} on {}", args.scene.display(), running.url());
-    let cancel = nimbus_runtime::render::install_ctrlc();
+    let cancel = super::terminal::install_ctrlc();
     while !cancel.load(Ordering::Relaxed) {
         std::thread::sleep(Duration::from_millis(100));
     }

@@ -25,7 +25,7 @@ use std::sync::atomic::AtomicBool;
 use std::time::Instant;
 
 use nimbus_runtime::build::{Overrides, load};
-use nimbus_runtime::render::{Progress, render};
+use nimbus_runtime::render::{Silent, render};
 use nimbus_runtime::settings::quality::Quality;
 
 use super::volume::{find_up, read_rgb, rms_diff};
@@ -121,7 +121,7 @@ fn render_with(scene: &Path, ov: &Overrides) -> Result<(Vec<[f32; 3]>, f64), Str
     sc.settings.exr = None;
     sc.settings.png = None;
     let t = Instant::now();
-    let (film, _) = render(&sc, Progress::Quiet, &AtomicBool::new(false))?;
+    let (film, _) = render(&sc, &Silent, &AtomicBool::new(false))?;
     let secs = t.elapsed().as_secs_f64();
     let (w, h) = (sc.settings.width, sc.settings.height);
     Ok(((0..h).flat_map(|y| (0..w).map(move |x| (x, y))).map(|(x, y)| film.rgb(x, y)).collect(), secs))

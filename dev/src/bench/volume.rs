@@ -31,7 +31,7 @@ use std::time::Instant;
 
 use nimbus_runtime::build::{Overrides, load};
 use nimbus_runtime::output::read_exr_channels;
-use nimbus_runtime::render::{Progress, render};
+use nimbus_runtime::render::{Silent, render};
 
 /// One rung of the ladder.
 struct Rung {
@@ -163,7 +163,7 @@ pub(super) fn render_once(scene: &Path, set: &[String], spp: u32, seed: u64) -> 
     sc.settings.png = None;
     let cancel = AtomicBool::new(false);
     let t = Instant::now();
-    let (film, stats) = render(&sc, Progress::Quiet, &cancel)?;
+    let (film, stats) = render(&sc, &Silent, &cancel)?;
     let secs = t.elapsed().as_secs_f64();
     let (w, h) = (sc.settings.width, sc.settings.height);
     let px = (0..h).flat_map(|y| (0..w).map(move |x| (x, y))).map(|(x, y)| film.rgb(x, y)).collect();
