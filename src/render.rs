@@ -37,8 +37,10 @@ use serde::Serialize;
 /// `preview`'s longest image side.
 pub const PREVIEW_MAX_SIDE: u32 = 160;
 
-/// Largest samples per pixel an override may ask for.
-pub const MAX_SPP: u32 = 65536;
+/// Largest samples per pixel an override may ask for: the sampler's
+/// sequence length.
+pub use nimbus_runtime::sampler::MAX_SPP;
+use nimbus_runtime::settings::{MAX_IMAGE_PIXELS, MAX_IMAGE_SIDE};
 
 /// What the command line (or a Python call) sets on top of the scene:
 /// the loader's [`Overrides`], and `preview` and `field_level`, which
@@ -80,7 +82,7 @@ impl Options {
 #[derive(clap::Args, Clone, Debug, Default)]
 pub struct Flags {
     /// Samples per pixel (1..=65536).
-    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=65536))]
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=i64::from(MAX_SPP)))]
     pub spp: Option<u32>,
     /// Image size, WxH (e.g. 640x360).
     #[arg(long, value_parser = parse_res)]
@@ -107,11 +109,11 @@ pub struct Flags {
     #[arg(long, value_parser = parse_positive)]
     pub target_error: Option<f32>,
     /// Adaptive sampling: samples every pixel takes first.
-    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=65536))]
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=i64::from(MAX_SPP)))]
     pub min_spp: Option<u32>,
     /// Cap on samples per pixel for adaptive and time-limited renders
     /// (adaptive default: --spp).
-    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=65536))]
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=i64::from(MAX_SPP)))]
     pub max_spp: Option<u32>,
     /// Render whole progressive passes for this many seconds and keep the
     /// last complete one (the first pass always completes).
@@ -180,9 +182,10 @@ pub fn parse_res(s: &str) -> Result<(u32, u32), String> {
 
 /// An image size is 1x1 to 65536x65536 and at most 2^28 pixels.
 pub fn check_resolution(w: u32, h: u32) -> Result<(), String> {
-    if w == 0 || h == 0 || w > 65536 || h > 65536 || (w as u64) * (h as u64) > 1 << 28 {
+    let side = MAX_IMAGE_SIDE;
+    if w == 0 || h == 0 || w > side || h > side || (w as u64) * (h as u64) > MAX_IMAGE_PIXELS {
         return Err(format!(
-            "image size must be between 1x1 and 65536x65536 (at most 2^28 pixels), got {w}x{h}"
+            "image size must be between 1x1 and {side}x{side} (at most 2^28 pixels), got {w}x{h}"
         ));
     }
     Ok(())

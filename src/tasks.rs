@@ -47,6 +47,10 @@ pub fn parse_frames(s: &str) -> Result<Vec<i64>, String> {
     Ok((0..count).map(|k| a + k * step).collect())
 }
 
+/// The most tiles a frame may be cut into: one band per row of the
+/// tallest image.
+pub const MAX_TILES: u32 = nimbus_runtime::settings::MAX_IMAGE_SIDE;
+
 /// `n` crops of a `width` x `height` image: horizontal bands of rows as
 /// equal as whole rows allow (farm tiles; a band keeps its rows'
 /// memory locality). `n` is clamped to the rows there are.

@@ -47,7 +47,7 @@ struct Render {
     frames: Option<String>,
     /// Split each frame into this many crops (bands of rows), rendered as
     /// separate tasks and merged (`nimbus.merge`) into the frame's EXR.
-    #[arg(long, value_name = "N", default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=65536))]
+    #[arg(long, value_name = "N", default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=i64::from(nimbus::tasks::MAX_TILES)))]
     tiles: u32,
     /// CPUs of the local Ray cluster started without --address (default:
     /// all of this machine's).

@@ -54,7 +54,7 @@ pub struct Args {
     pub print_tasks: bool,
     /// With --print-tasks: split each frame into this many crops (bands of
     /// rows).
-    #[arg(long, value_name = "N", requires = "print_tasks", value_parser = clap::value_parser!(u32).range(1..=65536))]
+    #[arg(long, value_name = "N", requires = "print_tasks", value_parser = clap::value_parser!(u32).range(1..=i64::from(nimbus::tasks::MAX_TILES)))]
     pub tiles: Option<u32>,
     /// Progress as plain lines even on a terminal.
     #[arg(long)]
@@ -158,7 +158,9 @@ fn render_frame(
                 sp.min_spp.min(sp.max_spp.unwrap_or(st.spp)),
                 sp.max_spp.unwrap_or(st.spp)
             ),
-            (None, Some(_)) => format!("progressive up to {} spp", sp.max_spp.unwrap_or(65536)),
+            (None, Some(_)) => {
+                format!("progressive up to {} spp", sp.max_spp.unwrap_or(nimbus::render::MAX_SPP))
+            }
             (None, None) => format!("{} spp", st.spp),
         };
         if let Some(t) = sp.time_limit {

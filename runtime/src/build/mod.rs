@@ -33,7 +33,10 @@ use crate::media::Medium;
 use crate::sampler::MAX_SPP;
 use crate::scene_file::checks::{finite3, int_in, one_of, positive};
 use crate::scene_file::{self, FileDef, SceneError, Source};
-use crate::settings::{AlphaMethod, Crop, Method, MsMode, RenderSettings, ShadowMethod, Strategy};
+use crate::settings::{
+    AlphaMethod, Crop, MAX_IMAGE_PIXELS, MAX_IMAGE_SIDE, Method, MsMode, RenderSettings, ShadowMethod,
+    Strategy,
+};
 use crate::shapes::{Hit, Shape};
 use lights::build_light;
 use surfaces::build_surface;
@@ -344,14 +347,15 @@ fn build(ctx: &Ctx, def: FileDef, ov: &Overrides) -> Result<Scene, SceneError> {
         }
         if let Some(res) = &r.resolution {
             let [w, h] = *res.get_ref();
-            if w < 1 || h < 1 || w > 65536 || h > 65536 {
+            let side = MAX_IMAGE_SIDE as i64;
+            if w < 1 || h < 1 || w > side || h > side {
                 return ctx.err(
                     res.span(),
                     "resolution",
-                    format!("image size must be between 1x1 and 65536x65536, got {w}x{h}"),
+                    format!("image size must be between 1x1 and {side}x{side}, got {w}x{h}"),
                 );
             }
-            if w * h > 1 << 28 {
+            if w * h > MAX_IMAGE_PIXELS as i64 {
                 return ctx.err(res.span(), "resolution", format!("{w}x{h} exceeds 2^28 pixels"));
             }
             (st.width, st.height) = (w as u32, h as u32);

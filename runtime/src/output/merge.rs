@@ -24,8 +24,7 @@ use std::path::{Path, PathBuf};
 use super::{ExrImage, ExrWindow, RENDER_ATTR, read_exr, write_exr_channels};
 use crate::render::RenderStats;
 
-/// Most pixels a merged image may have (the scene file's own limit).
-const MAX_PIXELS: u64 = 1 << 28;
+use crate::settings::MAX_IMAGE_PIXELS as MAX_PIXELS;
 
 /// The deterministic figures of a render's summary, as `key=value` words
 /// for [`RENDER_ATTR`] (no times: identical renders write identical

@@ -80,6 +80,13 @@ pub enum Strategy {
     BsdfOnly,
 }
 
+/// The largest image side, in pixels, a scene or an override may ask for.
+pub const MAX_IMAGE_SIDE: u32 = 65536;
+
+/// The most pixels an image may have (2^28: a 16k x 16k image, whose film
+/// holds about 20 GiB).
+pub const MAX_IMAGE_PIXELS: u64 = 1 << 28;
+
 #[derive(Clone, Debug, PartialEq)]
 pub struct RenderSettings {
     pub width: u32,
