@@ -70,7 +70,7 @@ use nimbus_lang::closure::ClosureValue;
 use nimbus_lang::ir;
 use nimbus_lang::types::{BaseType, Type};
 
-use crate::JitError;
+use crate::error::JitError;
 use crate::log::MessageLog;
 
 /// The renderer state a shader reads: the interpreter's `#[repr(C)]`
@@ -122,7 +122,7 @@ pub struct ExecContext {
     /// `printf`/`warning`/`error` calls executed (kept or not).
     pub messages: u64,
     /// Where messages go: null (only counted) or a [`MessageLog`] used by
-    /// this context alone for as long as it is set (see `crate::log`).
+    /// this context alone for as long as it is set (see `crate::log` and `crate::message`).
     pub log: *mut MessageLog,
 }
 
@@ -207,7 +207,7 @@ pub const MAX_VALUE_SIZE: u32 = 1 << 20;
 
 /// Bytes per argument in the argument block a call of the generic builtin
 /// shim (`builtins::nimbus_generic`) or the message shim
-/// (`log::nimbus_message`) reads: argument `i` at `i * ARG_STRIDE`, a
+/// (`message::nimbus_message`) reads: argument `i` at `i * ARG_STRIDE`, a
 /// scalar or a triple inline at the start of its entry, a matrix or an
 /// array as the address of its storage (an 8-byte pointer).
 pub const ARG_STRIDE: u32 = 16;

@@ -7,7 +7,7 @@
 //! component-wise rest call a scalar shim. Builtins that are not
 //! component-wise (noise, splines, colour, geometry, matrices, strings)
 //! call the typed shims of [`crate::direct`] (see `lower/direct.rs`);
-//! `printf`/`warning`/`error` call [`crate::log::nimbus_message`]. A pure
+//! `printf`/`warning`/`error` call [`crate::message::nimbus_message`]. A pure
 //! builtin with none of these would call the slow generic shim
 //! [`nimbus_generic`] (no library shader does; see the section comment
 //! above [`GenericCall`]). Triple-valued calls are lowered component by
@@ -36,7 +36,7 @@ use nimbus_lang::types::{BaseType, Type};
 /// How a builtin is lowered.
 #[derive(Copy, Clone, Debug, PartialEq, Eq)]
 pub enum How {
-    /// An inline instruction sequence (see `lower.rs`), component-wise.
+    /// An inline instruction sequence (see `lower/math.rs`), component-wise.
     Inline(Inline),
     /// A scalar shim `extern "C" fn(f32, ...) -> f32` of this many
     /// arguments, applied component-wise.
@@ -168,7 +168,7 @@ pub struct Shim {
 use crate::abi::ARG_STRIDE;
 #[allow(clippy::wildcard_imports)]
 use crate::direct::*;
-use crate::log::nimbus_message;
+use crate::message::nimbus_message;
 use ShimTy::{F32, I32, Ptr};
 
 macro_rules! shims {

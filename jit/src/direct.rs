@@ -24,7 +24,7 @@ use nimbus_lang::library::math;
 use nimbus_lang::library::noise::{self as n, NoiseKind};
 use nimbus_lang::library::spline::{self as sp, Basis};
 
-use crate::StringTable;
+use crate::strings::StringTable;
 
 /// The code of a name that resolved to nothing.
 pub const UNKNOWN: i32 = -1;

@@ -31,16 +31,27 @@
 //! line (the library calls no closure shim: `tests/closures.rs`). With
 //! [`JitOptions::extinction`] the same module also holds an
 //! extinction-only entry ([`extinction`]).
+//!
+//! The modules, in stage order (each imports only the ones above it):
+//! [`error`] and [`strings`] (what every stage names), [`log`] (where
+//! messages go), [`abi`] (the calling convention and memory layouts),
+//! [`direct`] (typed shims calling the numeric library), [`message`] (the
+//! `printf`/`warning`/`error` shim), [`builtins`] (the shim table and the
+//! generic shim), [`extinction`] (the IR of the extinction entry), then
+//! `lower` (IR to Cranelift, one function at a time). This file drives
+//! them: it compiles a module and owns the result.
 
-pub mod abi;
-pub mod builtins;
-pub mod direct;
-pub mod extinction;
+pub mod error;
+pub mod strings;
 pub mod log;
+pub mod abi;
+pub mod direct;
+pub mod message;
+pub mod builtins;
+pub mod extinction;
 mod lower;
 
 use std::collections::HashMap;
-use std::sync::RwLock;
 
 use cranelift_codegen::ir::{AbiParam, UserFuncName, types};
 use cranelift_codegen::settings::{self, Configurable};
@@ -52,79 +63,9 @@ use nimbus_lang::ir::{self, Handle, Literal, Statement};
 use nimbus_lang::types::{BaseType, Type};
 
 pub use abi::{ExecContext, Layout, ShaderFn, ShaderGlobals};
+pub use error::JitError;
 pub use log::{LogSink, MessageLog};
-
-/// The string table of a compiled shader: string values are `i32` ids into
-/// it (see `abi`). Append-only, so an id stays valid for the life of the
-/// shader; generated code reads it (through shims) to resolve a string
-/// that is not a compile-time constant, e.g. a `string` parameter naming a
-/// noise kind. Readers take a shared lock and never allocate.
-#[derive(Debug, Default)]
-pub struct StringTable(RwLock<Vec<String>>);
-
-impl StringTable {
-    /// The id of `s`, adding it if new (equal strings get equal ids).
-    pub fn intern(&self, s: &str) -> i32 {
-        if let Some(i) = self.find(s) {
-            return i;
-        }
-        let mut t = self.0.write().unwrap_or_else(|p| p.into_inner());
-        match t.iter().position(|x| x == s) {
-            Some(i) => i as i32,
-            None => {
-                t.push(s.to_owned());
-                t.len() as i32 - 1
-            }
-        }
-    }
-
-    fn find(&self, s: &str) -> Option<i32> {
-        let t = self.0.read().unwrap_or_else(|p| p.into_inner());
-        t.iter().position(|x| x == s).map(|i| i as i32)
-    }
-
-    /// Calls `f` with the string of id `id` (`None` for an id not in the
-    /// table), under a shared lock.
-    pub fn with<R>(&self, id: i32, f: impl FnOnce(Option<&str>) -> R) -> R {
-        let t = self.0.read().unwrap_or_else(|p| p.into_inner());
-        f(usize::try_from(id).ok().and_then(|i| t.get(i)).map(String::as_str))
-    }
-
-    /// As [`StringTable::with`] for two ids; a missing id reads as "".
-    pub fn with2<R>(&self, a: i32, b: i32, f: impl FnOnce(&str, &str) -> R) -> R {
-        let t = self.0.read().unwrap_or_else(|p| p.into_inner());
-        let get = |id: i32| usize::try_from(id).ok().and_then(|i| t.get(i)).map_or("", String::as_str);
-        f(get(a), get(b))
-    }
-
-    /// The string of id `id`, copied.
-    pub fn get(&self, id: i32) -> Option<String> {
-        self.with(id, |s| s.map(str::to_owned))
-    }
-}
-
-/// Why a module could not be compiled.
-#[derive(Clone, Debug, PartialEq, Eq)]
-pub enum JitError {
-    /// The IR breaks an invariant the validator should have enforced.
-    InvalidIr(String),
-    /// A construct or builtin this JIT does not implement.
-    Unsupported(String),
-    /// Cranelift refused the generated code (a JIT bug).
-    Codegen(String),
-}
-
-impl std::fmt::Display for JitError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            JitError::InvalidIr(m) => write!(f, "invalid IR: {m}"),
-            JitError::Unsupported(m) => write!(f, "not supported by the JIT: {m}"),
-            JitError::Codegen(m) => write!(f, "code generation failed: {m}"),
-        }
-    }
-}
-
-impl std::error::Error for JitError {}
+pub use strings::StringTable;
 
 /// Cranelift's optimisation level.
 #[derive(Copy, Clone, Debug, PartialEq, Eq, Default)]
@@ -271,7 +212,7 @@ struct Parts {
     strings: Box<StringTable>,
     shim_ids: HashMap<&'static str, FuncId>,
     #[allow(clippy::vec_box)]
-    messages: Vec<Box<log::MessageCall>>,
+    messages: Vec<Box<message::MessageCall>>,
     #[allow(clippy::vec_box)]
     generic_calls: Vec<Box<builtins::GenericCall>>,
     shim_calls: Vec<&'static str>,
@@ -384,7 +325,7 @@ fn codegen(e: impl std::fmt::Display) -> JitError {
 }
 
 fn define<'m>(
-    sh: &mut lower::Shared<'m>,
+    shared: &mut lower::Shared<'m>,
     ctx: &mut cranelift_codegen::Context,
     fctx: &mut FunctionBuilderContext,
     f: &'m ir::Function,
@@ -392,15 +333,15 @@ fn define<'m>(
     kind: lower::FnKind<'_>,
     dump: Option<&mut String>,
 ) -> Result<(), JitError> {
-    let config = sh.jit.target_config();
-    let b = FunctionBuilder::new(&mut ctx.func, fctx);
-    let r = lower::lower_function(sh, b, f, kind, config);
+    let config = shared.jit.target_config();
+    let builder = FunctionBuilder::new(&mut ctx.func, fctx);
+    let r = lower::lower_function(shared, builder, f, kind, config);
     if let Err(e) = r {
-        sh.jit.clear_context(ctx);
+        shared.jit.clear_context(ctx);
         return Err(e);
     }
     ctx.set_disasm(dump.is_some());
-    let r = sh.jit.define_function(id, ctx).map_err(|e| match e {
+    let r = shared.jit.define_function(id, ctx).map_err(|e| match e {
         cranelift_module::ModuleError::Compilation(cranelift_codegen::CodegenError::Verifier(v)) => {
             JitError::Codegen(format!("verifier: {v}\n{}", ctx.func.display()))
         }
@@ -414,7 +355,7 @@ fn define<'m>(
         let size = ctx.compiled_code().map_or(0, |c| c.code_buffer().len());
         let _ = writeln!(d, "; function {} machine code, {size} bytes\n{vcode}", f.name);
     }
-    sh.jit.clear_context(ctx);
+    shared.jit.clear_context(ctx);
     r
 }
 
@@ -530,7 +471,7 @@ pub struct CompiledShader {
     _generic_calls: Vec<Box<builtins::GenericCall>>,
     // The descriptors of `printf`/`warning`/`error` call sites, likewise.
     #[allow(clippy::vec_box)]
-    _messages: Vec<Box<log::MessageCall>>,
+    _messages: Vec<Box<message::MessageCall>>,
     shim_calls: Vec<&'static str>,
     defaults: Vec<Option<Literal>>,
 }

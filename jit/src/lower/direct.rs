@@ -1,5 +1,5 @@
-//! Lowering of the builtins with typed shims (`crate::direct`) and of
-//! `printf`/`warning`/`error` (`crate::log`).
+//! Lowering of the builtins with typed shims (`crate::direct`): noise and
+//! its derivatives, splines, colour, geometry, matrices, strings.
 //!
 //! String arguments naming a kind (noise kind, spline basis, colour space)
 //! are resolved at compile time when they are constants (an unknown
@@ -12,10 +12,11 @@
 //! [`JitError::Unsupported`] naming the builtin (the interpreter runs them).
 //! `stoi`/`stof` are folded when their argument is a constant and rejected
 //! otherwise; `hash(string)` is rejected as the interpreter rejects it.
+//!
+//! Imports `function` of `lower/`.
 
 use cranelift_codegen::ir::condcodes::{FloatCC, IntCC};
-use cranelift_codegen::ir::{InstBuilder, StackSlotData, StackSlotKind, Value, types};
-use nimbus_lang::interp::MessageKind;
+use cranelift_codegen::ir::{InstBuilder, Value, types};
 use nimbus_lang::ir::{Expression, Handle, Literal};
 use nimbus_lang::library::color::ColorSpace;
 use nimbus_lang::library::math;
@@ -23,11 +24,10 @@ use nimbus_lang::library::noise::NoiseKind;
 use nimbus_lang::library::spline::Basis;
 use nimbus_lang::types::{BaseType, Type};
 
-use super::{Lower, PTR, Repr, Rv, mem, repr};
-use crate::JitError;
-use crate::abi::ARG_STRIDE;
+use super::function::{Lower, Lowered, PTR, Repr, mem, repr};
 use crate::direct::{basis_code, noise_code, space_code};
-use crate::log::{MessageCall, MsgArg};
+use crate::error::JitError;
+use crate::strings::StringTable;
 
 fn unsupported(m: impl Into<String>) -> JitError {
     JitError::Unsupported(m.into())
@@ -36,11 +36,11 @@ fn unsupported(m: impl Into<String>) -> JitError {
 impl Lower<'_, '_, '_> {
     /// The address of the shader's string table, as a constant.
     fn table_ptr(&mut self) -> Value {
-        let p = &*self.sh.strings as *const crate::StringTable as i64;
-        self.b.ins().iconst(PTR, p)
+        let p = &*self.shared.strings as *const StringTable as i64;
+        self.builder.ins().iconst(PTR, p)
     }
 
-    fn const_string(&self, h: Handle<Expression>) -> Result<Option<&str>, JitError> {
+    pub(super) fn const_string(&self, h: Handle<Expression>) -> Result<Option<&str>, JitError> {
         Ok(match self.expr(h)? {
             Expression::Literal(Literal::String(s)) => Some(s.as_str()),
             _ => None,
@@ -58,28 +58,21 @@ impl Lower<'_, '_, '_> {
     ) -> Result<Value, JitError> {
         if let Some(s) = self.const_string(h)? {
             let code = of_name(s).map_err(JitError::Unsupported)?;
-            return Ok(self.b.ins().iconst(types::I32, code as i64));
+            return Ok(self.builder.ins().iconst(types::I32, code as i64));
         }
-        let id = self.value(h)?.s()?;
+        let id = self.value(h)?.scalar()?;
         let t = self.table_ptr();
         self.call_shim(resolve, &[t, id])?
             .ok_or_else(|| JitError::Codegen(format!("{resolve} returns nothing")))
     }
 
-    pub(super) fn slot(&mut self, size: u32) -> (cranelift_codegen::ir::StackSlot, Value) {
-        let s =
-            self.b.create_sized_stack_slot(StackSlotData::new(StackSlotKind::ExplicitSlot, size.max(4), 2));
-        let a = self.b.ins().stack_addr(PTR, s, 0);
-        (s, a)
-    }
-
     /// Calls a shim writing a triple to its first (pointer) argument.
-    fn triple_call(&mut self, sym: &'static str, rest: &[Value]) -> Result<Rv, JitError> {
+    fn triple_call(&mut self, sym: &'static str, rest: &[Value]) -> Result<Lowered, JitError> {
         let (s, a) = self.slot(12);
         let mut args = vec![a];
         args.extend_from_slice(rest);
         self.call_shim(sym, &args)?;
-        Ok(Rv::T([0, 4, 8].map(|o| self.b.ins().stack_load(PTR, types::F32, s, o))))
+        Ok(Lowered::Triple([0, 4, 8].map(|o| self.builder.ins().stack_load(PTR, types::F32, s, o))))
     }
 
     fn scalar_call(&mut self, sym: &'static str, args: &[Value]) -> Result<Value, JitError> {
@@ -89,15 +82,15 @@ impl Lower<'_, '_, '_> {
     fn arg_float(&mut self, h: Handle<Expression>) -> Result<Value, JitError> {
         let v = self.value(h)?;
         let t = self.ty(h)?;
-        self.coerce(v, t, Type::FLOAT)?.s()
+        self.coerce(v, t, Type::FLOAT)?.scalar()
     }
 
     fn arg_triple(&mut self, h: Handle<Expression>) -> Result<[Value; 3], JitError> {
         let v = self.value(h)?;
         let t = self.ty(h)?;
         match v {
-            Rv::T(t) => Ok(t),
-            _ => self.coerce(v, t, Type::VECTOR)?.t(),
+            Lowered::Triple(t) => Ok(t),
+            _ => self.coerce(v, t, Type::VECTOR)?.triple(),
         }
     }
 
@@ -106,14 +99,14 @@ impl Lower<'_, '_, '_> {
         let (s, a) = self.slot(12 * ts.len() as u32);
         for (i, t) in ts.iter().enumerate() {
             for (k, x) in t.iter().enumerate() {
-                self.b.ins().stack_store(PTR, *x, s, (12 * i + 4 * k) as i32);
+                self.builder.ins().stack_store(PTR, *x, s, (12 * i + 4 * k) as i32);
             }
         }
         a
     }
 
-    fn int_result(&mut self, b: Value) -> Rv {
-        Rv::S(self.bool_to_int(b))
+    fn int_result(&mut self, b: Value) -> Lowered {
+        Lowered::Scalar(self.bool_to_int(b))
     }
 
     /// Lowers pure builtin `name(args) -> rty` through a typed shim or
@@ -124,7 +117,7 @@ impl Lower<'_, '_, '_> {
         name: &'static str,
         args: &[Handle<Expression>],
         rty: Type,
-    ) -> Result<Option<Rv>, JitError> {
+    ) -> Result<Option<Lowered>, JitError> {
         let tys: Vec<Type> = args.iter().map(|a| self.ty(*a)).collect::<Result<_, _>>()?;
         let all_int = tys.iter().all(|t| *t == Type::INT);
         let v = match (name, args) {
@@ -150,7 +143,7 @@ impl Lower<'_, '_, '_> {
                         .ok_or_else(|| format!("unknown color space \"{s}\" (Nimbus has no OCIO)"))
                 };
                 let (from, to, c) = if args.len() == 2 {
-                    let from = self.b.ins().iconst(types::I32, space_code(ColorSpace::Rgb) as i64);
+                    let from = self.builder.ins().iconst(types::I32, space_code(ColorSpace::Rgb) as i64);
                     (from, self.name_code(args[0], space, "nimbus_color_space")?, args[1])
                 } else {
                     let from = self.name_code(args[0], space, "nimbus_color_space")?;
@@ -162,27 +155,27 @@ impl Lower<'_, '_, '_> {
             ("isnan" | "isinf" | "isfinite", [x]) => {
                 let x = self.arg_float(*x)?;
                 let b = match name {
-                    "isnan" => self.b.ins().fcmp(FloatCC::Unordered, x, x),
+                    "isnan" => self.builder.ins().fcmp(FloatCC::Unordered, x, x),
                     _ => {
-                        let a = self.b.ins().fabs(x);
-                        let inf = self.b.ins().f32const(f32::INFINITY);
+                        let a = self.builder.ins().fabs(x);
+                        let inf = self.builder.ins().f32const(f32::INFINITY);
                         let cc = if name == "isinf" { FloatCC::Equal } else { FloatCC::LessThan };
-                        self.b.ins().fcmp(cc, a, inf)
+                        self.builder.ins().fcmp(cc, a, inf)
                     }
                 };
                 self.int_result(b)
             }
             ("select", [x, y, c]) => self.select(*x, *y, *c, rty)?,
             ("fmod" | "mod", [a, b]) if all_int && rty == Type::INT => {
-                let (a, b) = (self.value(*a)?.s()?, self.value(*b)?.s()?);
+                let (a, b) = (self.value(*a)?.scalar()?, self.value(*b)?.scalar()?);
                 let sym = if name == "fmod" { "nimbus_fmod_i" } else { "nimbus_mod_i" };
-                Rv::S(self.scalar_call(sym, &[a, b])?)
+                Lowered::Scalar(self.scalar_call(sym, &[a, b])?)
             }
             ("hash", _) => self.hash(args, &tys)?,
             ("distance", [a, b, q]) => {
                 let t = [self.arg_triple(*a)?, self.arg_triple(*b)?, self.arg_triple(*q)?];
                 let p = self.triples_in_memory(&t);
-                Rv::S(self.scalar_call("nimbus_distance_segment", &[p])?)
+                Lowered::Scalar(self.scalar_call("nimbus_distance_segment", &[p])?)
             }
             ("faceforward", [n, i, nref]) => {
                 let t = [self.arg_triple(*n)?, self.arg_triple(*i)?, self.arg_triple(*nref)?];
@@ -193,7 +186,7 @@ impl Lower<'_, '_, '_> {
                 // faceforward(N, I) uses the geometric normal (as the
                 // interpreter).
                 let o = crate::abi::global_offset(nimbus_lang::ir::Global::Ng).unwrap_or(0) as i32;
-                let ng = [0, 4, 8].map(|k| self.b.ins().load(types::F32, mem(), self.globals, o + k));
+                let ng = [0, 4, 8].map(|k| self.builder.ins().load(types::F32, mem(), self.globals, o + k));
                 let t = [self.arg_triple(*n)?, self.arg_triple(*i)?, ng];
                 let p = self.triples_in_memory(&t);
                 self.triple_call("nimbus_faceforward", &[p])?
@@ -210,7 +203,7 @@ impl Lower<'_, '_, '_> {
                 self.triple_call("nimbus_refract", &[p, eta])?
             }
             ("rotate", [p, angle, axis]) => {
-                let z = self.b.ins().f32const(0.0);
+                let z = self.builder.ins().f32const(0.0);
                 let t = [self.arg_triple(*p)?, [z; 3], self.arg_triple(*axis)?];
                 let angle = self.arg_float(*angle)?;
                 let p = self.triples_in_memory(&t);
@@ -223,27 +216,27 @@ impl Lower<'_, '_, '_> {
                 self.triple_call("nimbus_rotate", &[p, angle])?
             }
             ("determinant", [m]) if tys[0] == Type::MATRIX => {
-                let m = self.value(*m)?.m()?;
-                Rv::S(self.scalar_call("nimbus_determinant", &[m])?)
+                let m = self.value(*m)?.address()?;
+                Lowered::Scalar(self.scalar_call("nimbus_determinant", &[m])?)
             }
             ("inverse" | "transpose", [m]) if tys[0] == Type::MATRIX => {
-                let m = self.value(*m)?.m()?;
+                let m = self.value(*m)?.address()?;
                 let (_, out) = self.slot(64);
                 let sym = if name == "inverse" { "nimbus_inverse" } else { "nimbus_transpose" };
                 self.call_shim(sym, &[out, m])?;
-                Rv::M(out)
+                Lowered::Memory(out)
             }
             ("transform", _) => self.transform(args, &tys, rty)?,
             ("strlen", [s]) => {
-                let id = self.value(*s)?.s()?;
+                let id = self.value(*s)?.scalar()?;
                 let t = self.table_ptr();
-                Rv::S(self.scalar_call("nimbus_strlen", &[t, id])?)
+                Lowered::Scalar(self.scalar_call("nimbus_strlen", &[t, id])?)
             }
             ("startswith" | "endswith", [a, b]) => {
-                let (a, b) = (self.value(*a)?.s()?, self.value(*b)?.s()?);
+                let (a, b) = (self.value(*a)?.scalar()?, self.value(*b)?.scalar()?);
                 let t = self.table_ptr();
                 let sym = if name == "startswith" { "nimbus_startswith" } else { "nimbus_endswith" };
-                Rv::S(self.scalar_call(sym, &[t, a, b])?)
+                Lowered::Scalar(self.scalar_call(sym, &[t, a, b])?)
             }
             ("stoi" | "stof", [s]) => {
                 let Some(text) = self.const_string(*s)? else {
@@ -258,8 +251,10 @@ impl Lower<'_, '_, '_> {
                 )
                 .map_err(JitError::Unsupported)?;
                 match v {
-                    nimbus_lang::interp::Value::Int(i) => Rv::S(self.b.ins().iconst(types::I32, i as i64)),
-                    nimbus_lang::interp::Value::Float(x) => Rv::S(self.b.ins().f32const(x)),
+                    nimbus_lang::interp::Value::Int(i) => {
+                        Lowered::Scalar(self.builder.ins().iconst(types::I32, i as i64))
+                    }
+                    nimbus_lang::interp::Value::Float(x) => Lowered::Scalar(self.builder.ins().f32const(x)),
                     _ => return Err(JitError::InvalidIr(format!("{name} result of type {rty}"))),
                 }
             }
@@ -270,7 +265,7 @@ impl Lower<'_, '_, '_> {
                 )));
             }
             ("arraylength", [a]) if tys[0].array.is_some() => {
-                Rv::S(self.b.ins().iconst(types::I32, tys[0].array.unwrap_or(0) as i64))
+                Lowered::Scalar(self.builder.ins().iconst(types::I32, tys[0].array.unwrap_or(0) as i64))
             }
             _ => return Ok(None),
         };
@@ -283,35 +278,35 @@ impl Lower<'_, '_, '_> {
         y: Handle<Expression>,
         c: Handle<Expression>,
         rty: Type,
-    ) -> Result<Rv, JitError> {
+    ) -> Result<Lowered, JitError> {
         let cty = self.ty(c)?;
         let cv = self.value(c)?;
         // The interpreter's test: `c != 0` (a NaN condition is true).
         let truth = |this: &mut Self, v: Value, t: Type| -> Value {
             if t == Type::INT {
-                this.b.ins().icmp_imm_s(IntCC::NotEqual, v, 0)
+                this.builder.ins().icmp_imm_s(IntCC::NotEqual, v, 0)
             } else {
-                let z = this.b.ins().f32const(0.0);
-                this.b.ins().fcmp(FloatCC::NotEqual, v, z)
+                let z = this.builder.ins().f32const(0.0);
+                this.builder.ins().fcmp(FloatCC::NotEqual, v, z)
             }
         };
         Ok(match repr(rty)? {
             Repr::Int => {
-                let (xv, yv) = (self.value(x)?.s()?, self.value(y)?.s()?);
-                let cs = truth(self, cv.s()?, cty);
-                Rv::S(self.b.ins().select(cs, yv, xv))
+                let (xv, yv) = (self.value(x)?.scalar()?, self.value(y)?.scalar()?);
+                let cs = truth(self, cv.scalar()?, cty);
+                Lowered::Scalar(self.builder.ins().select(cs, yv, xv))
             }
             Repr::Float => {
                 let (xv, yv) = (self.arg_float(x)?, self.arg_float(y)?);
-                let cf = if cty == Type::INT { cv.s()? } else { self.arg_float(c)? };
+                let cf = if cty == Type::INT { cv.scalar()? } else { self.arg_float(c)? };
                 let cs = truth(self, cf, if cty == Type::INT { Type::INT } else { Type::FLOAT });
-                Rv::S(self.b.ins().select(cs, yv, xv))
+                Lowered::Scalar(self.builder.ins().select(cs, yv, xv))
             }
             Repr::Triple => {
                 let (xv, yv) = (self.arg_triple(x)?, self.arg_triple(y)?);
                 let conds: [Value; 3] = match cv {
-                    Rv::T(t) => t.map(|k| truth(self, k, Type::FLOAT)),
-                    Rv::S(s) => {
+                    Lowered::Triple(t) => t.map(|k| truth(self, k, Type::FLOAT)),
+                    Lowered::Scalar(s) => {
                         let c = if cty == Type::INT {
                             truth(self, s, Type::INT)
                         } else {
@@ -319,17 +314,17 @@ impl Lower<'_, '_, '_> {
                         };
                         [c; 3]
                     }
-                    Rv::M(_) | Rv::C(_) => {
+                    Lowered::Memory(_) | Lowered::Closure(_) => {
                         return Err(JitError::InvalidIr("select condition in memory".into()));
                     }
                 };
-                Rv::T([0, 1, 2].map(|k| self.b.ins().select(conds[k], yv[k], xv[k])))
+                Lowered::Triple([0, 1, 2].map(|k| self.builder.ins().select(conds[k], yv[k], xv[k])))
             }
-            Repr::Mem => return Err(unsupported(format!("select of {rty}"))),
+            Repr::Memory => return Err(unsupported(format!("select of {rty}"))),
         })
     }
 
-    fn hash(&mut self, args: &[Handle<Expression>], tys: &[Type]) -> Result<Rv, JitError> {
+    fn hash(&mut self, args: &[Handle<Expression>], tys: &[Type]) -> Result<Lowered, JitError> {
         let b = |t: Type| match t.base {
             _ if t.array.is_some() => '?',
             BaseType::Int => 'i',
@@ -342,8 +337,8 @@ impl Lower<'_, '_, '_> {
         let mut flat = Vec::new();
         for (a, t) in args.iter().zip(tys) {
             match (repr(*t)?, self.value(*a)?) {
-                (Repr::Triple, Rv::T(v)) => flat.extend(v),
-                (_, Rv::S(v)) => flat.push(v),
+                (Repr::Triple, Lowered::Triple(v)) => flat.extend(v),
+                (_, Lowered::Scalar(v)) => flat.push(v),
                 _ => return Err(unsupported("builtin `hash` of this argument type")),
             }
         }
@@ -361,7 +356,7 @@ impl Lower<'_, '_, '_> {
             }
             _ => return Err(unsupported(format!("builtin `hash` of ({shape})"))),
         };
-        Ok(Rv::S(self.scalar_call(sym, &flat)?))
+        Ok(Lowered::Scalar(self.scalar_call(sym, &flat)?))
     }
 
     fn noise(
@@ -370,7 +365,7 @@ impl Lower<'_, '_, '_> {
         args: &[Handle<Expression>],
         tys: &[Type],
         rty: Type,
-    ) -> Result<Rv, JitError> {
+    ) -> Result<Lowered, JitError> {
         let named = tys.first().is_some_and(|t| t.base == BaseType::String && t.array.is_none());
         let (kind, const_kind, rest, rest_tys) = if named {
             let const_kind = match self.const_string(args[0])? {
@@ -397,7 +392,7 @@ impl Lower<'_, '_, '_> {
                 "hashnoise" => NoiseKind::Hash,
                 _ => NoiseKind::UPerlin,
             };
-            (self.b.ins().iconst(types::I32, noise_code(k) as i64), Some(k), args, tys)
+            (self.builder.ins().iconst(types::I32, noise_code(k) as i64), Some(k), args, tys)
         };
         let periodic = name.starts_with('p');
         let triple_in = rest_tys.first().is_some_and(|t| t.is_triple());
@@ -432,7 +427,7 @@ impl Lower<'_, '_, '_> {
                 _ => None,
             };
             if let Some(sym) = fixed {
-                return Ok(Rv::S(self.scalar_call(sym, &flat)?));
+                return Ok(Lowered::Scalar(self.scalar_call(sym, &flat)?));
             }
         }
         let sym = match (periodic, triple_out, dims) {
@@ -455,7 +450,11 @@ impl Lower<'_, '_, '_> {
         };
         let mut call = vec![kind];
         call.extend(flat);
-        if triple_out { self.triple_call(sym, &call) } else { Ok(Rv::S(self.scalar_call(sym, &call)?)) }
+        if triple_out {
+            self.triple_call(sym, &call)
+        } else {
+            Ok(Lowered::Scalar(self.scalar_call(sym, &call)?))
+        }
     }
 
     /// `__d<noise>(args..., d_args...)`, the directional derivative the
@@ -468,7 +467,7 @@ impl Lower<'_, '_, '_> {
         args: &[Handle<Expression>],
         tys: &[Type],
         rty: Type,
-    ) -> Result<Rv, JitError> {
+    ) -> Result<Lowered, JitError> {
         let base = &name[3..];
         let named = tys.first().is_some_and(|t| t.base == BaseType::String && t.array.is_none());
         let (kind, rest, rest_tys) = if named {
@@ -484,7 +483,7 @@ impl Lower<'_, '_, '_> {
             (kind, &args[1..], &tys[1..])
         } else {
             let k = if base.contains("snoise") { NoiseKind::Perlin } else { NoiseKind::UPerlin };
-            (self.b.ins().iconst(types::I32, noise_code(k) as i64), args, tys)
+            (self.builder.ins().iconst(types::I32, noise_code(k) as i64), args, tys)
         };
         if rest.len() % 2 != 0 {
             return Err(unsupported(format!("builtin `{name}` with {} arguments", args.len())));
@@ -512,20 +511,21 @@ impl Lower<'_, '_, '_> {
         let in_memory = |this: &mut Self, vs: &[Value]| {
             let (s, a) = this.slot(16);
             for (i, v) in vs.iter().enumerate() {
-                this.b.ins().stack_store(PTR, *v, s, 4 * i as i32);
+                this.builder.ins().stack_store(PTR, *v, s, 4 * i as i32);
             }
             a
         };
         let xp = in_memory(self, &x);
         let dxp = in_memory(self, &dx);
-        let pp = if periods.is_empty() { self.b.ins().iconst(PTR, 0) } else { in_memory(self, &periods) };
-        let dims = self.b.ins().iconst(types::I32, x.len() as i64);
+        let pp =
+            if periods.is_empty() { self.builder.ins().iconst(PTR, 0) } else { in_memory(self, &periods) };
+        let dims = self.builder.ins().iconst(types::I32, x.len() as i64);
         let r = self.triple_call("nimbus_dnoise", &[kind, dims, xp, dxp, pp])?;
         if rty.is_triple() {
             Ok(r)
         } else {
-            let Rv::T([c0, _, _]) = r else { unreachable!("triple_call gives a triple") };
-            Ok(Rv::S(c0))
+            let Lowered::Triple([c0, _, _]) = r else { unreachable!("triple_call gives a triple") };
+            Ok(Lowered::Scalar(c0))
         }
     }
 
@@ -535,7 +535,7 @@ impl Lower<'_, '_, '_> {
         args: &[Handle<Expression>],
         tys: &[Type],
         rty: Type,
-    ) -> Result<Rv, JitError> {
+    ) -> Result<Lowered, JitError> {
         if args.len() < 3 || tys[0] != Type::STRING {
             return Err(unsupported(format!("builtin `{name}` with {} arguments", args.len())));
         }
@@ -548,17 +548,17 @@ impl Lower<'_, '_, '_> {
         let rest_tys = &tys[2..];
         let (ptr, n) = match (rest, rest_tys) {
             ([k], [t]) if t.array.is_some() => {
-                let p = self.value(*k)?.m()?;
-                (p, self.b.ins().iconst(types::I32, t.array.unwrap_or(0) as i64))
+                let p = self.value(*k)?.address()?;
+                (p, self.builder.ins().iconst(types::I32, t.array.unwrap_or(0) as i64))
             }
             ([c, k], [ct, t]) if *ct == Type::INT && t.array.is_some() => {
-                let p = self.value(*k)?.m()?;
-                let c = self.value(*c)?.s()?;
+                let p = self.value(*k)?.address()?;
+                let c = self.value(*c)?.scalar()?;
                 // The first `count` knots, the count clamped to the array.
-                let len = self.b.ins().iconst(types::I32, t.array.unwrap_or(0) as i64);
-                let zero = self.b.ins().iconst(types::I32, 0);
-                let c = self.b.ins().smax(c, zero);
-                (p, self.b.ins().smin(c, len))
+                let len = self.builder.ins().iconst(types::I32, t.array.unwrap_or(0) as i64);
+                let zero = self.builder.ins().iconst(types::I32, 0);
+                let c = self.builder.ins().smax(c, zero);
+                (p, self.builder.ins().smin(c, len))
             }
             _ => {
                 let (s, a) = self.slot(elem * rest.len() as u32);
@@ -566,25 +566,32 @@ impl Lower<'_, '_, '_> {
                     if triple {
                         let t = self.arg_triple(*k)?;
                         for (c, x) in t.iter().enumerate() {
-                            self.b.ins().stack_store(PTR, *x, s, (12 * i + 4 * c) as i32);
+                            self.builder.ins().stack_store(PTR, *x, s, (12 * i + 4 * c) as i32);
                         }
                     } else {
                         let v = self.arg_float(*k)?;
-                        self.b.ins().stack_store(PTR, v, s, (4 * i) as i32);
+                        self.builder.ins().stack_store(PTR, v, s, (4 * i) as i32);
                     }
                 }
-                (a, self.b.ins().iconst(types::I32, rest.len() as i64))
+                (a, self.builder.ins().iconst(types::I32, rest.len() as i64))
             }
         };
         Ok(match (name, triple) {
-            ("spline", false) => Rv::S(self.scalar_call("nimbus_spline", &[basis, x, ptr, n])?),
+            ("spline", false) => Lowered::Scalar(self.scalar_call("nimbus_spline", &[basis, x, ptr, n])?),
             ("spline", true) => self.triple_call("nimbus_spline3", &[basis, x, ptr, n])?,
-            ("splineinverse", false) => Rv::S(self.scalar_call("nimbus_splineinverse", &[basis, x, ptr, n])?),
+            ("splineinverse", false) => {
+                Lowered::Scalar(self.scalar_call("nimbus_splineinverse", &[basis, x, ptr, n])?)
+            }
             _ => return Err(unsupported(format!("builtin `{name}` returning {rty}"))),
         })
     }
 
-    fn transform(&mut self, args: &[Handle<Expression>], tys: &[Type], rty: Type) -> Result<Rv, JitError> {
+    fn transform(
+        &mut self,
+        args: &[Handle<Expression>],
+        tys: &[Type],
+        rty: Type,
+    ) -> Result<Lowered, JitError> {
         let space = |this: &Self, h: Handle<Expression>| -> Result<[f32; 16], JitError> {
             let s = this.const_string(h)?.ok_or_else(|| {
                 unsupported("transform with a space name that is not a constant (the interpreter runs it)")
@@ -595,13 +602,13 @@ impl Lower<'_, '_, '_> {
         // The matrices exactly as the interpreter builds them.
         let (m, p) = match (args, tys) {
             ([m, p], [mt, _]) if *mt == Type::MATRIX => {
-                let m = self.value(*m)?.m()?;
+                let m = self.value(*m)?.address()?;
                 let what = match rty.base {
                     BaseType::Point => 0,
                     BaseType::Normal => 2,
                     _ => 1,
                 };
-                let what = self.b.ins().iconst(types::I32, what);
+                let what = self.builder.ins().iconst(types::I32, what);
                 let v = self.arg_triple(*p)?;
                 return self.triple_call("nimbus_transform", &[m, what, v[0], v[1], v[2]]);
             }
@@ -617,7 +624,7 @@ impl Lower<'_, '_, '_> {
         // form's inverse transpose is computed here, as the interpreter
         // computes it at run time, from the same matrix).
         let v = self.arg_triple(p)?;
-        Ok(Rv::T(match rty.base {
+        Ok(Lowered::Triple(match rty.base {
             BaseType::Point => self.transform_point_const(&m, v),
             BaseType::Normal => self.transform_vector_const(&math::transpose(&math::inverse(&m)), v),
             _ => self.transform_vector_const(&m, v),
@@ -629,17 +636,17 @@ impl Lower<'_, '_, '_> {
     fn transform_row(&mut self, m: &[f32; 16], v: [Value; 3], c: usize, affine: bool) -> Value {
         let mut acc = None;
         for (r, x) in v.into_iter().enumerate() {
-            let k = self.b.ins().f32const(m[4 * r + c]);
-            let p = self.b.ins().fmul(x, k);
+            let k = self.builder.ins().f32const(m[4 * r + c]);
+            let p = self.builder.ins().fmul(x, k);
             acc = Some(match acc {
-                Some(a) => self.b.ins().fadd(a, p),
+                Some(a) => self.builder.ins().fadd(a, p),
                 None => p,
             });
         }
-        let acc = acc.unwrap_or_else(|| self.b.ins().f32const(0.0));
+        let acc = acc.unwrap_or_else(|| self.builder.ins().f32const(0.0));
         if affine {
-            let k = self.b.ins().f32const(m[12 + c]);
-            self.b.ins().fadd(acc, k)
+            let k = self.builder.ins().f32const(m[12 + c]);
+            self.builder.ins().fadd(acc, k)
         } else {
             acc
         }
@@ -657,74 +664,18 @@ impl Lower<'_, '_, '_> {
             // 0. So `a / w` is `a * w`: `a` itself when w is 1 (exact,
             // `-0` kept), NaN when w is NaN, as the division gives; a
             // multiply instead of three divisions.
-            return abc.map(|a| self.b.ins().fmul(a, w));
+            return abc.map(|a| self.builder.ins().fmul(a, w));
         }
-        let zero = self.b.ins().f32const(0.0);
+        let zero = self.builder.ins().f32const(0.0);
         // `w != 0.0` is true for a NaN `w`, as in Rust.
-        let ok = self.b.ins().fcmp(FloatCC::NotEqual, w, zero);
+        let ok = self.builder.ins().fcmp(FloatCC::NotEqual, w, zero);
         abc.map(|a| {
-            let q = self.b.ins().fdiv(a, w);
-            self.b.ins().select(ok, q, zero)
+            let q = self.builder.ins().fdiv(a, w);
+            self.builder.ins().select(ok, q, zero)
         })
     }
 
     fn transform_vector_const(&mut self, m: &[f32; 16], v: [Value; 3]) -> [Value; 3] {
         [0, 1, 2].map(|c| self.transform_row(m, v, c, false))
-    }
-
-    /// `printf`/`warning`/`error(fmt, ...)` as a statement (see `crate::log`).
-    pub(super) fn message(
-        &mut self,
-        kind: MessageKind,
-        name: &'static str,
-        args: &[Handle<Expression>],
-    ) -> Result<(), JitError> {
-        if args.is_empty() {
-            return Err(JitError::InvalidIr(format!("{name} needs a format string")));
-        }
-        let mut specs = Vec::with_capacity(args.len());
-        let mut vals = Vec::with_capacity(args.len());
-        for a in args {
-            let ty = self.ty(*a)?;
-            if let Some(s) = self.const_string(*a)? {
-                specs.push(MsgArg::ConstStr(s.to_owned()));
-                vals.push(None);
-                continue;
-            }
-            let elem = |t: Type| -> Option<MsgArg> {
-                Some(match t.base {
-                    BaseType::Int => MsgArg::Int,
-                    BaseType::Float => MsgArg::Float,
-                    BaseType::String => MsgArg::Str,
-                    b if b.is_triple() => MsgArg::Triple,
-                    BaseType::Matrix => MsgArg::Matrix,
-                    _ => return None,
-                })
-            };
-            let spec = match ty.array {
-                None => elem(ty),
-                Some(n) => match elem(ty.element()) {
-                    Some(MsgArg::Matrix) | None => None,
-                    Some(e) => Some(MsgArg::Array(Box::new(e), n)),
-                },
-            }
-            .ok_or_else(|| unsupported(format!("{name} of a {ty} value")))?;
-            specs.push(spec);
-            vals.push(Some(self.value(*a)?));
-        }
-        let call = Box::new(MessageCall {
-            kind,
-            shader: self.sh.shader_name.clone(),
-            span: self.span,
-            args: specs,
-            table: &*self.sh.strings,
-        });
-        let desc = self.b.ins().iconst(PTR, &*call as *const MessageCall as i64);
-        self.sh.messages.push(call);
-        let (buf, buf_addr) = self.slot(args.len() as u32 * ARG_STRIDE);
-        self.store_args(&vals, buf);
-        let ctx = self.ctx;
-        self.call_shim("nimbus_message", &[ctx, desc, buf_addr])?;
-        Ok(())
     }
 }

@@ -11,7 +11,7 @@
 //!   anyway); any other default runs its code as before. Outputs are
 //!   stored to `out` from their variables. Other parameters keep the frame
 //!   slot and the copies.
-//! - `Ci` in variables (*deferred*, [`CiPlan::deferred`]): when the shader
+//! - `Ci` in variables (*deferred*, `ci_plan::CiPlan::deferred`): when the shader
 //!   writes `Ci` with exactly one store, of a closure of static shape, and
 //!   nothing else (no load of `Ci`, no user function naming `Ci`) touches
 //!   it, `Ci` lives in variables: zero at entry, set by that store, written
@@ -19,7 +19,7 @@
 //!   `lobe_count` 0 on a path where the store did not run). So on every
 //!   path out `*ci` holds what the memory version would hold, without the
 //!   clearing on entry and without reading it back.
-//! - Otherwise `Ci` is cleared on entry unless [`ci_plan`] proves that a
+//! - Otherwise `Ci` is cleared on entry unless `ci_plan` proves that a
 //!   store to `Ci` runs before the shader can read `Ci` or end (budget
 //!   stop, return, a call): every store to `Ci` writes the whole
 //!   `ClosureValue` (a shape store writes every word, see `shape`), so the
@@ -33,143 +33,18 @@
 //!   then does a cold block count them exactly (`nimbus_count_nonfinite`
 //!   over the values stored to a buffer). A deferred `Ci` is
 //!   counted from its variables (the statically absent lobes are zeros).
+//!
+//! Imports `function`, `shape` and `ci_plan` of `lower/`.
 
 use cranelift_codegen::ir::condcodes::{FloatCC, IntCC};
 use cranelift_codegen::ir::{InstBuilder, Value, types};
-use nimbus_lang::ir::{Block, Expression, Function, Global, Handle, Statement};
+use nimbus_lang::ir::{Block, Expression, Function, Handle, Statement};
 
+use super::ci_plan::expr;
+use super::function::{Lower, Lowered, PTR, Repr, Storage, mem, repr};
 use super::shape::{Shape, ShapeLobe};
-use super::{Lower, PTR, Repr, Rv, Slot, mem, repr};
-use crate::JitError;
 use crate::abi::{self, ExecContext, Layout};
-
-/// What [`ci_plan`] found about the shader's writes of `Ci`.
-#[derive(Copy, Clone, Debug, Default)]
-pub(super) struct CiPlan {
-    /// The top-level statement (index into the body) that stores `Ci`
-    /// before anything can read `Ci` or end the shader.
-    pub first_store: Option<usize>,
-    /// `Ci` lives in variables (see the module docs): the one store of
-    /// `Ci` (none: the shader never names `Ci`, which stays the null
-    /// closure) and its value's static lobe count.
-    pub deferred: Option<(Option<Handle<Expression>>, u8)>,
-}
-
-fn expr(f: &Function, h: Handle<Expression>) -> Option<&Expression> {
-    (h.index() < f.expressions.len()).then(|| &f.expressions[h])
-}
-
-/// Whether `h` is a pointer expression rooted at `Ci`.
-fn rooted_at_ci(f: &Function, h: Handle<Expression>) -> bool {
-    let mut h = h;
-    // Bounded by the arena: each step goes to an earlier expression in
-    // valid IR; the count guards invalid IR.
-    for _ in 0..f.expressions.len() + 1 {
-        if h.index() >= f.expressions.len() {
-            return false;
-        }
-        match &f.expressions[h] {
-            Expression::Global(Global::Ci) => return true,
-            Expression::Access { base, .. }
-            | Expression::AccessIndex { base, .. }
-            | Expression::AccessMatrix { base, .. } => h = *base,
-            _ => return false,
-        }
-    }
-    false
-}
-
-/// Whether running `b` can neither read nor write `Ci` nor leave the
-/// shader early (no loop, which may stop on the budget; no return; no user
-/// call).
-fn quiet(f: &Function, b: &Block) -> bool {
-    b.stmts.iter().all(|s| match s {
-        Statement::Emit(range) => range.iter().all(|h| match expr(f, h) {
-            Some(Expression::Load { pointer }) => !rooted_at_ci(f, *pointer),
-            Some(_) => true,
-            None => false,
-        }),
-        Statement::Store { pointer, .. } => !rooted_at_ci(f, *pointer),
-        Statement::Block(b) => quiet(f, b),
-        Statement::If { accept, reject, .. } => quiet(f, accept) && quiet(f, reject),
-        Statement::CallBuiltin { arguments, .. } => arguments.iter().all(|a| !rooted_at_ci(f, *a)),
-        Statement::Loop { .. }
-        | Statement::Return { .. }
-        | Statement::Call { .. }
-        | Statement::Break
-        | Statement::Continue => false,
-    })
-}
-
-/// Every use of a pointer rooted at `Ci` in `b` (and its nested blocks):
-/// `Some(store value)` for a direct `Ci = value`, `None` for anything else
-/// (a load, an argument of a call or builtin, a store through an access).
-fn ci_uses(f: &Function, b: &Block, out: &mut Vec<Option<Handle<Expression>>>) {
-    for s in &b.stmts {
-        match s {
-            Statement::Emit(range) => {
-                for h in range.iter() {
-                    if let Some(Expression::Load { pointer }) = expr(f, h)
-                        && rooted_at_ci(f, *pointer)
-                    {
-                        out.push(None);
-                    }
-                }
-            }
-            Statement::Store { pointer, value } if rooted_at_ci(f, *pointer) => {
-                let direct = matches!(expr(f, *pointer), Some(Expression::Global(Global::Ci)));
-                out.push(direct.then_some(*value));
-            }
-            Statement::Call { arguments, .. } | Statement::CallBuiltin { arguments, .. } => {
-                out.extend(arguments.iter().filter(|a| rooted_at_ci(f, **a)).map(|_| None));
-            }
-            Statement::Block(b) => ci_uses(f, b, out),
-            Statement::If { accept, reject, .. } => {
-                ci_uses(f, accept, out);
-                ci_uses(f, reject, out);
-            }
-            Statement::Loop { body, continuing, .. } => {
-                ci_uses(f, body, out);
-                ci_uses(f, continuing, out);
-            }
-            _ => {}
-        }
-    }
-}
-
-/// See [`CiPlan`]. `shapes` are the shader's static lobe counts
-/// (`shape::static_lobes`); `callees_name_ci` says whether any user
-/// function the shader calls has a `Ci` expression. The parameters'
-/// default code runs first, so it is scanned (and must be quiet) too.
-pub(super) fn ci_plan(f: &Function, shapes: &[Option<u8>], callees_name_ci: bool) -> CiPlan {
-    let mut uses = Vec::new();
-    ci_uses(f, &f.body, &mut uses);
-    for d in f.arguments.iter().filter_map(|a| a.default.as_ref()) {
-        ci_uses(f, d, &mut uses);
-    }
-    if let ([Some(v)], false) = (uses.as_slice(), callees_name_ci)
-        && let Some(Some(n)) = shapes.get(v.index())
-    {
-        return CiPlan { first_store: None, deferred: Some((Some(*v), *n)) };
-    }
-    if uses.is_empty() && !callees_name_ci {
-        return CiPlan { first_store: None, deferred: Some((None, 0)) };
-    }
-    if !f.arguments.iter().filter_map(|a| a.default.as_ref()).all(|d| quiet(f, d)) {
-        return CiPlan::default();
-    }
-    for (i, s) in f.body.stmts.iter().enumerate() {
-        if let Statement::Store { pointer, .. } = s
-            && matches!(expr(f, *pointer), Some(Expression::Global(Global::Ci)))
-        {
-            return CiPlan { first_store: Some(i), deferred: None };
-        }
-        if !quiet(f, &Block { stmts: vec![s.clone()], spans: Vec::new() }) {
-            break;
-        }
-    }
-    CiPlan::default()
-}
+use crate::error::JitError;
 
 /// Loads from the parameter block: it is valid for `params_size` bytes
 /// and never written during the call (`abi`), so its loads are pure to
@@ -250,24 +125,24 @@ fn read_args(f: &Function) -> Vec<bool> {
 
 impl<'m> Lower<'_, '_, 'm> {
     pub(super) fn shader_prologue(&mut self, params: Value, layout: &Layout) -> Result<(), JitError> {
-        let budget = self.b.ins().load(types::I64, mem(), self.ctx, ExecContext::offset_loop_budget());
-        self.b.ins().store(mem(), budget, self.ctx, ExecContext::offset_budget_left());
+        let budget = self.builder.ins().load(types::I64, mem(), self.ctx, ExecContext::offset_loop_budget());
+        self.builder.ins().store(mem(), budget, self.ctx, ExecContext::offset_budget_left());
         if let Some((_, lobes)) = self.ci_plan.deferred {
             let vars = self.shape_vars(lobes);
             let zero = self.null_shape();
-            let zi = self.b.ins().iconst(types::I32, 0);
+            let zi = self.builder.ins().iconst(types::I32, 0);
             let z = zero.emission[0];
             let lobe = (lobes > 0).then_some(ShapeLobe { sigma_s: zero.emission, kind: zi, g: z, param: z });
             let zero = Shape { lobe, ..zero };
             self.def_shape(vars, zero)?;
-            let count = self.b.declare_var(types::I32);
-            let z = self.b.ins().iconst(types::I32, 0);
-            self.b.def_var(count, z);
-            self.ci_vars = Some((vars, count));
+            let count = self.builder.declare_var(types::I32);
+            let z = self.builder.ins().iconst(types::I32, 0);
+            self.builder.def_var(count, z);
+            self.deferred_ci = Some((vars, count));
         } else if self.ci_plan.first_store.is_none() {
             self.zero(self.ci, std::mem::size_of::<nimbus_lang::closure::ClosureValue>() as u32);
         }
-        let f = self.f;
+        let f = self.function;
         let read = read_args(f);
         for (i, (arg, al)) in f.arguments.iter().zip(&layout.args).enumerate() {
             // An input nothing reads (a parameter specialization folded
@@ -276,54 +151,58 @@ impl<'m> Lower<'_, '_, 'm> {
                 continue;
             }
             // `load` + `uextend` rather than `uload8`: only `load` is pure.
-            let flag = self.b.ins().load(types::I8, params_mem(), params, i as i32);
-            let flag = self.b.ins().uextend(types::I32, flag);
+            let flag = self.builder.ins().load(types::I8, params_mem(), params, i as i32);
+            let flag = self.builder.ins().uextend(types::I32, flag);
             if let Some(slot) = self.promoted_args.get(i).copied().flatten() {
                 if let Some(lit) = self.literal_default(i)? {
                     // Branch-free: the given value or the literal.
                     let given = self.load_param(params, al.offset, arg.ty)?;
-                    let c = self.b.ins().icmp_imm_s(IntCC::NotEqual, flag, 0);
+                    let c = self.builder.ins().icmp_imm_s(IntCC::NotEqual, flag, 0);
                     let v = match (given, lit) {
-                        (Rv::S(g), Rv::S(d)) => Rv::S(self.b.ins().select(c, g, d)),
-                        (Rv::T(g), Rv::T(d)) => Rv::T([0, 1, 2].map(|k| self.b.ins().select(c, g[k], d[k]))),
+                        (Lowered::Scalar(g), Lowered::Scalar(d)) => {
+                            Lowered::Scalar(self.builder.ins().select(c, g, d))
+                        }
+                        (Lowered::Triple(g), Lowered::Triple(d)) => {
+                            Lowered::Triple([0, 1, 2].map(|k| self.builder.ins().select(c, g[k], d[k])))
+                        }
                         _ => return Err(JitError::InvalidIr("a default of the wrong shape".into())),
                     };
                     self.def_promoted(slot, v)?;
                     continue;
                 }
                 let (given, default, next) =
-                    (self.b.create_block(), self.b.create_block(), self.b.create_block());
-                self.b.ins().brif(flag, given, &[], default, &[]);
-                self.b.switch_to_block(given);
+                    (self.builder.create_block(), self.builder.create_block(), self.builder.create_block());
+                self.builder.ins().brif(flag, given, &[], default, &[]);
+                self.builder.switch_to_block(given);
                 let v = self.load_param(params, al.offset, arg.ty)?;
                 self.def_promoted(slot, v)?;
-                self.b.ins().jump(next, &[]);
-                self.b.switch_to_block(default);
+                self.builder.ins().jump(next, &[]);
+                self.builder.switch_to_block(default);
                 // The variable already holds zero (set at entry).
                 if let Some(d) = &arg.default {
                     self.block(d)?;
                 }
                 self.jump_if_open(next);
-                self.b.switch_to_block(next);
+                self.builder.switch_to_block(next);
                 continue;
             }
-            let given = self.b.create_block();
-            let default = self.b.create_block();
-            let next = self.b.create_block();
-            self.b.ins().brif(flag, given, &[], default, &[]);
-            self.b.switch_to_block(given);
+            let given = self.builder.create_block();
+            let default = self.builder.create_block();
+            let next = self.builder.create_block();
+            self.builder.ins().brif(flag, given, &[], default, &[]);
+            self.builder.switch_to_block(given);
             let dst = self.arg_addr(i as u32)?;
-            let src = self.b.ins().iadd_imm_s(params, al.offset as i64);
+            let src = self.builder.ins().iadd_imm_s(params, al.offset as i64);
             self.copy(dst, src, al.size);
-            self.b.ins().jump(next, &[]);
-            self.b.switch_to_block(default);
+            self.builder.ins().jump(next, &[]);
+            self.builder.switch_to_block(default);
             let dst = self.arg_addr(i as u32)?;
             self.zero(dst, al.size);
             if let Some(d) = &arg.default {
                 self.block(d)?;
             }
             self.jump_if_open(next);
-            self.b.switch_to_block(next);
+            self.builder.switch_to_block(next);
         }
         Ok(())
     }
@@ -334,22 +213,22 @@ impl<'m> Lower<'_, '_, 'm> {
         params: Value,
         offset: u32,
         ty: nimbus_lang::types::Type,
-    ) -> Result<Rv, JitError> {
+    ) -> Result<Lowered, JitError> {
         let o = offset as i32;
         Ok(match repr(ty)? {
-            Repr::Int => Rv::S(self.b.ins().load(types::I32, params_mem(), params, o)),
-            Repr::Float => Rv::S(self.b.ins().load(types::F32, params_mem(), params, o)),
-            Repr::Triple => {
-                Rv::T([0, 4, 8].map(|k| self.b.ins().load(types::F32, params_mem(), params, o + k)))
-            }
-            Repr::Mem => return Err(JitError::InvalidIr(format!("a {ty} parameter in a variable"))),
+            Repr::Int => Lowered::Scalar(self.builder.ins().load(types::I32, params_mem(), params, o)),
+            Repr::Float => Lowered::Scalar(self.builder.ins().load(types::F32, params_mem(), params, o)),
+            Repr::Triple => Lowered::Triple(
+                [0, 4, 8].map(|k| self.builder.ins().load(types::F32, params_mem(), params, o + k)),
+            ),
+            Repr::Memory => return Err(JitError::InvalidIr(format!("a {ty} parameter in a variable"))),
         })
     }
 
     /// The value of parameter `i`'s default when its default code is one
     /// store of a literal into the parameter (coerced to its type).
-    fn literal_default(&mut self, i: usize) -> Result<Option<Rv>, JitError> {
-        let f = self.f;
+    fn literal_default(&mut self, i: usize) -> Result<Option<Lowered>, JitError> {
+        let f = self.function;
         let Some(d) = f.arguments.get(i).and_then(|a| a.default.as_ref()) else { return Ok(None) };
         let [Statement::Store { pointer, value }] = d.stmts.as_slice() else { return Ok(None) };
         if !matches!(self.expr(*pointer)?, Expression::Argument(k) if *k as usize == i)
@@ -362,12 +241,12 @@ impl<'m> Lower<'_, '_, 'm> {
         Ok(Some(self.coerce(v, vty, ty)?))
     }
 
-    pub(super) fn def_promoted(&mut self, slot: Slot, v: Rv) -> Result<(), JitError> {
+    fn def_promoted(&mut self, slot: Storage, v: Lowered) -> Result<(), JitError> {
         match (slot, v) {
-            (Slot::S(var), Rv::S(x)) => self.b.def_var(var, x),
-            (Slot::T(vars), Rv::T(t)) => {
+            (Storage::Scalar(var), Lowered::Scalar(x)) => self.builder.def_var(var, x),
+            (Storage::Triple(vars), Lowered::Triple(t)) => {
                 for (var, x) in vars.into_iter().zip(t) {
-                    self.b.def_var(var, x);
+                    self.builder.def_var(var, x);
                 }
             }
             _ => return Err(JitError::InvalidIr("store of the wrong shape".into())),
@@ -386,19 +265,19 @@ impl<'m> Lower<'_, '_, 'm> {
         let mut floats = Vec::new();
         for (i, al) in layout.args.iter().enumerate() {
             let Some(o) = al.out_offset.filter(|_| outputs) else { continue };
-            let dst = self.b.ins().iadd_imm_s(out, o as i64);
+            let dst = self.builder.ins().iadd_imm_s(out, o as i64);
             match self.promoted_args.get(i).copied().flatten() {
-                Some(Slot::S(var)) => {
-                    let x = self.b.use_var(var);
-                    self.b.ins().store(mem(), x, dst, 0);
+                Some(Storage::Scalar(var)) => {
+                    let x = self.builder.use_var(var);
+                    self.builder.ins().store(mem(), x, dst, 0);
                     if repr(al.ty)? == Repr::Float {
                         floats.push(x);
                     }
                 }
-                Some(Slot::T(vars)) => {
+                Some(Storage::Triple(vars)) => {
                     for (k, var) in vars.into_iter().enumerate() {
-                        let x = self.b.use_var(var);
-                        self.b.ins().store(mem(), x, dst, 4 * k as i32);
+                        let x = self.builder.use_var(var);
+                        self.builder.ins().store(mem(), x, dst, 4 * k as i32);
                         floats.push(x);
                     }
                 }
@@ -408,15 +287,15 @@ impl<'m> Lower<'_, '_, 'm> {
                     let mut offs = Vec::new();
                     abi::float_offsets(self.module(), al.ty, 0, &mut offs)?;
                     for off in offs {
-                        floats.push(self.b.ins().load(types::F32, mem(), dst, off as i32));
+                        floats.push(self.builder.ins().load(types::F32, mem(), dst, off as i32));
                     }
                 }
             }
         }
-        match self.ci_vars {
+        match self.deferred_ci {
             Some((vars, count)) => {
                 let s = self.use_shape(vars);
-                let n = self.b.use_var(count);
+                let n = self.builder.use_var(count);
                 self.store_shape_counted(self.ci, s, n);
                 floats.extend(s.floats());
             }
@@ -424,7 +303,7 @@ impl<'m> Lower<'_, '_, 'm> {
                 let mut offs = Vec::new();
                 abi::closure_float_offsets(0, &mut offs);
                 for off in offs {
-                    floats.push(self.b.ins().load(types::F32, mem(), self.ci, off as i32));
+                    floats.push(self.builder.ins().load(types::F32, mem(), self.ci, off as i32));
                 }
             }
         }
@@ -441,30 +320,30 @@ impl<'m> Lower<'_, '_, 'm> {
         if xs.is_empty() {
             return Ok(());
         }
-        let mut layer: Vec<Value> = xs.iter().map(|x| self.b.ins().fsub(*x, *x)).collect();
+        let mut layer: Vec<Value> = xs.iter().map(|x| self.builder.ins().fsub(*x, *x)).collect();
         while layer.len() > 1 {
             layer = layer
                 .chunks(2)
-                .map(|c| if c.len() == 2 { self.b.ins().fadd(c[0], c[1]) } else { c[0] })
+                .map(|c| if c.len() == 2 { self.builder.ins().fadd(c[0], c[1]) } else { c[0] })
                 .collect();
         }
-        let any = self.b.ins().fcmp(FloatCC::Unordered, layer[0], layer[0]);
-        let (slow, done) = (self.b.create_block(), self.b.create_block());
-        self.b.ins().brif(any, slow, &[], done, &[]);
-        self.b.set_cold_block(slow);
-        self.b.switch_to_block(slow);
+        let any = self.builder.ins().fcmp(FloatCC::Unordered, layer[0], layer[0]);
+        let (slow, done) = (self.builder.create_block(), self.builder.create_block());
+        self.builder.ins().brif(any, slow, &[], done, &[]);
+        self.builder.set_cold_block(slow);
+        self.builder.switch_to_block(slow);
         // Rare (some value is NaN or infinite): the exact count by a shim
         // over the values stored to a buffer, which is less code to
         // compile than counting inline.
         let (buf, addr) = self.slot(4 * xs.len() as u32);
         for (i, x) in xs.iter().enumerate() {
-            self.b.ins().stack_store(PTR, *x, buf, 4 * i as i32);
+            self.builder.ins().stack_store(PTR, *x, buf, 4 * i as i32);
         }
-        let n = self.b.ins().iconst(types::I64, xs.len() as i64);
+        let n = self.builder.ins().iconst(types::I64, xs.len() as i64);
         let ctx = self.ctx;
         self.call_shim("nimbus_count_nonfinite", &[ctx, addr, n])?;
-        self.b.ins().jump(done, &[]);
-        self.b.switch_to_block(done);
+        self.builder.ins().jump(done, &[]);
+        self.builder.switch_to_block(done);
         Ok(())
     }
 }
