@@ -2,9 +2,7 @@
 //! interpreter, on edge and ordinary arguments, float and color forms:
 //! all three must agree bit for bit (`common::run_both`).
 
-mod common;
-
-use common::*;
+use crate::common::*;
 use nimbus_jit::ShaderGlobals;
 use nimbus_lang::builtins::{BuiltinRef, TABLE, lookup};
 use nimbus_lang::ir::{Expression, Literal};

@@ -5,9 +5,7 @@
 //! and edge weights (NaN, infinities, negative and signed-zero values) and
 //! edge anisotropies.
 
-mod common;
-
-use common::*;
+use crate::common::*;
 use nimbus_jit::{CompiledShader, ShaderGlobals};
 use nimbus_lang::ir::{Literal, Module};
 

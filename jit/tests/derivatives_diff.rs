@@ -4,7 +4,7 @@
 //! of points and ray differentials. (That the derivatives are right is
 //! `lang/tests/derivatives.rs`: finite differences.)
 
-mod common;
+use crate::common;
 
 use nimbus_jit::ShaderGlobals;
 use nimbus_lang::ir::Module;

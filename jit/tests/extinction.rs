@@ -3,9 +3,7 @@
 //! sigma_a and summed lobe sigma_s are bit-identical to the full entry's and
 //! to the interpreter's, and it leaves `out` untouched.
 
-mod common;
-
-use common::*;
+use crate::common::*;
 use nimbus_jit::{CompiledShader, ExecContext, Jit, JitOptions, OptLevel, ShaderFn, ShaderGlobals};
 use nimbus_lang::closure::ClosureValue;
 use nimbus_lang::interp::{InterpOptions, NoFields, ShaderInputs, run_shader};

@@ -2,9 +2,7 @@
 //! must agree bit for bit, see `common::run_both`), with edge values and
 //! analytic answers.
 
-mod common;
-
-use common::*;
+use crate::common::*;
 use nimbus_jit::{ExecContext, Jit, JitError, JitOptions, ShaderGlobals};
 use nimbus_lang::closure::ClosureValue;
 use nimbus_lang::ir::{BinaryOp, ClosureKind, Expression, Global, Literal, Statement, UnaryOp};

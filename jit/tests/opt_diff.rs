@@ -8,9 +8,7 @@
 //! stops — on a grid of points. Plus: the optimized infinite loop still
 //! stops on its budget in generated code.
 
-mod common;
-
-use common::{LEVELS, compile, fbits, front_end, library_modules};
+use crate::common::{LEVELS, compile, fbits, front_end, library_modules};
 use nimbus_jit::{RunResult, ShaderGlobals};
 use nimbus_lang::interp::{InterpOptions, NoFields, ShaderInputs, Value, run_shader};
 use nimbus_lang::ir::{Literal, Module};

@@ -4,7 +4,7 @@
 //! (`common::Both`): outputs and `Ci` agree bit for bit at a grid of
 //! points, times and parameter values.
 
-mod common;
+use crate::common;
 
 use nimbus_jit::ShaderGlobals;
 use nimbus_lang::ir::{Literal, Module};

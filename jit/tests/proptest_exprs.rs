@@ -3,9 +3,7 @@
 //! parameters) agree bit for bit between the reference interpreter and the
 //! JIT at both optimisation levels (`common::run_both` checks all three).
 
-mod common;
-
-use common::*;
+use crate::common::*;
 use nimbus_jit::ShaderGlobals;
 use nimbus_lang::ir::{BinaryOp, Expression, Literal, UnaryOp};
 use nimbus_lang::types::Type;

@@ -7,9 +7,9 @@
 //! `call_pure_builtin`, and every inline operation is the same IEEE
 //! operation in both, so no tolerance is needed.
 
-mod common;
+use crate::common;
 
-use common::{front_end, library_modules, run_both};
+use crate::common::{front_end, library_modules, run_both};
 
 use nimbus_jit::ShaderGlobals;
 use nimbus_lang::ir::Module;
