@@ -65,6 +65,8 @@
 //! to the thread's [`MessageLog`], which receives `printf`/`warning`/
 //! `error` output (fields appended at the end of the struct, so the offsets
 //! of the older fields are unchanged).
+//!
+//! Imports `error` and `log` of the crate (stages after it may import it).
 
 use nimbus_lang::closure::ClosureValue;
 use nimbus_lang::ir;

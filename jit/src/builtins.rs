@@ -27,6 +27,8 @@
 //! rounds half away from zero. Where `nimbus_lang::library::math` has the
 //! function, the shim calls it, so the interpreter and the JIT share one
 //! implementation.
+//!
+//! Imports `abi`, `direct` and `message` of the crate; never the lowering.
 
 use nimbus_lang::closure::ClosureValue;
 use nimbus_lang::interp::{Value as IValue, call_pure_builtin};

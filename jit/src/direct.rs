@@ -18,6 +18,8 @@
 //! readable `f32`s; knot arrays to `n` consecutive elements. Every pointer
 //! is 4-byte aligned (generated code passes stack slots and buffers laid
 //! out by `abi`).
+//!
+//! Imports `strings` of the crate; never the lowering.
 
 use nimbus_lang::library::color::{self, ColorSpace};
 use nimbus_lang::library::math;

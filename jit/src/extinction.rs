@@ -26,6 +26,8 @@
 //! `ClosureValue::sigma_s()` of the extinction entry's `Ci` are bit-identical
 //! to the full entry's. Its emission, diffuse and lobe `g`s are
 //! unspecified, and its non-finite count covers only its own `Ci`.
+//!
+//! A pure IR-to-IR transform: imports nothing of the crate.
 
 use nimbus_lang::ir::{
     Block, ClosureKind, Expression, Function, Handle, Literal, LocalVariable, Module, Range, Statement,

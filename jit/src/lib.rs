@@ -39,7 +39,8 @@
 //! `printf`/`warning`/`error` shim), [`builtins`] (the shim table and the
 //! generic shim), [`extinction`] (the IR of the extinction entry), then
 //! `lower` (IR to Cranelift, one function at a time). This file drives
-//! them: it compiles a module and owns the result.
+//! them: it compiles a module and owns the result. Of the workspace the
+//! crate imports only `nimbus-lang` (never the runtime or the CLI).
 
 pub mod error;
 pub mod strings;

@@ -26,6 +26,8 @@ use crate::abi::{self, ExecContext};
 use crate::error::JitError;
 
 impl<'m> Lower<'_, '_, 'm> {
+    /// The address of a fresh stack slot of `size` bytes (at least 4,
+    /// 4-byte aligned).
     pub(super) fn temp(&mut self, size: u32) -> Value {
         let slot = self.builder.create_sized_stack_slot(StackSlotData::new(
             StackSlotKind::ExplicitSlot,
@@ -35,6 +37,18 @@ impl<'m> Lower<'_, '_, 'm> {
         self.builder.ins().stack_addr(PTR, slot, 0)
     }
 
+    /// As [`Self::temp`], also returning the slot (for `stack_store`s).
+    pub(super) fn slot(&mut self, size: u32) -> (StackSlot, Value) {
+        let s = self.builder.create_sized_stack_slot(StackSlotData::new(
+            StackSlotKind::ExplicitSlot,
+            size.max(4),
+            2,
+        ));
+        let a = self.builder.ins().stack_addr(PTR, s, 0);
+        (s, a)
+    }
+
+    /// Writes `size` zero bytes at `addr`.
     pub(super) fn zero(&mut self, addr: Value, size: u32) {
         if size > 256 {
             let c = self.shared.jit.target_config();
@@ -59,6 +73,7 @@ impl<'m> Lower<'_, '_, 'm> {
         }
     }
 
+    /// Copies `size` bytes from `src` to `dst` (the two may overlap).
     pub(super) fn copy(&mut self, dst: Value, src: Value, size: u32) {
         if size > 256 {
             let c = self.shared.jit.target_config();
@@ -466,15 +481,5 @@ impl<'m> Lower<'_, '_, 'm> {
         let b = self.value(base)?.address()?;
         let addr = self.builder.ins().iadd(b, off);
         self.load(addr, ty, dst)
-    }
-
-    pub(super) fn slot(&mut self, size: u32) -> (StackSlot, Value) {
-        let s = self.builder.create_sized_stack_slot(StackSlotData::new(
-            StackSlotKind::ExplicitSlot,
-            size.max(4),
-            2,
-        ));
-        let a = self.builder.ins().stack_addr(PTR, s, 0);
-        (s, a)
     }
 }
