@@ -18,13 +18,15 @@
 //! readable `f32`s; knot arrays to `n` consecutive elements. Every pointer
 //! is 4-byte aligned (generated code passes stack slots and buffers laid
 //! out by `abi`).
+//!
+//! Imports `strings` of the crate; never the lowering.
 
 use nimbus_lang::library::color::{self, ColorSpace};
 use nimbus_lang::library::math;
 use nimbus_lang::library::noise::{self as n, NoiseKind};
 use nimbus_lang::library::spline::{self as sp, Basis};
 
-use crate::StringTable;
+use crate::strings::StringTable;
 
 /// The code of a name that resolved to nothing.
 pub const UNKNOWN: i32 = -1;
