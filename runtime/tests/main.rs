@@ -31,7 +31,6 @@ mod f3d_roundtrip;
 mod field_memory;
 mod field_sampling;
 mod filtered_noise;
-mod layout;
 mod phase_functions;
 mod raw_cloud64;
 mod raytype_render;
