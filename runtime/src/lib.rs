@@ -21,7 +21,8 @@
 //! 7. [`transport`]: the integrator and its estimators, one
 //!    [`transport::PathSample`] per camera path.
 //! 8. [`film`]: pixels accumulate path samples; adaptive stopping.
-//! 9. [`render`]: tiles and passes over the film, progress, the summary.
+//! 9. [`render`]: tiles and passes over the film, progress reported to an
+//!    observer (showing it is the caller's), the summary.
 //! 10. [`output`]: EXR and PNG files, and proxies for layout.
 
 pub mod math;

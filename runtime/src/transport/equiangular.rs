@@ -1,4 +1,4 @@
-//! Equiangular sampling (Kulla & Fajardo 2012; DESIGN appendix) toward
+//! Equiangular sampling (Kulla & Fajardo 2012; docs/architecture.md) toward
 //! point, spot and area lights, combined with distance sampling, for
 //! single scattering along camera and indirect rays.
 //!

@@ -1,5 +1,5 @@
 //! Decoupled ray marching (`method = "decoupled"`; Kulla & Fajardo 2012;
-//! DESIGN appendix).
+//! docs/architecture.md, "Decoupled ray marching").
 //!
 //! A ray's occupied segments are marched once with step `h` and one
 //! jittered offset per ray: inside a segment `[t0, t1]` the step

@@ -1,5 +1,6 @@
-//! The multiple-scattering approximation (DESIGN §7 and appendix; Wrenninge,
-//! Kulla, Lundqvist 2013), in an energy-bounded, deterministic form.
+//! The multiple-scattering approximation (Wrenninge, Kulla, Lundqvist 2013;
+//! docs/architecture.md, "The multiple-scattering approximation" and its
+//! formula), in an energy-bounded, deterministic form.
 //!
 //! Octave `i < N` of a medium sees the shadow ray's extinction scaled by
 //! `a^i` and every lobe's anisotropy scaled by `c^i` (a lobe other than HG
