@@ -1,37 +1,35 @@
 //! nimbus-lang: the Nimbus shading language (an OSL subset with OSL's
-//! meaning) from source text to checked IR, and the reference interpreter
-//! that defines what the IR means.
+//! meaning) under one name, as the JIT, the runtime, the CLI and the
+//! Python package use it. A facade: every module is one of the phase
+//! crates', re-exported at the path it has always had:
 //!
-//! Phases, one module each, in order: [`preprocess`] (includes, macros,
-//! conditionals) -> [`lexer`] -> [`parser`] ([`ast`]) -> [`check`]
-//! (names, types, overloads; lowers to [`ir`]; [`deriv`] expands derivative
-//! calls into dual-number IR at its end) -> [`validate`] -> [`interp`]
-//! (the reference interpreter); [`opt`] specializes and optimizes IR. [`builtins`] is the one table of builtin
-//! functions; [`library`] holds their numeric implementations (noise,
-//! splines, color), shared by the interpreter and the JIT. [`closure`] is the
-//! closure value both execute to. [`span`] and [`diagnostics`] locate and
-//! report problems; [`dump`] prints IR as text. [`group`] links shader
-//! networks (layers, connections, instance values, fields bound by name)
-//! into one shader function.
+//! - `nimbus-lang-front` (source to checked IR): [`span`], [`diagnostics`],
+//!   [`report`], [`types`], [`ast`], [`lexer`], [`preprocess`], [`parser`],
+//!   [`builtins`], [`ir`], [`globals`], [`check`], [`validate`], [`dump`];
+//! - `nimbus-lang-exec` (what runs IR): [`library`], [`closure`],
+//!   [`interp`];
+//! - `nimbus-lang-transform` (what rewrites IR): [`opt`], [`deriv`],
+//!   [`group`].
+//!
+//! The one thing it adds is the driver: [`check::check`] is the front's
+//! checker followed by derivative expansion
+//! (`nimbus_lang_transform::checked::check`), so callers receive IR without
+//! derivative calls. It owns no other code and may import only the three
+//! phase crates. See `docs/architecture.md`.
 
-pub mod ast;
-pub mod builtins;
-pub mod check;
-pub mod closure;
-pub mod deriv;
-pub mod diagnostics;
-pub mod dump;
-pub mod globals;
-pub mod group;
-pub mod interp;
-pub mod ir;
-pub mod lexer;
-pub mod library;
-pub mod opt;
-pub mod parser;
-pub use parser::{FrontEndOptions, parse_file, parse_str};
-pub mod preprocess;
-pub mod report;
-pub mod span;
-pub mod types;
-pub mod validate;
+pub use nimbus_lang_front::{
+    FrontEndOptions, ast, builtins, diagnostics, dump, globals, ir, lexer, parse_file, parse_str, parser,
+    preprocess, report, span, types, validate,
+};
+
+pub use nimbus_lang_exec::{closure, interp, library};
+
+pub use nimbus_lang_transform::{deriv, group, opt};
+
+/// The checker, as the front end's [`nimbus_lang_front::check`] with one
+/// difference: [`check`](self::check) also expands derivative calls, as
+/// every consumer of checked IR needs.
+pub mod check {
+    pub use nimbus_lang_front::check::*;
+    pub use nimbus_lang_transform::checked::check;
+}
