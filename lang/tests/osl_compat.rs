@@ -8,7 +8,7 @@
 //! construct is under `tests/errors/check/`. Below the goldens, a few
 //! cases are run in the interpreter to pin their meaning.
 
-mod golden;
+use crate::support::golden;
 
 use std::path::{Path, PathBuf};
 
