@@ -106,6 +106,13 @@ pub fn lookup(name: &str) -> Option<u16> {
     TABLE.iter().position(|b| b.name == name).map(|i| i as u16)
 }
 
+/// The builtin overload of `name` whose parameter patterns are `params`.
+pub fn find_overload(name: &str, params: &[&str]) -> Option<BuiltinRef> {
+    let b = lookup(name)?;
+    let i = TABLE[b as usize].overloads.iter().position(|o| o.params == params)?;
+    Some(BuiltinRef { builtin: b, overload: i as u16 })
+}
+
 /// The volume closure primitives (and `diffuse`/`emission` for simple
 /// surfaces). Arguments as in OSL / Cycles.
 #[derive(Copy, Clone, Debug, PartialEq, Eq, Hash)]

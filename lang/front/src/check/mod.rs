@@ -21,10 +21,13 @@
 //!
 //! Submodules: [`conv`] (implicit conversions and their ranking),
 //! [`consts`] (constant expressions), [`func`] (the per-function builder:
-//! scopes, emitter), [`expr`], [`call`] (overload resolution, builtins,
-//! constructors), [`stmt`].
+//! scopes, emitter), [`expr`], [`call`] (overload resolution, user and
+//! builtin calls), [`intrinsic`] (renderer queries, `isconnected`,
+//! closures), [`ctor`] (struct, type and matrix constructors), [`stmt`].
 
 mod call;
+mod ctor;
+mod intrinsic;
 mod consts;
 mod conv;
 mod expr;

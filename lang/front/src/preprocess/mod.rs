@@ -35,6 +35,10 @@
 //! total number of tokens produced by expansion is bounded by
 //! [`MAX_EXPANDED_TOKENS`], so no input loops forever or overflows the stack.
 //! Includes nest at most [`MAX_INCLUDE_DEPTH`] deep and cycles are errors.
+//!
+//! Here: the options, the file and directive handling (includes,
+//! definitions, conditionals). Submodules: `token` ([`PpToken`]),
+//! `if_expr` (`#if` expressions) and `expand` (macro expansion).
 
 use std::collections::{HashMap, HashSet};
 use std::path::{Path, PathBuf};
@@ -43,6 +47,13 @@ use std::rc::Rc;
 use crate::diagnostics::Diagnostic;
 use crate::lexer::{self, LexError, Tok, Token};
 use crate::span::{FileId, SourceMap, Span};
+
+mod token;
+mod if_expr;
+mod expand;
+
+pub use token::PpToken;
+use token::word;
 
 /// Options of the syntax front end.
 #[derive(Clone, Debug, Default)]
@@ -70,47 +81,6 @@ pub const MAX_MACRO_DEPTH: usize = 128;
 pub const MAX_EXPANDED_TOKENS: usize = 1_000_000;
 /// Largest source file read.
 pub const MAX_FILE_BYTES: u64 = 64 << 20;
-/// Deepest nesting of parentheses in an `#if` expression.
-const MAX_IF_DEPTH: usize = 256;
-
-/// A token after preprocessing.
-#[derive(Clone, Debug, PartialEq)]
-pub struct PpToken {
-    pub tok: Tok,
-    /// Where the token's text is (see module docs).
-    pub span: Span,
-    /// The outermost macro invocation that produced it, or `span`.
-    pub site: Span,
-    /// First token on its source line (false for macro-produced tokens).
-    pub bol: bool,
-    space_before: bool,
-    /// Made by `##`: its text is not the text under `span`.
-    pasted: bool,
-    /// Stands in for a malformed literal that was already reported; the
-    /// parser reports no second error at it.
-    pub stand_in: bool,
-    /// Names of macros that must not expand this token (Prosser's hide set).
-    hide: Option<Rc<Vec<Rc<str>>>>,
-}
-
-impl PpToken {
-    fn from_lexed(t: &Token) -> PpToken {
-        PpToken {
-            tok: t.tok.clone(),
-            span: t.span,
-            site: t.span,
-            bol: t.bol,
-            space_before: t.space_before,
-            pasted: false,
-            stand_in: false,
-            hide: None,
-        }
-    }
-
-    fn hidden(&self, name: &str) -> bool {
-        self.hide.as_ref().is_some_and(|h| h.iter().any(|n| &**n == name))
-    }
-}
 
 #[derive(Debug, PartialEq)]
 struct Macro {
@@ -187,14 +157,6 @@ fn key_of_path(path: &Path) -> String {
     match std::fs::canonicalize(path) {
         Ok(p) => format!("file:{}", p.display()),
         Err(_) => format!("file:{}", path.display()),
-    }
-}
-
-/// The name of a directive token (`define`, `if`, `else`, ...).
-fn word(t: &Tok) -> Option<&str> {
-    match t {
-        Tok::Ident(s) => Some(s),
-        other => other.fixed_text().filter(|s| s.chars().all(|c| c.is_ascii_alphabetic())),
     }
 }
 
@@ -694,263 +656,6 @@ impl<'a> Pp<'a> {
         self.run_file(&display, text, sub_dir, key, full);
     }
 
-    // ------------------------------------------------------------ expansion
-
-    /// Macro-expands `input` (a run of text tokens) fully.
-    fn expand(&mut self, input: Vec<PpToken>, depth: usize) -> Vec<PpToken> {
-        let mut out = Vec::with_capacity(input.len());
-        let mut inp = input;
-        inp.reverse();
-        while let Some(t) = inp.pop() {
-            let Tok::Ident(name) = &t.tok else {
-                out.push(t);
-                continue;
-            };
-            if t.hidden(name) {
-                out.push(t);
-                continue;
-            }
-            if name == "__LINE__" || name == "__FILE__" {
-                let (file, line) = match self.sm.location(t.site.lo) {
-                    Some((f, l, _)) => (self.sm.file(f).name.clone(), l),
-                    None => (String::new(), 0),
-                };
-                let tok = if name == "__LINE__" { Tok::IntLit(line as i32) } else { Tok::StrLit(file) };
-                out.push(PpToken { tok, ..t });
-                continue;
-            }
-            let Some(m) = self.macros.get(name).cloned() else {
-                out.push(t);
-                continue;
-            };
-            let name = name.clone();
-            let (args, site) = match &m.params {
-                None => (Vec::new(), t.site),
-                Some(params) => {
-                    if inp.last().is_none_or(|n| n.tok != Tok::LParen) {
-                        out.push(t);
-                        continue;
-                    }
-                    inp.pop();
-                    let mut args: Vec<Vec<PpToken>> = vec![Vec::new()];
-                    let mut level = 1usize;
-                    let close = loop {
-                        let Some(a) = inp.pop() else { break None };
-                        match a.tok {
-                            Tok::LParen => level += 1,
-                            Tok::RParen => {
-                                level -= 1;
-                                if level == 0 {
-                                    break Some(a);
-                                }
-                            }
-                            Tok::Comma if level == 1 => {
-                                args.push(Vec::new());
-                                continue;
-                            }
-                            _ => {}
-                        }
-                        args.last_mut().expect("never empty").push(a);
-                    };
-                    let Some(close) = close else {
-                        self.diags.push(
-                            Diagnostic::error(
-                                format!("unterminated argument list invoking macro `{name}`"),
-                                t.span,
-                            )
-                            .with_label_text("this invocation has no closing `)`"),
-                        );
-                        return out;
-                    };
-                    let site = if close.site.lo >= t.site.hi
-                        && self.sm.file_of(close.site.lo) == self.sm.file_of(t.site.lo)
-                    {
-                        Span::new(t.site.lo, close.site.hi)
-                    } else {
-                        t.site
-                    };
-                    if params.is_empty() && args.len() == 1 && args[0].is_empty() {
-                        args.clear();
-                    }
-                    if args.len() != params.len() {
-                        let plural = |n: usize| if n == 1 { "argument" } else { "arguments" };
-                        self.diags.push(
-                            Diagnostic::error(
-                                format!(
-                                    "macro `{name}` takes {} {}, but {} {} given",
-                                    params.len(),
-                                    plural(params.len()),
-                                    args.len(),
-                                    if args.len() == 1 { "was" } else { "were" }
-                                ),
-                                site,
-                            )
-                            .with_secondary(m.def_span, "macro defined here"),
-                        );
-                        continue;
-                    }
-                    (args, site)
-                }
-            };
-            if depth >= MAX_MACRO_DEPTH {
-                self.err(
-                    format!("macro invocations nested too deeply (more than {MAX_MACRO_DEPTH}) in arguments"),
-                    site,
-                );
-                return out;
-            }
-            let mut hide: Vec<Rc<str>> = t.hide.as_deref().cloned().unwrap_or_default();
-            hide.push(Rc::from(name.as_str()));
-            let hide = Rc::new(hide);
-            let mut body = self.substitute(&m, args, depth);
-            self.expanded_tokens += body.len();
-            if self.expanded_tokens > MAX_EXPANDED_TOKENS {
-                if !self.budget_reported {
-                    self.budget_reported = true;
-                    self.err(
-                        format!("macro expansion produces too many tokens (more than {MAX_EXPANDED_TOKENS})"),
-                        site,
-                    );
-                }
-                return out;
-            }
-            for (k, b) in body.iter_mut().enumerate() {
-                b.site = site;
-                b.bol = false;
-                if k == 0 {
-                    b.space_before = t.space_before;
-                }
-                // Body tokens (no hide set yet) share the invocation's set;
-                // argument tokens get the union.
-                b.hide = match b.hide.take() {
-                    None => Some(Rc::clone(&hide)),
-                    Some(own) => {
-                        let mut h: Vec<Rc<str>> = (*own).clone();
-                        for n in hide.iter() {
-                            if !h.contains(n) {
-                                h.push(Rc::clone(n));
-                            }
-                        }
-                        Some(Rc::new(h))
-                    }
-                };
-            }
-            inp.extend(body.into_iter().rev());
-        }
-        out
-    }
-
-    /// The body of `m` with parameters replaced (`#`, `##` applied).
-    fn substitute(&mut self, m: &Macro, args: Vec<Vec<PpToken>>, depth: usize) -> Vec<PpToken> {
-        let params: &[String] = m.params.as_deref().unwrap_or(&[]);
-        let param_index = |t: &Tok| match t {
-            Tok::Ident(n) => params.iter().position(|p| p == n),
-            _ => None,
-        };
-        let mut expanded: Vec<Option<Vec<PpToken>>> = vec![None; args.len()];
-        let mut out: Vec<PpToken> = Vec::new();
-        // Whether the previous piece was an empty argument (a placemarker).
-        let mut last_empty = false;
-        let mut paste_next = false;
-        let body = &m.body;
-        let mut k = 0;
-        while k < body.len() {
-            let t = &body[k];
-            let piece: Vec<PpToken> = if t.tok == Tok::HashHash {
-                paste_next = true;
-                k += 1;
-                continue;
-            } else if t.tok == Tok::Hash && m.params.is_some() {
-                // `#param` (validated at definition).
-                let p = param_index(&body[k + 1].tok).unwrap_or(0);
-                let text = self.stringify(&args[p]);
-                let span = Span::new(t.span.lo, body[k + 1].span.hi);
-                k += 1;
-                vec![PpToken {
-                    tok: Tok::StrLit(text),
-                    span,
-                    site: span,
-                    bol: false,
-                    space_before: t.space_before,
-                    pasted: true,
-                    stand_in: false,
-                    hide: None,
-                }]
-            } else if let Some(p) = param_index(&t.tok) {
-                let raw = paste_next || body.get(k + 1).is_some_and(|n| n.tok == Tok::HashHash);
-                let mut v = if raw {
-                    args[p].clone()
-                } else {
-                    if expanded[p].is_none() {
-                        expanded[p] = Some(self.expand(args[p].clone(), depth + 1));
-                    }
-                    expanded[p].clone().unwrap_or_default()
-                };
-                if let Some(f) = v.first_mut() {
-                    f.space_before = t.space_before;
-                }
-                v
-            } else {
-                vec![t.clone()]
-            };
-            k += 1;
-            if paste_next {
-                paste_next = false;
-                if !last_empty && !piece.is_empty() && !out.is_empty() {
-                    let lhs = out.pop().expect("checked non-empty");
-                    let mut rest = piece.into_iter();
-                    let rhs = rest.next().expect("checked non-empty");
-                    out.extend(self.paste(lhs, rhs));
-                    out.extend(rest);
-                    last_empty = false;
-                    continue;
-                }
-            }
-            last_empty = piece.is_empty();
-            out.extend(piece);
-        }
-        out
-    }
-
-    fn spelling(&self, t: &PpToken) -> String {
-        if !t.pasted {
-            let s = self.sm.snippet(t.span);
-            if !s.is_empty() {
-                return s.to_string();
-            }
-        }
-        t.tok.spelling()
-    }
-
-    fn stringify(&self, arg: &[PpToken]) -> String {
-        let mut s = String::new();
-        for (i, t) in arg.iter().enumerate() {
-            if i > 0 && t.space_before {
-                s.push(' ');
-            }
-            s.push_str(&self.spelling(t));
-        }
-        s
-    }
-
-    fn paste(&mut self, lhs: PpToken, rhs: PpToken) -> Vec<PpToken> {
-        let (a, b) = (self.spelling(&lhs), self.spelling(&rhs));
-        let text = format!("{a}{b}");
-        let toks = lexer::lex(&text, 0);
-        match toks.as_slice() {
-            [one] if !matches!(one.tok, Tok::Error(_)) && one.span.hi as usize == text.len() => {
-                vec![PpToken { tok: one.tok.clone(), pasted: true, ..lhs }]
-            }
-            _ => {
-                self.diags.push(Diagnostic::error(
-                    format!("pasting `{a}` and `{b}` does not give a valid token"),
-                    lhs.span,
-                ));
-                vec![lhs, rhs]
-            }
-        }
-    }
-
     // ------------------------------------------------------------ #if
 
     fn eval_if(&mut self, rest: &[Token], full: Span) -> bool {
@@ -993,180 +698,13 @@ impl<'a> Pp<'a> {
             i += 1;
         }
         let toks = self.expand(toks, 0);
-        let mut ev = IfEval { toks: &toks, i: 0, depth: 0 };
-        let r = ev.ternary(true).and_then(|v| match toks.get(ev.i) {
-            None => Ok(v),
-            Some(t) => Err((format!("unexpected {} in `#if` expression", t.tok.describe()), t.span)),
-        });
-        match r {
+        match if_expr::evaluate(&toks) {
             Ok(v) => v != 0,
-            Err((msg, span)) => {
-                let span = if span.is_dummy() { full } else { span };
-                self.err(msg, span);
+            Err(e) => {
+                let span = if e.span.is_dummy() { full } else { e.span };
+                self.err(e.message, span);
                 false
             }
         }
-    }
-}
-
-/// Evaluator of `#if` integer constant expressions (after `defined` and
-/// macro expansion). `live == false` parses without evaluating (the
-/// unevaluated side of `&&`, `||`, `?:`), so `0 && 1/0` is fine as in C.
-struct IfEval<'t> {
-    toks: &'t [PpToken],
-    i: usize,
-    depth: usize,
-}
-
-type EvalResult = Result<i64, (String, Span)>;
-
-impl IfEval<'_> {
-    fn peek(&self) -> Option<&Tok> {
-        self.toks.get(self.i).map(|t| &t.tok)
-    }
-
-    fn here(&self) -> Span {
-        self.toks.get(self.i).or(self.toks.last()).map_or(Span::DUMMY, |t| t.span)
-    }
-
-    fn ternary(&mut self, live: bool) -> EvalResult {
-        self.depth += 1;
-        if self.depth > MAX_IF_DEPTH {
-            return Err(("`#if` expression nested too deeply".into(), self.here()));
-        }
-        let r = self.ternary_inner(live);
-        self.depth -= 1;
-        r
-    }
-
-    fn ternary_inner(&mut self, live: bool) -> EvalResult {
-        let c = self.binary(0, live)?;
-        if self.peek() == Some(&Tok::Question) {
-            self.i += 1;
-            let a = self.ternary(live && c != 0)?;
-            if self.peek() != Some(&Tok::Colon) {
-                return Err(("expected `:` in `#if` expression".into(), self.here()));
-            }
-            self.i += 1;
-            let b = self.ternary(live && c == 0)?;
-            return Ok(if c != 0 { a } else { b });
-        }
-        Ok(c)
-    }
-
-    fn prec(t: &Tok) -> Option<u8> {
-        Some(match t {
-            Tok::OrOr => 1,
-            Tok::AndAnd => 2,
-            Tok::Pipe => 3,
-            Tok::Caret => 4,
-            Tok::Amp => 5,
-            Tok::EqEq | Tok::NotEq => 6,
-            Tok::Lt | Tok::Le | Tok::Gt | Tok::Ge => 7,
-            Tok::Shl | Tok::Shr => 8,
-            Tok::Plus | Tok::Minus => 9,
-            Tok::Star | Tok::Slash | Tok::Percent => 10,
-            _ => return None,
-        })
-    }
-
-    /// Precedence climbing over the binary operators above `min`.
-    fn binary(&mut self, min: u8, live: bool) -> EvalResult {
-        let mut lhs = self.unary(live)?;
-        while let Some(op) = self.peek().cloned() {
-            let Some(p) = Self::prec(&op) else { break };
-            if p <= min {
-                break;
-            }
-            let op_span = self.here();
-            self.i += 1;
-            let rhs_live = match op {
-                Tok::AndAnd => live && lhs != 0,
-                Tok::OrOr => live && lhs == 0,
-                _ => live,
-            };
-            let rhs = self.binary(p, rhs_live)?;
-            lhs = match op {
-                Tok::OrOr => ((lhs != 0) || (rhs != 0)) as i64,
-                Tok::AndAnd => ((lhs != 0) && (rhs != 0)) as i64,
-                Tok::Pipe => lhs | rhs,
-                Tok::Caret => lhs ^ rhs,
-                Tok::Amp => lhs & rhs,
-                Tok::EqEq => (lhs == rhs) as i64,
-                Tok::NotEq => (lhs != rhs) as i64,
-                Tok::Lt => (lhs < rhs) as i64,
-                Tok::Le => (lhs <= rhs) as i64,
-                Tok::Gt => (lhs > rhs) as i64,
-                Tok::Ge => (lhs >= rhs) as i64,
-                Tok::Shl => lhs.wrapping_shl((rhs & 63) as u32),
-                Tok::Shr => lhs.wrapping_shr((rhs & 63) as u32),
-                Tok::Plus => lhs.wrapping_add(rhs),
-                Tok::Minus => lhs.wrapping_sub(rhs),
-                Tok::Star => lhs.wrapping_mul(rhs),
-                Tok::Slash | Tok::Percent => {
-                    if rhs == 0 {
-                        if live {
-                            return Err(("division by zero in `#if` expression".into(), op_span));
-                        }
-                        0
-                    } else if op == Tok::Slash {
-                        lhs.wrapping_div(rhs)
-                    } else {
-                        lhs.wrapping_rem(rhs)
-                    }
-                }
-                _ => unreachable!("prec() covers exactly these"),
-            };
-        }
-        Ok(lhs)
-    }
-
-    fn unary(&mut self, live: bool) -> EvalResult {
-        self.depth += 1;
-        if self.depth > MAX_IF_DEPTH {
-            return Err(("`#if` expression nested too deeply".into(), self.here()));
-        }
-        let span = self.here();
-        let r = match self.peek().cloned() {
-            None => Err(("expected a value in `#if` expression, found end of line".into(), span)),
-            Some(Tok::Minus) => {
-                self.i += 1;
-                self.unary(live).map(i64::wrapping_neg)
-            }
-            Some(Tok::Plus) => {
-                self.i += 1;
-                self.unary(live)
-            }
-            Some(Tok::Not) => {
-                self.i += 1;
-                self.unary(live).map(|v| (v == 0) as i64)
-            }
-            Some(Tok::Tilde) => {
-                self.i += 1;
-                self.unary(live).map(|v| !v)
-            }
-            Some(Tok::LParen) => {
-                self.i += 1;
-                let v = self.ternary(live)?;
-                if self.peek() != Some(&Tok::RParen) {
-                    return Err(("expected `)` in `#if` expression".into(), self.here()));
-                }
-                self.i += 1;
-                Ok(v)
-            }
-            Some(Tok::IntLit(v)) => {
-                self.i += 1;
-                Ok(v as i64)
-            }
-            Some(Tok::FloatLit(_)) => Err(("floating-point literal in `#if` expression".into(), span)),
-            Some(t) if word(&t).is_some() => {
-                // An identifier that is not a macro (or a keyword) is 0, as in C.
-                self.i += 1;
-                Ok(0)
-            }
-            Some(t) => Err((format!("unexpected {} in `#if` expression", t.describe()), span)),
-        };
-        self.depth -= 1;
-        r
     }
 }
