@@ -47,17 +47,25 @@
 //! After the field arguments come the root layer's output parameters, in
 //! declaration order ([`LinkedGroup::outputs`]).
 //!
+//! The steps of [`link`], in order: `resolve_layers` (each layer's
+//! checked shader), `plan_sources` (values and connections checked; where
+//! each parameter's value comes from, with the plan's types in
+//! [`super::plan`]), `bind_fields` (with [`super::reads`]), `build_module`
+//! (with [`super::copy`]), then validation and the optional optimizer.
+//!
 //! The linked module passes [`nimbus_lang_front::validate::validate`]; link checks it
 //! and reports an internal error instead of returning invalid IR.
 
 use std::collections::{HashMap, HashSet};
 
+use super::copy::{LayerCopy, copy_user_function, merge_structs, remap_type};
+use super::model::{InstanceValue, Layer, ParamValue, ShaderGroup};
 use super::parse::check_structure;
-use super::{InstanceValue, ParamValue, ShaderGroup};
+use super::plan::{LayerInfo, Source, Storage, plain_argument, shader_fn};
+use super::reads::{isconnected_values, read_params};
 use nimbus_lang_front::diagnostics::{Diagnostic, edit_distance};
 use nimbus_lang_front::ir::{
-    self, Argument, BinaryOp, Block, Expression, Function, FunctionKind, Handle, Literal, LocalVariable,
-    Module, Statement, UnaryOp,
+    Argument, Function, FunctionKind, Handle, Literal, LocalVariable, Module, Statement,
 };
 use nimbus_lang_front::span::Span;
 use nimbus_lang_front::types::{BaseType, StructId, Type};
@@ -134,26 +142,10 @@ pub struct LinkedGroup {
 pub type Resolver<'r> = dyn FnMut(&ShaderRequest) -> Result<Module, Vec<Diagnostic>> + 'r;
 
 /// A distinct resolver request: the shader and its unsized-array lengths.
-type RequestKey = (String, Vec<(String, u32)>);
-
-/// Where a layer parameter's value comes from.
-#[derive(Clone, Debug, PartialEq)]
-enum Source {
-    /// From layer `.0`'s parameter `.1`.
-    Connection(usize, usize),
-    /// From field `.0` of `LinkOptions::fields`.
-    Field(usize),
-    /// From an instance value (index into the layer's values).
-    Instance(Literal),
-    Default,
-}
-
-struct LayerInfo {
-    /// Index into `modules`.
-    module: usize,
-    sources: Vec<Source>,
-    /// isconnected value per parameter.
-    connected: Vec<i32>,
+#[derive(Clone, Debug, PartialEq, Eq, Hash)]
+struct RequestKey {
+    shader: String,
+    array_lengths: Vec<(String, u32)>,
 }
 
 /// Links `group` (see the module docs). `resolve` is called once per
@@ -168,12 +160,57 @@ pub fn link(
     if diags.iter().any(Diagnostic::is_error) {
         return Err(diags);
     }
-    // --- resolve every layer's shader ---
+    let (modules, layer_module) = resolve_layers(group, resolve, &mut diags);
+    if diags.iter().any(Diagnostic::is_error) {
+        return Err(diags);
+    }
+    let mut infos = plan_sources(group, &modules, &layer_module, &mut diags);
+    if diags.iter().any(Diagnostic::is_error) {
+        return Err(diags);
+    }
+    let (field_readers, field_params) = bind_fields(opts, &modules, &mut infos);
+    let (mut out, outputs) =
+        build_module(group, opts, &modules, &infos, &field_readers, &field_params, &mut diags);
+    if diags.iter().any(Diagnostic::is_error) {
+        return Err(diags);
+    }
+    if let Err(errs) = nimbus_lang_front::validate::validate(&out) {
+        let msgs: Vec<String> = errs.iter().take(5).map(|e| e.to_string()).collect();
+        diags.push(
+            Diagnostic::error(
+                format!("internal error: linking group `{}` produced invalid IR", group.name),
+                group.span,
+            )
+            .with_note(msgs.join("; ")),
+        );
+        return Err(diags);
+    }
+    // The optimizer keeps the arguments (the ABI) and the meaning, bit for
+    // bit (see `opt`), and its output validates whenever its input does.
+    let opt_stats = opts.optimize.then(|| crate::opt::optimize(&mut out));
+    Ok(LinkedGroup {
+        opt_stats,
+        module: out,
+        field_params: field_params.iter().map(|&fi| opts.fields[fi].name.clone()).collect(),
+        outputs,
+        warnings: diags,
+    })
+}
+
+/// Step 1: resolves every layer's shader (again with other lengths for
+/// unsized arrays given another length by an instance value or a
+/// connection). Returns the distinct modules and each layer's index into
+/// them.
+fn resolve_layers(
+    group: &ShaderGroup,
+    resolve: &mut Resolver<'_>,
+    diags: &mut Vec<Diagnostic>,
+) -> (Vec<Module>, Vec<usize>) {
     let mut modules: Vec<Module> = Vec::new();
     let mut cache: HashMap<RequestKey, usize> = HashMap::new();
     let mut layer_module: Vec<Option<usize>> = Vec::new();
     for (k, layer) in group.layers.iter().enumerate() {
-        let Some(first) = get_module(resolve, &mut modules, &mut cache, layer, Vec::new(), &mut diags) else {
+        let Some(first) = get_module(resolve, &mut modules, &mut cache, layer, Vec::new(), diags) else {
             layer_module.push(None);
             continue;
         };
@@ -208,7 +245,7 @@ pub fn link(
             Some(first)
         } else {
             let want = lengths.clone();
-            let got = get_module(resolve, &mut modules, &mut cache, layer, lengths, &mut diags);
+            let got = get_module(resolve, &mut modules, &mut cache, layer, lengths, diags);
             if let Some(m) = got {
                 let f = shader_fn(&modules[m]);
                 for (p, n) in &want {
@@ -228,12 +265,21 @@ pub fn link(
         };
         layer_module.push(chosen);
     }
-    if diags.iter().any(Diagnostic::is_error) {
-        return Err(diags);
-    }
-    let layer_module: Vec<usize> = layer_module.into_iter().map(|m| m.unwrap_or(0)).collect();
+    // A layer without a module has an error reported: link stops before
+    // reading its index.
+    let layer_module = layer_module.into_iter().map(|m| m.unwrap_or(0)).collect();
+    (modules, layer_module)
+}
 
-    // --- check values and connections against the shaders ---
+/// Step 2: checks instance values and connections against the layers'
+/// shaders and records where each parameter's value comes from and its
+/// `isconnected` value.
+fn plan_sources(
+    group: &ShaderGroup,
+    modules: &[Module],
+    layer_module: &[usize],
+    diags: &mut Vec<Diagnostic>,
+) -> Vec<LayerInfo> {
     let mut infos = Vec::new();
     for (k, layer) in group.layers.iter().enumerate() {
         let f = shader_fn(&modules[layer_module[k]]);
@@ -329,11 +375,17 @@ pub fn link(
             infos[j].connected[q] |= 2;
         }
     }
-    if diags.iter().any(Diagnostic::is_error) {
-        return Err(diags);
-    }
+    infos
+}
 
-    // --- fields: which parameters read which field ---
+/// Step 3: binds fields by name: which parameters read which field (see
+/// the module docs). Returns, per field of `opts.fields`, its readers
+/// (layer, parameter), and the fields read by anyone, in order.
+fn bind_fields(
+    opts: &LinkOptions,
+    modules: &[Module],
+    infos: &mut [LayerInfo],
+) -> (Vec<Vec<(usize, usize)>>, Vec<usize>) {
     let mut field_readers: Vec<Vec<(usize, usize)>> = vec![Vec::new(); opts.fields.len()];
     for (k, info) in infos.iter_mut().enumerate() {
         let f = shader_fn(&modules[info.module]);
@@ -378,8 +430,21 @@ pub fn link(
     }
     let field_params: Vec<usize> =
         (0..opts.fields.len()).filter(|&fi| !field_readers[fi].is_empty()).collect();
+    (field_readers, field_params)
+}
 
-    // --- build the module ---
+/// Step 4: builds the group module: merged structs, user functions, the
+/// group function's arguments (fields, then the root's outputs) and one
+/// block per layer. Returns it and the group's outputs.
+fn build_module(
+    group: &ShaderGroup,
+    opts: &LinkOptions,
+    modules: &[Module],
+    infos: &[LayerInfo],
+    field_readers: &[Vec<(usize, usize)>],
+    field_params: &[usize],
+    diags: &mut Vec<Diagnostic>,
+) -> (Module, Vec<GroupOutput>) {
     let mut out = Module::default();
     let mut struct_maps: Vec<Vec<StructId>> = Vec::new();
     let mut fn_maps: Vec<Vec<Option<Handle<Function>>>> = Vec::new();
@@ -412,7 +477,7 @@ pub fn link(
         FunctionKind::User => nimbus_lang_front::ast::ShaderKind::Volume,
     };
     let mut g = Function::new(group.name.clone(), FunctionKind::Shader(kind), Type::VOID, group.span);
-    for &fi in &field_params {
+    for &fi in field_params {
         let (k, i) = field_readers[fi][0];
         let reader_ty = shader_fn(&modules[infos[k].module]).arguments[i].ty;
         let ty = if opts.fields[fi].components == 1 { Type::FLOAT } else { reader_ty };
@@ -473,32 +538,9 @@ pub fn link(
         diags.extend(cx.errors);
         g.body.push(Statement::Block(block), group.layers[k].span);
     }
-    if diags.iter().any(Diagnostic::is_error) {
-        return Err(diags);
-    }
     let gh = out.functions.append(g, group.span);
     out.shader = Some(gh);
-    if let Err(errs) = nimbus_lang_front::validate::validate(&out) {
-        let msgs: Vec<String> = errs.iter().take(5).map(|e| e.to_string()).collect();
-        diags.push(
-            Diagnostic::error(
-                format!("internal error: linking group `{}` produced invalid IR", group.name),
-                group.span,
-            )
-            .with_note(msgs.join("; ")),
-        );
-        return Err(diags);
-    }
-    // The optimizer keeps the arguments (the ABI) and the meaning, bit for
-    // bit (see `opt`), and its output validates whenever its input does.
-    let opt_stats = opts.optimize.then(|| crate::opt::optimize(&mut out));
-    Ok(LinkedGroup {
-        opt_stats,
-        module: out,
-        field_params: field_params.iter().map(|&fi| opts.fields[fi].name.clone()).collect(),
-        outputs,
-        warnings: diags,
-    })
+    (out, outputs)
 }
 
 /// Resolves (once per distinct request) the module of `layer` checked with
@@ -507,15 +549,15 @@ fn get_module(
     resolve: &mut Resolver<'_>,
     modules: &mut Vec<Module>,
     cache: &mut HashMap<RequestKey, usize>,
-    layer: &super::Layer,
+    layer: &Layer,
     lengths: Vec<(String, u32)>,
     diags: &mut Vec<Diagnostic>,
 ) -> Option<usize> {
-    let key = (layer.shader.clone(), lengths);
+    let key = RequestKey { shader: layer.shader.clone(), array_lengths: lengths };
     if let Some(&i) = cache.get(&key) {
         return Some(i);
     }
-    let req = ShaderRequest { shader: &layer.shader, array_lengths: &key.1, span: layer.span };
+    let req = ShaderRequest { shader: &layer.shader, array_lengths: &key.array_lengths, span: layer.span };
     match resolve(&req) {
         Ok(m) if m.shader.is_some_and(|h| h.index() < m.functions.len()) => {
             modules.push(m);
@@ -546,39 +588,6 @@ fn get_module(
             }
             None
         }
-    }
-}
-
-#[derive(Copy, Clone, Debug)]
-enum Storage {
-    Local(Handle<LocalVariable>, Type),
-    Arg(u32, Type),
-}
-
-impl Storage {
-    fn expr(self) -> (Expression, Type) {
-        match self {
-            Storage::Local(l, t) => (Expression::Local(l), t),
-            Storage::Arg(i, t) => (Expression::Argument(i), t),
-        }
-    }
-}
-
-fn shader_fn(m: &Module) -> &Function {
-    // Checked when the module was resolved.
-    &m.functions[m.shader.expect("resolved modules have a shader")]
-}
-
-fn plain_argument(name: &str, ty: Type, is_output: bool) -> Argument {
-    Argument {
-        name: name.to_string(),
-        ty,
-        is_output,
-        default: None,
-        default_value: None,
-        unsized_array: false,
-        metadata: Vec::new(),
-        span: Span::DUMMY,
     }
 }
 
@@ -687,534 +696,5 @@ fn instance_literal(m: &Module, a: &Argument, v: &InstanceValue) -> Result<Liter
         Ok(Literal::Aggregate((0..count).map(elem).collect::<Result<_, _>>()?))
     } else {
         elem(0)
-    }
-}
-
-/// The zero value of a type.
-fn zero_literal(m: &Module, ty: Type) -> Literal {
-    if let Some(n) = ty.array {
-        return Literal::Aggregate(vec![zero_literal(m, ty.element()); n as usize]);
-    }
-    match ty.base {
-        BaseType::Int | BaseType::Void => Literal::Int(0),
-        BaseType::Float => Literal::Float(0.0),
-        BaseType::Color | BaseType::Point | BaseType::Vector | BaseType::Normal => Literal::Triple([0.0; 3]),
-        BaseType::Matrix => Literal::Matrix([0.0; 16]),
-        BaseType::String => Literal::String(String::new()),
-        BaseType::Closure => Literal::NullClosure,
-        BaseType::Struct(id) => Literal::Aggregate(
-            m.structs
-                .get(id.0 as usize)
-                .map(|s| s.fields.iter().map(|f| zero_literal(m, f.ty)).collect())
-                .unwrap_or_default(),
-        ),
-    }
-}
-
-fn remap_type(ty: Type, smap: &[StructId]) -> Type {
-    match ty.base {
-        BaseType::Struct(id) => {
-            Type { base: BaseType::Struct(smap.get(id.0 as usize).copied().unwrap_or(id)), array: ty.array }
-        }
-        _ => ty,
-    }
-}
-
-/// Appends `m`'s structs to `out` (sharing equal definitions) and returns
-/// the id map. Struct fields only name earlier structs, so one pass works.
-fn merge_structs(out: &mut Module, m: &Module) -> Vec<StructId> {
-    let mut map: Vec<StructId> = Vec::new();
-    for s in &m.structs {
-        let fields: Vec<ir::StructFieldDef> = s
-            .fields
-            .iter()
-            .map(|f| ir::StructFieldDef { name: f.name.clone(), ty: remap_type(f.ty, &map) })
-            .collect();
-        let found = out.structs.iter().position(|o| o.name == s.name && o.fields == fields);
-        let id = match found {
-            Some(i) => StructId(i as u32),
-            None => {
-                out.structs.push(ir::StructDef { name: s.name.clone(), fields, span: s.span });
-                StructId(out.structs.len() as u32 - 1)
-            }
-        };
-        map.push(id);
-    }
-    map
-}
-
-/// `e` with every operand handle passed through `h`.
-fn map_operands(e: &Expression, h: impl Fn(Handle<Expression>) -> Handle<Expression>) -> Expression {
-    use Expression as E;
-    match e {
-        E::Literal(_) | E::Local(_) | E::Argument(_) | E::Global(_) | E::CallResult => e.clone(),
-        E::Access { base, index } => E::Access { base: h(*base), index: h(*index) },
-        E::AccessIndex { base, index } => E::AccessIndex { base: h(*base), index: *index },
-        E::AccessMatrix { base, row, col } => E::AccessMatrix { base: h(*base), row: h(*row), col: h(*col) },
-        E::Load { pointer } => E::Load { pointer: h(*pointer) },
-        E::Unary { op, operand } => E::Unary { op: *op, operand: h(*operand) },
-        E::Binary { op, left, right } => E::Binary { op: *op, left: h(*left), right: h(*right) },
-        E::Select { condition, accept, reject } => {
-            E::Select { condition: h(*condition), accept: h(*accept), reject: h(*reject) }
-        }
-        E::Convert { operand, to } => E::Convert { operand: h(*operand), to: *to },
-        E::Compose { components } => E::Compose { components: components.iter().map(|c| h(*c)).collect() },
-        E::Builtin { func, args } => E::Builtin { func: *func, args: args.iter().map(|a| h(*a)).collect() },
-        E::Closure { kind, args } => E::Closure { kind: *kind, args: args.iter().map(|a| h(*a)).collect() },
-        E::ClosureMul { closure, weight } => E::ClosureMul { closure: h(*closure), weight: h(*weight) },
-        E::ClosureAdd { left, right } => E::ClosureAdd { left: h(*left), right: h(*right) },
-    }
-}
-
-/// A user function with struct ids and callees remapped.
-fn copy_user_function(f: &Function, smap: &[StructId], fmap: &[Option<Handle<Function>>]) -> Function {
-    let mut c = f.clone();
-    for a in &mut c.arguments {
-        a.ty = remap_type(a.ty, smap);
-    }
-    c.result = remap_type(c.result, smap);
-    let mut locals = ir::Arena::new();
-    for (h, l) in f.locals.iter() {
-        locals.append(
-            LocalVariable { name: l.name.clone(), ty: remap_type(l.ty, smap), span: l.span },
-            f.locals.get_span(h),
-        );
-    }
-    c.locals = locals;
-    for t in &mut c.expr_types {
-        *t = remap_type(*t, smap);
-    }
-    let mut exprs = ir::Arena::new();
-    for (h, e) in f.expressions.iter() {
-        let e = match e {
-            Expression::Convert { operand, to } => {
-                Expression::Convert { operand: *operand, to: remap_type(*to, smap) }
-            }
-            other => other.clone(),
-        };
-        exprs.append(e, f.expressions.get_span(h));
-    }
-    c.expressions = exprs;
-    c.body = remap_calls(&f.body, fmap);
-    c
-}
-
-fn remap_calls(b: &Block, fmap: &[Option<Handle<Function>>]) -> Block {
-    let mut out = Block::new();
-    for (s, span) in b.iter() {
-        let s = match s {
-            Statement::Block(inner) => Statement::Block(remap_calls(inner, fmap)),
-            Statement::If { condition, accept, reject } => Statement::If {
-                condition: *condition,
-                accept: remap_calls(accept, fmap),
-                reject: remap_calls(reject, fmap),
-            },
-            Statement::Loop { body, continuing, break_if } => Statement::Loop {
-                body: remap_calls(body, fmap),
-                continuing: remap_calls(continuing, fmap),
-                break_if: *break_if,
-            },
-            Statement::Call { function, arguments, result } => Statement::Call {
-                function: fmap.get(function.index()).copied().flatten().unwrap_or(*function),
-                arguments: arguments.clone(),
-                result: *result,
-            },
-            other => other.clone(),
-        };
-        out.push(s, span);
-    }
-    out
-}
-
-/// CallResult handle -> folded `isconnected` value, for every
-/// `isconnected` call of `f` (in its body and its parameters' defaults).
-fn isconnected_values(f: &Function, connected: &[i32]) -> HashMap<usize, i32> {
-    fn walk(f: &Function, b: &Block, connected: &[i32], out: &mut HashMap<usize, i32>) {
-        for (s, _) in b.iter() {
-            match s {
-                Statement::Block(inner) => walk(f, inner, connected, out),
-                Statement::If { accept, reject, .. } => {
-                    walk(f, accept, connected, out);
-                    walk(f, reject, connected, out);
-                }
-                Statement::Loop { body, continuing, .. } => {
-                    walk(f, body, connected, out);
-                    walk(f, continuing, connected, out);
-                }
-                Statement::CallBuiltin { func, arguments, result: Some(r) }
-                    if func.name() == "isconnected" =>
-                {
-                    let v = match arguments.first().map(|a| &f.expressions[*a]) {
-                        Some(Expression::Argument(i)) => connected.get(*i as usize).copied().unwrap_or(0),
-                        _ => 0,
-                    };
-                    out.insert(r.index(), v);
-                }
-                _ => {}
-            }
-        }
-    }
-    let mut out = HashMap::new();
-    walk(f, &f.body, connected, &mut out);
-    for a in &f.arguments {
-        if let Some(d) = &a.default {
-            walk(f, d, connected, &mut out);
-        }
-    }
-    out
-}
-
-/// The value of an int expression that only depends on literals and
-/// folded `isconnected` results.
-fn const_int(f: &Function, consts: &HashMap<usize, i32>, h: Handle<Expression>, depth: u32) -> Option<i32> {
-    if depth > 32 {
-        return None;
-    }
-    let c = |x: Handle<Expression>| const_int(f, consts, x, depth + 1);
-    match &f.expressions[h] {
-        Expression::Literal(Literal::Int(i)) => Some(*i),
-        Expression::CallResult => consts.get(&h.index()).copied(),
-        Expression::Unary { op: UnaryOp::Not, operand } => c(*operand).map(|v| i32::from(v == 0)),
-        Expression::Binary { op, left, right } if f.expr_type(*left) == Type::INT => {
-            let (a, b) = (c(*left)?, c(*right)?);
-            Some(match op {
-                BinaryOp::Eq => i32::from(a == b),
-                BinaryOp::Ne => i32::from(a != b),
-                BinaryOp::Lt => i32::from(a < b),
-                BinaryOp::Le => i32::from(a <= b),
-                BinaryOp::Gt => i32::from(a > b),
-                BinaryOp::Ge => i32::from(a >= b),
-                BinaryOp::LogicalAnd => i32::from(a != 0 && b != 0),
-                BinaryOp::LogicalOr => i32::from(a != 0 || b != 0),
-                BinaryOp::BitAnd => a & b,
-                BinaryOp::BitOr => a | b,
-                BinaryOp::BitXor => a ^ b,
-                _ => return None,
-            })
-        }
-        _ => None,
-    }
-}
-
-/// The shader parameters (argument indices) that the reachable code of
-/// `blocks` reads: loads of them (or of their elements) in `Emit`s, and
-/// arguments of calls. An `If` whose condition is constant only counts the
-/// branch it takes.
-fn read_params(f: &Function, consts: &HashMap<usize, i32>, blocks: &[&Block]) -> HashSet<usize> {
-    fn root_arg(f: &Function, mut h: Handle<Expression>) -> Option<usize> {
-        loop {
-            match &f.expressions[h] {
-                Expression::Argument(i) => return Some(*i as usize),
-                Expression::Access { base, .. }
-                | Expression::AccessIndex { base, .. }
-                | Expression::AccessMatrix { base, .. }
-                    if *base < h =>
-                {
-                    h = *base
-                }
-                _ => return None,
-            }
-        }
-    }
-    fn walk(f: &Function, consts: &HashMap<usize, i32>, b: &Block, out: &mut HashSet<usize>) {
-        for (s, _) in b.iter() {
-            match s {
-                Statement::Emit(r) => {
-                    for h in r.iter() {
-                        if h.index() < f.expressions.len()
-                            && let Expression::Load { pointer } = &f.expressions[h]
-                            && let Some(i) = root_arg(f, *pointer)
-                        {
-                            out.insert(i);
-                        }
-                    }
-                }
-                Statement::Block(inner) => walk(f, consts, inner, out),
-                Statement::If { condition, accept, reject } => match const_int(f, consts, *condition, 0) {
-                    Some(0) => walk(f, consts, reject, out),
-                    Some(_) => walk(f, consts, accept, out),
-                    None => {
-                        walk(f, consts, accept, out);
-                        walk(f, consts, reject, out);
-                    }
-                },
-                Statement::Loop { body, continuing, .. } => {
-                    walk(f, consts, body, out);
-                    walk(f, consts, continuing, out);
-                }
-                Statement::Call { arguments, .. } => {
-                    out.extend(arguments.iter().filter_map(|a| root_arg(f, *a)));
-                }
-                Statement::CallBuiltin { func, arguments, .. } if func.name() != "isconnected" => {
-                    out.extend(arguments.iter().filter_map(|a| root_arg(f, *a)));
-                }
-                _ => {}
-            }
-        }
-    }
-    let mut out = HashSet::new();
-    for b in blocks {
-        walk(f, consts, b, &mut out);
-    }
-    out
-}
-
-fn has_return(b: &Block) -> bool {
-    b.stmts.iter().any(|s| match s {
-        Statement::Return { .. } => true,
-        Statement::Block(inner) => has_return(inner),
-        Statement::If { accept, reject, .. } => has_return(accept) || has_return(reject),
-        Statement::Loop { body, continuing, .. } => has_return(body) || has_return(continuing),
-        _ => false,
-    })
-}
-
-fn has_nested_return(b: &Block) -> bool {
-    b.stmts.iter().any(|s| match s {
-        Statement::Block(inner) => has_nested_return(inner),
-        Statement::If { accept, reject, .. } => has_nested_return(accept) || has_nested_return(reject),
-        Statement::Loop { body, continuing, .. } => has_return(body) || has_return(continuing),
-        _ => false,
-    })
-}
-
-/// Copies one layer into the group function.
-struct LayerCopy<'a> {
-    g: &'a mut Function,
-    m: &'a Module,
-    f: &'a Function,
-    smap: &'a [StructId],
-    fmap: &'a [Option<Handle<Function>>],
-    consts: HashMap<usize, i32>,
-    /// Offset of the layer's expressions in the group function.
-    base: usize,
-    /// Offset of the layer's locals.
-    local_base: usize,
-    /// Pointer expression (in `g`) of each parameter's storage.
-    arg_ptr: Vec<Handle<Expression>>,
-    /// The "returned" flag: (pointer, literal 1).
-    flag: Option<(Handle<Expression>, Handle<Expression>)>,
-    layer_name: &'a str,
-    errors: Vec<Diagnostic>,
-}
-
-impl LayerCopy<'_> {
-    fn copy_layer(
-        &mut self,
-        info: &LayerInfo,
-        layer: usize,
-        storage: &[Vec<Storage>],
-        field_arg: &[Option<(u32, Type)>],
-        span: Span,
-    ) -> Block {
-        let f = self.f;
-        let mine: &[Storage] = &storage[layer];
-        // Prologue expressions: parameter pointers and value sources.
-        let mut prologue = Block::new();
-        let mut inits: Vec<Option<Block>> = Vec::new();
-        for (i, a) in f.arguments.iter().enumerate() {
-            let (pe, pty) = mine[i].expr();
-            let ptr = self.g.add_expr(pe, pty, a.span);
-            self.arg_ptr.push(ptr);
-            let mut b = Block::new();
-            match &info.sources[i] {
-                Source::Connection(j, q) => {
-                    let (se, sty) = storage[*j][*q].expr();
-                    let sp = self.g.add_expr(se, sty, a.span);
-                    let load = self.g.add_expr(Expression::Load { pointer: sp }, sty, a.span);
-                    let val = self.convert(load, sty, pty, a.span);
-                    b.push(Statement::Emit(ir::Range::new_inclusive(load, val)), a.span);
-                    b.push(Statement::Store { pointer: ptr, value: val }, a.span);
-                }
-                Source::Field(fi) => {
-                    let (ai, aty) = field_arg[*fi].expect("bound fields are group arguments");
-                    let sp = self.g.add_expr(Expression::Argument(ai), aty, a.span);
-                    let load = self.g.add_expr(Expression::Load { pointer: sp }, aty, a.span);
-                    let val = self.convert(load, aty, pty, a.span);
-                    b.push(Statement::Emit(ir::Range::new_inclusive(load, val)), a.span);
-                    b.push(Statement::Store { pointer: ptr, value: val }, a.span);
-                }
-                Source::Instance(lit) => {
-                    let l = self.g.add_expr(Expression::Literal(lit.clone()), pty, a.span);
-                    b.push(Statement::Store { pointer: ptr, value: l }, a.span);
-                }
-                Source::Default if a.default.is_none() => {
-                    let l = self.g.add_expr(Expression::Literal(zero_literal(self.m, a.ty)), pty, a.span);
-                    // The zero literal uses the module's struct ids; the
-                    // type is the remapped one, and zero literals do not
-                    // name struct ids, so they fit either.
-                    b.push(Statement::Store { pointer: ptr, value: l }, a.span);
-                }
-                Source::Default => {
-                    inits.push(None);
-                    continue;
-                }
-            }
-            inits.push(Some(b));
-        }
-        // The layer's locals and expressions, contiguous.
-        self.local_base = self.g.locals.len();
-        for (h, l) in f.locals.iter() {
-            let name = format!("{}.{}", self.layer_name, l.name);
-            self.g.locals.append(
-                LocalVariable { name, ty: remap_type(l.ty, self.smap), span: l.span },
-                f.locals.get_span(h),
-            );
-        }
-        self.base = self.g.expressions.len();
-        for (h, e) in f.expressions.iter() {
-            let ty = remap_type(f.expr_type(h), self.smap);
-            let e = match e {
-                Expression::Argument(i) => self.g.expressions[self.arg_ptr[*i as usize]].clone(),
-                Expression::Local(l) => Expression::Local(Handle::from_index(self.local_base + l.index())),
-                Expression::CallResult if self.consts.contains_key(&h.index()) => {
-                    Expression::Literal(Literal::Int(self.consts[&h.index()]))
-                }
-                Expression::Convert { operand, to } => {
-                    Expression::Convert { operand: self.h(*operand), to: remap_type(*to, self.smap) }
-                }
-                other => map_operands(other, |x| Handle::from_index(x.index() + self.base)),
-            };
-            self.g.add_expr(e, ty, f.expressions.get_span(h));
-        }
-        // Return handling.
-        let wrap =
-            has_return(&f.body) || f.arguments.iter().any(|a| a.default.as_ref().is_some_and(has_return));
-        let needs_flag = has_nested_return(&f.body)
-            || f.arguments.iter().any(|a| a.default.as_ref().is_some_and(has_nested_return));
-        let mut stmts = Block::new();
-        if needs_flag {
-            let l = self.g.locals.append(
-                LocalVariable { name: format!("{}.<returned>", self.layer_name), ty: Type::INT, span },
-                span,
-            );
-            let p = self.g.add_expr(Expression::Local(l), Type::INT, span);
-            let zero = self.g.add_expr(Expression::Literal(Literal::Int(0)), Type::INT, span);
-            let one = self.g.add_expr(Expression::Literal(Literal::Int(1)), Type::INT, span);
-            stmts.push(Statement::Store { pointer: p, value: zero }, span);
-            self.flag = Some((p, one));
-        }
-        for (a, init) in f.arguments.iter().zip(inits) {
-            match (init, &a.default) {
-                (Some(b), _) => {
-                    for (s, sp) in b.stmts.into_iter().zip(b.spans) {
-                        prologue.push(s, sp);
-                    }
-                }
-                (None, Some(d)) => {
-                    let b = self.block(d, 0, false);
-                    prologue.push(Statement::Block(b), a.span);
-                }
-                (None, None) => {}
-            }
-        }
-        stmts.push(Statement::Block(prologue), span);
-        let body = self.block(&f.body, 0, false);
-        stmts.push(Statement::Block(body), f.span);
-        if wrap {
-            let mut lb = stmts;
-            lb.push(Statement::Break, span);
-            let mut outer = Block::new();
-            outer.push(Statement::Loop { body: lb, continuing: Block::new(), break_if: None }, span);
-            outer
-        } else {
-            stmts
-        }
-    }
-
-    fn h(&self, x: Handle<Expression>) -> Handle<Expression> {
-        Handle::from_index(x.index() + self.base)
-    }
-
-    fn convert(&mut self, v: Handle<Expression>, from: Type, to: Type, span: Span) -> Handle<Expression> {
-        if from == to { v } else { self.g.add_expr(Expression::Convert { operand: v, to }, to, span) }
-    }
-
-    /// Copies a block; `depth` counts loops inside the layer.
-    fn block(&mut self, b: &Block, depth: u32, in_continuing: bool) -> Block {
-        let mut out = Block::new();
-        for (s, span) in b.iter() {
-            match s {
-                Statement::Emit(r) => out.push(
-                    Statement::Emit(ir::Range::from_indices(
-                        r.start as usize + self.base,
-                        r.end as usize + self.base,
-                    )),
-                    span,
-                ),
-                Statement::Block(inner) => {
-                    let nb = self.block(inner, depth, in_continuing);
-                    out.push(Statement::Block(nb), span)
-                }
-                Statement::If { condition, accept, reject } => {
-                    let (a, r) =
-                        (self.block(accept, depth, in_continuing), self.block(reject, depth, in_continuing));
-                    out.push(Statement::If { condition: self.h(*condition), accept: a, reject: r }, span)
-                }
-                Statement::Loop { body, continuing, break_if } => {
-                    let nb = self.block(body, depth + 1, false);
-                    let nc = self.block(continuing, depth + 1, true);
-                    out.push(
-                        Statement::Loop { body: nb, continuing: nc, break_if: break_if.map(|x| self.h(x)) },
-                        span,
-                    );
-                    if (has_return(body) || has_return(continuing))
-                        && let Some((p, _)) = self.flag
-                    {
-                        // Leave the enclosing loop (or the layer) too.
-                        let load = self.g.add_expr(Expression::Load { pointer: p }, Type::INT, span);
-                        out.push(Statement::Emit(ir::Range::new_inclusive(load, load)), span);
-                        let mut brk = Block::new();
-                        brk.push(Statement::Break, span);
-                        out.push(Statement::If { condition: load, accept: brk, reject: Block::new() }, span);
-                    }
-                }
-                Statement::Break => out.push(Statement::Break, span),
-                Statement::Continue => out.push(Statement::Continue, span),
-                Statement::Return { .. } => {
-                    if in_continuing {
-                        self.errors.push(
-                            Diagnostic::error(
-                                format!(
-                                    "layer `{}`: `exit()` in a loop step cannot end a layer",
-                                    self.layer_name
-                                ),
-                                span,
-                            )
-                            .with_help("move the `exit()` into the loop body"),
-                        );
-                        continue;
-                    }
-                    if let Some((p, one)) = self.flag
-                        && depth > 0
-                    {
-                        out.push(Statement::Store { pointer: p, value: one }, span);
-                    }
-                    out.push(Statement::Break, span);
-                }
-                Statement::Store { pointer, value } => {
-                    out.push(Statement::Store { pointer: self.h(*pointer), value: self.h(*value) }, span)
-                }
-                Statement::Call { function, arguments, result } => out.push(
-                    Statement::Call {
-                        function: self.fmap.get(function.index()).copied().flatten().unwrap_or(*function),
-                        arguments: arguments.iter().map(|a| self.h(*a)).collect(),
-                        result: result.map(|r| self.h(r)),
-                    },
-                    span,
-                ),
-                Statement::CallBuiltin { func, result: Some(r), .. }
-                    if func.name() == "isconnected" && self.consts.contains_key(&r.index()) => {}
-                Statement::CallBuiltin { func, arguments, result } => out.push(
-                    Statement::CallBuiltin {
-                        func: *func,
-                        arguments: arguments.iter().map(|a| self.h(*a)).collect(),
-                        result: result.map(|r| self.h(r)),
-                    },
-                    span,
-                ),
-            }
-        }
-        out
     }
 }

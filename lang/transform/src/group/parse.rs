@@ -32,7 +32,7 @@
 //! layer after them. Parameters and types are checked by the linker,
 //! which knows the shaders.
 
-use super::{Connection, DeclaredType, InstanceValue, Layer, ParamValue, ShaderGroup};
+use super::model::{Connection, DeclaredType, InstanceValue, Layer, ParamValue, ShaderGroup};
 use nimbus_lang_front::diagnostics::Diagnostic;
 use nimbus_lang_front::span::{FileId, SourceMap, Span};
 use nimbus_lang_front::types::BaseType;

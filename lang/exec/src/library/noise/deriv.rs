@@ -15,8 +15,12 @@
 //!   direction (OSL differentiates its simplex analytically; Nimbus does
 //!   not yet; the difference's error is ~1e-6 of the noise's range).
 
-use super::{Lattice, NoiseKind, Periodic, Plain, SCALE1, SCALE2, SCALE3, SCALE4, byte, fade, floorfrac};
-use super::{grad1, grad2, grad3, grad4};
+use super::NoiseKind;
+use super::hash::floorfrac;
+use super::perlin::{
+    Lattice, Periodic, Plain, SCALE1, SCALE2, SCALE3, SCALE4, byte, fade, grad1, grad2, grad3, grad4,
+};
+use super::simplex::{simplex1_seed, simplex2_seed, simplex3_seed, simplex4_seed};
 
 /// `fade'(t)`.
 #[inline]
@@ -111,10 +115,10 @@ fn perlin_channel(kind: NoiseKind, x: Coords, dx: Coords, periods: Option<[f32; 
 /// The value of simplex noise of kind `kind` at `x` (channel `ch`).
 fn simplex_at(kind: NoiseKind, x: Coords, ch: u32) -> f32 {
     let s = match x.n {
-        1 => super::simplex1_seed(x.x[0], ch),
-        2 => super::simplex2_seed(x.x[0], x.x[1], ch),
-        3 => super::simplex3_seed([x.x[0], x.x[1], x.x[2]], ch),
-        _ => super::simplex4_seed([x.x[0], x.x[1], x.x[2]], x.x[3], ch),
+        1 => simplex1_seed(x.x[0], ch),
+        2 => simplex2_seed(x.x[0], x.x[1], ch),
+        3 => simplex3_seed([x.x[0], x.x[1], x.x[2]], ch),
+        _ => simplex4_seed([x.x[0], x.x[1], x.x[2]], x.x[3], ch),
     };
     if kind == NoiseKind::USimplex { 0.5 * (s + 1.0) } else { s }
 }
