@@ -454,7 +454,7 @@ const TRANSFORM: &[Overload] = &[
     o(&["matrix", "normal"], "normal"),
 ];
 
-/// The standard library (DESIGN.md §2), in OSL's `stdosl.h` order of topics.
+/// The standard library (see `docs/language.md`), in OSL's `stdosl.h` order of topics.
 pub static TABLE: &[Builtin] = &[
     // --- math: trigonometry and exponentials (gentype, component-wise) ---
     pure("sin", T_T),

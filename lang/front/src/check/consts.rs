@@ -14,10 +14,6 @@ use crate::ast::{self, ExprKind};
 use crate::ir::Literal;
 use crate::types::{BaseType, Type};
 
-/// The largest array length a declaration may ask for (the memory of one
-/// array is validated before anything allocates it).
-pub const MAX_ARRAY_LEN: u32 = 1 << 16;
-
 /// Evaluates `e` if it is a constant expression.
 pub fn eval(_ck: &Checker<'_>, e: &ast::Expr) -> Option<Literal> {
     eval_typed(e).map(|(l, _)| l)

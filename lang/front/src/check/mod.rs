@@ -44,7 +44,9 @@ use crate::ir::{self, Handle};
 use crate::span::Span;
 use crate::types::{BaseType, StructId, Type};
 
-pub use consts::MAX_ARRAY_LEN;
+/// The largest array length a declaration may ask for (the memory of one
+/// array is validated before anything allocates it).
+pub const MAX_ARRAY_LEN: u32 = 1 << 16;
 
 /// Checks a translation unit and lowers it to IR. Returns a module only
 /// when there are no errors; the diagnostics (errors and warnings) are in

@@ -1,6 +1,6 @@
 //! Shader groups: a network of shader layers, their instance values and
 //! the connections between them, and the linker that turns a group into
-//! ONE shader function (DESIGN.md §3 step 4 and §4).
+//! ONE shader function (see `docs/architecture.md`).
 //!
 //! - [`ShaderGroup`] is the data model, built in code with the builder
 //!   methods ([`ShaderGroup::param`], [`ShaderGroup::shader`],

@@ -19,7 +19,7 @@
 //! (only in modules that have a shader; a module of functions alone is a
 //! library and kept whole).
 
-use super::OptStats;
+use super::stats::OptStats;
 use super::walk::{H, pointer_root, remap_all, stmt_uses, visit_function};
 use nimbus_lang_front::ir::{
     Arena, Block, Expression, Function, Handle, LocalVariable, Module, Range, Statement,

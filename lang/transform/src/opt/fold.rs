@@ -29,7 +29,7 @@
 //! its single iteration would have spent (see the module docs of
 //! [`crate::opt`] for what this means for budget stops).
 
-use super::OptStats;
+use super::stats::OptStats;
 use super::walk::{H, map_operands, map_stmt_uses, visit_blocks_mut};
 use nimbus_lang_exec::interp::{self, Value, call_pure_builtin, format_osl};
 use nimbus_lang_front::ir::{

@@ -24,7 +24,7 @@
 //! connections stored into the locals that replace a layer's parameters)
 //! and the shape of `T x = expr;` declarations.
 
-use super::OptStats;
+use super::stats::OptStats;
 use super::walk::{H, sub_blocks};
 use nimbus_lang_front::ir::{Block, Expression, Function, Handle, Statement};
 

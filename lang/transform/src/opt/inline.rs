@@ -36,7 +36,7 @@
 //! handles, so operands stay earlier than their users; no `Emit` range
 //! spans that position (a range never covers a call result).
 
-use super::OptStats;
+use super::stats::OptStats;
 use super::walk::{H, map_operands, map_stmt_uses, pointer_root, remap_all, sub_blocks, visit_blocks_mut};
 use nimbus_lang_exec::interp::Value;
 use nimbus_lang_front::ir::{

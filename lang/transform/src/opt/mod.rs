@@ -1,6 +1,6 @@
 //! The IR optimizer: specialization of shader parameters, constant
 //! folding, store-to-load forwarding, branch folding and dead-code
-//! elimination (DESIGN.md §3 step 4).
+//! elimination (see `docs/architecture.md`).
 //!
 //! [`specialize`] turns named parameters into constants (a layer's instance
 //! values); [`optimize`] then runs its passes over every function to a
@@ -51,6 +51,7 @@
 //!   run, so a (malformed) recursive module cannot grow without bound.
 //! - Deterministic: the result depends only on the input module.
 
+mod stats;
 mod dce;
 mod fold;
 mod forward;
@@ -60,6 +61,7 @@ pub mod unroll;
 pub(crate) mod walk;
 
 pub use specialize::specialize;
+pub use stats::OptStats;
 
 use nimbus_lang_front::ir::{Function, FunctionKind, Handle, Module};
 use nimbus_lang_front::span::Span;
@@ -68,41 +70,6 @@ use nimbus_lang_front::types::Type;
 /// Bound on the fixed-point iterations (each removes or folds something,
 /// so real modules converge in a handful).
 pub const MAX_ITERATIONS: usize = 100;
-
-/// What [`optimize`] did.
-#[derive(Clone, Debug, Default, PartialEq, Eq)]
-pub struct OptStats {
-    /// Expressions over all functions, before and after.
-    pub expressions_before: usize,
-    pub expressions_after: usize,
-    /// Statements over all functions (nested ones and default blocks
-    /// included), before and after.
-    pub statements_before: usize,
-    pub statements_after: usize,
-    /// Expressions replaced by a literal.
-    pub folded_constants: usize,
-    /// Expressions redirected to an operand (`Select` on a literal
-    /// condition, conversion to the same type).
-    pub aliased: usize,
-    /// Loads replaced by the value stored into a once-assigned local.
-    pub forwarded_loads: usize,
-    /// `If`s on a literal condition and loops that never run their body.
-    pub folded_branches: usize,
-    /// Stores to locals nothing reads.
-    pub dead_stores: usize,
-    /// Statements removed, by any pass.
-    pub removed_statements: usize,
-    pub removed_locals: usize,
-    pub removed_functions: usize,
-    /// User-function calls inlined into the shader.
-    pub inlined_calls: usize,
-    /// Counted loops fully unrolled.
-    pub unrolled_loops: usize,
-    /// Fixed-point iterations run.
-    pub iterations: usize,
-    /// The input did not validate and was left unchanged.
-    pub input_invalid: bool,
-}
 
 fn count_expressions(module: &Module) -> usize {
     module.functions.iter().map(|(_, f)| f.expressions.len()).sum()

@@ -190,7 +190,7 @@ pub fn specialize(module: &mut Module, values: &[(String, Literal)]) -> Result<(
     }
     // Folded loads sit in Emit ranges; one clean-up pass takes them out
     // (and removes what became dead), keeping the module valid.
-    let mut stats = super::OptStats::default();
+    let mut stats = super::stats::OptStats::default();
     super::dce::eliminate(func, &mut stats);
     debug_assert!(nimbus_lang_front::validate::validate(module).is_ok(), "specialize produced invalid IR");
     Ok(())

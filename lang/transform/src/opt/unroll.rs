@@ -31,7 +31,7 @@
 //! of budget inside such a loop now runs on (the same kind of difference
 //! as a removed loop, see the module docs of `opt`).
 
-use super::OptStats;
+use super::stats::OptStats;
 use super::walk::{H, map_operands, map_stmt_uses, pointer_root, sub_blocks, sub_blocks_mut};
 use nimbus_lang_front::ir::{BinaryOp, Block, Expression, Function, Handle, Literal, Range, Statement};
 use nimbus_lang_front::span::Span;
