@@ -117,11 +117,28 @@ fn rust_files(dir: &Path, out: &mut Vec<PathBuf>) {
 /// `text` without `//` comments, so doc links are not imports. String
 /// literals that contain `//` (URLs) lose their tail, which can only hide
 /// an import, never invent one.
-/// An inline `mod tests { ... }` (by convention at a file's end) is cut
-/// off: its `super::` is the file itself.
+/// An inline `mod tests { ... }` is left out: its `super::` is the file
+/// itself, not the file's parent.
 fn code_of(text: &str) -> String {
-    let text = text.find("mod tests {").map_or(text, |i| &text[..i]);
-    text.lines().map(|l| l.find("//").map_or(l, |i| &l[..i])).collect::<Vec<_>>().join("\n")
+    let code = text.lines().map(|l| l.find("//").map_or(l, |i| &l[..i])).collect::<Vec<_>>().join("\n");
+    let Some(start) = code.find("mod tests {") else { return code };
+    let open = start + "mod tests ".len();
+    let mut depth = 0usize;
+    let mut end = code.len();
+    for (i, c) in code[open..].char_indices() {
+        match c {
+            '{' => depth += 1,
+            '}' => {
+                depth -= 1;
+                if depth == 0 {
+                    end = open + i + 1;
+                    break;
+                }
+            }
+            _ => {}
+        }
+    }
+    format!("{}{}", &code[..start], &code[end..])
 }
 
 fn ident_at(s: &str) -> &str {
@@ -469,6 +486,15 @@ fn planted_two_file_circles_are_found() {
         names,
         ["io/compression.rs and io/tree.rs import each other", "io/raw.rs and util/mod.rs import each other"]
     );
+}
+
+#[test]
+fn an_inline_test_module_is_left_out() {
+    let code =
+        code_of("use crate::a;\nmod tests {\n    use super::b;\n    fn f() { if x { } }\n}\nuse crate::c;\n");
+    let got: Vec<String> = paths_after(&code, "crate::").into_iter().map(|s| s.join("::")).collect();
+    assert_eq!(got, ["a", "c"]);
+    assert!(paths_after(&code, "super::").is_empty());
 }
 
 #[test]
