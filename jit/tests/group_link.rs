@@ -5,9 +5,9 @@
 //! merging, repeated instances, and equality with a hand-merged shader.
 //!
 //! Moved from `lang/tests/group_link.rs` (lang may not dev-depend on the
-//! JIT, which comes after it); `lang/transform/tests/group_link.rs` keeps
-//! the same cases through the interpreter alone. Needs `nimbus-shaders` as
-//! a dev-dependency of `nimbus-jit` (`nimbus_shaders::GROUPS`).
+//! JIT, which comes after it); the shaders the cases link are the
+//! transform crate's test data. Needs `nimbus-shaders` as a dev-dependency
+//! of `nimbus-jit` (`nimbus_shaders::GROUPS`).
 
 use nimbus_jit::{Jit, JitOptions, OptLevel};
 use nimbus_lang::closure::ClosureValue;

@@ -9,6 +9,7 @@ mod builtins_diff;
 mod closures;
 mod derivatives_diff;
 mod extinction;
+mod group_link;
 mod lowering;
 mod opt_diff;
 mod osl_compat_diff;

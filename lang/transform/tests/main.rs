@@ -11,6 +11,5 @@ mod opt_random;
 mod opt_library;
 mod derivatives;
 mod group_errors;
-mod group_link;
 mod interp_shader_library;
 mod interp_mutation;
