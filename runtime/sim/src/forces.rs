@@ -31,22 +31,22 @@ pub struct Decay {
     pub fuel: f32,
 }
 
+/// The cell-centred scalars combustion reads and writes, borrowed
+/// together for [`react`].
+pub struct Burning<'a> {
+    pub fuel: &'a mut Array3,
+    pub temperature: &'a mut Array3,
+    pub density: &'a mut Array3,
+    pub flame: &'a mut Array3,
+    pub expansion: &'a mut Array3,
+}
+
 /// Burns fuel in `cells`: updates `fuel`, `temperature`, `density`, writes
 /// `flame` (the burn intensity, the burned fraction of the step over
 /// `burn_rate dt`, in [0, 1]) and `expansion` (divergence source, 1/s);
 /// then cools, dissipates and clamps each scalar to be non-negative.
-#[allow(clippy::too_many_arguments)]
-pub fn react(
-    c: &Combustion,
-    d: &Decay,
-    cells: CellBox,
-    dt: f32,
-    fuel: &mut Array3,
-    temperature: &mut Array3,
-    density: &mut Array3,
-    flame: &mut Array3,
-    expansion: &mut Array3,
-) {
+pub fn react(c: &Combustion, d: &Decay, cells: CellBox, dt: f32, scalars: Burning) {
+    let Burning { fuel, temperature, density, flame, expansion } = scalars;
     let frac = (c.burn_rate * dt).min(1.0);
     let cool = 1.0 / (1.0 + d.cooling * dt);
     let diss = 1.0 / (1.0 + d.dissipation * dt);
@@ -246,17 +246,16 @@ pub fn vorticity_confinement(vel: &mut Velocity, cells: CellBox, dt: f32, h: f32
 /// stays calm. Evaluated at cell centres and added to each cell's low
 /// faces (half a cell off, immaterial for a noise force); cells below
 /// T = 0.02 cost nothing.
-#[allow(clippy::too_many_arguments)]
 pub fn disturbance(
     vel: &mut Velocity,
     cells: CellBox,
     dt: f32,
     temperature: &Array3,
-    origin: [f32; 3],
-    h: f32,
+    place: GridPlace,
     time: f32,
     t: Turbulence,
 ) {
+    let GridPlace { origin, h } = place;
     if t.amplitude <= 0.0 {
         return;
     }
@@ -280,6 +279,15 @@ pub fn disturbance(
             }
         });
     }
+}
+
+/// Where the grid sits in the world: cell `(i, j, k)` spans
+/// `origin + [i, i + 1] h` (and likewise in y and z).
+#[derive(Copy, Clone, Debug, PartialEq)]
+pub struct GridPlace {
+    pub origin: [f32; 3],
+    /// The cell size.
+    pub h: f32,
 }
 
 /// [`disturbance`]'s controls.

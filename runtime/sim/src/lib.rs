@@ -187,17 +187,14 @@ impl Sim {
             self.emit(e, time);
         }
         let p = &self.preset;
-        forces::react(
-            &p.combustion,
-            &p.decay,
-            b,
-            dt,
-            &mut self.fuel,
-            &mut self.temperature,
-            &mut self.density,
-            &mut self.flame,
-            &mut self.expansion,
-        );
+        let scalars = forces::Burning {
+            fuel: &mut self.fuel,
+            temperature: &mut self.temperature,
+            density: &mut self.density,
+            flame: &mut self.flame,
+            expansion: &mut self.expansion,
+        };
+        forces::react(&p.combustion, &p.decay, b, dt, scalars);
         forces::buoyancy(
             &mut self.vel,
             b,
@@ -208,7 +205,8 @@ impl Sim {
             &self.density,
         );
         forces::vorticity_confinement(&mut self.vel, b, dt, self.h, p.vorticity);
-        forces::disturbance(&mut self.vel, b, dt, &self.temperature, self.origin, self.h, time, p.turbulence);
+        let place = forces::GridPlace { origin: self.origin, h: self.h };
+        forces::disturbance(&mut self.vel, b, dt, &self.temperature, place, time, p.turbulence);
         forces::wind(&mut self.vel, b, dt, p.wind, p.wind_rate);
         let t2 = Instant::now();
         let floor = b.lo[1] == 0;
