@@ -312,28 +312,13 @@ pub fn write_image(path: &Path, film: &Film, half: bool, summary: &str) -> Resul
 /// The PNG `nimbus render` writes for `film` (the sRGB quick look), as
 /// bytes: what the Python package's `Image._repr_png_` shows.
 pub fn png_bytes(film: &Film) -> Result<Vec<u8>, String> {
-    nimbus_runtime::output::encode_png(film)
+    nimbus_runtime::output::encode_png(film, png::Compression::Balanced)
 }
 
-/// The film's beauty as PNG bytes, the pixels of [`png_bytes`] encoded for
-/// speed over size (no sRGB chunk): `nimbus serve` sends one after every
-/// pass.
-pub fn png_bytes_fast(film: &Film) -> Vec<u8> {
-    let mut data = Vec::with_capacity(film.width as usize * film.height as usize * 3);
-    for y in 0..film.height {
-        for x in 0..film.width {
-            data.extend(film.rgb(x, y).map(nimbus_runtime::output::srgb8));
-        }
-    }
-    let mut out = Vec::new();
-    let mut enc = png::Encoder::new(&mut out, film.width, film.height);
-    enc.set_color(png::ColorType::Rgb);
-    enc.set_depth(png::BitDepth::Eight);
-    enc.set_compression(png::Compression::Fast);
-    if let Ok(mut w) = enc.write_header() {
-        let _ = w.write_image_data(&data);
-    }
-    out
+/// The same pixels as [`png_bytes`], encoded for speed over size:
+/// `nimbus serve` sends one after every pass.
+pub fn png_bytes_fast(film: &Film) -> Result<Vec<u8>, String> {
+    nimbus_runtime::output::encode_png(film, png::Compression::Fast)
 }
 
 /// Writes the scene's outputs (the EXR, then the PNG); one result per

@@ -212,7 +212,10 @@ fn process(session: &mut Session, watcher: &mut watch::Watcher, shared: &Shared,
             if cancel.load(Ordering::SeqCst) {
                 return;
             }
-            let png = Arc::new(png_bytes_fast(film));
+            // Encoding into memory cannot fail in practice; if it did, the
+            // page keeps the previous pass's image.
+            let Ok(png) = png_bytes_fast(film) else { return };
+            let png = Arc::new(png);
             let rel = film.relative_rmse();
             shared.update(|st| {
                 st.generation += 1;

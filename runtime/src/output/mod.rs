@@ -134,13 +134,15 @@ pub fn srgb8(x: f32) -> u8 {
 /// Writes the beauty as an 8-bit sRGB PNG (clamped): [`encode_png`]'s
 /// bytes.
 pub fn write_png(path: &Path, film: &Film) -> Result<(), String> {
-    let bytes = encode_png(film)?;
+    let bytes = encode_png(film, png::Compression::Balanced)?;
     atomic(path, |w| w.write_all(&bytes).map_err(|e| e.to_string()))
 }
 
-/// The beauty as the bytes of an 8-bit sRGB PNG (clamped), as
-/// [`write_png`] writes it (the Python package's `Image._repr_png_`).
-pub fn encode_png(film: &Film) -> Result<Vec<u8>, String> {
+/// The beauty as the bytes of an 8-bit sRGB PNG (clamped): as
+/// [`write_png`] writes it with `Balanced` compression (also the Python
+/// package's `Image._repr_png_`), and with `Fast` for `nimbus serve`, which
+/// sends one after every pass.
+pub fn encode_png(film: &Film, compression: png::Compression) -> Result<Vec<u8>, String> {
     let mut data = Vec::with_capacity(film.width as usize * film.height as usize * 3);
     for y in 0..film.height {
         for x in 0..film.width {
@@ -152,6 +154,7 @@ pub fn encode_png(film: &Film) -> Result<Vec<u8>, String> {
     enc.set_color(png::ColorType::Rgb);
     enc.set_depth(png::BitDepth::Eight);
     enc.set_source_srgb(png::SrgbRenderingIntent::Perceptual);
+    enc.set_compression(compression);
     let mut wr = enc.write_header().map_err(|e| e.to_string())?;
     wr.write_image_data(&data).map_err(|e| e.to_string())?;
     wr.finish().map_err(|e| e.to_string())?;
