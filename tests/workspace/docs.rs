@@ -8,13 +8,9 @@
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap().to_path_buf()
-}
-
 fn markdown_files() -> Vec<PathBuf> {
-    let mut files = vec![root().join("README.md")];
-    let mut docs: Vec<PathBuf> = std::fs::read_dir(root().join("docs"))
+    let mut files = vec![nimbus_tests::repo().join("README.md")];
+    let mut docs: Vec<PathBuf> = std::fs::read_dir(nimbus_tests::repo().join("docs"))
         .unwrap()
         .map(|e| e.unwrap().path())
         .filter(|p| p.extension().is_some_and(|x| x == "md"))
@@ -134,7 +130,7 @@ fn every_relative_link_resolves() {
 
 #[test]
 fn the_readme_is_an_introduction_with_a_picture() {
-    let text = std::fs::read_to_string(root().join("README.md")).unwrap();
+    let text = std::fs::read_to_string(nimbus_tests::repo().join("README.md")).unwrap();
     let lines = text.lines().count();
     assert!(lines <= 250, "README.md has {lines} lines; the detail belongs in docs/");
     let pictures: Vec<String> = link_targets(&prose(&text))
@@ -147,8 +143,7 @@ fn the_readme_is_an_introduction_with_a_picture() {
 /// The checker itself, on planted mistakes.
 #[test]
 fn planted_broken_links_are_found() {
-    let dir = std::env::temp_dir().join(format!("nimbus-docs-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = nimbus_tests::fresh_dir("docs-planted");
     std::fs::write(dir.join("b.md"), "# Fields and files\n## Fields and files\n```\n# not a heading\n```\n")
         .unwrap();
     let a = dir.join("a.md");
@@ -159,7 +154,6 @@ fn planted_broken_links_are_found() {
     )
     .unwrap();
     let wrong = broken_links(&a);
-    let _ = std::fs::remove_dir_all(&dir);
     assert_eq!(wrong.len(), 2, "{wrong:?}");
     assert!(wrong[0].contains("b.md#not-a-heading"), "{wrong:?}");
     assert!(wrong[1].contains("missing.png"), "{wrong:?}");

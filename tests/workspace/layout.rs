@@ -41,10 +41,6 @@ const PIPELINE: &[&str] = &[
 
 const MAX_LINES: usize = 1000;
 
-fn workspace_root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap().to_path_buf()
-}
-
 fn read(p: &Path) -> String {
     std::fs::read_to_string(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
 }
@@ -357,7 +353,7 @@ fn two_file_circles(src: &Path) -> Vec<String> {
 
 #[test]
 fn crates_depend_only_on_earlier_crates() {
-    let ms = members(&workspace_root());
+    let ms = members(&nimbus_tests::repo());
     let graph: Vec<(String, BTreeSet<String>)> =
         ms.iter().map(|m| (m.name.clone(), m.deps.clone())).collect();
     let wrong = crate_back_arrows(&graph, PIPELINE);
@@ -371,7 +367,7 @@ fn crates_depend_only_on_earlier_crates() {
 #[test]
 fn modules_import_only_earlier_stages() {
     let mut wrong = Vec::new();
-    for m in members(&workspace_root()) {
+    for m in members(&nimbus_tests::repo()) {
         for (src, root) in crate_roots(&m.dir) {
             wrong.extend(stage_violations(&src, &root));
         }
@@ -382,7 +378,7 @@ fn modules_import_only_earlier_stages() {
 #[test]
 fn no_two_files_import_each_other() {
     let mut wrong = Vec::new();
-    for m in members(&workspace_root()) {
+    for m in members(&nimbus_tests::repo()) {
         let src = m.dir.join("src");
         // The root package's folder holds its own src/ only.
         wrong.extend(two_file_circles(&src));
@@ -393,7 +389,7 @@ fn no_two_files_import_each_other() {
 #[test]
 fn no_source_file_is_over_1000_lines() {
     let mut files = Vec::new();
-    rust_files(&workspace_root(), &mut files);
+    rust_files(&nimbus_tests::repo(), &mut files);
     assert!(files.len() > 100, "found only {} Rust files", files.len());
     let long: Vec<String> = files
         .iter()
@@ -422,26 +418,15 @@ fn a_planted_crate_back_arrow_is_found() {
     assert!(crate_back_arrows(&graph, &["a", "b", "d", "c"]).is_empty());
 }
 
-/// A scratch copy of a crate's `src/` in which a mistake is planted.
-struct Planted(PathBuf);
-
-impl Planted {
-    fn new(name: &str, files: &[(&str, &str)]) -> Planted {
-        let dir = std::env::temp_dir().join(format!("nimbus-layout-{name}-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&dir);
-        for (path, text) in files {
-            let p = dir.join(path);
-            std::fs::create_dir_all(p.parent().unwrap()).unwrap();
-            std::fs::write(p, text).unwrap();
-        }
-        Planted(dir)
+/// A fresh scratch copy of a crate's `src/` in which a mistake is planted.
+fn plant(name: &str, files: &[(&str, &str)]) -> PathBuf {
+    let dir = nimbus_tests::fresh_dir(&format!("layout-{name}"));
+    for (path, text) in files {
+        let p = dir.join(path);
+        std::fs::create_dir_all(p.parent().unwrap()).unwrap();
+        std::fs::write(p, text).unwrap();
     }
-}
-
-impl Drop for Planted {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.0);
-    }
+    dir
 }
 
 #[test]
@@ -451,18 +436,18 @@ fn a_planted_stage_back_arrow_is_found() {
         ("early.rs", "use crate::late::Thing; // the back-arrow\n"),
         ("late.rs", "use crate::early;\n/// [`crate::late`]\npub struct Thing;\n"),
     ];
-    let planted = Planted::new("stage", &files);
-    let wrong = stage_violations(&planted.0, &planted.0.join("lib.rs"));
+    let planted = plant("stage", &files);
+    let wrong = stage_violations(&planted, &planted.join("lib.rs"));
     assert_eq!(wrong.len(), 1, "{wrong:?}");
     assert!(wrong[0].contains("early.rs names `crate::late`"), "{wrong:?}");
 
-    let fixed = Planted::new("stage-ok", &[files[0], ("early.rs", "pub struct E;\n"), files[2]]);
-    assert!(stage_violations(&fixed.0, &fixed.0.join("lib.rs")).is_empty());
+    let fixed = plant("stage-ok", &[files[0], ("early.rs", "pub struct E;\n"), files[2]]);
+    assert!(stage_violations(&fixed, &fixed.join("lib.rs")).is_empty());
 }
 
 #[test]
 fn planted_two_file_circles_are_found() {
-    let planted = Planted::new(
+    let planted = plant(
         "circle",
         &[
             ("lib.rs", "pub mod io;\npub mod util;\n"),
@@ -479,9 +464,9 @@ fn planted_two_file_circles_are_found() {
             ("util/mod.rs", "pub fn f() { crate::io::raw::read() }\n"),
         ],
     );
-    let wrong = two_file_circles(&planted.0);
+    let wrong = two_file_circles(&planted);
     let names: Vec<String> =
-        wrong.iter().map(|w| w.replace(&format!("{}/", planted.0.display()), "")).collect();
+        wrong.iter().map(|w| w.replace(&format!("{}/", planted.display()), "")).collect();
     assert_eq!(
         names,
         ["io/compression.rs and io/tree.rs import each other", "io/raw.rs and util/mod.rs import each other"]
