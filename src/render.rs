@@ -218,6 +218,10 @@ pub fn preview_name(p: &Path) -> PathBuf {
 pub fn load(src: SceneSource, opts: &Options) -> Result<Scene, SceneError> {
     let ov = opts.overrides();
     let mut scene = match src {
+        SceneSource::File(p) if nimbus_usd::is_stage(p) => {
+            let stage = translate_stage(p, &ov)?;
+            nimbus_runtime::build::parse(p, &stage.text, &ov).map_err(|e| stage.explain(e))?
+        }
         SceneSource::File(p) => nimbus_runtime::build::load(p, &ov)?,
         SceneSource::Text { name, text } => nimbus_runtime::build::parse(name, text, &ov)?,
     };
@@ -238,6 +242,18 @@ pub fn load(src: SceneSource, opts: &Options) -> Result<Scene, SceneError> {
         }
     }
     Ok(scene)
+}
+
+/// A USD stage as a scene document at the overrides' frame (see
+/// `nimbus_usd`), its warnings (what the stage holds that Nimbus does not
+/// render) printed to stderr, once per load.
+pub fn translate_stage(path: &Path, ov: &Overrides) -> Result<nimbus_usd::Translation, SceneError> {
+    let stage =
+        nimbus_usd::translate(path, nimbus_usd::Request { frame: ov.frame, resolution: ov.resolution })?;
+    for w in &stage.warnings {
+        eprintln!("nimbus: warning: {}: {w}", path.display());
+    }
+    Ok(stage)
 }
 
 /// The fraction of a render done at `tp`, for progress reports: tiles of

@@ -34,6 +34,7 @@ const PIPELINE: &[&str] = &[
     "nimbus-jit",
     "nimbus-runtime",
     "nimbus-sim",
+    "nimbus-usd",
     "nimbus",
     "nimbus-python",
     "nimbus-dev",
