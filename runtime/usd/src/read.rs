@@ -167,10 +167,35 @@ impl Reader {
         if a.authored_path.is_empty() {
             return Err(self.error(key, format!("the asset path is empty{at}")));
         }
-        match a.resolved_path().filter(|p| !p.is_empty()) {
-            Some(p) if Path::new(p).is_file() => Ok(Some(PathBuf::from(p))),
-            _ => Err(self.error(key, format!("asset not found{at}: @{}@", a.authored_path))),
+        let resolved = match a.resolved_path().filter(|p| !p.is_empty()) {
+            Some(p) => PathBuf::from(p),
+            None => self.anchor(prim, name, &a.authored_path),
+        };
+        if resolved.is_file() {
+            Ok(Some(resolved))
+        } else {
+            Err(self.error(key, format!("asset not found{at}: @{}@", a.authored_path)))
         }
+    }
+
+    /// A relative asset path anchored to the folder of the layer that
+    /// authored the attribute's strongest opinion (openusd leaves
+    /// time-sampled asset paths unresolved).
+    fn anchor(&self, prim: &Prim, name: &str, authored: &str) -> PathBuf {
+        let p = Path::new(authored);
+        if p.is_absolute() {
+            return p.to_path_buf();
+        }
+        let layer =
+            prim.attribute(name).property_stack().ok().and_then(|s| s.first().map(|(l, _)| PathBuf::from(l)));
+        let dir = layer
+            .as_deref()
+            .and_then(Path::parent)
+            .filter(|d| d.is_dir())
+            .or(self.file.parent())
+            .map(Path::to_path_buf)
+            .unwrap_or_default();
+        dir.join(p)
     }
 
     /// The prim's local-to-world transform at `time` (a time code) in Nimbus's

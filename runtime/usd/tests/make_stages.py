@@ -151,6 +151,9 @@ def sequence_stage():
     i = Sdf.ValueTypeNames.Int
     render_settings(stage, "/World/Camera", (32, 32), None, {"spp": (i, 4), "seed": (i, 1)})
     stage.GetRootLayer().Save()
+    # openusd 0.6 reads asset-valued time samples from .usdc but not .usda:
+    # the test reads this binary copy (the .usda is its reviewable text).
+    stage.GetRootLayer().Export(os.path.join(DATA, "sequence.usdc"))
 
 
 def osl_stage():
@@ -164,12 +167,133 @@ def osl_stage():
         {"density_scale": (f, 12.0), "tint": (Sdf.ValueTypeNames.Color3f, Gf.Vec3f(1.0, 0.6, 0.3))},
         source_asset="./tinted_smoke.osl",
     )
-    cloud_volume(stage, "/World/Cloud", "../../../../examples/data/cloud64_density.vdb", mat)
+    cloud_volume(stage, "/World/Cloud", CLOUD, mat)
     cloud64_lights(stage)
     camera(stage, "/World/Camera", (0.0, 0.0, 2.5), 30.0)
     i = Sdf.ValueTypeNames.Int
     render_settings(stage, "/World/Camera", (32, 32), None, {"spp": (i, 4), "seed": (i, 1)})
     stage.GetRootLayer().Save()
+    stage.GetRootLayer().Export(os.path.join(DATA, "osl_shader.usdc"))
+
+
+CLOUD = "../../../../examples/data/cloud64_density.vdb"
+
+
+def bad_stages():
+    """data/bad_*.usda: one mistake each; the tests check the message."""
+
+    def base(name):
+        stage = new_stage(os.path.join(DATA, name))
+        camera(stage, "/World/Camera", (0.0, 0.0, 2.5), 30.0)
+        return stage
+
+    stage = base("bad_missing_asset.usda")
+    cloud_volume(stage, "/World/Cloud", "./no_such_cloud.vdb")
+    stage.GetRootLayer().Save()
+
+    stage = base("bad_field_name.usda")
+    vol = cloud_volume(stage, "/World/Cloud", CLOUD)
+    UsdVol.OpenVDBAsset(stage.GetPrimAtPath("/World/Cloud/density")).CreateFieldNameAttr("smoke")
+    stage.GetRootLayer().Save()
+
+    # filePath authored as a string, not an asset.
+    stage = base("bad_type.usda")
+    # Authored through Sdf, which (unlike the Usd API) does not coerce a
+    # value to its schema type.
+    UsdVol.Volume.Define(stage, "/World/Cloud").CreateFieldRelationship("density", "/World/Cloud/density")
+    stage.DefinePrim("/World/Cloud/density", "OpenVDBAsset")
+    spec = stage.GetRootLayer().GetPrimAtPath("/World/Cloud/density")
+    Sdf.AttributeSpec(spec, "filePath", Sdf.ValueTypeNames.String).default = CLOUD
+    stage.GetRootLayer().Save()
+
+    stage = base("bad_data_type.usda")
+    cloud_volume(stage, "/World/Cloud", CLOUD)
+    UsdVol.OpenVDBAsset(stage.GetPrimAtPath("/World/Cloud/density")).CreateFieldDataTypeAttr("float3")
+    stage.GetRootLayer().Save()
+
+    # The field relationship points at a light, not a field asset.
+    stage = base("bad_field_target.usda")
+    UsdLux.SphereLight.Define(stage, "/World/Bulb")
+    UsdVol.Volume.Define(stage, "/World/Cloud").CreateFieldRelationship("density", "/World/Bulb")
+    stage.GetRootLayer().Save()
+
+
+def light_stages():
+    """data/light_<kind>.usda: one light above a white ground plane seen
+    straight down through a narrow camera, for the units check: the
+    pixels are the plane's radiance E / pi under the light's irradiance E
+    at the origin."""
+    f = Sdf.ValueTypeNames.Float
+    cases = {
+        "distant_delta": lambda s: distant(s, angle=0.0, intensity=3.0, normalize=False),
+        "distant_wide": lambda s: distant(s, angle=20.0, intensity=3.0, normalize=False),
+        "distant_normalized": lambda s: distant(s, angle=20.0, intensity=3.0, normalize=True),
+        "sphere": lambda s: sphere(s, normalize=False),
+        "sphere_normalized": lambda s: sphere(s, normalize=True),
+        "rect": lambda s: rect(s, normalize=False),
+        "rect_normalized": lambda s: rect(s, normalize=True),
+        "disk": lambda s: disk(s, normalize=False),
+        "dome": lambda s: UsdLux.DomeLight.Define(s, "/World/Light").CreateIntensityAttr(0.7),
+        "exposure_color": lambda s: exposure_color(s),
+    }
+
+    def distant(s, angle, intensity, normalize):
+        l = UsdLux.DistantLight.Define(s, "/World/Light")
+        l.CreateAngleAttr(angle)
+        l.CreateIntensityAttr(intensity)
+        l.CreateNormalizeAttr(normalize)
+        l.AddRotateXOp().Set(-90.0)  # -Z (its shining) turned to -Y: straight down
+
+    def sphere(s, normalize):
+        l = UsdLux.SphereLight.Define(s, "/World/Light")
+        l.CreateRadiusAttr(0.5)
+        l.CreateIntensityAttr(2.0)
+        l.CreateNormalizeAttr(normalize)
+        l.AddTranslateOp().Set(Gf.Vec3d(0, 2, 0))
+
+    def rect(s, normalize):
+        l = UsdLux.RectLight.Define(s, "/World/Light")
+        l.CreateWidthAttr(1.0)
+        l.CreateHeightAttr(2.0)
+        l.CreateIntensityAttr(2.0)
+        l.CreateNormalizeAttr(normalize)
+        l.AddTranslateOp().Set(Gf.Vec3d(0, 1.5, 0))
+        l.AddRotateXOp().Set(-90.0)
+
+    def disk(s, normalize):
+        l = UsdLux.DiskLight.Define(s, "/World/Light")
+        l.CreateRadiusAttr(0.75)
+        l.CreateIntensityAttr(2.0)
+        l.CreateNormalizeAttr(normalize)
+        l.AddTranslateOp().Set(Gf.Vec3d(0, 1.5, 0))
+        l.AddRotateXOp().Set(-90.0)
+
+    def exposure_color(s):
+        l = UsdLux.DistantLight.Define(s, "/World/Light")
+        l.CreateAngleAttr(0.0)
+        l.CreateIntensityAttr(0.5)
+        l.CreateExposureAttr(2.0)
+        l.CreateColorAttr(Gf.Vec3f(1.0, 0.5, 0.25))
+        l.AddRotateXOp().Set(-90.0)
+
+    for name, make in cases.items():
+        stage = new_stage(os.path.join(DATA, "light_%s.usda" % name))
+        ground = UsdGeom.Plane.Define(stage, "/World/Ground")
+        ground.CreateAxisAttr("Y")
+        ground.CreateWidthAttr(40.0)
+        ground.CreateLengthAttr(40.0)
+        ground.CreateDisplayColorAttr([Gf.Vec3f(1.0)])
+        cam = camera(stage, "/World/Camera", (0.0, 0.0, 0.0), 0.5)
+        cam.AddTranslateOp(opSuffix="lift").Set(Gf.Vec3d(0, 1, 0))
+        cam.GetPrim().GetAttribute("xformOpOrder").Set(["xformOp:translate:lift", "xformOp:rotateX"])
+        cam.GetPrim().CreateAttribute("xformOp:rotateX", f).Set(-90.0)
+        make(stage)
+        i = Sdf.ValueTypeNames.Int
+        render_settings(
+            stage, "/World/Camera", (8, 8), None,
+            {"spp": (i, 256), "seed": (i, 3), "max_surface_bounces": (i, 1)},
+        )
+        stage.GetRootLayer().Save()
 
 
 def main():
@@ -177,6 +301,8 @@ def main():
     cloud64_example()
     sequence_stage()
     osl_stage()
+    bad_stages()
+    light_stages()
     print("wrote the stages", file=sys.stderr)
 
 
