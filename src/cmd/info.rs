@@ -1,5 +1,8 @@
 //! `nimbus info FILE [--json] [--load]`: the fields of a .f3d / .vdb / .raw
-//! volume file, from its directory (no voxels read unless `--load`).
+//! volume file, from its directory (no voxels read unless `--load`); for a
+//! USD stage, what Nimbus reads from it at `--frame` (each light, surface
+//! and volume with its prim, and what is not rendered), and with `--json`
+//! the scene document as well.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -9,8 +12,12 @@ use nimbus_runtime::io;
 
 #[derive(clap::Args)]
 pub struct Args {
-    /// The volume file (.f3d, .vdb, or .raw with its .json sidecar).
+    /// The volume file (.f3d, .vdb, or .raw with its .json sidecar), or a
+    /// USD stage (.usd, .usda, .usdc, .usdz).
     pub file: PathBuf,
+    /// A stage: the frame (time code) to read it at.
+    #[arg(long, allow_hyphen_values = true)]
+    pub frame: Option<i64>,
     /// Print JSON (an array of fields) instead of a table.
     #[arg(long)]
     pub json: bool,
@@ -20,6 +27,9 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> ExitCode {
+    if nimbus_usd::is_stage(&args.file) {
+        return stage(&args);
+    }
     let file = match io::open(&args.file) {
         Ok(f) => f,
         Err(e) => {
@@ -122,4 +132,62 @@ fn table(path: &std::path::Path, format: &str, fields: &[FieldInfo]) -> String {
         out.push('\n');
     }
     out
+}
+
+/// What a stage holds for Nimbus.
+fn stage(args: &Args) -> ExitCode {
+    let req = nimbus_usd::Request { frame: args.frame, resolution: None };
+    let t = match nimbus_usd::translate(&args.file, req) {
+        Ok(t) => t,
+        Err(e) => {
+            eprintln!("nimbus info: {e}");
+            return ExitCode::FAILURE;
+        }
+    };
+    if args.json {
+        let entries: Vec<serde_json::Value> = t
+            .origins
+            .iter()
+            .map(|o| serde_json::json!({ "array": o.array, "index": o.index, "prim": o.prim }))
+            .collect();
+        let doc = serde_json::json!({
+            "stage": args.file,
+            "up_axis": t.up_axis,
+            "meters_per_unit": t.meters_per_unit,
+            "time_range": t.time_range,
+            "time": t.time,
+            "entries": entries,
+            "not_rendered": t.warnings,
+            "document": t.text,
+        });
+        println!("{}", serde_json::to_string_pretty(&doc).expect("JSON values serialise"));
+        return ExitCode::SUCCESS;
+    }
+    let mut out = format!(
+        "{}: USD stage, upAxis {}, metersPerUnit {}\n",
+        args.file.display(),
+        t.up_axis,
+        t.meters_per_unit
+    );
+    match (t.time_range, t.time) {
+        (Some((a, b)), Some(now)) => out += &format!("  frames {a} to {b}, read at {now}\n"),
+        (None, Some(now)) => out += &format!("  read at time {now}\n"),
+        (_, None) => out += "  no time samples read (default values)\n",
+    }
+    let doc: toml::Table = toml::from_str(&t.text).unwrap_or_default();
+    for o in &t.origins {
+        let kind = doc
+            .get(o.array)
+            .and_then(|a| a.as_array())
+            .and_then(|a| a.get(o.index))
+            .and_then(|e| e.get("type").or_else(|| e.get("shader")).or_else(|| e.get("group")))
+            .and_then(|v| v.as_str())
+            .unwrap_or("");
+        out += &format!("  {}.{:<3} {:<12} {}\n", o.array, o.index, kind, o.prim);
+    }
+    for w in &t.warnings {
+        out += &format!("  not rendered: {w}\n");
+    }
+    print!("{out}");
+    ExitCode::SUCCESS
 }

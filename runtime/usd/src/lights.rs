@@ -148,7 +148,7 @@ fn dome(r: &Reader, prim: &Prim, m: DMat4, l: DVec3) -> Result<Table, SceneError
     // rotation. Hydra's default orientation is Nimbus's (u = 0 at -Z, +Y up).
     let y = m.transform_vector3(DVec3::Y).normalize_or_zero();
     let x = m.transform_vector3(DVec3::X).normalize_or_zero();
-    let rotation = x.z.atan2(x.x).to_degrees() * -1.0;
+    let rotation = (-x.z).atan2(x.x).to_degrees();
     if (y - DVec3::Y).length() > 1e-4 {
         r.warn(
             prim.path(),
