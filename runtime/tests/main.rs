@@ -56,3 +56,4 @@ mod vdb_fixtures;
 mod vdb_import;
 mod vdb_write;
 mod velocity_blur;
+mod volume_transform;

@@ -219,6 +219,74 @@ fn obj_mesh_loads() {
     assert!(e.starts_with(&format!("{}:11: key `file`: ", path.display())), "{e}");
 }
 
+/// An inline mesh (`points`, `triangles`) renders bit for bit as the OBJ
+/// file of the same faces (a quad as two triangles, plus a zero-area one
+/// that both drop), under `translate` and `scale`.
+#[test]
+fn inline_mesh_renders_as_the_obj_file() {
+    let dir = tmpdir("inline");
+    std::fs::write(
+        dir.join("quad.obj"),
+        "v -1 0 -1\nv 1 0 -1\nv 1 0 1\nv -1 0 1.5\nv 0.5 0.25 0\nf 1 2 3\nf 1 3 4\nf 1 1 2\nf 2 5 3\n",
+    )
+    .unwrap();
+    let lit = "[[lights]]\ntype = \"distant\"\ndirection = [0.3, 1, 0.2]\nirradiance = 2\n";
+    let keys = "translate = [0.25, -0.5, 0]\nscale = 0.75\nalbedo = [0.5, 0.6, 0.7]\n";
+    let obj = format!("{GOOD}\n{lit}[[surfaces]]\ntype = \"mesh\"\nfile = \"quad.obj\"\n{keys}");
+    let inline = format!(
+        "{GOOD}\n{lit}[[surfaces]]\ntype = \"mesh\"\n\
+         points = [[-1, 0, -1], [1, 0, -1], [1, 0, 1], [-1, 0, 1.5], [0.5, 0.25, 0]]\n\
+         triangles = [[0, 1, 2], [0, 2, 3], [0, 0, 1], [1, 4, 2]]\n{keys}"
+    );
+    let film = |text: &str| {
+        let sc =
+            parse(&dir.join("scene.toml"), text, &Overrides::default()).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(sc.shapes.len(), 3, "the zero-area triangle is dropped");
+        render(&sc, &Silent, &AtomicBool::new(false)).unwrap().0
+    };
+    let (a, b) = (film(&obj), film(&inline));
+    assert!(a.mean_rgb()[1] > 0.0);
+    for ((n, av), (_, bv)) in a.channels().iter().zip(&b.channels()) {
+        assert!(av.iter().zip(bv).all(|(x, y)| x.to_bits() == y.to_bits()), "channel {n}");
+    }
+}
+
+#[test]
+fn inline_mesh_errors_name_the_key() {
+    let mesh = |keys: &str| format!("{GOOD}\n[[surfaces]]\ntype = \"mesh\"\n{keys}");
+    let pts = "points = [[0, 0, 0], [1, 0, 0], [0, 1, 0]]";
+    let cases = [
+        (
+            format!("{pts}\ntriangles = [[0, 1, 3]]"),
+            "triangles",
+            "triangle 0 has index 3, out of range: there are 3 points",
+        ),
+        (format!("{pts}\ntriangles = [[0, 1, 2], [2, -1, 0]]"), "triangles", "triangle 1 has index -1"),
+        (format!("{pts}\ntriangles = []"), "triangles", "at least one triangle"),
+        (format!("{pts}\ntriangles = [[0, 0, 1]]"), "triangles", "zero area"),
+        (
+            "points = [[0, 0, 0], [1, nan, 0], [0, 1, 0]]\ntriangles = [[0, 1, 2]]".into(),
+            "points",
+            "point 1 is not finite",
+        ),
+        (pts.to_string(), "triangles", "missing for an inline mesh"),
+        ("triangles = [[0, 1, 2]]".into(), "points", "missing for an inline mesh"),
+        (format!("file = \"m.obj\"\n{pts}\ntriangles = [[0, 1, 2]]"), "points", "either `file` or `points`"),
+        (String::new(), "file", "or give `points` and `triangles`"),
+    ];
+    for (keys, key, words) in cases {
+        let text = mesh(&keys);
+        let e = err_of(&text);
+        let line = text.lines().position(|l| l.starts_with(&format!("{key} ="))).map_or(9, |l| l + 1);
+        assert!(e.starts_with(&format!("/scenes/bad.toml:{line}: key `{key}`: ")), "{keys}: {e}");
+        assert!(e.contains(words), "{keys}: {e}");
+    }
+    // Points on a sphere are not a mesh's.
+    let e =
+        err_of(&format!("{GOOD}\n[[surfaces]]\ntype = \"sphere\"\ncenter = [0, 0, 0]\nradius = 1\n{pts}\n"));
+    assert!(e.contains("key `points`: does not apply to a sphere"), "{e}");
+}
+
 /// A textured sky loads from an EXR next to the scene (rotation, scale),
 /// and its radiance is what the camera sees in the texel's direction.
 #[test]

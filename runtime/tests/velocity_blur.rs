@@ -348,7 +348,7 @@ fn swirl_reads_fields_at_the_displaced_point() {
     let module = compile::compile_source("blur.osl", SHADER).unwrap();
     let scale = 0.7f32;
     let opts = VolumeOptions {
-        velocity: Some(VelocityOptions { grid: "vel".into(), scale, shutter: [-0.5, 0.5] }),
+        velocity: Some(VelocityOptions { grid: "vel".into(), scale, shutter: [-0.5, 0.5], linear: None }),
         ..VolumeOptions::default()
     };
     let vol = ShadedVolume::new(&module, &[], Some(&file), &opts).unwrap();

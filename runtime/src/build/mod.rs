@@ -15,6 +15,7 @@
 mod lights;
 pub mod ms_octaves;
 mod surfaces;
+mod volume_file;
 mod volumes;
 
 pub use surfaces::load_obj;

@@ -48,7 +48,9 @@ pub(super) fn build_surface(
 ) -> Result<(), SceneError> {
     let s = ss.get_ref();
     let kind = s.kind.get_ref().as_str();
-    let g = given!(s, center, radius, corner, edge1, edge2, point, normal, file, translate, scale);
+    let g = given!(
+        s, center, radius, corner, edge1, edge2, point, normal, file, points, triangles, translate, scale
+    );
     let what = format!("a {kind} surface");
     let m = material(ctx, s)?;
     if matches!(m, Material::Diffuse { .. })
@@ -97,12 +99,43 @@ pub(super) fn build_surface(
             }
         }
         "mesh" => {
-            only(ctx, "mesh", &g, &["file", "translate", "scale"])?;
-            let f = ctx.req_s(&s.file, ss, "file", &what)?;
-            let path = ctx.path(f, "file")?;
+            only(ctx, "mesh", &g, &["file", "points", "triangles", "translate", "scale"])?;
             let translate = s.translate.as_ref().map_or(Ok(Vec3::ZERO), |v| finite3(ctx, v, "translate"))?;
             let scale = s.scale.as_ref().map_or(Ok(1.0), |v| positive(ctx, v, "scale"))?;
-            let tris = load_obj(&path).or_else(|m| ctx.err(f.span(), "file", m))?;
+            let tris = match (&s.file, &s.points, &s.triangles) {
+                (Some(f), None, None) => {
+                    let path = ctx.path(f, "file")?;
+                    load_obj(&path).or_else(|m| ctx.err(f.span(), "file", m))?
+                }
+                (None, Some(p), Some(t)) => inline_mesh(ctx, p, t)?,
+                (Some(_), Some(p), _) => {
+                    return ctx.err(
+                        p.span(),
+                        "points",
+                        "give either `file` or `points` and `triangles`, not both",
+                    );
+                }
+                (Some(_), None, Some(t)) => {
+                    return ctx.err(
+                        t.span(),
+                        "triangles",
+                        "give either `file` or `points` and `triangles`, not both",
+                    );
+                }
+                (None, Some(_), None) => {
+                    return ctx.err(ss.span(), "triangles", "missing for an inline mesh (with `points`)");
+                }
+                (None, None, Some(_)) => {
+                    return ctx.err(ss.span(), "points", "missing for an inline mesh (with `triangles`)");
+                }
+                (None, None, None) => {
+                    return ctx.err(
+                        ss.span(),
+                        "file",
+                        format!("missing for {what} (or give `points` and `triangles`)"),
+                    );
+                }
+            };
             for t in tris {
                 out.push((Shape::Triangle { v: t.map(|p| p * scale + translate) }, m));
             }
@@ -118,6 +151,48 @@ pub(super) fn build_surface(
     };
     out.push((shape, m));
     Ok(())
+}
+
+/// The triangles of an inline mesh (`points`, and `triangles` of 0-based
+/// indices into them): every point finite, every index in range, at least
+/// one triangle. Zero-area triangles are dropped, as [`load_obj`] drops
+/// them, so an inline mesh renders as the OBJ file of the same faces.
+fn inline_mesh(
+    ctx: &Ctx,
+    points: &S<Vec<[f32; 3]>>,
+    triangles: &S<Vec<[i64; 3]>>,
+) -> Result<Vec<[Vec3; 3]>, SceneError> {
+    let pts = points.get_ref();
+    if let Some(i) = pts.iter().position(|p| !Vec3::from_array(*p).is_finite()) {
+        return ctx.err(points.span(), "points", format!("point {i} is not finite: {:?}", pts[i]));
+    }
+    if triangles.get_ref().is_empty() {
+        return ctx.err(triangles.span(), "triangles", "an inline mesh needs at least one triangle");
+    }
+    let mut tris = Vec::with_capacity(triangles.get_ref().len());
+    for (t, idx) in triangles.get_ref().iter().enumerate() {
+        let mut v = [Vec3::ZERO; 3];
+        for (k, &i) in idx.iter().enumerate() {
+            let Some(p) = usize::try_from(i).ok().and_then(|i| pts.get(i)) else {
+                return ctx.err(
+                    triangles.span(),
+                    "triangles",
+                    format!(
+                        "triangle {t} has index {i}, out of range: there are {} points (indices are 0-based)",
+                        pts.len()
+                    ),
+                );
+            };
+            v[k] = Vec3::from_array(*p);
+        }
+        if (v[1] - v[0]).cross(v[2] - v[0]).length_squared() > 0.0 {
+            tris.push(v);
+        }
+    }
+    if tris.is_empty() {
+        return ctx.err(triangles.span(), "triangles", "every triangle has zero area");
+    }
+    Ok(tris)
 }
 
 /// Triangles of every model in an OBJ file (faces triangulated).

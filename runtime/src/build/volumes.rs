@@ -6,7 +6,7 @@
 
 use std::path::{Path, PathBuf};
 
-use super::Ctx;
+use super::{Ctx, volume_file};
 use crate::math::Rgb;
 use crate::media::{HomogeneousMedium, Medium, MediumRegion, MsParams};
 use crate::scene_file::VolumeDef;
@@ -52,7 +52,7 @@ pub(super) fn build_volume(ctx: &Ctx, sv: &S<VolumeDef>) -> Result<Medium, Scene
         only(
             ctx,
             "homogeneous volume",
-            &given!(v, file, params, majorant_scale, velocity, velocity_scale),
+            &given!(v, file, params, majorant_scale, velocity, velocity_scale, transform, fields),
             &[],
         )?;
     } else {
@@ -165,13 +165,37 @@ fn build_shaded_volume(
 ) -> Result<std::sync::Arc<crate::media::volume::ShadedVolume>, SceneError> {
     use crate::media::volume::{ShadedVolume, VolumeOptions, compile};
     let v = sv.get_ref();
+    let transform = match &v.transform {
+        Some(t) if v.file.is_none() => {
+            return ctx.err(
+                t.span(),
+                "transform",
+                "needs a volume file (`file`): it places the file's fields (a volume without one is \
+                 placed by shape/min/max/center/radius)",
+            );
+        }
+        Some(t) => volume_file::transform(ctx, t)?,
+        None => None,
+    };
     let file = match &v.file {
         Some(f) => {
             let path = ctx.path(f, "file")?;
-            let opened = crate::io::open(&path).and_then(|vf| match ctx.levels.get() {
+            let mut vf = match crate::io::open(&path) {
+                Ok(vf) => vf,
+                Err(e) => return ctx.err(f.span(), "file", e.to_string()),
+            };
+            // Placed first, so a preview's level choice sees where the
+            // fields are.
+            if let (Some(t), Some(ts)) = (&transform, &v.transform) {
+                vf = match crate::io::placed::placed_file(vf, t.clone()) {
+                    Ok(vf) => vf,
+                    Err(e) => return ctx.err(ts.span(), "transform", e.to_string()),
+                };
+            }
+            let opened = match ctx.levels.get() {
                 Some(levels) => crate::io::coarse::coarse_file(vf, |d| levels.level(d)),
                 None => Ok(vf),
-            });
+            };
             match opened {
                 Ok(vf) => Some((f, vf)),
                 Err(e) => return ctx.err(f.span(), "file", e.to_string()),
@@ -179,6 +203,7 @@ fn build_shaded_volume(
         }
         None => None,
     };
+    let bindings = volume_file::field_bindings(ctx, v.fields.as_ref(), file.as_ref().map(|(_, f)| f))?;
     let majorant_scale = match &v.majorant_scale {
         Some(m) => positive(ctx, m, "majorant_scale")?,
         None => 1.0,
@@ -191,8 +216,9 @@ fn build_shaded_volume(
     let mut ms = None;
     let mut instance = Vec::new();
     let module = if v.group.is_some() {
-        let fields = file.as_ref().map_or_else(Vec::new, |(_, f)| group_field_inputs(f));
+        let fields = file.as_ref().map_or_else(Vec::new, |(_, f)| group_field_inputs(f, &bindings));
         let (module, group_ms) = link_group(ctx, sh, v.params.as_ref(), &fields)?;
+        volume_file::check_bound_params(ctx, v.fields.as_ref(), &module, true)?;
         ms = Some(group_ms);
         module
     } else {
@@ -210,26 +236,35 @@ fn build_shaded_volume(
             let path = ctx.path(sh, "shader")?;
             compile::compile_path(&path)
         };
-        match module {
+        let module = match module {
             Ok(m) => m,
             Err(e) => return ctx.err(sh.span(), "shader", e),
-        }
+        };
+        volume_file::check_bound_params(ctx, v.fields.as_ref(), &module, false)?;
+        module
     };
-    let velocity = velocity_options(ctx, sv, file.as_ref().map(|(_, f)| f))?;
+    let linear = transform.as_ref().map(|t| glam::DMat3::from_mat4(t.local_to_world(0.0)));
+    let velocity = velocity_options(ctx, sv, file.as_ref().map(|(_, f)| f), linear)?;
     let opts = VolumeOptions {
         name: name.clone(),
         region,
         majorant_scale,
         ms,
         velocity,
+        bindings,
+        shutter: ctx.shutter.get(),
         ..VolumeOptions::default()
     };
     match ShadedVolume::new(&module, &instance, file.as_ref().map(|(_, f)| f), &opts) {
         Ok(vol) => Ok(std::sync::Arc::new(vol)),
         Err(e) => {
             // Blame the key the message is about.
+            let explicit =
+                |f: &S<toml::Table>| f.get_ref().keys().any(|p| e.contains(&format!("parameter `{p}`")));
             let (span, key) = if let (Some(vel), true) = (&v.velocity, e.contains(": velocity: ")) {
                 (vel.span(), "velocity")
+            } else if let Some(f) = v.fields.as_ref().filter(|f| explicit(f)) {
+                (f.span(), "fields")
             } else if e.contains("parameter `") && !e.contains("field '") {
                 (v.params.as_ref().map_or(sh.span(), |p| p.span()), "params")
             } else if let Some((f, _)) = &file {
@@ -250,6 +285,7 @@ fn velocity_options(
     ctx: &Ctx,
     sv: &S<VolumeDef>,
     file: Option<&crate::io::VolumeFile>,
+    linear: Option<glam::DMat3>,
 ) -> Result<Option<crate::media::volume::VelocityOptions>, SceneError> {
     let v = sv.get_ref();
     let Some(grid) = &v.velocity else {
@@ -279,14 +315,25 @@ fn velocity_options(
         grid: grid.get_ref().clone(),
         scale,
         shutter: ctx.shutter.get(),
+        linear,
     }))
 }
 
 /// The fields of a volume file as group inputs, under the names
-/// [`crate::media::volume::ShadedVolume`] binds by: the attribute, and the field
-/// name when it differs.
-fn group_field_inputs(f: &crate::io::VolumeFile) -> Vec<nimbus_lang::group::FieldInput> {
-    let mut out: Vec<nimbus_lang::group::FieldInput> = Vec::new();
+/// [`crate::media::volume::ShadedVolume`] binds by: the explicitly bound
+/// parameters (`fields`) first, then the attribute, and the field name
+/// when it differs.
+fn group_field_inputs(
+    f: &crate::io::VolumeFile,
+    bindings: &[(String, usize)],
+) -> Vec<nimbus_lang::group::FieldInput> {
+    let mut out: Vec<nimbus_lang::group::FieldInput> = bindings
+        .iter()
+        .map(|(p, i)| nimbus_lang::group::FieldInput {
+            name: p.clone(),
+            components: f.fields()[*i].components as u32,
+        })
+        .collect();
     for d in f.fields() {
         for n in [&d.attribute, &d.name] {
             if !out.iter().any(|x| &x.name == n) {

@@ -105,7 +105,7 @@ pub enum Mapping {
 /// taking the better of the row and column ratios keeps it independent of
 /// where the translation sits (row- or column-vector convention), so a grid
 /// of tiny voxels far from the origin is accepted.
-fn check_matrix(m: &DMat4, what: &str) -> Result<DMat4, FieldError> {
+pub(crate) fn check_matrix(m: &DMat4, what: &str) -> Result<DMat4, FieldError> {
     if !m.to_cols_array().iter().all(|v| v.is_finite()) {
         return Err(FieldError(format!("{what} has a NaN or infinite entry")));
     }
@@ -271,6 +271,60 @@ impl Mapping {
             Mapping::Matrix(m) => m.samples.len(),
             Mapping::Frustum(f) => f.samples.len(),
         }
+    }
+
+    /// This mapping placed by the object-to-world transform `t` (a
+    /// volume's `transform`): at every time, `world = T(time) * old
+    /// world`. The result is sampled at the union of both sets of sample
+    /// times, each sample `T(u) * M(u)` with both curves interpolated (and
+    /// clamped) as [`Mapping::at`] does; between the union's times it is
+    /// interpolated element-wise again, as every mapping is. A null
+    /// mapping becomes a matrix mapping (its voxel space placed by `t`);
+    /// a frustum's screen-to-world and camera-to-world are both composed
+    /// (the camera depths, and so a uniform z distribution, are unchanged).
+    /// When every composed sample is the same matrix, one sample (at the
+    /// first time) is kept: a constant curve is a static mapping.
+    pub fn transformed(&self, t: &MatrixMapping, extents: Box3i) -> Result<Mapping, FieldError> {
+        let mut times: Vec<f64> = t.samples.iter().map(|s| s.0).collect();
+        let own: Vec<f64> = match self {
+            Mapping::Null => Vec::new(),
+            Mapping::Matrix(m) => m.samples.iter().map(|s| s.0).collect(),
+            Mapping::Frustum(f) => f.samples.iter().map(|s| s.0).collect(),
+        };
+        times.extend(own);
+        times.sort_by(f64::total_cmp);
+        times.dedup();
+        let collapse = |mut v: Vec<(f64, DMat4)>| {
+            if v.iter().all(|s| s.1 == v[0].1) {
+                v.truncate(1);
+            }
+            v
+        };
+        Ok(match self {
+            Mapping::Null => {
+                let l2w = MatrixMapping::from_voxel_to_world(DMat4::IDENTITY, extents)?.samples[0].1;
+                let samples = t.samples.iter().map(|(u, m)| (*u, *m * l2w)).collect();
+                Mapping::Matrix(MatrixMapping::new(collapse(samples))?)
+            }
+            Mapping::Matrix(m) => {
+                let samples = times.iter().map(|&u| (u, t.local_to_world(u) * m.local_to_world(u))).collect();
+                Mapping::Matrix(MatrixMapping::new(collapse(samples))?)
+            }
+            Mapping::Frustum(f) => {
+                let mut samples: Vec<(f64, DMat4, DMat4)> = Vec::with_capacity(times.len());
+                for &u in &times {
+                    let (a, b, w) = bracket(|i| f.samples[i].0, f.samples.len(), u);
+                    let tu = t.local_to_world(u);
+                    let ss = lerp_mat(&f.samples[a].1, &f.samples[b].1, w);
+                    let cs = lerp_mat(&f.samples[a].2, &f.samples[b].2, w);
+                    samples.push((u, tu * ss, tu * cs));
+                }
+                if samples.iter().all(|s| s.1 == samples[0].1 && s.2 == samples[0].2) {
+                    samples.truncate(1);
+                }
+                Mapping::Frustum(FrustumMapping::new(samples, f.z)?)
+            }
+        })
     }
 
     /// Resolves the mapping at `time` for a field with `extents`.
@@ -469,6 +523,51 @@ pub fn frustum_matrices(eye: DVec3, near: f64, far: f64, fov_y: f64) -> (DMat4, 
 mod tests {
     use super::*;
     use glam::DVec3;
+
+    /// A transformed mapping sends `T(t) p` where the original sends `p`,
+    /// for null, matrix (moving) and frustum (both z distributions)
+    /// mappings, at sample times and between them.
+    #[test]
+    fn transformed_mappings_move_the_world_by_the_transform() {
+        let ext = Box3i::new([0, 0, 0], [7, 5, 3]);
+        let at = |t: f64| {
+            DMat4::from_translation(DVec3::new(0.5 * t, 1.0, -2.0))
+                * DMat4::from_scale_rotation_translation(
+                    DVec3::new(2.0, 1.0, 3.0),
+                    glam::DQuat::from_rotation_x(0.4 + t),
+                    DVec3::ZERO,
+                )
+        };
+        let tr = MatrixMapping::new(vec![(-0.5, at(-0.5)), (0.25, at(0.25))]).unwrap();
+        let moving = Mapping::Matrix(MatrixMapping::new(vec![(-1.0, at(-1.0)), (1.0, at(1.0))]).unwrap());
+        let (ss, cs) = frustum_matrices(DVec3::new(1.0, 2.0, 9.0), 1.0, 20.0, 0.6);
+        let mut maps = vec![Mapping::Null, moving];
+        for z in [ZDistribution::Perspective, ZDistribution::Uniform] {
+            maps.push(Mapping::Frustum(FrustumMapping::new(vec![(0.0, ss, cs)], z).unwrap()));
+        }
+        for m in &maps {
+            let placed = m.transformed(&tr, ext).unwrap();
+            // Only the transform's sample times (and the mapping's) bound
+            // the product exactly; check at those.
+            for t in [-1.0, -0.5, 0.25, 1.0] {
+                let (a, b) = (m.at(t, ext), placed.at(t, ext));
+                for v in [DVec3::new(0.5, 0.5, 0.5), DVec3::new(7.0, 1.0, 3.5), DVec3::new(2.0, 5.5, 0.1)] {
+                    let want = tr.local_to_world(t).transform_point3(a.voxel_to_world(v));
+                    let got = b.voxel_to_world(v);
+                    assert!(
+                        (got - want).length() < 1e-9 * want.length().max(1.0),
+                        "{m:?} t {t}: {got} vs {want}"
+                    );
+                    let back = b.world_to_voxel(want);
+                    assert!((back - v).length() < 1e-8, "{m:?} t {t}: {back} vs {v}");
+                }
+            }
+        }
+        // A static transform of a static mapping stays static.
+        let fixed = MatrixMapping::fixed(at(0.0)).unwrap();
+        assert_eq!(maps[0].transformed(&fixed, ext).unwrap().time_samples(), 1);
+        assert_eq!(maps[2].transformed(&fixed, ext).unwrap().time_samples(), 1);
+    }
 
     /// Tiny voxels far from the origin are a valid placement (the old
     /// largest-entry test rejected them); a rank-deficient matrix is not.

@@ -24,6 +24,7 @@
 
 pub mod coarse;
 pub mod f3d;
+pub mod placed;
 pub mod raw;
 pub mod vdb;
 

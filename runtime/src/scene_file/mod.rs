@@ -66,6 +66,13 @@
 //! normal = [0, 1, 0]
 //! albedo = 0.5               # Lambertian; or emission = <colour> (emissive)
 //!
+//! [[surfaces]]               # a mesh: an OBJ `file`, or inline `points` + `triangles` (exactly one)
+//! type = "mesh"
+//! points = [[0, 0, 0], [1, 0, 0], [0, 1, 0]]
+//! triangles = [[0, 1, 2]]    # 0-based indices into points; zero-area triangles are dropped
+//! translate = [0, 0, 0]      # applied as p * scale + translate (file or inline)
+//! scale = 1.0
+//!
 //! [[volumes]]                # type = homogeneous
 //! shape = "box"              # box (min, max) | sphere (center, radius)
 //! min = [-1, 0, -1]
@@ -90,8 +97,29 @@
 //! majorant_scale = 1.0       # multiplies the majorants
 //! velocity = "vel"           # velocity motion blur: a vector grid of `file` (VDB Tree_vec3s, Field3D vector layer)
 //! velocity_scale = 1.0       # multiplies the velocities (finite; default 1)
-//! # shape/min/max/center/radius: required without `file`; clip with it
+//! transform = [1, 0, 0, 2,  0, 1, 0, 0,  0, 0, 1, 0,  0, 0, 0, 1]   # object-to-world of the file's fields
+//! fields = { density = "smoke_density" }   # parameter = field of `file` (default: by the same name)
+//! # shape/min/max/center/radius: required without `file`; clip with it (in world space)
 //! ```
+//!
+//! `transform` (see `crate::build::volume_file`) needs `file`: 16
+//! numbers, a row-major 4x4 matrix in the column-vector convention
+//! (`world = M * p`, translation in elements 3, 7, 11; the last row must be
+//! `0 0 0 1`; finite and invertible), or time-sampled for transform motion
+//! blur, `transform = [{ time = -0.25, matrix = [16 numbers] }, { time =
+//! 0.25, matrix = [...] }]`, times strictly increasing in the units of
+//! `[camera] shutter` (matrices interpolated element-wise, clamped outside,
+//! as field mappings are). Every field's local-to-world becomes `T(t) *
+//! M(t)` (over the union of both curves' times); matrix, null and frustum
+//! mappings alike. A velocity grid's vectors are mapped by the linear part
+//! of `T(0)`. An identity transform is no transform (bit-identical).
+//!
+//! `fields` binds a parameter (of the shader, or the unconnected
+//! parameter name of a group's layers) to a differently named field of
+//! `file`, named as `velocity` names its grid (`name:attribute`, the
+//! attribute or the name); that parameter then reads no field of its own
+//! name. Every field must exist in the file and every key must be a
+//! parameter that reads it.
 //!
 //! Velocity blur (see [`crate::media::volume::velocity`]): over `[camera]
 //! shutter`, at a ray's time `t` every bound field is read at
@@ -286,6 +314,10 @@ pub(crate) struct SurfaceDef {
     pub(crate) point: Option<S<[f32; 3]>>,
     pub(crate) normal: Option<S<[f32; 3]>>,
     pub(crate) file: Option<S<String>>,
+    /// An inline mesh's vertices (instead of `file`).
+    pub(crate) points: Option<S<Vec<[f32; 3]>>>,
+    /// An inline mesh's triangles: 0-based indices into `points`.
+    pub(crate) triangles: Option<S<Vec<[i64; 3]>>>,
     pub(crate) translate: Option<S<[f32; 3]>>,
     pub(crate) scale: Option<S<f32>>,
     pub(crate) albedo: Option<S<Color>>,
@@ -325,6 +357,11 @@ pub(crate) struct VolumeDef {
     pub(crate) velocity: Option<S<String>>,
     /// Multiplies the velocities (default 1).
     pub(crate) velocity_scale: Option<S<f32>>,
+    /// Object-to-world transform of `file`'s fields: 16 numbers or
+    /// `{ time, matrix }` samples (checked in `crate::build`).
+    pub(crate) transform: Option<S<toml::Value>>,
+    /// Explicit field bindings: parameter name -> field of `file`.
+    pub(crate) fields: Option<S<toml::Table>>,
 }
 
 /// A scene file's text and where it came from: what an error needs to

@@ -13,6 +13,10 @@
 //! - it binds to the unconnected *input* parameter whose name equals the
 //!   field's attribute (Field3D layer, VDB grid name) or, failing that, its
 //!   name; output parameters never bind;
+//! - an explicit binding (a scene's `[[volumes]] fields = { param =
+//!   "field" }`, [`super::VolumeOptions::bindings`]) replaces that rule for
+//!   its parameter: the parameter reads the named field, and no field of
+//!   the parameter's own name binds to it;
 //! - scalar field -> `float` (or a triple type, read as grey); vector field
 //!   -> `color point vector normal`; any other pairing is an error naming
 //!   the file, the field and the parameter;
@@ -38,7 +42,8 @@ pub const CONSTANT_PARAMS: [&str; 4] = ["ms_octaves", "ms_attenuation", "ms_cont
 /// A field bound to a shader parameter.
 #[derive(Debug, Clone)]
 pub struct BoundField {
-    /// The parameter's name (equal to the field's attribute or name).
+    /// The parameter's name (equal to the field's attribute or name, or
+    /// explicitly bound to the field).
     pub param: String,
     pub field: Arc<Field>,
     /// Byte offset of the parameter's value in the block.
@@ -154,8 +159,13 @@ pub fn literal_for(ty: Type, v: &Literal) -> Result<Literal, String> {
 }
 
 /// The index in the directory of `file` of the field that binds to
-/// parameter `param`, if any (attribute match first, then name).
-fn field_for(file: &VolumeFile, param: &str) -> Result<Option<usize>, String> {
+/// parameter `param`, if any: the explicit binding of `param` in
+/// `explicit` (parameter, field index), else by name (attribute match
+/// first, then name).
+fn field_for(file: &VolumeFile, param: &str, explicit: &[(String, usize)]) -> Result<Option<usize>, String> {
+    if let Some((_, i)) = explicit.iter().find(|(p, _)| p == param) {
+        return Ok(Some(*i));
+    }
     let fields = file.fields();
     for by_attribute in [true, false] {
         let key =
@@ -185,15 +195,16 @@ fn field_for(file: &VolumeFile, param: &str) -> Result<Option<usize>, String> {
 /// way when it is linked). Returns the specialized module and the
 /// instance values left for [`bind`]: those of field-bound parameters,
 /// which the field overrides per sample. Unknown names and values of the
-/// wrong type are errors, as in [`bind`].
+/// wrong type are errors, as in [`bind`]; `explicit` as in [`bind`].
 pub fn specialize_instance(
     module: &ir::Module,
     instance: &[(String, Literal)],
     file: Option<&VolumeFile>,
+    explicit: &[(String, usize)],
 ) -> Result<(ir::Module, Vec<(String, Literal)>), String> {
     let bound = |name: &str| -> Result<bool, String> {
         match file {
-            Some(f) => Ok(field_for(f, name)?.is_some()),
+            Some(f) => Ok(field_for(f, name, explicit)?.is_some()),
             None => Ok(false),
         }
     };
@@ -256,11 +267,14 @@ pub fn specialize(
 
 /// Prepares the parameter block of `shader` and binds the fields of
 /// `file` (loading only those that bind). `instance` values are by
-/// parameter name; unknown names are errors.
+/// parameter name; unknown names are errors. `explicit` binds parameters
+/// to fields by index (a scene's `fields`), overriding the name rule for
+/// those parameters.
 pub fn bind(
     shader: &CompiledShader,
     instance: &[(String, Literal)],
     file: Option<&VolumeFile>,
+    explicit: &[(String, usize)],
 ) -> Result<Bindings, String> {
     let lay = shader.layout();
     let mut block = vec![0u32; (lay.params_size as usize).div_ceil(4).max(1)];
@@ -288,7 +302,7 @@ pub fn bind(
                 if a.is_output {
                     continue;
                 }
-                let Some(fi) = field_for(file, &a.name)? else { continue };
+                let Some(fi) = field_for(file, &a.name, explicit)? else { continue };
                 let desc = &file.fields()[fi];
                 let where_ = || format!("{}: field '{}'", file.path().display(), desc.full_name());
                 if CONSTANT_PARAMS.contains(&a.name.as_str()) {

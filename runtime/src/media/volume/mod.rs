@@ -108,6 +108,13 @@ pub struct VolumeOptions {
     /// Velocity motion blur ([`velocity`]): the vector grid of the file
     /// that moves every bound field over the shutter.
     pub velocity: Option<VelocityOptions>,
+    /// Explicit field bindings (a scene's `fields`): parameter name ->
+    /// index of the field in the file's directory. A parameter listed
+    /// here binds that field and no other; the rest bind by name.
+    pub bindings: Vec<(String, usize)>,
+    /// The camera's `[open, close]`: a moving driver mapping's bounds are
+    /// taken over it ([`velocity::world_bounds_over`]).
+    pub shutter: [f32; 2],
 }
 
 impl Default for VolumeOptions {
@@ -120,6 +127,8 @@ impl Default for VolumeOptions {
             loop_budget: ExecContext::DEFAULT_LOOP_BUDGET,
             ms: None,
             velocity: None,
+            bindings: Vec::new(),
+            shutter: [0.0, 0.0],
         }
     }
 }
@@ -293,14 +302,15 @@ impl ShadedVolume {
         if !(opts.safety >= 1.0 && opts.safety.is_finite()) {
             return Err(format!("the majorant safety factor must be >= 1, got {}", opts.safety));
         }
-        let (module, left) =
-            bind::specialize_instance(module, instance, file).map_err(|e| format!("{}: {e}", opts.name))?;
+        let (module, left) = bind::specialize_instance(module, instance, file, &opts.bindings)
+            .map_err(|e| format!("{}: {e}", opts.name))?;
         let module = &module;
         // With the extinction-only entry, which transmittance estimates
         // call (see `Self::sigma_t`).
         let jit_opts = JitOptions { extinction: true, ..JitOptions::default() };
         let shader = Jit::compile(module, &jit_opts).map_err(|e| format!("{}: {e}", opts.name))?;
-        let b = bind::bind(&shader, &left, file).map_err(|e| format!("{}: {e}", opts.name))?;
+        let b =
+            bind::bind(&shader, &left, file, &opts.bindings).map_err(|e| format!("{}: {e}", opts.name))?;
         let ms = match opts.ms {
             Some(ms) => ms,
             None => ms_params(&shader, instance).map_err(|e| format!("{}: {e}", opts.name))?,
@@ -370,10 +380,12 @@ impl ShadedVolume {
         } else {
             let driver = driver_index(&v.fields);
             let field = v.fields[driver].field.clone();
+            // A moving container (a mapping with motion samples, e.g. a
+            // time-sampled `transform`): its bounds over the shutter, so
+            // that no time is clipped (a static one: at time 0).
             let (lo, hi) = match (&v.velocity, &opts.velocity) {
-                // A moving container under blur: its bounds over the shutter.
                 (Some(_), Some(vo)) => velocity::world_bounds_over(&field, vo.shutter),
-                _ => field.world_bounds(0.0),
+                _ => velocity::world_bounds_over(&field, opts.shutter),
             };
             let fb = Aabb::new(
                 Vec3::new(lo[0] as f32, lo[1] as f32, lo[2] as f32),

@@ -18,6 +18,15 @@
 //! velocity is read once per shading point, before the other fields; at
 //! `t == 0` it is not read at all.
 //!
+//! A volume placed by a `transform` (object-to-world `T(t)`, composed
+//! onto every field's mapping) has its grid's vectors in the *file's*
+//! world space: they are mapped by the linear part of `T(0)`
+//! ([`VelocityOptions::linear`]), so the blur follows the transformed
+//! direction and length. A time-sampled transform's other times are not
+//! used for the vectors (its motion moves the container, as a moving
+//! mapping does, on top of the velocity); `max|v|` below is of the mapped
+//! vectors (bounded by the map's norm).
+//!
 //! A Houdini cache stores `vel` in units per *second*; with a shutter in
 //! frames, `velocity_scale = 1 / fps` (e.g. `shutter = [-0.25, 0.25]` and
 //! `velocity_scale = 0.041667` at 24 fps: a centred 180-degree shutter).
@@ -87,6 +96,10 @@ pub struct VelocityOptions {
     pub scale: f32,
     /// `[open, close]` of the camera.
     pub shutter: [f32; 2],
+    /// The linear part of the volume's object-to-world transform (at time
+    /// 0), which maps the grid's vectors (file space) to world space;
+    /// `None` without a transform.
+    pub linear: Option<glam::DMat3>,
 }
 
 /// A volume's velocity field, ready to displace lookups (module docs).
@@ -96,7 +109,9 @@ pub struct Velocity {
     pub scale: f32,
     /// The field's world-to-voxel map when static.
     static_map: Option<VoxelMap>,
-    /// Upper bound of `|v|` over the grid.
+    /// The file-to-world map of the vectors ([`VelocityOptions::linear`]).
+    linear: Option<glam::Mat3>,
+    /// Upper bound of `|v|` over the grid (world-space vectors).
     pub max_speed: f64,
     /// Largest displacement over the shutter, world units.
     pub reach: f64,
@@ -120,6 +135,17 @@ pub fn find_grid(file: &VolumeFile, grid: &str) -> Result<usize, String> {
         ));
     }
     Ok(i)
+}
+
+/// An upper bound of the operator norm of `l` (`|l v| <= bound * |v|`):
+/// the square root of the infinity norm of `l^T l`, which bounds its
+/// largest eigenvalue (exact for rotations and axis scales), widened by a
+/// relative 1e-6 for rounding (of this and of the f32 product per lookup).
+fn norm_bound(l: glam::DMat3) -> f64 {
+    let g = l.transpose() * l;
+    let rows = [g.row(0), g.row(1), g.row(2)];
+    let inf = rows.iter().map(|r| r.abs().element_sum()).fold(0.0, f64::max);
+    inf.sqrt() * (1.0 + 1e-6)
 }
 
 /// The world bounds of `field`'s data window over `shutter`: at time 0
@@ -164,7 +190,7 @@ impl Velocity {
         };
         let i = find_grid(file, &opts.grid)?;
         let field = file.load_index(i).map_err(|e| e.to_string())?;
-        let max_speed = super::field_max(&field);
+        let max_speed = super::field_max(&field) * opts.linear.map_or(1.0, norm_bound);
         if !max_speed.is_finite() {
             return Err(format!(
                 "{}: velocity '{}' holds NaN or infinite values",
@@ -189,6 +215,7 @@ impl Velocity {
         Ok(Some(Velocity {
             field,
             scale: opts.scale,
+            linear: opts.linear.map(|l| l.as_mat3()),
             static_map,
             max_speed,
             reach,
@@ -209,6 +236,10 @@ impl Velocity {
             }
         };
         let v = Vec3::from_array(self.field.sample(map.apply(p), Interp::Linear));
+        let v = match &self.linear {
+            Some(l) => *l * v,
+            None => v,
+        };
         p - v * (self.scale * time)
     }
 
