@@ -15,6 +15,18 @@
 //! bit for bit the untransformed one). Each field's local-to-world becomes
 //! `T(t) * M(t)` ([`crate::field::Mapping::transformed`], composed by
 //! [`crate::io::placed`]).
+//!
+//! # `fields`
+//!
+//! `{ param = "field", ... }`: each parameter reads the named field of the
+//! file (found as `velocity` finds its grid: `name:attribute`, attribute,
+//! or name) instead of a field of its own name
+//! ([`crate::media::volume::VolumeOptions::bindings`]). Checked here: a
+//! file is given, each value is a string naming a field of it (else the
+//! error lists the file's fields), and each key is a parameter that
+//! binds ([`check_bound_params`]); the type rules and the constants that
+//! never bind are the binding's own ([`crate::media::volume::bind`]),
+//! their errors blamed on `fields`.
 
 // `!(x > 0.0)` is deliberate throughout: it rejects NaN as well.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
@@ -155,9 +167,15 @@ pub(super) fn field_bindings(
 
 /// Checks that every explicitly bound parameter is one the shader (or
 /// the linked group) reads a field through: `inputs` are the module's
-/// input parameters. For a shader these are its declared inputs; for a
-/// linked group exactly the fields some layer's unconnected parameter of
-/// that name and a fitting type reads (the linker drops the rest).
+/// input parameters. For a linked group these are exactly the fields some
+/// layer's unconnected parameter of that name and a fitting type reads
+/// (the linker drops the rest), so "reads" is checked. For a single
+/// shader they are its declared inputs: whether its code reads one needs
+/// a read analysis of the IR (the group linker's is private to the
+/// language crate; the parameter's default code stores into it, so a
+/// plain scan for argument expressions cannot tell), so a declared but
+/// unread parameter is accepted, and its field is loaded and sampled for
+/// nothing.
 pub(super) fn check_bound_params(
     ctx: &Ctx,
     fields: Option<&S<toml::Table>>,
