@@ -7,7 +7,9 @@
 //! 2. The shipped cloud translated by (1, 0, 0), seen by the camera moved
 //!    by (1, 0, 0) too, renders the untranslated image to within 1e-5 of
 //!    the largest channel value per pixel (the shifted positions round
-//!    differently, so it is not bit for bit: 4.7e-7 measured).
+//!    differently, so it is not bit for bit: 4.7e-7 measured); so do
+//!    previews' coarse levels (fixed and chosen by distance), since the
+//!    fields are placed before they are coarsened.
 //! 3. Scale and rotation against an analytic answer: a constant absorber
 //!    in the unit cube, marched (exact for a constant medium), seen in
 //!    front of a sky of radiance 1: each pixel is `exp(-k L)` with `L` the
@@ -34,6 +36,7 @@ use glam::{DMat3, DMat4, DVec3, Vec3};
 use nimbus_runtime::build::{Overrides, Scene, parse};
 use nimbus_runtime::field::{Box3i, DenseField, Field, FieldData, Mapping, MatrixMapping, Precision};
 use nimbus_runtime::film::Film;
+use nimbus_runtime::io::coarse::LevelChoice;
 use nimbus_runtime::io::f3d;
 use nimbus_runtime::media::Medium;
 use nimbus_runtime::media::volume::ray::RayContext;
@@ -152,13 +155,23 @@ fn identity_transform_is_no_transform() {
 #[test]
 fn a_translated_volume_seen_from_a_translated_camera_is_unchanged() {
     let dir = tmp("translate");
-    let plain = render_text(&dir, &cloud_scene(0.0, [0.0, 0.0], "")).0;
     let t = DMat4::from_translation(DVec3::X);
-    let moved =
-        render_text(&dir, &cloud_scene(1.0, [0.0, 0.0], &format!("transform = {}", toml_matrix(t)))).0;
-    let d = max_relative_difference(&plain, &moved);
-    println!("translated: largest pixel difference {d:.3e} of the brightest channel");
-    assert!(d < 1e-5, "{d}");
+    let placed = cloud_scene(1.0, [0.0, 0.0], &format!("transform = {}", toml_matrix(t)));
+    // Previews too: the fields are placed before their coarse level is
+    // chosen (by distance to the camera) and made.
+    for level in [None, Some(LevelChoice::Fixed(1)), Some(LevelChoice::Auto)] {
+        let ov = Overrides { field_level: level, ..Default::default() };
+        let at = |text: &str| {
+            let s = parse(&dir.join("scene.toml"), text, &ov).unwrap_or_else(|e| panic!("{e}"));
+            render(&s, &Silent, &AtomicBool::new(false)).unwrap().0
+        };
+        let d = max_relative_difference(&at(&cloud_scene(0.0, [0.0, 0.0], "")), &at(&placed));
+        println!(
+            "translated, field level {level:?}: largest pixel difference {d:.3e} of the brightest channel"
+        );
+        assert!(d < 1e-5, "{level:?}: {d}");
+    }
+    let plain = render_text(&dir, &cloud_scene(0.0, [0.0, 0.0], "")).0;
     // Not the same picture by accident: the camera alone moved sees another.
     let camera_only = render_text(&dir, &cloud_scene(1.0, [0.0, 0.0], "")).0;
     assert!(max_relative_difference(&plain, &camera_only) > 0.05);
