@@ -557,6 +557,22 @@ fn field_binding_errors_name_the_key() {
         "fields",
         &["remap.density", "no layer of the group reads"],
     );
+    // A vector field for a float parameter: the binding's type rule.
+    let vectors = write(&dir, "vectors.f3d", &[field16("density", 1, blob), field16("vel", 3, |_| [1.0; 3])]);
+    let with = |extra: &str| {
+        format!(
+            "[camera]\nposition = [0, 0, 4]\nlook_at = [0, 0, 0]\n[[volumes]]\n{root}\nfile = \"{}\"\n{extra}\n",
+            vectors.display()
+        )
+    };
+    check_error(&dir, &with("fields = { density = \"vel\" }"), "fields", &["3-component field", "`density`"]);
+    // A bad instance value of a rebound parameter is still the params' fault.
+    check_error(
+        &dir,
+        &with("fields = { density = \"smoke:density\" }\nparams = { density = \"thick\" }"),
+        "params",
+        &["`density`"],
+    );
     let procedural = format!(
         "[camera]\nposition = [0, 0, 4]\nlook_at = [0, 0, 0]\n[[volumes]]\n{root}\nmin = [-1, -1, -1]\n\
          max = [1, 1, 1]\nfields = {{ density = \"smoke_density\" }}\n"

@@ -259,8 +259,10 @@ fn build_shaded_volume(
         Ok(vol) => Ok(std::sync::Arc::new(vol)),
         Err(e) => {
             // Blame the key the message is about.
-            let explicit =
-                |f: &S<toml::Table>| f.get_ref().keys().any(|p| e.contains(&format!("parameter `{p}`")));
+            // A binding error names the field and the parameter.
+            let explicit = |f: &S<toml::Table>| {
+                e.contains("field '") && f.get_ref().keys().any(|p| e.contains(&format!("parameter `{p}`")))
+            };
             let (span, key) = if let (Some(vel), true) = (&v.velocity, e.contains(": velocity: ")) {
                 (vel.span(), "velocity")
             } else if let Some(f) = v.fields.as_ref().filter(|f| explicit(f)) {
