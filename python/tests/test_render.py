@@ -203,3 +203,17 @@ def test_preview_and_output_as_the_cli(root, run_cli, tmp_path):
     assert (tmp_path / "quick.preview.png").read_bytes() == cli_png
     info = nimbus.scene_info(scene, preview=True, output=tmp_path / "x.png")
     assert info["png"] == str(tmp_path / "x.png") and (info["width"], info["height"]) == (img.width, img.height)
+
+
+def test_usd_stage_renders_as_its_scene_file(root, run_cli, tmp_path):
+    """A USD stage is a scene path like any other (docs/usd.md):
+    examples/cloud64.usda gives cloud64.toml's pixels, in Python and on the
+    command line alike."""
+    stage = root / "examples" / "cloud64.usda"
+    img = nimbus.render(stage, spp=2, resolution=(24, 24), seed=3)
+    toml = nimbus.render(root / "examples" / "cloud64.toml", spp=2, resolution=(24, 24), seed=3)
+    assert img.beauty[..., :3].mean() > 0.01
+    assert np.array_equal(bits(img.beauty), bits(toml.beauty))
+    ch = cli_exr(run_cli, tmp_path, stage, "--spp", 2, "--res", "24x24", "--seed", 3)
+    for c, name in enumerate(RGBA):
+        assert np.array_equal(bits(img.beauty[..., c]), bits(ch[name])), name

@@ -149,14 +149,16 @@ fn dome(r: &Reader, prim: &Prim, m: DMat4, l: DVec3) -> Result<Table, SceneError
     let y = m.transform_vector3(DVec3::Y).normalize_or_zero();
     let x = m.transform_vector3(DVec3::X).normalize_or_zero();
     let rotation = (-x.z).atan2(x.x).to_degrees();
-    if (y - DVec3::Y).length() > 1e-4 {
+    let format = r.token(prim, "inputs:texture:format")?.unwrap_or_else(|| "automatic".into());
+    let texture = r.asset(prim, "inputs:texture:file")?;
+    // A constant dome looks the same however it is turned.
+    if texture.is_some() && (y - DVec3::Y).length() > 1e-4 {
         r.warn(
             prim.path(),
             "the dome is tilted off the up axis; Nimbus turns skies about the up axis only, so the tilt is ignored",
         );
     }
-    let format = r.token(prim, "inputs:texture:format")?.unwrap_or_else(|| "automatic".into());
-    let Some(file) = r.asset(prim, "inputs:texture:file")? else {
+    let Some(file) = texture else {
         let mut t = table([("type", text("sky")), ("radiance", vec3(l))]);
         if rotation.abs() > 1e-9 {
             t.insert("rotation".into(), num(rotation));

@@ -303,3 +303,41 @@ fn build_errors_name_the_prim() {
     let e = parse(&t.stage, &bad, &Overrides::default()).map_err(|e| t.explain(e)).err().unwrap().to_string();
     assert!(e.contains("prim /World/Cloud ([[volumes]]"), "{e}");
 }
+
+/// A Z-up shot: the stage's +Z becomes Nimbus's +Y (the cloud lifted 1
+/// along +Z is lifted 1 along +Y, the camera looks along the stage's +Y,
+/// Nimbus's -Z), gprims become surfaces (a mesh ground, a cube's six
+/// faces, a sphere), and the Cylinder is reported by path, not dropped.
+#[test]
+fn z_up_shot_with_surfaces() {
+    let t = stage_at(&data("zup_shot.usda"), None);
+    assert_eq!(t.up_axis, "Z");
+    assert_eq!(t.warnings, ["/World/Post: `Cylinder` prims are not rendered by Nimbus"]);
+    let scene = build(&t, &Overrides { threads: Some(2), ..Default::default() });
+    let doc: toml::Table = toml::from_str(&t.text).unwrap();
+    let volume = &doc["volumes"].as_array().unwrap()[0];
+    let m: Vec<f64> = volume["transform"].as_array().unwrap().iter().map(|v| v.as_float().unwrap()).collect();
+    // The field's voxels are in the stage's Z-up space too: the volume's
+    // transform is the up turn (x, y, z) -> (x, z, -y) after the lift.
+    assert_eq!(m, [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 1.0, 0.0, -1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0]);
+    let surfaces = doc["surfaces"].as_array().unwrap();
+    let kinds: Vec<&str> = surfaces.iter().map(|s| s["type"].as_str().unwrap()).collect();
+    assert_eq!(kinds, ["mesh", "quad", "quad", "quad", "quad", "quad", "quad", "sphere"]);
+    assert_eq!(surfaces[0]["triangles"].as_array().unwrap().len(), 2, "a quad face fans into two triangles");
+    // The ball at (-1.2, 0, 0.3) in Z-up is (-1.2, 0.3, 0) in Y-up.
+    let c: Vec<f64> =
+        surfaces[7]["center"].as_array().unwrap().iter().map(|v| v.as_float().unwrap()).collect();
+    assert!((c[0] + 1.2).abs() < 1e-6 && (c[1] - 0.3).abs() < 1e-6 && c[2].abs() < 1e-6, "{c:?}");
+    let cam = doc["camera"].as_table().unwrap();
+    let dir: Vec<f64> = ["look_at", "position"]
+        .iter()
+        .map(|k| cam[*k].as_array().unwrap().iter().map(|v| v.as_float().unwrap()).collect::<Vec<_>>())
+        .fold(
+            Vec::new(),
+            |acc, v| if acc.is_empty() { v } else { acc.iter().zip(&v).map(|(a, b)| a - b).collect() },
+        );
+    assert!((dir[0]).abs() < 1e-6 && dir[1].abs() < 1e-6 && (dir[2] + 1.0).abs() < 1e-6, "{dir:?}");
+    let px = pixels(&scene);
+    assert!(px.iter().all(|p| p.iter().all(|c| c.is_finite())));
+    assert!(px.iter().map(|p| p[0]).sum::<f32>() > 0.0);
+}

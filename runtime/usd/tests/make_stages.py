@@ -296,8 +296,37 @@ def light_stages():
         stage.GetRootLayer().Save()
 
 
+def zup_stage():
+    """data/zup_shot.usda: a Z-up shot: the cloud lifted 1 along +Z (up),
+    standing on a Mesh ground, beside a Cube and a Sphere, and a prim
+    Nimbus does not render (a Cylinder)."""
+    stage = new_stage(os.path.join(DATA, "zup_shot.usda"), up="Z")
+    vol = cloud_volume(stage, "/World/Cloud", CLOUD, root_volume_material(stage))
+    vol.AddTranslateOp().Set(Gf.Vec3d(0, 0, 1))
+    ground = UsdGeom.Mesh.Define(stage, "/World/Ground")
+    ground.CreatePointsAttr([(-3, -3, 0), (3, -3, 0), (3, 3, 0), (-3, 3, 0)])
+    ground.CreateFaceVertexCountsAttr([4])
+    ground.CreateFaceVertexIndicesAttr([0, 1, 2, 3])
+    ground.CreateDisplayColorAttr([Gf.Vec3f(0.4, 0.35, 0.3)])
+    box = UsdGeom.Cube.Define(stage, "/World/Box")
+    box.CreateSizeAttr(0.5)
+    box.AddTranslateOp().Set(Gf.Vec3d(1.2, 0, 0.25))
+    ball = UsdGeom.Sphere.Define(stage, "/World/Ball")
+    ball.CreateRadiusAttr(0.3)
+    ball.AddTranslateOp().Set(Gf.Vec3d(-1.2, 0, 0.3))
+    UsdGeom.Cylinder.Define(stage, "/World/Post")
+    cloud64_lights(stage)
+    # Looking along +Y (the stage's horizontal), from 4 back and 1 up.
+    cam = camera(stage, "/World/Camera", (0.0, -4.0, 1.0), 40.0)
+    cam.AddRotateXOp().Set(90.0)
+    i = Sdf.ValueTypeNames.Int
+    render_settings(stage, "/World/Camera", (32, 24), None, {"spp": (i, 4), "seed": (i, 1)})
+    stage.GetRootLayer().Save()
+
+
 def main():
     os.makedirs(DATA, exist_ok=True)
+    zup_stage()
     cloud64_example()
     sequence_stage()
     osl_stage()
