@@ -31,6 +31,14 @@ pub fn run(args: Args) -> ExitCode {
         eprintln!("error: {}: no such scene file", args.scene.display());
         return ExitCode::FAILURE;
     }
+    if nimbus_usd::is_stage(&args.scene) {
+        // The page edits scene-file text; a stage is edited in its DCC.
+        eprintln!(
+            "error: {}: nimbus serve edits TOML scene files, not USD stages (render a stage with nimbus render)",
+            args.scene.display()
+        );
+        return ExitCode::FAILURE;
+    }
     let addr = SocketAddr::new(args.host, args.port);
     let running = match nimbus::serve::start(args.scene.clone(), addr, args.threads) {
         Ok(r) => r,

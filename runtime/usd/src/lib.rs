@@ -117,7 +117,17 @@ pub fn translate(stage: &Path, req: Request) -> Result<Translation, SceneError> 
     if !stage.is_file() {
         return Err(err("cannot read the stage: no such file".into()));
     }
-    let s = Stage::open(name).map_err(|e| err(format!("cannot open the stage: {e:#}")))?;
+    let s = Stage::open(name).map_err(|e| {
+        let e = format!("{e:#}");
+        // openusd 0.6 cannot read asset-valued time samples in text layers.
+        let hint = if e.contains("AssetRef") {
+            "; openusd 0.6 reads time-sampled asset paths from .usdc but not .usda: save this layer as \
+             .usdc (for example `usdcat in.usda -o in.usdc`)"
+        } else {
+            ""
+        };
+        err(format!("cannot open the stage: {e}{hint}"))
+    })?;
     let meta_f64 = |key: &str| match s.stage_metadata(key) {
         Ok(Some(openusd::sdf::Value::Double(v))) => Some(v),
         Ok(Some(openusd::sdf::Value::Float(v))) => Some(v.into()),

@@ -138,6 +138,10 @@ radiance = 0.1
     // A frame the stage has no file for holds the nearest sample (USD's
     // held interpolation of asset paths); frame 9 reads frame 3's file.
     assert!(stage_at(&dir.join("sequence.usdc"), Some(9)).text.contains("seq.0003.vdb"));
+    // The text form of the same stage: openusd 0.6 cannot parse its
+    // time-sampled asset paths, and the error says what to do.
+    let e = translate(&data("sequence.usda"), Request::default()).unwrap_err().to_string();
+    assert!(e.contains("save this layer as .usdc"), "{e}");
 }
 
 /// A material whose Shader names an .osl file by `info:sourceAsset`, with

@@ -15,8 +15,6 @@
 //!   depth-first order of OpenVDB's sorted root map and its child masks, in
 //!   which both the topology and the buffers are visited.
 
-use std::io::Write;
-
 use super::{GridPlan, put_values};
 use crate::field::{FieldData, SparseField, SparseStore};
 
@@ -183,9 +181,9 @@ fn put_node_values(
     }
     // zipToStream: the compressed size and bytes, or the negated raw size and
     // the raw bytes when compression does not shrink them.
-    let mut z = flate2::write::ZlibEncoder::new(Vec::new(), flate2::Compression::new(6));
-    z.write_all(&raw).map_err(|e| format!("zip compression failed: {e}"))?;
-    let zipped = z.finish().map_err(|e| format!("zip compression failed: {e}"))?;
+    // miniz_oxide itself (not flate2, whose backend depends on the features
+    // other crates turn on), so the same fields always give the same bytes.
+    let zipped = miniz_oxide::deflate::compress_to_vec_zlib(&raw, 6);
     if zipped.len() < raw.len() {
         super::put_i64(out, zipped.len() as i64);
         out.extend_from_slice(&zipped);
