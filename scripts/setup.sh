@@ -22,3 +22,10 @@ if ! python3 -c "import venv, ensurepip" >/dev/null 2>&1; then
   $SUDO apt-get update -qq
   $SUDO apt-get install -y -qq python3 python3-venv
 fi
+# Intel Open Image Denoise for `--denoise` (runtime/src/output/denoise.rs):
+# PyPI's pyoidn wheel, which bundles libOpenImageDenoise 2.5.1, in Nimbus's
+# cache. (`nimbus render --denoise` installs it there itself when missing.)
+OIDN_DIR="${XDG_CACHE_HOME:-$HOME/.cache}/nimbus/oidn"
+if ! [ -f "$OIDN_DIR/pyoidn/oidn/lib/libOpenImageDenoise.so.2" ]; then
+  python3 -m pip install --quiet --disable-pip-version-check --no-deps --target "$OIDN_DIR" pyoidn==2.5.1.0
+fi

@@ -132,6 +132,11 @@ pub struct Flags {
     /// window inside the whole image (`nimbus merge` assembles crops).
     #[arg(long, value_name = "X0,Y0,X1,Y1", value_parser = Crop::parse)]
     pub crop: Option<Crop>,
+    /// Denoise the beauty with Intel Open Image Denoise (as `[output]
+    /// denoise = true`); the undenoised beauty stays in the EXR as the
+    /// `noisy` layer.
+    #[arg(long)]
+    pub denoise: bool,
 }
 
 impl Flags {
@@ -152,6 +157,7 @@ impl Flags {
             time_limit: self.time_limit,
             frame,
             crop: self.crop,
+            denoise: self.denoise,
             ..Default::default()
         };
         Options { overrides, preview: self.preview, field_level: self.field_level }
@@ -342,14 +348,65 @@ pub fn png_bytes_fast(film: &Film) -> Result<Vec<u8>, String> {
 /// [`nimbus_runtime::output::merge::summary_attr`]: its deterministic figures ride in the EXR's
 /// header, so that `nimbus merge` can add up the crops'.
 pub fn write_outputs(st: &RenderSettings, film: &Film, summary: &str) -> Vec<(PathBuf, Result<(), String>)> {
+    use nimbus_runtime::output as out_;
     let mut out = Vec::new();
+    let denoised = if st.denoise && (st.exr.is_some() || st.png.is_some()) {
+        match denoise(film) {
+            Ok(d) => Some(d),
+            Err(e) => {
+                // Nothing is written undenoised under a name that was
+                // asked to hold a denoised image.
+                for p in st.exr.iter().chain(&st.png) {
+                    out.push((p.clone(), Err(e.clone())));
+                }
+                return out;
+            }
+        }
+    } else {
+        None
+    };
     if let Some(p) = &st.exr {
-        out.push((p.clone(), nimbus_runtime::output::write_exr_with(p, film, st.half, summary)));
+        let r = match &denoised {
+            Some(d) => out_::write_exr_of(p, film, st.half, summary, out_::denoise::channels(film, d)),
+            None => out_::write_exr_with(p, film, st.half, summary),
+        };
+        out.push((p.clone(), r));
     }
     if let Some(p) = &st.png {
-        out.push((p.clone(), nimbus_runtime::output::write_png(p, film)));
+        let r = match &denoised {
+            Some(d) => out_::write_png_rgb(p, film.width, film.height, d),
+            None => out_::write_png(p, film),
+        };
+        out.push((p.clone(), r));
     }
     out
+}
+
+/// OIDN, installed into Nimbus's cache on first use when it is nowhere to
+/// be found (and `NIMBUS_OIDN` does not name a place), so that `--denoise`
+/// works on a fresh machine.
+pub fn oidn() -> Result<nimbus_runtime::output::denoise::Oidn, String> {
+    use nimbus_runtime::output::denoise::{Oidn, PYOIDN, install};
+    match Oidn::load() {
+        Ok(o) => Ok(o),
+        Err(e) if std::env::var_os("NIMBUS_OIDN").is_some() => Err(e),
+        Err(_) => {
+            eprintln!(
+                "nimbus: denoising: installing Intel Open Image Denoise ({PYOIDN} from PyPI, about 90 MB)"
+            );
+            let dir = install()?;
+            eprintln!("nimbus: denoising: installed into {}", dir.display());
+            Oidn::load()
+        }
+    }
+}
+
+/// The film's beauty denoised by OIDN ([`nimbus_runtime::output::denoise`]),
+/// on [`nimbus_runtime::output::denoise::THREADS`] threads whatever the
+/// render's: OIDN's result depends on its thread count.
+pub fn denoise(film: &Film) -> Result<Vec<[f32; 3]>, String> {
+    use nimbus_runtime::output::denoise::{THREADS, beauty};
+    oidn()?.denoise(&beauty(film), None, film.width as usize, film.height as usize, THREADS)
 }
 
 /// The level and size of every bound field, e.g. `density level 1

@@ -3,6 +3,7 @@
 //! the binary and names it in `CARGO_BIN_EXE_nimbus`.
 
 mod commands;
+mod denoise;
 mod library;
 mod preview;
 mod python_package;

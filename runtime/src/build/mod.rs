@@ -230,6 +230,8 @@ pub struct Overrides {
     pub frame: Option<i64>,
     /// `--crop`: render only this window (checked against the resolution).
     pub crop: Option<Crop>,
+    /// `--denoise`: replaces `[output] denoise` when set.
+    pub denoise: bool,
 }
 
 impl Overrides {
@@ -469,6 +471,7 @@ fn build(ctx: &Ctx, def: FileDef, ov: &Overrides) -> Result<Scene, SceneError> {
         st.exr = o.exr.as_ref().map(|p| ctx.output_path(p, "exr")).transpose()?;
         st.png = o.png.as_ref().map(|p| ctx.output_path(p, "png")).transpose()?;
         st.half = o.half.unwrap_or(false);
+        st.denoise = o.denoise.unwrap_or(false);
     }
     // Command-line overrides (validated by the caller for range).
     if let Some(q) = ov.quality {
@@ -505,6 +508,7 @@ fn build(ctx: &Ctx, def: FileDef, ov: &Overrides) -> Result<Scene, SceneError> {
         }
     }
     st.frame = ctx.frame;
+    st.denoise |= ov.denoise;
     if let Some(c) = ov.crop {
         st.crop = Some(check_crop(ctx, c, &st)?);
     }
@@ -603,8 +607,15 @@ fn build(ctx: &Ctx, def: FileDef, ov: &Overrides) -> Result<Scene, SceneError> {
 /// renders with the same id give the same pixels; `nimbus merge` refuses
 /// crops whose ids differ.
 pub fn render_id(text: &str, st: &RenderSettings) -> u64 {
-    let image_settings =
-        RenderSettings { crop: None, exr: None, png: None, half: false, threads: 0, ..st.clone() };
+    let image_settings = RenderSettings {
+        crop: None,
+        exr: None,
+        png: None,
+        half: false,
+        denoise: false,
+        threads: 0,
+        ..st.clone()
+    };
     let mut h: u64 = 0xcbf2_9ce4_8422_2325;
     for b in text.bytes().chain(format!("{image_settings:?}").into_bytes()) {
         h ^= u64::from(b);

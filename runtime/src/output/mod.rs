@@ -9,6 +9,7 @@
 //! EXR output is deterministic (single-threaded compression, fixed channel
 //! order, no timestamps), so identical films give byte-identical files.
 
+pub mod denoise;
 pub mod merge;
 pub mod proxy;
 
@@ -59,8 +60,19 @@ pub fn write_exr(path: &Path, film: &Film, half: bool) -> Result<(), String> {
 /// [`write_exr`] with the render's summary figures (`key=value` words) in
 /// the header's [`RENDER_ATTR`].
 pub fn write_exr_with(path: &Path, film: &Film, half: bool, summary: &str) -> Result<(), String> {
-    let channels = film
-        .channels()
+    write_exr_of(path, film, half, summary, film.channels())
+}
+
+/// [`write_exr_with`] with the film's channels replaced by `channels`
+/// (the denoised beauty's, [`denoise::channels`]), over the film's window.
+pub fn write_exr_of(
+    path: &Path,
+    film: &Film,
+    half: bool,
+    summary: &str,
+    channels: Vec<(String, Vec<f32>)>,
+) -> Result<(), String> {
+    let channels = channels
         .into_iter()
         .map(|(name, v)| {
             // The sample count stays f32: f16 is exact only up to 2048.
@@ -143,14 +155,25 @@ pub fn write_png(path: &Path, film: &Film) -> Result<(), String> {
 /// package's `Image._repr_png_`), and with `Fast` for `nimbus serve`, which
 /// sends one after every pass.
 pub fn encode_png(film: &Film, compression: png::Compression) -> Result<Vec<u8>, String> {
-    let mut data = Vec::with_capacity(film.width as usize * film.height as usize * 3);
-    for y in 0..film.height {
-        for x in 0..film.width {
-            data.extend(film.rgb(x, y).map(srgb8));
-        }
-    }
+    encode_png_rgb(film.width, film.height, &denoise::beauty(film), compression)
+}
+
+/// Writes `rgb` (`width * height` linear triples, row by row; a denoised
+/// beauty) as [`write_png`] writes a film.
+pub fn write_png_rgb(path: &Path, width: u32, height: u32, rgb: &[[f32; 3]]) -> Result<(), String> {
+    let bytes = encode_png_rgb(width, height, rgb, png::Compression::Balanced)?;
+    atomic(path, |w| w.write_all(&bytes).map_err(|e| e.to_string()))
+}
+
+fn encode_png_rgb(
+    width: u32,
+    height: u32,
+    rgb: &[[f32; 3]],
+    compression: png::Compression,
+) -> Result<Vec<u8>, String> {
+    let data: Vec<u8> = rgb.iter().flat_map(|p| p.map(srgb8)).collect();
     let mut bytes = Vec::new();
-    let mut enc = png::Encoder::new(&mut bytes, film.width, film.height);
+    let mut enc = png::Encoder::new(&mut bytes, width, height);
     enc.set_color(png::ColorType::Rgb);
     enc.set_depth(png::BitDepth::Eight);
     enc.set_source_srgb(png::SrgbRenderingIntent::Perceptual);

@@ -45,6 +45,7 @@
 //! exr = "out.exr"            # beauty RGBA + AOVs
 //! png = "out.png"            # sRGB quick look
 //! half = false               # f16 EXR channels
+//! denoise = false            # OIDN-denoised beauty; the noisy one kept as the `noisy` layer (see `output::denoise`)
 //!
 //! [camera]                   # required
 //! position = [0, 1, 5]
@@ -262,6 +263,7 @@ pub(crate) struct OutputDef {
     pub(crate) exr: Option<S<String>>,
     pub(crate) png: Option<S<String>>,
     pub(crate) half: Option<bool>,
+    pub(crate) denoise: Option<bool>,
 }
 
 #[derive(Deserialize, Debug)]

@@ -124,6 +124,9 @@ pub struct RenderSettings {
     pub exr: Option<PathBuf>,
     pub png: Option<PathBuf>,
     pub half: bool,
+    /// Write the beauty denoised by OIDN ([`crate::output::denoise`]),
+    /// the undenoised one kept as the EXR's `noisy` layer.
+    pub denoise: bool,
     /// Render only this window of the image ([`Crop`]); its pixels are
     /// exactly the whole render's.
     pub crop: Option<Crop>,
@@ -163,6 +166,7 @@ impl Default for RenderSettings {
             exr: None,
             png: None,
             half: false,
+            denoise: false,
             crop: None,
             frame: None,
             quality: None,
