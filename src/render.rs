@@ -320,17 +320,6 @@ pub fn render(
     nimbus_runtime::render::render(scene, observer, cancel)
 }
 
-/// Writes one image: `.png` as the sRGB quick look, anything else as the
-/// multi-channel EXR (f16 channels with `half`) with `summary`, the
-/// render's [`nimbus_runtime::output::merge::summary_attr`], in its header.
-pub fn write_image(path: &Path, film: &Film, half: bool, summary: &str) -> Result<(), String> {
-    if path.extension().is_some_and(|e| e.eq_ignore_ascii_case("png")) {
-        nimbus_runtime::output::write_png(path, film)
-    } else {
-        nimbus_runtime::output::write_exr_with(path, film, half, summary)
-    }
-}
-
 /// The PNG `nimbus render` writes for `film` (the sRGB quick look), as
 /// bytes: what the Python package's `Image._repr_png_` shows.
 pub fn png_bytes(film: &Film) -> Result<Vec<u8>, String> {

@@ -65,6 +65,8 @@ class Image:
     def width(self) -> int: ...
     @property
     def height(self) -> int: ...
+    def denoise(self) -> _F32Array:
+        """(height, width, 3) float32: the beauty denoised by Intel Open Image Denoise."""
     def write(self, path: Optional[_Path] = None) -> list[str]:
         """Writes the image as ``nimbus render`` writes it; the paths written."""
     def _repr_png_(self) -> bytes:
@@ -127,6 +129,7 @@ def render(
     preview: bool = False,
     field_level: Optional[int] = None,
     output: Optional[_Path] = None,
+    denoise: bool = False,
 ) -> Image:
     """Renders a scene as ``nimbus render`` does and returns the image."""
 
@@ -148,6 +151,7 @@ def scene_info(
     preview: bool = False,
     field_level: Optional[int] = None,
     output: Optional[_Path] = None,
+    denoise: bool = False,
 ) -> dict[str, Any]:
     """Image size and resolved outputs of a scene, without rendering it."""
 

@@ -11,7 +11,7 @@ use std::path::PathBuf;
 use nimbus_runtime::film::Film;
 use nimbus_runtime::render::RenderStats;
 use nimbus_runtime::settings::RenderSettings;
-use pyo3::exceptions::{PyOSError, PyValueError};
+use pyo3::exceptions::{PyOSError, PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyBytes, PyDict};
 
@@ -151,8 +151,12 @@ impl Image {
         }
         let results = py.detach(|| match path {
             Some(p) => {
-                let r = nimbus::render::write_image(&p, &self.film, self.settings.half, &self.header_summary);
-                vec![(p, r)]
+                // As the scene's outputs are written (denoised when asked),
+                // to the one file named.
+                let mut st = self.settings.clone();
+                let png = p.extension().is_some_and(|e| e.eq_ignore_ascii_case("png"));
+                (st.exr, st.png) = if png { (None, Some(p)) } else { (Some(p), None) };
+                nimbus::render::write_outputs(&st, &self.film, &self.header_summary)
             }
             None => nimbus::render::write_outputs(&self.settings, &self.film, &self.header_summary),
         });
@@ -177,6 +181,25 @@ impl Image {
     fn _repr_png_<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyBytes>> {
         let bytes = py.detach(|| nimbus::render::png_bytes(&self.film)).map_err(PyValueError::new_err)?;
         Ok(PyBytes::new(py, &bytes))
+    }
+
+    /// The beauty denoised by Intel Open Image Denoise, as ``nimbus render
+    /// --denoise`` writes it (installed into Nimbus's cache on first use
+    /// when missing).
+    ///
+    /// Returns
+    /// -------
+    /// numpy.ndarray
+    ///     (height, width, 3) float32 linear RGB.
+    ///
+    /// Raises
+    /// ------
+    /// RuntimeError
+    ///     OIDN could not be found, installed or run.
+    fn denoise<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let (w, h) = (self.film.width as usize, self.film.height as usize);
+        let rgb = py.detach(|| nimbus::render::denoise(&self.film)).map_err(PyRuntimeError::new_err)?;
+        convert::array(py, rgb.into_iter().flatten().collect(), &[h, w, 3])
     }
 
     /// The image width in pixels.

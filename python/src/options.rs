@@ -35,6 +35,7 @@ pub struct RenderKwargs<'py> {
     pub preview: bool,
     pub field_level: Option<i64>,
     pub output: Option<PathBuf>,
+    pub denoise: bool,
 }
 
 /// A samples-per-pixel count in `1..=MAX_SPP` (`--spp`, `--min-spp`,
@@ -124,6 +125,7 @@ impl RenderKwargs<'_> {
         ov.max_spp = spp_count("max_spp", self.max_spp)?;
         ov.time_limit = positive("time_limit", self.time_limit)?;
         ov.output = self.output.clone();
+        ov.denoise = self.denoise;
         opts.preview = self.preview;
         opts.field_level = match self.field_level {
             None => None,
@@ -163,5 +165,6 @@ pub fn flags_kwargs<'py>(py: Python<'py>, f: &Flags) -> PyResult<Bound<'py, PyDi
     put(&d, "preview", f.preview.then_some(true))?;
     put(&d, "field_level", f.field_level)?;
     put(&d, "crop", f.crop.map(|c| (c.x0, c.y0, c.x1, c.y1)))?;
+    put(&d, "denoise", f.denoise.then_some(true))?;
     Ok(d)
 }

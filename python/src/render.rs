@@ -100,6 +100,10 @@ const TICK: Duration = Duration::from_millis(50);
 /// output : str | os.PathLike, optional
 ///     Replaces the scene's EXR output, or its PNG output for a ``.png``,
 ///     that ``Image.write()`` writes (``-o``; frame tokens allowed).
+/// denoise : bool, optional
+///     ``Image.write()`` writes the beauty denoised by Intel Open Image
+///     Denoise, the undenoised one kept as the EXR's ``noisy`` layer
+///     (``--denoise``); ``Image.denoise()`` returns it as an array.
 ///
 /// Returns
 /// -------
@@ -130,7 +134,7 @@ const TICK: Duration = Duration::from_millis(50);
 #[pyo3(signature = (
     scene, *, spp=None, resolution=None, seed=None, threads=None, quality=None, set=None, progress=None,
     frame=None, crop=None, target_error=None, min_spp=None, max_spp=None, time_limit=None, preview=false,
-    field_level=None, output=None,
+    field_level=None, output=None, denoise=false,
 ))]
 #[allow(clippy::too_many_arguments)]
 pub fn render<'py>(
@@ -152,6 +156,7 @@ pub fn render<'py>(
     preview: bool,
     field_level: Option<i64>,
     output: Option<PathBuf>,
+    denoise: bool,
 ) -> PyResult<Image> {
     let kwargs = RenderKwargs {
         spp,
@@ -169,6 +174,7 @@ pub fn render<'py>(
         preview,
         field_level,
         output,
+        denoise,
     };
     let opts = kwargs.options()?;
     if let Some(p) = &progress
@@ -192,7 +198,7 @@ pub fn render<'py>(
 /// ----------
 /// scene : str | os.PathLike | dict
 ///     A scene TOML file, or a dict of the same structure.
-/// spp, resolution, seed, threads, quality, set, frame, crop, target_error, min_spp, max_spp, time_limit, preview, field_level, output
+/// spp, resolution, seed, threads, quality, set, frame, crop, target_error, min_spp, max_spp, time_limit, preview, field_level, output, denoise
 ///     As for ``nimbus.render`` (the ``nimbus render`` flags).
 ///
 /// Returns
@@ -217,7 +223,7 @@ pub fn render<'py>(
 #[pyo3(signature = (
     scene, *, spp=None, resolution=None, seed=None, threads=None, quality=None, set=None, frame=None,
     crop=None, target_error=None, min_spp=None, max_spp=None, time_limit=None, preview=false,
-    field_level=None, output=None,
+    field_level=None, output=None, denoise=false,
 ))]
 #[allow(clippy::too_many_arguments)]
 pub fn scene_info<'py>(
@@ -238,6 +244,7 @@ pub fn scene_info<'py>(
     preview: bool,
     field_level: Option<i64>,
     output: Option<PathBuf>,
+    denoise: bool,
 ) -> PyResult<Bound<'py, PyDict>> {
     let kwargs = RenderKwargs {
         spp,
@@ -255,6 +262,7 @@ pub fn scene_info<'py>(
         preview,
         field_level,
         output,
+        denoise,
     };
     let opts = kwargs.options()?;
     let scene = load_scene(py, scene, &opts)?;

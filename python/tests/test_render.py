@@ -217,3 +217,21 @@ def test_usd_stage_renders_as_its_scene_file(root, run_cli, tmp_path):
     ch = cli_exr(run_cli, tmp_path, stage, "--spp", 2, "--res", "24x24", "--seed", 3)
     for c, name in enumerate(RGBA):
         assert np.array_equal(bits(img.beauty[..., c]), bits(ch[name])), name
+
+
+def test_denoise_is_the_clis(root, run_cli, tmp_path):
+    """Image.denoise() is the beauty `nimbus render --denoise` writes, bit
+    for bit, and render(denoise=True).write() keeps the noisy beauty as the
+    `noisy` layer."""
+    scene = root / "examples" / "cloud64_ms.toml"
+    png = f"output.png={tmp_path / 'cli.png'}"
+    ch = cli_exr(run_cli, tmp_path, scene, "--spp", 4, "--res", "24x24", "--denoise", "--set", png)
+    img = nimbus.render(scene, spp=4, resolution=(24, 24), denoise=True, set=[png])
+    d = img.denoise()
+    assert d.shape == (24, 24, 3) and d.dtype == np.float32
+    for c, name in enumerate("RGB"):
+        assert np.array_equal(bits(d[..., c]), bits(ch[name])), name
+        assert np.array_equal(bits(img.beauty[..., c]), bits(ch[f"noisy.{name}"])), name
+    out = tmp_path / "py.exr"
+    img.write(out)
+    assert np.array_equal(bits(nimbus.read_exr(out)["R"]), bits(ch["R"]))

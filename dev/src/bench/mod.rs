@@ -6,6 +6,7 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
+mod denoise;
 mod emission;
 mod jit;
 mod jit_reference;
@@ -79,6 +80,20 @@ enum Which {
         #[arg(long, value_name = "OUT.svg")]
         plot: Option<PathBuf>,
     },
+    /// Denoising with OIDN: RMSE against a same-run reference of the
+    /// beauty denoised at 16/32/64 spp and undenoised at 64/256 spp, with
+    /// times, on cloud64 (single and multiple scattering), fire, explosion.
+    Denoise {
+        /// Print the rows as JSON.
+        #[arg(long)]
+        json: bool,
+        /// A 256-spp reference instead of 1024.
+        #[arg(long)]
+        quick: bool,
+        /// Write side-by-side PNGs (16 spp, denoised, reference) here.
+        #[arg(long, value_name = "DIR")]
+        pictures: Option<PathBuf>,
+    },
     /// JIT compile time and ns/sample of the JIT, the interpreter and
     /// hand-written Rust, for every library shader.
     Jit {
@@ -129,6 +144,7 @@ pub fn run(args: Args) -> ExitCode {
             jit::run(json, repeats, points, only.as_deref())
         }
         Which::Trade { json, quick, plot } => trade::run(json, quick, plot),
+        Which::Denoise { json, quick, pictures } => denoise::run(json, quick, pictures),
         Which::Serve { json, scene, edits } => serve::run(json, &scene, edits),
     }
 }
