@@ -59,6 +59,9 @@ class Image:
     def aovs(self) -> dict[str, _F32Array]:
         """AOV name to (height, width, 3) float32, and ``sample_count`` (height, width)."""
     @property
+    def light_groups(self) -> dict[str, _F32Array]:
+        """Light group name to (height, width, 3) float32 (the EXR's ``light_<name>``); empty without groups."""
+    @property
     def summary(self) -> dict[str, Any]:
         """The figures of ``nimbus render``'s end-of-render summary."""
     @property

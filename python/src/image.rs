@@ -8,7 +8,7 @@
 
 use std::path::PathBuf;
 
-use nimbus_runtime::film::Film;
+use nimbus_runtime::film::{Film, LIGHT_GROUP_PREFIX};
 use nimbus_runtime::render::RenderStats;
 use nimbus_runtime::settings::RenderSettings;
 use pyo3::exceptions::{PyOSError, PyValueError};
@@ -26,7 +26,14 @@ use crate::convert;
 ///     bit those of the EXR ``nimbus render`` writes.
 /// aovs : dict[str, numpy.ndarray]
 ///     Each AOV by name as a (height, width, 3) float32 array, and
-///     ``sample_count`` as (height, width): the samples each pixel took.
+///     ``sample_count`` as (height, width): the samples each pixel took;
+///     with ``[output] depth = true`` also ``depth``, ``volume_depth`` and
+///     ``opacity``, (height, width) each.
+/// light_groups : dict[str, numpy.ndarray]
+///     Each light group (``[[lights]] group``, ``[[volumes]]
+///     light_group``; ``default`` for the rest) by name as a (height,
+///     width, 3) float32 array, the EXR's ``light_<name>`` layer; they sum
+///     to the beauty's RGB. Empty when the scene names no group.
 /// summary : dict
 ///     The figures of the summary ``nimbus render`` prints (``samples``,
 ///     ``spp_min``, ``rel_rmse``, ``times``, ... and ``text``, the summary
@@ -58,6 +65,9 @@ pub struct Image {
     /// ``sample_count`` (height, width).
     #[pyo3(get)]
     aovs: Py<PyDict>,
+    /// Light group name to a (height, width, 3) float32 array.
+    #[pyo3(get)]
+    light_groups: Py<PyDict>,
     /// The summary's figures (``nimbus render``'s end-of-render summary).
     #[pyo3(get)]
     summary: Py<PyDict>,
@@ -86,8 +96,11 @@ impl Image {
         }
         let beauty = convert::array(py, rgba, &[h, w, 4])?.unbind();
         let aovs = PyDict::new(py);
+        let light_groups = PyDict::new(py);
         for (name, _) in &channels {
             let Some(base) = name.strip_suffix(".R") else { continue };
+            let group =
+                base.strip_prefix(LIGHT_GROUP_PREFIX).filter(|g| film.light_groups.iter().any(|n| n == g));
             let mut rgb = vec![0f32; w * h * 3];
             for (c, n) in ["R", "G", "B"].iter().enumerate() {
                 if let Some(v) = get(&format!("{base}.{n}")) {
@@ -96,10 +109,16 @@ impl Image {
                     }
                 }
             }
-            aovs.set_item(base, convert::array(py, rgb, &[h, w, 3])?)?;
+            let rgb = convert::array(py, rgb, &[h, w, 3])?;
+            match group {
+                Some(g) => light_groups.set_item(g, rgb)?,
+                None => aovs.set_item(base, rgb)?,
+            }
         }
-        if let Some(v) = get("sample_count") {
-            aovs.set_item("sample_count", convert::array(py, v.to_vec(), &[h, w])?)?;
+        for name in ["sample_count", "depth", "volume_depth", "opacity"] {
+            if let Some(v) = get(name) {
+                aovs.set_item(name, convert::array(py, v.to_vec(), &[h, w])?)?;
+            }
         }
         Ok(Image {
             header_summary: nimbus_runtime::output::merge::summary_attr(stats),
@@ -107,6 +126,7 @@ impl Image {
             film,
             beauty,
             aovs: aovs.unbind(),
+            light_groups: light_groups.unbind(),
             summary: summary.unbind(),
         })
     }

@@ -54,6 +54,49 @@ def test_shaded_scene_with_group_and_fields_equals_cli(root, run_cli, tmp_path):
     assert img.aovs["emission"].mean() > 0.0
 
 
+def test_light_groups_sum_to_the_beauty_and_equal_the_cli(run_cli, tmp_path):
+    scene = tmp_path / "groups.toml"
+    scene.write_text(
+        textwrap.dedent(
+            """
+            [render]
+            resolution = [16, 12]
+            spp = 2
+            [camera]
+            position = [0, 1, 4]
+            look_at = [0, 0.5, 0]
+            [[lights]]
+            type = "point"
+            position = [1, 2, 1]
+            intensity = 5
+            group = "key"
+            [[lights]]
+            type = "sky"
+            radiance = 0.3
+            [[volumes]]
+            shape = "sphere"
+            center = [0, 0.5, 0]
+            radius = 0.5
+            sigma_s = 1
+            emission = 2
+            light_group = "fire"
+            """
+        )
+    )
+    ch = cli_exr(run_cli, tmp_path, scene)
+    img = nimbus.render(scene)
+    assert list(img.light_groups) == ["default", "key", "fire"]
+    assert not any(k.startswith("light_") for k in img.aovs)
+    total = sum(g.astype(np.float64) for g in img.light_groups.values())
+    rgb = img.beauty[..., :3].astype(np.float64)
+    assert np.all(np.abs(total - rgb) <= 16 * np.finfo(np.float32).eps * np.abs(rgb) + 1e-30)
+    for name, a in img.light_groups.items():
+        assert a.shape == (12, 16, 3) and a.dtype == np.float32
+        assert a.mean() > 0.0, name
+        for c, s in enumerate("RGB"):
+            assert np.array_equal(bits(a[..., c]), bits(ch[f"light_{name}.{s}"])), name
+
+
 def test_summary_figures(root):
     img = nimbus.render(root / "examples" / "fog_box.toml", spp=4, resolution=(32, 16), threads=1)
     s = img.summary

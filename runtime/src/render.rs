@@ -418,8 +418,10 @@ pub fn render_with<'a>(
         observer,
         on_pass,
     };
-    let mut film = Film::window([st.width, st.height], origin, w, h);
+    let mut film =
+        Film::window([st.width, st.height], origin, w, h).with_light_groups(&scene.light_groups.names);
     film.render_id = scene.render_id;
+    film.depth_aovs = scene.depth_aovs;
     // A limit too large to represent as an instant is no limit.
     let deadline = st
         .sampling

@@ -12,12 +12,14 @@
 // `!(x > 0.0)` is deliberate throughout: it rejects NaN as well.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
+pub mod groups;
 mod lights;
 pub mod ms_octaves;
 mod surfaces;
 mod volume_file;
 mod volumes;
 
+pub use groups::LightGroups;
 pub use surfaces::load_obj;
 
 use std::path::{Path, PathBuf};
@@ -97,6 +99,11 @@ pub struct Scene {
     /// Identifies the image this scene renders ([`render_id`]): crops
     /// merge only with crops of the same id.
     pub render_id: u64,
+    /// The light groups ([`groups`]; none unless the file names one).
+    pub light_groups: LightGroups,
+    /// `[output] depth`: the camera ray's depth and opacity AOVs
+    /// ([`crate::transport::depth`]).
+    pub depth_aovs: bool,
 }
 
 impl Scene {
@@ -169,6 +176,8 @@ impl Scene {
             select_all,
             select_local,
             render_id: 0,
+            light_groups: LightGroups::default(),
+            depth_aovs: false,
         }
     }
 
@@ -592,7 +601,14 @@ fn build(ctx: &Ctx, def: FileDef, ov: &Overrides) -> Result<Scene, SceneError> {
         };
         st.march_step = Some((f64::from(*k.get_ref()) * voxel) as f32);
     }
+    let light_groups = groups::assign(
+        ctx,
+        &def.lights.iter().map(|l| l.get_ref().group.as_ref()).collect::<Vec<_>>(),
+        &def.volumes.iter().map(|v| v.get_ref().light_group.as_ref()).collect::<Vec<_>>(),
+    )?;
     let mut scene = Scene::new(st, camera, surfaces, lights, media);
+    scene.light_groups = light_groups;
+    scene.depth_aovs = def.output.as_ref().and_then(|o| o.depth).unwrap_or(false);
     scene.render_id = render_id(&ctx.text, &scene.settings);
     Ok(scene)
 }

@@ -71,16 +71,42 @@ pub const RELATIVE_FLOOR: f64 = 1e-3;
 
 const N: usize = 16;
 
+/// The EXR layer of light group `name` is `light_<name>`.
+pub const LIGHT_GROUP_PREFIX: &str = "light_";
+
 /// Rec.709 luminance weights (as [`crate::math::luminance`]), in f64.
 const LUMA: [f64; 3] = [0.2126, 0.7152, 0.0722];
 
-#[derive(Copy, Clone, Debug, Default)]
+#[derive(Clone, Debug)]
 pub struct Pixel {
     /// beauty rgb, alpha, then the four AOVs' rgb in [`AOV_NAMES`] order.
     sums: [f64; N],
     /// Sums of squares of the beauty R, G, B and luminance Y.
     squares: [f64; 4],
     pub count: u32,
+    /// Sums of the light groups' R, G, B (three per group of the film's
+    /// [`Film::light_groups`]; empty without groups).
+    groups: Vec<f64>,
+    /// The nearest `depth` and `volume_depth` of the samples (infinite
+    /// without one), and the sum of their `opacity`
+    /// ([`crate::transport::depth`]).
+    depth: f32,
+    volume_depth: f32,
+    opacity: f64,
+}
+
+impl Default for Pixel {
+    fn default() -> Pixel {
+        Pixel {
+            sums: [0.0; N],
+            squares: [0.0; 4],
+            count: 0,
+            groups: Vec::new(),
+            depth: f32::INFINITY,
+            volume_depth: f32::INFINITY,
+            opacity: 0.0,
+        }
+    }
 }
 
 impl Pixel {
@@ -106,6 +132,14 @@ impl Pixel {
         for (a, b) in self.sums.iter_mut().zip(v) {
             *a += b as f64;
         }
+        for (a, g) in self.groups.chunks_exact_mut(3).zip(&s.groups) {
+            a[0] += g.x as f64;
+            a[1] += g.y as f64;
+            a[2] += g.z as f64;
+        }
+        self.depth = self.depth.min(s.depth);
+        self.volume_depth = self.volume_depth.min(s.volume_depth);
+        self.opacity += s.opacity as f64;
         let (r, g, b) = (s.l.x as f64, s.l.y as f64, s.l.z as f64);
         let y = LUMA[0] * r + LUMA[1] * g + LUMA[2] * b;
         for (q, v) in self.squares.iter_mut().zip([r, g, b, y]) {
@@ -116,6 +150,11 @@ impl Pixel {
 
     fn mean(&self, i: usize) -> f32 {
         if self.count == 0 { 0.0 } else { (self.sums[i] / self.count as f64) as f32 }
+    }
+
+    /// Mean of light group `g`'s channel `c` (0..3 = R, G, B).
+    pub fn group_mean(&self, g: usize, c: usize) -> f32 {
+        if self.count == 0 { 0.0 } else { (self.groups[3 * g + c] / self.count as f64) as f32 }
     }
 
     /// Mean beauty luminance.
@@ -221,6 +260,11 @@ pub struct Film {
     /// The scene's [`crate::build::render_id`]: which image this is a
     /// window of (0 when not made by a render).
     pub render_id: u64,
+    /// The light groups' names ([`crate::build::groups`]), each an EXR
+    /// layer `light_<name>`; empty when the scene names none.
+    pub light_groups: Vec<String>,
+    /// Write the `depth`, `volume_depth` and `opacity` channels.
+    pub depth_aovs: bool,
     pixels: Vec<Pixel>,
 }
 
@@ -239,8 +283,19 @@ impl Film {
             origin,
             display,
             render_id: 0,
+            light_groups: Vec::new(),
+            depth_aovs: false,
             pixels: vec![Pixel::default(); width as usize * height as usize],
         }
+    }
+
+    /// This film with per-pixel sums for the light groups `names` (none
+    /// when empty), every pixel cleared.
+    pub fn with_light_groups(mut self, names: &[String]) -> Film {
+        let px = Pixel { groups: vec![0.0; 3 * names.len()], ..Pixel::default() };
+        self.pixels = vec![px; self.pixels.len()];
+        self.light_groups = names.to_vec();
+        self
     }
 
     pub fn pixel(&self, x: u32, y: u32) -> &Pixel {
@@ -260,7 +315,7 @@ impl Film {
     pub fn put_tile(&mut self, x0: u32, y0: u32, w: u32, h: u32, px: &[Pixel]) {
         for y in 0..h {
             for x in 0..w {
-                *self.pixel_mut(x0 + x, y0 + y) = px[(y * w + x) as usize];
+                *self.pixel_mut(x0 + x, y0 + y) = px[(y * w + x) as usize].clone();
             }
         }
     }
@@ -270,7 +325,7 @@ impl Film {
         let mut out = Vec::with_capacity((w * h) as usize);
         for y in 0..h {
             for x in 0..w {
-                out.push(*self.pixel(x0 + x, y0 + y));
+                out.push(self.pixel(x0 + x, y0 + y).clone());
             }
         }
         out
@@ -298,8 +353,10 @@ impl Film {
 
     /// All output channels, named as in the EXR: `R G B A`, then
     /// `<aov>.R/G/B` for each of [`AOV_NAMES`], then `error.R/G/B` (the
-    /// standard error of the beauty mean), then `sample_count`; row-major,
-    /// row 0 at the top.
+    /// standard error of the beauty mean), then `sample_count`, then
+    /// `depth`, `volume_depth` and `opacity` when [`Self::depth_aovs`], then
+    /// `light_<group>.R/G/B` for each light group (none when the scene
+    /// names none); row-major, row 0 at the top.
     pub fn channels(&self) -> Vec<(String, Vec<f32>)> {
         let mut out = Vec::new();
         let col = |i: usize| self.pixels.iter().map(|p| p.mean(i)).collect::<Vec<f32>>();
@@ -322,6 +379,20 @@ impl Film {
             out.push((format!("error.{n}"), err.iter().map(|e| e[c]).collect()));
         }
         out.push(("sample_count".to_string(), self.pixels.iter().map(|p| p.count as f32).collect()));
+        if self.depth_aovs {
+            out.push(("depth".to_string(), self.pixels.iter().map(|p| p.depth).collect()));
+            out.push(("volume_depth".to_string(), self.pixels.iter().map(|p| p.volume_depth).collect()));
+            let opacity = |p: &Pixel| if p.count == 0 { 0.0 } else { (p.opacity / p.count as f64) as f32 };
+            out.push(("opacity".to_string(), self.pixels.iter().map(opacity).collect()));
+        }
+        for (g, name) in self.light_groups.iter().enumerate() {
+            for (c, n) in ["R", "G", "B"].iter().enumerate() {
+                out.push((
+                    format!("{LIGHT_GROUP_PREFIX}{name}.{n}"),
+                    self.pixels.iter().map(|p| p.group_mean(g, c)).collect(),
+                ));
+            }
+        }
         out
     }
 

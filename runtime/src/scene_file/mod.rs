@@ -45,6 +45,7 @@
 //! exr = "out.exr"            # beauty RGBA + AOVs
 //! png = "out.png"            # sRGB quick look
 //! half = false               # f16 EXR channels
+//! depth = false              # the depth, volume_depth and opacity AOVs (see `crate::transport::depth`)
 //!
 //! [camera]                   # required
 //! position = [0, 1, 5]
@@ -59,6 +60,7 @@
 //! type = "point"
 //! position = [0, 2, 0]
 //! intensity = 10             # point/spot: W/sr; see `lights` for all units
+//! group = "key"              # light group (any type, the sky too): EXR layer `light_key` (see `crate::build::groups`)
 //!
 //! [[surfaces]]               # type = sphere | quad | disk | plane | mesh
 //! type = "plane"
@@ -85,6 +87,7 @@
 //! ms_attenuation = 0.5
 //! ms_contribution = 0.5
 //! ms_eccentricity = 0.5
+//! light_group = "fire"       # light group of its emission (any volume; `group` is a shaded volume's shader group)
 //! ```
 //!
 //! Shaded volumes (see [`crate::media::volume`]):
@@ -262,6 +265,8 @@ pub(crate) struct OutputDef {
     pub(crate) exr: Option<S<String>>,
     pub(crate) png: Option<S<String>>,
     pub(crate) half: Option<bool>,
+    /// The `depth`, `volume_depth` and `opacity` AOVs.
+    pub(crate) depth: Option<bool>,
 }
 
 #[derive(Deserialize, Debug)]
@@ -299,6 +304,8 @@ pub(crate) struct LightDef {
     pub(crate) texture: Option<S<String>>,
     pub(crate) rotation: Option<S<f32>>,
     pub(crate) scale: Option<S<f32>>,
+    /// The light group its contributions are filed under (any type).
+    pub(crate) group: Option<S<String>>,
 }
 
 #[derive(Deserialize, Debug)]
@@ -362,6 +369,8 @@ pub(crate) struct VolumeDef {
     pub(crate) transform: Option<S<toml::Value>>,
     /// Explicit field bindings: parameter name -> field of `file`.
     pub(crate) fields: Option<S<toml::Table>>,
+    /// The light group its emission is filed under.
+    pub(crate) light_group: Option<S<String>>,
 }
 
 /// A scene file's text and where it came from: what an error needs to

@@ -10,7 +10,8 @@
 use glam::Vec3;
 
 use super::mis::{EmissionMis, hit_weight, prev_strategy};
-use super::path::{Path, Prev, Walker};
+use super::path::{Path, Prev, Walker, emission_attr};
+use crate::build::groups::MAX_LIGHT_GROUPS;
 use crate::build::{Material, Scene};
 use crate::geometry::Ray;
 use crate::math::Rgb;
@@ -21,9 +22,18 @@ use crate::shapes::Hit;
 /// The radiance emitted towards the ray's origin by what ends `ray`: the
 /// emissive surface `hit`, or the infinite lights where it escapes, MIS
 /// weighted against light sampling at the previous vertex `prev`. Zero
-/// for a non-emissive surface.
-pub(crate) fn end_emission(scene: &Scene, ray: &Ray, hit: Option<&Hit>, prev: Option<&Prev>) -> Rgb {
+/// for a non-emissive surface. Each light's term is also added to `per`
+/// under its light group (an emissive surface that is not a light: group
+/// 0).
+pub(crate) fn end_emission(
+    scene: &Scene,
+    ray: &Ray,
+    hit: Option<&Hit>,
+    prev: Option<&Prev>,
+    per: &mut [Rgb; MAX_LIGHT_GROUPS],
+) -> Rgb {
     let s = &scene.settings;
+    let groups = &scene.light_groups;
     match hit {
         None => {
             let mut sum = Rgb::ZERO;
@@ -41,6 +51,7 @@ pub(crate) fn end_emission(scene: &Scene, ray: &Ray, hit: Option<&Hit>, prev: Op
                         ),
                     };
                     sum += le * w;
+                    per[groups.light(li as usize) as usize] += le * w;
                 }
             }
             sum
@@ -67,6 +78,7 @@ pub(crate) fn end_emission(scene: &Scene, ray: &Ray, hit: Option<&Hit>, prev: Op
                 ),
                 _ => 1.0,
             };
+            per[info.light.map_or(0, |l| groups.light(l as usize)) as usize] += le * w;
             le * w
         }
     }
@@ -137,7 +149,8 @@ impl Walker<'_> {
                 continue;
             }
             let w = emis.map_or(1.0, |e| e.weight(x));
-            path.acc.add(beta * tr * le * (w / (n as f32 * pdf)));
+            let attr = emission_attr(scene, x, ray.d, ray.time, &path.ctx, self.ctr);
+            path.acc.add(beta * tr * le * (w / (n as f32 * pdf)), &attr);
         }
     }
 }

@@ -9,7 +9,7 @@
 
 use glam::Vec3;
 
-use super::path::Walker;
+use super::path::{Walker, emission_attr};
 use crate::build::ms_octaves::{MAX_OCTAVES, Octaves};
 use crate::geometry::Ray;
 use crate::light_select::LightSelect;
@@ -84,6 +84,7 @@ impl Walker<'_> {
         if !(li.max_element() > 0.0) {
             return None;
         }
+        self.media_attr = emission_attr(scene, x, -wi, time, &shadow, self.ctr);
         Some((LightSample { wi, dist, li, pdf, is_delta: false }, q.mu))
     }
 

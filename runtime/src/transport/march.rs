@@ -32,7 +32,8 @@
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 use super::mis::EmissionMis;
-use super::path::{Flight, Path, Walker};
+use super::path::{Attr, Flight, Path, Walker, emission_attr};
+use crate::build::groups::MAX_LIGHT_GROUPS;
 use crate::geometry::Ray;
 use crate::math::{Rgb, average, exp_integral};
 use crate::media::volume::ray::RayContext;
@@ -84,6 +85,10 @@ pub struct MarchTable {
     pub tr_end: Rgb,
     /// `integral T(t) emission(t) dt` over the marched range.
     pub emission: Rgb,
+    /// `emission` by light group, when the media's emission is split
+    /// among groups ([`crate::build::LightGroups::media_uniform`] `None`;
+    /// otherwise all of it is that group's).
+    pub emission_groups: [Rgb; MAX_LIGHT_GROUPS],
 }
 
 /// Step boundaries of `seg` for step `h` and jitter `u` in [0, 1): calls
@@ -142,6 +147,10 @@ impl MarchTable {
         self.total = 0.0;
         self.tr_end = Rgb::ONE;
         self.emission = Rgb::ZERO;
+        let uniform = scene.light_groups.media_uniform();
+        if uniform.is_none() {
+            self.emission_groups = [Rgb::ZERO; MAX_LIGHT_GROUPS];
+        }
         let Some(h) = choose_step(segs, step, AUTO_STEPS) else {
             return;
         };
@@ -159,7 +168,12 @@ impl MarchTable {
                 let mass = c.sigma_s() * tr * integ;
                 cdf += average(mass);
                 if c.emission != Rgb::ZERO {
-                    emission += c.emission * tr * integ * emis.map_or(1.0, |e| e.weight(mid));
+                    let e = c.emission * tr * integ * emis.map_or(1.0, |e| e.weight(mid));
+                    emission += e;
+                    if uniform.is_none() {
+                        emission_attr(scene, mid, ray.d, ray.time, ctx, ctr)
+                            .file(&mut self.emission_groups, e);
+                    }
                 }
                 self.steps.push(Step { t0: a, t1: b, c, sigma_t, tr0: tr, mass, cdf });
                 tr *= (-sigma_t * dt).exp();
@@ -245,10 +259,15 @@ impl MarchTable {
     /// The free flight of the path's ray from this table (its march): emission
     /// along the whole ray, then a scattering event with probability `1 -
     /// avg(T_end)` at a distance from the table, or passage to the end.
-    pub(crate) fn flight(&self, sampler: &mut Sampler, path: &mut Path) -> Flight {
+    /// `uniform`: the media's emission group when they share one
+    /// ([`crate::build::LightGroups::media_uniform`]).
+    pub(crate) fn flight(&self, uniform: Option<u16>, sampler: &mut Sampler, path: &mut Path) -> Flight {
         let (ray, beta, acc) = (&path.ray, &mut path.beta, &mut path.acc);
         if self.emission != Rgb::ZERO {
-            acc.add(*beta * self.emission);
+            match uniform {
+                Some(g) => acc.add(*beta * self.emission, &Attr::One(g)),
+                None => acc.add_parts(*beta, self.emission, &self.emission_groups),
+            }
         }
         let p_s = if self.total > 0.0 { (1.0 - average(self.tr_end)).clamp(0.0, 1.0) } else { 0.0 };
         let xi = sampler.get1();

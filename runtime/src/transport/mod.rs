@@ -61,6 +61,17 @@
 //! hit by the next ray) and `volume_indirect` (first event in a medium,
 //! later events). Their sum is the beauty.
 //!
+//! Light groups ([`crate::build::groups`]) partition the beauty by what
+//! emitted the light: every contribution is added with its attribution
+//! (`path::Attr`): a light sample, MS octave or ray-estimator sample by
+//! the light sampled (the media light's by the volumes emitting at its
+//! point), an escape by each infinite light's own MIS-weighted term, an
+//! emissive surface by its light (group 0 for one that is not a light),
+//! and media emission (collisions, the ratio estimator, the march table)
+//! by the emitting volume's group, split per point by each volume's own
+//! emission where volumes of different groups overlap. The per-group sums
+//! are `PathSample::groups`; their sum is `l` up to float addition order.
+//!
 //! The code: a [`Tracer`] (the scene, the path's sampler, the thread's
 //! scratch buffers and counters) traces a path as a loop over its rays
 //! (`tracer`); the estimators along a ray are methods of the [`Walker`]
@@ -81,6 +92,7 @@
 //! sampling and Russian roulette from its own dimensions, so their
 //! stratification does not depend on how many collisions came before.
 
+pub mod depth;
 mod emission;
 pub mod equiangular;
 mod light_sampling;

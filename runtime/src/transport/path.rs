@@ -11,6 +11,7 @@
 use glam::Vec3;
 
 use crate::build::Scene;
+use crate::build::groups::MAX_LIGHT_GROUPS;
 use crate::geometry::Ray;
 use crate::math::Rgb;
 use crate::media::volume::ray::RayContext;
@@ -18,7 +19,7 @@ use crate::media::{MajorantSegment, MediumCoefficients};
 use crate::sampler::Sampler;
 
 /// The result of one camera path.
-#[derive(Copy, Clone, Debug, Default, PartialEq)]
+#[derive(Copy, Clone, Debug, PartialEq)]
 pub struct PathSample {
     pub l: Rgb,
     /// An unbiased estimate of 1 - camera transmittance (1 when a surface
@@ -29,11 +30,40 @@ pub struct PathSample {
     pub volume_direct: Rgb,
     pub volume_indirect: Rgb,
     pub emission: Rgb,
+    /// The beauty by light group ([`crate::build::groups`]; all in group 0
+    /// when the scene names none): their sum is `l` up to float addition
+    /// order.
+    pub groups: [Rgb; MAX_LIGHT_GROUPS],
+    /// With [`Scene::depth_aovs`] ([`crate::transport::depth`]): the
+    /// distance to the first surface along the camera ray (infinite
+    /// without one), where the camera ray's transmittance falls to 0.5,
+    /// and the opacity of the media in front of the first surface.
+    pub depth: f32,
+    pub volume_depth: f32,
+    pub opacity: f32,
+}
+
+impl Default for PathSample {
+    fn default() -> PathSample {
+        PathSample {
+            l: Rgb::ZERO,
+            alpha: 0.0,
+            surfaces: Rgb::ZERO,
+            volume_direct: Rgb::ZERO,
+            volume_indirect: Rgb::ZERO,
+            emission: Rgb::ZERO,
+            groups: [Rgb::ZERO; MAX_LIGHT_GROUPS],
+            depth: f32::INFINITY,
+            volume_depth: f32::INFINITY,
+            opacity: 0.0,
+        }
+    }
 }
 
 impl PathSample {
     pub fn is_finite(&self) -> bool {
-        self.l.is_finite()
+        self.groups.iter().all(|g| g.is_finite())
+            && self.l.is_finite()
             && self.alpha.is_finite()
             && self.surfaces.is_finite()
             && self.volume_direct.is_finite()
@@ -79,6 +109,9 @@ pub struct Walker<'a> {
     pub sampler: &'a mut Sampler,
     pub segs: &'a mut Vec<MajorantSegment>,
     pub ctr: &'a mut Counters,
+    /// The light groups of the last media light sample's emission
+    /// ([`Walker::sample_light`]).
+    pub(crate) media_attr: Attr,
 }
 
 impl<'a> Walker<'a> {
@@ -88,7 +121,16 @@ impl<'a> Walker<'a> {
         segs: &'a mut Vec<MajorantSegment>,
         ctr: &'a mut Counters,
     ) -> Walker<'a> {
-        Walker { scene, sampler, segs, ctr }
+        Walker { scene, sampler, segs, ctr, media_attr: Attr::One(0) }
+    }
+
+    /// The light group(s) of a sample of light `li` just taken (the media
+    /// light's from its sample's point).
+    pub(crate) fn light_attr(&self, li: usize) -> Attr {
+        match self.scene.lights.get(li) {
+            Some(crate::lights::Light::Media(_)) => self.media_attr,
+            _ => Attr::One(self.scene.light_groups.light(li)),
+        }
     }
 }
 
@@ -110,8 +152,42 @@ pub(crate) struct Accum {
     pub(crate) vertex: u32,
 }
 
+/// Which light group a contribution is filed under: one group, or split
+/// among groups by per-channel fractions that sum to 1 (emission where
+/// emitting media of different groups overlap; [`crate::build::groups`]).
+#[derive(Copy, Clone, Debug)]
+pub(crate) enum Attr {
+    One(u16),
+    Split([Rgb; MAX_LIGHT_GROUPS]),
+}
+
+impl Attr {
+    /// Adds `c` to the groups `groups` as this attribution files it.
+    #[inline]
+    pub(crate) fn file(&self, groups: &mut [Rgb; MAX_LIGHT_GROUPS], c: Rgb) {
+        match self {
+            Attr::One(g) => groups[*g as usize] += c,
+            Attr::Split(f) => {
+                for (g, f) in groups.iter_mut().zip(f) {
+                    if *f != Rgb::ZERO {
+                        *g += c * *f;
+                    }
+                }
+            }
+        }
+    }
+}
+
 impl Accum {
-    pub(crate) fn add(&mut self, c: Rgb) {
+    /// Adds contribution `c`, from the light(s) `attr` names.
+    pub(crate) fn add(&mut self, c: Rgb, attr: &Attr) {
+        attr.file(&mut self.out.groups, c);
+        self.add_total(c);
+    }
+
+    /// Adds `c` to the beauty and the AOVs only: the caller files its
+    /// parts under their groups ([`Self::add_group`]).
+    pub(crate) fn add_total(&mut self, c: Rgb) {
         self.out.l += c;
         match (self.first, self.vertex) {
             (FirstEvent::None, _) => self.out.emission += c,
@@ -124,12 +200,24 @@ impl Accum {
     /// Adds light scattered at a medium point of the current ray (the ray
     /// estimator of local lights): filed as a scattering event at vertex
     /// `vertex + 1` would be.
-    pub(crate) fn add_medium(&mut self, c: Rgb) {
+    pub(crate) fn add_medium(&mut self, c: Rgb, group: u16) {
+        self.out.groups[group as usize] += c;
         self.out.l += c;
         match self.first {
             FirstEvent::None => self.out.volume_direct += c,
             FirstEvent::Surface => self.out.surfaces += c,
             FirstEvent::Volume => self.out.volume_indirect += c,
+        }
+    }
+
+    /// Adds `scale * total`, whose parts by group are `per` (`total` is
+    /// their sum up to float addition order), each scaled by `scale`.
+    pub(crate) fn add_parts(&mut self, scale: Rgb, total: Rgb, per: &[Rgb; MAX_LIGHT_GROUPS]) {
+        self.add_total(scale * total);
+        for (g, p) in self.out.groups.iter_mut().zip(per) {
+            if *p != Rgb::ZERO {
+                *g += scale * *p;
+            }
         }
     }
 
@@ -224,4 +312,36 @@ pub(crate) enum Flight {
     Absorbed,
     /// No collision before the end of the segments.
     Through,
+}
+
+/// The light group(s) of the media's emission at `p` seen along `dir` (on
+/// the calling ray `ctx`, as the emission itself was evaluated): the
+/// group of every medium when they share one, else each group's share of
+/// the emission there, from each medium evaluated alone (counted).
+pub(crate) fn emission_attr(
+    scene: &Scene,
+    p: Vec3,
+    dir: Vec3,
+    time: f32,
+    ctx: &RayContext,
+    ctr: &mut Counters,
+) -> Attr {
+    let groups = &scene.light_groups;
+    if let Some(g) = groups.media_uniform() {
+        return Attr::One(g);
+    }
+    let mut e = [Rgb::ZERO; MAX_LIGHT_GROUPS];
+    let mut total = Rgb::ZERO;
+    for (m, &g) in scene.media.iter().zip(&groups.media) {
+        if let Some(c) = m.coefficients_dir(p, dir, time, ctx) {
+            ctr.medium_evals += 1;
+            e[g as usize] += c.emission;
+            total += c.emission;
+        }
+    }
+    let inv = Rgb::select(total.cmpgt(Rgb::ZERO), total.recip(), Rgb::ZERO);
+    for f in &mut e {
+        *f *= inv;
+    }
+    Attr::Split(e)
 }

@@ -203,7 +203,7 @@ impl Walker<'_> {
         let shadow = ShadowRay { ray: Ray::new(p, ls.wi, ray.time), dist: ls.dist, light: li as u32 };
         if let Some(oct) = if role == MsRole::Octaves { ms::octaves_for(scene, &c.ms) } else { None } {
             let k = self.ms_shadow(&shadow, &path.ctx, &oct, c, ray.d);
-            path.acc.add_medium(w * sigma_s * k * ls.li / light_pdf);
+            path.acc.add_medium(w * sigma_s * k * ls.li / light_pdf, scene.light_groups.light(li));
             return;
         }
         let (f, pdf_phase) = c.phase_eval(ray.d, ls.wi);
@@ -219,6 +219,6 @@ impl Walker<'_> {
         } else {
             nee_weight(s.strategy, ls.is_delta, light_pdf, pdf_phase)
         };
-        path.acc.add_medium(w * sigma_s * f * ls.li * tr * (mis / light_pdf));
+        path.acc.add_medium(w * sigma_s * f * ls.li * tr * (mis / light_pdf), scene.light_groups.light(li));
     }
 }

@@ -21,6 +21,7 @@ use super::ms;
 use super::path::{Counters, FirstEvent, Flight, MsRole, Path, PathSample, Prev, Walker};
 use super::ray_direct::{RayDraws, SHARE_KEEP, eq_share};
 use super::tracking::{FlightTrace, Segments};
+use crate::build::groups::MAX_LIGHT_GROUPS;
 use crate::build::{Material, Scene};
 use crate::geometry::{Ray, offset_origin};
 use crate::lights::LightSample;
@@ -108,6 +109,9 @@ impl<'a> Tracer<'a> {
         // (`volume::ray`): the camera ray, then each scattered ray.
         let (right, up, spread) = scene.camera.pixel_frame();
         let mut path = Path::new(ray, RayContext::camera(ray.o, spread, right, up));
+        if scene.depth_aovs {
+            self.walk.camera_depth(&mut path.acc.out, &ray, &path.ctx);
+        }
         loop {
             let leg = self.start_leg(&mut path);
             let next = match self.fly(&mut path, &leg) {
@@ -225,12 +229,13 @@ impl<'a> Tracer<'a> {
     /// The emissive surface ending the ray, seen through the media by a
     /// ratio-tracked transmittance from its own dimensions.
     fn smooth_end_emission(&mut self, path: &mut Path, leg: &Leg) {
-        let le = end_emission(self.walk.scene, &path.ray, leg.hit.as_ref(), path.prev.as_ref());
+        let mut per = [Rgb::ZERO; MAX_LIGHT_GROUPS];
+        let le = end_emission(self.walk.scene, &path.ray, leg.hit.as_ref(), path.prev.as_ref(), &mut per);
         if le.max_element() > 0.0 {
             self.walk.sampler.set_dimension(AUX_BASE + 1);
             let tr = self.walk.transmittance(&path.ray, &path.ctx, leg.t_end);
             self.walk.sampler.start_vertex(path.acc.vertex);
-            path.acc.add(path.beta * tr * le);
+            path.acc.add_parts(path.beta * tr, le, &per);
         }
     }
 
@@ -245,7 +250,7 @@ impl<'a> Tracer<'a> {
         }
         let beta_before = path.beta;
         let flight = if leg.decoupled {
-            self.bufs.table.flight(self.walk.sampler, path)
+            self.bufs.table.flight(scene.light_groups.media_uniform(), self.walk.sampler, path)
         } else {
             let segs = if leg.listed {
                 Segments::List(&self.bufs.segs)
@@ -334,7 +339,7 @@ impl<'a> Tracer<'a> {
         if let Some(oct) = octaves {
             if ls.li.max_element() > 0.0 {
                 let k = self.walk.ms_shadow(&shadow, &path.ctx, &oct, c, ray.d);
-                path.acc.add(path.beta * k * ls.li / light_pdf);
+                path.acc.add(path.beta * k * ls.li / light_pdf, &self.walk.light_attr(li as usize));
             }
             return;
         }
@@ -347,7 +352,8 @@ impl<'a> Tracer<'a> {
                 } else {
                     nee_weight(scene.settings.strategy, ls.is_delta, light_pdf_dir, pdf_phase * pb_scale)
                 };
-                path.acc.add(path.beta * f * ls.li * tr * (w / light_pdf));
+                path.acc
+                    .add(path.beta * f * ls.li * tr * (w / light_pdf), &self.walk.light_attr(li as usize));
             }
         }
     }
@@ -388,13 +394,17 @@ impl<'a> Tracer<'a> {
                 // The flight's weight estimates the transmittance.
                 path.acc.out.alpha = 1.0 - average(path.beta);
             }
-            path.acc.add(path.beta * end_emission(scene, &path.ray, None, path.prev.as_ref()));
+            let mut per = [Rgb::ZERO; MAX_LIGHT_GROUPS];
+            let le = end_emission(scene, &path.ray, None, path.prev.as_ref(), &mut per);
+            path.acc.add_parts(path.beta, le, &per);
             return ControlFlow::Break(());
         };
         match scene.prims[h.prim as usize].material {
             Material::Emissive { .. } => {
                 if !leg.end_smooth {
-                    path.acc.add(path.beta * end_emission(scene, &path.ray, Some(&h), path.prev.as_ref()));
+                    let mut per = [Rgb::ZERO; MAX_LIGHT_GROUPS];
+                    let le = end_emission(scene, &path.ray, Some(&h), path.prev.as_ref(), &mut per);
+                    path.acc.add_parts(path.beta, le, &per);
                 }
                 ControlFlow::Break(())
             }
@@ -454,7 +464,8 @@ impl<'a> Tracer<'a> {
             let light_pdf = ls.pdf * sel_pdf;
             let pdf_bsdf = cos * INV_PI * pb_scale;
             let w = nee_weight(s.strategy, ls.is_delta, light_pdf, pdf_bsdf);
-            path.acc.add(path.beta * albedo * INV_PI * cos * ls.li * tr * (w / light_pdf));
+            let attr = self.walk.light_attr(li as usize);
+            path.acc.add(path.beta * albedo * INV_PI * cos * ls.li * tr * (w / light_pdf), &attr);
         }
     }
 

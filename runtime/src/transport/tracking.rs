@@ -34,7 +34,7 @@
 use std::ops::ControlFlow;
 
 use super::mis::EmissionMis;
-use super::path::{Counters, Flight, Path, Walker};
+use super::path::{Counters, Flight, Path, Walker, emission_attr};
 use crate::build::Scene;
 use crate::geometry::Ray;
 use crate::math::{Rgb, average};
@@ -146,7 +146,8 @@ impl Walker<'_> {
                 ctr.medium_evals += 1;
                 if c.emission != Rgb::ZERO && !skip.is_some_and(|m| m.covers(p)) {
                     let w = emis.map_or(1.0, |e| e.weight(p));
-                    acc.add(*beta * c.emission * (w / mu));
+                    let attr = emission_attr(scene, p, ray.d, ray.time, ctx, ctr);
+                    acc.add(*beta * c.emission * (w / mu), &attr);
                 }
                 let sigma_s = c.sigma_s();
                 let sigma_t = c.sigma_a + sigma_s;
