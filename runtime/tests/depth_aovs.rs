@@ -162,3 +162,11 @@ fn the_image_writes_the_channels_and_opacity_agrees_with_alpha() {
     // is the medium itself): alpha and opacity agree up to rounding.
     assert!((ma - mo).abs() < 1e-6, "alpha {ma} vs opacity {mo}");
 }
+
+#[test]
+fn a_bad_depth_key_is_refused_naming_it() {
+    let e = parse(Path::new("d.toml"), &IMAGE.replace("depth = true", "depth = 3"), &Overrides::default())
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("depth"), "{e}");
+}

@@ -51,6 +51,14 @@
 //! ([`ErrorSum::add_tile`]) with the floor of the running mean of the
 //! tiles so far; once the round is in the film, [`Film::relative_rmse`] is
 //! exact. The two agree when the tiles' brightness is similar.
+//!
+//! # Light groups and depth
+//!
+//! Light groups ([`crate::build::groups`]) add three sums per group to
+//! each pixel (only when the scene names a group), and `[output] depth`
+//! the nearest `depth` and `volume_depth` of the pixel's samples and the
+//! sum of their `opacity` ([`crate::transport::depth`]); a minimum is
+//! independent of the order samples arrive in, like the sums.
 
 pub mod adaptive;
 
