@@ -394,8 +394,8 @@ pub fn oidn() -> Result<nimbus_runtime::output::denoise::Oidn, String> {
 /// on [`nimbus_runtime::output::denoise::THREADS`] threads whatever the
 /// render's: OIDN's result depends on its thread count.
 pub fn denoise(film: &Film) -> Result<Vec<[f32; 3]>, String> {
-    use nimbus_runtime::output::denoise::{THREADS, beauty};
-    oidn()?.denoise(&beauty(film), None, film.width as usize, film.height as usize, THREADS)
+    let (w, h) = (film.width as usize, film.height as usize);
+    oidn()?.denoise(&film.beauty_rgb(), None, w, h, nimbus_runtime::output::denoise::THREADS)
 }
 
 /// The level and size of every bound field, e.g. `density level 1

@@ -6,9 +6,9 @@ use crate::render_common;
 
 use std::sync::Arc;
 
-use glam::{DVec3, Vec3};
+use glam::Vec3;
 use nimbus_lang::ir::Literal;
-use nimbus_runtime::field::{Box3i, DenseField, Field, FieldData, Mapping, Precision};
+use nimbus_runtime::field::Field;
 use nimbus_runtime::geometry::{Aabb, Ray};
 use nimbus_runtime::io::{self, f3d};
 use nimbus_runtime::lights::Light;
@@ -25,17 +25,7 @@ fn tmp(name: &str) -> std::path::PathBuf {
 
 /// A constant dense 8^3 scalar field named `name` over [-1, 1]^3.
 fn constant_field(name: &str, value: f64) -> Field {
-    let b = Box3i::from_res([8, 8, 8]);
-    let mut d = DenseField::zeros(b, b, 1, Precision::F32).unwrap();
-    for k in 0..8 {
-        for j in 0..8 {
-            for i in 0..8 {
-                d.set_voxel([i, j, k], 0, value).unwrap();
-            }
-        }
-    }
-    let m = Mapping::world_box(DVec3::splat(-1.0), DVec3::splat(1.0)).unwrap();
-    Field::new(name, name, m, FieldData::Dense(d))
+    crate::field_common::constant_cube(name, name, 1.0, value)
 }
 
 fn unit_box() -> MediumRegion {

@@ -177,19 +177,9 @@ fn a_translated_volume_seen_from_a_translated_camera_is_unchanged() {
     assert!(max_relative_difference(&plain, &camera_only) > 0.05);
 }
 
-/// A 8^3 field of density 1 filling `[-0.5, 0.5]^3`.
+/// A 8^3 field of constant `value` filling `[-0.5, 0.5]^3`.
 fn unit_cube(attr: &str, value: f64) -> Field {
-    let b = Box3i::from_res([8, 8, 8]);
-    let mut d = DenseField::zeros(b, b, 1, Precision::F32).unwrap();
-    for k in 0..8 {
-        for j in 0..8 {
-            for i in 0..8 {
-                d.set_voxel([i, j, k], 0, value).unwrap();
-            }
-        }
-    }
-    let m = Mapping::world_box(DVec3::splat(-0.5), DVec3::splat(0.5)).unwrap();
-    Field::new("cube", attr, m, FieldData::Dense(d))
+    crate::field_common::constant_cube("cube", attr, 0.5, value)
 }
 
 fn write(dir: &Path, name: &str, fields: &[Field]) -> PathBuf {

@@ -10,22 +10,21 @@
 //! - without OIDN where `NIMBUS_OIDN` points, the render fails with a
 //!   message saying how to get it, and writes no image.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 use std::sync::atomic::AtomicBool;
 
 use nimbus::render::{Options, SceneSource, Silent, load};
 use nimbus_runtime::build::Overrides;
 use nimbus_runtime::output::read_exr_channels;
+use nimbus_tests::rmse_rgb;
 
-/// Runs `nimbus`; a render's PNG goes next to its `-o` EXR, never over the
-/// example's own picture.
-fn nimbus(args: &[&str], env: &[(&str, &str)]) -> Output {
+/// `nimbus render` of cloud64_ms with `--denoise`, `args` and `env`,
+/// writing `out` (its PNG beside it, never over the example's own).
+fn render_denoised(out: &Path, args: &[&str], env: &[(&str, &str)]) -> Output {
     let mut c = Command::new(env!("CARGO_BIN_EXE_nimbus"));
-    c.args(args);
-    if let Some(i) = args.iter().position(|a| *a == "-o") {
-        c.arg("--set").arg(format!("output.png={}", args[i + 1].replace(".exr", ".png")));
-    }
+    c.arg("render").arg(scene()).args(["-q", "--denoise"]).args(args).arg("-o").arg(out);
+    c.arg("--set").arg(format!("output.png={}", out.with_extension("png").display()));
     for (k, v) in env {
         c.env(k, v);
     }
@@ -46,40 +45,18 @@ fn dir(tag: &str) -> PathBuf {
 fn render_rgb(spp: u32, seed: u64) -> Vec<[f32; 3]> {
     let ov = Overrides { spp: Some(spp), resolution: Some((48, 48)), seed: Some(seed), ..Default::default() };
     let scene = load(SceneSource::File(&scene()), &Options { overrides: ov, ..Default::default() }).unwrap();
-    let (film, _) = nimbus_runtime::render::render(&scene, &Silent, &AtomicBool::new(false)).unwrap();
-    nimbus_runtime::output::denoise::beauty(&film)
+    nimbus_runtime::render::render(&scene, &Silent, &AtomicBool::new(false)).unwrap().0.beauty_rgb()
 }
 
 fn channel(ch: &[(String, Vec<f32>)], name: &str) -> Vec<f32> {
     ch.iter().find(|c| c.0 == name).unwrap_or_else(|| panic!("no channel {name}")).1.clone()
 }
 
-fn rmse(a: &[[f32; 3]], b: &[[f32; 3]]) -> f64 {
-    let s: f64 = a.iter().zip(b).flat_map(|(p, q)| (0..3).map(move |c| f64::from(p[c] - q[c]).powi(2))).sum();
-    (s / (3 * a.len()) as f64).sqrt()
-}
-
 #[test]
 fn denoising_lowers_the_error_and_keeps_the_noisy_beauty() {
     let d = dir("error");
     let out = d.join("dn.exr");
-    let o = nimbus(
-        &[
-            "render",
-            scene().to_str().unwrap(),
-            "-q",
-            "--spp",
-            "16",
-            "--res",
-            "48x48",
-            "--seed",
-            "5",
-            "--denoise",
-            "-o",
-            out.to_str().unwrap(),
-        ],
-        &[],
-    );
+    let o = render_denoised(&out, &["--spp", "16", "--res", "48x48", "--seed", "5"], &[]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let (w, h, ch) = read_exr_channels(&out).unwrap();
     assert_eq!((w, h), (48, 48));
@@ -92,7 +69,7 @@ fn denoising_lowers_the_error_and_keeps_the_noisy_beauty() {
     // The noisy layer is the undenoised render, bit for bit.
     assert!(noisy == render_rgb(16, 5), "the noisy layer is not the undenoised beauty");
     let reference = render_rgb(512, 99);
-    let (e_noisy, e_denoised) = (rmse(&noisy, &reference), rmse(&denoised, &reference));
+    let (e_noisy, e_denoised) = (rmse_rgb(&noisy, &reference), rmse_rgb(&denoised, &reference));
     eprintln!("cloud64_ms 48x48: RMSE 16 spp {e_noisy:.5}, denoised {e_denoised:.5} (reference 512 spp)");
     assert!(e_denoised < 0.7 * e_noisy, "denoised {e_denoised} against noisy {e_noisy}");
     let mask = channel(&ch, "denoise_unsafe");
@@ -106,23 +83,7 @@ fn denoising_is_the_same_at_any_thread_count() {
     let mut files = Vec::new();
     for t in ["1", "2"] {
         let out = d.join(format!("t{t}.exr"));
-        let o = nimbus(
-            &[
-                "render",
-                scene().to_str().unwrap(),
-                "-q",
-                "--spp",
-                "4",
-                "--res",
-                "32x24",
-                "--threads",
-                t,
-                "--denoise",
-                "-o",
-                out.to_str().unwrap(),
-            ],
-            &[],
-        );
+        let o = render_denoised(&out, &["--spp", "4", "--res", "32x24", "--threads", t], &[]);
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
         // The pixels, not the bytes: the header's summary names the thread count.
         files.push(read_exr_channels(&out).unwrap());
@@ -135,19 +96,9 @@ fn denoising_is_the_same_at_any_thread_count() {
 fn without_oidn_the_render_fails_clearly_and_writes_nothing() {
     let d = dir("missing");
     let out = d.join("x.exr");
-    let o = nimbus(
-        &[
-            "render",
-            scene().to_str().unwrap(),
-            "-q",
-            "--spp",
-            "1",
-            "--res",
-            "8x8",
-            "--denoise",
-            "-o",
-            out.to_str().unwrap(),
-        ],
+    let o = render_denoised(
+        &out,
+        &["--spp", "1", "--res", "8x8"],
         &[("NIMBUS_OIDN", "/no/such/libOpenImageDenoise.so.2")],
     );
     let err = String::from_utf8_lossy(&o.stderr);

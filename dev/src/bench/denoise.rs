@@ -15,8 +15,9 @@ use std::sync::atomic::AtomicBool;
 use std::time::Instant;
 
 use nimbus_runtime::build::{Overrides, load};
-use nimbus_runtime::output::denoise::beauty;
 use nimbus_runtime::render::{Silent, render};
+
+use super::volume::rms_diff;
 
 /// The scenes: file, resolution, `--set` overrides.
 const SCENES: &[(&str, (u32, u32), &[&str])] = &[
@@ -41,7 +42,7 @@ fn render_rgb(
     set: &[&str],
     spp: u32,
     seed: u64,
-) -> Result<(Vec<[f32; 3]>, f64, nimbus_runtime::film::Film), String> {
+) -> Result<(Vec<[f32; 3]>, f64), String> {
     let ov = Overrides {
         spp: Some(spp),
         resolution: Some(res),
@@ -52,12 +53,7 @@ fn render_rgb(
     let scene = load(file, &ov).map_err(|e| e.to_string())?;
     let t = Instant::now();
     let (film, _) = render(&scene, &Silent, &AtomicBool::new(false))?;
-    Ok((beauty(&film), t.elapsed().as_secs_f64(), film))
-}
-
-fn rmse(a: &[[f32; 3]], b: &[[f32; 3]]) -> f64 {
-    let s: f64 = a.iter().zip(b).flat_map(|(p, q)| (0..3).map(move |c| f64::from(p[c] - q[c]).powi(2))).sum();
-    (s / (3 * a.len().max(1)) as f64).sqrt()
+    Ok((film.beauty_rgb(), t.elapsed().as_secs_f64()))
 }
 
 pub fn run(json: bool, quick: bool, pictures: Option<PathBuf>) -> ExitCode {
@@ -91,9 +87,9 @@ fn table(quick: bool, pictures: Option<&Path>) -> Result<Vec<Row>, String> {
     let mut rows = Vec::new();
     for &(name, res, set) in SCENES {
         let file = examples.join(name);
-        let (reference, _, _) = render_rgb(&file, res, set, reference_spp, 1_000_003)?;
+        let (reference, _) = render_rgb(&file, res, set, reference_spp, 1_000_003)?;
         for (spp, denoised) in [(16, true), (32, true), (64, true), (64, false), (256, false)] {
-            let (rgb, render_s, _) = render_rgb(&file, res, set, spp, 7)?;
+            let (rgb, render_s) = render_rgb(&file, res, set, spp, 7)?;
             let (img, denoise_s) = if denoised {
                 let t = Instant::now();
                 let d = oidn.denoise(
@@ -124,7 +120,7 @@ fn table(quick: bool, pictures: Option<&Path>) -> Result<Vec<Row>, String> {
                 denoised,
                 render_s,
                 denoise_s,
-                rmse: rmse(&img, &reference),
+                rmse: rms_diff(&img, &reference),
             });
         }
     }

@@ -123,8 +123,7 @@ fn render_with(scene: &Path, ov: &Overrides) -> Result<(Vec<[f32; 3]>, f64), Str
     let t = Instant::now();
     let (film, _) = render(&sc, &Silent, &AtomicBool::new(false))?;
     let secs = t.elapsed().as_secs_f64();
-    let (w, h) = (sc.settings.width, sc.settings.height);
-    Ok(((0..h).flat_map(|y| (0..w).map(move |x| (x, y))).map(|(x, y)| film.rgb(x, y)).collect(), secs))
+    Ok((film.beauty_rgb(), secs))
 }
 
 pub fn run(json: bool, quick: bool, plot: Option<PathBuf>) -> ExitCode {

@@ -165,8 +165,7 @@ pub(super) fn render_once(scene: &Path, set: &[String], spp: u32, seed: u64) -> 
     let t = Instant::now();
     let (film, stats) = render(&sc, &Silent, &cancel)?;
     let secs = t.elapsed().as_secs_f64();
-    let (w, h) = (sc.settings.width, sc.settings.height);
-    let px = (0..h).flat_map(|y| (0..w).map(move |x| (x, y))).map(|(x, y)| film.rgb(x, y)).collect();
+    let px = film.beauty_rgb();
     Ok((px, secs, stats))
 }
 

@@ -345,6 +345,11 @@ impl Film {
         [p.mean(0), p.mean(1), p.mean(2)]
     }
 
+    /// Every pixel's beauty RGB mean, row by row (row 0 at the top).
+    pub fn beauty_rgb(&self) -> Vec<[f32; 3]> {
+        (0..self.height).flat_map(|y| (0..self.width).map(move |x| self.rgb(x, y))).collect()
+    }
+
     /// Standard error of a pixel's beauty RGB mean (the `error` AOV).
     pub fn error_rgb(&self, x: u32, y: u32) -> [f32; 3] {
         self.pixel(x, y).stderr_rgb()

@@ -266,11 +266,6 @@ impl Oidn {
     }
 }
 
-/// The film's beauty as RGB triples, row by row.
-pub fn beauty(film: &Film) -> Vec<[f32; 3]> {
-    (0..film.height).flat_map(|y| (0..film.width).map(move |x| film.rgb(x, y))).collect()
-}
-
 /// Per pixel, 1 where the estimated relative error is above
 /// [`UNSAFE_RELATIVE_ERROR`] (the denoised value there is not to be
 /// trusted), else 0.

@@ -155,7 +155,7 @@ pub fn write_png(path: &Path, film: &Film) -> Result<(), String> {
 /// package's `Image._repr_png_`), and with `Fast` for `nimbus serve`, which
 /// sends one after every pass.
 pub fn encode_png(film: &Film, compression: png::Compression) -> Result<Vec<u8>, String> {
-    encode_png_rgb(film.width, film.height, &denoise::beauty(film), compression)
+    encode_png_rgb(film.width, film.height, &film.beauty_rgb(), compression)
 }
 
 /// Writes `rgb` (`width * height` linear triples, row by row; a denoised

@@ -244,3 +244,19 @@ pub fn assert_bit_equal(a: &Field, b: &Field, what: &str) {
         _ => panic!("{what}: layouts differ"),
     }
 }
+
+/// A dense 8^3 scalar field of constant `value`, field `name`, attribute
+/// `attr`, filling the world box `[-half, half]^3`.
+pub fn constant_cube(name: &str, attr: &str, half: f64, value: f64) -> Field {
+    let b = Box3i::from_res([8, 8, 8]);
+    let mut d = DenseField::zeros(b, b, 1, Precision::F32).unwrap();
+    for k in 0..8 {
+        for j in 0..8 {
+            for i in 0..8 {
+                d.set_voxel([i, j, k], 0, value).unwrap();
+            }
+        }
+    }
+    let m = Mapping::world_box(DVec3::splat(-half), DVec3::splat(half)).unwrap();
+    Field::new(name, attr, m, FieldData::Dense(d))
+}

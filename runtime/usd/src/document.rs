@@ -11,7 +11,10 @@ use std::path::Path;
 
 use glam::DVec3;
 use nimbus_runtime::scene_file::SceneError;
+use openusd::usd::Prim;
 use toml::{Table, Value};
+
+use crate::read::Reader;
 
 /// The document being built and the origin of each array entry.
 #[derive(Default)]
@@ -97,6 +100,42 @@ pub(crate) fn explain(stage: &Path, text: &str, origins: &[Origin], e: SceneErro
         (None, None) => String::new(),
     };
     SceneError { file: e.file, line: None, key: None, message: format!("{what}{}", e.message) }
+}
+
+/// An attribute's value as a TOML value (a shader parameter, a `[render]`
+/// setting): numbers, bools, strings and tokens, 3-vectors, and asset
+/// paths resolved to files; anything else is an error naming the
+/// attribute and `what` it was to be.
+pub(crate) fn toml_value(
+    r: &Reader,
+    prim: &Prim,
+    name: &str,
+    what: &str,
+) -> Result<Option<Value>, SceneError> {
+    use openusd::sdf::Value as V;
+    let Some(v) = r.value(prim, name)? else { return Ok(None) };
+    Ok(Some(match v {
+        V::Float(x) => num(x.into()),
+        V::Double(x) => num(x),
+        V::Half(x) => num(f32::from(x).into()),
+        V::Int(i) => Value::Integer(i.into()),
+        V::Int64(i) => Value::Integer(i),
+        V::Bool(b) => Value::Boolean(b),
+        V::String(s) => Value::String(s),
+        V::Token(s) => Value::String(s.as_str().to_string()),
+        V::Vec3f(p) => Value::Array(vec![num(p.x.into()), num(p.y.into()), num(p.z.into())]),
+        V::Vec3d(p) => vec3(DVec3::new(p.x, p.y, p.z)),
+        V::AssetPath(_) => match r.asset(prim, name)? {
+            Some(p) => path(&p),
+            None => return Ok(None),
+        },
+        other => {
+            return Err(r.error(
+                format!("{}.{name}", prim.path()),
+                format!("{} cannot be {what}", crate::read::value_kind(&other)),
+            ));
+        }
+    }))
 }
 
 pub(crate) fn num(v: f64) -> Value {

@@ -246,15 +246,10 @@ pub fn translate(stage: &Path, req: Request) -> Result<Translation, SceneError> 
 
 /// `visibility = "invisible"` on the prim or an ancestor.
 fn invisible(r: &Reader, prim: &openusd::usd::Prim) -> Result<bool, SceneError> {
-    let mut p = Some(prim.path().clone());
-    while let Some(path) = p {
-        if path.as_str() == "/" {
-            break;
-        }
-        if r.token(&r.stage.prim(path.clone()), "visibility")?.as_deref() == Some("invisible") {
+    for path in read::ancestors(prim.path()) {
+        if r.token(&r.stage.prim(path), "visibility")?.as_deref() == Some("invisible") {
             return Ok(true);
         }
-        p = path.parent();
     }
     Ok(false)
 }

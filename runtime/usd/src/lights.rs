@@ -158,21 +158,17 @@ fn dome(r: &Reader, prim: &Prim, m: DMat4, l: DVec3) -> Result<Table, SceneError
             "the dome is tilted off the up axis; Nimbus turns skies about the up axis only, so the tilt is ignored",
         );
     }
-    let Some(file) = texture else {
-        let mut t = table([("type", text("sky")), ("radiance", vec3(l))]);
-        if rotation.abs() > 1e-9 {
-            t.insert("rotation".into(), num(rotation));
+    let mut t = table([("type", text("sky")), ("radiance", vec3(l))]);
+    if let Some(file) = texture {
+        if !matches!(format.as_str(), "automatic" | "latlong") {
+            return Err(r.error(
+                format!("{}.inputs:texture:format", prim.path()),
+                format!("Nimbus reads lat-long dome textures only, not `{format}`"),
+            ));
         }
-        return Ok(t);
-    };
-    if !matches!(format.as_str(), "automatic" | "latlong") {
-        return Err(r.error(
-            format!("{}.inputs:texture:format", prim.path()),
-            format!("Nimbus reads lat-long dome textures only, not `{format}`"),
-        ));
+        // The texel carries the colour; the emission scales it.
+        t.insert("texture".into(), path(&file));
     }
-    // The texel carries the colour; the emission scales it.
-    let mut t = table([("type", text("sky")), ("texture", path(&file)), ("radiance", vec3(l))]);
     if rotation.abs() > 1e-9 {
         t.insert("rotation".into(), num(rotation));
     }

@@ -203,22 +203,15 @@ impl Reader {
     pub(crate) fn world_at(&self, prim: &Prim, time: Option<f64>) -> Result<DMat4, SceneError> {
         use openusd::schemas::geom::Xformable;
         let mut m = DMat4::IDENTITY;
-        let mut path = Some(prim.path().clone());
-        while let Some(p) = path {
-            if p.as_str() == "/" {
-                break;
-            }
+        for p in ancestors(prim.path()) {
             let x = AnyXformable(self.stage.prim(p.clone()));
-            let local = match time {
-                Some(t) => x.local_to_parent_transform(TimeCode::new(t)),
-                None => x.local_to_parent_transform(TimeCode::new(self.time.unwrap_or(0.0))),
-            }
-            .map_err(|e| self.error(&p, format!("cannot compose its transform: {e}")))?;
+            let local = x
+                .local_to_parent_transform(TimeCode::new(time.unwrap_or(0.0)))
+                .map_err(|e| self.error(&p, format!("cannot compose its transform: {e}")))?;
             m = glam_of(&local) * m;
             if x.resets_xform_stack().unwrap_or(false) {
                 break;
             }
-            path = p.parent();
         }
         let m = self.up * m;
         if !m.is_finite() {
@@ -236,23 +229,25 @@ impl Reader {
     /// and its ancestors are sampled, in increasing order.
     pub(crate) fn xform_sample_times(&self, prim: &Prim) -> Vec<f64> {
         let mut times = Vec::new();
-        let mut path = Some(prim.path().clone());
-        while let Some(p) = path {
-            if p.as_str() == "/" {
-                break;
-            }
-            let q = self.stage.prim(p.clone());
+        for p in ancestors(prim.path()) {
+            let q = self.stage.prim(p);
             for name in q.property_names().unwrap_or_default() {
                 if name.as_str().starts_with("xformOp:") {
                     times.extend(q.attribute(name.as_str()).time_sample_times().unwrap_or_default());
                 }
             }
-            path = p.parent();
         }
         times.sort_by(f64::total_cmp);
         times.dedup();
         times
     }
+}
+
+/// The prim at `path` and its ancestors, nearest first, the pseudo-root
+/// left out: where transforms, visibility and material bindings inherit
+/// from.
+pub(crate) fn ancestors(path: &sdf::Path) -> impl Iterator<Item = sdf::Path> {
+    std::iter::successors(Some(path.clone()), sdf::Path::parent).take_while(|p| p.as_str() != "/")
 }
 
 /// Any prim read as `Xformable` (the trait's readers need only the prim).

@@ -13,7 +13,7 @@ use openusd::sdf::Value as V;
 use openusd::usd::Prim;
 use toml::{Table, Value};
 
-use crate::document::{Document, num, text};
+use crate::document::{Document, text, toml_value};
 use crate::read::{Reader, targets, type_name};
 
 /// The `RenderSettings` prim to use: the stage's
@@ -35,23 +35,9 @@ pub(crate) fn apply(r: &Reader, prim: &Prim, doc: &mut Document) -> Result<Optio
     }
     for name in prim.property_names().unwrap_or_default() {
         let Some(key) = name.as_str().strip_prefix("nimbus:") else { continue };
-        let v = match r.value(prim, name.as_str())? {
-            Some(V::Int(i)) => Value::Integer(i.into()),
-            Some(V::Int64(i)) => Value::Integer(i),
-            Some(V::Float(x)) => num(x.into()),
-            Some(V::Double(x)) => num(x),
-            Some(V::Bool(b)) => Value::Boolean(b),
-            Some(V::Token(t)) => text(t.as_str()),
-            Some(V::String(s)) => text(s),
-            Some(other) => {
-                return Err(r.error(
-                    format!("{}.{}", prim.path(), name.as_str()),
-                    format!("{} cannot be a [render] setting", crate::read::value_kind(&other)),
-                ));
-            }
-            None => continue,
-        };
-        doc.render.insert(key.to_string(), v);
+        if let Some(v) = toml_value(r, prim, name.as_str(), "a [render] setting")? {
+            doc.render.insert(key.to_string(), v);
+        }
     }
     for product in targets(r, prim, "products")? {
         let p = r.stage.prim(product.clone());

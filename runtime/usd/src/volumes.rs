@@ -31,7 +31,7 @@ use openusd::sdf;
 use openusd::usd::Prim;
 use toml::{Table, Value};
 
-use crate::document::{num, path, table, text};
+use crate::document::{num, path, table, text, toml_value};
 use crate::read::{Reader, targets, type_name};
 
 /// Velocity grids by name, first match wins.
@@ -208,7 +208,7 @@ fn shading(r: &Reader, prim: &Prim) -> Result<Table, SceneError> {
             );
             continue;
         }
-        if let Some(v) = param_value(r, &sh, name.as_str())? {
+        if let Some(v) = toml_value(r, &sh, name.as_str(), "a Nimbus shader parameter")? {
             params.insert(param.replace(':', "."), v);
         }
     }
@@ -220,49 +220,15 @@ fn shading(r: &Reader, prim: &Prim) -> Result<Table, SceneError> {
 
 /// The directly bound material of `prim` or its nearest ancestor with one.
 fn bound_material(r: &Reader, prim: &Prim) -> Result<Option<sdf::Path>, SceneError> {
-    let mut p = Some(prim.path().clone());
-    while let Some(path) = p {
-        if path.as_str() == "/" {
-            break;
-        }
-        let q = r.stage.prim(path.clone());
+    for path in crate::read::ancestors(prim.path()) {
+        let q = r.stage.prim(path);
         for rel in ["material:binding:full", "material:binding"] {
             if let Some(m) = targets(r, &q, rel)?.first() {
                 return Ok(Some(m.prim_path()));
             }
         }
-        p = path.parent();
     }
     Ok(None)
-}
-
-/// A shader input as a TOML parameter value.
-fn param_value(r: &Reader, prim: &Prim, name: &str) -> Result<Option<Value>, SceneError> {
-    use openusd::sdf::Value as V;
-    let Some(v) = r.value(prim, name)? else { return Ok(None) };
-    let f = |x: f64| num(x);
-    Ok(Some(match v {
-        V::Float(x) => f(x.into()),
-        V::Double(x) => f(x),
-        V::Half(x) => f(f32::from(x).into()),
-        V::Int(i) => Value::Integer(i.into()),
-        V::Int64(i) => Value::Integer(i),
-        V::Bool(b) => Value::Boolean(b),
-        V::String(s) => Value::String(s),
-        V::Token(s) => Value::String(s.as_str().to_string()),
-        V::Vec3f(p) => Value::Array(vec![f(p.x.into()), f(p.y.into()), f(p.z.into())]),
-        V::Vec3d(p) => Value::Array(vec![f(p.x), f(p.y), f(p.z)]),
-        V::AssetPath(_) => match r.asset(prim, name)? {
-            Some(p) => path(&p),
-            None => return Ok(None),
-        },
-        other => {
-            return Err(r.error(
-                format!("{}.{name}", prim.path()),
-                format!("{} cannot be a Nimbus shader parameter", crate::read::value_kind(&other)),
-            ));
-        }
-    }))
 }
 
 /// The volume's transform: static, or sampled over the shutter when the

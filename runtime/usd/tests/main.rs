@@ -31,9 +31,7 @@ fn build(t: &Translation, ov: &Overrides) -> Scene {
 }
 
 fn pixels(scene: &Scene) -> Vec<[f32; 3]> {
-    let (film, _) = render(scene, &Silent, &AtomicBool::new(false)).unwrap();
-    let (w, h) = (scene.settings.width, scene.settings.height);
-    (0..h).flat_map(|y| (0..w).map(move |x| (x, y))).map(|(x, y)| film.rgb(x, y)).collect()
+    render(scene, &Silent, &AtomicBool::new(false)).unwrap().0.beauty_rgb()
 }
 
 fn small() -> Overrides {
@@ -75,6 +73,32 @@ fn cloud64_stage_is_the_cloud64_scene_file() {
     assert!(a == pixels(&toml), "the stage's pixels differ from cloud64.toml's");
 }
 
+/// The scene file the 32x32 test stages map to (the sequence and the OSL
+/// stage): cloud64's camera and lights, and one `[[volumes]]` entry whose
+/// keys are `volume`.
+fn small_cloud_scene(volume: &str) -> String {
+    format!(
+        r#"[render]
+resolution = [32, 32]
+spp = 4
+seed = 1
+[camera]
+position = [0.0, 0.0, 2.5]
+look_at = [0.0, 0.0, 0.0]
+fov = 30
+[[volumes]]
+{volume}
+[[lights]]
+type = "distant"
+direction = [0.6666667, 0.6666667, 0.3333333]
+irradiance = 10.0
+[[lights]]
+type = "sky"
+radiance = 0.1
+"#
+    )
+}
+
 /// Three VDB frames beside the sequence stage: cloud64, then halved twice.
 fn write_vdb_sequence(dir: &Path) {
     let src = nimbus_runtime::io::open(nimbus_tests::examples().join("data/cloud64_density.vdb")).unwrap();
@@ -97,30 +121,10 @@ fn time_sampled_file_path_is_a_sequence() {
     // .usdc, not from .usda (see docs/usd.md).
     std::fs::copy(data("sequence.usdc"), dir.join("sequence.usdc")).unwrap();
     let scene_file = dir.join("sequence.toml");
-    std::fs::write(
-        &scene_file,
-        r#"[render]
-resolution = [32, 32]
-spp = 4
-seed = 1
-[camera]
-position = [0.0, 0.0, 2.5]
-look_at = [0.0, 0.0, 0.0]
-fov = 30
-[[volumes]]
-shader = "root_volume"
+    let volume = r#"shader = "root_volume"
 file = "seq.$F4.vdb"
-params = { density_scale = 20.0, scattering_color = 0.9, absorption_color = 0.1, anisotropy = 0.5 }
-[[lights]]
-type = "distant"
-direction = [0.6666667, 0.6666667, 0.3333333]
-irradiance = 10.0
-[[lights]]
-type = "sky"
-radiance = 0.1
-"#,
-    )
-    .unwrap();
+params = { density_scale = 20.0, scattering_color = 0.9, absorption_color = 0.1, anisotropy = 0.5 }"#;
+    std::fs::write(&scene_file, small_cloud_scene(volume)).unwrap();
     let mut frames = Vec::new();
     for frame in 1..=3 {
         let t = stage_at(&dir.join("sequence.usdc"), Some(frame));
@@ -153,30 +157,11 @@ fn material_bound_osl_shader() {
     let osl = data("tinted_smoke.osl");
     assert!(t.text.contains("tinted_smoke.osl"), "{}", t.text);
     let vdb = nimbus_tests::examples().join("data/cloud64_density.vdb");
-    let text = format!(
-        r#"[render]
-resolution = [32, 32]
-spp = 4
-seed = 1
-[camera]
-position = [0.0, 0.0, 2.5]
-look_at = [0.0, 0.0, 0.0]
-fov = 30
-[[volumes]]
-shader = "{}"
-file = "{}"
-params = {{ density_scale = 12.0, tint = [1.0, 0.6, 0.3] }}
-[[lights]]
-type = "distant"
-direction = [0.6666667, 0.6666667, 0.3333333]
-irradiance = 10.0
-[[lights]]
-type = "sky"
-radiance = 0.1
-"#,
+    let text = small_cloud_scene(&format!(
+        "shader = \"{}\"\nfile = \"{}\"\nparams = {{ density_scale = 12.0, tint = [1.0, 0.6, 0.3] }}",
         osl.display(),
         vdb.display()
-    );
+    ));
     let ov = Overrides { threads: Some(2), ..Default::default() };
     let toml = parse(&data("osl_equivalent.toml"), &text, &ov).unwrap();
     let usd = pixels(&build(&t, &ov));
